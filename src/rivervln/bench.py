@@ -1,0 +1,74 @@
+"""Benchmarks behind `rivervln bench` and benchmarks/*.py. Each yields lines `name: value unit`.
+
+Figures are single-process (one core); record them with the machine's core count in
+docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+
+def _cores() -> str:
+    return f"{os.cpu_count()} cores on the machine, 1 used"
+
+
+def world_generation(seeds: int = 20) -> Iterator[str]:
+    from rivervln.world import sample_world
+
+    sample_world(10_000)  # warm imports
+    start = time.perf_counter()
+    worlds = [sample_world(s) for s in range(seeds)]
+    per = (time.perf_counter() - start) / seeds
+    yield f"world_generation: {per * 1e3:.1f} ms/world (mean of {seeds} seeds; {_cores()})"
+    w = worlds[0]
+    rng = np.random.default_rng(0)
+    xmin, ymin, xmax, ymax = w.bounds
+    poses = np.stack([rng.uniform(xmin, xmax, 5000), rng.uniform(ymin, ymax, 5000),
+                      rng.uniform(-np.pi, np.pi, 5000)], -1)
+    w.footprint_collides(poses[:10])
+    start = time.perf_counter()
+    w.footprint_collides(poses)
+    yield f"footprint_collision: {(time.perf_counter() - start) / len(poses) * 1e6:.1f} us/pose (batch of 5000)"
+    start = time.perf_counter()
+    w.clearance(poses[:, :2])
+    yield f"clearance_query: {(time.perf_counter() - start) / len(poses) * 1e6:.1f} us/point (batch of 5000)"
+    start = time.perf_counter()
+    grid = w.occupancy_grid(0.5)
+    yield (f"occupancy_grid: {(time.perf_counter() - start) * 1e3:.0f} ms for {grid.shape[0]}x{grid.shape[1]} "
+           f"cells at 0.5 m")
+
+
+def dynamics_control_rtf(repeats: int = 3) -> Iterator[str]:
+    """Simulated seconds per wall second: 100 Hz dynamics + 20 Hz LOS guidance and control."""
+    from rivervln.vessel import Catamaran, PathFollower, VesselState, simulate
+
+    vessel = Catamaran()
+    xs = np.linspace(0.0, 150.0, 301)
+    path = np.stack([xs, 10.0 * np.sin(xs / 18.0)], -1)
+    best = 0.0
+    sim_time = 0.0
+    for _ in range(repeats):
+        follower = PathFollower(vessel, path)
+        start = time.perf_counter()
+        traj = simulate(vessel, follower, VesselState(), 300.0, stop=follower.arrived)
+        wall = time.perf_counter() - start
+        sim_time = float(traj.t[-1])
+        best = max(best, sim_time / wall)
+    verdict = "meets" if best >= 2000 else ("below goal" if best >= 500 else "NOT DONE (<500x)")
+    yield (f"dynamics_control_rtf: {best:.0f} x real time ({sim_time:.0f} s S-curve run, best of {repeats}; "
+           f"goal >= 2000x: {verdict}; {_cores()})")
+
+
+BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
+    "world_generation": world_generation,
+    "dynamics_control_rtf": dynamics_control_rtf,
+}
+
+
+def run(name: str) -> Iterator[str]:
+    return BENCHMARKS[name]()

@@ -1,0 +1,114 @@
+"""``rivervln`` command line: thin wrappers over the library, no logic of their own."""
+
+from __future__ import annotations
+
+import functools
+import json
+from pathlib import Path
+
+import click
+
+from rivervln.errors import RiverVLNError
+
+
+def _friendly(fn):
+    """Turn rivervln's named errors into a clean one-line CLI error (exit code 1)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except RiverVLNError as exc:
+            raise click.ClickException(f"{type(exc).__name__}: {exc}") from exc
+
+    return wrapper
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="rivervln")
+def main() -> None:
+    """RiverVLN: long-horizon vision-language navigation for unmanned surface vehicles on rivers."""
+
+
+@main.group()
+def world() -> None:
+    """Procedural river worlds: sample, inspect, draw."""
+
+
+@world.command("sample")
+@click.option("--seed", type=click.IntRange(min=0), required=True, help="Random seed (same seed, same world).")
+@click.option("--family", type=click.Choice(["urban", "rural", "industrial"]), default=None,
+              help="World family (landmark mix and bridge styles); default: drawn from the seed.")
+@click.option("--forks", type=click.IntRange(0, 2), default=1, show_default=True, help="Number of forks.")
+@click.option("--length", type=float, default=None, help="Target channel length in metres (150-350).")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Where to write the world JSON.")
+@_friendly
+def world_sample(seed: int, family: str | None, forks: int, length: float | None, out: Path) -> None:
+    """Generate a world and write it as JSON."""
+    from rivervln.world import sample_world, save_world
+
+    options = {"family": family, "forks": forks}
+    if length is not None:
+        options["length"] = length
+    w = sample_world(seed, **options)
+    save_world(w, out)
+    counts: dict[str, int] = {}
+    for o in w.objects:
+        counts[o.category] = counts.get(o.category, 0) + 1
+    click.echo(f"world seed={seed} family={w.family}: {len(w.branches)} branches, "
+               f"{w.channel_length:.0f} m of channel, {len(w.objects)} objects -> {out}")
+    click.echo("  " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+
+
+@world.command("show")
+@click.argument("world_file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Where to write the PNG map.")
+@_friendly
+def world_show(world_file: Path, out: Path) -> None:
+    """Draw a world top-down (water, banks, labelled objects, centerlines) to a PNG."""
+    from rivervln.world import load_world
+    from rivervln.world.plot import save_world_png
+
+    save_world_png(load_world(world_file), out)
+    click.echo(f"map -> {out}")
+
+
+@world.command("info")
+@click.argument("world_file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@_friendly
+def world_info(world_file: Path) -> None:
+    """Print a world's branches and objects as JSON lines."""
+    from rivervln.world import load_world
+
+    w = load_world(world_file)
+    for b in w.branches:
+        click.echo(json.dumps({"branch": b.id, "parent": b.parent, "side": b.side,
+                               "length_m": round(b.length, 1), "blocks": [x.type for x in b.blocks]}))
+    for o in w.objects:
+        click.echo(json.dumps({"id": o.id, "category": o.category, "attributes": o.attributes,
+                               "xy": [round(o.pose[0], 1), round(o.pose[1], 1)], "branch": o.branch}))
+
+
+@main.command("bench")
+@click.argument("names", nargs=-1)
+@click.option("--list", "list_only", is_flag=True, help="List the benchmarks and exit.")
+def bench(names: tuple[str, ...], list_only: bool) -> None:
+    """Run performance benchmarks; each prints `name: value unit`."""
+    from rivervln.bench import BENCHMARKS, run
+
+    if list_only:
+        for name in BENCHMARKS:
+            click.echo(name)
+        return
+    unknown = [n for n in names if n not in BENCHMARKS]
+    if unknown:
+        raise click.BadParameter(f"unknown benchmark(s) {unknown}; choose from {list(BENCHMARKS)}")
+    for name in names or tuple(BENCHMARKS):
+        for line in run(name):
+            click.echo(line)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,23 @@
+"""Named exceptions. Each message says what was wrong and what to do about it."""
+
+from __future__ import annotations
+
+
+class RiverVLNError(Exception):
+    """Base class of every error rivervln raises on purpose."""
+
+
+class ConfigError(RiverVLNError, ValueError):
+    """A configuration value is unknown, missing or out of range."""
+
+
+class WorldFormatError(RiverVLNError, ValueError):
+    """A world file is malformed, has the wrong schema, or a version this code cannot read."""
+
+
+class WorldGenerationError(RiverVLNError, RuntimeError):
+    """The procedural generator could not build a world that satisfies its constraints."""
+
+
+class VesselStateError(RiverVLNError, FloatingPointError):
+    """The vessel state became non-finite (NaN or inf); the simulation refuses to propagate it."""

@@ -1,0 +1,90 @@
+"""World JSON files: versioned, validated on load, written atomically.
+
+The format is documented in docs/world_format.md.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from rivervln.errors import WorldFormatError
+from rivervln.world.branch import Branch
+from rivervln.world.categories import CATEGORIES
+from rivervln.world.model import SCHEMA_NAME, SCHEMA_VERSION, World, WorldObject
+
+_TOP_KEYS = {"schema", "version", "seed", "family", "options", "start_pose", "branches", "objects"}
+
+
+def save_world(world: World, path: str | os.PathLike) -> Path:
+    """Write ``world`` as JSON to ``path`` (via a temporary file and a rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(world.to_dict(), fh)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_world(path: str | os.PathLike) -> World:
+    """Read a world JSON file; raises :class:`WorldFormatError` saying what is wrong."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise WorldFormatError(f"{path}: no such world file") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise WorldFormatError(f"{path}: not valid JSON ({exc}); was it written by `rivervln world sample`?") \
+            from None
+    return world_from_dict(data, source=str(path))
+
+
+def world_from_dict(data: dict, source: str = "world") -> World:
+    """Validate and build a :class:`World` from its dict form."""
+    if not isinstance(data, dict):
+        raise WorldFormatError(f"{source}: expected a JSON object at the top level")
+    if data.get("schema") != SCHEMA_NAME:
+        raise WorldFormatError(f"{source}: schema is {data.get('schema')!r}, expected {SCHEMA_NAME!r}")
+    if data.get("version") != SCHEMA_VERSION:
+        raise WorldFormatError(
+            f"{source}: world format version {data.get('version')!r}; this rivervln reads version "
+            f"{SCHEMA_VERSION}. Regenerate the world with `rivervln world sample`."
+        )
+    missing = sorted(_TOP_KEYS - set(data))
+    if missing:
+        raise WorldFormatError(f"{source}: missing key(s) {missing}")
+    unknown = sorted(set(data) - _TOP_KEYS)
+    if unknown:
+        raise WorldFormatError(f"{source}: unknown key(s) {unknown}")
+    try:
+        branches = tuple(Branch.from_dict(b) for b in data["branches"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise WorldFormatError(f"{source}: a branch is malformed ({exc})") from None
+    if not branches:
+        raise WorldFormatError(f"{source}: a world needs at least one branch")
+    objects = []
+    for i, o in enumerate(data["objects"]):
+        if not isinstance(o, dict) or o.get("category") not in CATEGORIES:
+            got = o.get("category") if isinstance(o, dict) else o
+            raise WorldFormatError(f"{source}: object #{i} has unknown category {got!r}")
+        try:
+            objects.append(WorldObject.from_dict(o))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise WorldFormatError(f"{source}: object #{i} is malformed ({exc})") from None
+    ids = [o.id for o in objects]
+    if len(set(ids)) != len(ids):
+        raise WorldFormatError(f"{source}: object ids are not unique")
+    start = data["start_pose"]
+    if not (isinstance(start, list) and len(start) == 3):
+        raise WorldFormatError(f"{source}: start_pose must be [x, y, yaw]")
+    return World(int(data["seed"]), str(data["family"]), branches, tuple(objects),
+                 tuple(float(v) for v in start), dict(data["options"]))
