@@ -64,9 +64,53 @@ def dynamics_control_rtf(repeats: int = 3) -> Iterator[str]:
            f"goal >= 2000x: {verdict}; {_cores()})")
 
 
+def _published_steady_state(coeffs, t_port: float, t_stbd: float) -> np.ndarray:
+    """Root of Fossen's 3-DOF Otter equations (MSS form: 21-point strip sum for cross-flow drag)."""
+    from scipy.optimize import fsolve
+
+    c = coeffs
+    xs = np.arange(-c.length / 2, c.length / 2 + 1e-9, c.length / 20)  # MSS: for xL = -L/2:dx:L/2
+
+    def f(nu):
+        u, v, r = nu
+        z = v + xs * r
+        ycf = -c.cross_flow * np.sum(np.abs(z) * z) * (c.length / 20)
+        ncf = -c.cross_flow * np.sum(xs * np.abs(z) * z) * (c.length / 20)
+        return [t_port + t_stbd + (c.mass * (c.x_g * r + v) + c.a22 * v) * r - c.xu * u,
+                -(c.mass + c.a11) * u * r - c.yv * v + ycf,
+                c.lever * (t_stbd - t_port) - c.mass * c.x_g * u * r - (c.a22 - c.a11) * u * v
+                - c.nr * (1 + c.yaw_quadratic * abs(r)) * r + ncf]
+
+    return fsolve(f, [1.0, 0.0, 0.1 * np.sign(t_stbd - t_port)])
+
+
+def vessel_steady_states() -> Iterator[str]:
+    """Steady states of the simulated catamaran against a root solve of the published equations."""
+    from rivervln.vessel import Catamaran, ThrusterCommand, VesselState
+
+    vessel = Catamaran()
+    c = vessel.coeffs
+    cases = {"both_full_forward": (c.n_max, c.n_max), "starboard_only_full": (0.0, c.n_max),
+             "port_only_full": (c.n_max, 0.0), "both_full_reverse": (c.n_min, c.n_min)}
+    for name, (n1, n2) in cases.items():
+        s = VesselState()
+        for _ in range(2400):
+            s = vessel.step(s, ThrusterCommand(n1, n2), 0.05)
+        ref = _published_steady_state(c, vessel.thrust(n1), vessel.thrust(n2))
+        radius = f", turning radius {s.speed / abs(s.r):.2f} m" if abs(s.r) > 1e-3 else ""
+        yield (f"steady_{name}: u={s.u:.3f} m/s v={s.v:.3f} m/s r={s.r:.3f} rad/s{radius} "
+               f"(published equations: u={ref[0]:.3f} v={ref[1]:.3f} r={ref[2]:.3f})")
+    s = VesselState(u=2.0)
+    x0 = s.x
+    while s.u > 0.05:
+        s = vessel.step(s, ThrusterCommand(c.n_min, c.n_min), 0.05)
+    yield f"crash_stop_from_2mps: {s.x - x0:.2f} m in {s.t:.1f} s (full reverse)"
+
+
 BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
     "world_generation": world_generation,
     "dynamics_control_rtf": dynamics_control_rtf,
+    "vessel_steady_states": vessel_steady_states,
 }
 
 

@@ -155,10 +155,11 @@ def fork_params(rng: np.random.Generator, parent_width: float, width_range: tupl
     lead, exits = ((20.0, 28.0), (15.0, 25.0)) if compact else ((30.0, 40.0), (30.0, 45.0))
     lo, hi = width_range
     child = [float(np.clip(parent_width * rng.uniform(0.6, 0.85), max(20.0, lo * 0.9), hi)) for _ in "lr"]
+    r_min = max(MIN_BEND_RADIUS, parent_width / 2 + 12.0)
     return {
         "lead_in": float(rng.uniform(*lead)),
         "angles": [float(rng.uniform(math.radians(45), math.radians(65))) for _ in "lr"],
-        "radii": [float(rng.uniform(max(MIN_BEND_RADIUS, w / 2 + 12.0), 45.0)) for w in child],
+        "radii": [float(rng.uniform(r_min, max(r_min + 3.0, 48.0))) for _ in "lr"],
         "child_widths": child,
         "exit_lengths": [float(rng.uniform(*exits)) for _ in "lr"],
     }

@@ -150,3 +150,13 @@ class Branch:
         )
         return cls(int(data["id"]), data["parent"], data["side"], np.asarray(data["points"], float),
                    np.asarray(data["widths"], float), blocks)
+
+
+JUNCTION_SMOOTHING = 2.0  # m, closing radius that fills the notches where branches meet
+
+
+def union_water(branches) -> shapely.Geometry:
+    """The water of several branches as one geometry, with junction notches closed."""
+    merged = shapely.union_all([b.water for b in branches])
+    return merged.buffer(JUNCTION_SMOOTHING, quad_segs=4, join_style="mitre").buffer(
+        -JUNCTION_SMOOTHING, quad_segs=4, join_style="mitre")

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import shapely
 
-from rivervln.world.branch import Branch
+from rivervln.world.branch import Branch, union_water
 from rivervln.world.categories import CATEGORIES
 
 if TYPE_CHECKING:
@@ -130,7 +130,7 @@ class World:
     @cached_property
     def water(self) -> shapely.Geometry:
         """Union of the branches' water polygons (m, world frame)."""
-        return shapely.union_all([b.water for b in self.branches]).buffer(0)
+        return union_water(self.branches)
 
     @cached_property
     def bounds(self) -> tuple[float, float, float, float]:

@@ -28,12 +28,15 @@ class RetryLayout(Exception):
 
 
 def width_profile(rng: np.random.Generator, length: float, lo: float, hi: float,
-                  start: float | None = None):
-    """A smooth width function w(s) (m) with random knots, cosine-interpolated."""
-    n = int(math.ceil((length + 80.0) / WIDTH_KNOT_SPACING)) + 1
+                  start: float | None = None, then: float | None = None):
+    """A smooth width function w(s) (m) with random knots every WIDTH_KNOT_SPACING m,
+    cosine-interpolated; ``start`` and ``then`` fix the first two knots."""
+    n = int(math.ceil((length + 80.0) / WIDTH_KNOT_SPACING)) + 2
     knots = rng.uniform(lo, hi, size=n)
     if start is not None:
         knots[0] = start
+    if then is not None:
+        knots[1] = then
     s_knots = np.arange(n) * WIDTH_KNOT_SPACING
 
     def w(s):
@@ -112,9 +115,9 @@ class NetworkGrower:
         return [self._finish(b) for b in self.builders]
 
     # --- growth ----------------------------------------------------------------------------
-    def _new_builder(self, parent, side, start_width, budget, start_pose) -> _Builder:
+    def _new_builder(self, parent, side, start_width, budget, start_pose, next_width=None) -> _Builder:
         lo, hi = self.spec["width"]
-        w = width_profile(self.rng, budget, lo, hi, start=start_width)
+        w = width_profile(self.rng, budget, lo, hi, start=start_width, then=next_width)
         b = _Builder(len(self.builders), parent, side, w, budget)
         b.points.append(np.asarray(start_pose[:2], float)[None, :])
         b.heading = float(start_pose[2])
@@ -122,7 +125,7 @@ class NetworkGrower:
         return b
 
     def _grow_free(self, b: _Builder) -> None:
-        while b.length < b.budget:
+        while b.length < b.budget or b.required:
             if not self._try_add_free(b):
                 if not b.pieces or b.pieces[-1].fixed or self.backtracks >= MAX_BACKTRACKS:
                     raise RetryLayout(f"branch {b.id} stuck at {b.length:.0f} m")
@@ -197,7 +200,9 @@ class NetworkGrower:
         leaves = 2 if forking_child is None else 3
         for i, side in enumerate(("left", "right")):
             child_budget = 0.0 if i == forking_child else max(50.0 if compact else 70.0, remaining / leaves)
-            c = self._new_builder(parent.id, side, params["child_widths"][i], child_budget, start)
+            # A child starts as wide as its parent's end (continuous outer banks) and narrows.
+            c = self._new_builder(parent.id, side, float(parent.width(parent.length)), child_budget, start,
+                                  next_width=params["child_widths"][i])
             children.append(c)
         siblings = {(children[0].id, 0), (children[0].id, 1), (children[1].id, 0), (children[1].id, 1)}
         for i, c in enumerate(children):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from rivervln.world.branch import Branch
+from rivervln.world.branch import Branch, union_water
 from rivervln.world.categories import COLORS, UNIQUE_COLOR_CATEGORIES
 from rivervln.world.footprints import footprint
 from rivervln.world.model import WorldObject
@@ -23,7 +23,7 @@ class Placer:
         self._used_colors: dict[str, set[str]] = {}
         self._grounds: list[shapely.Geometry] = []
         self._centres: list[tuple[float, float]] = []
-        self.water = shapely.union_all([b.water for b in branches])
+        self.water = union_water(branches)
         shapely.prepare(self.water)
 
     def next_id(self) -> int:

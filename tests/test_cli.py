@@ -1,0 +1,52 @@
+import json
+import subprocess
+import sys
+
+from click.testing import CliRunner
+
+from rivervln.cli import main
+
+
+def test_world_sample_show_info(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "w.json"
+    res = runner.invoke(main, ["world", "sample", "--seed", "3", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "branches" in res.output and out.exists()
+    data = json.loads(out.read_text())
+    assert data["schema"] == "rivervln.world" and data["seed"] == 3
+    png = tmp_path / "w.png"
+    res = runner.invoke(main, ["world", "show", str(out), "--out", str(png)])
+    assert res.exit_code == 0, res.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    res = runner.invoke(main, ["world", "info", str(out)])
+    assert res.exit_code == 0
+    lines = [json.loads(line) for line in res.output.splitlines()]
+    assert lines[0]["branch"] == 0 and any(line.get("category") == "bridge" for line in lines)
+
+
+def test_same_seed_same_file(tmp_path):
+    runner = CliRunner()
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    for p in (a, b):
+        res = runner.invoke(main, ["world", "sample", "--seed", "9", "--family", "rural", "--out", str(p)])
+        assert res.exit_code == 0
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_bad_world_file_is_a_clean_error(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"schema": "rivervln.world", "version": 7}')
+    res = CliRunner().invoke(main, ["world", "show", str(bad), "--out", str(tmp_path / "x.png")])
+    assert res.exit_code == 1
+    assert "WorldFormatError" in res.output and "version" in res.output
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_bench_list_and_console_script():
+    res = CliRunner().invoke(main, ["bench", "--list"])
+    assert res.exit_code == 0 and "dynamics_control_rtf" in res.output
+    res = CliRunner().invoke(main, ["bench", "nope"])
+    assert res.exit_code != 0
+    proc = subprocess.run([sys.executable, "-m", "rivervln.cli", "--help"], capture_output=True, text=True)
+    assert proc.returncode == 0 and "world" in proc.stdout

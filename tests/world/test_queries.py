@@ -1,0 +1,68 @@
+import numpy as np
+import pytest
+
+from rivervln.world import sample_world
+from rivervln.world.footprints import obstacle_parts
+
+
+@pytest.fixture(scope="module")
+def world():
+    return sample_world(4)
+
+
+def test_in_water_and_clearance(world):
+    start = np.array(world.start_pose[:2])
+    assert world.in_water(start)
+    far = np.array([world.bounds[0] + 1.0, world.bounds[1] + 1.0])
+    assert not world.in_water(far)
+    assert world.clearance(far) == 0.0
+    trunk = world.branches[0]
+    s = trunk.length / 2
+    centre = trunk.point_at(s, 0.0)
+    width = trunk.width_at(s)
+    # clearance never exceeds the distance to the bank, and is close to it on an open centerline
+    near_bank = trunk.point_at(s, width / 2 - 1.0)
+    assert world.clearance(near_bank) == pytest.approx(1.0, abs=0.3)
+    assert world.clearance(centre) <= width / 2 + 1e-6
+    batch = world.clearance(np.stack([centre, near_bank, far]))
+    assert batch.shape == (3,)
+
+
+def test_obstacles_are_not_water(world):
+    bridge = world.objects_of("bridge")[0]
+    piers = obstacle_parts(bridge)
+    if piers:
+        c = np.array(piers[0].centroid.coords[0])
+        assert not world.in_water(c)
+        assert world.footprint_collides(np.array([c[0], c[1], 0.0]))
+
+
+def test_footprint_collision(world):
+    pose = np.array(world.start_pose)
+    assert not world.footprint_collides(pose)
+    trunk = world.branches[0]
+    s = 8.0
+    w = trunk.width_at(s)
+    heading = trunk.pose_at(s)[2]
+    on_bank = np.append(trunk.point_at(s, w / 2 - 0.2), heading)  # hull half over the bank
+    assert world.footprint_collides(on_bank)
+    poses = np.stack([pose, on_bank, pose])
+    assert world.footprint_collides(poses).tolist() == [False, True, False]
+
+
+def test_occupancy_grid(world):
+    grid = world.occupancy_grid(0.5)
+    start = np.array(world.start_pose[:2])
+    assert not grid.is_occupied(start)
+    assert grid.is_occupied(np.array([world.bounds[0] + 0.2, world.bounds[1] + 0.2]))
+    assert grid.is_occupied(np.array([1e6, 1e6])), "outside the grid counts as blocked"
+    rc = grid.world_to_cell(start)
+    assert np.allclose(grid.cell_to_world(rc), start, atol=0.5)
+    inflated = world.occupancy_grid(0.5, inflate=1.5)
+    assert inflated.occupied.sum() > grid.occupied.sum()
+    assert np.all(inflated.occupied[grid.occupied])
+    field = grid.distance_field()
+    r, c = rc
+    assert field[r, c] == pytest.approx(world.clearance(start), abs=0.75)
+    with pytest.raises(ValueError):
+        world.occupancy_grid(0.0)
