@@ -5,6 +5,8 @@ from collections import Counter
 import numpy as np
 import pytest
 import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rivervln.errors import ConfigError
 from rivervln.world import CATEGORIES, FAMILIES, sample_world
@@ -139,3 +141,20 @@ def test_options_forks_families_and_errors():
         sample_world(1, family="desert")
     with pytest.raises(ConfigError):
         sample_world(-1)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 10**6), st.sampled_from([0, 1, 2]), st.sampled_from([None, *FAMILIES]))
+def test_invariants_hold_for_any_seed(seed, forks, family):
+    w = sample_world(seed, forks=forks, family=family)
+    assert 150.0 <= w.channel_length <= 400.0
+    assert len(w.branches) == 1 + 2 * forks
+    assert w.water.geom_type == "Polygon"
+    assert w.in_water(np.array(w.start_pose[:2]))
+    assert not w.footprint_collides(np.array(w.start_pose))
+    for o in w.objects_of("bridge_opening"):
+        assert o.size[1] >= 5.0
+    pairs = Counter((o.category, o.attributes.get("color")) for o in w.objects
+                    if o.category in UNIQUE_COLOR_CATEGORIES)
+    assert max(pairs.values()) == 1
+    assert len(w.objects_of("direction_sign")) == forks

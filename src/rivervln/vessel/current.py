@@ -41,7 +41,7 @@ class UniformCurrent:
 class RiverCurrent:
     """Downstream current along the world's branches, sampled on a ``resolution`` m grid."""
 
-    def __init__(self, world: World, max_speed: float = 0.3, resolution: float = 1.0):
+    def __init__(self, world: World, max_speed: float = 0.3, resolution: float = 2.0):
         if not 0.0 <= max_speed <= MAX_CURRENT:
             raise ConfigError(f"current max_speed must be in [0, {MAX_CURRENT}] m/s; got {max_speed}")
         self.max_speed = float(max_speed)

@@ -25,7 +25,8 @@ class WorldOptions:
 
     family: "urban", "rural" or "industrial"; None draws one from the seed.
     forks: number of forks in the network (0, 1 or 2).
-    length: target total channel length (m) in [150, 400]; None draws one in [180, 330].
+    length: target total channel length (m) in [150, 350]; None draws one in [180, 330]
+        ([200, 290] with two forks). The built network lands within [150, 400] m.
     require_bridge: resample until the world has a bridge with at least two openings.
     """
 
@@ -56,7 +57,8 @@ def sample_world(seed: int, **options) -> World:
     rng = np.random.default_rng(int(seed))
     family = opts.family or str(FAMILIES[int(rng.integers(len(FAMILIES)))])
     spec = FAMILY_SPECS[family]
-    target = opts.length if opts.length is not None else float(rng.uniform(180.0, 330.0))
+    default_range = (200.0, 290.0) if opts.forks == 2 else (180.0, 330.0)
+    target = opts.length if opts.length is not None else float(rng.uniform(*default_range))
     last_reason = ""
     for _ in range(MAX_LAYOUT_ATTEMPTS):
         try:
@@ -67,6 +69,7 @@ def sample_world(seed: int, **options) -> World:
         total = sum(b.length for b in branches)
         if not (MIN_CHANNEL <= total <= MAX_CHANNEL):
             last_reason = f"channel length {total:.0f} m out of range"
+            target = float(np.clip(target * (0.95 if total > MAX_CHANNEL else 1.05), MIN_CHANNEL, MAX_CHANNEL))
             continue
         placer = Placer(rng, branches, family, spec)
         place_features(placer)
