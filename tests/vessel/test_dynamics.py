@@ -83,7 +83,7 @@ def trapezoid(y, x):
 def test_crossflow_integrals_match_strip_sum():
     L = 2.0
     x = np.linspace(-L / 2, L / 2, 20001)
-    for vr, r in [(0.3, 0.1), (0.05, 0.8), (-0.4, 0.3), (0.0, -1.0), (0.5, 0.0)]:
+    for vr, r in [(0.3, 0.1), (0.05, 0.8), (-0.4, 0.3), (0.0, -1.0), (0.5, 0.0), (-3e-274, 4e-273), (0.0, 0.0)]:
         z = vr + x * r
         i0 = trapezoid(np.abs(z) * z, x)
         i1 = trapezoid(x * np.abs(z) * z, x)

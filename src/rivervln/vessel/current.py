@@ -61,7 +61,7 @@ class RiverCurrent:
             s, d = branch.project(pts)
             half = branch.width_at(s) / 2.0
             rel = np.abs(d) / half
-            heading = np.interp(s, branch.s, np.unwrap(branch.headings))
+            heading = np.interp(s, branch.s, branch.unwrapped_headings)
             mag = self.max_speed * np.clip(1.0 - rel ** 2, 0.0, 1.0)
             take = rel < best
             best = np.where(take, rel, best)

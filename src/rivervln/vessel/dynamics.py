@@ -69,6 +69,8 @@ def _crossflow_integrals(vr: float, r: float, length: float) -> tuple[float, flo
     if abs(vr) >= abs(r) * half:
         sgn = 1.0 if vr >= 0.0 else -1.0
         return sgn * (vr * vr * length + r * r * length ** 3 / 12.0), sgn * vr * r * length ** 3 / 6.0
+    if abs(r) < 1e-9:  # here |v_r + x r| <= |r| L: both integrals are below 1e-17
+        return 0.0, 0.0
     a, b = vr - r * half, vr + r * half
     g2 = b * b * abs(b) - a * a * abs(a)
     g3 = b * b * b * abs(b) - a * a * a * abs(a)

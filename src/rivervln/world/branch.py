@@ -73,6 +73,11 @@ class Branch:
         return np.arctan2(d[:, 1], d[:, 0])
 
     @cached_property
+    def unwrapped_headings(self) -> np.ndarray:
+        """Headings without 2π jumps, for interpolation along s."""
+        return np.unwrap(self.headings)
+
+    @cached_property
     def normals(self) -> np.ndarray:
         """Unit left normals (world frame) at each point."""
         h = self.headings
@@ -85,8 +90,7 @@ class Branch:
         """Centerline pose ``[x, y, heading]`` (world frame) at along-track distance ``s`` (m)."""
         x = np.interp(s, self.s, self.points[:, 0])
         y = np.interp(s, self.s, self.points[:, 1])
-        h = np.unwrap(self.headings)
-        return np.array([x, y, float(np.interp(s, self.s, h))])
+        return np.array([x, y, float(np.interp(s, self.s, self.unwrapped_headings))])
 
     def point_at(self, s, d) -> np.ndarray:
         """World point(s) at channel coordinates (s, d); arrays broadcast."""
@@ -94,7 +98,7 @@ class Branch:
         d = np.asarray(d, dtype=float)
         x = np.interp(s, self.s, self.points[:, 0])
         y = np.interp(s, self.s, self.points[:, 1])
-        h = np.interp(s, self.s, np.unwrap(self.headings))
+        h = np.interp(s, self.s, self.unwrapped_headings)
         return np.stack([x - np.sin(h) * d, y + np.cos(h) * d], -1)
 
     def project(self, points) -> tuple[np.ndarray, np.ndarray]:
