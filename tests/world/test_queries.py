@@ -66,3 +66,16 @@ def test_occupancy_grid(world):
     assert field[r, c] == pytest.approx(world.clearance(start), abs=0.75)
     with pytest.raises(ValueError):
         world.occupancy_grid(0.0)
+
+
+def test_lineage_and_centerline():
+    w = sample_world(6, forks=2)
+    leaves = w.leaves()
+    assert len(leaves) == 3
+    for leaf in leaves:
+        ids = w.lineage(leaf)
+        assert ids[0] == 0 and ids[-1] == leaf
+        line = w.centerline(leaf)
+        steps = np.hypot(*np.diff(line, axis=0).T)
+        assert steps.max() <= 1.0 + 1e-9 and steps.min() > 0.0, "continuous, no repeated junction point"
+        assert np.allclose(line[-1], w.branch(leaf).points[-1])

@@ -26,6 +26,7 @@ def save_world(world: World, path: str | os.PathLike) -> Path:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             json.dump(world.to_dict(), fh)
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a world file is ordinary data
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

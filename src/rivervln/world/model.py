@@ -122,6 +122,23 @@ class World:
     def children(self, object_id: int) -> list[WorldObject]:
         return [o for o in self.objects if o.parent == object_id]
 
+    def lineage(self, branch_id: int) -> list[int]:
+        """Branch ids from the trunk down to ``branch_id`` (the branches a vessel sails through)."""
+        ids = [branch_id]
+        while self.branch(ids[-1]).parent is not None:
+            ids.append(self.branch(ids[-1]).parent)
+        return ids[::-1]
+
+    def centerline(self, branch_id: int) -> np.ndarray:
+        """The (N, 2) centerline from the trunk's start to the end of ``branch_id``, downstream."""
+        parts = [self.branch(i).points for i in self.lineage(branch_id)]
+        return np.concatenate([parts[0]] + [p[1:] for p in parts[1:]])
+
+    def leaves(self) -> list[int]:
+        """Ids of the branches that end the network (no branch forks from them)."""
+        parents = {b.parent for b in self.branches}
+        return [b.id for b in self.branches if b.id not in parents]
+
     @property
     def channel_length(self) -> float:
         """Total centerline length (m) of all branches."""
