@@ -20,7 +20,9 @@ TWO_PI = 2.0 * math.pi
 
 
 def wrap_angle(angle):
-    """Wrap an angle (rad, scalar or array) into [-pi, pi)."""
+    """Wrap an angle (rad, scalar or array) into [-pi, pi); a scalar comes back as a float."""
+    if isinstance(angle, (float, int)):
+        return (float(angle) + math.pi) % TWO_PI - math.pi
     if np.isscalar(angle):
         return (float(angle) + math.pi) % TWO_PI - math.pi
     return (np.asarray(angle, dtype=float) + np.pi) % TWO_PI - np.pi
@@ -123,6 +125,15 @@ def increments_from_waypoints(waypoints, anchor_world=(0.0, 0.0, 0.0)) -> np.nda
         raise ValueError(f"expected (K, 3) waypoints; got shape {wp.shape}")
     full = np.concatenate([_as_poses(anchor_world).reshape(1, 3), wp], 0)
     return increments_from_poses(full)
+
+
+def polyline_headings(points) -> np.ndarray:
+    """Heading (rad, world frame) at each point of an (N, 2) polyline, by central differences."""
+    p = np.asarray(points, dtype=float)
+    d = np.empty_like(p)
+    d[1:-1] = p[2:] - p[:-2]
+    d[0], d[-1] = p[1] - p[0], p[-1] - p[-2]
+    return np.arctan2(d[:, 1], d[:, 0])
 
 
 def path_length(points) -> float:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rivervln.errors import VesselStateError
+from rivervln.geometry import wrap_angle
 from rivervln.vessel.current import CurrentField, NoCurrent
 from rivervln.vessel.params import OtterDerived, OtterParams
 
@@ -115,7 +116,8 @@ class Catamaran:
         m11, m22, m23, m33 = c.m11, c.m22, c.m23, c.m33
         xu, yv, nr, kq, cf, L, lever = c.xu, c.yv, c.nr, c.yaw_quadratic, c.cross_flow, c.length, c.lever
         kp, kn = c.k_pos, c.k_neg
-        half, l3 = 0.5 * L, L ** 3
+        l3 = L ** 3
+        mxg, ma11, ma22, munk = m * xg, m + a11, m + a22, a22 - a11
         x, y, yaw, u, v, r, n1, n2 = (state.x, state.y, state.yaw, state.u, state.v, state.r,
                                       state.n_port, state.n_stbd)
         for _ in range(steps):
@@ -129,16 +131,10 @@ class Catamaran:
             t2 = kp * n2 * abs(n2) if n2 > 0.0 else kn * n2 * abs(n2)
             ar = abs(r)
             avr = abs(vr)
-            if avr >= ar * half:  # cross-flow drag integrals, see _crossflow_integrals
-                sgn = 1.0 if vr >= 0.0 else -1.0
-                i0 = sgn * (vr * vr * L + r * r * l3 / 12.0)
-                i1 = sgn * vr * r * l3 / 6.0
-            else:
-                i0, i1 = _crossflow_integrals(vr, r, L)
-            f1 = t1 + t2 + (m * (xg * r + vr) + a22 * vr) * r - xu * ur
-            f2 = -(m + a11) * ur * r - yv * vr - cf * i0
-            f3 = (lever * (t2 - t1) - m * xg * ur * r - (a22 - a11) * ur * vr
-                  - nr * (1.0 + kq * ar) * r - cf * i1)
+            i0, i1 = _crossflow_integrals(vr, r, L)
+            f1 = t1 + t2 + (mxg * r + ma22 * vr) * r - xu * ur
+            f2 = -ma11 * ur * r - yv * vr - cf * i0
+            f3 = lever * (t2 - t1) - (mxg * r + munk * vr) * ur - nr * (1.0 + kq * ar) * r - cf * i1
             # Semi-implicit step: (M + h D_eff) Δν_r = h f, with D_eff the damping's local slope.
             dv = yv + 2.0 * cf * avr * L
             dr = nr * (1.0 + 2.0 * kq * ar) + cf * avr * l3 / 6.0
@@ -154,9 +150,9 @@ class Catamaran:
             x += h * (cs * u - sn * v)
             y += h * (sn * u + cs * v)
             yaw += h * r
-        yaw = (yaw + math.pi) % (2.0 * math.pi) - math.pi
+        yaw = wrap_angle(yaw)
         out = VesselState(x, y, yaw, u, v, r, n1, n2, state.t + dt)
-        if not all(math.isfinite(val) for val in (x, y, yaw, u, v, r, n1, n2)):
+        if not math.isfinite(x + y + yaw + u + v + r + n1 + n2):  # a sum is finite iff every term is
             raise VesselStateError(
                 f"vessel state became non-finite after t={state.t:.2f} s (state {state}, command {command})"
             )

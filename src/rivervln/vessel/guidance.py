@@ -12,16 +12,12 @@ import math
 
 import numpy as np
 
+from rivervln.geometry import wrap_angle
 from rivervln.vessel.control import ControllerConfig, SpeedYawController
 from rivervln.vessel.dynamics import Catamaran, ThrusterCommand, VesselState
 
 HOLD_DISTANCE = 2.5  # m, beyond this the hold mode steers back toward the point
-SEARCH_AHEAD = 6.0  # m of path searched ahead of the last projection each tick
-TWO_PI = 2.0 * math.pi
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % TWO_PI - math.pi
+SEARCH_AHEAD = 3.0  # m of path searched ahead of the last projection each tick (>> 0.1 m per tick)
 
 
 class PathFollower:
@@ -113,7 +109,7 @@ class PathFollower:
         if self.remaining < cfg.lookahead:
             tx, ty = end_x, end_y
         psi_d = math.atan2(ty - state.y, tx - state.x)
-        err = _wrap(psi_d - state.yaw)
+        err = wrap_angle(psi_d - state.yaw)
         u_d = self.speed * max(0.2, math.cos(err))
         if self.stop_at_end:
             u_d = min(u_d, math.sqrt(2.0 * cfg.decel * max(self.remaining - 0.5, 0.0)) + 0.15)
@@ -129,7 +125,7 @@ class PathFollower:
             psi_d = math.atan2(py - state.y, px - state.x)
         else:
             psi_d = self.final_heading
-        err = _wrap(psi_d - state.yaw)
+        err = wrap_angle(psi_d - state.yaw)
         u_d = max(-0.3, min(0.4, cfg.hold_speed_gain * ex))
         if dist < 0.7:
             u_d = 0.0

@@ -12,6 +12,8 @@ from functools import cached_property
 import numpy as np
 import shapely
 
+from rivervln.geometry import polyline_headings
+
 
 @dataclass(frozen=True, eq=False)
 class BlockRecord:
@@ -66,11 +68,7 @@ class Branch:
     @cached_property
     def headings(self) -> np.ndarray:
         """Downstream heading (rad, world frame) at each point."""
-        p = self.points
-        d = np.empty_like(p)
-        d[1:-1] = p[2:] - p[:-2]
-        d[0], d[-1] = p[1] - p[0], p[-1] - p[-2]
-        return np.arctan2(d[:, 1], d[:, 0])
+        return polyline_headings(self.points)
 
     @cached_property
     def unwrapped_headings(self) -> np.ndarray:
@@ -132,8 +130,7 @@ class Branch:
     @cached_property
     def water(self) -> shapely.Polygon:
         """The branch's water polygon (m, world frame)."""
-        left, right = self.edges()
-        poly = shapely.Polygon(np.concatenate([left, right[::-1]]))
+        poly = strip_polygon(self.points, self.widths)
         return poly if poly.is_valid else shapely.make_valid(poly).buffer(0)
 
     def to_dict(self) -> dict:
@@ -154,6 +151,14 @@ class Branch:
         )
         return cls(int(data["id"]), data["parent"], data["side"], np.asarray(data["points"], float),
                    np.asarray(data["widths"], float), blocks)
+
+
+def strip_polygon(points: np.ndarray, widths: np.ndarray) -> shapely.Polygon:
+    """The polygon swept by a centerline (N, 2) with widths (N,) (m); may be invalid if it folds."""
+    half = (np.asarray(widths, float) / 2.0)[:, None]
+    h = polyline_headings(points)
+    n = np.stack([-np.sin(h), np.cos(h)], -1) * half
+    return shapely.Polygon(np.concatenate([points + n, (points - n)[::-1]]))
 
 
 JUNCTION_SMOOTHING = 2.0  # m, closing radius that fills the notches where branches meet

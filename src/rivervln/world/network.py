@@ -15,7 +15,7 @@ import numpy as np
 import shapely
 
 from rivervln.world.blocks import BLOCKS, BlockContext, arc_points, fork_params, sample_block_type
-from rivervln.world.branch import BlockRecord, Branch
+from rivervln.world.branch import BlockRecord, Branch, strip_polygon
 
 LAND_GAP = 12.0  # m of land kept between water of non-neighbouring blocks
 TRIES_PER_BLOCK = 6
@@ -158,8 +158,8 @@ class NetworkGrower:
         s0 = b.length
         seg_s = s0 + np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(all_pts, axis=0).T))])
         widths = b.width(seg_s)
-        poly = _strip_polygon(all_pts, widths)
-        if poly is None:
+        poly = strip_polygon(all_pts, widths)
+        if not poly.is_valid:
             return False
         skip = set(exclude)
         if b.pieces:
@@ -221,13 +221,3 @@ class NetworkGrower:
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
         return Branch(b.id, b.parent, b.side, pts, np.asarray(b.width(s), float),
                       tuple(p.record for p in b.pieces))
-
-
-def _strip_polygon(points: np.ndarray, widths: np.ndarray) -> shapely.Polygon | None:
-    d = np.empty_like(points)
-    d[1:-1] = points[2:] - points[:-2]
-    d[0], d[-1] = points[1] - points[0], points[-1] - points[-2]
-    h = np.arctan2(d[:, 1], d[:, 0])
-    n = np.stack([-np.sin(h), np.cos(h)], -1) * (widths / 2.0)[:, None]
-    poly = shapely.Polygon(np.concatenate([points + n, (points - n)[::-1]]))
-    return poly if poly.is_valid else None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from rivervln.geometry import wrap_angle
 from rivervln.world.branch import Branch, union_water
 from rivervln.world.categories import COLORS, UNIQUE_COLOR_CATEGORIES
 from rivervln.world.footprints import footprint
@@ -73,5 +74,4 @@ class Placer:
         """World pose at channel coordinates (s, d), yaw = downstream heading + ``yaw_offset``."""
         xy = branch.point_at(s, d)
         heading = branch.pose_at(s)[2]
-        return float(xy[0]), float(xy[1]), float(np.arctan2(np.sin(heading + yaw_offset),
-                                                             np.cos(heading + yaw_offset)))
+        return float(xy[0]), float(xy[1]), wrap_angle(float(heading + yaw_offset))

@@ -12,6 +12,7 @@ import numpy as np
 import shapely
 from scipy import ndimage
 
+from rivervln.geometry import body_to_world_points
 from rivervln.world.footprints import obstacle_parts
 from rivervln.world.model import World
 
@@ -105,10 +106,7 @@ class WaterMap:
         flat = poses.reshape(-1, 3)
         hl, hw = length / 2.0, beam / 2.0
         local = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw]])
-        c, s = np.cos(flat[:, 2])[:, None], np.sin(flat[:, 2])[:, None]
-        xs = flat[:, 0:1] + c * local[:, 0] - s * local[:, 1]
-        ys = flat[:, 1:2] + s * local[:, 0] + c * local[:, 1]
-        rects = shapely.polygons(np.stack([xs, ys], -1))
+        rects = shapely.polygons(body_to_world_points(flat[:, None, :], local[None, :, :]))
         hit = ~shapely.contains(self.water, rects)
         if self.tree is not None:
             idx = self.tree.query(rects, predicate="intersects")
