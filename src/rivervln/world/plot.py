@@ -11,6 +11,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
 from rivervln.world.footprints import footprint, obstacle_parts  # noqa: E402
@@ -40,7 +42,7 @@ def _face(obj) -> str:
 def draw_world(world: World, ax=None, *, labels: bool = True, centerlines: bool = True):
     """Draw ``world`` top-down on a matplotlib axis (created if None); returns the axis."""
     if ax is None:
-        _, ax = plt.subplots(figsize=(11, 9), dpi=110)
+        _, ax = plt.subplots(figsize=(13, 9), dpi=110)
     xmin, ymin, xmax, ymax = world.bounds
     ax.set_facecolor(LAND)
     for poly in getattr(world.water, "geoms", [world.water]):
@@ -59,6 +61,7 @@ def draw_world(world: World, ax=None, *, labels: bool = True, centerlines: bool 
                         arrowprops={"arrowstyle": "->", "color": "#1d3d5c"})
     for obj in sorted(world.objects, key=lambda o: o.category == "bridge_opening"):
         _draw_object(ax, world, obj, labels)
+    _legend(ax)
     sx, sy, syaw = world.start_pose
     ax.plot([sx], [sy], marker=(3, 0, math.degrees(syaw) - 90), ms=12, color="#e0218a")
     ax.annotate("start", (sx, sy), xytext=(4, 4), textcoords="offset points", fontsize=8, color="#e0218a")
@@ -70,6 +73,19 @@ def draw_world(world: World, ax=None, *, labels: bool = True, centerlines: bool 
     ax.set_title(f"RiverVLN world — seed {world.seed}, {world.family}, "
                  f"{world.channel_length:.0f} m of channel, {len(world.objects)} objects")
     return ax
+
+
+def _legend(ax) -> None:
+    handles = [
+        Patch(fc=WATER, ec="#4a7fa8", label="water"),
+        Line2D([], [], ls="--", color="#2f5f8a", label="branch centerline (downstream →)"),
+        Line2D([], [], color="#ffd34d", lw=2.2, label="bridge opening (L/M/R)"),
+        Patch(fc="#4a3a28", label="pier"),
+        Line2D([], [], ls=":", color="#777777", marker="o", ms=3, label="light gate (posts)"),
+        Line2D([], [], ls="", marker="s", mfc="white", mec="k", label="direction sign"),
+        Line2D([], [], ls="", marker="^", color="#e0218a", label="vessel start"),
+    ]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.9)
 
 
 def _draw_object(ax, world: World, obj, labels: bool) -> None:
@@ -116,7 +132,7 @@ def save_world_png(world: World, path: str | os.PathLike) -> Path:
     """Render the top-down map of ``world`` to a PNG at ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(11, 9), dpi=110)
+    fig, ax = plt.subplots(figsize=(13, 9), dpi=110)
     draw_world(world, ax)
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp.png")
