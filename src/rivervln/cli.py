@@ -91,6 +91,54 @@ def world_info(world_file: Path) -> None:
                                "xy": [round(o.pose[0], 1), round(o.pose[1], 1)], "branch": o.branch}))
 
 
+def _parse_pose(text: str) -> tuple[float, float, float]:
+    try:
+        x, y, yaw = (float(v) for v in text.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected X,Y,YAW (metres, metres, radians); got {text!r}") from None
+    return x, y, yaw
+
+
+@main.command("render")
+@click.argument("world_file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--pose", "pose_text", default=None, metavar="X,Y,YAW",
+              help="Vessel pose in the world frame (m, m, rad); default: the world's start pose.")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Where to write the PNG frame.")
+@click.option("--boxes", is_flag=True, help="Draw the grounding boxes with their labels.")
+@click.option("--size", default="512x288", show_default=True, help="Image size WIDTHxHEIGHT (e.g. 1280x720).")
+@click.option("--appearance-seed", type=int, default=None,
+              help="Randomise sun, sky, water, fog and exposure with this seed (default: the neutral look).")
+@click.option("--json", "json_out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the grounding boxes as JSON here.")
+@_friendly
+def render(world_file: Path, pose_text: str | None, out: Path, boxes: bool, size: str,
+           appearance_seed: int | None, json_out: Path | None) -> None:
+    """Render one camera frame of a world from a vessel pose."""
+    from rivervln.sensors import CameraModel, Renderer
+    from rivervln.sensors.overlay import draw_boxes
+    from rivervln.world import load_world
+
+    w = load_world(world_file)
+    pose = _parse_pose(pose_text) if pose_text else w.start_pose
+    camera = CameraModel.from_size(size)
+    with Renderer(camera) as renderer:
+        renderer.load_world(w)
+        if appearance_seed is not None:
+            renderer.randomize(appearance_seed)
+        frame = renderer.render(pose)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    image = draw_boxes(frame.rgb, frame.boxes) if boxes else draw_boxes(frame.rgb, [])
+    tmp = out.with_name(f".{out.name}.tmp.png")
+    image.save(tmp)
+    tmp.replace(out)
+    if json_out is not None:
+        json_out.write_text(json.dumps({"pose": list(pose), "size": [camera.width, camera.height],
+                                        "boxes": [b.to_dict() for b in frame.boxes]}, indent=1))
+    click.echo(f"frame {camera.width}x{camera.height} at pose {tuple(round(v, 2) for v in pose)}: "
+               f"{len(frame.boxes)} visible objects -> {out}")
+
+
 @main.command("bench")
 @click.argument("names", nargs=-1)
 @click.option("--list", "list_only", is_flag=True, help="List the benchmarks and exit.")

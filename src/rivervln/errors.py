@@ -21,3 +21,7 @@ class WorldGenerationError(RiverVLNError, RuntimeError):
 
 class VesselStateError(RiverVLNError, FloatingPointError):
     """The vessel state became non-finite (NaN or inf); the simulation refuses to propagate it."""
+
+
+class RendererUnavailable(RiverVLNError, RuntimeError):
+    """No headless OpenGL context could be created (missing EGL/Mesa packages or driver)."""
