@@ -50,3 +50,20 @@ def test_bench_list_and_console_script():
     assert res.exit_code != 0
     proc = subprocess.run([sys.executable, "-m", "rivervln.cli", "--help"], capture_output=True, text=True)
     assert proc.returncode == 0 and "world" in proc.stdout
+
+
+def test_render_frame_with_boxes(tmp_path):
+    runner = CliRunner()
+    world = tmp_path / "w.json"
+    assert runner.invoke(main, ["world", "sample", "--seed", "3", "--out", str(world)]).exit_code == 0
+    out, boxes = tmp_path / "f.png", tmp_path / "boxes.json"
+    res = runner.invoke(main, ["render", str(world), "--out", str(out), "--boxes", "--size", "320x180",
+                               "--json", str(boxes), "--appearance-seed", "2"])
+    assert res.exit_code == 0, res.output
+    from PIL import Image
+
+    assert Image.open(out).size == (320, 180)
+    data = json.loads(boxes.read_text())
+    assert data["size"] == [320, 180] and any(b["category"] == "bridge" for b in data["boxes"])
+    res = runner.invoke(main, ["render", str(world), "--out", str(out), "--pose", "1,2"])
+    assert res.exit_code != 0 and "X,Y,YAW" in res.output

@@ -95,6 +95,10 @@ class Renderer:
     # --- world ----------------------------------------------------------------------------
     def load_world(self, world: World, appearance: Appearance | None = None, seed: int = 0) -> None:
         """Upload ``world``'s static geometry (replacing any previous world) and set its look."""
+        with self._current():
+            self._load_world(world, appearance, seed)
+
+    def _load_world(self, world: World, appearance: Appearance | None, seed: int) -> None:
         self._release_world()
         self.world = world
         self.terrain = Terrain(world)
@@ -142,12 +146,16 @@ class Renderer:
             self._aperture_vao = c.vertex_array(self.aperture_prog, [(avbo, "3f", "in_pos"), (aibo, "1i", "in_id")])
             self._buffers += [avbo, aibo]
         self._jitter_tex = c.texture((len(world.objects) + 1, 1), 3, dtype="f4")
-        self.set_appearance(appearance or Appearance(), seed)
+        self._set_appearance(appearance or Appearance(), seed)
 
     def set_appearance(self, appearance: Appearance, seed: int = 0) -> None:
         """Set the episode's look; ``seed`` drives the per-object colour jitter."""
         if self.world is None:
             raise RuntimeError("load_world() first")
+        with self._current():
+            self._set_appearance(appearance, seed)
+
+    def _set_appearance(self, appearance: Appearance, seed: int) -> None:
         self.appearance = appearance
         table = appearance.jitter_table(len(self.world.objects) + 1, np.random.default_rng([seed, 31]))
         self._jitter_tex.write(table.tobytes())
@@ -174,6 +182,10 @@ class Renderer:
         """Render the camera view from vessel pose ``(x, y, yaw)`` (world frame)."""
         if self.world is None or self._vao is None:
             raise RuntimeError("load_world() before render()")
+        with self._current():
+            return self._render(pose_world, boxes)
+
+    def _render(self, pose_world, boxes: bool) -> Frame:
         cam = self.camera
         view = cam.view_matrix(pose_world)
         proj = cam.projection_matrix()
@@ -229,10 +241,17 @@ class Renderer:
         self._buffers = []
         self.world = None
 
+    def _current(self):
+        """Make this renderer's context current for a block (several renderers may share a process)."""
+        if self.ctx is None:
+            raise RuntimeError("this renderer is closed")
+        return self.ctx
+
     def close(self) -> None:
         """Release every GPU object (and the context, if this renderer made it)."""
         if self.ctx is None:
             return
+        self.ctx.__enter__()
         self._release_world()
         for obj in (self.sky_vao, self.fbo, self.aperture_fbo, self.color_tex, self.id_tex, self.aperture_tex,
                     self.depth, self.world_prog, self.sky_prog, self.aperture_prog):
