@@ -107,10 +107,44 @@ def vessel_steady_states() -> Iterator[str]:
     yield f"crash_stop_from_2mps: {s.x - x0:.2f} m in {s.t:.1f} s (full reverse)"
 
 
+def render(frames: int = 240) -> Iterator[str]:
+    """Median fps of RGB + instance ids + grounding boxes, along the river of a typical world."""
+    from rivervln.sensors import CameraModel, Renderer
+    from rivervln.world import sample_world
+
+    world = sample_world(3)
+    poses = []
+    for leaf in world.leaves():
+        line = world.centerline(leaf)
+        heading = np.arctan2(np.gradient(line[:, 1]), np.gradient(line[:, 0]))
+        idx = np.linspace(0, len(line) - 1, frames // len(world.leaves()) + 1).astype(int)
+        poses += [(line[i, 0], line[i, 1], heading[i]) for i in idx]
+    for camera in (CameraModel.network(), CameraModel.native()):
+        with Renderer(camera) as renderer:
+            renderer.load_world(world)
+            renderer.randomize(1)
+            for pose in poses[:10]:
+                renderer.render(pose)
+            times = []
+            for pose in poses:
+                start = time.perf_counter()
+                renderer.render(pose)
+                times.append(time.perf_counter() - start)
+            fps = 1.0 / float(np.median(times))
+            goal = ""
+            if camera.width == 512:
+                verdict = "meets" if fps >= 150 else ("below goal" if fps >= 80 else "NOT DONE (<80)")
+                goal = f"; goal >= 150 fps: {verdict}"
+            gl = renderer.device
+            yield (f"render_{camera.width}x{camera.height}: {fps:.0f} fps (median of {len(times)} frames, RGB + ids "
+                   f"+ boxes, {renderer.triangle_count} triangles, {gl}{goal}; {os.cpu_count()} cores)")
+
+
 BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
     "world_generation": world_generation,
     "dynamics_control_rtf": dynamics_control_rtf,
     "vessel_steady_states": vessel_steady_states,
+    "render": render,
 }
 
 

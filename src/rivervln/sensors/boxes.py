@@ -48,26 +48,35 @@ def id_boxes(ids: np.ndarray, n_ids: int) -> tuple[np.ndarray, np.ndarray]:
     """Boxes and pixel counts of every id in an (H, W) int image.
 
     Returns ``boxes`` (n_ids, 4) int (x0, y0, x1, y1; zeros where absent) and ``counts`` (n_ids,);
-    id 0 (background) is not counted. Vectorised: presence matrices per row and column over the
-    non-zero pixels, no Python loop over pixels or objects.
+    id 0 (background) is not counted. Vectorised over the image's horizontal runs of equal id (a
+    frame has a few thousand), with no Python loop over pixels or objects.
     """
     h, w = ids.shape
     flat = ids.ravel()
-    where = np.flatnonzero(flat)  # objects cover a small part of a frame: work on their pixels only
-    vals = flat[where]
-    ys, xs = np.divmod(where, w)
-    counts = np.bincount(vals, minlength=n_ids)[:n_ids]
-    cols = np.zeros((n_ids, w), bool)
-    rows = np.zeros((n_ids, h), bool)
-    cols[vals, xs] = True
-    rows[vals, ys] = True
+    change = np.empty(flat.shape, bool)
+    change[0] = True
+    np.not_equal(flat[1:], flat[:-1], out=change[1:])
+    change[::w] = True  # runs never cross a row
+    starts = np.flatnonzero(change)
+    ends = np.empty_like(starts)
+    ends[:-1], ends[-1] = starts[1:], flat.size
+    vals = flat[starts]
+    keep = vals > 0
+    starts, ends, vals = starts[keep], ends[keep], vals[keep]
+    rows = starts // w
+    x0, x1 = starts - rows * w, ends - rows * w
+    counts = np.bincount(vals, weights=ends - starts, minlength=n_ids)[:n_ids].astype(np.int64)
     boxes = np.zeros((n_ids, 4), np.int64)
-    present = counts > 0
-    c, r = cols[present], rows[present]
-    boxes[present, 0] = c.argmax(1)
-    boxes[present, 2] = w - c[:, ::-1].argmax(1)
-    boxes[present, 1] = r.argmax(1)
-    boxes[present, 3] = h - r[:, ::-1].argmax(1)
+    if len(vals):
+        big = np.iinfo(np.int64).max
+        lo = np.full((2, n_ids), big, np.int64)
+        hi = np.full((2, n_ids), -1, np.int64)
+        np.minimum.at(lo[0], vals, x0)
+        np.minimum.at(lo[1], vals, rows)
+        np.maximum.at(hi[0], vals, x1)
+        np.maximum.at(hi[1], vals, rows + 1)
+        present = counts > 0
+        boxes[present] = np.stack([lo[0], lo[1], hi[0], hi[1]], 1)[present]
     return boxes, counts
 
 

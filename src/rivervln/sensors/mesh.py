@@ -62,6 +62,22 @@ class MeshBuilder:
             return np.zeros((0, VERTEX_FLOATS), np.float32), np.zeros(0, np.int32)
         return np.concatenate(self._f).astype(np.float32), np.concatenate(self._i)
 
+    def indexed_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Shared vertices (N, 10) float32 and ids (N,) int32, and triangles (M, 3) uint32.
+
+        Normals are dropped (set to zero): the fragment shader takes flat face normals from screen-space
+        derivatives, so faces can share vertices and the vertex stage runs ~3x fewer times.
+        """
+        floats, ids = self.arrays()
+        if len(floats) == 0:
+            return floats, ids, np.zeros((0, 3), np.uint32)
+        floats[:, 3:6] = 0.0
+        key = np.concatenate([floats, ids[:, None].view(np.float32)], 1)
+        unique, inverse = np.unique(key, axis=0, return_inverse=True)
+        verts = np.ascontiguousarray(unique[:, :VERTEX_FLOATS])
+        vid = np.ascontiguousarray(unique[:, VERTEX_FLOATS]).view(np.int32)
+        return verts, vid, inverse.reshape(-1, 3).astype(np.uint32)
+
     # --- primitives, placed by (x, y, yaw) with z the base height ---------------------------
     def box(self, pose, size, z0: float, color, material: float | None = None, top: bool = True,
             bottom: bool = False) -> None:

@@ -28,7 +28,7 @@ from rivervln.sensors.shaders import (
     WORLD_VERTEX,
 )
 from rivervln.sensors.terrain import Terrain
-from rivervln.sensors.tiles import TileSet, tile_order
+from rivervln.sensors.tiles import TileSet, in_view, tile_order
 from rivervln.world import World
 
 DEBIAN_PACKAGES = "libegl1 libgl1-mesa-dri libgl1"
@@ -109,11 +109,11 @@ class Renderer:
         far = MeshBuilder()
         self.terrain.build(far)  # hills and the water plane, drawn last so near surfaces hide them early
         far_floats, far_ids = far.arrays()
-        floats, ids = mb.arrays()
-        tris = floats.reshape(-1, 3, floats.shape[1])
-        order, keys = tile_order(tris[:, :, :2].mean(1))
-        tris, ids = tris[order], ids.reshape(-1, 3)[order]
-        self._tiles = TileSet(keys, tris[:, :, :2].min(1), tris[:, :, :2].max(1))
+        verts, ids, tris = mb.indexed_arrays()
+        txy = verts[:, :2][tris]
+        order, keys = tile_order(txy.mean(1))
+        tris, txy = tris[order], txy[order]
+        self._tiles = TileSet(keys, txy.min(1), txy.max(1))
         ground, ground_index = self.terrain.ground_mesh()
         gtri = ground_index.reshape(-1, 3)
         gxy = ground[:, :2][gtri]
@@ -123,8 +123,10 @@ class Renderer:
         self.triangle_count = len(tris) + len(gtri) + len(far_floats) // 3
         c = self.ctx
         fmt = ("3f 3f 3f 1f", "in_pos", "in_normal", "in_color", "in_material")
-        vbo, ibo = c.buffer(tris.astype(np.float32).tobytes()), c.buffer(ids.astype(np.int32).tobytes())
-        self._vao = c.vertex_array(self.world_prog, [(vbo, *fmt), (ibo, "1i", "in_id")])
+        vbo, ibo = c.buffer(verts.tobytes()), c.buffer(ids.astype(np.int32).tobytes())
+        oidx = c.buffer(tris.astype(np.uint32).tobytes())
+        self._vao = c.vertex_array(self.world_prog, [(vbo, *fmt), (ibo, "1i", "in_id")], index_buffer=oidx,
+                                   index_element_size=4)
         gvbo, gids = c.buffer(ground.tobytes()), c.buffer(np.zeros(len(ground), np.int32).tobytes())
         gidx = c.buffer(gtri.astype(np.uint32).tobytes())
         self._ground_vao = c.vertex_array(self.world_prog, [(gvbo, *fmt), (gids, "1i", "in_id")],
@@ -139,7 +141,9 @@ class Renderer:
                 q = aperture_quads(obj)
                 quads.append(q[[0, 1, 2, 0, 2, 3]])
                 quad_ids.append(np.full(6, index + 1, np.int32))
-        self._buffers = [vbo, ibo, gvbo, gids, gidx, fvbo, fids, self._indirect, self._ground_indirect]
+        self._aperture_circles = np.array([[q[:, 0].mean(), q[:, 1].mean(), np.ptp(q[:, :2], 0).max()]
+                                           for q in quads]).reshape(-1, 3)
+        self._buffers = [vbo, ibo, oidx, gvbo, gids, gidx, fvbo, fids, self._indirect, self._ground_indirect]
         if quads:
             avbo = c.buffer(np.concatenate(quads).astype(np.float32).tobytes())
             aibo = c.buffer(np.concatenate(quad_ids).tobytes())
@@ -189,6 +193,7 @@ class Renderer:
         cam = self.camera
         view = cam.view_matrix(pose_world)
         proj = cam.projection_matrix()
+        proj[1] *= -1.0  # render upside down so GL's bottom-up rows read back top-down, with no copy
         viewproj = proj @ view
         pos, _ = cam.camera_pose(pose_world)
         c = self.ctx
@@ -206,25 +211,38 @@ class Renderer:
         self.sky_prog["u_cam"].value = tuple(pos.tolist())
         self.sky_vao.render()
         c.depth_func = "<"
-        self.aperture_fbo.use()
-        self.aperture_fbo.clear(0.0, 0.0, 0.0, 0.0)
-        if self._aperture_vao is not None:
+        w, h = cam.width, cam.height
+        rgb = np.empty((h, w, 3), np.uint8)
+        ids = np.empty((h, w), np.int32)
+        self.fbo.read_into(rgb, components=3, attachment=0)
+        self.fbo.read_into(ids, components=1, attachment=1, dtype="i4")
+        if self._apertures_in_view(pos[:2], float(np.asarray(pose_world, float).reshape(3)[2])):
+            self.aperture_fbo.use()
+            self.aperture_fbo.clear(0.0, 0.0, 0.0, 0.0)
             self.aperture_fbo.depth_mask = False
             self.aperture_prog["u_viewproj"].write(viewproj.T.astype(np.float32).tobytes())
             self._aperture_vao.render()
             self.aperture_fbo.depth_mask = True
-        w, h = cam.width, cam.height
-        rgb = np.frombuffer(self.fbo.read(components=3, attachment=0), np.uint8).reshape(h, w, 3)[::-1]
-        ids = np.frombuffer(self.fbo.read(components=1, attachment=1, dtype="i4"), np.int32).reshape(h, w)[::-1]
-        aps = self.aperture_fbo.read(components=1, attachment=0, dtype="i4")
-        aps = np.frombuffer(aps, np.int32).reshape(h, w)[::-1]
+            aps = np.empty((h, w), np.int32)
+            self.aperture_fbo.read_into(aps, components=1, attachment=0, dtype="i4")
+        else:
+            aps = np.zeros((h, w), np.int32)
         pose = tuple(float(v) for v in np.asarray(pose_world, float).reshape(3))
         found = grounding_boxes(self.world, cam, pose, ids, aps) if boxes else []
-        return Frame(np.ascontiguousarray(rgb), np.ascontiguousarray(ids), np.ascontiguousarray(aps), found, pose)
+        return Frame(rgb, ids, aps, found, pose)
+
+    def _half_fov(self) -> float:
+        return float(np.radians(self.camera.hfov_deg) / 2 + 0.05)
+
+    def _apertures_in_view(self, cam_xy: np.ndarray, yaw: float) -> bool:
+        if self._aperture_vao is None:
+            return False
+        c = self._aperture_circles
+        return bool(in_view(c[:, :2], c[:, 2], cam_xy, yaw, self._half_fov()).any())
 
     def _draw_visible(self, cam_xy: np.ndarray, yaw: float) -> None:
         """One indirect multi-draw per buffer over the tiles inside the horizontal view wedge."""
-        half_fov = np.radians(self.camera.hfov_deg) / 2 + 0.05
+        half_fov = self._half_fov()
         for tiles, vao, buf in ((self._tiles, self._vao, self._indirect),
                                 (self._ground_tiles, self._ground_vao, self._ground_indirect)):
             cmd = tiles.commands(tiles.visible(cam_xy, yaw, half_fov), 3)
@@ -240,6 +258,12 @@ class Renderer:
         self._vao = self._ground_vao = self._far_vao = self._aperture_vao = self._jitter_tex = None
         self._buffers = []
         self.world = None
+
+    @property
+    def device(self) -> str:
+        """The OpenGL renderer string (e.g. "llvmpipe (LLVM 15.0.6, 256 bits)" on a CPU)."""
+        with self._current():
+            return str(self.ctx.info.get("GL_RENDERER", "unknown"))
 
     def _current(self):
         """Make this renderer's context current for a block (several renderers may share a process)."""

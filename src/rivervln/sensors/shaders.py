@@ -72,9 +72,8 @@ void main() {
         // water: a few travelling waves in the normal, Fresnel mix of body colour and reflected sky
         vec2 p = v_pos.xy;
         vec2 g = vec2(0.0);
-        g += 0.55 * vec2(0.8, 0.6) * cos(dot(p, vec2(0.8, 0.6)) * 1.3 + u_wave_phase);
-        g += 0.35 * vec2(-0.5, 0.85) * cos(dot(p, vec2(-0.5, 0.85)) * 2.1 + 1.7 * u_wave_phase);
-        g += 0.25 * vec2(0.95, -0.3) * cos(dot(p, vec2(0.95, -0.3)) * 3.7 + 2.3 * u_wave_phase);
+        g += 0.6 * vec2(0.8, 0.6) * cos(dot(p, vec2(0.8, 0.6)) * 1.3 + u_wave_phase);
+        g += 0.4 * vec2(-0.5, 0.85) * cos(dot(p, vec2(-0.5, 0.85)) * 2.7 + 1.7 * u_wave_phase);
         float fade = 1.0 / (1.0 + dist * 0.02);
         vec3 N = normalize(vec3(-g * u_wave_amp * fade, 1.0));
         vec3 R = reflect(-V, N);
@@ -88,7 +87,8 @@ void main() {
         glint *= glint; glint *= glint; glint *= glint;  // ^256
         col += u_sun_color * glint * 2.0;
     } else {
-        vec3 N = normalize(v_normal);
+        // objects carry no normals: flat face normals from screen-space derivatives; ground is smooth
+        vec3 N = dot(v_normal, v_normal) > 0.25 ? normalize(v_normal) : normalize(cross(dFdx(v_pos), dFdy(v_pos)));
         if (dot(N, V) < 0.0) N = -N;
         float diffuse = max(dot(N, u_sun_dir), 0.0);
         vec3 ambient = mix(vec3(0.32, 0.30, 0.26), u_sky_zenith * 0.9 + vec3(0.08), N.z * 0.5 + 0.5);
@@ -100,9 +100,10 @@ void main() {
             col = v_color + sky_dome(R) * 0.35;
         }
     }
-    float fog = 1.0 - exp(-dist * u_fog);
+    float k = dist * u_fog;
+    float fog = k / (1.0 + k);  // a cheap stand-in for 1 - exp(-k)
     if (v_material > 0.5 && v_material < 1.5) fog *= 0.5;
-    col = mix(col, u_sky_horizon, clamp(fog, 0.0, 1.0));
+    col = mix(col, u_sky_horizon, fog);
     f_color = vec4(tone(col), 1.0);
     f_id = v_id;
 }

@@ -23,6 +23,16 @@ def tile_order(centroids_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return order, key[order]
 
 
+def in_view(centres: np.ndarray, radii: np.ndarray, cam_xy: np.ndarray, yaw: float, half_fov: float) -> np.ndarray:
+    """Which circles (centres (N, 2), radii (N,), m) meet the camera's horizontal view wedge
+    (apex ``cam_xy``, axis ``yaw``, half-angle ``half_fov``, rad); conservative."""
+    d = centres - cam_xy
+    dist = np.hypot(d[:, 0], d[:, 1])
+    ang = np.abs((np.arctan2(d[:, 1], d[:, 0]) - yaw + math.pi) % (2 * math.pi) - math.pi)
+    widen = np.arcsin(np.clip(radii / np.maximum(dist, 1e-9), 0.0, 1.0))
+    return (dist <= radii + 1.0) | (ang <= half_fov + widen)
+
+
 class TileSet:
     """Contiguous primitive ranges per tile and each tile's bounding circle (world frame, m)."""
 
@@ -41,16 +51,15 @@ class TileSet:
 
     def visible(self, cam_xy: np.ndarray, yaw: float, half_fov: float) -> np.ndarray:
         """Boolean mask of the tiles whose bounding circle meets the horizontal view wedge."""
-        d = self.centre - cam_xy
-        dist = np.hypot(d[:, 0], d[:, 1])
-        ang = np.abs((np.arctan2(d[:, 1], d[:, 0]) - yaw + math.pi) % (2 * math.pi) - math.pi)
-        widen = np.arcsin(np.clip(self.radius / np.maximum(dist, 1e-9), 0.0, 1.0))
-        return (dist <= self.radius + 1.0) | (ang <= half_fov + widen)
+        return in_view(self.centre, self.radius, cam_xy, yaw, half_fov)
 
     def commands(self, mask: np.ndarray, per_primitive: int) -> np.ndarray:
-        """Indirect draw commands (uint32) for the visible tiles (GL's DrawArrays/DrawElements layout)."""
-        first = self.first[mask] * per_primitive
-        count = self.count[mask] * per_primitive
+        """Indirect draw commands (uint32) for the visible tiles, one per run of consecutive ones."""
+        # consecutive visible tiles are contiguous in the buffer: one command per run of them
+        edges = np.diff(np.concatenate([[False], mask, [False]]).astype(np.int8))
+        run_start, run_end = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        first = self.first[run_start] * per_primitive
+        count = (self.first[run_end - 1] + self.count[run_end - 1] - self.first[run_start]) * per_primitive
         n = len(first)
         # moderngl reads 5-integer commands with a 20-byte stride for both kinds of draw:
         # indexed (count, instanceCount, firstIndex, baseVertex, baseInstance),
