@@ -61,3 +61,20 @@ def test_statistics_match_the_configured_rates():
 def test_needs_ground_truth():
     with pytest.raises(ValueError):
         SimulatedDetector().detect(RGB, None)
+
+
+def test_id_boxes_match_a_brute_force_count():
+    from rivervln.sensors import id_boxes
+
+    rng = np.random.default_rng(0)
+    for _ in range(25):
+        ids = rng.integers(0, 6, size=(int(rng.integers(3, 40)), int(rng.integers(3, 50)))).astype(np.int32)
+        ids[rng.random(ids.shape) < 0.5] = 0
+        boxes, counts = id_boxes(ids, 8)
+        for k in range(1, 8):
+            ys, xs = np.nonzero(ids == k)
+            if len(xs) == 0:
+                assert counts[k] == 0 and not boxes[k].any()
+            else:
+                assert counts[k] == len(xs)
+                assert tuple(boxes[k]) == (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image, ImageDraw, ImageFont
 
 CATEGORY_COLORS = {
     "bridge": (255, 170, 40), "bridge_opening": (255, 235, 0), "light_gate": (0, 255, 140),
@@ -21,6 +21,7 @@ def draw_boxes(rgb: np.ndarray, boxes, min_pixels: int = 20) -> Image.Image:
     img = Image.fromarray(np.ascontiguousarray(rgb))
     draw = ImageDraw.Draw(img)
     scale = max(1, img.width // 512)
+    font = _font(10 * scale)
     for b in sorted(boxes, key=lambda b: b.category == "bridge_opening"):
         if getattr(b, "pixels", min_pixels) < min_pixels:
             continue
@@ -28,8 +29,16 @@ def draw_boxes(rgb: np.ndarray, boxes, min_pixels: int = 20) -> Image.Image:
         x0, y0, x1, y1 = b.box
         draw.rectangle((x0, y0, max(x0, x1 - 1), max(y0, y1 - 1)), outline=color, width=scale)
         text = label_of(b.category, b.attributes)
-        ty = y0 - 10 * scale if y0 >= 10 * scale else y0 + 1
-        tw = draw.textlength(text)
-        draw.rectangle((x0, ty, x0 + tw + 2, ty + 10), fill=(0, 0, 0))
-        draw.text((x0 + 1, ty - 1), text, fill=color)
+        th = 11 * scale
+        ty = y0 - th if y0 >= th else y0 + 1
+        tw = draw.textlength(text, font=font)
+        draw.rectangle((x0, ty, x0 + tw + 2, ty + th), fill=(0, 0, 0))
+        draw.text((x0 + 1, ty), text, fill=color, font=font)
     return img
+
+
+def _font(size: int):
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1 has one bitmap size only
+        return ImageFont.load_default()

@@ -84,8 +84,8 @@ void main() {
         col = mix(u_water_color, sky_dome(R), fres);
         float glint = max(dot(R, u_sun_dir), 0.0);
         glint *= glint; glint *= glint; glint *= glint; glint *= glint; glint *= glint;
-        glint *= glint; glint *= glint; glint *= glint;  // ^256
-        col += u_sun_color * glint * 2.0;
+        glint *= glint; glint *= glint; glint *= glint; glint *= glint;  // ^512
+        col += u_sun_color * glint * 0.4;
     } else {
         // objects carry no normals: flat face normals from screen-space derivatives; ground is smooth
         vec3 N = dot(v_normal, v_normal) > 0.25 ? normalize(v_normal) : normalize(cross(dFdx(v_pos), dFdy(v_pos)));
