@@ -121,3 +121,17 @@ def test_render_requires_a_world_and_close_is_final():
         r.render((0.0, 0.0, 0.0))
     r.close()
     r.close()
+
+
+def test_missing_egl_is_a_named_error_with_the_fix(monkeypatch):
+    import moderngl
+
+    from rivervln.errors import RendererUnavailable
+    from rivervln.sensors import create_context
+
+    def no_egl(*args, **kwargs):
+        raise Exception("libEGL.so: cannot open shared object file")
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", no_egl)
+    with pytest.raises(RendererUnavailable, match="libegl1 libgl1-mesa-dri libgl1"):
+        create_context()
