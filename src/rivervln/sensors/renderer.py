@@ -275,11 +275,11 @@ class Renderer:
         """Release every GPU object (and the context, if this renderer made it)."""
         if self.ctx is None:
             return
-        self.ctx.__enter__()
-        self._release_world()
-        for obj in (self.sky_vao, self.fbo, self.aperture_fbo, self.color_tex, self.id_tex, self.aperture_tex,
-                    self.depth, self.world_prog, self.sky_prog, self.aperture_prog):
-            obj.release()
+        with self.ctx:
+            self._release_world()
+            for obj in (self.sky_vao, self.fbo, self.aperture_fbo, self.color_tex, self.id_tex, self.aperture_tex,
+                        self.depth, self.world_prog, self.sky_prog, self.aperture_prog):
+                obj.release()
         if self._own_ctx:
             self.ctx.release()
         self.ctx = None
