@@ -53,7 +53,7 @@ class PathFollower:
 
     def arrived(self, state: VesselState) -> bool:
         """True once the vessel is holding at the end of the path and nearly at rest."""
-        return self.holding and state.speed < 0.15 and abs(state.r) < 0.1
+        return self.holding and state.speed < 0.1 and abs(state.r) < 0.1
 
     def _project(self, x: float, y: float) -> None:
         best, best_k, best_t = math.inf, self._seg, 0.0

@@ -1,0 +1,167 @@
+"""The expert: a geometric reference path for a route, driven by the 20 Hz controller on the vessel.
+
+Path: the route centerline with a smooth lateral offset d(s) (m, + left) that passes every bridge on
+the way through an opening's centre (the instructed one, else the widest near the middle), every
+gate on the way through its centre, and ends at the terminal's stop point. Offsets change along
+smoothstep ramps no steeper than ``MAX_SLOPE``, so the path's curvature stays far inside the vessel's
+limits; the path keeps ``MIN_CLEARANCE`` from banks and obstacles. Then the PathFollower drives it on
+the catamaran dynamics (≤ 2.0 m/s, ≤ 1.0 rad/s, radius ≥ 2.0 m) with a seeded river current, so the
+recorded motion has real inertia. A route whose expert collides, leaves the water or misses its stop
+raises :class:`RouteRejected`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rivervln.errors import RiverVLNError
+from rivervln.tasks.features import features_on, neutral_opening, openings_of
+from rivervln.tasks.route import Route, RouteGeometry
+from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, Trajectory, VesselState, simulate
+from rivervln.world import World
+from rivervln.world.footprints import footprint
+
+HOLD = 7.0  # m held at a feature's offset before and after its plane
+GATE_POST_PASS = 2.5  # m from a gate post's centre that a line may pass without going through the gate
+MAX_SLOPE = 0.5  # lateral metres per metre of travel (~27°)
+MIN_CLEARANCE = 1.3  # m from the path to banks and obstacles (half-beam 0.54 m + margin)
+EXPERT_SPEED = 2.0  # m/s
+MAX_CURRENT = 0.3  # m/s, the expert's current is drawn in [0, MAX_CURRENT]
+
+
+class RouteRejected(RiverVLNError):
+    """The expert cannot execute this route (no clear path, a collision, or a missed stop)."""
+
+
+@dataclass(frozen=True)
+class ExpertRun:
+    """The expert's reference path (N, 2), its 20 Hz trajectory, and the current it sailed in."""
+
+    path: np.ndarray
+    trajectory: Trajectory
+    current_speed: float
+
+
+def lateral_waypoints(world: World, route: Route) -> list[tuple[float, float]]:
+    """(s, d) the expert must pass: every bridge (through an opening) and gate reach (through a gate)
+    between start and stop, then the stop point."""
+    geo = RouteGeometry(world, route)
+    goal_d = {g.attributes.get("bridge_id", g.target_id): g.d for g in route.subgoals if g.kind != "turn"}
+    groups: dict[float, list] = {}  # the gates of one reach share their plane
+    for f in features_on(world, route.leaf):
+        if route.start_s + 3.0 < f.s < route.terminal.s - 1.0:
+            groups.setdefault(round(f.s, 3), []).append(f)
+    out, previous = [], 0.0
+    for plane_s, feats in sorted(groups.items()):
+        named = [f for f in feats if f.obj.id in goal_d]
+        if named:
+            d = goal_d[named[0].obj.id]
+        elif feats[0].kind == "bridge":  # any opening will do: the wide one nearest the current line
+            openings = [o for o in openings_of(world, feats[0].obj) if o.size[1] >= 6.0] or \
+                [neutral_opening(world, feats[0].obj)]
+            d = min((o.d for o in openings), key=lambda v: abs(v - previous))
+        else:  # gates the instruction does not name: keep the line if it clears every post
+            posts = [f.obj.d + p for f in feats for p in f.obj.geometry["posts"]]
+            if all(abs(previous - p) > GATE_POST_PASS for p in posts):
+                continue
+            d = min((f.obj.d for f in feats), key=lambda v: abs(v - previous))
+        out.append((plane_s, d))
+        previous = d
+    _, stop_d = geo.path.project(np.array([route.terminal.point]))
+    out.append((route.terminal.s, float(stop_d[0])))
+    return out
+
+
+def lateral_profile(start_s: float, waypoints: list[tuple[float, float]], step: float = 1.0):
+    """Along-route samples s (m) from ``start_s`` to the last waypoint and the offset d(s) through them."""
+    end = waypoints[-1][0]
+    s = np.arange(start_s, end + 1e-9, step)
+    if s[-1] < end:
+        s = np.append(s, end)
+    knots_s, knots_d = [start_s], [0.0]
+    planes = [start_s] + [w[0] for w in waypoints]
+    for i, (ws, wd) in enumerate(waypoints):
+        before = min(HOLD, (ws - planes[i]) / 3)  # features close together share the gap between them
+        if i == len(waypoints) - 1:
+            knots_s.append(ws - before)
+            knots_d.append(wd)
+        else:
+            after = min(HOLD, (planes[i + 2] - ws) / 3)
+            knots_s += [ws - before, ws + after]
+            knots_d += [wd, wd]
+    knots_s.append(end)
+    knots_d.append(waypoints[-1][1])
+    ks, kd = np.array(knots_s), np.array(knots_d)
+    if np.any(np.diff(ks) < 0):
+        raise RouteRejected("features too close together for the expert to line up with each")
+    slopes = np.abs(np.diff(kd)) / np.maximum(np.diff(ks), 1e-9)
+    if np.any(slopes > MAX_SLOPE):
+        raise RouteRejected(f"a lateral change of slope {slopes.max():.2f} exceeds {MAX_SLOPE}")
+    k = np.clip(np.searchsorted(ks, s, side="right") - 1, 0, len(ks) - 2)
+    t = np.clip((s - ks[k]) / np.maximum(ks[k + 1] - ks[k], 1e-9), 0.0, 1.0)
+    smooth = t * t * (3 - 2 * t)
+    return s, kd[k] + (kd[k + 1] - kd[k]) * smooth
+
+
+DODGE = ("buoy", "barrel", "rock", "dock", "moored_boat")
+DODGE_PASS = 3.0  # m kept between the path and the edge of a buoy, barrel, rock, dock or boat
+
+
+def _dodge_obstacles(world: World, route: Route, path, waypoints, s, d) -> list[tuple[float, float]]:
+    """Extra waypoints that steer the path round in-water obstacles it would pass too close to
+    (the terminal's own target excepted: the stop point already keeps off it)."""
+    extra = []
+    for o in world.objects:
+        if o.category not in DODGE or o.id == route.terminal.target_id:
+            continue
+        ring = np.asarray(footprint(o).exterior.coords)
+        so, do = path.project(ring)
+        if so.max() < s[0] + 5.0 or so.min() > s[-1] - 5.0:
+            continue
+        lo, hi = float(do.min()), float(do.max())
+        window = (s >= so.min() - 2.0) & (s <= so.max() + 2.0)
+        if not window.any():
+            continue
+        here = float(np.mean(d[window]))
+        if lo - DODGE_PASS < here < hi + DODGE_PASS:
+            target = hi + DODGE_PASS if here >= (lo + hi) / 2 else lo - DODGE_PASS
+            extra += [(float(so.min()) - 1.0, target), (float(so.max()) + 1.0, target)]
+    return sorted(waypoints[:-1] + extra) + waypoints[-1:]
+
+
+def expert_path(world: World, route: Route) -> np.ndarray:
+    """The reference path (N, 2), world frame, ~1 m spacing; raises RouteRejected if it is not clear."""
+    geo = RouteGeometry(world, route)
+    waypoints = lateral_waypoints(world, route)
+    s, d = lateral_profile(route.start_s, waypoints)
+    waypoints = _dodge_obstacles(world, route, geo.path, waypoints, s, d)
+    s, d = lateral_profile(route.start_s, waypoints)
+    pts = geo.path.point_at(s, d)
+    pts[-1] = route.terminal.point
+    clear = world.clearance(pts)
+    if clear.min() < MIN_CLEARANCE:
+        i = int(np.argmin(clear))
+        raise RouteRejected(f"the reference path passes {clear[i]:.2f} m from an obstacle or bank at s={s[i]:.0f} m")
+    return pts
+
+
+def drive_expert(world: World, route: Route, rng: np.random.Generator) -> ExpertRun:
+    """Drive the route's reference path with the 20 Hz controller; raise RouteRejected on any failure."""
+    path = expert_path(world, route)
+    current_speed = float(rng.uniform(0.0, MAX_CURRENT))
+    vessel = Catamaran(current=RiverCurrent(world, max_speed=current_speed))
+    follower = PathFollower(vessel, path, ControllerConfig(max_speed=EXPERT_SPEED))
+    geo = RouteGeometry(world, route)
+    start = geo.start_pose()
+    length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
+    traj = simulate(vessel, follower, VesselState.from_pose(start), 3.0 * length / 1.0 + 30.0, stop=follower.arrived)
+    if world.footprint_collides(traj.poses[::2]).any():
+        raise RouteRejected("the expert's hull touched a bank or an obstacle")
+    final = traj.final
+    if not geo.terminal_satisfied(final.x, final.y, final.speed):
+        off = math.dist((final.x, final.y), route.terminal.point)
+        raise RouteRejected(f"the expert missed the stop ({off:.1f} m from the stop point at {final.speed:.2f} m/s)")
+    return ExpertRun(path, traj, current_speed)

@@ -1,0 +1,113 @@
+"""The phase plan: the ordered semantic phases of an instruction (DESIGN.md §5 schema).
+
+``PhasePlan.to_dict()`` is exactly what ``rivervln decompose`` prints and what the dataset stores as
+ground truth; ``PhasePlan.from_dict`` validates a plan from anywhere (a file, an LLM) and raises
+:class:`PlanFormatError` naming what is wrong.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+from rivervln.errors import RiverVLNError
+from rivervln.world.categories import CATEGORIES, COLORS
+
+PHASES: tuple[str, ...] = ("search", "approach", "maneuver", "pass", "stop", "stop-before-target", "stop-near-target")
+TERMINAL_PHASES = frozenset({"stop", "stop-before-target", "stop-near-target"})
+SIDES = ("left", "middle", "right")
+DIRECTIONS = ("left", "right")
+RELATIONS = ("before", "after", "beside", "near")
+ATTRIBUTE_KEYS = ("color", "side", "direction", "ordinal", "count", "relation")
+
+
+class PlanFormatError(RiverVLNError, ValueError):
+    """A phase plan does not follow the schema (unknown phase, category, attribute or value)."""
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One phase: its name, the category it is about (None only for a bare stop or a free maneuver),
+    and the instruction's attributes for that target."""
+
+    phase: str
+    target: str | None
+    attributes: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"phase": self.phase, "target": self.target, "attributes": dict(self.attributes)}
+
+
+@dataclass(frozen=True)
+class PhasePlan:
+    instruction: str
+    phases: tuple[PlanStep, ...]
+
+    def to_dict(self) -> dict:
+        return {"instruction": self.instruction, "phases": [p.to_dict() for p in self.phases]}
+
+    def to_json(self, indent: int | None = None) -> str:
+        return json.dumps(self.to_dict(), indent=indent)
+
+    @property
+    def names(self) -> list[str]:
+        return [p.phase for p in self.phases]
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PhasePlan:
+        if not isinstance(data, dict) or "phases" not in data:
+            raise PlanFormatError("a phase plan is an object with 'instruction' and 'phases'")
+        unknown = sorted(set(data) - {"instruction", "phases"})
+        if unknown:
+            raise PlanFormatError(f"unknown key(s) {unknown} in a phase plan")
+        if not isinstance(data["phases"], list) or not data["phases"]:
+            raise PlanFormatError("'phases' must be a non-empty list")
+        steps = tuple(_step(i, s) for i, s in enumerate(data["phases"]))
+        plan = cls(str(data.get("instruction", "")), steps)
+        plan.validate()
+        return plan
+
+    def validate(self) -> None:
+        """Check the ordering rules: every phase but the last is non-terminal, the last is terminal."""
+        if not self.phases:
+            raise PlanFormatError("a plan needs at least one phase")
+        for i, step in enumerate(self.phases[:-1]):
+            if step.phase in TERMINAL_PHASES:
+                raise PlanFormatError(f"phase {i} ({step.phase}) is a stop but is not the last phase")
+        if self.phases[-1].phase not in TERMINAL_PHASES:
+            raise PlanFormatError(f"the last phase must be a stop phase, not {self.phases[-1].phase!r}")
+
+
+def _step(i: int, s) -> PlanStep:
+    if not isinstance(s, dict):
+        raise PlanFormatError(f"phase {i} must be an object")
+    unknown = sorted(set(s) - {"phase", "target", "attributes"})
+    if unknown:
+        raise PlanFormatError(f"phase {i}: unknown key(s) {unknown}")
+    phase, target, attrs = s.get("phase"), s.get("target"), s.get("attributes") or {}
+    if phase not in PHASES:
+        raise PlanFormatError(f"phase {i}: {phase!r} is not one of {list(PHASES)}")
+    if target is not None and target not in CATEGORIES:
+        raise PlanFormatError(f"phase {i}: target {target!r} is not one of the 16 categories")
+    if target is None and phase not in ("stop", "maneuver"):
+        raise PlanFormatError(f"phase {i}: a {phase} phase needs a target")
+    if not isinstance(attrs, dict):
+        raise PlanFormatError(f"phase {i}: attributes must be an object")
+    for key, value in attrs.items():
+        if key not in ATTRIBUTE_KEYS:
+            raise PlanFormatError(f"phase {i}: unknown attribute {key!r}; expected one of {list(ATTRIBUTE_KEYS)}")
+        allowed = {"color": COLORS, "side": SIDES, "direction": DIRECTIONS, "relation": RELATIONS}.get(key)
+        if allowed is not None and value not in allowed:
+            raise PlanFormatError(f"phase {i}: {key}={value!r} is not one of {list(allowed)}")
+        if key in ("ordinal", "count") and (not isinstance(value, int) or value < 1):
+            raise PlanFormatError(f"phase {i}: {key} must be a positive integer, got {value!r}")
+    return PlanStep(phase, target, dict(attrs))
+
+
+def steps_for_goal(goal_phase: str, target: str | None, attributes: dict) -> list[PlanStep]:
+    """The rule of the paper: a targeted sub-goal becomes search → approach → goal phase; a bare stop is
+    one ``stop`` phase (and a maneuver with no target is just the maneuver)."""
+    if target is None:
+        return [PlanStep(goal_phase, None, dict(attributes))]
+    return [PlanStep("search", target, dict(attributes)), PlanStep("approach", target, dict(attributes)),
+            PlanStep(goal_phase, target, dict(attributes))]

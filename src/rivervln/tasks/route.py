@@ -1,0 +1,158 @@
+"""Routes: an ordered list of sub-goals on a world plus a terminal condition.
+
+A route follows the channel from the trunk to one leaf branch; its **route path** is that centerline
+as one :class:`~rivervln.world.Branch`, so every sub-goal and the stop have an along-track position s
+(m) on it. The terminal conditions here are the ones the closed-loop evaluator reuses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import shapely
+
+from rivervln.world import Branch, World
+from rivervln.world.categories import IN_WATER_CATEGORIES
+from rivervln.world.footprints import footprint
+
+TASK_FAMILIES = ("long", "bridge", "left", "right", "l-turn", "r-turn")
+GOAL_KINDS = ("pass_opening", "pass_bridge", "pass_gate", "turn")
+TERMINAL_KINDS = ("stop", "stop-before-target", "stop-near-target")
+REST_SPEED = 0.15  # m/s, "at rest"
+STOP_BEFORE_RANGE = (3.0, 10.0)  # m short of the target's plane
+STOP_NEAR_RADIUS = 5.0  # m from the target (or the bank point nearest a bank landmark)
+STOP_AFTER_TOLERANCE = 12.0  # m around a bare stop's point along the route
+
+
+def route_path(world: World, leaf: int) -> Branch:
+    """The centerline from the trunk's start to the end of ``leaf``, with its widths, as one Branch."""
+    ids = world.lineage(leaf)
+    pts = [world.branch(ids[0]).points]
+    widths = [world.branch(ids[0]).widths]
+    for i in ids[1:]:
+        b = world.branch(i)
+        pts.append(b.points[1:])
+        widths.append(b.widths[1:])
+    return Branch(-1, None, None, np.concatenate(pts), np.concatenate(widths))
+
+
+def branch_offsets(world: World, leaf: int) -> dict[int, float]:
+    """Along-route s (m) at which each branch of the lineage starts."""
+    out, s = {}, 0.0
+    for i in world.lineage(leaf):
+        out[i] = s
+        s += world.branch(i).length
+    return out
+
+
+@dataclass(frozen=True)
+class SubGoal:
+    """One instruction-critical stage.
+
+    kind: pass_opening (target = a bridge_opening), pass_bridge (a bridge; any opening), pass_gate (a
+    light_gate), turn (at a fork; target = the direction sign, ``attributes["direction"]``).
+    s: along-route position (m) of its plane (bridge/gate) or of the fork's junction (turn).
+    d: lateral offset (m, + left) the expert passes at.
+    """
+
+    kind: str
+    target_id: int | None
+    s: float
+    d: float
+    attributes: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "target_id": self.target_id, "s": self.s, "d": self.d,
+                "attributes": dict(self.attributes)}
+
+
+@dataclass(frozen=True)
+class Terminal:
+    """The terminal condition. ``point`` is the stop point the expert aims at (world frame, m);
+    ``anchor`` is what "near" is measured to (the target, or the bank point nearest a bank landmark);
+    ``plane_s`` is the along-route position of the target's plane for stop-before-target."""
+
+    kind: str
+    target_id: int | None
+    point: tuple[float, float]
+    s: float
+    anchor: tuple[float, float] | None = None
+    plane_s: float | None = None
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "target_id": self.target_id, "point": list(self.point), "s": self.s,
+                "anchor": list(self.anchor) if self.anchor else None, "plane_s": self.plane_s}
+
+
+@dataclass(frozen=True)
+class Route:
+    """A task instance on a world: ``task`` family, the ``leaf`` branch it ends on, where it starts
+    (along-route ``start_s``), its sub-goals in order, and its terminal condition."""
+
+    task: str
+    leaf: int
+    start_s: float
+    subgoals: tuple[SubGoal, ...]
+    terminal: Terminal
+
+    def to_dict(self) -> dict:
+        return {"task": self.task, "leaf": self.leaf, "start_s": self.start_s,
+                "subgoals": [g.to_dict() for g in self.subgoals], "terminal": self.terminal.to_dict()}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Route:
+        t = data["terminal"]
+        terminal = Terminal(t["kind"], t["target_id"], tuple(t["point"]), float(t["s"]),
+                            tuple(t["anchor"]) if t.get("anchor") else None, t.get("plane_s"))
+        goals = tuple(SubGoal(g["kind"], g["target_id"], float(g["s"]), float(g["d"]), dict(g["attributes"]))
+                      for g in data["subgoals"])
+        return cls(data["task"], int(data["leaf"]), float(data["start_s"]), goals, terminal)
+
+
+class RouteGeometry:
+    """A route bound to its world: the route path and the terminal checks."""
+
+    def __init__(self, world: World, route: Route):
+        self.world = world
+        self.route = route
+
+    @cached_property
+    def path(self) -> Branch:
+        return route_path(self.world, self.route.leaf)
+
+    def start_pose(self) -> np.ndarray:
+        return self.path.pose_at(self.route.start_s)
+
+    def along(self, xy) -> float:
+        """Along-route s (m) of a world point."""
+        s, _ = self.path.project(np.asarray(xy, float).reshape(1, 2))
+        return float(s[0])
+
+    def in_terminal_zone(self, xy) -> bool:
+        """Whether a world point satisfies the route's terminal position condition (speed aside)."""
+        t = self.route.terminal
+        p = np.asarray(xy, float)
+        if t.kind == "stop-near-target":
+            return self.near_distance(p) <= STOP_NEAR_RADIUS
+        s = self.along(p)
+        if t.kind == "stop-before-target":
+            short = t.plane_s - s
+            return STOP_BEFORE_RANGE[0] <= short <= STOP_BEFORE_RANGE[1]
+        last = max([g.s for g in self.route.subgoals], default=self.route.start_s)
+        return s > last and abs(s - t.s) <= STOP_AFTER_TOLERANCE
+
+    def near_distance(self, xy) -> float:
+        """For stop-near-target: distance (m) to the bank point nearest a bank landmark, or to the
+        footprint of a target in the water."""
+        t = self.route.terminal
+        target = self.world.object(t.target_id)
+        if target.category in IN_WATER_CATEGORIES:
+            return float(shapely.distance(shapely.Point(*xy), footprint(target)))
+        return math.dist(xy, t.anchor)
+
+    def terminal_satisfied(self, x: float, y: float, speed: float) -> bool:
+        """The terminal condition: in the zone and at rest (speed below REST_SPEED)."""
+        return speed < REST_SPEED and self.in_terminal_zone((x, y))
