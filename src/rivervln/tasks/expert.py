@@ -26,7 +26,9 @@ from rivervln.world.footprints import footprint
 
 HOLD = 7.0  # m held at a feature's offset before and after its plane
 GATE_POST_PASS = 2.5  # m from a gate post's centre that a line may pass without going through the gate
-MAX_SLOPE = 0.5  # lateral metres per metre of travel (~27°)
+MAX_SLOPE = 0.6  # lateral metres per metre of travel (~31°)
+SMOOTHING = 9.0  # m, width of the moving average over the lateral offset
+WAYPOINT_TOLERANCE = 1.0  # m the smoothed path may miss an opening's or gate's centre by
 MIN_CLEARANCE = 1.3  # m from the path to banks and obstacles (half-beam 0.54 m + margin)
 EXPERT_SPEED = 2.0  # m/s
 MAX_CURRENT = 0.3  # m/s, the expert's current is drawn in [0, MAX_CURRENT]
@@ -76,34 +78,39 @@ def lateral_waypoints(world: World, route: Route) -> list[tuple[float, float]]:
 
 
 def lateral_profile(start_s: float, waypoints: list[tuple[float, float]], step: float = 1.0):
-    """Along-route samples s (m) from ``start_s`` to the last waypoint and the offset d(s) through them."""
+    """Along-route samples s (m) from ``start_s`` to the last waypoint and a smooth offset d(s) (m).
+
+    d is held at each waypoint's offset for up to HOLD m either side of it (less where waypoints
+    crowd), ramps linearly between holds, and is then smoothed over SMOOTHING m; raises
+    RouteRejected if it misses a waypoint by more than WAYPOINT_TOLERANCE or is steeper than MAX_SLOPE.
+    """
     end = waypoints[-1][0]
     s = np.arange(start_s, end + 1e-9, step)
     if s[-1] < end:
         s = np.append(s, end)
+    ws = np.array([w[0] for w in waypoints])
+    if np.any(np.diff(ws) < 0) or ws[0] <= start_s:
+        raise RouteRejected("waypoints out of order along the route")
+    planes = np.concatenate([[start_s], ws, [end]])
     knots_s, knots_d = [start_s], [0.0]
-    planes = [start_s] + [w[0] for w in waypoints]
-    for i, (ws, wd) in enumerate(waypoints):
-        before = min(HOLD, (ws - planes[i]) / 3)  # features close together share the gap between them
-        if i == len(waypoints) - 1:
-            knots_s.append(ws - before)
-            knots_d.append(wd)
-        else:
-            after = min(HOLD, (planes[i + 2] - ws) / 3)
-            knots_s += [ws - before, ws + after]
-            knots_d += [wd, wd]
-    knots_s.append(end)
-    knots_d.append(waypoints[-1][1])
-    ks, kd = np.array(knots_s), np.array(knots_d)
-    if np.any(np.diff(ks) < 0):
-        raise RouteRejected("features too close together for the expert to line up with each")
-    slopes = np.abs(np.diff(kd)) / np.maximum(np.diff(ks), 1e-9)
-    if np.any(slopes > MAX_SLOPE):
-        raise RouteRejected(f"a lateral change of slope {slopes.max():.2f} exceeds {MAX_SLOPE}")
-    k = np.clip(np.searchsorted(ks, s, side="right") - 1, 0, len(ks) - 2)
-    t = np.clip((s - ks[k]) / np.maximum(ks[k + 1] - ks[k], 1e-9), 0.0, 1.0)
-    smooth = t * t * (3 - 2 * t)
-    return s, kd[k] + (kd[k + 1] - kd[k]) * smooth
+    for i, (w_s, w_d) in enumerate(waypoints):
+        before = min(HOLD, (w_s - planes[i]) / 3)
+        after = min(HOLD, (planes[i + 2] - w_s) / 3)
+        knots_s += [w_s - before, w_s + after]
+        knots_d += [w_d, w_d]
+    order = np.argsort(knots_s, kind="stable")
+    d = np.interp(s, np.array(knots_s)[order], np.array(knots_d)[order])
+    k = int(SMOOTHING / step) | 1
+    padded = np.pad(d, k // 2, mode="edge")
+    d = np.convolve(padded, np.ones(k) / k, mode="valid")
+    d[-1] = waypoints[-1][1]
+    miss = np.abs(np.interp(ws, s, d) - np.array([w[1] for w in waypoints]))
+    if miss.max() > WAYPOINT_TOLERANCE:
+        raise RouteRejected(f"waypoints too close together: the path misses one by {miss.max():.1f} m")
+    slope = np.abs(np.diff(d)) / np.maximum(np.diff(s), 1e-9)
+    if slope.max() > MAX_SLOPE:
+        raise RouteRejected(f"a lateral change of slope {slope.max():.2f} exceeds {MAX_SLOPE}")
+    return s, d
 
 
 DODGE = ("buoy", "barrel", "rock", "dock", "moored_boat")

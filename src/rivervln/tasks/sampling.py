@@ -104,6 +104,9 @@ def _terminal(world: World, leaf: int, goals: list[SubGoal], rng: np.random.Gene
             if after + 10.0 + sidle > end:
                 continue
             s = float(rng.uniform(after + 10.0 + sidle, min(after + 30.0 + sidle, end)))
+            fork = fork_on(world, leaf)
+            if fork is not None and last.s < fork[0] < s + 10.0:
+                continue  # a bare stop past a fork the instruction does not mention would be ambiguous
             xy = path.point_at(s, 0.0)
             return Terminal("stop", None, (float(xy[0]), float(xy[1])), s)
         if kind == "stop-before-target":

@@ -1,0 +1,99 @@
+"""The phase oracle: the true phase of a route's plan at a pose, from geometry and the camera.
+
+search → approach when the stage's target is visible with enough pixels (or, if it stays hidden, once
+the vessel is close to the goal zone); approach → the goal phase on entering the goal zone (the
+pass zone around a bridge or gate plane, the fork, the stop zone); a pass is complete only after the
+vessel has travelled past the plane, a maneuver only after the fork's bend. Used for the dataset's
+labels and for the closed loop's P-Acc; it never looks at anything a policy could not be scored on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rivervln.sensors import GroundingBox
+from rivervln.tasks.plan import PhasePlan
+from rivervln.tasks.route import Route, RouteGeometry
+from rivervln.world import World
+
+VISIBLE_FRACTION = 150 / (512 * 288)  # of the image: 150 px at 512x288
+HIDDEN_FALLBACK = 10.0  # m before the goal zone at which an unseen target counts as found
+PASS_BEFORE = 3.0  # m before a plane (beyond half its thickness) where a pass begins
+PASS_AFTER = 6.0  # m past a plane (beyond half its thickness) after which a pass is complete
+MANEUVER_BEFORE = 8.0  # m before the fork's junction
+STOP_ZONE = 15.0  # m (along the route) before the stop point where a stop phase begins
+GOAL_PHASES = frozenset({"pass", "maneuver", "stop", "stop-before-target", "stop-near-target"})
+
+
+@dataclass(frozen=True)
+class StageZone:
+    """Where a stage's goal phase begins and ends along the route (m); ``target_id`` drives search."""
+
+    target_id: int | None
+    start_s: float
+    end_s: float | None  # None for the terminal stage
+
+
+def stage_zones(world: World, route: Route) -> list[StageZone]:
+    zones = []
+    for g in route.subgoals:
+        if g.kind == "turn":
+            child = world.branch(world.lineage(route.leaf)[1])
+            bend = child.blocks[0].s_end if child.blocks else 30.0
+            zones.append(StageZone(g.target_id, g.s - MANEUVER_BEFORE, g.s + bend))
+        else:
+            half = world.object(g.target_id).size[0] / 2  # deck thickness (bridge, opening) or post size
+            zones.append(StageZone(g.target_id, g.s - half - PASS_BEFORE, g.s + half + PASS_AFTER))
+    t = route.terminal
+    zones.append(StageZone(t.target_id, t.s - STOP_ZONE, None))
+    return zones
+
+
+class PhaseOracle:
+    """Tracks the true phase index of ``plan`` as the vessel moves along ``route``."""
+
+    def __init__(self, world: World, route: Route, plan: PhasePlan):
+        self.geo = RouteGeometry(world, route)
+        self.plan = plan
+        self.zones = stage_zones(world, route)
+        self.stage_of: list[int] = []
+        stage = 0
+        for step in plan.phases:
+            self.stage_of.append(stage)
+            if step.phase in GOAL_PHASES:
+                stage += 1
+        if stage != len(self.zones):
+            raise ValueError(f"the plan has {stage} stages but the route has {len(self.zones)}")
+        self.index = 0
+
+    def reset(self) -> None:
+        self.index = 0
+
+    @property
+    def phase(self) -> str:
+        return self.plan.phases[self.index].phase
+
+    @property
+    def target_id(self) -> int | None:
+        return self.zones[self.stage_of[self.index]].target_id
+
+    def update(self, xy, boxes: list[GroundingBox] | None = None, image_pixels: int = 512 * 288) -> int:
+        """Advance with a new pose (world x, y) and the frame's grounding boxes; returns the phase index."""
+        s = self.geo.along(xy)
+        pixels = {b.object_id: b.pixels for b in boxes or []}
+        while True:
+            phase = self.plan.phases[self.index].phase
+            zone = self.zones[self.stage_of[self.index]]
+            if phase == "search":
+                seen = pixels.get(zone.target_id, 0) >= VISIBLE_FRACTION * image_pixels
+                done = seen or s >= zone.start_s - HIDDEN_FALLBACK
+            elif phase == "approach":
+                done = s >= zone.start_s
+            elif phase in ("pass", "maneuver"):
+                done = s >= zone.end_s
+            else:
+                done = False  # a stop phase is terminal
+            if not done:
+                return self.index
+            self.index += 1
+
