@@ -16,7 +16,7 @@ from rivervln.tasks.plan import PhasePlan
 from rivervln.tasks.route import Route, RouteGeometry
 from rivervln.world import World
 
-VISIBLE_FRACTION = 150 / (512 * 288)  # of the image: 150 px at 512x288
+VISIBLE_FRACTION = 0.004  # of the image: 590 px at 512x288
 HIDDEN_FALLBACK = 10.0  # m before the goal zone at which an unseen target counts as found
 PASS_BEFORE = 3.0  # m before a plane (beyond half its thickness) where a pass begins
 PASS_AFTER = 6.0  # m past a plane (beyond half its thickness) after which a pass is complete
