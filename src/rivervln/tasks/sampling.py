@@ -10,6 +10,7 @@ from rivervln.world import World
 
 LEAD_IN = (45.0, 70.0)  # m of river before the first sub-goal, for search and approach
 AFTER_GOAL = 12.0  # m past a pass plane (or past a fork's bend) before the next stage may start
+TERMINAL_REACH = 45.0  # m past the last stage within which the terminal stage lies (plus room to sidle)
 
 
 def sample_route(world: World, task: str, rng: np.random.Generator) -> Route | None:
@@ -96,6 +97,7 @@ def _terminal(world: World, leaf: int, goals: list[SubGoal], rng: np.random.Gene
     end = path.length - 12.0
     if after + 15.0 > end:
         return None
+    reach = after + TERMINAL_REACH + abs(last.d) / 0.45  # the terminal stage stays within reach of the last goal
     options = ["stop", "stop-before-target", "stop-near-target"]
     rng.shuffle(options)
     sidle = abs(last.d) / 0.45  # metres of travel to move back to the centerline
@@ -110,7 +112,7 @@ def _terminal(world: World, leaf: int, goals: list[SubGoal], rng: np.random.Gene
             xy = path.point_at(s, 0.0)
             return Terminal("stop", None, (float(xy[0]), float(xy[1])), s)
         if kind == "stop-before-target":
-            ahead = [f for f in features_on(world, leaf) if after + 20.0 + sidle < f.s < end]
+            ahead = [f for f in features_on(world, leaf) if after + 20.0 + sidle < f.s < min(end, reach + 20.0)]
             if ahead:
                 f = ahead[0]
                 s = f.s - float(rng.uniform(5.0, 8.0))
@@ -118,7 +120,7 @@ def _terminal(world: World, leaf: int, goals: list[SubGoal], rng: np.random.Gene
                 return Terminal(kind, f.obj.id, (float(xy[0]), float(xy[1])), s, plane_s=f.s)
         if kind == "stop-near-target":
             marks = [m for m in landmarks_on(world, leaf)  # room to sidle over to its side of the channel
-                     if after + 10.0 + abs(m.d - last.d) / 0.45 < m.s < end]
+                     if after + 10.0 + abs(m.d - last.d) / 0.45 < m.s < min(end, reach + abs(m.d) / 0.45)]
             if marks:
                 m = marks[int(rng.integers(len(marks)))]
                 return Terminal(kind, m.obj.id, m.stop_xy, m.s, anchor=m.anchor)

@@ -1,0 +1,118 @@
+"""``rivervln dataset build``: plan the routes of a scale, build them in parallel, resumably.
+
+Splits: Train and Val draw worlds from the urban and rural families and use the training lexicon;
+Test-Unseen uses worlds of the held-out industrial family and the held-out instruction lexicon.
+Task families cycle through the six (Test-Unseen leans on the left/right bridge-opening tasks, as
+the paper's unseen closed-loop study does). Routes are independent pure functions of their spec, so
+the pool's order does not matter; finished routes are skipped on a re-run, and the manifest is
+written last.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+from multiprocessing import get_context
+from pathlib import Path
+
+from tqdm import tqdm
+
+from rivervln.data.episode import RouteSpec, build_route
+from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, SPLITS, write_json_atomic
+from rivervln.errors import ConfigError
+from rivervln.tasks import TASK_FAMILIES
+
+SCALES: dict[str, dict[str, int]] = {
+    "tiny": {"train": 3, "val": 1, "test-unseen": 1},
+    "small": {"train": 30, "val": 6, "test-unseen": 4},
+    "paper": {"train": 201, "val": 36, "test-unseen": 23},  # the paper's Table "Statistics"
+}
+SEEN_FAMILIES = ("urban", "rural")
+UNSEEN_FAMILIES = ("industrial",)
+UNSEEN_TASKS = ("left", "right", "left", "right", "bridge", "long", "l-turn", "r-turn")
+
+
+def plan_routes(scale: str, seed: int = 0) -> list[RouteSpec]:
+    if scale not in SCALES:
+        raise ConfigError(f"unknown dataset scale {scale!r}; choose one of {list(SCALES)}")
+    specs = []
+    for split in SPLITS:
+        unseen = split == "test-unseen"
+        tasks = UNSEEN_TASKS if unseen else TASK_FAMILIES
+        for i in range(SCALES[scale][split]):
+            specs.append(RouteSpec(seed, split, i, tasks[i % len(tasks)], UNSEEN_FAMILIES if unseen else SEEN_FAMILIES,
+                                   "test-unseen" if unseen else "train"))
+    return specs
+
+
+_WORKER_RENDERER = None
+
+
+def _work(spec_root: tuple[RouteSpec, str]) -> dict:
+    """Build one route in a worker process (one renderer per process, created on first use)."""
+    global _WORKER_RENDERER
+    from rivervln.sensors import CameraModel, Renderer
+
+    if _WORKER_RENDERER is None:
+        _WORKER_RENDERER = Renderer(CameraModel.network())
+    spec, root = spec_root
+    return build_route(spec, _WORKER_RENDERER, Path(root))
+
+
+def _run_local(jobs: list[tuple[RouteSpec, str]], workers: int) -> Iterable[dict]:
+    if workers <= 1:
+        for job in jobs:
+            yield _work(job)
+        return
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        yield from pool.map(_work, jobs, chunksize=1)
+
+
+def _run_ray(jobs: list[tuple[RouteSpec, str]], workers: int) -> Iterable[dict]:
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("--executor ray needs Ray: pip install 'rivervln[ray]'") from None
+    ray.init(num_cpus=max(1, workers), ignore_reinit_error=True, include_dashboard=False)
+    remote = ray.remote(_work)
+    pending = [remote.remote(job) for job in jobs]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(done[0])
+
+
+def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: int = 1, executor: str = "local",
+                  progress: bool = True, limit: int | None = None,
+                  on_route: Callable[[dict], None] | None = None) -> dict:
+    """Build (or resume) a dataset at ``out``; returns the manifest. ``limit`` stops after that many new
+    routes (for tests of resuming); ``on_route`` is called with each finished route's summary."""
+    root = Path(out)
+    root.mkdir(parents=True, exist_ok=True)
+    specs = plan_routes(scale, seed)
+    todo = [s for s in specs if not (root / "routes" / s.route_id / "episode.json").exists()]
+    if limit is not None:
+        todo = todo[:limit]
+    jobs = [(s, str(root)) for s in todo]
+    runner = {"local": _run_local, "ray": _run_ray}.get(executor)
+    if runner is None:
+        raise ConfigError(f"unknown executor {executor!r}; choose local or ray")
+    bar = tqdm(total=len(specs), initial=len(specs) - len(todo), unit="route", disable=not progress,
+               desc=f"building {scale}")
+    for summary in runner(jobs, workers):
+        bar.update(1)
+        if on_route is not None:
+            on_route(summary)
+    bar.close()
+    missing = [s.route_id for s in specs if not (root / "routes" / s.route_id / "episode.json").exists()]
+    if missing:
+        return {"complete": False, "missing": missing}
+    shutil.rmtree(root / ".partial", ignore_errors=True)
+    manifest = {
+        "format": FORMAT_NAME, "version": FORMAT_VERSION, "scale": scale, "seed": seed,
+        "splits": {split: [s.route_id for s in specs if s.split == split] for split in SPLITS},
+        "specs": [asdict(s) for s in specs], "complete": True,
+    }
+    write_json_atomic(root / "dataset.json", manifest)
+    return manifest

@@ -1,0 +1,150 @@
+"""Build one route episode: world, route, expert run, frames at ~1 m of travel, labels, images.
+
+Everything is a pure function of the :class:`RouteSpec` (dataset seed, split, index): the same spec
+always writes the same bytes.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from PIL import Image
+
+from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, JPEG_QUALITY, write_json_atomic
+from rivervln.geometry import increments_from_poses
+from rivervln.sensors import Renderer
+from rivervln.tasks import RouteRejected, drive_expert, sample_route
+from rivervln.tasks.instructions import make_instructions
+from rivervln.tasks.oracle import PhaseOracle
+from rivervln.world import World, sample_world, save_world
+
+SAMPLE_SPACING = 1.0  # m of travel between frames
+INSTRUCTIONS_PER_ROUTE = 4
+ATTEMPTS_PER_WORLD = 6
+WORLDS_PER_ROUTE = 8
+SPLIT_CODES = {"train": 0, "val": 1, "test-unseen": 2}
+
+
+@dataclass(frozen=True)
+class RouteSpec:
+    """What one route of a dataset is: its id, split, task family, allowed world families, lexicon."""
+
+    seed: int
+    split: str
+    index: int
+    task: str
+    families: tuple[str, ...]
+    lexicon: str
+
+    @property
+    def route_id(self) -> str:
+        return f"{self.split}_{self.index:04d}"
+
+
+def sample_episode(spec: RouteSpec):
+    """(world, route, expert run) for a spec: the first world/attempt whose expert succeeds."""
+    code = SPLIT_CODES[spec.split]
+    for w in range(WORLDS_PER_ROUTE):
+        world_seed = int(np.random.default_rng([spec.seed, code, spec.index, w]).integers(1, 2**31 - 1))
+        family = spec.families[int(np.random.default_rng([world_seed, 1]).integers(len(spec.families)))]
+        world = sample_world(world_seed, family=family)
+        for attempt in range(ATTEMPTS_PER_WORLD):
+            rng = np.random.default_rng([spec.seed, code, spec.index, w, attempt])
+            route = sample_route(world, spec.task, rng)
+            if route is None:
+                continue
+            try:
+                return world, route, drive_expert(world, route, rng)
+            except RouteRejected:
+                continue
+    raise RouteRejected(f"no {spec.task} route found for {spec.route_id} in {WORLDS_PER_ROUTE} worlds")
+
+
+def frame_indices(positions: np.ndarray, spacing: float = SAMPLE_SPACING) -> np.ndarray:
+    """Indices of the trajectory states nearest each ``spacing`` m of travel (the last state included)."""
+    travel = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(positions, axis=0).T))])
+    marks = np.arange(0.0, travel[-1] + 1e-9, spacing)
+    idx = np.unique(np.clip(np.searchsorted(travel, marks), 0, len(travel) - 1))
+    if idx[-1] != len(travel) - 1:
+        idx = np.append(idx, len(travel) - 1)
+    return idx
+
+
+def build_route(spec: RouteSpec, renderer: Renderer, root: Path) -> dict:
+    """Build ``spec`` under ``root/.partial`` and move it into ``root/routes`` when complete."""
+    final = root / "routes" / spec.route_id
+    if final.exists():
+        return json.loads((final / "episode.json").read_text())["summary"]
+    world, route, run = sample_episode(spec)
+    world_file = root / "worlds" / f"world_{world.seed}.json"
+    if not world_file.exists():
+        save_world(world, world_file)
+    plans = make_instructions(world, route, INSTRUCTIONS_PER_ROUTE, np.random.default_rng([spec.seed, spec.index, 7]),
+                              lexicon=spec.lexicon)
+    work = root / ".partial" / spec.route_id
+    if work.exists():
+        shutil.rmtree(work)
+    (work / "images").mkdir(parents=True)
+    renderer.load_world(world)
+    renderer.randomize(int(np.random.default_rng([spec.seed, spec.index, 9]).integers(2**31 - 1)))
+    table, n_boxes = _frames(world, route, run, plans[0], renderer, work / "images")
+    pq.write_table(table, work / "frames.parquet", compression="zstd")
+    states = run.trajectory.states
+    summary = {
+        "route_id": spec.route_id, "split": spec.split, "task": spec.task, "world_seed": world.seed,
+        "family": world.family, "frames": table.num_rows, "instructions": len(plans),
+        "length_m": float(run.trajectory.distance_travelled()), "phases": len(plans[0].phases),
+        "phase_names": plans[0].names, "boxes": n_boxes, "duration_s": float(states[-1, 8]),
+    }
+    episode = {
+        "format": EPISODE_FORMAT, "version": FORMAT_VERSION, "spec": asdict(spec),
+        "world": f"worlds/world_{world.seed}.json", "route": route.to_dict(),
+        "instructions": [p.to_dict() for p in plans], "expert": {
+            "current_speed": run.current_speed, "reference_path": np.round(run.path, 4).tolist(),
+            "trajectory_20hz": np.round(states[:, :6], 5).tolist()},
+        "summary": summary,
+    }
+    write_json_atomic(work / "episode.json", episode)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    work.rename(final)
+    return summary
+
+
+def _frames(world: World, route, run, plan, renderer: Renderer, image_dir: Path) -> tuple[pa.Table, int]:
+    states = run.trajectory.states
+    idx = frame_indices(states[:, :2])
+    picked = states[idx]
+    poses = picked[:, :3]
+    inc = np.concatenate([np.zeros((1, 3)), increments_from_poses(poses)])
+    travel = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
+    oracle = PhaseOracle(world, route, plan)
+    area = renderer.camera.width * renderer.camera.height
+    cols: dict[str, list] = {name: [] for name in FRAME_COLUMNS}
+    n_boxes = 0
+    for k, state in enumerate(picked):
+        frame = renderer.render(state[:3])
+        phase_index = oracle.update(state[:2], frame.boxes, area)
+        target = oracle.target_id
+        boxes = [b.to_dict() | ({"active": True} if b.object_id == target else {}) for b in frame.boxes]
+        n_boxes += len(boxes)
+        name = f"{k:05d}.jpg"
+        buf = io.BytesIO()
+        Image.fromarray(frame.rgb).save(buf, format="JPEG", quality=JPEG_QUALITY)
+        (image_dir / name).write_bytes(buf.getvalue())
+        row = {"frame": k, "t": float(state[8] - states[0, 8]), "travel": float(travel[k]),
+               "x": float(state[0]), "y": float(state[1]), "yaw": float(state[2]), "u": float(state[3]),
+               "v": float(state[4]), "r": float(state[5]), "dx": float(inc[k, 0]), "dy": float(inc[k, 1]),
+               "dyaw": float(inc[k, 2]), "phase_index": phase_index, "phase": plan.phases[phase_index].phase,
+               "target_id": -1 if target is None else int(target), "boxes": json.dumps(boxes, sort_keys=True),
+               "image": name}
+        for key, value in row.items():
+            cols[key].append(value)
+    schema = pa.schema([(name, getattr(pa, kind)()) for name, (kind, _) in FRAME_COLUMNS.items()])
+    return pa.table(cols, schema=schema), n_boxes

@@ -1,0 +1,68 @@
+"""The RiverVLN dataset format, version 1 (documented in docs/dataset.md).
+
+    DIR/dataset.json                       manifest: format, version, scale, seed, splits -> route ids
+    DIR/worlds/world_<seed>.json           the worlds (rivervln.world format v1)
+    DIR/routes/<route_id>/episode.json     route, world reference, instructions + phase plans, expert info
+    DIR/routes/<route_id>/frames.parquet   one row per frame (~1 m of travel), see FRAME_COLUMNS
+    DIR/routes/<route_id>/images/<frame:05d>.jpg   RGB 512x288, JPEG quality 92
+
+A route directory appears only when complete (built under DIR/.partial/, then renamed).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from rivervln.errors import RiverVLNError
+
+FORMAT_NAME = "rivervln.dataset"
+EPISODE_FORMAT = "rivervln.episode"
+FORMAT_VERSION = 1
+JPEG_QUALITY = 92
+IMAGE_SIZE = (512, 288)
+SPLITS = ("train", "val", "test-unseen")
+
+# column -> (pyarrow type name, description)
+FRAME_COLUMNS: dict[str, tuple[str, str]] = {
+    "frame": ("int32", "frame index within the route, from 0"),
+    "t": ("float64", "time since the route's start (s)"),
+    "travel": ("float64", "distance travelled since the start (m)"),
+    "x": ("float64", "world x (m)"), "y": ("float64", "world y (m)"), "yaw": ("float64", "world yaw (rad)"),
+    "u": ("float64", "surge speed (m/s)"), "v": ("float64", "sway speed (m/s)"), "r": ("float64", "yaw rate (rad/s)"),
+    "dx": ("float64", "body-frame increment since the previous frame, x (m)"),
+    "dy": ("float64", "... y (m)"), "dyaw": ("float64", "... yaw (rad)"),
+    "phase_index": ("int32", "index of the true phase in the route's plans"),
+    "phase": ("string", "name of the true phase"),
+    "target_id": ("int32", "object id of the active target, -1 if none"),
+    "boxes": ("string", "JSON list of grounding boxes, the active target flagged with \"active\": true"),
+    "image": ("string", "image file name under images/"),
+}
+
+
+class DatasetFormatError(RiverVLNError, ValueError):
+    """A dataset directory or one of its files is missing, corrupt, or of another format version."""
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=1, sort_keys=True)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_json(path: Path, what: str) -> dict:
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DatasetFormatError(f"{path}: missing {what}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DatasetFormatError(f"{path}: corrupt {what} ({exc})") from None

@@ -1,0 +1,137 @@
+"""Open a built dataset, validate it, and read its routes, frames and images."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+from PIL import Image
+
+from rivervln.data.format import (
+    EPISODE_FORMAT,
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    FRAME_COLUMNS,
+    SPLITS,
+    DatasetFormatError,
+    read_json,
+)
+from rivervln.geometry import increments_from_poses
+from rivervln.tasks import PhasePlan, Route
+from rivervln.world import World, load_world
+
+HORIZON = 6  # future increments per sample (the policy's output)
+
+
+def future_increments(poses: np.ndarray, i: int, k: int = HORIZON) -> np.ndarray:
+    """The ``k`` body-frame SE(2) increments from frame ``i`` to the next ``k`` frames (~1 m each).
+
+    Past the route's last frame the vessel is at rest: the increments are zero.
+    """
+    poses = np.asarray(poses, float)
+    idx = np.minimum(np.arange(i, i + k + 1), len(poses) - 1)
+    return increments_from_poses(poses[idx])
+
+
+@dataclass(frozen=True)
+class Episode:
+    root: Path
+    route_id: str
+
+    @property
+    def dir(self) -> Path:
+        return self.root / "routes" / self.route_id
+
+    @cached_property
+    def meta(self) -> dict:
+        data = read_json(self.dir / "episode.json", "episode file")
+        if data.get("format") != EPISODE_FORMAT or data.get("version") != FORMAT_VERSION:
+            raise DatasetFormatError(f"{self.dir / 'episode.json'}: not a {EPISODE_FORMAT} v{FORMAT_VERSION} file")
+        return data
+
+    @cached_property
+    def world(self) -> World:
+        return load_world(self.root / self.meta["world"])
+
+    @cached_property
+    def route(self) -> Route:
+        return Route.from_dict(self.meta["route"])
+
+    @cached_property
+    def plans(self) -> list[PhasePlan]:
+        return [PhasePlan.from_dict(p) for p in self.meta["instructions"]]
+
+    @cached_property
+    def frames(self) -> dict[str, np.ndarray]:
+        path = self.dir / "frames.parquet"
+        try:
+            table = pq.read_table(path)
+        except FileNotFoundError:
+            raise DatasetFormatError(f"{path}: missing frames table") from None
+        except Exception as exc:  # pyarrow raises several kinds for a corrupt file
+            raise DatasetFormatError(f"{path}: corrupt frames table ({exc})") from None
+        missing = sorted(set(FRAME_COLUMNS) - set(table.column_names))
+        if missing:
+            raise DatasetFormatError(f"{path}: missing column(s) {missing}")
+        return {name: table.column(name).to_numpy(zero_copy_only=False) for name in FRAME_COLUMNS}
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.frames["frame"])
+
+    @cached_property
+    def poses(self) -> np.ndarray:
+        f = self.frames
+        return np.stack([f["x"], f["y"], f["yaw"]], -1)
+
+    def boxes(self, k: int) -> list[dict]:
+        return json.loads(self.frames["boxes"][k])
+
+    def image(self, k: int) -> np.ndarray:
+        path = self.dir / "images" / str(self.frames["image"][k])
+        try:
+            with Image.open(path) as im:
+                return np.asarray(im.convert("RGB"))
+        except FileNotFoundError:
+            raise DatasetFormatError(f"{path}: missing image") from None
+        except OSError as exc:
+            raise DatasetFormatError(f"{path}: corrupt image ({exc})") from None
+
+    def targets(self, k: int) -> np.ndarray:
+        return future_increments(self.poses, k)
+
+
+class RiverVLNDataset:
+    """A built dataset directory. Opening validates the manifest and that every listed route exists."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        self.manifest = read_json(self.root / "dataset.json", "dataset manifest (is the build complete?)")
+        if self.manifest.get("format") != FORMAT_NAME:
+            raise DatasetFormatError(f"{self.root}: not a RiverVLN dataset (format {self.manifest.get('format')!r})")
+        if self.manifest.get("version") != FORMAT_VERSION:
+            raise DatasetFormatError(f"{self.root}: dataset format version {self.manifest.get('version')!r}; this "
+                                     f"rivervln reads version {FORMAT_VERSION}. Rebuild with `rivervln dataset build`.")
+        for split in SPLITS:
+            for rid in self.manifest["splits"].get(split, []):
+                if not (self.root / "routes" / rid / "episode.json").exists():
+                    raise DatasetFormatError(f"{self.root}: route {rid} of split {split} is missing")
+
+    def route_ids(self, split: str | None = None) -> list[str]:
+        if split is None:
+            return [r for s in SPLITS for r in self.manifest["splits"][s]]
+        if split not in SPLITS:
+            raise DatasetFormatError(f"unknown split {split!r}; splits are {list(SPLITS)}")
+        return list(self.manifest["splits"][split])
+
+    def episode(self, route_id: str) -> Episode:
+        if route_id not in self.route_ids():
+            raise KeyError(f"no route {route_id!r} in {self.root}")
+        return Episode(self.root, route_id)
+
+    def episodes(self, split: str | None = None) -> list[Episode]:
+        return [Episode(self.root, r) for r in self.route_ids(split)]
