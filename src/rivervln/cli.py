@@ -139,6 +139,62 @@ def render(world_file: Path, pose_text: str | None, out: Path, boxes: bool, size
                f"{len(frame.boxes)} visible objects -> {out}")
 
 
+@main.group()
+def dataset() -> None:
+    """Build, summarise and look at RiverVLN datasets."""
+
+
+@dataset.command("build")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Dataset directory (created, or resumed if a build was interrupted).")
+@click.option("--scale", type=click.Choice(["tiny", "small", "paper"]), default="tiny", show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Parallel processes.")
+@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
+@_friendly
+def dataset_build(out: Path, scale: str, seed: int, workers: int, executor: str) -> None:
+    """Build (or resume) a dataset; the result is byte-identical for the same seed."""
+    import time
+
+    from rivervln.data import build_dataset
+
+    start = time.perf_counter()
+    manifest = build_dataset(out, scale, seed, workers, executor)
+    n = sum(len(v) for v in manifest["splits"].values())
+    click.echo(f"dataset {scale} (seed {seed}): {n} routes in {time.perf_counter() - start:.0f} s -> {out}")
+
+
+@dataset.command("stats")
+@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--no-paper", is_flag=True, help="Leave out the paper's figures.")
+@_friendly
+def dataset_stats_cmd(root: Path, no_paper: bool) -> None:
+    """Print the paper's statistics table for a dataset, as Markdown."""
+    from rivervln.data import RiverVLNDataset
+    from rivervln.data.stats import dataset_stats, stats_markdown
+
+    click.echo(stats_markdown(dataset_stats(RiverVLNDataset(root)), with_paper=not no_paper))
+
+
+@dataset.command("show")
+@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.argument("route_id")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True)
+@_friendly
+def dataset_show(root: Path, route_id: str, out: Path) -> None:
+    """Draw a route: the map with the trajectory coloured by phase, and a strip of frames."""
+    from rivervln.data import RiverVLNDataset
+    from rivervln.data.show import save_route_figure
+
+    ds = RiverVLNDataset(root)
+    try:
+        ep = ds.episode(route_id)
+    except KeyError:
+        raise click.BadParameter(f"no route {route_id!r}; routes are e.g. {ds.route_ids()[:4]}") from None
+    save_route_figure(ep, out)
+    click.echo(f"route {route_id} -> {out}")
+
+
 @main.command("bench")
 @click.argument("names", nargs=-1)
 @click.option("--list", "list_only", is_flag=True, help="List the benchmarks and exit.")

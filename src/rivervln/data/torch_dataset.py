@@ -1,0 +1,74 @@
+"""A torch ``Dataset`` of the paper's samples X_t = (O_t, M_t, I, z_t, G_t) with H = 20, and the targets.
+
+One sample per (frame, instruction): the 4 instructions of a route share its frames. History is
+oldest first with the current frame last; missing history (the route's first frames) is zero with
+its mask False. ``load_images=False`` skips the JPEGs and gives the frames' global indices instead,
+for training on cached backbone features.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from rivervln.data.loader import RiverVLNDataset
+from rivervln.tasks.plan import PHASES
+
+HISTORY = 20
+
+
+class RiverVLNSamples(Dataset):
+    def __init__(self, root: str | Path, split: str, history: int = HISTORY, load_images: bool = True):
+        self.ds = RiverVLNDataset(root)
+        self.episodes = self.ds.episodes(split)
+        self.history = int(history)
+        self.load_images = load_images
+        self.index: list[tuple[int, int, int]] = []
+        self.frame_base: list[int] = []
+        base = 0
+        for e, ep in enumerate(self.episodes):
+            self.frame_base.append(base)
+            base += ep.n_frames
+            for k in range(ep.n_frames):
+                for j in range(len(ep.plans)):
+                    self.index.append((e, k, j))
+        self.n_frames = base
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict:
+        e, k, j = self.index[i]
+        ep = self.episodes[e]
+        f = ep.frames
+        h = self.history
+        ks = np.arange(k - h + 1, k + 1)
+        mask = ks >= 0
+        ks = np.where(mask, ks, 0)
+        motion = np.stack([f["dx"][ks], f["dy"][ks], f["dyaw"][ks]], -1).astype(np.float32)
+        motion[~mask] = 0.0
+        target_box, visible = np.zeros(4, np.float32), 0.0
+        for b in ep.boxes(k):
+            if b.get("active"):
+                target_box, visible = np.asarray(b["box_norm"], np.float32), 1.0
+        plan = ep.plans[j]
+        phase_index = int(f["phase_index"][k])
+        sample = {
+            "motion": torch.from_numpy(motion),
+            "mask": torch.from_numpy(mask),
+            "instruction": plan.instruction,
+            "phase": torch.tensor(PHASES.index(plan.phases[phase_index].phase)),
+            "phase_index": torch.tensor(phase_index),
+            "grounding": torch.from_numpy(np.append(target_box, visible).astype(np.float32)),
+            "targets": torch.from_numpy(ep.targets(k).astype(np.float32)),
+            "frame_ids": torch.from_numpy(np.where(mask, self.frame_base[e] + ks, -1)),
+        }
+        if self.load_images:
+            imgs = np.zeros((h, 288, 512, 3), np.uint8)
+            for slot in np.nonzero(mask)[0]:
+                imgs[slot] = ep.image(int(ks[slot]))
+            sample["images"] = torch.from_numpy(imgs).permute(0, 3, 1, 2)
+        return sample
