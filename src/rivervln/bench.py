@@ -140,11 +140,31 @@ def render(frames: int = 240) -> Iterator[str]:
                    f"+ boxes, {renderer.triangle_count} triangles, {gl}{goal}; {os.cpu_count()} cores)")
 
 
+def dataset_build(scale: str = "small", workers: int = 2) -> Iterator[str]:
+    """Build a dataset in a temporary directory and report its throughput, extrapolated to the paper scale."""
+    import tempfile
+
+    from rivervln.data import SCALES, RiverVLNDataset, build_dataset
+    from rivervln.data.stats import dataset_stats
+
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        build_dataset(tmp, scale, seed=0, workers=workers, progress=False)
+        wall = time.perf_counter() - start
+        rows = dataset_stats(RiverVLNDataset(tmp))["rows"]["total"]
+    routes = sum(SCALES[scale].values())
+    paper = sum(SCALES["paper"].values())
+    yield (f"dataset_build_{scale}: {rows['samples'] / wall:.0f} samples/s, {rows['rgb'] / wall:.1f} frames/s "
+           f"({routes} routes, {rows['rgb']} frames in {wall:.0f} s, {workers} workers, {os.cpu_count()} cores)")
+    yield f"dataset_build_paper_extrapolated: {wall * paper / routes / 60:.1f} min (goal <= 15 min; > 40 is not done)"
+
+
 BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
     "world_generation": world_generation,
     "dynamics_control_rtf": dynamics_control_rtf,
     "vessel_steady_states": vessel_steady_states,
     "render": render,
+    "dataset_build": dataset_build,
 }
 
 

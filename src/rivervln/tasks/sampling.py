@@ -8,9 +8,9 @@ from rivervln.tasks.features import Feature, features_on, fork_on, landmarks_on,
 from rivervln.tasks.route import TASK_FAMILIES, Route, SubGoal, Terminal, route_path
 from rivervln.world import World
 
-LEAD_IN = (45.0, 70.0)  # m of river before the first sub-goal, for search and approach
+LEAD_IN = (40.0, 60.0)  # m of river before the first sub-goal, for search and approach
 AFTER_GOAL = 12.0  # m past a pass plane (or past a fork's bend) before the next stage may start
-TERMINAL_REACH = 45.0  # m past the last stage within which the terminal stage lies (plus room to sidle)
+TERMINAL_REACH = 35.0  # m past the last stage within which the terminal stage lies (plus room to sidle)
 
 
 def sample_route(world: World, task: str, rng: np.random.Generator) -> Route | None:

@@ -1,0 +1,18 @@
+from click.testing import CliRunner
+
+from rivervln.cli import main
+
+
+def test_dataset_stats_and_show(tiny, tmp_path):
+    runner = CliRunner()
+    res = runner.invoke(main, ["dataset", "stats", str(tiny)])
+    assert res.exit_code == 0, res.output
+    assert "| Total | 5 |" in res.output and "Grounding boxes" in res.output
+    out = tmp_path / "route.png"
+    res = runner.invoke(main, ["dataset", "show", str(tiny), "train_0001", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert out.read_bytes()[:4] == b"\x89PNG" and out.stat().st_size > 50_000
+    res = runner.invoke(main, ["dataset", "show", str(tiny), "nope_0000", "--out", str(out)])
+    assert res.exit_code != 0 and "no route" in res.output
+    res = runner.invoke(main, ["dataset", "stats", str(tmp_path)])
+    assert res.exit_code == 1 and "DatasetFormatError" in res.output
