@@ -92,3 +92,22 @@ def test_loader_names_what_is_wrong(tiny, tmp_path):
         RiverVLNDataset(broken)
     with pytest.raises(DatasetFormatError, match="manifest"):
         RiverVLNDataset(tmp_path / "nowhere")
+
+
+def test_bad_scale_and_missing_ray(tmp_path, monkeypatch):
+    import builtins
+
+    from rivervln.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="scale"):
+        plan_routes("huge")
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray":
+            raise ImportError("No module named 'ray'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    with pytest.raises(ConfigError, match="rivervln\\[ray\\]"):
+        build_dataset(tmp_path / "r", "tiny", executor="ray", progress=False)
