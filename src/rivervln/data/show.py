@@ -48,7 +48,7 @@ def save_route_figure(ep: Episode, path: str | os.PathLike, strip: int = 5) -> P
     ax.set_xlim(min(x.min(), ref[:, 0].min()) - pad, max(x.max(), ref[:, 0].max()) + pad)
     ax.set_ylim(min(y.min(), ref[:, 1].min()) - pad, max(y.max(), ref[:, 1].max()) + pad)
     ax.set_title(f"{ep.route_id} ({ep.meta['spec']['task']}): {ep.plans[0].instruction}", fontsize=10, wrap=True)
-    legend = fig.add_axes([0.77, 0.55, 0.2, 0.4])
+    legend = fig.add_axes([0.80, 0.56, 0.18, 0.2])
     legend.axis("off")
     used = [p for p in PHASES if p in set(map(str, phases))]
     for i, p in enumerate(used):
@@ -57,7 +57,7 @@ def save_route_figure(ep: Episode, path: str | os.PathLike, strip: int = 5) -> P
     legend.set_xlim(0, 1)
     legend.set_ylim(0, 1.05)
     plans = "\n".join(f"{i + 1}. {p.instruction}" for i, p in enumerate(ep.plans))
-    fig.text(0.77, 0.50, "instructions:\n" + plans, fontsize=7, va="top", wrap=True)
+    fig.text(0.80, 0.53, "instructions:\n" + plans, fontsize=7, va="top", wrap=True)
     picks = np.linspace(0, ep.n_frames - 1, strip).astype(int)
     for j, k in enumerate(picks):
         a = fig.add_axes([0.02 + j * (0.96 / strip), 0.03, 0.96 / strip - 0.01, 0.26])
