@@ -195,6 +195,21 @@ def dataset_show(root: Path, route_id: str, out: Path) -> None:
     click.echo(f"route {route_id} -> {out}")
 
 
+@main.command("decompose")
+@click.argument("instruction")
+@click.option("--backend", type=click.Choice(["rules", "llm"]), default="rules", show_default=True,
+              help="rules: deterministic; llm: an OpenAI-compatible endpoint (RIVERVLN_LLM_*), else the rules.")
+def decompose_cmd(instruction: str, backend: str) -> None:
+    """Print an instruction's phase plan as JSON (DESIGN.md §5 schema)."""
+    from rivervln.language import UnreadableInstruction, decompose
+
+    try:
+        plan = decompose(instruction, backend=backend)
+    except UnreadableInstruction as exc:
+        raise click.ClickException(f"UnreadableInstruction: {exc}") from exc
+    click.echo(plan.to_json(indent=1))
+
+
 @main.command("bench")
 @click.argument("names", nargs=-1)
 @click.option("--list", "list_only", is_flag=True, help="List the benchmarks and exit.")

@@ -2,7 +2,8 @@
 
 Each stage of a route becomes a clause; a targeted stage gives search → approach → (pass | maneuver |
 stop-before-target | stop-near-target) in the plan, a bare stop gives ``stop``. The attributes in the
-plan are exactly the ones the clause says (colour, side, ordinal, count, direction, relation), and
+plan are exactly the ones the clause says (colour, side, ordinal, count, direction; the stop phase's
+name already says before / near, so no ``relation``, as in DESIGN.md's example), and
 every reference is unique in the world (colours are unique per category, ordinals and counts are
 counted along the route), so an instruction determines its route. All instructions of a route share
 one plan structure (phases and targets), so they share the frames' phase labels.
@@ -99,13 +100,11 @@ def stage_clauses(world: World, route: Route, lex: Lexicon, rng: np.random.Gener
     elif t.kind == "stop-before-target":
         ref, category, attrs = _target_ref(world, t.target_id, lex, rng)
         stages.append(Stage(_pick(rng, lex.stop_before).format(target=ref),
-                            steps_for_goal("stop-before-target", category, attrs | {"relation": "before"})))
+                            steps_for_goal("stop-before-target", category, attrs)))
     else:
         ref, category, attrs = _target_ref(world, t.target_id, lex, rng)
         template = _pick(rng, lex.stop_near + lex.until_near)
-        relation = "near" if ("near" in template or "next to" in template) else "beside"
-        stages.append(Stage(template.format(target=ref),
-                            steps_for_goal("stop-near-target", category, attrs | {"relation": relation})))
+        stages.append(Stage(template.format(target=ref), steps_for_goal("stop-near-target", category, attrs)))
     return stages
 
 
