@@ -18,7 +18,7 @@ from rivervln.world import World
 
 VISIBLE_FRACTION = 0.004  # of the image: 590 px at 512x288
 HIDDEN_FALLBACK = 10.0  # m before the goal zone at which an unseen target counts as found
-PASS_BEFORE = 3.0  # m before a plane (beyond half its thickness) where a pass begins
+PASS_BEFORE = 8.0  # m before a plane (beyond half its thickness) where a pass begins: under the structure
 PASS_AFTER = 6.0  # m past a plane (beyond half its thickness) after which a pass is complete
 MANEUVER_BEFORE = 8.0  # m before the fork's junction
 STOP_ZONE = 15.0  # m (along the route) before the stop point where a stop phase begins

@@ -1,0 +1,1 @@
+"""Evaluation: offline language/phase/grounding metrics (closed-loop metrics and tables come later)."""

@@ -1,0 +1,142 @@
+"""Target grounding: from a frame's detections, the one the active phase is about (paper §III-B).
+
+By category and the instruction's attributes: colour; for an opening, its side among the openings
+inside its bridge's box (by image position, with the bridge's opening count when known); ordinals
+("the second bridge") from how many bridges the phase manager has seen the vessel pass. The result
+``Grounding`` is G_t: normalised box, visible flag, confidence, category and attribute ids, and a
+short memory of where the target was last seen. No detection gives an explicit "not visible" G_t.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rivervln.sensors import Detection
+from rivervln.tasks.plan import DIRECTIONS, SIDES, PlanStep
+from rivervln.world.categories import CATEGORIES, COLORS
+
+SIDE_BINS = {2: ("left", "right"), 3: ("left", "middle", "right"), 4: ("left", "middle", "middle", "right")}
+
+
+@dataclass(frozen=True)
+class Grounding:
+    """G_t. ``box`` is normalised (x0, y0, x1, y1); ``last_box`` and ``since_seen`` (observations) remember
+    the last sighting; ``detection`` is the chosen detection itself (None when not visible)."""
+
+    visible: bool
+    box: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    confidence: float = 0.0
+    category_id: int = -1
+    color_id: int = -1
+    side_id: int = -1
+    last_box: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    since_seen: int = -1  # -1: never seen
+    detection: Detection | None = field(default=None, compare=False)
+
+    def vector(self) -> np.ndarray:
+        """A fixed-size float vector for the policy: box, visible, confidence, last box, recency, ids."""
+        recency = 0.0 if self.since_seen < 0 else 1.0 / (1.0 + self.since_seen)
+        return np.array([*self.box, float(self.visible), self.confidence, *self.last_box, recency,
+                         self.category_id, self.color_id, self.side_id], np.float32)
+
+
+def _center_x(d: Detection) -> float:
+    x0, _, x1, _ = d.box_norm
+    return (x0 + x1) / 2
+
+
+def _side_of(opening: Detection, bridge: Detection | None, count: int | None, openings: list[Detection]) -> str:
+    """The side (left/middle/right) of a detected opening among its bridge's openings.
+
+    Openings are ranked left to right. When fewer than the bridge's openings are in view, the bridge
+    box's cut image edge says which ones are hidden: a box cut on the right hides right-hand openings.
+    """
+    order = sorted(openings, key=_center_x)
+    n = max(count or len(order), len(order))
+    k = order.index(opening)
+    if n == 1:
+        return "middle"
+    left_cut = bridge is None or bridge.box_norm[0] <= 0.01
+    right_cut = bridge is None or bridge.box_norm[2] >= 0.99
+    if len(order) == n or (right_cut and not left_cut):
+        index = k
+    elif left_cut and not right_cut:
+        index = n - len(order) + k
+    elif bridge is not None:  # cut on both sides or neither: fall back to the position inside the bridge box
+        bx0, _, bx1, _ = bridge.box_norm
+        index = int(np.clip((_center_x(opening) - bx0) / max(bx1 - bx0, 1e-6) * n, 0, n - 1))
+    else:
+        index = k
+    bins = SIDE_BINS.get(n, SIDE_BINS[3] if n > 4 else ("left", "right"))
+    return bins[min(index, len(bins) - 1)]
+
+
+class TargetGrounder:
+    """Chooses the active target among detections; remembers its last sighting."""
+
+    def __init__(self) -> None:
+        self.last_box = (0.0, 0.0, 0.0, 0.0)
+        self.since_seen = -1
+
+    def reset(self) -> None:
+        self.last_box, self.since_seen = (0.0, 0.0, 0.0, 0.0), -1
+
+    def ground(self, step: PlanStep, detections: list[Detection], bridges_passed: int = 0) -> Grounding:
+        chosen = self.choose(step, detections, bridges_passed)
+        if self.since_seen >= 0:
+            self.since_seen += 1
+        a = step.attributes
+        ids = dict(category_id=CATEGORIES.index(step.target) if step.target else -1,
+                   color_id=COLORS.index(a["color"]) if "color" in a else -1,
+                   side_id=(SIDES.index(a["side"]) if "side" in a else
+                            DIRECTIONS.index(a["direction"]) if "direction" in a else -1))
+        if chosen is None:
+            return Grounding(False, last_box=self.last_box, since_seen=self.since_seen, **ids)
+        self.last_box, self.since_seen = chosen.box_norm, 0
+        return Grounding(True, chosen.box_norm, chosen.score, last_box=self.last_box, since_seen=0,
+                         detection=chosen, **ids)
+
+    @staticmethod
+    def choose(step: PlanStep, detections: list[Detection], bridges_passed: int = 0) -> Detection | None:
+        if step.target is None:
+            return None
+        a = step.attributes
+        if step.target == "bridge_opening":
+            return _choose_opening(a, detections, bridges_passed)
+        cands = [d for d in detections if d.category == step.target]
+        if "color" in a:
+            cands = [d for d in cands if d.attributes.get("color") == a["color"]]
+        if step.target == "bridge":
+            cands = _bridge_by_reference(cands, a, bridges_passed)
+        return max(cands, key=lambda d: (d.area_norm * d.score)) if cands else None
+
+
+def _bridge_by_reference(bridges: list[Detection], a: dict, bridges_passed: int) -> list[Detection]:
+    if "ordinal" in a:
+        k = a["ordinal"] - bridges_passed - 1  # 0: the next bridge ahead, the largest in view
+        order = sorted(bridges, key=lambda d: -d.area_norm)
+        return [order[k]] if 0 <= k < len(order) else []
+    return bridges
+
+
+def _choose_opening(a: dict, detections: list[Detection], bridges_passed: int) -> Detection | None:
+    bridges = [d for d in detections if d.category == "bridge"]
+    if "color" in a:
+        bridges = [d for d in bridges if d.attributes.get("color") == a["color"]]
+    bridges = _bridge_by_reference(bridges, a, bridges_passed)
+    bridge = max(bridges, key=lambda d: d.area_norm) if bridges else None
+    openings = [d for d in detections if d.category == "bridge_opening"]
+    if bridge is not None:
+        bx0, _, bx1, _ = bridge.box_norm
+        openings = [o for o in openings if bx0 - 0.02 <= _center_x(o) <= bx1 + 0.02]
+    elif "color" in a or "ordinal" in a:
+        return None  # the named bridge is not in view: its openings cannot be told apart
+    if not openings:
+        return None
+    side = a.get("side")
+    if side is None:
+        return max(openings, key=lambda d: d.area_norm)
+    matching = [o for o in openings if _side_of(o, bridge, a.get("count"), openings) == side]
+    return max(matching, key=lambda d: d.area_norm) if matching else None

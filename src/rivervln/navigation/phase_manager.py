@@ -1,0 +1,163 @@
+"""The online phase manager: the paper's deterministic state machine, eq. (3).
+
+z_{t+1} = next(z_t) when the active phase's predicate C_z(E_t) holds, with the paper's noise
+suppression: a transition needs ``min_positive`` positive observations among the latest ``window``
+and a phase age of at least ``min_age`` observations. Evidence E_t per observation: the grounded
+target's visibility, normalised box area and horizontal position (from the detector's detections), and
+the vessel's motion (distance since the phase began and since the target was last seen, heading change
+since the phase began). Only the active step's target is grounded, so a future target cannot advance
+the current phase (the ordering guard). It never reads ground-truth phases.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+from rivervln.geometry import wrap_angle
+from rivervln.navigation.grounding import Grounding, TargetGrounder
+from rivervln.sensors import Detection
+from rivervln.tasks.plan import PhasePlan
+
+
+@dataclass(frozen=True)
+class PhaseManagerConfig:
+    """Thresholds of the transition predicates (one home for all of them)."""
+
+    window: int = 8  # observations in the voting window (paper: 8, at its 10 Hz camera)
+    min_positive: int = 5  # positive observations needed in the window (paper: 5)
+    min_age: int = 15  # observations a phase lasts at least (paper: 15)
+    search_area: float = 0.01  # normalised box area: the target is seen, not a speck
+    pass_width: float = 0.55  # normalised box width of an opening or gate when its pass begins (a few m away)
+    pass_top: float = 0.02  # normalised top of a bridge box when its pass begins (the deck leaves the view, ~8 m)
+    pass_center: float = 0.3  # |box centre x - 0.5| at most, to begin a pass (the target is ahead)
+    turning: float = math.radians(15)  # rad already turned the instructed way: the vessel is at the fork
+    pass_distance: float = 8.0  # m travelled in a pass before it can complete
+    pass_clear: float = 4.0  # m travelled since the target was last seen, to complete a pass
+    sign_lost: float = 8.0  # m since a seen sign went out of view: the vessel is at the fork
+    maneuver_heading: float = math.radians(20)  # rad turned in the instructed direction to complete
+    maneuver_distance: float = 15.0  # m travelled in a maneuver before it can complete
+    stop_near_area: float = 0.1  # normalised area of the stop target when the stop phase begins
+    stop_before_area: float = 0.04  # normalised area of the target plane ahead for stop-before-target
+    unseen_fallback: float = 60.0  # m after which a never-seen search target is given up on (approach)
+
+    @classmethod
+    def per_metre(cls) -> PhaseManagerConfig:
+        """The paper's guards rescaled to observations every ~1 m of travel (the dataset's frames):
+        its 5-of-8 and 15 observations at a 10 Hz camera span ~1.5 s, i.e. ~3 m at 2 m/s."""
+        return cls(window=3, min_positive=2, min_age=3)
+
+
+class PhaseManager:
+    """Tracks the active phase of ``plan`` from detections and vessel motion."""
+
+    def __init__(self, plan: PhasePlan, config: PhaseManagerConfig | None = None):
+        self.plan = plan
+        self.config = config or PhaseManagerConfig()
+        self.grounder = TargetGrounder()
+        self.reset()
+
+    def reset(self) -> None:
+        self.index = 0
+        self.votes: deque[bool] = deque(maxlen=self.config.window)
+        self.age = 0
+        self.distance = 0.0  # m since the phase began
+        self.since_seen = math.inf  # m since the target was last seen in this phase
+        self.seen = False
+        self.heading_change = 0.0  # rad since the phase began, + counter-clockwise
+        self.bridges_passed = 0
+        self._last_yaw: float | None = None
+        self._big_bridge = 0  # observations since a bridge filled the view
+        self.grounder.reset()
+        self.grounding = Grounding(False)
+
+    @property
+    def step(self):
+        return self.plan.phases[self.index]
+
+    @property
+    def phase(self) -> str:
+        return self.step.phase
+
+    def update(self, detections: list[Detection], distance: float, yaw: float) -> int:
+        """One observation: this frame's detections, the distance (m) travelled since the last
+        observation, and the vessel's yaw (rad). Returns the active phase index."""
+        self._motion(distance, yaw)
+        self._count_bridges(detections)
+        g = self.grounder.ground(self.step, detections, self.bridges_passed)
+        self.grounding = g
+        if g.visible:
+            self.seen, self.since_seen = True, 0.0
+        self.votes.append(self._predicate(g))
+        self.age += 1
+        c = self.config
+        if self.index < len(self.plan.phases) - 1 and self.age >= c.min_age and sum(self.votes) >= c.min_positive:
+            self._advance()
+        return self.index
+
+    def _motion(self, distance: float, yaw: float) -> None:
+        self.distance += distance
+        self.since_seen += distance
+        if self._last_yaw is not None:
+            self.heading_change += wrap_angle(yaw - self._last_yaw)
+        self._last_yaw = yaw
+
+    def _count_bridges(self, detections: list[Detection]) -> None:
+        big = any(d.category == "bridge" and d.area_norm > 0.2 for d in detections)
+        if big:
+            self._big_bridge = 1
+        elif self._big_bridge:
+            self._big_bridge += 1
+            if self._big_bridge > 3:  # the bridge that filled the view is gone: passed
+                self.bridges_passed += 1
+                self._big_bridge = 0
+
+    def _advance(self) -> None:
+        same_target = self.plan.phases[self.index + 1].target == self.step.target
+        self.index += 1
+        self.votes.clear()
+        self.age = 0
+        self.distance = 0.0
+        self.heading_change = 0.0
+        if not same_target:  # search -> approach -> goal share their target and its sightings
+            self.since_seen = math.inf
+            self.seen = False
+            self.grounder.reset()
+
+    def _predicate(self, g: Grounding) -> bool:
+        c, step = self.config, self.step
+        phase, area = step.phase, _area(g)
+        nxt = self.plan.phases[self.index + 1].phase if self.index + 1 < len(self.plan.phases) else None
+        if phase == "search":
+            return (g.visible and area >= c.search_area) or self.distance >= c.unseen_fallback
+        if phase == "approach":
+            if nxt == "pass":
+                x0, y0, x1, y1 = g.box
+                close = (y0 <= c.pass_top) if step.target == "bridge" else (x1 - x0 >= c.pass_width)
+                return g.visible and close and abs(_cx(g) - 0.5) <= c.pass_center
+            if nxt == "maneuver":
+                sign = 1.0 if self.plan.phases[self.index + 1].attributes.get("direction") == "left" else -1.0
+                turning = sign * self.heading_change >= c.turning
+                return turning or (self.seen and not g.visible and self.since_seen >= c.sign_lost)
+            if nxt == "stop-near-target":
+                return g.visible and area >= c.stop_near_area
+            if nxt == "stop-before-target":
+                return g.visible and area >= c.stop_before_area
+            return False
+        if phase == "pass":  # disappearance is not enough: also distance travelled in the pass
+            gone = not g.visible or area > 0.5
+            return self.distance >= c.pass_distance and gone and (self.since_seen >= c.pass_clear or area > 0.5)
+        if phase == "maneuver":
+            sign = 1.0 if step.attributes.get("direction") == "left" else -1.0
+            return self.distance >= c.maneuver_distance and sign * self.heading_change >= c.maneuver_heading
+        return False  # stop phases are terminal
+
+
+def _area(g: Grounding) -> float:
+    x0, y0, x1, y1 = g.box
+    return max(0.0, x1 - x0) * max(0.0, y1 - y0)
+
+
+def _cx(g: Grounding) -> float:
+    return (g.box[0] + g.box[2]) / 2

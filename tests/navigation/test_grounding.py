@@ -1,0 +1,39 @@
+from rivervln.navigation import TargetGrounder
+from rivervln.sensors import Detection
+from rivervln.tasks.plan import PlanStep
+
+SIZE = (512, 288)
+
+
+def det(category, box, color=None, oid=0):
+    w, h = SIZE
+    return Detection(category, {"color": color} if color else {}, (box[0] * w, box[1] * h, box[2] * w, box[3] * h),
+                     0.9, oid, SIZE)
+
+
+def choose(step, dets, passed=0):
+    d = TargetGrounder.choose(step, dets, passed)
+    return None if d is None else d.object_id
+
+
+def test_openings_by_side_within_their_bridge():
+    bridge = det("bridge", (0.1, 0.3, 0.9, 0.5), "red", oid=10)
+    openings = [det("bridge_opening", (0.12 + 0.27 * i, 0.4, 0.35 + 0.27 * i, 0.6), oid=i + 1) for i in range(3)]
+    for side, oid in (("left", 1), ("middle", 2), ("right", 3)):
+        assert choose(PlanStep("pass", "bridge_opening", {"side": side, "color": "red"}), [bridge, *openings]) == oid
+    # the bridge box is cut by the right image edge: the visible openings are its leftmost ones
+    cut = det("bridge", (0.2, 0.3, 1.0, 0.5), "red", oid=10)
+    visible = [det("bridge_opening", (0.3, 0.4, 0.6, 0.6), oid=1), det("bridge_opening", (0.65, 0.4, 0.95, 0.6), oid=2)]
+    step = PlanStep("pass", "bridge_opening", {"side": "left", "count": 3})
+    assert choose(step, [cut, *visible]) == 1
+    assert choose(PlanStep("pass", "bridge_opening", {"side": "right", "count": 3}), [cut, *visible]) is None
+
+
+def test_colour_and_ordinal():
+    near = det("bridge", (0.0, 0.2, 1.0, 0.6), "blue", oid=1)
+    far = det("bridge", (0.4, 0.4, 0.6, 0.45), "white", oid=2)
+    assert choose(PlanStep("search", "bridge", {"color": "white"}), [near, far]) == 2
+    assert choose(PlanStep("search", "bridge", {"ordinal": 2}), [near, far]) == 2
+    assert choose(PlanStep("search", "bridge", {"ordinal": 2}), [near, far], passed=1) == 1
+    assert choose(PlanStep("search", "bridge", {"color": "green"}), [near, far]) is None
+    assert choose(PlanStep("stop", None, {}), [near]) is None

@@ -1,0 +1,85 @@
+import math
+
+from rivervln.navigation import PhaseManager, PhaseManagerConfig, TargetGrounder
+from rivervln.sensors import Detection
+from rivervln.tasks.plan import PhasePlan as Plan
+from rivervln.tasks.plan import PlanStep, steps_for_goal
+
+SIZE = (512, 288)
+
+
+def det(category, box_norm, color=None, oid=1, score=0.9):
+    w, h = SIZE
+    x0, y0, x1, y1 = box_norm
+    attrs = {"color": color} if color else {}
+    return Detection(category, attrs, (x0 * w, y0 * h, x1 * w, y1 * h), score, oid, SIZE)
+
+
+def gate_plan():
+    steps = steps_for_goal("pass", "light_gate", {"color": "green"}) + [PlanStep("stop", None, {})]
+    return Plan("Pass through the green gate, then stop.", tuple(steps))
+
+
+def gate_frames():
+    """Detections of a green gate approached from afar, passed at frame 40, plus a red building later."""
+    frames = []
+    for k in range(60):
+        d = []
+        if 8 <= k < 40:
+            half = 0.02 + 0.3 * (k - 8) / 32
+            d.append(det("light_gate", (0.5 - half, 0.45, 0.5 + half, 0.55 + half / 3), "green"))
+        if k >= 30:
+            d.append(det("building", (0.7, 0.3, 0.9, 0.6), "red", oid=2))
+        frames.append(d)
+    return frames
+
+
+def run(pm, frames, yaw=lambda k: 0.0):
+    return [pm.update(d, 1.0, yaw(k)) for k, d in enumerate(frames)]
+
+
+def test_walks_search_approach_pass_stop_in_order():
+    pm = PhaseManager(gate_plan(), PhaseManagerConfig.per_metre())
+    seq = run(pm, gate_frames())
+    assert seq == sorted(seq) and seq[-1] == 3
+    first = {i: seq.index(i) for i in range(4)}
+    assert first[1] > 8, "approach only once the gate is seen"
+    assert 30 <= first[2] <= 40, "the pass begins when the gate is wide and ahead"
+    assert first[3] >= first[2] + 8, "a pass needs distance travelled, not just disappearance"
+
+
+def test_noise_suppression_and_phase_age():
+    cfg = PhaseManagerConfig()  # the paper's 5-of-8 and 15 observations
+    pm = PhaseManager(gate_plan(), cfg)
+    blip = [[det("light_gate", (0.4, 0.4, 0.6, 0.6), "green")] if k == 20 else [] for k in range(40)]
+    assert set(run(pm, blip)) == {0}, "one positive observation is not a transition"
+    pm = PhaseManager(gate_plan(), cfg)
+    always = [[det("light_gate", (0.45, 0.45, 0.55, 0.55), "green")] for _ in range(40)]
+    seq = run(pm, always)
+    assert seq.index(1) == cfg.min_age - 1, "a phase lasts at least min_age observations"
+
+
+def test_ordering_guard_and_colour():
+    pm = PhaseManager(gate_plan(), PhaseManagerConfig.per_metre())
+    other = [[det("light_gate", (0.3, 0.3, 0.7, 0.7), "red", oid=5), det("building", (0.1, 0.1, 0.9, 0.9), "green")]
+             for _ in range(30)]
+    assert set(run(pm, other)) == {0}, "a red gate or a green building does not advance a green-gate search"
+
+
+def test_maneuver_needs_heading_change_the_right_way():
+    steps = steps_for_goal("maneuver", "direction_sign", {"direction": "left"}) + [PlanStep("stop", None, {})]
+    plan = Plan("At the sign, bear left, then stop.", tuple(steps))
+    sign = [[det("direction_sign", (0.85, 0.4, 0.95, 0.5), "white")] if k < 15 else [] for k in range(80)]
+    for direction, expect_done in ((+1, True), (-1, False)):
+        pm = PhaseManager(plan, PhaseManagerConfig.per_metre())
+        seq = run(pm, sign, yaw=lambda k, s=direction: s * max(0, k - 30) * math.radians(1.5))
+        assert (seq[-1] == 3) is expect_done
+
+
+def test_grounding_output_and_memory():
+    g = TargetGrounder()
+    step = PlanStep("approach", "light_gate", {"color": "green"})
+    seen = g.ground(step, [det("light_gate", (0.4, 0.4, 0.6, 0.6), "green")])
+    assert seen.visible and seen.color_id >= 0 and seen.vector().shape == (14,)
+    lost = g.ground(step, [])
+    assert not lost.visible and lost.last_box == seen.box and lost.since_seen == 1
