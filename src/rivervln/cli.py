@@ -210,6 +210,30 @@ def decompose_cmd(instruction: str, backend: str) -> None:
     click.echo(plan.to_json(indent=1))
 
 
+@main.group("eval")
+def evaluate() -> None:
+    """Evaluate: offline language, phase and grounding metrics (policy tables come later)."""
+
+
+@evaluate.command("language")
+@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--split", "splits", multiple=True, type=click.Choice(["train", "val", "test-unseen"]),
+              default=("val", "test-unseen"), show_default=True, help="Split(s) to evaluate.")
+@click.option("--noise", type=float, default=1.0, show_default=True, help="Simulated detector noise scale.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@_friendly
+def eval_language(root: Path, splits: tuple[str, ...], noise: float, seed: int) -> None:
+    """Decomposition exact-match, phase-manager P-Acc and grounding G-Acc, as a Markdown table."""
+    from rivervln.evaluation.language_eval import evaluate_language, language_markdown
+    from rivervln.sensors import DetectorConfig
+
+    results = [evaluate_language(root, s, DetectorConfig(noise=noise), seed=seed) for s in splits]
+    click.echo(language_markdown(results))
+    for r in results:
+        if r["unreadable"]:
+            click.echo(f"{r['split']}: {len(r['unreadable'])} unreadable, e.g. {r['unreadable'][0]!r}")
+
+
 @main.command("bench")
 @click.argument("names", nargs=-1)
 @click.option("--list", "list_only", is_flag=True, help="List the benchmarks and exit.")

@@ -16,3 +16,11 @@ def test_dataset_stats_and_show(tiny, tmp_path):
     assert res.exit_code != 0 and "no route" in res.output
     res = runner.invoke(main, ["dataset", "stats", str(tmp_path)])
     assert res.exit_code == 1 and "DatasetFormatError" in res.output
+
+
+def test_eval_language_table(tiny):
+    res = CliRunner().invoke(main, ["eval", "language", str(tiny), "--split", "val"])
+    assert res.exit_code == 0, res.output
+    assert "| val (4 instr." in res.output and "G-Acc" in res.output
+    row = [line for line in res.output.splitlines() if line.startswith("| val")][0]
+    assert row.split("|")[2].strip() == "1.000", "the grammar's own instructions decompose exactly"

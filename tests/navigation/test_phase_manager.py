@@ -44,8 +44,8 @@ def test_walks_search_approach_pass_stop_in_order():
     assert seq == sorted(seq) and seq[-1] == 3
     first = {i: seq.index(i) for i in range(4)}
     assert first[1] > 8, "approach only once the gate is seen"
-    assert 30 <= first[2] <= 40, "the pass begins when the gate is wide and ahead"
-    assert first[3] >= first[2] + 8, "a pass needs distance travelled, not just disappearance"
+    assert 24 <= first[2] <= 40, "the pass begins when the gate is wide and ahead"
+    assert first[3] >= first[2] + PhaseManagerConfig().pass_distance, "a pass needs distance, not just disappearance"
 
 
 def test_noise_suppression_and_phase_age():
@@ -72,7 +72,7 @@ def test_maneuver_needs_heading_change_the_right_way():
     sign = [[det("direction_sign", (0.85, 0.4, 0.95, 0.5), "white")] if k < 15 else [] for k in range(80)]
     for direction, expect_done in ((+1, True), (-1, False)):
         pm = PhaseManager(plan, PhaseManagerConfig.per_metre())
-        seq = run(pm, sign, yaw=lambda k, s=direction: s * max(0, k - 30) * math.radians(1.5))
+        seq = run(pm, sign, yaw=lambda k, s=direction: s * min(max(0, k - 30), 30) * math.radians(1.5))  # a 45° bend
         assert (seq[-1] == 3) is expect_done
 
 

@@ -85,6 +85,8 @@ class TargetGrounder:
 
     def ground(self, step: PlanStep, detections: list[Detection], bridges_passed: int = 0) -> Grounding:
         chosen = self.choose(step, detections, bridges_passed)
+        if chosen is None and 0 <= self.since_seen < TRACK_GAP and step.target is not None:
+            chosen = _track(self.last_box, [d for d in detections if d.category == step.target])
         if self.since_seen >= 0:
             self.since_seen += 1
         a = step.attributes
@@ -111,6 +113,24 @@ class TargetGrounder:
         if step.target == "bridge":
             cands = _bridge_by_reference(cands, a, bridges_passed)
         return max(cands, key=lambda d: (d.area_norm * d.score)) if cands else None
+
+
+TRACK_GAP = 3  # observations a lost target may be re-found by overlap with its last box
+TRACK_IOU = 0.3
+
+
+def _iou(a, b) -> float:
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def _track(last_box, candidates: list[Detection]) -> Detection | None:
+    """The candidate that overlaps the target's last box (the same object, close up or half hidden)."""
+    best = max(candidates, key=lambda d: _iou(last_box, d.box_norm), default=None)
+    return best if best is not None and _iou(last_box, best.box_norm) >= TRACK_IOU else None
 
 
 def _bridge_by_reference(bridges: list[Detection], a: dict, bridges_passed: int) -> list[Detection]:

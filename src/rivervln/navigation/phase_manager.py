@@ -29,17 +29,22 @@ class PhaseManagerConfig:
     min_positive: int = 5  # positive observations needed in the window (paper: 5)
     min_age: int = 15  # observations a phase lasts at least (paper: 15)
     search_area: float = 0.01  # normalised box area: the target is seen, not a speck
-    pass_width: float = 0.55  # normalised box width of an opening or gate when its pass begins (a few m away)
+    pass_width: float = 0.4  # normalised box width of an opening or gate when its pass begins (several m away)
     pass_top: float = 0.02  # normalised top of a bridge box when its pass begins (the deck leaves the view, ~8 m)
     pass_center: float = 0.3  # |box centre x - 0.5| at most, to begin a pass (the target is ahead)
-    turning: float = math.radians(15)  # rad already turned the instructed way: the vessel is at the fork
-    pass_distance: float = 8.0  # m travelled in a pass before it can complete
+    turning: float = math.radians(8)  # rad already turned the instructed way: the vessel is at the fork
+    pass_distance: float = 18.0  # m travelled in a pass before it can complete
     pass_clear: float = 4.0  # m travelled since the target was last seen, to complete a pass
-    sign_lost: float = 8.0  # m since a seen sign went out of view: the vessel is at the fork
-    maneuver_heading: float = math.radians(20)  # rad turned in the instructed direction to complete
-    maneuver_distance: float = 15.0  # m travelled in a maneuver before it can complete
-    stop_near_area: float = 0.1  # normalised area of the stop target when the stop phase begins
-    stop_before_area: float = 0.04  # normalised area of the target plane ahead for stop-before-target
+    sign_lost: float = 25.0  # m since a seen sign went out of view: the vessel is near the fork
+    sign_search_area: float = 0.004  # normalised box area that counts as seeing a (small) direction sign
+    maneuver_heading: float = math.radians(30)  # rad turned the instructed way over the last turn_window m
+    turn_window: float = 50.0  # m of track over which a maneuver's turn is measured
+    settled: float = math.radians(6)  # rad turned over the last settle_window m: the bend is over
+    settle_window: float = 8.0  # m
+    maneuver_distance: float = 10.0  # m travelled in a maneuver before it can complete
+    stop_near_range: float = 25.0  # m, estimated range to a stop-near target when the stop phase begins
+    stop_before_range: float = 18.0  # m, estimated range to the target plane ahead for stop-before-target
+    stop_lost: float = 3.0  # m since a close stop-near target left the view (it is now beside the vessel)
     unseen_fallback: float = 60.0  # m after which a never-seen search target is given up on (approach)
 
     @classmethod
@@ -69,6 +74,10 @@ class PhaseManager:
         self.bridges_passed = 0
         self._last_yaw: float | None = None
         self._big_bridge = 0  # observations since a bridge filled the view
+        self._near_seen = False  # a stop-near target has been seen within twice its stop range
+        self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
+        self._odometer = 0.0
+        self._yaw_total = 0.0
         self.grounder.reset()
         self.grounding = Grounding(False)
 
@@ -102,9 +111,24 @@ class PhaseManager:
         if self._last_yaw is not None:
             self.heading_change += wrap_angle(yaw - self._last_yaw)
         self._last_yaw = yaw
+        self._odometer += distance
+        self._yaw_total += wrap_angle(yaw - self._trail[-1][2]) if self._trail else 0.0
+        self._trail.append((self._odometer, self._yaw_total, yaw))
+
+    def turned_over(self, metres: float) -> float:
+        """Heading change (rad, + counter-clockwise) over the last ``metres`` of track."""
+        if not self._trail:
+            return 0.0
+        now_d, now_yaw, _ = self._trail[-1]
+        past = now_yaw
+        for d, y, _ in reversed(self._trail):
+            past = y
+            if now_d - d >= metres:
+                break
+        return now_yaw - past
 
     def _count_bridges(self, detections: list[Detection]) -> None:
-        big = any(d.category == "bridge" and d.area_norm > 0.2 for d in detections)
+        big = any(d.category == "bridge" and d.box_norm[1] <= 0.02 for d in detections)  # deck above the view
         if big:
             self._big_bridge = 1
         elif self._big_bridge:
@@ -130,7 +154,8 @@ class PhaseManager:
         phase, area = step.phase, _area(g)
         nxt = self.plan.phases[self.index + 1].phase if self.index + 1 < len(self.plan.phases) else None
         if phase == "search":
-            return (g.visible and area >= c.search_area) or self.distance >= c.unseen_fallback
+            need = c.sign_search_area if step.target == "direction_sign" else c.search_area
+            return (g.visible and area >= need) or self.distance >= c.unseen_fallback
         if phase == "approach":
             if nxt == "pass":
                 x0, y0, x1, y1 = g.box
@@ -138,20 +163,40 @@ class PhaseManager:
                 return g.visible and close and abs(_cx(g) - 0.5) <= c.pass_center
             if nxt == "maneuver":
                 sign = 1.0 if self.plan.phases[self.index + 1].attributes.get("direction") == "left" else -1.0
-                turning = sign * self.heading_change >= c.turning
+                turning = sign * self.turned_over(c.settle_window) >= c.turning
                 return turning or (self.seen and not g.visible and self.since_seen >= c.sign_lost)
             if nxt == "stop-near-target":
-                return g.visible and area >= c.stop_near_area
+                if g.visible:
+                    self._near_seen = self._near_seen or estimated_range(g) <= 2 * c.stop_near_range
+                    return estimated_range(g) <= c.stop_near_range
+                return self._near_seen and self.since_seen >= c.stop_lost
             if nxt == "stop-before-target":
-                return g.visible and area >= c.stop_before_area
+                return g.visible and estimated_range(g) <= c.stop_before_range
             return False
         if phase == "pass":  # disappearance is not enough: also distance travelled in the pass
             gone = not g.visible or area > 0.5
             return self.distance >= c.pass_distance and gone and (self.since_seen >= c.pass_clear or area > 0.5)
         if phase == "maneuver":
             sign = 1.0 if step.attributes.get("direction") == "left" else -1.0
-            return self.distance >= c.maneuver_distance and sign * self.heading_change >= c.maneuver_heading
+            turned = sign * self.turned_over(c.turn_window) >= c.maneuver_heading
+            settled = abs(self.turned_over(c.settle_window)) < c.settled
+            return self.distance >= c.maneuver_distance and turned and settled
         return False  # stop phases are terminal
+
+
+# Typical heights (m) above the water or bank of what a stop can name, for a range from box height.
+TYPICAL_HEIGHT = {"building": 14.0, "house": 7.0, "tower": 25.0, "lighthouse": 18.0, "crane": 24.0, "dock": 1.0,
+                  "moored_boat": 1.8, "buoy": 1.3, "bridge": 5.5, "light_gate": 3.2, "bridge_opening": 4.0}
+FY_PER_HEIGHT = 0.5 / math.tan(math.radians(30))  # focal length in image heights (60° vertical FOV)
+
+
+def estimated_range(g: Grounding) -> float:
+    """Range (m) to the grounded target from its box height and its category's typical height
+    (under-estimated when the box is cut by the image edge, which only happens close by)."""
+    if not g.visible or g.detection is None:
+        return math.inf
+    height = max(g.box[3] - g.box[1], 1e-6)
+    return TYPICAL_HEIGHT.get(g.detection.category, 5.0) * FY_PER_HEIGHT / height
 
 
 def _area(g: Grounding) -> float:
