@@ -54,7 +54,7 @@ def test_noise_suppression_and_phase_age():
     blip = [[det("light_gate", (0.4, 0.4, 0.6, 0.6), "green")] if k == 20 else [] for k in range(40)]
     assert set(run(pm, blip)) == {0}, "one positive observation is not a transition"
     pm = PhaseManager(gate_plan(), cfg)
-    always = [[det("light_gate", (0.45, 0.45, 0.55, 0.55), "green")] for _ in range(40)]
+    always = [[det("light_gate", (0.4, 0.4, 0.6, 0.6), "green")] for _ in range(40)]
     seq = run(pm, always)
     assert seq.index(1) == cfg.min_age - 1, "a phase lasts at least min_age observations"
 

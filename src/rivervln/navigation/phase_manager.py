@@ -28,18 +28,17 @@ class PhaseManagerConfig:
     window: int = 8  # observations in the voting window (paper: 8, at its 10 Hz camera)
     min_positive: int = 5  # positive observations needed in the window (paper: 5)
     min_age: int = 15  # observations a phase lasts at least (paper: 15)
-    search_area: float = 0.01  # normalised box area: the target is seen, not a speck
-    pass_width: float = 0.4  # normalised box width of an opening or gate when its pass begins (several m away)
+    search_area: float = 0.004  # visible fraction of the image that counts as seeing the target (as the oracle)
+    pass_width: float = 0.45  # normalised box width of an opening or gate when its pass begins (several m away)
     pass_top: float = 0.02  # normalised top of a bridge box when its pass begins (the deck leaves the view, ~8 m)
     pass_center: float = 0.3  # |box centre x - 0.5| at most, to begin a pass (the target is ahead)
     turning: float = math.radians(8)  # rad already turned the instructed way: the vessel is at the fork
     pass_distance: float = 18.0  # m travelled in a pass before it can complete
     pass_clear: float = 4.0  # m travelled since the target was last seen, to complete a pass
     sign_lost: float = 25.0  # m since a seen sign went out of view: the vessel is near the fork
-    sign_search_area: float = 0.004  # normalised box area that counts as seeing a (small) direction sign
     maneuver_heading: float = math.radians(30)  # rad turned the instructed way over the last turn_window m
     turn_window: float = 50.0  # m of track over which a maneuver's turn is measured
-    settled: float = math.radians(6)  # rad turned over the last settle_window m: the bend is over
+    settled: float = math.radians(8)  # rad turned over the last settle_window m: the bend is over
     settle_window: float = 8.0  # m
     maneuver_distance: float = 10.0  # m travelled in a maneuver before it can complete
     stop_near_range: float = 25.0  # m, estimated range to a stop-near target when the stop phase begins
@@ -153,8 +152,8 @@ class PhaseManager:
         c, step = self.config, self.step
         phase, area = step.phase, _area(g)
         nxt = self.plan.phases[self.index + 1].phase if self.index + 1 < len(self.plan.phases) else None
-        if phase == "search":
-            need = c.sign_search_area if step.target == "direction_sign" else c.search_area
+        if phase == "search":  # visible pixels ~ box area x the category's typical fill of its box
+            need = c.search_area / BOX_FILL.get(step.target, 0.6)
             return (g.visible and area >= need) or self.distance >= c.unseen_fallback
         if phase == "approach":
             if nxt == "pass":
@@ -188,6 +187,11 @@ class PhaseManager:
 TYPICAL_HEIGHT = {"building": 14.0, "house": 7.0, "tower": 25.0, "lighthouse": 18.0, "crane": 24.0, "dock": 1.0,
                   "moored_boat": 1.8, "buoy": 1.3, "bridge": 5.5, "light_gate": 3.2, "bridge_opening": 4.0}
 FY_PER_HEIGHT = 0.5 / math.tan(math.radians(30))  # focal length in image heights (60° vertical FOV)
+# Typical fraction of a box that the object's pixels fill (a bridge box is mostly sky under the deck,
+# a gate box mostly the gap between its posts), to compare box areas with visible-pixel counts.
+BOX_FILL = {"bridge": 0.3, "bridge_opening": 0.9, "light_gate": 0.15, "direction_sign": 0.8, "building": 0.9,
+            "house": 0.8, "tower": 0.8, "lighthouse": 0.7, "crane": 0.2, "dock": 0.8, "moored_boat": 0.7,
+            "buoy": 0.7}
 
 
 def estimated_range(g: Grounding) -> float:
