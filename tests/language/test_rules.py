@@ -2,23 +2,13 @@ import pytest
 
 from rivervln.language import UnreadableInstruction, decompose
 
-DESIGN_EXAMPLE = {
-    "instruction": "Pass through the left opening of the bridge, then stop beside the red building.",
-    "phases": [
-        {"phase": "search", "target": "bridge_opening", "attributes": {"side": "left"}},
-        {"phase": "approach", "target": "bridge_opening", "attributes": {"side": "left"}},
-        {"phase": "pass", "target": "bridge_opening", "attributes": {"side": "left"}},
-        {"phase": "search", "target": "building", "attributes": {"color": "red"}},
-        {"phase": "approach", "target": "building", "attributes": {"color": "red"}},
-        {"phase": "stop-near-target", "target": "building", "attributes": {"color": "red"}}]}
-
 
 def goals(text):
     return [(s.phase, s.target, s.attributes) for s in decompose(text).phases if s.phase not in ("search", "approach")]
 
 
-def test_design_example_exactly():
-    assert decompose(DESIGN_EXAMPLE["instruction"]).to_dict() == DESIGN_EXAMPLE
+def test_design_example_exactly(design_example):
+    assert decompose(design_example["instruction"]).to_dict() == design_example
 
 
 @pytest.mark.parametrize("text, expected", [

@@ -2,20 +2,10 @@ import pytest
 
 from rivervln.tasks import PhasePlan, PlanFormatError
 
-DESIGN_EXAMPLE = {
-    "instruction": "Pass through the left opening of the bridge, then stop beside the red building.",
-    "phases": [
-        {"phase": "search", "target": "bridge_opening", "attributes": {"side": "left"}},
-        {"phase": "approach", "target": "bridge_opening", "attributes": {"side": "left"}},
-        {"phase": "pass", "target": "bridge_opening", "attributes": {"side": "left"}},
-        {"phase": "search", "target": "building", "attributes": {"color": "red"}},
-        {"phase": "approach", "target": "building", "attributes": {"color": "red"}},
-        {"phase": "stop-near-target", "target": "building", "attributes": {"color": "red"}}]}
 
-
-def test_design_example_round_trips():
-    plan = PhasePlan.from_dict(DESIGN_EXAMPLE)
-    assert plan.to_dict() == DESIGN_EXAMPLE
+def test_design_example_round_trips(design_example):
+    plan = PhasePlan.from_dict(design_example)
+    assert plan.to_dict() == design_example
     assert plan.names[-1] == "stop-near-target"
     bare = PhasePlan.from_dict({"instruction": "Stop.", "phases": [{"phase": "stop", "target": None}]})
     assert bare.names == ["stop"]

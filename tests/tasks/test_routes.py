@@ -61,7 +61,7 @@ def test_terminal_conditions_are_reusable_checks(routes):
 
 
 def test_same_seed_same_route_and_trajectory():
-    a, b = find_route("l-turn", seeds=range(4, 12)), find_route("l-turn", seeds=range(4, 12))
+    a, b = find_route("l-turn", index=3), find_route("l-turn", index=3)
     assert a[1] == b[1]
     assert a[2].trajectory.states.tobytes() == b[2].trajectory.states.tobytes()
 
