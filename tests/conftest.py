@@ -24,3 +24,13 @@ DESIGN_EXAMPLE = {  # DESIGN.md §5, verbatim
 @pytest.fixture()
 def design_example():
     return json.loads(json.dumps(DESIGN_EXAMPLE))
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    """A tiny dataset (5 routes), built once per test session."""
+    from rivervln.data import build_dataset
+
+    root = tmp_path_factory.mktemp("tiny")
+    build_dataset(root, "tiny", seed=0, workers=1, progress=False)
+    return root

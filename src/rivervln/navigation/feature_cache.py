@@ -1,0 +1,69 @@
+"""Per-frame backbone features of a dataset, computed once and stored as float16.
+
+    DIR/features/<backbone name>/<route_id>.npy     (n_frames, dim) float16, frame order
+
+Keyed by dataset (its directory) and backbone (its name). Each route's file is written to a temporary
+name and renamed, so a killed run resumes with the routes it had not finished; a progress bar counts
+frames. Training and offline evaluation read these; in closed loop only the newest frame goes through
+the backbone.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from rivervln.data import DatasetFormatError, RiverVLNDataset
+from rivervln.navigation.backbone import Backbone
+
+
+def feature_path(root: str | Path, backbone_name: str, route_id: str) -> Path:
+    return Path(root) / "features" / backbone_name / f"{route_id}.npy"
+
+
+def cache_features(root: str | Path, backbone: Backbone, split: str | None = None, batch: int = 16,
+                   progress: bool = True) -> int:
+    """Compute the missing feature files; returns the number of frames computed."""
+    ds = RiverVLNDataset(root)
+    episodes = [ep for ep in ds.episodes(split) if not feature_path(root, backbone.name, ep.route_id).exists()]
+    total = sum(ep.n_frames for ep in episodes)
+    bar = tqdm(total=total, unit="frame", disable=not progress, desc=f"features ({backbone.name})")
+    for ep in episodes:
+        out = np.empty((ep.n_frames, backbone.dim), np.float16)
+        for start in range(0, ep.n_frames, batch):
+            idx = range(start, min(start + batch, ep.n_frames))
+            out[start:start + len(idx)] = backbone(np.stack([ep.image(k) for k in idx])).astype(np.float16)
+            bar.update(len(idx))
+        _save_atomic(feature_path(root, backbone.name, ep.route_id), out)
+    bar.close()
+    return total
+
+
+def load_features(root: str | Path, backbone_name: str, route_id: str, n_frames: int | None = None) -> np.ndarray:
+    path = feature_path(root, backbone_name, route_id)
+    try:
+        feats = np.load(path)
+    except FileNotFoundError:
+        raise DatasetFormatError(f"{path}: no cached features; run the feature cache for {backbone_name}") from None
+    except ValueError as exc:
+        raise DatasetFormatError(f"{path}: corrupt feature file ({exc})") from None
+    if n_frames is not None and len(feats) != n_frames:
+        raise DatasetFormatError(f"{path}: {len(feats)} feature rows for {n_frames} frames; delete it and recache")
+    return feats
+
+
+def _save_atomic(path: Path, array: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npy", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.save(fh, array)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

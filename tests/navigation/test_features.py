@@ -1,0 +1,51 @@
+import numpy as np
+import pytest
+
+from rivervln.data import DatasetFormatError, RiverVLNDataset
+from rivervln.navigation.backbone import EfficientNetLite0
+from rivervln.navigation.feature_cache import cache_features, feature_path, load_features
+
+
+class MeanColour:
+    """A stand-in backbone (pluggable interface): per-image channel means and a row/column gradient."""
+
+    name = "mean-colour"
+    dim = 5
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, images):
+        self.calls += len(images)
+        x = images.astype(np.float32) / 255.0
+        h, w = x.shape[1] // 2, x.shape[2] // 2
+        top_minus_bottom = x[:, :h].mean(axis=(1, 2, 3)) - x[:, h:].mean(axis=(1, 2, 3))
+        return np.stack([*x.mean(axis=(1, 2)).T, top_minus_bottom, x[:, :, :w].mean(axis=(1, 2, 3))], 1)
+
+
+def test_efficientnet_lite0_features():
+    bb = EfficientNetLite0()
+    rng = np.random.default_rng(0)
+    imgs = rng.integers(0, 255, size=(2, 288, 512, 3), dtype=np.uint8)
+    f = bb(imgs)
+    assert f.shape == (2, 1280) and np.isfinite(f).all()
+    assert np.allclose(bb(imgs), f, atol=1e-5), "frozen and deterministic"
+    assert not np.allclose(f[0], f[1])
+    assert bb.classify(imgs[:1]).shape == (1, 1000)
+
+
+def test_cache_is_resumable_and_validated(tiny):
+    bb = MeanColour()
+    ds = RiverVLNDataset(tiny)
+    first = ds.episodes("val")[0]
+    n = cache_features(tiny, bb, split="val", progress=False)
+    assert n == first.n_frames and bb.calls == n
+    feats = load_features(tiny, bb.name, first.route_id, first.n_frames)
+    assert feats.dtype == np.float16 and feats.shape == (first.n_frames, 5)
+    assert np.allclose(feats[3], bb(first.image(3)[None])[0], atol=2e-3)
+    assert cache_features(tiny, bb, split="val", progress=False) == 0, "a second run has nothing to do"
+    feature_path(tiny, bb.name, first.route_id).write_bytes(b"broken")
+    with pytest.raises(DatasetFormatError, match="corrupt"):
+        load_features(tiny, bb.name, first.route_id)
+    with pytest.raises(DatasetFormatError, match="no cached features"):
+        load_features(tiny, "other-backbone", first.route_id)
