@@ -49,3 +49,16 @@ def test_cache_is_resumable_and_validated(tiny):
         load_features(tiny, bb.name, first.route_id)
     with pytest.raises(DatasetFormatError, match="no cached features"):
         load_features(tiny, "other-backbone", first.route_id)
+
+
+def test_imagenet_weights_on_a_real_photo():
+    """matplotlib ships a real photograph (Grace Hopper in uniform): the weights must know it."""
+    from pathlib import Path
+
+    import matplotlib
+    from PIL import Image
+
+    photo = Path(matplotlib.get_data_path()) / "sample_data" / "grace_hopper.jpg"
+    img = np.asarray(Image.open(photo).convert("RGB").resize((512, 288)))[None]
+    top5 = np.argsort(-EfficientNetLite0().classify(img)[0])[:5]
+    assert 652 in top5, "ImageNet class 652, military uniform"

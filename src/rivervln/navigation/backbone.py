@@ -54,7 +54,7 @@ class EfficientNetLite0:
         self.std = torch.tensor(IMAGENET_STD, device=self.device).view(1, 3, 1, 1)
 
     def preprocess(self, images: np.ndarray) -> torch.Tensor:
-        x = torch.from_numpy(np.ascontiguousarray(images)).to(self.device).permute(0, 3, 1, 2).float() / 255.0
+        x = torch.from_numpy(np.array(images, dtype=np.uint8)).to(self.device).permute(0, 3, 1, 2).float() / 255.0
         return ((x - self.mean) / self.std).contiguous(memory_format=torch.channels_last)
 
     @torch.inference_mode()
