@@ -84,3 +84,13 @@ def test_pose2_dataclass():
     a = g.Pose2(1.0, 2.0, 0.5)
     b = a.compose(a.inverse())
     assert abs(b.x) < 1e-12 and abs(b.y) < 1e-12 and abs(b.yaw) < 1e-12
+
+
+def test_accumulate_increments_matches_for_numpy_and_torch():
+    import torch
+
+    inc = np.array([[[1.0, 0.1, 0.2], [0.9, -0.2, -0.1], [1.1, 0.0, 0.3]]])
+    ref = g.waypoints_from_increments(inc[0])
+    assert np.allclose(g.accumulate_increments(inc)[0], ref)
+    t = g.accumulate_increments(torch.tensor(inc), torch)
+    assert np.allclose(t.numpy()[0], ref)

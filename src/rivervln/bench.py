@@ -159,12 +159,35 @@ def dataset_build(scale: str = "small", workers: int = 2) -> Iterator[str]:
     yield f"dataset_build_paper_extrapolated: {wall * paper / routes / 60:.1f} min (goal <= 15 min; > 40 is not done)"
 
 
+def backbone_features(images: int = 64, batch: int = 16) -> Iterator[str]:
+    """Frozen EfficientNet-Lite0 feature extraction at 512x288 (the per-frame cost of the feature cache)."""
+    from rivervln.navigation.backbone import EfficientNetLite0
+
+    bb = EfficientNetLite0()
+    frames = np.random.default_rng(0).integers(0, 255, size=(batch, 288, 512, 3), dtype=np.uint8)
+    bb(frames[:2])
+    start = time.perf_counter()
+    for _ in range(images // batch):
+        bb(frames)
+    rate = images / (time.perf_counter() - start)
+    paper_min = 35367 / rate / 60
+    yield (f"backbone_features: {rate:.1f} frames/s (EfficientNet-Lite0, 512x288, batch {batch}, "
+           f"{torch_threads()} torch threads, {os.cpu_count()} cores; paper scale 35k frames = {paper_min:.0f} min)")
+
+
+def torch_threads() -> int:
+    import torch
+
+    return torch.get_num_threads()
+
+
 BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
     "world_generation": world_generation,
     "dynamics_control_rtf": dynamics_control_rtf,
     "vessel_steady_states": vessel_steady_states,
     "render": render,
     "dataset_build": dataset_build,
+    "backbone_features": backbone_features,
 }
 
 

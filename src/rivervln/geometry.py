@@ -118,6 +118,24 @@ def waypoints_from_increments(increments_body, anchor_world=(0.0, 0.0, 0.0)) -> 
     return out
 
 
+def accumulate_increments(increments, xp=np):
+    """Waypoints (..., K, 3) in the anchor's frame from increments (..., K, 3), for numpy or torch (``xp``).
+
+    The same composition as :func:`waypoints_from_increments`, written with operations both array
+    libraries share, so training losses can differentiate through it. Yaw is left unwrapped.
+    """
+    x = xp.zeros_like(increments[..., 0, 0])
+    y = xp.zeros_like(x)
+    yaw = xp.zeros_like(x)
+    out = []
+    for k in range(increments.shape[-2]):
+        dx, dy, dyaw = increments[..., k, 0], increments[..., k, 1], increments[..., k, 2]
+        c, s = xp.cos(yaw), xp.sin(yaw)
+        x, y, yaw = x + c * dx - s * dy, y + s * dx + c * dy, yaw + dyaw
+        out.append(xp.stack([x, y, yaw], -1))
+    return xp.stack(out, -2)
+
+
 def increments_from_waypoints(waypoints, anchor_world=(0.0, 0.0, 0.0)) -> np.ndarray:
     """Inverse of :func:`waypoints_from_increments`: ``(K, 3)`` waypoints -> ``(K, 3)`` increments."""
     wp = _as_poses(waypoints)

@@ -1,0 +1,136 @@
+"""The policies: PGT-NAV (eq. 4–5) and the GNM-style and ViNT-style baselines, in plain torch.
+
+All take the same batch (``PolicyInputs``) and predict six body-frame increments (B, 6, 3) =
+(dx m, dy m, dyaw rad), each ≈1 m of progress. History is oldest first, the current observation
+last; ``mask`` is False for missing history, which no token attends to.
+
+- PGT-NAV: tokens [E_v(O_t) × H, E_m(M_t) × H, E_l(I), E_s(z_t), E_g(G_t)] plus modality and time
+  embeddings and a learned readout token → Transformer encoder → head. Ablations drop E_s or E_g, or
+  use H = 1.
+- GNM-style (Shah et al., GNM 2023): early fusion — the H stacked context features (visual + motion)
+  and the goal (here the instruction embedding) concatenated through an MLP.
+- ViNT-style (Shah et al., ViNT 2023): one token per frame (visual + motion) plus a goal token (the
+  instruction embedding) through a Transformer, pooled readout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from rivervln.navigation.policy_config import PolicyConfig
+
+
+@dataclass
+class PolicyInputs:
+    """A batch: visual (B, H, Dv), motion (B, H, 3), mask (B, H) bool, text (B, Dt),
+    phase (B,) long, grounding (B, Dg)."""
+
+    visual: torch.Tensor
+    motion: torch.Tensor
+    mask: torch.Tensor
+    text: torch.Tensor
+    phase: torch.Tensor
+    grounding: torch.Tensor
+
+    def last(self, h: int) -> PolicyInputs:
+        """Only the latest ``h`` observations (for H = 1, the ablation without temporal context)."""
+        return PolicyInputs(self.visual[:, -h:], self.motion[:, -h:], self.mask[:, -h:], self.text, self.phase,
+                            self.grounding)
+
+
+def _mlp(d_in: int, d_out: int, hidden: int | None = None, dropout: float = 0.0) -> nn.Sequential:
+    hidden = hidden or d_out
+    return nn.Sequential(nn.Linear(d_in, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, d_out))
+
+
+def _encoder(cfg: PolicyConfig) -> nn.TransformerEncoder:
+    layer = nn.TransformerEncoderLayer(cfg.dim, cfg.heads, cfg.dim * cfg.ff_mult, cfg.dropout, activation="gelu",
+                                       batch_first=True, norm_first=True)
+    return nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)
+
+
+class PGTNav(nn.Module):
+    def __init__(self, cfg: PolicyConfig):
+        super().__init__()
+        cfg.validate()
+        self.cfg = cfg
+        d = cfg.dim
+        self.visual = nn.Sequential(nn.LayerNorm(cfg.visual_dim), nn.Linear(cfg.visual_dim, d))
+        self.motion = _mlp(cfg.motion_dim, d)
+        self.text = nn.Sequential(nn.LayerNorm(cfg.text_dim), nn.Linear(cfg.text_dim, d))
+        self.phase = nn.Embedding(cfg.phases, d)
+        self.grounding = _mlp(cfg.grounding_dim, d)
+        self.modality = nn.Embedding(6, d)  # readout, visual, motion, text, phase, grounding
+        self.time = nn.Embedding(cfg.history, d)
+        self.readout = nn.Parameter(torch.zeros(1, 1, d))
+        self.encoder = _encoder(cfg)
+        self.head = nn.Sequential(nn.LayerNorm(d), _mlp(d, cfg.horizon * 3, d))
+
+    def forward(self, x: PolicyInputs) -> torch.Tensor:
+        cfg = self.cfg
+        x = x.last(cfg.history)
+        b, h = x.mask.shape
+        t = self.time(torch.arange(h, device=x.mask.device))[None]
+        mod = self.modality.weight
+        tokens = [self.readout.expand(b, -1, -1) + mod[0],
+                  self.visual(x.visual) + t + mod[1], self.motion(x.motion) + t + mod[2],
+                  (self.text(x.text) + mod[3])[:, None]]
+        keep = [torch.ones(b, 1, dtype=torch.bool, device=x.mask.device), x.mask, x.mask,
+                torch.ones(b, 1, dtype=torch.bool, device=x.mask.device)]
+        if cfg.use_phase:
+            tokens.append((self.phase(x.phase) + mod[4])[:, None])
+            keep.append(keep[0])
+        if cfg.use_grounding:
+            tokens.append((self.grounding(x.grounding) + mod[5])[:, None])
+            keep.append(keep[0])
+        seq = torch.cat(tokens, 1)
+        out = self.encoder(seq, src_key_padding_mask=~torch.cat(keep, 1))
+        return self.head(out[:, 0]).view(b, cfg.horizon, 3)
+
+
+class GNMStyle(nn.Module):
+    def __init__(self, cfg: PolicyConfig):
+        super().__init__()
+        cfg.validate()
+        self.cfg = cfg
+        per_frame = 64
+        self.frame = nn.Sequential(nn.LayerNorm(cfg.visual_dim + cfg.motion_dim),
+                                   nn.Linear(cfg.visual_dim + cfg.motion_dim, per_frame))
+        self.goal = nn.Sequential(nn.LayerNorm(cfg.text_dim), nn.Linear(cfg.text_dim, per_frame))
+        self.fuse = nn.Sequential(_mlp(per_frame * (cfg.history + 1), cfg.dim, 2 * cfg.dim, cfg.dropout), nn.GELU(),
+                                  nn.Linear(cfg.dim, cfg.horizon * 3))
+
+    def forward(self, x: PolicyInputs) -> torch.Tensor:
+        frames = self.frame(torch.cat([x.visual, x.motion], -1)) * x.mask[..., None]
+        fused = torch.cat([frames.flatten(1), self.goal(x.text)], 1)
+        return self.fuse(fused).view(-1, self.cfg.horizon, 3)
+
+
+class ViNTStyle(nn.Module):
+    def __init__(self, cfg: PolicyConfig):
+        super().__init__()
+        cfg.validate()
+        self.cfg = cfg
+        d = cfg.dim
+        self.frame = nn.Sequential(nn.LayerNorm(cfg.visual_dim + cfg.motion_dim),
+                                   nn.Linear(cfg.visual_dim + cfg.motion_dim, d))
+        self.goal = nn.Sequential(nn.LayerNorm(cfg.text_dim), nn.Linear(cfg.text_dim, d))
+        self.position = nn.Parameter(torch.zeros(1, cfg.history + 1, d))
+        self.encoder = _encoder(cfg)
+        self.head = nn.Sequential(nn.LayerNorm(d), _mlp(d, cfg.horizon * 3, d))
+
+    def forward(self, x: PolicyInputs) -> torch.Tensor:
+        b = x.mask.shape[0]
+        seq = torch.cat([self.frame(torch.cat([x.visual, x.motion], -1)), self.goal(x.text)[:, None]], 1)
+        seq = seq + self.position
+        keep = torch.cat([x.mask, torch.ones(b, 1, dtype=torch.bool, device=x.mask.device)], 1)
+        out = self.encoder(seq, src_key_padding_mask=~keep)
+        pooled = (out * keep[..., None]).sum(1) / keep.sum(1, keepdim=True)
+        return self.head(pooled).view(b, self.cfg.horizon, 3)
+
+
+def build_policy(cfg: PolicyConfig) -> nn.Module:
+    return {"pgt-nav": PGTNav, "gnm-style": GNMStyle, "vint-style": ViNTStyle}[cfg.kind](cfg)

@@ -1,0 +1,91 @@
+import math
+
+import pytest
+import torch
+
+from rivervln.errors import ConfigError
+from rivervln.navigation.losses import LAMBDA, trajectory_loss
+from rivervln.navigation.policy_config import METHODS, PolicyConfig
+from rivervln.navigation.policy_models import PolicyInputs, build_policy
+from rivervln.tasks.plan import PHASES
+
+
+def batch(b=4, h=20, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    mask = torch.ones(b, h, dtype=torch.bool)
+    mask[0, :12] = False  # the start of a route: missing history
+    return PolicyInputs(torch.randn(b, h, 1280, generator=g), torch.randn(b, h, 3, generator=g), mask,
+                        torch.randn(b, 384, generator=g), torch.randint(0, 7, (b,), generator=g),
+                        torch.randn(b, 14, generator=g))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_predicts_six_increments(method):
+    torch.manual_seed(0)
+    model = build_policy(PolicyConfig.for_method(method)).eval()
+    out = model(batch())
+    assert out.shape == (4, 6, 3) and torch.isfinite(out).all()
+
+
+def test_missing_history_is_ignored():
+    torch.manual_seed(0)
+    model = build_policy(PolicyConfig.for_method("pgt-nav")).eval()
+    x = batch()
+    a = model(x)
+    x.visual[0, :12] = 1e3  # garbage where the mask says there is nothing
+    x.motion[0, :12] = -1e3
+    assert torch.allclose(model(x)[0], a[0], atol=1e-5)
+
+
+def test_ablations_are_switches():
+    x = batch()
+    torch.manual_seed(0)
+    full = build_policy(PolicyConfig.for_method("pgt-nav")).eval()
+    torch.manual_seed(0)
+    no_phase = build_policy(PolicyConfig.for_method("no-phase")).eval()
+    changed = PolicyInputs(x.visual, x.motion, x.mask, x.text, (x.phase + 1) % 7, x.grounding)
+    assert not torch.allclose(full(x), full(changed)), "PGT-NAV reads the phase"
+    assert torch.allclose(no_phase(x), no_phase(changed)), "w/o Phase does not"
+    no_temporal = build_policy(PolicyConfig.for_method("no-temporal")).eval()
+    older = PolicyInputs(x.visual.clone(), x.motion, x.mask, x.text, x.phase, x.grounding)
+    older.visual[:, :-1] = 0
+    assert torch.allclose(no_temporal(x), no_temporal(older)), "w/o Temporal sees only the latest frame"
+    with pytest.raises(ConfigError):
+        PolicyConfig.for_method("gnm-style", use_phase=True)
+    assert PolicyConfig.from_dict(PolicyConfig.for_method("vint-style").to_dict()).kind == "vint-style"
+
+
+def test_loss_terms():
+    true = torch.tensor([[[1.0, 0.0, 0.0]] * 6, [[1.0, 0.2, 0.1]] * 6])
+    phase = torch.tensor([PHASES.index("approach"), PHASES.index("stop")])
+    visible = torch.tensor([1, 0])
+    perfect = trajectory_loss(true.clone(), true, phase, visible)
+    assert all(float(v) < 1e-6 for v in perfect.values())
+    off = true.clone()
+    off[0, :, 1] += 0.3  # drifting sideways on a straight stretch
+    terms = trajectory_loss(off, true, phase, visible)
+    assert terms["straight"] > 0 and terms["relation"] > 0 and terms["delta"] > 0
+    assert torch.isclose(terms["total"], sum(LAMBDA[k] * terms[k] for k in LAMBDA))
+    heading = true.clone()
+    heading[1, :, 2] += 2 * math.pi  # a full turn is no error
+    assert trajectory_loss(heading, true, phase, visible)["delta"] < 1e-5
+    longer = true.clone()
+    longer[1, :, 0] *= 2
+    assert trajectory_loss(longer, true, phase, visible)["stop"] > 0, "a stopping vessel must not plan to run on"
+
+
+def test_a_real_training_step_reduces_the_loss():
+    torch.manual_seed(0)
+    model = build_policy(PolicyConfig.for_method("pgt-nav", dim=64, layers=1, dropout=0.0))
+    x = batch(b=8)
+    true = torch.randn(8, 6, 3) * torch.tensor([0.1, 0.1, 0.05]) + torch.tensor([1.0, 0.0, 0.0])
+    phase, visible = x.phase, torch.ones(8)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-3, weight_decay=1e-4)
+    first = None
+    for _ in range(40):
+        loss = trajectory_loss(model(x), true, phase, visible)["total"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        first = first if first is not None else loss.item()
+    assert loss.item() < 0.5 * first
