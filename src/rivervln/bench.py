@@ -175,6 +175,37 @@ def backbone_features(images: int = 64, batch: int = 16) -> Iterator[str]:
            f"{torch_threads()} torch threads, {os.cpu_count()} cores; paper scale 35k frames = {paper_min:.0f} min)")
 
 
+def policy_latency(decisions: int = 100) -> Iterator[str]:
+    """One policy decision with the history's features already cached (batch 1, 1 thread)."""
+    import torch
+
+    from rivervln.navigation.policy_config import PolicyConfig
+    from rivervln.navigation.policy_models import PolicyInputs, build_policy
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        for method in ("pgt-nav", "gnm-style", "vint-style"):
+            cfg = PolicyConfig.for_method(method)
+            model = build_policy(cfg).eval()
+            x = PolicyInputs(torch.randn(1, cfg.history, cfg.visual_dim), torch.randn(1, cfg.history, 3),
+                             torch.ones(1, cfg.history, dtype=torch.bool), torch.randn(1, cfg.text_dim),
+                             torch.zeros(1, dtype=torch.long), torch.randn(1, cfg.grounding_dim))
+            with torch.inference_mode():
+                for _ in range(5):
+                    model(x)
+                times = []
+                for _ in range(decisions):
+                    start = time.perf_counter()
+                    model(x)
+                    times.append(time.perf_counter() - start)
+            ms = float(np.median(times)) * 1e3
+            goal = f"; goal <= 5 ms: {'meets' if ms <= 5 else 'above'}" if method == "pgt-nav" else ""
+            yield f"policy_latency_{method}: {ms:.2f} ms/decision (median of {decisions}, batch 1, 1 thread{goal})"
+    finally:
+        torch.set_num_threads(threads)
+
+
 def torch_threads() -> int:
     import torch
 
@@ -188,6 +219,7 @@ BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
     "render": render,
     "dataset_build": dataset_build,
     "backbone_features": backbone_features,
+    "policy_latency": policy_latency,
 }
 
 
