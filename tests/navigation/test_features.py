@@ -44,9 +44,12 @@ def test_cache_is_resumable_and_validated(tiny):
     assert feats.dtype == np.float16 and feats.shape == (first.n_frames, 5)
     assert np.allclose(feats[3], bb(first.image(3)[None])[0], atol=2e-3)
     assert cache_features(tiny, bb, split="val", progress=False) == 0, "a second run has nothing to do"
-    feature_path(tiny, bb.name, first.route_id).write_bytes(b"broken")
+    path = feature_path(tiny, bb.name, first.route_id)
+    path.write_bytes(b"broken")
     with pytest.raises(DatasetFormatError, match="corrupt"):
         load_features(tiny, bb.name, first.route_id)
+    path.unlink()  # the shared tiny dataset goes back to a clean, resumable state
+    assert cache_features(tiny, bb, split="val", progress=False) == first.n_frames
     with pytest.raises(DatasetFormatError, match="no cached features"):
         load_features(tiny, "other-backbone", first.route_id)
 

@@ -1,0 +1,57 @@
+import csv
+
+import pytest
+import torch
+from test_features import MeanColour
+
+from rivervln.errors import ConfigError
+from rivervln.language.text_encoder import TextEncoder
+from rivervln.navigation.feature_cache import cache_features
+from rivervln.navigation.feature_samples import FeatureSamples
+from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.navigation.training import TrainConfig, load_policy, train
+
+SMALL = dict(visual_dim=5, dim=32, heads=4, layers=1, dropout=0.1)
+
+
+@pytest.fixture(scope="module")
+def cached(tiny):
+    cache_features(tiny, MeanColour(), progress=False)
+    return tiny
+
+
+@pytest.fixture(scope="module")
+def text():
+    return TextEncoder()
+
+
+def test_feature_samples(cached, text):
+    data = FeatureSamples(cached, "train", MeanColour.name, text)
+    s = data[0]
+    assert s["visual"].shape == (20, 5) and s["grounding"].shape == (14,) and s["text"].shape == (384,)
+    assert not s["mask"][:-1].any() and s["visual"][:-1].abs().sum() == 0
+    assert torch.equal(data[10]["grounding"], data[10]["grounding"]), "seeded noise per sample"
+
+
+def test_train_checkpoint_and_resume_exactly(cached, text, tmp_path):
+    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    cfg = TrainConfig.named("cpu", epochs=2, batch=64)
+    once = tmp_path / "once"
+    best = train(cached, once, policy, cfg, MeanColour.name, text, progress=False)
+    rows = list(csv.DictReader((once / "metrics.csv").open()))
+    assert [int(r["epoch"]) for r in rows] == [1, 2] and float(rows[1]["train_loss"]) < float(rows[0]["train_loss"])
+    assert best["epoch"] in (1, 2) and best["val_teacher_ade"] > 0
+    model, loaded = load_policy(once)
+    assert loaded == policy
+    twice = tmp_path / "twice"
+    train(cached, twice, policy, TrainConfig.named("cpu", epochs=1, batch=64), MeanColour.name, text, progress=False)
+    train(cached, twice, policy, cfg, MeanColour.name, text, progress=False)  # resumes at epoch 2
+    a = torch.load(once / "last.pt", weights_only=True)["model"]
+    b = torch.load(twice / "last.pt", weights_only=True)["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a), "a resumed run ends exactly where an unbroken one does"
+
+
+def test_named_configs():
+    assert TrainConfig.named("paper").epochs == 200 and TrainConfig.named("paper").grad_accum == 4
+    with pytest.raises(ConfigError):
+        TrainConfig.named("gpu-farm")
