@@ -206,6 +206,36 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
         torch.set_num_threads(threads)
 
 
+def train_throughput(steps: int = 20, batch: int = 32) -> Iterator[str]:
+    """Training samples/s of each model: forward, eq. (7) loss, backward and AdamW step (features given)."""
+    import torch
+
+    from rivervln.navigation.losses import trajectory_loss
+    from rivervln.navigation.policy_config import PolicyConfig
+    from rivervln.navigation.policy_models import PolicyInputs, build_policy
+
+    torch.manual_seed(0)
+    for method in ("pgt-nav", "gnm-style", "vint-style"):
+        cfg = PolicyConfig.for_method(method)
+        model = build_policy(cfg)
+        opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
+        x = PolicyInputs(torch.randn(batch, cfg.history, cfg.visual_dim), torch.randn(batch, cfg.history, 3),
+                         torch.ones(batch, cfg.history, dtype=torch.bool), torch.randn(batch, cfg.text_dim),
+                         torch.randint(0, 7, (batch,)), torch.randn(batch, cfg.grounding_dim))
+        true, visible = torch.randn(batch, cfg.horizon, 3) * 0.1, torch.ones(batch)
+        start = None
+        for step in range(steps + 2):
+            if step == 2:
+                start = time.perf_counter()
+            loss = trajectory_loss(model(x), true, x.phase, visible)["total"]
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        rate = steps * batch / (time.perf_counter() - start)
+        yield (f"train_throughput_{method}: {rate:.0f} samples/s (model step only, batch {batch}, "
+               f"{torch_threads()} threads, {os.cpu_count()} cores)")
+
+
 def torch_threads() -> int:
     import torch
 
@@ -220,6 +250,7 @@ BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
     "dataset_build": dataset_build,
     "backbone_features": backbone_features,
     "policy_latency": policy_latency,
+    "train_throughput": train_throughput,
 }
 
 
