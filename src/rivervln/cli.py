@@ -271,6 +271,35 @@ def eval_language(root: Path, splits: tuple[str, ...], noise: float, seed: int) 
             click.echo(f"{r['split']}: {len(r['unreadable'])} unreadable, e.g. {r['unreadable'][0]!r}")
 
 
+@evaluate.command("offline")
+@click.option("--data", "root", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
+@click.option("--runs", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True,
+              help="A folder with one checkpoint folder per method (pgt-nav/, gnm-style/, no-phase/, ...).")
+@click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the results as JSON here.")
+@_friendly
+def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
+    """The paper's Table I (teacher-forced and recursive rollout) for every method found in RUNS."""
+    from rivervln.evaluation.offline import PAPER_TABLE_I, evaluate_offline, table_markdown
+    from rivervln.language.text_encoder import TextEncoder
+    from rivervln.navigation.feature_samples import FeatureSamples
+    from rivervln.navigation.training import load_policy
+
+    text, results = TextEncoder(), {}
+    for method in PAPER_TABLE_I:
+        if not (runs / method / "config.json").exists():
+            continue
+        model, cfg = load_policy(runs / method)
+        backbone = json.loads((runs / method / "config.json").read_text())["backbone"]
+        results[method] = evaluate_offline(model, FeatureSamples(root, split, backbone, text, cfg.history))
+    if not results:
+        raise click.ClickException(f"no checkpoints under {runs} (expected e.g. {runs / 'pgt-nav'}/config.json)")
+    click.echo(table_markdown(results))
+    if out is not None:
+        out.write_text(json.dumps(results, indent=1))
+
+
 @main.command("bench")
 @click.argument("names", nargs=-1)
 @click.option("--list", "list_only", is_flag=True, help="List the benchmarks and exit.")

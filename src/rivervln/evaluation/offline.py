@@ -1,0 +1,91 @@
+"""Offline evaluation, the paper's protocol (§IV-B, Table I):
+
+- **Teacher ADE** (m): from the ground-truth anchor at every frame, the mean distance between the six
+  predicted and true waypoints. **Anchor Yaw Err** (°): the heading error at W3.
+- **Recursive rollout**: the first anchor is the ground-truth start; each next decision is anchored at
+  the previous decision's predicted W3 (≈3 m later, i.e. 3 frames on), while the inputs (features,
+  motion history, grounding) stay on the recorded trajectory. **Rec. ADE / Rec. FDE** (m): mean and
+  final distance of the anchors from the recorded poses; **Exec. Yaw Err** (°): their mean heading error.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from rivervln.geometry import accumulate_increments, compose, wrap_angle
+from rivervln.navigation.feature_samples import FeatureSamples, collate
+from rivervln.navigation.policy_models import PolicyInputs
+
+EXEC_INDEX = 2  # W3
+STRIDE = 3  # frames (≈ m) between decisions in the rollout
+PAPER_TABLE_I = {  # Teacher ADE, Anchor Yaw Err, Rec. ADE, Rec. FDE, Exec. Yaw Err
+    "gnm-style": (0.0696, 7.8054, 6.2387, 6.5177, 8.0644),
+    "vint-style": (0.0476, 11.2238, 9.8883, 10.2982, 11.7040),
+    "no-phase": (0.1247, 13.9324, 13.3150, 13.8202, 14.4716),
+    "no-temporal": (0.1269, 13.9265, 13.7390, 14.2165, 14.4441),
+    "no-grounding": (0.0557, 9.1439, 6.7696, 7.0825, 9.5724),
+    "pgt-nav": (0.0858, 3.2770, 2.8171, 2.9080, 3.4283),
+}
+NAMES = {"gnm-style": "GNM-style", "vint-style": "ViNT-style", "no-phase": "w/o Phase", "no-temporal": "w/o Temporal",
+         "no-grounding": "w/o Grounding", "pgt-nav": "PGT-NAV"}
+
+
+def _inputs(b: dict) -> PolicyInputs:
+    return PolicyInputs(b["visual"], b["motion"], b["mask"], b["text"], b["phase"], b["grounding"])
+
+
+@torch.no_grad()
+def evaluate_offline(model, data: FeatureSamples, batch: int = 64) -> dict:
+    model.eval()
+    preds, trues = [], []
+    for b in DataLoader(data, batch_size=batch, shuffle=False, collate_fn=collate):
+        preds.append(model(_inputs(b)))
+        trues.append(b["targets"])
+    pred, true = torch.cat(preds), torch.cat(trues)
+    wp_p, wp_t = accumulate_increments(pred, torch), accumulate_increments(true, torch)
+    teacher = torch.linalg.norm(wp_p[..., :2] - wp_t[..., :2], dim=-1).mean().item()
+    yaw = wrap_angle(wp_p[:, EXEC_INDEX, 2].numpy() - wp_t[:, EXEC_INDEX, 2].numpy())
+    rec = _recursive(pred.numpy(), data)
+    return {"teacher_ade": teacher, "anchor_yaw_err": float(np.degrees(np.abs(yaw)).mean()), **rec}
+
+
+def _recursive(pred: np.ndarray, data: FeatureSamples) -> dict:
+    """Roll each (route, instruction) out from its ground-truth start with the per-frame predictions."""
+    by_key = {key: i for i, key in enumerate(data.samples.index)}
+    ade, fde, yaw_err = [], [], []
+    for e, ep in enumerate(data.samples.episodes):
+        poses = ep.poses
+        for j in range(len(ep.plans)):
+            anchor = poses[0].copy()
+            errs, yaws = [], []
+            for k in range(0, ep.n_frames - STRIDE, STRIDE):
+                w3 = accumulate_increments(pred[by_key[(e, k, j)]][None], np)[0, EXEC_INDEX]
+                anchor = compose(anchor, w3)
+                truth = poses[k + STRIDE]
+                errs.append(math.dist(anchor[:2], truth[:2]))
+                yaws.append(abs(wrap_angle(float(anchor[2] - truth[2]))))
+            if errs:
+                ade.append(np.mean(errs))
+                fde.append(errs[-1])
+                yaw_err.append(np.degrees(np.mean(yaws)))
+    return {"rec_ade": float(np.mean(ade)), "rec_fde": float(np.mean(fde)), "exec_yaw_err": float(np.mean(yaw_err))}
+
+
+def table_markdown(results: dict[str, dict], with_paper: bool = True) -> str:
+    head = "| Method | Teacher ADE (m) | Anchor Yaw Err. (°) | Rec. ADE (m) | Rec. FDE (m) | Exec. Yaw Err. (°) |"
+    lines = [head + (" Paper (same columns) |" if with_paper else ""),
+             "| --- | ---: | ---: | ---: | ---: | ---: |" + (" --- |" if with_paper else "")]
+    for method in PAPER_TABLE_I:
+        if method not in results:
+            continue
+        r = results[method]
+        row = (f"| {NAMES[method]} | {r['teacher_ade']:.4f} | {r['anchor_yaw_err']:.2f} | {r['rec_ade']:.2f} | "
+               f"{r['rec_fde']:.2f} | {r['exec_yaw_err']:.2f} |")
+        if with_paper:
+            row += " " + " / ".join(f"{v:g}" for v in PAPER_TABLE_I[method]) + " |"
+        lines.append(row)
+    return "\n".join(lines)

@@ -1,0 +1,76 @@
+import numpy as np
+import pytest
+import torch
+from test_features import MeanColour
+from test_training import SMALL
+
+from rivervln.evaluation.offline import evaluate_offline, table_markdown
+from rivervln.geometry import compose, increments_from_poses
+from rivervln.language.text_encoder import TextEncoder
+from rivervln.navigation.feature_cache import cache_features
+from rivervln.navigation.feature_samples import FeatureSamples
+from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.navigation.policy_models import build_policy
+
+
+class Oracle(torch.nn.Module):
+    """Predicts the true increments: every offline error must be ~0."""
+
+    def __init__(self, data):
+        super().__init__()
+        self.targets = torch.stack([data[i]["targets"] for i in range(len(data))])
+        self.calls = 0
+
+    def forward(self, x):
+        out = self.targets[self.calls:self.calls + len(x.phase)]
+        self.calls += len(x.phase)
+        return out
+
+
+@pytest.fixture(scope="module")
+def val_data(tiny):
+    cache_features(tiny, MeanColour(), progress=False)
+    return FeatureSamples(tiny, "val", MeanColour.name, TextEncoder())
+
+
+def test_perfect_predictions_score_zero(val_data):
+    r = evaluate_offline(Oracle(val_data), val_data, batch=len(val_data))
+    assert r["teacher_ade"] < 1e-5 and r["anchor_yaw_err"] < 1e-3
+    assert r["rec_ade"] < 1e-3 and r["rec_fde"] < 1e-3 and r["exec_yaw_err"] < 1e-2
+
+
+def test_recursive_rollout_accumulates_drift(val_data):
+    torch.manual_seed(0)
+    model = build_policy(PolicyConfig.for_method("pgt-nav", **SMALL))
+    r = evaluate_offline(model, val_data)
+    assert r["rec_ade"] > r["teacher_ade"] > 0, "an untrained model drifts further when it anchors on itself"
+    md = table_markdown({"pgt-nav": r})
+    assert "| PGT-NAV |" in md and "2.8171" in md
+
+
+def test_w3_anchoring_matches_the_geometry():
+    poses = np.array([[0, 0, 0], [1, 0, 0.1], [2, 0.1, 0.2], [3, 0.3, 0.3]], float)
+    inc = increments_from_poses(poses)
+    anchor = poses[0]
+    for d in inc:
+        anchor = compose(anchor, d)
+    assert np.allclose(anchor, poses[-1])
+
+
+def test_eval_offline_command(tiny, val_data, tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+    from rivervln.navigation.training import TrainConfig, train
+
+    train(tiny, tmp_path / "runs" / "pgt-nav", PolicyConfig.for_method("pgt-nav", **SMALL),
+          TrainConfig.named("cpu", epochs=1, batch=64), MeanColour.name, TextEncoder(), progress=False)
+    out = tmp_path / "t1.json"
+    res = CliRunner().invoke(main, ["eval", "offline", "--data", str(tiny), "--runs", str(tmp_path / "runs"),
+                                    "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "| PGT-NAV |" in res.output and json.loads(out.read_text())["pgt-nav"]["rec_ade"] > 0
+    res = CliRunner().invoke(main, ["eval", "offline", "--data", str(tiny), "--runs", str(tmp_path)])
+    assert res.exit_code != 0 and "no checkpoints" in res.output
