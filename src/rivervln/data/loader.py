@@ -91,6 +91,16 @@ class Episode:
     def boxes(self, k: int) -> list[dict]:
         return json.loads(self.frames["boxes"][k])
 
+    @cached_property
+    def active_boxes(self) -> np.ndarray:
+        """(n_frames, 5) float32: the active target's normalised box and a visible flag (0 if none)."""
+        out = np.zeros((self.n_frames, 5), np.float32)
+        for k in range(self.n_frames):
+            for b in self.boxes(k):
+                if b.get("active"):
+                    out[k] = (*b["box_norm"], 1.0)
+        return out
+
     def image(self, k: int) -> np.ndarray:
         path = self.dir / "images" / str(self.frames["image"][k])
         try:

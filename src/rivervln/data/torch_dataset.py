@@ -50,10 +50,6 @@ class RiverVLNSamples(Dataset):
         ks = np.where(mask, ks, 0)
         motion = np.stack([f["dx"][ks], f["dy"][ks], f["dyaw"][ks]], -1).astype(np.float32)
         motion[~mask] = 0.0
-        target_box, visible = np.zeros(4, np.float32), 0.0
-        for b in ep.boxes(k):
-            if b.get("active"):
-                target_box, visible = np.asarray(b["box_norm"], np.float32), 1.0
         plan = ep.plans[j]
         phase_index = int(f["phase_index"][k])
         sample = {
@@ -62,7 +58,7 @@ class RiverVLNSamples(Dataset):
             "instruction": plan.instruction,
             "phase": torch.tensor(PHASES.index(plan.phases[phase_index].phase)),
             "phase_index": torch.tensor(phase_index),
-            "grounding": torch.from_numpy(np.append(target_box, visible).astype(np.float32)),
+            "grounding": torch.from_numpy(ep.active_boxes[k].copy()),  # parsed once per route, not per sample
             "targets": torch.from_numpy(ep.targets(k).astype(np.float32)),
             "frame_ids": torch.from_numpy(np.where(mask, self.frame_base[e] + ks, -1)),
         }

@@ -15,14 +15,10 @@ from pathlib import Path
 from rivervln.data import RiverVLNDataset
 from rivervln.language import UnreadableInstruction, decompose
 from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
-from rivervln.sensors import DetectorConfig, GroundingBox, SimulatedDetector
+from rivervln.sensors import DetectorConfig, SimulatedDetector
+from rivervln.sensors.boxes import box_from_dict
 from rivervln.tasks.oracle import PhaseOracle
 from rivervln.tasks.plan import PHASES
-
-
-def _box(d: dict) -> GroundingBox:
-    return GroundingBox(d["object_id"], d["category"], d["attributes"], tuple(d["box"]), tuple(d["box_norm"]),
-                        d["pixels"], d["truncated"], d["range_m"], d["bearing"])
 
 
 def evaluate_language(root: str | Path, split: str, detector: DetectorConfig | None = None,
@@ -50,7 +46,7 @@ def evaluate_language(root: str | Path, split: str, detector: DetectorConfig | N
         det = SimulatedDetector(detector, seed=seed * 100_003 + r)
         f = ep.frames
         for k in range(ep.n_frames):
-            detections = det.detect(None, [_box(b) for b in ep.boxes(k)], frame_index=k)
+            detections = det.detect(None, [box_from_dict(b) for b in ep.boxes(k)], frame_index=k)
             step = float(f["travel"][k] - f["travel"][k - 1]) if k else 0.0
             idx = pm.update(detections, step, float(f["yaw"][k]))
             true_idx = int(f["phase_index"][k])

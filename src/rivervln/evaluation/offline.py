@@ -34,16 +34,13 @@ NAMES = {"gnm-style": "GNM-style", "vint-style": "ViNT-style", "no-phase": "w/o 
          "no-grounding": "w/o Grounding", "pgt-nav": "PGT-NAV"}
 
 
-def _inputs(b: dict) -> PolicyInputs:
-    return PolicyInputs(b["visual"], b["motion"], b["mask"], b["text"], b["phase"], b["grounding"])
-
 
 @torch.no_grad()
 def evaluate_offline(model, data: FeatureSamples, batch: int = 64) -> dict:
     model.eval()
     preds, trues = [], []
     for b in DataLoader(data, batch_size=batch, shuffle=False, collate_fn=collate):
-        preds.append(model(_inputs(b)))
+        preds.append(model(PolicyInputs.from_batch(b)))
         trues.append(b["targets"])
     pred, true = torch.cat(preds), torch.cat(trues)
     wp_p, wp_t = accumulate_increments(pred, torch), accumulate_increments(true, torch)

@@ -16,20 +16,10 @@ from torch.utils.data import Dataset
 
 from rivervln.data.torch_dataset import RiverVLNSamples
 from rivervln.navigation.feature_cache import load_features
-from rivervln.navigation.grounding import Grounding
-from rivervln.tasks.plan import DIRECTIONS, SIDES
-from rivervln.world.categories import CATEGORIES, COLORS
+from rivervln.navigation.grounding import Grounding, step_ids
 
 GROUNDING_MISS = 0.08  # probability the (visible) target is reported missing, at noise 1
 GROUNDING_JITTER = 0.06  # box edge jitter, fraction of the box side, at noise 1
-
-
-def _ids(step) -> dict:
-    a = step.attributes
-    return dict(category_id=CATEGORIES.index(step.target) if step.target else -1,
-                color_id=COLORS.index(a["color"]) if "color" in a else -1,
-                side_id=(SIDES.index(a["side"]) if "side" in a else
-                         DIRECTIONS.index(a["direction"]) if "direction" in a else -1))
 
 
 class FeatureSamples(Dataset):
@@ -65,9 +55,9 @@ class FeatureSamples(Dataset):
             w, h = box[2] - box[0], box[3] - box[1]
             box = np.clip(box + rng.normal(0, GROUNDING_JITTER * self.noise, 4) * np.array([w, h, w, h]), 0, 1)
             g = Grounding(True, tuple(box), float(rng.uniform(0.6, 1.0)), last_box=tuple(box), since_seen=0,
-                          **_ids(step))
+                          **step_ids(step))
         else:
-            g = Grounding(False, **_ids(step))
+            g = Grounding(False, **step_ids(step))
         return torch.from_numpy(g.vector())
 
 

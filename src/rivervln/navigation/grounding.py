@@ -73,6 +73,15 @@ def _side_of(opening: Detection, bridge: Detection | None, count: int | None, op
     return bins[min(index, len(bins) - 1)]
 
 
+def step_ids(step: PlanStep) -> dict:
+    """The ids G_t carries for a plan step: category, colour, and side (or a turn's direction)."""
+    a = step.attributes
+    return dict(category_id=CATEGORIES.index(step.target) if step.target else -1,
+                color_id=COLORS.index(a["color"]) if "color" in a else -1,
+                side_id=(SIDES.index(a["side"]) if "side" in a else
+                         DIRECTIONS.index(a["direction"]) if "direction" in a else -1))
+
+
 class TargetGrounder:
     """Chooses the active target among detections; remembers its last sighting."""
 
@@ -89,11 +98,7 @@ class TargetGrounder:
             chosen = _track(self.last_box, [d for d in detections if d.category == step.target])
         if self.since_seen >= 0:
             self.since_seen += 1
-        a = step.attributes
-        ids = dict(category_id=CATEGORIES.index(step.target) if step.target else -1,
-                   color_id=COLORS.index(a["color"]) if "color" in a else -1,
-                   side_id=(SIDES.index(a["side"]) if "side" in a else
-                            DIRECTIONS.index(a["direction"]) if "direction" in a else -1))
+        ids = step_ids(step)
         if chosen is None:
             return Grounding(False, last_box=self.last_box, since_seen=self.since_seen, **ids)
         self.last_box, self.since_seen = chosen.box_norm, 0

@@ -5,7 +5,7 @@ suppression: a transition needs ``min_positive`` positive observations among the
 and a phase age of at least ``min_age`` observations. Evidence E_t per observation: the grounded
 target's visibility, normalised box area and horizontal position (from the detector's detections), and
 the vessel's motion (distance since the phase began and since the target was last seen, heading change
-since the phase began). Only the active step's target is grounded, so a future target cannot advance
+over the recent track). Only the active step's target is grounded, so a future target cannot advance
 the current phase (the ordering guard). It never reads ground-truth phases.
 """
 
@@ -69,9 +69,7 @@ class PhaseManager:
         self.distance = 0.0  # m since the phase began
         self.since_seen = math.inf  # m since the target was last seen in this phase
         self.seen = False
-        self.heading_change = 0.0  # rad since the phase began, + counter-clockwise
         self.bridges_passed = 0
-        self._last_yaw: float | None = None
         self._big_bridge = 0  # observations since a bridge filled the view
         self._near_seen = False  # a stop-near target has been seen within twice its stop range
         self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
@@ -107,9 +105,6 @@ class PhaseManager:
     def _motion(self, distance: float, yaw: float) -> None:
         self.distance += distance
         self.since_seen += distance
-        if self._last_yaw is not None:
-            self.heading_change += wrap_angle(yaw - self._last_yaw)
-        self._last_yaw = yaw
         self._odometer += distance
         self._yaw_total += wrap_angle(yaw - self._trail[-1][2]) if self._trail else 0.0
         self._trail.append((self._odometer, self._yaw_total, yaw))
@@ -142,7 +137,6 @@ class PhaseManager:
         self.votes.clear()
         self.age = 0
         self.distance = 0.0
-        self.heading_change = 0.0
         if not same_target:  # search -> approach -> goal share their target and its sightings
             self.since_seen = math.inf
             self.seen = False

@@ -35,6 +35,11 @@ class PolicyInputs:
     phase: torch.Tensor
     grounding: torch.Tensor
 
+    @classmethod
+    def from_batch(cls, b: dict) -> PolicyInputs:
+        """From a collated batch of :class:`~rivervln.navigation.feature_samples.FeatureSamples`."""
+        return cls(b["visual"], b["motion"], b["mask"], b["text"], b["phase"], b["grounding"])
+
     def last(self, h: int) -> PolicyInputs:
         """Only the latest ``h`` observations (for H = 1, the ablation without temporal context)."""
         return PolicyInputs(self.visual[:, -h:], self.motion[:, -h:], self.mask[:, -h:], self.text, self.phase,
@@ -44,6 +49,11 @@ class PolicyInputs:
 def _mlp(d_in: int, d_out: int, hidden: int | None = None, dropout: float = 0.0) -> nn.Sequential:
     hidden = hidden or d_out
     return nn.Sequential(nn.Linear(d_in, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, d_out))
+
+
+def _projection(d_in: int, d_out: int) -> nn.Sequential:
+    """LayerNorm then Linear: how frozen features (visual, text) enter a model."""
+    return nn.Sequential(nn.LayerNorm(d_in), nn.Linear(d_in, d_out))
 
 
 def _encoder(cfg: PolicyConfig) -> nn.TransformerEncoder:
@@ -58,9 +68,9 @@ class PGTNav(nn.Module):
         cfg.validate()
         self.cfg = cfg
         d = cfg.dim
-        self.visual = nn.Sequential(nn.LayerNorm(cfg.visual_dim), nn.Linear(cfg.visual_dim, d))
+        self.visual = _projection(cfg.visual_dim, d)
         self.motion = _mlp(cfg.motion_dim, d)
-        self.text = nn.Sequential(nn.LayerNorm(cfg.text_dim), nn.Linear(cfg.text_dim, d))
+        self.text = _projection(cfg.text_dim, d)
         self.phase = nn.Embedding(cfg.phases, d)
         self.grounding = _mlp(cfg.grounding_dim, d)
         self.modality = nn.Embedding(6, d)  # readout, visual, motion, text, phase, grounding
@@ -97,9 +107,8 @@ class GNMStyle(nn.Module):
         cfg.validate()
         self.cfg = cfg
         per_frame = 64
-        self.frame = nn.Sequential(nn.LayerNorm(cfg.visual_dim + cfg.motion_dim),
-                                   nn.Linear(cfg.visual_dim + cfg.motion_dim, per_frame))
-        self.goal = nn.Sequential(nn.LayerNorm(cfg.text_dim), nn.Linear(cfg.text_dim, per_frame))
+        self.frame = _projection(cfg.visual_dim + cfg.motion_dim, per_frame)
+        self.goal = _projection(cfg.text_dim, per_frame)
         self.fuse = nn.Sequential(_mlp(per_frame * (cfg.history + 1), cfg.dim, 2 * cfg.dim, cfg.dropout), nn.GELU(),
                                   nn.Linear(cfg.dim, cfg.horizon * 3))
 
@@ -115,9 +124,8 @@ class ViNTStyle(nn.Module):
         cfg.validate()
         self.cfg = cfg
         d = cfg.dim
-        self.frame = nn.Sequential(nn.LayerNorm(cfg.visual_dim + cfg.motion_dim),
-                                   nn.Linear(cfg.visual_dim + cfg.motion_dim, d))
-        self.goal = nn.Sequential(nn.LayerNorm(cfg.text_dim), nn.Linear(cfg.text_dim, d))
+        self.frame = _projection(cfg.visual_dim + cfg.motion_dim, d)
+        self.goal = _projection(cfg.text_dim, d)
         self.position = nn.Parameter(torch.zeros(1, cfg.history + 1, d))
         self.encoder = _encoder(cfg)
         self.head = nn.Sequential(nn.LayerNorm(d), _mlp(d, cfg.horizon * 3, d))

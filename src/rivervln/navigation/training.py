@@ -49,9 +49,6 @@ class TrainConfig:
         return replace(cls(), **(presets[name] | overrides))
 
 
-def _inputs(b: dict) -> PolicyInputs:
-    return PolicyInputs(b["visual"], b["motion"], b["mask"], b["text"], b["phase"], b["grounding"])
-
 
 def train(root: str | Path, out: str | Path, policy: PolicyConfig, cfg: TrainConfig, backbone: str,
           text_encoder, progress: bool = True) -> dict:
@@ -79,7 +76,8 @@ def train(root: str | Path, out: str | Path, policy: PolicyConfig, cfg: TrainCon
         total, n = 0.0, 0
         opt.zero_grad()
         for step, b in enumerate(tqdm(loader, desc=f"epoch {epoch}", disable=not progress, leave=False)):
-            loss = trajectory_loss(model(_inputs(b)), b["targets"], b["phase"], b["target_visible"])["total"]
+            pred = model(PolicyInputs.from_batch(b))
+            loss = trajectory_loss(pred, b["targets"], b["phase"], b["target_visible"])["total"]
             (loss / cfg.grad_accum).backward()
             if (step + 1) % cfg.grad_accum == 0 or step + 1 == len(loader):
                 opt.step()
@@ -105,7 +103,7 @@ def evaluate_teacher(model, data: FeatureSamples, batch: int = 32) -> dict:
     loss = ade = 0.0
     n = 0
     for b in DataLoader(data, batch_size=batch, shuffle=False, collate_fn=collate):
-        pred = model(_inputs(b))
+        pred = model(PolicyInputs.from_batch(b))
         loss += trajectory_loss(pred, b["targets"], b["phase"], b["target_visible"])["total"].item() * len(pred)
         wp_p, wp_t = accumulate_increments(pred, torch), accumulate_increments(b["targets"], torch)
         ade += torch.linalg.norm(wp_p[..., :2] - wp_t[..., :2], dim=-1).mean(1).sum().item()

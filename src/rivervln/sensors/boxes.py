@@ -44,6 +44,12 @@ class GroundingBox:
                 "truncated": self.truncated, "range_m": round(self.range_m, 3), "bearing": round(self.bearing, 5)}
 
 
+def box_from_dict(d: dict) -> GroundingBox:
+    """The inverse of :meth:`GroundingBox.to_dict` (as stored in the dataset's frames)."""
+    return GroundingBox(d["object_id"], d["category"], d["attributes"], tuple(d["box"]), tuple(d["box_norm"]),
+                        d["pixels"], d["truncated"], d["range_m"], d["bearing"])
+
+
 def id_boxes(ids: np.ndarray, n_ids: int) -> tuple[np.ndarray, np.ndarray]:
     """Boxes and pixel counts of every id in an (H, W) int image.
 
