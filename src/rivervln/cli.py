@@ -214,15 +214,16 @@ def decompose_cmd(instruction: str, backend: str) -> None:
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--split", type=click.Choice(["train", "val", "test-unseen"]), default=None,
               help="Only this split (default: all).")
-@click.option("--batch", type=click.IntRange(min=1), default=16, show_default=True)
+@click.option("--batch", type=click.IntRange(min=1), default=4, show_default=True)
 @_friendly
 def features_cmd(root: Path, split: str | None, batch: int) -> None:
     """Cache the frozen backbone's per-frame features of a dataset (resumable)."""
     from rivervln.navigation.backbone import EfficientNetLite0
     from rivervln.navigation.feature_cache import cache_features
 
-    n = cache_features(root, EfficientNetLite0(), split=split, batch=batch)
-    click.echo(f"cached {n} frames of {root} with efficientnet-lite0")
+    backbone = EfficientNetLite0()
+    n = cache_features(root, backbone, split=split, batch=batch)
+    click.echo(f"cached {n} frames of {root} with {backbone.name}")
 
 
 @main.command("train")
@@ -237,12 +238,13 @@ def features_cmd(root: Path, split: str | None, batch: int) -> None:
 def train_cmd(root: Path, method: str, config_name: str, epochs: int | None, seed: int, out: Path) -> None:
     """Train a policy on cached features (run `rivervln features DIR` first); resumes from OUT."""
     from rivervln.language.text_encoder import TextEncoder
+    from rivervln.navigation.backbone import DEFAULT_BACKBONE
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.training import TrainConfig, train
 
     overrides = {"seed": seed} | ({"epochs": epochs} if epochs else {})
     best = train(root, out, PolicyConfig.for_method(method), TrainConfig.named(config_name, **overrides),
-                 "efficientnet-lite0", TextEncoder())
+                 DEFAULT_BACKBONE, TextEncoder())
     click.echo(f"{method}: best epoch {best.get('epoch')} val loss {best.get('val_loss', float('nan')):.4f} "
                f"teacher ADE {best.get('val_teacher_ade', float('nan')):.3f} m -> {out}")
 

@@ -31,11 +31,18 @@ def test_efficientnet_lite0_features():
     assert f.shape == (2, 1280) and np.isfinite(f).all()
     assert np.allclose(bb(imgs), f, atol=1e-5), "frozen and deterministic"
     assert not np.allclose(f[0], f[1])
+    assert bb.name == "efficientnet-lite0-256x144"
+    half = imgs.reshape(2, 144, 2, 256, 2, 3).mean(axis=(2, 4)).round().astype(np.uint8)
+    assert np.abs(bb(half) - f).max() < 0.1 < np.abs(bb(imgs[:, ::2, ::2]) - f).max(), "area-downsampled"
     assert bb.classify(imgs[:1]).shape == (1, 1000)
 
 
+class FreshMeanColour(MeanColour):
+    name = "mean-colour-fresh"  # a cache no other test has filled
+
+
 def test_cache_is_resumable_and_validated(tiny):
-    bb = MeanColour()
+    bb = FreshMeanColour()
     ds = RiverVLNDataset(tiny)
     first = ds.episodes("val")[0]
     n = cache_features(tiny, bb, split="val", progress=False)

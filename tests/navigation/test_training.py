@@ -55,3 +55,13 @@ def test_named_configs():
     assert TrainConfig.named("paper").epochs == 200 and TrainConfig.named("paper").grad_accum == 4
     with pytest.raises(ConfigError):
         TrainConfig.named("gpu-farm")
+
+
+def test_one_instruction_per_frame(cached, text):
+    data = FeatureSamples(cached, "train", MeanColour.name, text)
+    picked = data.one_instruction_per_frame(3)
+    frames = [data.samples.index[i][:2] for i in picked]
+    assert len(frames) == len(set(frames)) == data.samples.n_frames, "every frame once"
+    assert picked == data.one_instruction_per_frame(3)
+    other = data.one_instruction_per_frame(4)
+    assert picked != other and {data.samples.index[i][2] for i in picked} == {0, 1, 2, 3}

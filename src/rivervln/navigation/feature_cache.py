@@ -25,7 +25,7 @@ def feature_path(root: str | Path, backbone_name: str, route_id: str) -> Path:
     return Path(root) / "features" / backbone_name / f"{route_id}.npy"
 
 
-def cache_features(root: str | Path, backbone: Backbone, split: str | None = None, batch: int = 16,
+def cache_features(root: str | Path, backbone: Backbone, split: str | None = None, batch: int = 4,
                    progress: bool = True) -> int:
     """Compute the missing feature files; returns the number of frames computed."""
     ds = RiverVLNDataset(root)

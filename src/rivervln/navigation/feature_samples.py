@@ -35,6 +35,13 @@ class FeatureSamples(Dataset):
     def __len__(self) -> int:
         return len(self.samples)
 
+    def one_instruction_per_frame(self, seed: int) -> list[int]:
+        """Sample indices with one seeded instruction per (route, frame), in index order."""
+        keys = np.array([e * 1_000_000 + k for e, k, _ in self.samples.index], dtype=np.int64)
+        perm = np.random.default_rng(seed).permutation(len(keys))
+        _, first = np.unique(keys[perm], return_index=True)
+        return sorted(perm[first].tolist())
+
     def __getitem__(self, i: int) -> dict:
         s = self.samples[i]
         e, k, j = self.samples.index[i]

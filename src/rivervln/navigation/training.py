@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
 from rivervln.config import from_dict
@@ -40,10 +40,13 @@ class TrainConfig:
     weight_decay: float = 1e-4
     seed: int = 0
     grounding_noise: float = 1.0
+    one_instruction_per_frame: bool = False  # per epoch, one of a frame's (four) instructions, seeded
+
 
     @classmethod
     def named(cls, name: str, **overrides) -> TrainConfig:
-        presets = {"paper": {}, "cpu": {"name": "cpu", "epochs": 12, "batch": 32, "grad_accum": 1, "lr": 3e-4}}
+        presets = {"paper": {}, "cpu": {"name": "cpu", "epochs": 5, "batch": 32, "grad_accum": 1, "lr": 3e-4,
+                                      "one_instruction_per_frame": True}}
         if name not in presets:
             raise ConfigError(f"unknown training config {name!r}; choose one of {list(presets)}")
         return replace(cls(), **(presets[name] | overrides))
@@ -70,7 +73,10 @@ def train(root: str | Path, out: str | Path, policy: PolicyConfig, cfg: TrainCon
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         start = time.perf_counter()
         torch.manual_seed(cfg.seed * 7919 + epoch)  # dropout draws per epoch: a resumed run matches an unbroken one
-        loader = DataLoader(data["train"], batch_size=cfg.batch, shuffle=True, collate_fn=collate,
+        epoch_data = data["train"]
+        if cfg.one_instruction_per_frame:
+            epoch_data = Subset(epoch_data, data["train"].one_instruction_per_frame(cfg.seed * 1000 + epoch))
+        loader = DataLoader(epoch_data, batch_size=cfg.batch, shuffle=True, collate_fn=collate,
                             generator=torch.Generator().manual_seed(cfg.seed * 1000 + epoch))
         model.train()
         total, n = 0.0, 0
