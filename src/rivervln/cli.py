@@ -251,7 +251,7 @@ def train_cmd(root: Path, method: str, config_name: str, epochs: int | None, see
 
 @main.group("eval")
 def evaluate() -> None:
-    """Evaluate: offline language, phase and grounding metrics (policy tables come later)."""
+    """Evaluate: language/phase/grounding, offline Table I, closed-loop Tables II and III."""
 
 
 @evaluate.command("language")
@@ -300,6 +300,56 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
     click.echo(table_markdown(results))
     if out is not None:
         out.write_text(json.dumps(results, indent=1))
+
+
+@evaluate.command("closed-loop")
+@click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+              help="One checkpoint folder, or a folder of <method>/ checkpoints (default: the shipped checkpoints/).")
+@click.option("--methods", default="pgt-nav", show_default=True,
+              help="Comma-separated: pgt-nav, gnm-style, vint-style, no-phase, no-temporal, no-grounding.")
+@click.option("--tasks", default="all", show_default=True,
+              help="Comma-separated task families (long, bridge, left, right, l-turn, r-turn) or 'all'.")
+@click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True, help="Trials per task.")
+@click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
+@click.option("--test-unseen/--no-test-unseen", default=None,
+              help="Add Table II's Test-Unseen row (20 held-out left/right trials); default: with --tasks all.")
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
+@click.option("--videos", type=click.IntRange(min=0), default=1, show_default=True,
+              help="Episodes per task and method that get a map and a camera GIF.")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@_friendly
+def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: int, split: str,
+                     test_unseen: bool | None, workers: int, executor: str, videos: int, out: Path) -> None:
+    """Closed-loop episodes; Table II (PGT-NAV per task) and Table III (methods on left/right)."""
+    from rivervln.closed_loop import episode_specs, test_unseen_specs
+    from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
+    from rivervln.tasks import TASK_FAMILIES
+
+    method_list = [m.strip() for m in methods.split(",") if m.strip()]
+    task_list = list(TASK_FAMILIES) if tasks == "all" else [t.strip() for t in tasks.split(",") if t.strip()]
+    groups = {t: episode_specs(split, [t], trials) for t in task_list}
+    if test_unseen if test_unseen is not None else (tasks == "all" and split == "val"):
+        groups["test-unseen"] = test_unseen_specs(20)
+    info = evaluate_closed_loop(resolve_checkpoints(checkpoint, method_list), groups, out, workers=workers,
+                                executor=executor, videos=videos)
+    click.echo(write_tables(info, out) or json.dumps(info["aggregated"], indent=1))
+    click.echo(f"{len(info['per_episode'])} episodes in {info['eval_s']:.0f} s -> {out}")
+
+
+@main.command("demo")
+@click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+              help="PGT-NAV checkpoint folder (default: the shipped checkpoints/pgt-nav).")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("demo"),
+              show_default=True)
+@_friendly
+def demo(checkpoint: Path | None, out: Path) -> None:
+    """The main job: one closed-loop PGT-NAV episode (a three-opening bridge, a gate, a turn and a stop),
+    writing OUT/episode.gif, OUT/map.png and OUT/metrics.json."""
+    from rivervln.evaluation.demo import run_demo
+
+    summary = run_demo(out, checkpoint)
+    click.echo(summary)
 
 
 @main.command("bench")

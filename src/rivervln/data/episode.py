@@ -67,6 +67,12 @@ def sample_episode(spec: RouteSpec):
     raise RouteRejected(f"no {spec.task} route found for {spec.route_id} in {WORLDS_PER_ROUTE} worlds")
 
 
+def route_instructions(spec: RouteSpec, world: World, route) -> list:
+    """The route's instructions and their phase plans (the same for the dataset and the closed loop)."""
+    return make_instructions(world, route, INSTRUCTIONS_PER_ROUTE, np.random.default_rng([spec.seed, spec.index, 7]),
+                             lexicon=spec.lexicon)
+
+
 def frame_indices(positions: np.ndarray, spacing: float = SAMPLE_SPACING) -> np.ndarray:
     """Indices of the trajectory states nearest each ``spacing`` m of travel (the last state included)."""
     travel = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(positions, axis=0).T))])
@@ -86,8 +92,7 @@ def build_route(spec: RouteSpec, renderer: Renderer, root: Path) -> dict:
     world_file = root / "worlds" / f"world_{world.seed}.json"
     if not world_file.exists():
         save_world(world, world_file)
-    plans = make_instructions(world, route, INSTRUCTIONS_PER_ROUTE, np.random.default_rng([spec.seed, spec.index, 7]),
-                              lexicon=spec.lexicon)
+    plans = route_instructions(spec, world, route)
     work = root / ".partial" / spec.route_id
     if work.exists():
         shutil.rmtree(work)

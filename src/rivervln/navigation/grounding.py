@@ -35,6 +35,15 @@ class Grounding:
     since_seen: int = -1  # -1: never seen
     detection: Detection | None = field(default=None, compare=False)
 
+    def for_policy(self) -> Grounding:
+        """G_t as the policy was trained on it: no memory of a lost target (training draws only
+        visible-or-not, see navigation/feature_samples.py), the current box as its own last box."""
+        ids = {"category_id": self.category_id, "color_id": self.color_id, "side_id": self.side_id}
+        if not self.visible:
+            return Grounding(False, **ids)
+        return Grounding(True, self.box, self.confidence, last_box=self.box, since_seen=0,
+                         detection=self.detection, **ids)
+
     def vector(self) -> np.ndarray:
         """A fixed-size float vector for the policy: box, visible, confidence, last box, recency, ids."""
         recency = 0.0 if self.since_seen < 0 else 1.0 / (1.0 + self.since_seen)

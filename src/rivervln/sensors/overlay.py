@@ -21,7 +21,7 @@ def draw_boxes(rgb: np.ndarray, boxes, min_pixels: int = 20) -> Image.Image:
     img = Image.fromarray(np.ascontiguousarray(rgb))
     draw = ImageDraw.Draw(img)
     scale = max(1, img.width // 512)
-    font = _font(10 * scale)
+    font = overlay_font(10 * scale)
     for b in sorted(boxes, key=lambda b: b.category == "bridge_opening"):
         if getattr(b, "pixels", min_pixels) < min_pixels:
             continue
@@ -37,7 +37,7 @@ def draw_boxes(rgb: np.ndarray, boxes, min_pixels: int = 20) -> Image.Image:
     return img
 
 
-def _font(size: int):
+def overlay_font(size: int):
     try:
         return ImageFont.load_default(size=size)
     except TypeError:  # Pillow < 10.1 has one bitmap size only

@@ -27,6 +27,13 @@ class PathFollower:
                  speed: float | None = None, stop_at_end: bool = True):
         self.config = config or ControllerConfig()
         self.loops = SpeedYawController(vessel, self.config)
+        self.speed = min(self.config.max_speed, speed if speed is not None else self.config.max_speed)
+        self._u_ref = 0.0
+        self.retarget(path_world, stop_at_end)
+
+    def retarget(self, path_world, stop_at_end: bool = True) -> None:
+        """Follow a new path from here on, keeping the speed reference and the loops' integrators
+        (the receding-horizon loop hands over a new path every decision)."""
         pts = np.asarray(path_world, float)
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
             raise ValueError(f"a path needs at least two (x, y) points; got shape {pts.shape}")
@@ -37,12 +44,10 @@ class PathFollower:
         self.points = pts.tolist()
         self.s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]).tolist()
         self.length = self.s[-1]
-        self.speed = min(self.config.max_speed, speed if speed is not None else self.config.max_speed)
         self.stop_at_end = stop_at_end
         end = pts[-1] - pts[-2]
         self.final_heading = math.atan2(end[1], end[0])
         self._seg = 0
-        self._u_ref = 0.0
         self.holding = False
         self.along = 0.0
         self.cross_track = 0.0

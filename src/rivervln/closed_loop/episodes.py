@@ -1,0 +1,103 @@
+"""Closed-loop scenarios: a dataset route (regenerated from its spec, no dataset on disk needed), one of
+its instructions, and a trial seed for what varies between trials (appearance, detector noise).
+
+Trials of a task cycle through the split's routes of that task first, then through their instructions,
+so 20 trials on 6 routes use each route 3-4 times with different instructions and seeds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from functools import cached_property
+
+import numpy as np
+
+from rivervln.data import RouteSpec, plan_routes
+from rivervln.data.episode import INSTRUCTIONS_PER_ROUTE, route_instructions, sample_episode
+from rivervln.errors import ConfigError
+from rivervln.geometry import path_length
+from rivervln.tasks import TASK_FAMILIES
+from rivervln.tasks.plan import PhasePlan
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    route: RouteSpec
+    instruction: int  # index among the route's instructions
+    trial: int  # seeds the appearance, the detector's noise and the phase manager's inputs
+
+    @property
+    def episode_id(self) -> str:
+        return f"{self.route.route_id}_i{self.instruction}_t{self.trial:03d}"
+
+    def to_dict(self) -> dict:
+        return {"route": asdict(self.route), "instruction": self.instruction, "trial": self.trial}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> EpisodeSpec:
+        r = dict(data["route"])
+        r["families"] = tuple(r["families"])
+        return cls(RouteSpec(**r), int(data["instruction"]), int(data["trial"]))
+
+
+class Scenario:
+    """Everything one closed-loop episode needs from its spec: world, route, plan, the expert's run."""
+
+    def __init__(self, spec: EpisodeSpec):
+        self.spec = spec
+        self.world, self.route, self.expert = sample_episode(spec.route)
+
+    @cached_property
+    def plans(self) -> list[PhasePlan]:
+        return route_instructions(self.spec.route, self.world, self.route)
+
+    @property
+    def plan(self) -> PhasePlan:
+        """The true plan of this episode's instruction (the oracle's, for P-Acc)."""
+        return self.plans[self.spec.instruction]
+
+    @property
+    def instruction(self) -> str:
+        return self.plan.instruction
+
+    @property
+    def reference_path(self) -> np.ndarray:
+        return self.expert.path
+
+    @property
+    def reference_length(self) -> float:
+        return path_length(self.expert.path)
+
+    @property
+    def reference_duration(self) -> float:
+        return float(self.expert.trajectory.t[-1])
+
+    @property
+    def start_state(self) -> np.ndarray:
+        return self.expert.trajectory.states[0]
+
+
+def episode_specs(split: str, tasks: list[str] | tuple[str, ...], trials: int, scale: str = "paper",
+                  seed: int = 0) -> list[EpisodeSpec]:
+    """``trials`` episodes per task on ``split``'s routes of that task (the dataset's own specs)."""
+    unknown = [t for t in tasks if t not in TASK_FAMILIES]
+    if unknown:
+        raise ConfigError(f"unknown task(s) {unknown}; choose from {list(TASK_FAMILIES)} or 'all'")
+    routes = [r for r in plan_routes(scale, seed) if r.split == split]
+    out = []
+    for task in tasks:
+        mine = [r for r in routes if r.task == task]
+        if not mine:
+            raise ConfigError(f"the {scale} {split} split has no {task} routes")
+        for t in range(trials):
+            route = mine[t % len(mine)]
+            out.append(EpisodeSpec(route, (t // len(mine)) % INSTRUCTIONS_PER_ROUTE, t))
+    return out
+
+
+def test_unseen_specs(trials: int = 20, scale: str = "paper", seed: int = 0) -> list[EpisodeSpec]:
+    """The paper's Test-Unseen closed-loop row: held-out left/right bridge-opening scenarios (unseen
+    world family and phrasing), split evenly between left and right."""
+    half = trials // 2
+    return (episode_specs("test-unseen", ["left"], trials - half, scale, seed)
+            + episode_specs("test-unseen", ["right"], half, scale, seed))

@@ -1,0 +1,221 @@
+"""``rivervln eval closed-loop``: many closed-loop episodes in parallel, per-episode records, the
+paper's Tables II and III.
+
+    OUT/episodes/<method>/<episode_id>.json   the record (trajectory, observations, decisions, outcome)
+                                              and its metrics; an existing file is reused (resumable)
+    OUT/media/<method>/<episode_id>.png|.gif  top-down map and camera GIF for the first ``videos``
+                                              episodes of each group
+    OUT/eval_info.json                        LeRobot's shape: per_episode and aggregated
+    OUT/table2.md|csv, OUT/table3.md|csv      the tables, with the paper's numbers beside ours
+
+Each worker process keeps one renderer, backbone, text encoder and the loaded policies; every episode
+is a pure function of its spec, so results do not depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
+from rivervln.data.format import write_json_atomic
+from rivervln.errors import ConfigError
+from rivervln.evaluation.closed_loop_metrics import aggregate, episode_metrics
+
+SHIPPED_CHECKPOINTS = Path(__file__).resolve().parents[3] / "checkpoints"
+
+
+@dataclass(frozen=True)
+class Job:
+    method: str
+    checkpoint: str
+    group: str  # a task name or "test-unseen"
+    spec: EpisodeSpec
+    media: bool
+    out: str
+    config: ClosedLoopConfig
+
+
+def resolve_checkpoints(checkpoint: str | Path | None, methods: list[str]) -> dict[str, Path]:
+    """Method -> checkpoint directory: ``checkpoint`` is one checkpoint (config.json inside) for a
+    single method, or a folder of ``<method>/`` checkpoints (default: the shipped ``checkpoints/``)."""
+    root = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS
+    if (root / "config.json").exists():
+        if len(methods) != 1:
+            raise ConfigError(f"{root} is one checkpoint; pass a folder of <method>/ checkpoints for {methods}")
+        return {methods[0]: root}
+    found = {m: root / m for m in methods}
+    missing = [m for m, p in found.items() if not (p / "config.json").exists()]
+    if missing:
+        raise ConfigError(f"no checkpoint for {missing} under {root}; train them (rivervln train --method M "
+                          f"--out {root}/M) or pass --checkpoint")
+    return found
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(threads: int) -> None:
+    import torch
+
+    torch.set_num_threads(threads)
+
+
+def _tools() -> dict:
+    if not _WORKER:
+        from rivervln.language.text_encoder import TextEncoder
+        from rivervln.navigation.backbone import EfficientNetLite0
+        from rivervln.sensors import Renderer
+
+        _WORKER.update(renderer=Renderer(), backbone=EfficientNetLite0(), text=TextEncoder(), models={})
+    return _WORKER
+
+
+def load_method(checkpoint: str | Path, backbone_name: str):
+    from rivervln.navigation.training import load_policy
+
+    meta = json.loads((Path(checkpoint) / "config.json").read_text())
+    if meta.get("backbone") != backbone_name:
+        raise ConfigError(f"{checkpoint} was trained on {meta.get('backbone')!r} features but the closed loop "
+                          f"runs {backbone_name!r}; retrain on features of the current backbone")
+    return load_policy(checkpoint)
+
+
+def make_agent(scenario: Scenario, model, policy, backbone, text) -> tuple[PolicyAgent, str]:
+    from rivervln.language import UnreadableInstruction, decompose
+
+    try:
+        plan, source = decompose(scenario.instruction), "rules"
+    except UnreadableInstruction:
+        plan, source = scenario.plan, "ground truth (the instruction was unreadable)"
+    return PolicyAgent(model, policy, backbone, text.encode([scenario.instruction])[0], plan), source
+
+
+def run_job(job: Job) -> dict:
+    """One episode; writes its record (and media) and returns the metrics row."""
+    path = Path(job.out) / "episodes" / job.method / f"{job.spec.episode_id}.json"
+    if path.exists():
+        return json.loads(path.read_text())["row"]
+    tools = _tools()
+    if job.checkpoint not in tools["models"]:
+        tools["models"][job.checkpoint] = load_method(job.checkpoint, tools["backbone"].name)
+    model, policy = tools["models"][job.checkpoint]
+    scenario = Scenario(job.spec)
+    agent, source = make_agent(scenario, model, policy, tools["backbone"], tools["text"])
+    cfg = job.config if not job.media else ClosedLoopConfig(**{**job.config.__dict__, "record_images": True})
+    result = run_episode(scenario, agent, tools["renderer"], cfg)
+    record = result.record | {"method": job.method, "group": job.group, "plan_source": source}
+    record["metrics"] = episode_metrics(record)
+    row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record["task"],
+           "reason": record["outcome"]["reason"], "duration_s": record["duration_s"], "wall_s": record["wall_s"],
+           **record["metrics"]}
+    record["row"] = row
+    if job.media:
+        from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
+
+        media = Path(job.out) / "media" / job.method
+        save_episode_map(scenario.world, record, media / f"{job.spec.episode_id}.png")
+        save_episode_gif(record, result.images, media / f"{job.spec.episode_id}.gif")
+    write_json_atomic(path, record)
+    return row
+
+
+def evaluate_closed_loop(checkpoints: dict[str, Path], groups: dict[str, list[EpisodeSpec]], out: str | Path,
+                         workers: int = 1, executor: str = "local", videos: int = 0,
+                         config: ClosedLoopConfig | None = None, progress: bool = True) -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = config or ClosedLoopConfig()
+    jobs = [Job(m, str(ck), g, spec, i < videos, str(out), cfg)
+            for m, ck in checkpoints.items() for g, specs in groups.items() for i, spec in enumerate(specs)]
+    start = time.perf_counter()
+    rows = list(tqdm(_run(jobs, workers, executor), total=len(jobs), unit="episode", disable=not progress,
+                     desc="closed loop"))
+    results = {m: {g: aggregate([r for r in rows if r["method"] == m and r["group"] == g]) for g in groups}
+               for m in checkpoints}
+    for m in checkpoints:
+        tasks = [g for g in groups if g != "test-unseen"]
+        results[m]["average"] = _mean_of_rows([results[m][g] for g in tasks])
+    info = {"per_episode": rows, "aggregated": results, "eval_s": time.perf_counter() - start,
+            "eval_ep_s": (time.perf_counter() - start) / max(len(jobs), 1),
+            "pc_success": {m: 100.0 * sum(r["success"] for r in rows if r["method"] == m)
+                           / max(sum(r["method"] == m for r in rows), 1) for m in checkpoints},
+            "config": cfg.__dict__, "checkpoints": {m: str(p) for m, p in checkpoints.items()}}
+    write_json_atomic(out / "eval_info.json", info)
+    return info
+
+
+def _mean_of_rows(aggs: list[dict]) -> dict:
+    keys = ("sr", "scr", "plr", "coll", "wpr", "g_acc", "p_acc", "spl", "ndtw")
+    out = {"trials": sum(a.get("trials", 0) for a in aggs)}
+    for k in keys:
+        vals = [a[k] for a in aggs if a.get(k) is not None]
+        out[k] = sum(vals) / len(vals) if vals else None
+    return out
+
+
+def _run(jobs: list[Job], workers: int, executor: str):
+    if executor == "ray":
+        try:
+            import ray
+        except ImportError:
+            raise ConfigError("--executor ray needs Ray: pip install 'rivervln[ray]'") from None
+        ray.init(ignore_reinit_error=True, num_cpus=workers, log_to_driver=False)
+        remote = ray.remote(num_cpus=1)(_ray_job)
+        refs = [remote.remote(j) for j in jobs]
+        while refs:
+            done, refs = ray.wait(refs, num_returns=1)
+            yield ray.get(done[0])
+        return
+    if executor != "local":
+        raise ConfigError(f"unknown executor {executor!r}; choose local or ray")
+    if workers <= 1:
+        _init_worker(int(os.environ.get("RIVERVLN_THREADS", "1")))
+        yield from map(run_job, jobs)
+        return
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                             initargs=(1,)) as pool:
+        yield from pool.map(run_job, jobs, chunksize=1)
+
+
+def _ray_job(job: Job) -> dict:
+    _init_worker(1)
+    return run_job(job)
+
+
+def write_tables(info: dict, out: str | Path) -> str:
+    """Table II (PGT-NAV per task) and Table III (every method, pooled left/right) as Markdown and CSV
+    under OUT; returns the Markdown of the tables there is data for."""
+    from rivervln.evaluation.closed_loop_tables import (
+        rows_csv,
+        table2_markdown,
+        table2_rows,
+        table3_markdown,
+        table3_rows,
+    )
+
+    out = Path(out)
+    text = []
+    agg = info["aggregated"]
+    if "pgt-nav" in agg and any(g not in ("average", "test-unseen") for g in agg["pgt-nav"]):
+        md = table2_markdown(agg["pgt-nav"])
+        (out / "table2.md").write_text(md + "\n")
+        (out / "table2.csv").write_text(rows_csv(table2_rows(agg["pgt-nav"])))
+        text.append("Table II: closed-loop performance (PGT-NAV)\n\n" + md)
+    pooled = {m: aggregate([r for r in info["per_episode"] if r["method"] == m and r["group"] in ("left", "right")])
+              for m in agg}
+    pooled = {m: a for m, a in pooled.items() if a["trials"]}
+    if len(pooled) > 1:
+        md = table3_markdown(pooled)
+        (out / "table3.md").write_text(md + "\n")
+        (out / "table3.csv").write_text(rows_csv(table3_rows(pooled)))
+        text.append("Table III: closed-loop comparison and ablation on left/right bridge-opening tasks\n\n" + md)
+    return "\n\n".join(text)

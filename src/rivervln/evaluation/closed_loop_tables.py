@@ -1,0 +1,83 @@
+"""The paper's closed-loop tables as Markdown and CSV, ours beside the paper's (RiverVLN, Tables II and III)."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+TASK_LABELS = {"long": "Long", "bridge": "Bridge", "left": "Left", "right": "Right", "l-turn": "L-Turn",
+               "r-turn": "R-Turn", "average": "Avg.", "test-unseen": "Test-Unseen"}
+METHOD_LABELS = {"gnm-style": "GNM-style", "vint-style": "ViNT-style", "no-phase": "w/o Phase",
+                 "no-temporal": "w/o Temporal", "no-grounding": "w/o Grounding", "pgt-nav": "PGT-NAV"}
+PHASE_AWARE = ("pgt-nav", "no-grounding", "no-temporal")  # methods with explicit phase-state tracking
+
+# Table "Unity-ROS closed-loop performance": SR, SCR, PLR, Coll, WPR, G-Acc, P-Acc
+PAPER_TABLE2 = {
+    "long": (0.60, 0.745, 1.03, 0.40, 0.10, 0.945, 0.65), "bridge": (0.95, 0.970, 0.99, 0.00, 0.05, 0.905, 0.95),
+    "left": (0.85, 0.960, 1.06, 0.15, 0.05, 0.980, 0.95), "right": (0.90, 0.980, 1.00, 0.05, 0.05, 0.980, 0.95),
+    "l-turn": (0.70, 0.925, 0.84, 0.05, 0.25, 0.990, 0.78), "r-turn": (0.75, 0.938, 0.97, 0.10, 0.15, 0.990, 0.81),
+    "average": (0.79, 0.920, 0.98, 0.13, 0.11, 0.965, 0.85), "test-unseen": (0.80, 0.913, 0.95, 0.10, 0.05, 0.95, 0.95),
+}
+# Table "Closed-loop comparison and ablation on left/right bridge-opening tasks": SR, SCR, PLR, Coll, WPR
+PAPER_TABLE3 = {
+    "gnm-style": (0.25, None, 0.88, 0.70, 0.15), "vint-style": (0.10, None, 0.97, 0.90, 0.00),
+    "no-phase": (0.00, None, None, 1.00, 0.30), "no-grounding": (0.15, 0.25, 1.21, 0.85, 0.40),
+    "pgt-nav": (0.875, 0.97, 1.03, 0.10, 0.05),
+}
+T2_KEYS = ("sr", "scr", "plr", "coll", "wpr", "g_acc", "p_acc")
+T3_KEYS = ("sr", "scr", "plr", "coll", "wpr")
+
+
+def _f(v, digits: int = 3) -> str:
+    return "–" if v is None else f"{v:.{digits}f}"
+
+
+def table2_rows(agg: dict[str, dict]) -> list[dict]:
+    """``agg``: group -> aggregated metrics of PGT-NAV (tasks, "average", "test-unseen")."""
+    order = [g for g in TASK_LABELS if g in agg]
+    return [{"task": TASK_LABELS[g], "trials": agg[g].get("trials", 0), **{k: agg[g].get(k) for k in T2_KEYS},
+             "spl": agg[g].get("spl"), "ndtw": agg[g].get("ndtw"),
+             "paper": PAPER_TABLE2.get(g)} for g in order]
+
+
+def table2_markdown(agg: dict[str, dict]) -> str:
+    head = ("| Task | Trials | SR | SCR | PLR | Coll. | WPR | G-Acc. | P-Acc. | SPL | nDTW | "
+            "Paper (SR / SCR / PLR / Coll. / WPR / G-Acc. / P-Acc.) |")
+    lines = [head, "| --- |" + " ---: |" * 10 + " --- |"]
+    for r in table2_rows(agg):
+        paper = " / ".join(_f(v, 3) for v in r["paper"]) if r["paper"] else "–"
+        cells = " | ".join(_f(r[k]) for k in (*T2_KEYS, "spl", "ndtw"))
+        lines.append(f"| {r['task']} | {r['trials']} | {cells} | {paper} |")
+    return "\n".join(lines)
+
+
+def table3_rows(results: dict[str, dict]) -> list[dict]:
+    """``results``: method -> aggregated metrics on the pooled left/right trials."""
+    order = [m for m in METHOD_LABELS if m in results]
+    rows = []
+    for m in order:
+        a = results[m]
+        row = {"method": METHOD_LABELS[m], "trials": a.get("trials", 0), **{k: a.get(k) for k in T3_KEYS},
+               "paper": PAPER_TABLE3.get(m)}
+        if m not in PHASE_AWARE:
+            row["scr"] = None  # the paper omits SCR for methods without phase-state tracking
+        rows.append(row)
+    return rows
+
+
+def table3_markdown(results: dict[str, dict]) -> str:
+    lines = ["| Method | Trials | SR | SCR | PLR | Coll. | WPR | Paper (SR / SCR / PLR / Coll. / WPR) |",
+             "| --- |" + " ---: |" * 6 + " --- |"]
+    for r in table3_rows(results):
+        paper = " / ".join(_f(v, 3) for v in r["paper"]) if r["paper"] else "–"
+        lines.append(f"| {r['method']} | {r['trials']} | " + " | ".join(_f(r[k]) for k in T3_KEYS) + f" | {paper} |")
+    return "\n".join(lines)
+
+
+def rows_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    flat = [{k: (" / ".join(_f(x) for x in v) if isinstance(v, tuple) else v) for k, v in r.items()} for r in rows]
+    w = csv.DictWriter(buf, fieldnames=list(flat[0]))
+    w.writeheader()
+    w.writerows(flat)
+    return buf.getvalue()

@@ -1,0 +1,62 @@
+"""``rivervln demo``: one closed-loop PGT-NAV episode on a fixed world and instruction.
+
+The scenario is a Long route (dataset seed 1, not part of the shipped models' paper-scale build, which
+uses seed 0): a three-opening bridge taken through a named opening, a light gate, a turn at a fork
+and a stop. Writes OUT/episode.gif (camera view with the grounded box and phases), OUT/map.png
+(top-down), OUT/metrics.json and OUT/episode.json.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import torch
+
+from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_episode
+from rivervln.data import RouteSpec
+from rivervln.data.format import write_json_atomic
+from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_method, make_agent
+from rivervln.evaluation.closed_loop_metrics import episode_metrics
+from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
+
+DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "train"), instruction=1, trial=0)
+
+
+def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spec: EpisodeSpec = DEMO_SPEC,
+             threads: int = 1) -> str:
+    from rivervln.language.text_encoder import TextEncoder
+    from rivervln.navigation.backbone import EfficientNetLite0
+    from rivervln.sensors import Renderer
+
+    start = time.perf_counter()
+    torch.set_num_threads(threads)
+    out = Path(out)
+    checkpoint = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
+    backbone = EfficientNetLite0()
+    model, policy = load_method(checkpoint, backbone.name)
+    scenario = Scenario(spec)
+    agent, source = make_agent(scenario, model, policy, backbone, TextEncoder())
+    with Renderer() as renderer:
+        result = run_episode(scenario, agent, renderer, ClosedLoopConfig(record_images=True))
+    record = result.record | {"method": "pgt-nav", "checkpoint": str(checkpoint), "plan_source": source}
+    record["metrics"] = metrics = episode_metrics(record)
+    out.mkdir(parents=True, exist_ok=True)
+    save_episode_gif(record, result.images, out / "episode.gif")
+    save_episode_map(scenario.world, record, out / "map.png")
+    write_json_atomic(out / "episode.json", record)
+    summary = {"episode": spec.episode_id, "instruction": scenario.instruction, "outcome": record["outcome"],
+               "metrics": metrics, "sim_s": record["duration_s"], "episode_wall_s": record["wall_s"],
+               "real_time_factor": record["duration_s"] / max(record["wall_s"], 1e-9),
+               "total_wall_s": time.perf_counter() - start}
+    write_json_atomic(out / "metrics.json", summary)
+    stages = ", ".join(f"{s['kind']} {s['status']}" for s in record["outcome"]["stages"])
+    return (f"{scenario.instruction}\n"
+            f"outcome: {record['outcome']['reason']}; stages: {stages}; terminal "
+            f"{'met' if record['outcome']['terminal_satisfied'] else 'not met'}; success {metrics['success']}\n"
+            f"SCR {metrics['scr']:.2f}  PLR {metrics['plr']:.2f}  P-Acc "
+            f"{metrics['p_correct'] / max(metrics['p_total'], 1):.2f}  nDTW {metrics['ndtw']:.2f}\n"
+            f"{record['duration_s']:.0f} s simulated in {record['wall_s']:.1f} s "
+            f"({summary['real_time_factor']:.0f}x real time); wrote {out}/episode.gif, map.png, metrics.json\n"
+            + json.dumps({"checkpoint": str(checkpoint)}))

@@ -1,0 +1,99 @@
+"""The evaluator's view of a route's instruction-critical stages, from the vessel's track alone.
+
+A pass stage is **done** when the track crosses the stage's plane (along-route s of the bridge or
+gate) inside the right opening (pass_opening), inside any opening (pass_bridge), or between the gate's
+posts (pass_gate); crossing inside another opening, or outside the gate, is a **wrong passage**. A turn
+is done once the vessel is ``TURN_DEPTH`` m down the instructed branch; down a sibling branch it is a
+wrong passage (the instruction-inconsistent direction). Positions are world frame (m); the lateral
+offset d is + left of the route's centerline, as :meth:`rivervln.world.Branch.project`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rivervln.tasks.route import Route, RouteGeometry, branch_offsets
+from rivervln.world import World
+
+TURN_DEPTH = 15.0  # m along a fork's child branch at which the branch taken is decided
+
+
+@dataclass
+class StageState:
+    kind: str
+    status: str = "pending"  # pending | done | wrong
+    detail: str = ""
+
+
+class StageTracker:
+    """Feed it the vessel's positions in order; it marks each sub-goal done or wrong once."""
+
+    def __init__(self, world: World, route: Route):
+        self.world, self.route = world, route
+        self.geo = RouteGeometry(world, route)
+        self.stages = [StageState(g.kind) for g in route.subgoals]
+        self._prev: tuple[float, float] | None = None
+        offsets = branch_offsets(world, route.leaf)
+        self._forks = {}
+        for i, g in enumerate(route.subgoals):
+            if g.kind == "turn":
+                child = min(offsets, key=lambda b: abs(offsets[b] - g.s))
+                parent = world.branch(child).parent
+                siblings = [b.id for b in world.branches if b.parent == parent and b.id != child]
+                self._forks[i] = (child, siblings)
+
+    @property
+    def completed(self) -> int:
+        return sum(st.status == "done" for st in self.stages)
+
+    @property
+    def wrong_passage(self) -> bool:
+        return any(st.status == "wrong" for st in self.stages)
+
+    @property
+    def all_done(self) -> bool:
+        return all(st.status == "done" for st in self.stages)
+
+    def update(self, xy) -> None:
+        xy = np.asarray(xy, float)
+        s_arr, d_arr = self.geo.path.project(xy.reshape(1, 2))
+        s, d = float(s_arr[0]), float(d_arr[0])
+        for i, (g, st) in enumerate(zip(self.route.subgoals, self.stages, strict=True)):
+            if st.status != "pending":
+                continue
+            if g.kind == "turn":
+                self._turn(i, xy)
+            elif self._prev is not None and self._prev[0] < g.s <= s:
+                t = (g.s - self._prev[0]) / max(s - self._prev[0], 1e-9)
+                self._crossing(i, self._prev[1] + t * (d - self._prev[1]))
+        self._prev = (s, d)
+
+    def _crossing(self, i: int, d: float) -> None:
+        g, st = self.route.subgoals[i], self.stages[i]
+        target = self.world.object(g.target_id)
+        if g.kind == "pass_gate":
+            inside = abs(d - target.d) <= target.size[1] / 2
+            st.status, st.detail = ("done", "between the posts") if inside else ("wrong", "outside the gate")
+            return
+        bridge = target if g.kind == "pass_bridge" else self.world.object(target.parent)
+        openings = [o for o in self.world.children(bridge.id) if o.category == "bridge_opening"]
+        hit = next((o for o in openings if abs(d - o.d) <= o.size[1] / 2), None)
+        if hit is None:
+            return  # through a pier or abutment: a collision, scored as such
+        if g.kind == "pass_bridge" or hit.id == target.id:
+            st.status, st.detail = "done", f"opening {hit.attributes.get('side')}"
+        else:
+            st.status, st.detail = "wrong", f"opening {hit.attributes.get('side')} instead of " \
+                                            f"{target.attributes.get('side')}"
+
+    def _turn(self, i: int, xy: np.ndarray) -> None:
+        child, siblings = self._forks[i]
+        for bid, status in [(child, "done")] + [(b, "wrong") for b in siblings]:
+            branch = self.world.branch(bid)
+            s, d = branch.project(xy.reshape(1, 2))
+            if s[0] >= TURN_DEPTH and abs(d[0]) <= branch.width_at(s[0]) / 2:
+                st = self.stages[i]
+                st.status, st.detail = status, f"branch {bid} ({branch.side})"
+                return
