@@ -1,13 +1,15 @@
 """The receding-horizon loop (paper §III-D): observe, predict six increments, plan to W3, track, repeat.
 
-Time runs at the controller's 20 Hz on the Otter dynamics (100 Hz inside). One observation per metre
-of travel (render, backbone, detector, phase manager and grounding; the evaluator's oracle and stage
-tracker see the same pose). Every ``decision_interval`` s the policy predicts W1..W6 from the newest
-observation; the safety planner plans a free path to W3, W4..W6 stay on as look-ahead while they are
-free, and the path follower tracks it until the next decision discards it. In a stop phase, or when
-the predicted motion is shorter than ``stop_length``, the vessel stops at the end of the prediction
-and keeps station there. The episode ends at rest (``rest_time`` s below the rest speed), on contact
-with a bank or obstacle, or at the time limit (``time_limit_factor`` x the expert's duration).
+A :class:`ClosedLoopSession` is one episode's world side. Time runs at the controller's 20 Hz on the
+Otter dynamics (100 Hz inside). It takes one observation per metre of travel (render, simulated
+detector, phase manager and grounding; the evaluator's oracle and stage tracker see the same pose).
+:meth:`ClosedLoopSession.step` takes one decision, six body-frame increments from the newest
+observation's pose: the safety planner plans a free path to W3, W4..W6 stay on as look-ahead while
+they are free, and the path follower tracks it for ``decision_interval`` s, after which the rest is
+discarded. In a stop phase, when the predicted motion is shorter than ``stop_length``, or when the
+prediction runs into an obstacle, the vessel stops at the end of the free part and keeps station.
+The episode ends at rest (``rest_time`` s below the rest speed), on contact with a bank or obstacle,
+or at the time limit (``time_limit_factor`` x the expert's duration).
 """
 
 from __future__ import annotations
@@ -22,15 +24,18 @@ from rivervln.closed_loop.agent import PolicyAgent
 from rivervln.closed_loop.episodes import Scenario
 from rivervln.config import from_dict
 from rivervln.geometry import accumulate_increments, body_to_world_points, compose, path_length
+from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.planning import SafetyPlanner
 from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector
 from rivervln.tasks.oracle import PhaseOracle
+from rivervln.tasks.plan import PhasePlan
 from rivervln.tasks.progress import StageTracker
 from rivervln.tasks.route import REST_SPEED, RouteGeometry
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, VesselState
 
 STOP_PHASES = ("stop", "stop-before-target", "stop-near-target")
 BOW_MARGIN = 1.5  # m a path that ends at an obstacle is shortened by (half the 2 m hull, plus 0.5 m)
+CONTACT = ("collision", "left the water")
 
 
 @dataclass(frozen=True)
@@ -50,135 +55,193 @@ class ClosedLoopConfig:
 
 
 @dataclass
+class Observation:
+    rgb: np.ndarray
+    pose: np.ndarray  # world (x, y, yaw)
+    info: dict  # what goes into the record
+
+
+class ClosedLoopSession:
+    """One episode: ``reset()`` gives the first observation, each ``step(increments)`` the new ones."""
+
+    def __init__(self, scenario: Scenario, plan: PhasePlan, renderer: Renderer,
+                 config: ClosedLoopConfig | None = None, manager: PhaseManagerConfig | None = None):
+        self.scenario, self.plan, self.renderer = scenario, plan, renderer
+        self.config = config or ClosedLoopConfig()
+        self.manager_config = manager or PhaseManagerConfig.per_metre()
+        world = scenario.world
+        self.planner = SafetyPlanner(world)
+        self.geo = RouteGeometry(world, scenario.route)
+        self.control = ControllerConfig(max_speed=self.config.max_speed)
+        self.limit = self.config.time_limit_factor * scenario.reference_duration
+
+    def reset(self) -> list[Observation]:
+        cfg, sc = self.config, self.scenario
+        spec, world = sc.spec, sc.world
+        self.wall = time.perf_counter()
+        self.renderer.load_world(world)
+        self.renderer.randomize(int(np.random.default_rng([spec.trial, spec.route.index, 11]).integers(2**31 - 1)))
+        self.detector = SimulatedDetector(DetectorConfig(noise=cfg.detector_noise),
+                                          seed=int(np.random.default_rng([spec.trial, spec.route.index, 13])
+                                                   .integers(2**31)))
+        self.manager = PhaseManager(self.plan, self.manager_config)
+        self.vessel = Catamaran(current=RiverCurrent(world, max_speed=sc.expert.current_speed))
+        self.oracle = PhaseOracle(world, sc.route, sc.plan)
+        self.tracker = StageTracker(world, sc.route)
+        s0 = sc.start_state
+        self.state = VesselState.from_pose(s0[:3], u=float(s0[3]))
+        ahead = compose(self.state.pose, (1.0, 0.0, 0.0))[:2]
+        self.follower = PathFollower(self.vessel, [self.state.pose[:2], ahead], self.control, stop_at_end=True)
+        self.states, self.observations, self.decisions = [], [], []
+        self.images: list[np.ndarray] = []
+        self.outcome: str | None = None
+        self._rest_since: float | None = None
+        self._travel = 0.0  # m since the last observation
+        self.last_pose = np.array(self.state.pose)
+        return [self._observe()]
+
+    @property
+    def done(self) -> bool:
+        return self.outcome is not None
+
+    @property
+    def phase(self) -> str:
+        return self.manager.phase
+
+    @property
+    def grounding(self):
+        return self.manager.grounding
+
+    def step(self, increments: np.ndarray) -> list[Observation]:
+        """One decision: ``increments`` (K >= 3, 3) body-frame from :attr:`last_pose`; runs one
+        decision interval (or until the episode ends) and returns the observations taken meanwhile."""
+        if self.done:
+            raise RuntimeError("the episode is over; reset() first")
+        self.decisions.append(self._plan(np.asarray(increments, float)))
+        new: list[Observation] = []
+        ticks = int(round(self.config.decision_interval / self.control.dt))
+        for _ in range(ticks):
+            prev = self.state
+            self.state = s = self.vessel.step(prev, self.follower.command(prev), self.control.dt)
+            self.states.append((s.x, s.y, s.yaw, s.u, s.v, s.r, s.t))
+            self._travel += math.hypot(s.x - prev.x, s.y - prev.y)
+            self.tracker.update((s.x, s.y))
+            self._check_end(s)
+            if self.done:
+                break
+            if self._travel >= self.config.frame_spacing:
+                new.append(self._observe())
+                self._travel = 0.0
+        return new
+
+    def _check_end(self, s: VesselState) -> None:
+        world, cfg = self.scenario.world, self.config
+        if world.footprint_collides(np.array([s.pose]))[0]:
+            self.outcome = CONTACT[1] if not world.in_water(np.array([[s.x, s.y]]))[0] else CONTACT[0]
+        elif s.speed < REST_SPEED and abs(s.r) < 0.1:
+            self._rest_since = s.t if self._rest_since is None else self._rest_since
+            if s.t - self._rest_since >= cfg.rest_time and s.t > cfg.rest_time + 2 * cfg.decision_interval:
+                self.outcome = "stopped"
+        else:
+            self._rest_since = None
+        if self.outcome is None and s.t >= self.limit:
+            self.outcome = "time limit"
+
+    def _observe(self) -> Observation:
+        s = self.state
+        pose = np.array(s.pose)
+        k = len(self.observations)
+        frame = self.renderer.render(pose)
+        detections = self.detector.detect(frame.rgb, frame.boxes, frame_index=k)
+        step = float(np.hypot(*(pose[:2] - self.last_pose[:2]))) if k else 0.0
+        self.manager.update(detections, step, float(pose[2]))
+        area = self.renderer.camera.width * self.renderer.camera.height
+        true_index = self.oracle.update(pose[:2], frame.boxes, area)
+        g = self.manager.grounding
+        det = g.detection if g.visible else None
+        info = {"t": round(s.t, 3), "pose": np.round(pose, 4).tolist(), "phase": self.manager.phase,
+                "phase_index": self.manager.index, "true_phase": self.oracle.phase, "true_phase_index": true_index,
+                "grounded": det.object_id if det is not None else None,
+                "grounded_box": [round(v, 4) for v in g.box] if g.visible else None,
+                "grounded_label": det.category if det is not None else None,
+                "true_target": self.oracle.target_id, "detections": len(detections)}
+        self.observations.append(info)
+        if self.config.record_images:
+            self.images.append(frame.rgb)
+        self.last_pose = pose
+        return Observation(frame.rgb, pose, info)
+
+    def _plan(self, increments: np.ndarray) -> dict:
+        s, planner, follower = self.state, self.planner, self.follower
+        waypoints = accumulate_increments(increments[None], np)[0]  # (K, 3) in the anchor's frame
+        world_wp = body_to_world_points(self.last_pose, waypoints[:, :2])
+        here = np.array([s.x, s.y])
+        stub = np.vstack([here, here + 0.05 * np.array([math.cos(s.yaw), math.sin(s.yaw)])])
+        stop = self.phase in STOP_PHASES or path_length(np.vstack([[0.0, 0.0], waypoints[:, :2]])) \
+            < self.config.stop_length
+        plan = planner.plan(here, world_wp)
+        path = plan.points
+        if not plan.found:
+            path, stop = stub, True
+        else:
+            blocked = plan.goal_moved
+            for p in ([] if blocked else world_wp[3:]):
+                if not planner.segment_free(path[-1], p):
+                    blocked = True
+                    break
+                path = np.vstack([path, p])
+            if blocked:  # the prediction runs into an obstacle: stop short of it, the bow included
+                path, stop = trim_end(path, BOW_MARGIN), True
+            if path_length(path) < 0.05:
+                path = stub
+        follower.retarget(path, stop_at_end=stop)
+        return {"t": round(s.t, 3), "anchor": np.round(self.last_pose, 4).tolist(),
+                "waypoints": np.round(world_wp, 3).tolist(), "path": np.round(path, 3).tolist(),
+                "stop": bool(stop), "goal_moved": bool(plan.goal_moved), "found": bool(plan.found)}
+
+    def record(self) -> dict:
+        sc, final = self.scenario, self.state
+        traj = np.array(self.states) if self.states else np.array([(final.x, final.y, final.yaw, 0, 0, 0, 0.0)])
+        return {
+            "episode_id": sc.spec.episode_id, "spec": sc.spec.to_dict(), "task": sc.route.task,
+            "instruction": sc.instruction, "plan": self.plan.to_dict(), "true_plan": sc.plan.to_dict(),
+            "world_seed": sc.world.seed, "family": sc.world.family,
+            "outcome": {"reason": self.outcome,
+                        "terminal_satisfied": bool(self.geo.terminal_satisfied(final.x, final.y, final.speed)),
+                        "stages": [{"kind": st.kind, "status": st.status, "detail": st.detail}
+                                   for st in self.tracker.stages],
+                        "final_phase": self.manager.phase,
+                        "plan_complete": self.manager.index == len(self.plan.phases) - 1},
+            "reference_path": np.round(sc.reference_path, 3).tolist(), "reference_length": sc.reference_length,
+            "executed_length": path_length(traj[:, :2]), "duration_s": float(final.t),
+            "wall_s": time.perf_counter() - self.wall,
+            "trajectory": np.round(traj[::2], 4).tolist(),  # 10 Hz: x, y, yaw, u, v, r, t
+            "observations": self.observations, "decisions": self.decisions,
+        }
+
+
+@dataclass
 class EpisodeResult:
-    """What happened: ``record`` (JSON-able trajectory, observations, decisions, outcome) and, if asked,
-    the observations' images."""
+    """``record`` (JSON-able trajectory, observations, decisions, outcome) and, if asked, the images."""
 
     record: dict
     images: list[np.ndarray]
 
 
-def run_episode(scenario: Scenario, agent: PolicyAgent, renderer: Renderer,
+def run_episode(scenario: Scenario, agent: PolicyAgent, plan: PhasePlan, renderer: Renderer,
                 config: ClosedLoopConfig | None = None) -> EpisodeResult:
-    cfg = config or ClosedLoopConfig()
-    wall = time.perf_counter()
-    world, route, spec = scenario.world, scenario.route, scenario.spec
-    renderer.load_world(world)
-    renderer.randomize(int(np.random.default_rng([spec.trial, spec.route.index, 11]).integers(2**31 - 1)))
-    detector = SimulatedDetector(DetectorConfig(noise=cfg.detector_noise),
-                                 seed=int(np.random.default_rng([spec.trial, spec.route.index, 13]).integers(2**31)))
-    planner = SafetyPlanner(world)
-    vessel = Catamaran(current=RiverCurrent(world, max_speed=scenario.expert.current_speed))
-    control = ControllerConfig(max_speed=cfg.max_speed)
-    oracle = PhaseOracle(world, route, scenario.plan)
-    tracker = StageTracker(world, route)
-    geo = RouteGeometry(world, route)
-    s0 = scenario.start_state
-    state = VesselState.from_pose(s0[:3], u=float(s0[3]))
-    follower = PathFollower(vessel, [state.pose[:2], compose(state.pose, (1.0, 0.0, 0.0))[:2]], control,
-                            stop_at_end=True)
-    area = renderer.camera.width * renderer.camera.height
-    dt = control.dt
-    limit = cfg.time_limit_factor * scenario.reference_duration
-    states, observations, decisions, images = [], [], [], []
-    travel_since = math.inf
-    next_decision, rest_since = 0.0, None
-    outcome = None
-    while outcome is None:
-        if travel_since >= cfg.frame_spacing:
-            obs = _observe(state, renderer, detector, agent, oracle, tracker, area, len(observations))
-            observations.append(obs[0])
-            if cfg.record_images:
-                images.append(obs[1])
-            travel_since = 0.0
-        if state.t >= next_decision - 1e-9:
-            decisions.append(_decide(state, agent, planner, follower, cfg))
-            next_decision += cfg.decision_interval
-        prev = state
-        state = vessel.step(state, follower.command(state), dt)
-        states.append(_row(state))
-        travel_since += math.hypot(state.x - prev.x, state.y - prev.y)
-        tracker.update((state.x, state.y))
-        if world.footprint_collides(np.array([state.pose]))[0]:
-            outcome = "left the water" if not world.in_water(np.array([[state.x, state.y]]))[0] else "collision"
-        elif state.speed < REST_SPEED and abs(state.r) < 0.1:
-            rest_since = state.t if rest_since is None else rest_since
-            if state.t - rest_since >= cfg.rest_time and state.t > cfg.rest_time + 2 * cfg.decision_interval:
-                outcome = "stopped"
-        else:
-            rest_since = None
-        if outcome is None and state.t >= limit:
-            outcome = "time limit"
-    final = state
-    traj = np.array(states)
-    record = {
-        "episode_id": spec.episode_id, "spec": spec.to_dict(), "task": route.task, "instruction": scenario.instruction,
-        "plan": agent.manager.plan.to_dict(), "true_plan": scenario.plan.to_dict(),
-        "world_seed": world.seed, "family": world.family,
-        "outcome": {"reason": outcome,
-                    "terminal_satisfied": bool(geo.terminal_satisfied(final.x, final.y, final.speed)),
-                    "stages": [{"kind": st.kind, "status": st.status, "detail": st.detail} for st in tracker.stages],
-                    "final_phase": agent.phase,
-                    "plan_complete": agent.phase_index == len(agent.manager.plan.phases) - 1},
-        "reference_path": np.round(scenario.reference_path, 3).tolist(),
-        "reference_length": scenario.reference_length, "executed_length": path_length(traj[:, :2]),
-        "duration_s": float(final.t), "wall_s": time.perf_counter() - wall,
-        "trajectory": np.round(traj[::2], 4).tolist(),  # 10 Hz: x, y, yaw, u, v, r, t
-        "observations": observations, "decisions": decisions,
-    }
-    return EpisodeResult(record, images)
-
-
-def _observe(state: VesselState, renderer: Renderer, detector: SimulatedDetector, agent: PolicyAgent,
-             oracle: PhaseOracle, tracker: StageTracker, area: int, k: int) -> tuple[dict, np.ndarray]:
-    pose = np.array(state.pose)
-    frame = renderer.render(pose)
-    detections = detector.detect(frame.rgb, frame.boxes, frame_index=k)
-    agent.observe(frame.rgb, pose, detections)
-    true_index = oracle.update(pose[:2], frame.boxes, area)
-    true_target = oracle.target_id
-    g = agent.grounding
-    return {"t": round(state.t, 3), "pose": np.round(pose, 4).tolist(), "phase": agent.phase,
-            "phase_index": agent.phase_index, "true_phase": oracle.phase, "true_phase_index": true_index,
-            "grounded": g.detection.object_id if g.visible and g.detection is not None else None,
-            "grounded_box": [round(v, 4) for v in g.box] if g.visible else None,
-            "grounded_label": g.detection.category if g.visible and g.detection is not None else None,
-            "true_target": true_target, "detections": len(detections)}, frame.rgb
-
-
-def _decide(state: VesselState, agent: PolicyAgent, planner: SafetyPlanner, follower: PathFollower,
-            cfg: ClosedLoopConfig) -> dict:
-    increments = agent.decide()
-    anchor = agent.anchor
-    waypoints = accumulate_increments(increments[None], np)[0]  # (6, 3) in the anchor's frame
-    world_wp = body_to_world_points(anchor, waypoints[:, :2])
-    here = np.array([state.x, state.y])
-    stop = agent.phase in STOP_PHASES or path_length(np.vstack([[0.0, 0.0], waypoints[:, :2]])) < cfg.stop_length
-    plan = planner.plan(here, world_wp)
-    path = plan.points
-    if not plan.found:
-        path = np.vstack([here, here + 0.05 * np.array([math.cos(state.yaw), math.sin(state.yaw)])])
-        follower.retarget(path, stop_at_end=True)
-    else:
-        blocked = plan.goal_moved
-        for p in ([] if blocked else world_wp[3:]):
-            if not planner.segment_free(path[-1], p):
-                blocked = True
-                break
-            path = np.vstack([path, p])
-        if blocked:  # the prediction runs into an obstacle: stop short of it, the bow included
-            path = trim_end(path, BOW_MARGIN)
-            stop = True
-        if path_length(path) < 0.05:
-            path = np.vstack([here, here + 0.05 * np.array([math.cos(state.yaw), math.sin(state.yaw)])])
-        follower.retarget(path, stop_at_end=stop)
-    return {"t": round(state.t, 3), "anchor": np.round(anchor, 4).tolist(),
-            "waypoints": np.round(world_wp, 3).tolist(), "path": np.round(path, 3).tolist(),
-            "stop": bool(stop), "goal_moved": bool(plan.goal_moved), "found": bool(plan.found)}
+    """One closed-loop episode of ``agent`` following ``plan`` (the decomposed instruction)."""
+    session = ClosedLoopSession(scenario, plan, renderer, config)
+    new = session.reset()
+    while not session.done:
+        for obs in new:
+            agent.observe(obs.rgb, obs.pose)
+        new = session.step(agent.decide(session.phase, session.grounding))
+    return EpisodeResult(session.record(), session.images)
 
 
 def trim_end(path: np.ndarray, metres: float) -> np.ndarray:
-    """``path`` (N, 2) without its last ``metres`` of length (at least its first point and a stub)."""
+    """``path`` (N, 2) without its last ``metres`` of length (a stub at its start if it is shorter)."""
     seg = np.hypot(*np.diff(path, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     keep = s[-1] - metres
@@ -187,7 +250,3 @@ def trim_end(path: np.ndarray, metres: float) -> np.ndarray:
     k = int(np.searchsorted(s, keep))
     t = (keep - s[k - 1]) / max(seg[k - 1], 1e-9)
     return np.vstack([path[:k], path[k - 1] + t * (path[k] - path[k - 1])])
-
-
-def _row(s: VesselState) -> tuple:
-    return (s.x, s.y, s.yaw, s.u, s.v, s.r, s.t)

@@ -27,6 +27,7 @@ from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, PolicyAgent, Sce
 from rivervln.data.format import write_json_atomic
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_metrics import aggregate, episode_metrics
+from rivervln.tasks.plan import PhasePlan
 
 SHIPPED_CHECKPOINTS = Path(__file__).resolve().parents[3] / "checkpoints"
 
@@ -87,14 +88,16 @@ def load_method(checkpoint: str | Path, backbone_name: str):
     return load_policy(checkpoint)
 
 
-def make_agent(scenario: Scenario, model, policy, backbone, text) -> tuple[PolicyAgent, str]:
+def make_agent(scenario: Scenario, model, policy, backbone, text) -> tuple[PolicyAgent, PhasePlan, str]:
+    """The agent, the plan the phase manager follows (the rule decomposer's reading of the
+    instruction) and where that plan came from."""
     from rivervln.language import UnreadableInstruction, decompose
 
     try:
         plan, source = decompose(scenario.instruction), "rules"
     except UnreadableInstruction:
         plan, source = scenario.plan, "ground truth (the instruction was unreadable)"
-    return PolicyAgent(model, policy, backbone, text.encode([scenario.instruction])[0], plan), source
+    return PolicyAgent(model, policy, backbone, text.encode([scenario.instruction])[0]), plan, source
 
 
 def run_job(job: Job) -> dict:
@@ -107,9 +110,9 @@ def run_job(job: Job) -> dict:
         tools["models"][job.checkpoint] = load_method(job.checkpoint, tools["backbone"].name)
     model, policy = tools["models"][job.checkpoint]
     scenario = Scenario(job.spec)
-    agent, source = make_agent(scenario, model, policy, tools["backbone"], tools["text"])
+    agent, plan, source = make_agent(scenario, model, policy, tools["backbone"], tools["text"])
     cfg = job.config if not job.media else ClosedLoopConfig(**{**job.config.__dict__, "record_images": True})
-    result = run_episode(scenario, agent, tools["renderer"], cfg)
+    result = run_episode(scenario, agent, plan, tools["renderer"], cfg)
     record = result.record | {"method": job.method, "group": job.group, "plan_source": source}
     record["metrics"] = episode_metrics(record)
     row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record["task"],

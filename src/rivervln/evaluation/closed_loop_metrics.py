@@ -1,52 +1,14 @@
-"""Closed-loop metrics from episode records (paper §IV-C; DESIGN.md §2), plus VLN-CE's SPL and nDTW.
-
-- SR: every instruction-critical stage done, the terminal condition met, no contact.
-- SCR: the fraction of semantic stages completed (the sub-goals and the terminal stop).
-- PLR: L_exec / L_ref, averaged over successful trials (the paper's Table III leaves it blank where
-  no trial succeeds).
-- Coll: any contact with a bank or an obstacle (leaving the water included).
-- WPR: entered a wrong bridge opening, outside a gate, or down the wrong branch.
-- G-Acc: among observations where grounding returned a detection, the fraction that is the active
-  stage's true object. P-Acc: the fraction of observations whose online phase is the oracle's.
-- SPL (Anderson et al. 2018): success x L_ref / max(L_exec, L_ref).
-- nDTW (Ilharco et al. 2019, as VLN-CE): exp(-DTW(executed, reference) / (|reference| x d_th)) with
-  d_th = 3 m and both paths resampled at 1 m.
-"""
+"""Closed-loop metrics over many episodes: means of the per-episode metrics of
+:mod:`rivervln.closed_loop.metrics` (definitions there), G-Acc and P-Acc pooled over observations,
+PLR over successful trials."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-NDTW_THRESHOLD = 3.0  # m, VLN-CE's success distance
-CONTACT = ("collision", "left the water")
+from rivervln.closed_loop.metrics import episode_metrics
 
-
-def episode_metrics(record: dict) -> dict:
-    out = record["outcome"]
-    stages = out["stages"]
-    done = sum(st["status"] == "done" for st in stages)
-    collided = out["reason"] in CONTACT
-    terminal = bool(out["terminal_satisfied"]) and not collided
-    success = (not collided) and done == len(stages) and terminal
-    ref, executed = float(record["reference_length"]), float(record["executed_length"])
-    obs = record["observations"]
-    same_shape = len(record["plan"]["phases"]) == len(record["true_plan"]["phases"])
-    phase_hits = [(o["phase_index"] == o["true_phase_index"]) if same_shape else (o["phase"] == o["true_phase"])
-                  for o in obs]
-    grounded = [o for o in obs if o["grounded_box"] is not None]  # a false positive counts as wrong
-    traj = np.asarray(record["trajectory"], float)[:, :2]
-    return {
-        "success": bool(success), "scr": (done + terminal) / (len(stages) + 1),
-        "plr": executed / max(ref, 1e-9), "collision": bool(collided),
-        "wrong_passage": any(st["status"] == "wrong" for st in stages),
-        "p_correct": int(sum(phase_hits)), "p_total": len(phase_hits),
-        "g_correct": int(sum(o["grounded"] is not None and o["grounded"] == o["true_target"] for o in grounded)),
-        "g_total": len(grounded),
-        "spl": float(success) * ref / max(executed, ref, 1e-9),
-        "ndtw": ndtw(traj, np.asarray(record["reference_path"], float)),
-    }
+__all__ = ["aggregate", "episode_metrics"]
 
 
 def aggregate(rows: list[dict]) -> dict:
@@ -68,31 +30,3 @@ def aggregate(rows: list[dict]) -> dict:
         "spl": float(np.mean([r["spl"] for r in rows])),
         "ndtw": float(np.mean([r["ndtw"] for r in rows])),
     }
-
-
-def resample(path: np.ndarray, spacing: float = 1.0) -> np.ndarray:
-    p = np.asarray(path, float)[:, :2]
-    seg = np.hypot(*np.diff(p, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    if s[-1] < 1e-9:
-        return p[:1]
-    marks = np.append(np.arange(0.0, s[-1], spacing), s[-1])
-    return np.stack([np.interp(marks, s, p[:, 0]), np.interp(marks, s, p[:, 1])], -1)
-
-
-def dtw(a: np.ndarray, b: np.ndarray) -> float:
-    """Dynamic time warping distance (sum of matched Euclidean distances)."""
-    cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
-    acc = np.full((len(a) + 1, len(b) + 1), math.inf)
-    acc[0, 0] = 0.0
-    for i in range(1, len(a) + 1):
-        row, prev = acc[i], acc[i - 1]
-        diag_up = np.minimum(prev[:-1], prev[1:]) + cost[i - 1]  # from (i-1, j-1) or (i-1, j)
-        for j in range(1, len(b) + 1):  # the left neighbour makes the row sequential
-            row[j] = min(diag_up[j - 1], row[j - 1] + cost[i - 1, j - 1])
-    return float(acc[-1, -1])
-
-
-def ndtw(executed: np.ndarray, reference: np.ndarray, threshold: float = NDTW_THRESHOLD) -> float:
-    ref = resample(reference)
-    return math.exp(-dtw(resample(executed), ref) / (len(ref) * threshold))

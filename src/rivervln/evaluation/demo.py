@@ -37,9 +37,9 @@ def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spe
     backbone = EfficientNetLite0()
     model, policy = load_method(checkpoint, backbone.name)
     scenario = Scenario(spec)
-    agent, source = make_agent(scenario, model, policy, backbone, TextEncoder())
+    agent, plan, source = make_agent(scenario, model, policy, backbone, TextEncoder())
     with Renderer() as renderer:
-        result = run_episode(scenario, agent, renderer, ClosedLoopConfig(record_images=True))
+        result = run_episode(scenario, agent, plan, renderer, ClosedLoopConfig(record_images=True))
     record = result.record | {"method": "pgt-nav", "checkpoint": str(checkpoint), "plan_source": source}
     record["metrics"] = metrics = episode_metrics(record)
     out.mkdir(parents=True, exist_ok=True)

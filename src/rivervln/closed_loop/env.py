@@ -1,0 +1,139 @@
+"""``RiverVLN-v0``: the closed loop as a Gymnasium environment; one step is one receding-horizon cycle.
+
+- Observation (a ``Dict``): ``image`` the newest camera frame (288, 512, 3) uint8; ``pose`` world
+  (x m, y m, yaw rad); ``instruction`` the text; ``phase`` the online phase manager's phase id (index
+  into :data:`rivervln.tasks.PHASES`) and ``grounding`` its G_t vector (14 floats), for agents that
+  want them.
+- Action: six body-frame SE(2) increments (6, 3) = (dx m, dy m, dyaw rad) from the newest
+  observation's pose (REP-103: x forward, y left, yaw counter-clockwise). The safety planner plans to
+  W3 and the vessel tracks it for 2 s.
+- Reward: metres of progress along the route's centerline, +10 on success, -10 on contact.
+- ``terminated`` when the episode ends at rest or on contact, ``truncated`` at the time limit;
+  ``info`` has the running metrics (SR, SCR, PLR, Coll, WPR, P-Acc, G-Acc, SPL, nDTW when done).
+- ``reset(seed=..., options={"episode": EpisodeSpec or its dict, "task": name})``: without an
+  episode, one of the split's scenarios is drawn with the seed.
+
+``import rivervln.closed_loop.env`` registers it; ``gymnasium.make("rivervln.closed_loop.env:RiverVLN-v0")``
+imports and makes it in one call.
+"""
+
+from __future__ import annotations
+
+import math
+import string
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
+from rivervln.closed_loop.metrics import episode_metrics
+from rivervln.closed_loop.runner import CONTACT, ClosedLoopConfig, ClosedLoopSession
+from rivervln.tasks import PHASES, TASK_FAMILIES
+
+INSTRUCTION_CHARS = string.ascii_letters + string.digits + " ,.;:'-!?()"
+ACTION_LOW = np.array([-1.0, -2.0, -math.pi / 2], np.float32)
+ACTION_HIGH = np.array([3.0, 2.0, math.pi / 2], np.float32)
+SUCCESS_REWARD, CONTACT_PENALTY = 10.0, -10.0
+POSE_BOUND = 1e5  # m (and rad: headings are unwrapped)
+
+
+class RiverVLNEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+
+    def __init__(self, split: str = "val", tasks: tuple[str, ...] | list[str] = TASK_FAMILIES, scale: str = "paper",
+                 config: ClosedLoopConfig | dict | None = None, render_mode: str | None = None, renderer=None):
+        from rivervln.sensors import Renderer
+
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array'; got {render_mode!r}")
+        self.render_mode = render_mode
+        self.config = ClosedLoopConfig.from_dict(config) if isinstance(config, dict) else config or ClosedLoopConfig()
+        self.specs = {t: episode_specs(split, [t], 24, scale) for t in tasks}
+        self.renderer = renderer or Renderer()
+        cam = self.renderer.camera
+        self.observation_space = spaces.Dict({
+            "image": spaces.Box(0, 255, (cam.height, cam.width, 3), np.uint8),
+            "pose": spaces.Box(-POSE_BOUND, POSE_BOUND, (3,), np.float64),
+            "instruction": spaces.Text(max_length=1000, min_length=1, charset=INSTRUCTION_CHARS),
+            "phase": spaces.Discrete(len(PHASES)),
+            "grounding": spaces.Box(-1.0, 64.0, (14,), np.float32),  # box, flags, recency, ids (see Grounding)
+        })
+        self.action_space = spaces.Box(np.tile(ACTION_LOW, (6, 1)), np.tile(ACTION_HIGH, (6, 1)), (6, 3), np.float32)
+        self.session: ClosedLoopSession | None = None
+        self._last = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        from rivervln.language import UnreadableInstruction, decompose
+
+        options = options or {}
+        spec = options.get("episode")
+        if isinstance(spec, dict):
+            spec = EpisodeSpec.from_dict(spec)
+        if spec is None:
+            task = options.get("task") or list(self.specs)[int(self.np_random.integers(len(self.specs)))]
+            if task not in self.specs:
+                raise ValueError(f"task {task!r} is not one of this env's tasks {list(self.specs)}")
+            pool = self.specs[task]
+            spec = pool[int(self.np_random.integers(len(pool)))]
+        scenario = Scenario(spec)
+        try:
+            plan = decompose(scenario.instruction)
+        except UnreadableInstruction:
+            plan = scenario.plan
+        self.session = ClosedLoopSession(scenario, plan, self.renderer, self.config)
+        self._last = self.session.reset()[-1]
+        self._progress = self._along()
+        return self._obs(), self._info()
+
+    def step(self, action):
+        if self.session is None:
+            raise RuntimeError("call reset() before step()")
+        action = np.clip(np.asarray(action, np.float64).reshape(6, 3), ACTION_LOW, ACTION_HIGH)
+        new = self.session.step(action)
+        if new:
+            self._last = new[-1]
+        along = self._along()
+        reward = along - self._progress
+        self._progress = along
+        info = self._info()
+        outcome = self.session.outcome
+        terminated = outcome is not None and outcome != "time limit"
+        truncated = outcome == "time limit"
+        if outcome is not None:
+            m = info["metrics"]
+            reward += SUCCESS_REWARD * m["success"] + CONTACT_PENALTY * (outcome in CONTACT)
+        return self._obs(), float(reward), terminated, truncated, info
+
+    def render(self):
+        if self.render_mode == "rgb_array" and self._last is not None:
+            return self._last.rgb
+        return None
+
+    def close(self):
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
+
+    def _along(self) -> float:
+        s = self.session.state
+        return self.session.geo.along((s.x, s.y))
+
+    def _obs(self) -> dict:
+        sess, last = self.session, self._last
+        text = "".join(c for c in sess.scenario.instruction if c in INSTRUCTION_CHARS)[:1000]
+        return {"image": last.rgb.copy(), "pose": np.array(last.pose, np.float64), "instruction": text,
+                "phase": PHASES.index(sess.phase), "grounding": sess.grounding.vector().astype(np.float32)}
+
+    def _info(self) -> dict:
+        sess = self.session
+        rec = sess.record()
+        if sess.outcome is None:
+            rec["outcome"]["reason"] = "running"
+        return {"episode_id": sess.scenario.spec.episode_id, "task": sess.scenario.route.task,
+                "outcome": sess.outcome, "stages": rec["outcome"]["stages"], "phase": sess.phase,
+                "true_phase": sess.observations[-1]["true_phase"], "metrics": episode_metrics(rec)}
+
+
+gym.register(id="RiverVLN-v0", entry_point="rivervln.closed_loop.env:RiverVLNEnv")

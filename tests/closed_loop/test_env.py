@@ -1,0 +1,30 @@
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils.env_checker import check_env
+
+from rivervln.closed_loop.env import RiverVLNEnv  # importing it registers RiverVLN-v0
+from rivervln.tasks import PHASES
+
+
+def test_env_passes_gymnasium_checker():
+    env = gym.make("RiverVLN-v0", tasks=("left", "bridge"))
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_env_steps_are_receding_horizon_cycles(renderer):
+    env = RiverVLNEnv(tasks=("left",), renderer=renderer, render_mode="rgb_array")
+    obs, info = env.reset(seed=1)
+    again, _ = env.reset(seed=1)
+    assert np.array_equal(obs["image"], again["image"]) and obs["instruction"] == again["instruction"]
+    assert obs["image"].shape == (288, 512, 3) and PHASES[obs["phase"]] == "search"
+    start = obs["pose"].copy()
+    total = 0.0
+    for _ in range(4):
+        obs, reward, terminated, truncated, info = env.step(np.tile([1.0, 0.0, 0.0], (6, 1)))
+        total += reward
+    assert not terminated and not truncated
+    assert 6.0 < np.hypot(*(obs["pose"][:2] - start[:2])) < 14.0, "four 2 s cycles at up to 1.5 m/s"
+    assert 5.0 < total < 14.0, "the reward is progress along the route (m)"
+    assert set(info["metrics"]) >= {"success", "scr", "plr", "collision", "wrong_passage", "spl", "ndtw"}
+    assert env.render().shape == (288, 512, 3)

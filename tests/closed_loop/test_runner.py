@@ -1,0 +1,60 @@
+import numpy as np
+import pytest
+from conftest import ReferenceFollower
+
+from rivervln.closed_loop import ClosedLoopConfig, ClosedLoopSession, run_episode
+from rivervln.closed_loop.metrics import episode_metrics, ndtw
+from rivervln.closed_loop.runner import trim_end
+from rivervln.geometry import increments_from_waypoints
+from rivervln.language import decompose
+
+
+def test_reference_intent_succeeds_in_closed_loop(left_scenario, renderer):
+    """The whole loop (render, detector, phase manager, planner, 20 Hz control, Otter dynamics) with the
+    expert's intent as the policy: the route is completed and scored a success."""
+    sc = left_scenario
+    agent = ReferenceFollower(sc.reference_path)
+    result = run_episode(sc, agent, decompose(sc.instruction), renderer)
+    rec = result.record
+    m = episode_metrics(rec)
+    assert rec["outcome"]["reason"] == "stopped", rec["outcome"]
+    assert [s["status"] for s in rec["outcome"]["stages"]] == ["done"], rec["outcome"]["stages"]
+    assert rec["outcome"]["terminal_satisfied"] and m["success"] and m["scr"] == 1.0 and not m["wrong_passage"]
+    assert 0.9 < m["plr"] < 1.15 and m["ndtw"] > 0.6 and m["spl"] > 0.85
+    assert m["p_total"] == len(rec["observations"]) == agent.seen and m["p_correct"] / m["p_total"] > 0.6
+    assert rec["outcome"]["plan_complete"], "the online phase manager reached the stop phase"
+    spacing = np.hypot(*np.diff(np.array([o["pose"][:2] for o in rec["observations"]]), axis=0).T)
+    assert np.all(spacing[:-1] < 1.2), "one observation per metre of travel"
+    assert len(rec["decisions"]) == pytest.approx(rec["duration_s"] / 2.0, abs=1.5), "a decision every 2 s"
+    again = run_episode(sc, ReferenceFollower(sc.reference_path), decompose(sc.instruction), renderer).record
+    assert again["trajectory"] == rec["trajectory"], "same seed, same episode"
+
+
+def test_planner_keeps_a_bad_policy_off_the_bank(left_scenario, renderer):
+    """A policy that always heads for the left bank: the safety planner stops it short of the bank."""
+    sc = left_scenario
+    sess = ClosedLoopSession(sc, decompose(sc.instruction), renderer, ClosedLoopConfig(time_limit_factor=0.5))
+    sess.reset()
+    bank = sc.start_state[2] + np.pi / 2
+    ahead = np.arange(1, 7)[:, None] * np.array([np.cos(bank), np.sin(bank)])
+    turn_left = None
+    while not sess.done:
+        anchor = sess.last_pose
+        turn_left = increments_from_waypoints(np.column_stack([anchor[:2] + ahead, np.full(6, bank)]), anchor)
+        sess.step(turn_left)
+    rec = sess.record()
+    assert rec["outcome"]["reason"] in ("stopped", "time limit"), rec["outcome"]
+    assert any(d["goal_moved"] or not d["found"] for d in rec["decisions"])
+    assert not episode_metrics(rec)["success"]
+    with pytest.raises(RuntimeError, match="over"):
+        sess.step(turn_left)
+
+
+def test_trim_end_and_ndtw():
+    path = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]])
+    assert np.allclose(trim_end(path, 1.5), [[0, 0], [2, 0], [2.5, 0]])
+    assert len(trim_end(path, 10.0)) == 2
+    line = np.column_stack([np.linspace(0, 50, 51), np.zeros(51)])
+    assert ndtw(line, line) == pytest.approx(1.0)
+    assert ndtw(line + [0, 3.0], line) == pytest.approx(np.exp(-1.0), rel=0.05)
+    assert ndtw(line + [0, 10.0], line) < ndtw(line + [0, 3.0], line)
