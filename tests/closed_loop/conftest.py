@@ -7,7 +7,6 @@ from rivervln.geometry import increments_from_waypoints
 from rivervln.sensors import Renderer
 
 
-
 @pytest.fixture(scope="session")
 def renderer():
     r = Renderer()

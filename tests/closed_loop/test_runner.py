@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
-from conftest import ReferenceFollower
 
+from conftest import ReferenceFollower
 from rivervln.closed_loop import ClosedLoopConfig, ClosedLoopSession, run_episode
 from rivervln.closed_loop.metrics import episode_metrics, ndtw
 from rivervln.closed_loop.runner import trim_end

@@ -25,7 +25,7 @@ DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "trai
 
 
 def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spec: EpisodeSpec = DEMO_SPEC,
-             threads: int = 1) -> str:
+             threads: int = 1, config: ClosedLoopConfig | None = None) -> str:
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation.backbone import EfficientNetLite0
     from rivervln.sensors import Renderer
@@ -39,7 +39,8 @@ def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spe
     scenario = Scenario(spec)
     agent, plan, source = make_agent(scenario, model, policy, backbone, TextEncoder())
     with Renderer() as renderer:
-        result = run_episode(scenario, agent, plan, renderer, ClosedLoopConfig(record_images=True))
+        cfg = ClosedLoopConfig(**{**(config or ClosedLoopConfig()).__dict__, "record_images": True})
+        result = run_episode(scenario, agent, plan, renderer, cfg)
     record = result.record | {"method": "pgt-nav", "checkpoint": str(checkpoint), "plan_source": source}
     record["metrics"] = metrics = episode_metrics(record)
     out.mkdir(parents=True, exist_ok=True)

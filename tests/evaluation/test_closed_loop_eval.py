@@ -1,0 +1,78 @@
+import json
+from dataclasses import asdict
+
+import pytest
+import torch
+from click.testing import CliRunner
+
+from rivervln.cli import main
+from rivervln.closed_loop import ClosedLoopConfig, episode_specs
+from rivervln.errors import ConfigError
+from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
+from rivervln.evaluation.demo import run_demo
+from rivervln.navigation.backbone import DEFAULT_BACKBONE
+from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.navigation.policy_models import build_policy
+from rivervln.navigation.training import TrainConfig
+
+SHORT = ClosedLoopConfig(time_limit_factor=0.15)  # a few decisions per episode keep the test fast
+
+
+def _checkpoint(root, method, backbone=DEFAULT_BACKBONE):
+    policy = PolicyConfig.for_method(method, dim=32, heads=4, layers=1)
+    torch.manual_seed(0)
+    out = root / method
+    out.mkdir(parents=True)
+    torch.save(build_policy(policy).state_dict(), out / "model.pt")
+    (out / "config.json").write_text(json.dumps({"policy": policy.to_dict(), "train": asdict(TrainConfig()),
+                                                 "data": "none", "backbone": backbone, "best": {}}))
+    return out
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    _checkpoint(root, "pgt-nav")
+    _checkpoint(root, "gnm-style")
+    return root
+
+
+def test_closed_loop_eval_writes_records_tables_and_media(runs, tmp_path):
+    ck = resolve_checkpoints(runs, ["pgt-nav", "gnm-style"])
+    groups = {"left": episode_specs("val", ["left"], 1), "right": episode_specs("val", ["right"], 1)}
+    info = evaluate_closed_loop(ck, groups, tmp_path, workers=1, videos=1, config=SHORT, progress=False)
+    assert len(info["per_episode"]) == 4 and set(info["aggregated"]) == {"pgt-nav", "gnm-style"}
+    for m in ("pgt-nav", "gnm-style"):
+        for g in ("left", "right"):
+            agg = info["aggregated"][m][g]
+            assert agg["trials"] == 1 and 0.0 <= agg["scr"] <= 1.0 and agg["p_acc"] is not None
+        assert (tmp_path / "media" / m / f"{groups['left'][0].episode_id}.gif").stat().st_size > 10_000
+        assert (tmp_path / "media" / m / f"{groups['left'][0].episode_id}.png").exists()
+    rec = json.loads((tmp_path / "episodes" / "pgt-nav" / f"{groups['right'][0].episode_id}.json").read_text())
+    assert rec["outcome"]["reason"] in ("time limit", "stopped", "collision", "left the water")
+    assert rec["decisions"] and rec["observations"] and rec["row"]["method"] == "pgt-nav"
+    text = write_tables(info, tmp_path)
+    assert "Table II" in text and "Table III" in text and "GNM-style" in (tmp_path / "table3.md").read_text()
+    assert (tmp_path / "table2.csv").read_text().startswith("task,trials,sr")
+    again = evaluate_closed_loop(ck, groups, tmp_path, workers=1, config=SHORT, progress=False)
+    assert again["per_episode"] == info["per_episode"], "records on disk are reused"
+
+
+def test_checkpoint_errors_are_named(runs, tmp_path):
+    with pytest.raises(ConfigError, match="no checkpoint for"):
+        resolve_checkpoints(runs, ["vint-style"])
+    old = _checkpoint(tmp_path, "pgt-nav", backbone="efficientnet-lite0")
+    with pytest.raises(ConfigError, match="retrain"):
+        run_demo(tmp_path / "demo", old, config=SHORT)
+    result = CliRunner().invoke(main, ["eval", "closed-loop", "--checkpoint", str(runs), "--methods", "no-phase",
+                                       "--tasks", "left", "--trials", "1", "--out", str(tmp_path / "x")])
+    assert result.exit_code == 1 and "no checkpoint for ['no-phase']" in result.output
+
+
+def test_demo_writes_video_map_and_metrics(runs, tmp_path):
+    text = run_demo(tmp_path / "demo", runs / "pgt-nav", config=SHORT)
+    assert "three" in text or "bridge" in text
+    for name in ("episode.gif", "map.png", "metrics.json", "episode.json"):
+        assert (tmp_path / "demo" / name).stat().st_size > 0
+    metrics = json.loads((tmp_path / "demo" / "metrics.json").read_text())
+    assert metrics["real_time_factor"] > 1 and set(metrics["metrics"]) >= {"success", "scr", "ndtw"}
