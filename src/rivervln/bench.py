@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import numpy as np
 
@@ -159,8 +160,11 @@ def dataset_build(scale: str = "small", workers: int = 2) -> Iterator[str]:
     yield f"dataset_build_paper_extrapolated: {wall * paper / routes / 60:.1f} min (goal <= 15 min; > 40 is not done)"
 
 
-def backbone_features(images: int = 64, batch: int = 16) -> Iterator[str]:
-    """Frozen EfficientNet-Lite0 feature extraction at 512x288 (the per-frame cost of the feature cache)."""
+def backbone_features(images: int = 64, batch: int = 8) -> Iterator[str]:
+    """Frozen EfficientNet-Lite0 features of 512x288 frames (area-downsampled to the backbone's input):
+    the per-frame cost of the feature cache (batched) and of one closed-loop observation (batch 1)."""
+    import torch
+
     from rivervln.navigation.backbone import EfficientNetLite0
 
     bb = EfficientNetLite0()
@@ -171,8 +175,81 @@ def backbone_features(images: int = 64, batch: int = 16) -> Iterator[str]:
         bb(frames)
     rate = images / (time.perf_counter() - start)
     paper_min = 35367 / rate / 60
-    yield (f"backbone_features: {rate:.1f} frames/s (EfficientNet-Lite0, 512x288, batch {batch}, "
+    yield (f"backbone_features: {rate:.1f} frames/s ({bb.name} from 512x288, batch {batch}, "
            f"{torch_threads()} torch threads, {os.cpu_count()} cores; paper scale 35k frames = {paper_min:.0f} min)")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        times = []
+        for _ in range(20):
+            t0 = time.perf_counter()
+            bb(frames[:1])
+            times.append(time.perf_counter() - t0)
+    finally:
+        torch.set_num_threads(threads)
+    yield f"backbone_single_frame: {np.median(times) * 1e3:.1f} ms/frame (batch 1, 1 thread; closed loop)"
+
+
+def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
+    """Real-time factor of one full closed-loop episode (render + detector + phase manager + backbone +
+    policy + planner + 20 Hz control + dynamics) in one process on 1 torch thread, with a breakdown.
+    Uses the shipped PGT-NAV checkpoint if present, else an untrained full-size PGT-NAV (same cost)."""
+    import torch
+
+    from rivervln.closed_loop import PolicyAgent, Scenario, run_episode
+    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_method
+    from rivervln.evaluation.demo import DEMO_SPEC
+    from rivervln.language import decompose
+    from rivervln.language.text_encoder import TextEncoder
+    from rivervln.navigation.backbone import EfficientNetLite0
+    from rivervln.navigation.policy_config import PolicyConfig
+    from rivervln.navigation.policy_models import build_policy
+    from rivervln.planning import SafetyPlanner
+    from rivervln.sensors import Renderer
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    original_plan = SafetyPlanner.plan
+    spent: dict[str, float] = {"render": 0.0, "backbone": 0.0, "policy": 0.0, "planner": 0.0}
+
+    def timed(name, fn):
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[name] += time.perf_counter() - t0
+        return wrapper
+
+    try:
+        backbone = EfficientNetLite0()
+        ck = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
+        if (ck / "config.json").exists():
+            model, policy = load_method(ck, backbone.name)
+            source = str(ck)
+        else:
+            policy = PolicyConfig.for_method("pgt-nav")
+            model, source = build_policy(policy).eval(), "untrained PGT-NAV"
+        scenario = Scenario(DEMO_SPEC)
+        agent = PolicyAgent(model, policy, backbone, TextEncoder().encode([scenario.instruction])[0])
+        agent.backbone = timed("backbone", backbone)
+        agent.decide = timed("policy", agent.decide)
+        SafetyPlanner.plan = timed("planner", original_plan)
+        with Renderer() as renderer:
+            renderer.render = timed("render", renderer.render)
+            result = run_episode(scenario, agent, decompose(scenario.instruction), renderer)
+    finally:
+        SafetyPlanner.plan = original_plan
+        torch.set_num_threads(threads)
+    rec = result.record
+    rtf = rec["duration_s"] / rec["wall_s"]
+    verdict = "meets" if rtf >= 50 else ("above the 20x floor" if rtf >= 20 else "BELOW the 20x floor")
+    yield (f"closed_loop_rtf: {rtf:.1f}x real time ({rec['duration_s']:.0f} s simulated in {rec['wall_s']:.1f} s, "
+           f"{len(rec['observations'])} observations, {len(rec['decisions'])} decisions; {source}; 1 thread, "
+           f"{os.cpu_count()} cores; goal >= 50x: {verdict})")
+    other = rec["wall_s"] - sum(spent.values())
+    parts = ", ".join(f"{k} {v / rec['wall_s'] * 100:.0f}%" for k, v in {**spent, "rest": other}.items())
+    yield f"closed_loop_breakdown: {parts} of the episode's wall time"
 
 
 def policy_latency(decisions: int = 100) -> Iterator[str]:
@@ -251,6 +328,7 @@ BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
     "backbone_features": backbone_features,
     "policy_latency": policy_latency,
     "train_throughput": train_throughput,
+    "closed_loop": closed_loop,
 }
 
 

@@ -48,7 +48,8 @@ def test_goal_on_land_moves_to_the_nearest_free_corridor_point(bridge_world):
     branch = world.branch(0)
     start = branch.point_at(20.0, 0.0)
     half = branch.width_at(20.0) / 2
-    corridor = np.array([branch.point_at(20.0, d) for d in [half * 0.3, half * 0.6, half + 4.0, half + 5.0, half + 6.0, half + 7.0]])
+    offsets = [half * 0.3, half * 0.6, half + 4.0, half + 5.0, half + 6.0, half + 7.0]
+    corridor = np.array([branch.point_at(20.0, d) for d in offsets])
     plan = planner.plan(start, corridor)
     assert not world.in_water(corridor[2:3])[0]
     assert plan.goal_moved and plan.found

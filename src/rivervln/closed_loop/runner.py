@@ -36,6 +36,7 @@ from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurr
 STOP_PHASES = ("stop", "stop-before-target", "stop-near-target")
 BOW_MARGIN = 1.5  # m a path that ends at an obstacle is shortened by (half the 2 m hull, plus 0.5 m)
 CONTACT = ("collision", "left the water")
+TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s; crossings are interpolated)
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,7 @@ class ClosedLoopSession:
         self.outcome: str | None = None
         self._rest_since: float | None = None
         self._travel = 0.0  # m since the last observation
+        self._ticks = 0
         self.last_pose = np.array(self.state.pose)
         return [self._observe()]
 
@@ -125,8 +127,10 @@ class ClosedLoopSession:
             self.state = s = self.vessel.step(prev, self.follower.command(prev), self.control.dt)
             self.states.append((s.x, s.y, s.yaw, s.u, s.v, s.r, s.t))
             self._travel += math.hypot(s.x - prev.x, s.y - prev.y)
-            self.tracker.update((s.x, s.y))
+            self._ticks += 1
             self._check_end(s)
+            if self._ticks % TRACK_EVERY == 0 or self.done:
+                self.tracker.update((s.x, s.y))
             if self.done:
                 break
             if self._travel >= self.config.frame_spacing:
