@@ -1,9 +1,7 @@
 #!/usr/bin/env bash
-# The main job: set up, sample a river world, draw its map and one camera frame with its grounding boxes
-# (out/world.json, out/world.png, out/frame.png).
+# The main job: set up, then one closed-loop PGT-NAV episode on the shipped checkpoint (a three-opening
+# bridge, a gate, a turn and a stop), writing demo/episode.gif, demo/map.png and demo/metrics.json.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-.venv/bin/rivervln world sample --seed 0 --out out/world.json
-.venv/bin/rivervln world show out/world.json --out out/world.png
-.venv/bin/rivervln render out/world.json --boxes --size 1280x720 --out out/frame.png
+.venv/bin/rivervln demo --out demo

@@ -2,23 +2,26 @@ import numpy as np
 import pytest
 
 from conftest import ReferenceFollower
-from rivervln.closed_loop import ClosedLoopConfig, ClosedLoopSession, run_episode
+from rivervln.closed_loop import ClosedLoopConfig, ClosedLoopSession, Scenario, run_episode
 from rivervln.closed_loop.metrics import episode_metrics, ndtw
 from rivervln.closed_loop.runner import trim_end
+from rivervln.evaluation.demo import DEMO_SPEC
 from rivervln.geometry import increments_from_waypoints
 from rivervln.language import decompose
 
 
-def test_reference_intent_succeeds_in_closed_loop(left_scenario, renderer):
+@pytest.mark.parametrize("which", ["left", "demo"])
+def test_reference_intent_succeeds_in_closed_loop(which, left_scenario, renderer):
     """The whole loop (render, detector, phase manager, planner, 20 Hz control, Otter dynamics) with the
-    expert's intent as the policy: the route is completed and scored a success."""
-    sc = left_scenario
+    expert's intent as the policy: the route is completed and scored a success. "demo" is the Long
+    route of ``rivervln demo``: a three-opening bridge, a gate, a turn and a stop."""
+    sc = left_scenario if which == "left" else Scenario(DEMO_SPEC)
     agent = ReferenceFollower(sc.reference_path)
     result = run_episode(sc, agent, decompose(sc.instruction), renderer)
     rec = result.record
     m = episode_metrics(rec)
     assert rec["outcome"]["reason"] == "stopped", rec["outcome"]
-    assert [s["status"] for s in rec["outcome"]["stages"]] == ["done"], rec["outcome"]["stages"]
+    assert [s["status"] for s in rec["outcome"]["stages"]] == ["done"] * len(sc.route.subgoals), rec["outcome"]
     assert rec["outcome"]["terminal_satisfied"] and m["success"] and m["scr"] == 1.0 and not m["wrong_passage"]
     assert 0.9 < m["plr"] < 1.15 and m["ndtw"] > 0.6 and m["spl"] > 0.85
     assert m["p_total"] == len(rec["observations"]) == agent.seen and m["p_correct"] / m["p_total"] > 0.6
@@ -26,6 +29,9 @@ def test_reference_intent_succeeds_in_closed_loop(left_scenario, renderer):
     spacing = np.hypot(*np.diff(np.array([o["pose"][:2] for o in rec["observations"]]), axis=0).T)
     assert np.all(spacing[:-1] < 1.2), "one observation per metre of travel"
     assert len(rec["decisions"]) == pytest.approx(rec["duration_s"] / 2.0, abs=1.5), "a decision every 2 s"
+    if which == "demo":
+        assert [s["kind"] for s in rec["outcome"]["stages"]] == ["pass_opening", "pass_gate", "turn"]
+        return
     again = run_episode(sc, ReferenceFollower(sc.reference_path), decompose(sc.instruction), renderer).record
     assert again["trajectory"] == rec["trajectory"], "same seed, same episode"
 
