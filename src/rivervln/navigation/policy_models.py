@@ -46,6 +46,22 @@ class PolicyInputs:
                             self.grounding)
 
 
+class IncrementScaler(nn.Module):
+    """The processor step inside each model: per-metre increments in physical units <-> unit scale."""
+
+    def __init__(self, cfg: PolicyConfig):
+        super().__init__()
+        self.register_buffer("mean", torch.tensor(cfg.increment_mean, dtype=torch.float32), persistent=False)
+        self.register_buffer("std", torch.tensor(cfg.increment_std, dtype=torch.float32), persistent=False)
+
+    def normalise(self, increments: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+        z = ((increments - self.mean) / self.std).clamp(-8.0, 8.0)
+        return z if mask is None else z * mask[..., None]
+
+    def denormalise(self, z: torch.Tensor) -> torch.Tensor:
+        return z * self.std + self.mean
+
+
 def _mlp(d_in: int, d_out: int, hidden: int | None = None, dropout: float = 0.0) -> nn.Sequential:
     hidden = hidden or d_out
     return nn.Sequential(nn.Linear(d_in, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, d_out))
@@ -78,6 +94,7 @@ class PGTNav(nn.Module):
         self.readout = nn.Parameter(torch.zeros(1, 1, d))
         self.encoder = _encoder(cfg)
         self.head = nn.Sequential(nn.LayerNorm(d), _mlp(d, cfg.horizon * 3, d))
+        self.scaler = IncrementScaler(cfg)
 
     def forward(self, x: PolicyInputs) -> torch.Tensor:
         cfg = self.cfg
@@ -86,7 +103,7 @@ class PGTNav(nn.Module):
         t = self.time(torch.arange(h, device=x.mask.device))[None]
         mod = self.modality.weight
         tokens = [self.readout.expand(b, -1, -1) + mod[0],
-                  self.visual(x.visual) + t + mod[1], self.motion(x.motion) + t + mod[2],
+                  self.visual(x.visual) + t + mod[1], self.motion(self.scaler.normalise(x.motion, x.mask)) + t + mod[2],
                   (self.text(x.text) + mod[3])[:, None]]
         keep = [torch.ones(b, 1, dtype=torch.bool, device=x.mask.device), x.mask, x.mask,
                 torch.ones(b, 1, dtype=torch.bool, device=x.mask.device)]
@@ -98,7 +115,7 @@ class PGTNav(nn.Module):
             keep.append(keep[0])
         seq = torch.cat(tokens, 1)
         out = self.encoder(seq, src_key_padding_mask=~torch.cat(keep, 1))
-        return self.head(out[:, 0]).view(b, cfg.horizon, 3)
+        return self.scaler.denormalise(self.head(out[:, 0]).view(b, cfg.horizon, 3))
 
 
 class GNMStyle(nn.Module):
@@ -111,11 +128,13 @@ class GNMStyle(nn.Module):
         self.goal = _projection(cfg.text_dim, per_frame)
         self.fuse = nn.Sequential(_mlp(per_frame * (cfg.history + 1), cfg.dim, 2 * cfg.dim, cfg.dropout), nn.GELU(),
                                   nn.Linear(cfg.dim, cfg.horizon * 3))
+        self.scaler = IncrementScaler(cfg)
 
     def forward(self, x: PolicyInputs) -> torch.Tensor:
-        frames = self.frame(torch.cat([x.visual, x.motion], -1)) * x.mask[..., None]
+        motion = self.scaler.normalise(x.motion, x.mask)
+        frames = self.frame(torch.cat([x.visual, motion], -1)) * x.mask[..., None]
         fused = torch.cat([frames.flatten(1), self.goal(x.text)], 1)
-        return self.fuse(fused).view(-1, self.cfg.horizon, 3)
+        return self.scaler.denormalise(self.fuse(fused).view(-1, self.cfg.horizon, 3))
 
 
 class ViNTStyle(nn.Module):
@@ -129,15 +148,17 @@ class ViNTStyle(nn.Module):
         self.position = nn.Parameter(torch.zeros(1, cfg.history + 1, d))
         self.encoder = _encoder(cfg)
         self.head = nn.Sequential(nn.LayerNorm(d), _mlp(d, cfg.horizon * 3, d))
+        self.scaler = IncrementScaler(cfg)
 
     def forward(self, x: PolicyInputs) -> torch.Tensor:
         b = x.mask.shape[0]
-        seq = torch.cat([self.frame(torch.cat([x.visual, x.motion], -1)), self.goal(x.text)[:, None]], 1)
+        motion = self.scaler.normalise(x.motion, x.mask)
+        seq = torch.cat([self.frame(torch.cat([x.visual, motion], -1)), self.goal(x.text)[:, None]], 1)
         seq = seq + self.position
         keep = torch.cat([x.mask, torch.ones(b, 1, dtype=torch.bool, device=x.mask.device)], 1)
         out = self.encoder(seq, src_key_padding_mask=~keep)
         pooled = (out * keep[..., None]).sum(1) / keep.sum(1, keepdim=True)
-        return self.head(pooled).view(b, self.cfg.horizon, 3)
+        return self.scaler.denormalise(self.head(pooled).view(b, self.cfg.horizon, 3))
 
 
 def build_policy(cfg: PolicyConfig) -> nn.Module:

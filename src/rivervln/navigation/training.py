@@ -45,7 +45,7 @@ class TrainConfig:
 
     @classmethod
     def named(cls, name: str, **overrides) -> TrainConfig:
-        presets = {"paper": {}, "cpu": {"name": "cpu", "epochs": 5, "batch": 32, "grad_accum": 1, "lr": 3e-4,
+        presets = {"paper": {}, "cpu": {"name": "cpu", "epochs": 4, "batch": 32, "grad_accum": 1, "lr": 3e-4,
                                       "one_instruction_per_frame": True}}
         if name not in presets:
             raise ConfigError(f"unknown training config {name!r}; choose one of {list(presets)}")
