@@ -89,3 +89,16 @@ def test_a_real_training_step_reduces_the_loss():
         opt.step()
         first = first if first is not None else loss.item()
     assert loss.item() < 0.5 * first
+
+
+def test_increment_processor_round_trips_and_centres_the_output():
+    from rivervln.navigation.policy_models import IncrementScaler
+
+    cfg = PolicyConfig.for_method("pgt-nav")
+    scaler = IncrementScaler(cfg)
+    inc = torch.tensor([[1.1, -0.02, 0.03], [0.9, 0.04, -0.01]])
+    assert torch.allclose(scaler.denormalise(scaler.normalise(inc)), inc, atol=1e-6)
+    assert scaler.normalise(torch.tensor(cfg.increment_mean)).abs().max() < 1e-6
+    masked = scaler.normalise(inc[None], torch.tensor([[False, True]]))
+    assert torch.equal(masked[0, 0], torch.zeros(3)), "padding stays zero"
+    assert PolicyConfig.from_dict(cfg.to_dict() | {"increment_std": [0.1, 0.1, 0.1]}).increment_std == (0.1, 0.1, 0.1)

@@ -81,7 +81,11 @@ def _tools() -> dict:
 def load_method(checkpoint: str | Path, backbone_name: str):
     from rivervln.navigation.training import load_policy
 
-    meta = json.loads((Path(checkpoint) / "config.json").read_text())
+    path = Path(checkpoint) / "config.json"
+    if not path.exists():
+        raise ConfigError(f"no checkpoint at {checkpoint} (no config.json); train one with rivervln train "
+                          f"or pass --checkpoint")
+    meta = json.loads(path.read_text())
     if meta.get("backbone") != backbone_name:
         raise ConfigError(f"{checkpoint} was trained on {meta.get('backbone')!r} features but the closed loop "
                           f"runs {backbone_name!r}; retrain on features of the current backbone")
