@@ -4,7 +4,6 @@ import pytest
 from conftest import ReferenceFollower
 from rivervln.closed_loop import ClosedLoopConfig, ClosedLoopSession, Scenario, run_episode
 from rivervln.closed_loop.metrics import episode_metrics, ndtw
-from rivervln.closed_loop.runner import trim_end
 from rivervln.evaluation.demo import DEMO_SPEC
 from rivervln.geometry import increments_from_waypoints
 from rivervln.language import decompose
@@ -56,10 +55,7 @@ def test_planner_keeps_a_bad_policy_off_the_bank(left_scenario, renderer):
         sess.step(turn_left)
 
 
-def test_trim_end_and_ndtw():
-    path = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]])
-    assert np.allclose(trim_end(path, 1.5), [[0, 0], [2, 0], [2.5, 0]])
-    assert len(trim_end(path, 10.0)) == 2
+def test_ndtw():
     line = np.column_stack([np.linspace(0, 50, 51), np.zeros(51)])
     assert ndtw(line, line) == pytest.approx(1.0)
     assert ndtw(line + [0, 3.0], line) == pytest.approx(np.exp(-1.0), rel=0.05)

@@ -7,7 +7,7 @@ detector, phase manager and grounding; the evaluator's oracle and stage tracker 
 observation's pose: the safety planner plans a free path to W3, W4..W6 stay on as look-ahead while
 they are free, and the path follower tracks it for ``decision_interval`` s, after which the rest is
 discarded. In a stop phase, when the predicted motion is shorter than ``stop_length``, or when the
-prediction runs into an obstacle, the vessel stops at the end of the free part and keeps station.
+prediction runs into an obstacle, the vessel slows into the end of the free part and keeps station.
 The episode ends at rest (``rest_time`` s below the rest speed), on contact with a bank or obstacle,
 or at the time limit (``time_limit_factor`` x the expert's duration).
 """
@@ -23,6 +23,7 @@ import numpy as np
 from rivervln.closed_loop.agent import PolicyAgent
 from rivervln.closed_loop.episodes import Scenario
 from rivervln.config import from_dict
+from rivervln.data.format import jpeg_roundtrip
 from rivervln.geometry import accumulate_increments, body_to_world_points, compose, path_length
 from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.planning import SafetyPlanner
@@ -34,7 +35,6 @@ from rivervln.tasks.route import REST_SPEED, RouteGeometry
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, VesselState
 
 STOP_PHASES = ("stop", "stop-before-target", "stop-near-target")
-BOW_MARGIN = 1.5  # m a path that ends at an obstacle is shortened by (half the 2 m hull, plus 0.5 m)
 CONTACT = ("collision", "left the water")
 TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s; crossings are interpolated)
 
@@ -45,8 +45,9 @@ class ClosedLoopConfig:
     frame_spacing: float = 1.0  # m of travel between observations (the dataset's history spacing)
     max_speed: float = 1.5  # m/s (paper: <= 1.5 m/s)
     time_limit_factor: float = 3.0  # x the expert's duration
-    rest_time: float = 4.0  # s at rest that ends the episode
-    stop_length: float = 1.5  # m; a predicted six-waypoint path shorter than this is a stop
+    rest_time: float = 6.0  # s at rest that ends the episode
+    stop_length: float = 1.5  # m; a predicted six-waypoint path shorter than this is a stop ...
+    stop_after: float = 10.0  # m ... once the vessel has travelled this far (it starts at rest, like the data)
     detector_noise: float = 1.0
     record_images: bool = False  # keep each observation's RGB (for videos)
 
@@ -99,6 +100,7 @@ class ClosedLoopSession:
         self._rest_since: float | None = None
         self._travel = 0.0  # m since the last observation
         self._ticks = 0
+        self._odometer = 0.0  # m travelled in the episode
         self.last_pose = np.array(self.state.pose)
         return [self._observe()]
 
@@ -126,7 +128,9 @@ class ClosedLoopSession:
             prev = self.state
             self.state = s = self.vessel.step(prev, self.follower.command(prev), self.control.dt)
             self.states.append((s.x, s.y, s.yaw, s.u, s.v, s.r, s.t))
-            self._travel += math.hypot(s.x - prev.x, s.y - prev.y)
+            step = math.hypot(s.x - prev.x, s.y - prev.y)
+            self._travel += step
+            self._odometer += step
             self._ticks += 1
             self._check_end(s)
             if self._ticks % TRACK_EVERY == 0 or self.done:
@@ -156,6 +160,7 @@ class ClosedLoopSession:
         pose = np.array(s.pose)
         k = len(self.observations)
         frame = self.renderer.render(pose)
+        rgb = jpeg_roundtrip(frame.rgb)
         detections = self.detector.detect(frame.rgb, frame.boxes, frame_index=k)
         step = float(np.hypot(*(pose[:2] - self.last_pose[:2]))) if k else 0.0
         self.manager.update(detections, step, float(pose[2]))
@@ -171,9 +176,9 @@ class ClosedLoopSession:
                 "true_target": self.oracle.target_id, "detections": len(detections)}
         self.observations.append(info)
         if self.config.record_images:
-            self.images.append(frame.rgb)
+            self.images.append(rgb)
         self.last_pose = pose
-        return Observation(frame.rgb, pose, info)
+        return Observation(rgb, pose, info)
 
     def _plan(self, increments: np.ndarray) -> dict:
         s, planner, follower = self.state, self.planner, self.follower
@@ -181,8 +186,8 @@ class ClosedLoopSession:
         world_wp = body_to_world_points(self.last_pose, waypoints[:, :2])
         here = np.array([s.x, s.y])
         stub = np.vstack([here, here + 0.05 * np.array([math.cos(s.yaw), math.sin(s.yaw)])])
-        stop = self.phase in STOP_PHASES or path_length(np.vstack([[0.0, 0.0], waypoints[:, :2]])) \
-            < self.config.stop_length
+        short = path_length(np.vstack([[0.0, 0.0], waypoints[:, :2]])) < self.config.stop_length
+        stop = self.phase in STOP_PHASES or (short and self._odometer >= self.config.stop_after)
         plan = planner.plan(here, world_wp)
         path = plan.points
         if not plan.found:
@@ -194,8 +199,7 @@ class ClosedLoopSession:
                     blocked = True
                     break
                 path = np.vstack([path, p])
-            if blocked:  # the prediction runs into an obstacle: stop short of it, the bow included
-                path, stop = trim_end(path, BOW_MARGIN), True
+            stop = stop or blocked  # the prediction runs into an obstacle: slow into its free part
             if path_length(path) < 0.05:
                 path = stub
         follower.retarget(path, stop_at_end=stop)
@@ -242,15 +246,3 @@ def run_episode(scenario: Scenario, agent: PolicyAgent, plan: PhasePlan, rendere
             agent.observe(obs.rgb, obs.pose)
         new = session.step(agent.decide(session.phase, session.grounding))
     return EpisodeResult(session.record(), session.images)
-
-
-def trim_end(path: np.ndarray, metres: float) -> np.ndarray:
-    """``path`` (N, 2) without its last ``metres`` of length (a stub at its start if it is shorter)."""
-    seg = np.hypot(*np.diff(path, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    keep = s[-1] - metres
-    if keep <= 0.05:
-        return path[:1].repeat(2, 0) + np.array([[0.0, 0.0], [1e-3, 0.0]])
-    k = int(np.searchsorted(s, keep))
-    t = (keep - s[k - 1]) / max(seg[k - 1], 1e-9)
-    return np.vstack([path[:k], path[k - 1] + t * (path[k] - path[k - 1])])

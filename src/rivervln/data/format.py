@@ -66,3 +66,18 @@ def read_json(path: Path, what: str) -> dict:
         raise DatasetFormatError(f"{path}: missing {what}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetFormatError(f"{path}: corrupt {what} ({exc})") from None
+
+
+def jpeg_roundtrip(rgb, quality: int = JPEG_QUALITY):
+    """``rgb`` (H, W, 3) uint8 as the dataset stores it (JPEG at ``quality``) and reads it back: the
+    closed loop feeds the backbone the same camera pipeline as training (the frozen backbone reacts to
+    JPEG's removal of the renderer's un-anti-aliased high frequencies)."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, format="JPEG", quality=quality)
+    buf.seek(0)
+    return np.asarray(Image.open(buf).convert("RGB"))

@@ -3,7 +3,8 @@
 On the known map (world frame, m): the occupancy grid is inflated by the vessel's half-beam plus a
 margin; an 8-connected A* runs from the current position to the W3 anchor with a step cost that grows
 with the distance from the predicted six-waypoint corridor, so the path follows the policy's intent
-wherever that is free. If W3 lies in an obstacle, the goal is the free corridor point nearest to W3.
+wherever that is free. If W3 lies in an obstacle, the goal is the free point nearest to W3 within a
+band of 3 m around the corridor.
 The grid path is shortened by line-of-sight checks before it goes to the path follower.
 """
 
@@ -29,6 +30,7 @@ class PlannerConfig:
     margin: float = 0.5  # m of inflation beyond the half-beam
     corridor_weight: float = 1.5  # extra cost per metre of a step, per metre away from the corridor
     corridor_cap: float = 4.0  # m beyond which the corridor penalty stops growing
+    corridor_band: float = 3.0  # m from the corridor a blocked W3 may be moved to
     window: float = 14.0  # m of search box around the start and goal
     max_expansions: int = 20_000
 
@@ -84,14 +86,27 @@ class SafetyPlanner:
         return PlannedPath(self._shortcut(pts), moved, True)
 
     def _goal(self, corridor: np.ndarray) -> tuple[np.ndarray | None, bool]:
+        """W3 if it is free, else the free point nearest W3 within ``corridor_band`` of the corridor
+        (so a prediction that clips a pier slides into the opening beside it)."""
         w3 = corridor[3]
         if self.is_free(w3[None])[0]:
             return w3, False
-        dense = _densify(corridor, self.config.resolution * 0.5)
-        free = dense[self.is_free(dense)]
-        if not len(free):
+        c = self.config
+        r = c.corridor_band + 1.0
+        (r0, c0), (r1, c1) = self.grid.world_to_cell(w3 - r), self.grid.world_to_cell(w3 + r)
+        rows, cols = self.blocked.shape
+        r0, c0, r1, c1 = max(r0, 0), max(c0, 0), min(r1, rows - 1), min(c1, cols - 1)
+        if r1 < r0 or c1 < c0:
             return None, True
-        return free[np.argmin(np.linalg.norm(free - w3, axis=1))], True
+        rr, cc = np.mgrid[r0:r1 + 1, c0:c1 + 1]
+        free = ~self.blocked[rr, cc]
+        pts = self.grid.cell_to_world(np.stack([rr[free], cc[free]], -1))
+        if not len(pts):
+            return None, True
+        pts = pts[_distance_to_polyline(pts, corridor) <= c.corridor_band]
+        if not len(pts):
+            return None, True
+        return pts[np.argmin(np.linalg.norm(pts - w3, axis=1))], True
 
     def _near_corridor(self, a, b, corridor: np.ndarray) -> bool:
         mid = (np.asarray(a) + np.asarray(b)) / 2
