@@ -34,6 +34,9 @@ UNSEEN_FAMILIES = ("industrial",)
 UNSEEN_TASKS = ("left", "right", "left", "right", "bridge", "long", "l-turn", "r-turn")
 
 
+TRAIN_DISTURBANCE = 1.0  # the train split's expert runs with DART-style gusts; val and test do not
+
+
 def plan_routes(scale: str, seed: int = 0) -> list[RouteSpec]:
     if scale not in SCALES:
         raise ConfigError(f"unknown dataset scale {scale!r}; choose one of {list(SCALES)}")
@@ -43,7 +46,8 @@ def plan_routes(scale: str, seed: int = 0) -> list[RouteSpec]:
         tasks = UNSEEN_TASKS if unseen else TASK_FAMILIES
         for i in range(SCALES[scale][split]):
             specs.append(RouteSpec(seed, split, i, tasks[i % len(tasks)], UNSEEN_FAMILIES if unseen else SEEN_FAMILIES,
-                                   "test-unseen" if unseen else "train"))
+                                   "test-unseen" if unseen else "train",
+                                   TRAIN_DISTURBANCE if split == "train" else 0.0))
     return specs
 
 

@@ -42,6 +42,7 @@ class RouteSpec:
     task: str
     families: tuple[str, ...]
     lexicon: str
+    disturbance: float = 0.0  # strength of the expert's DART-style gusts (tasks.expert.Gusts)
 
     @property
     def route_id(self) -> str:
@@ -61,7 +62,7 @@ def sample_episode(spec: RouteSpec):
             if route is None:
                 continue
             try:
-                return world, route, drive_expert(world, route, rng)
+                return world, route, drive_expert(world, route, rng, spec.disturbance)
             except RouteRejected:
                 continue
     raise RouteRejected(f"no {spec.task} route found for {spec.route_id} in {WORLDS_PER_ROUTE} worlds")

@@ -12,6 +12,7 @@ raises :class:`RouteRejected`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -32,6 +33,10 @@ WAYPOINT_TOLERANCE = 1.0  # m the smoothed path may miss an opening's or gate's 
 MIN_CLEARANCE = 1.3  # m from the path to banks and obstacles (half-beam 0.54 m + margin)
 EXPERT_SPEED = 2.0  # m/s
 MAX_CURRENT = 0.3  # m/s, the expert's current is drawn in [0, MAX_CURRENT]
+GUST_INTERVAL = 8.0  # s, mean time between disturbances (DART-style noise, see Gusts)
+GUST_DURATION = (2.0, 4.0)  # s
+GUST_ANGLE = (15.0, 35.0)  # degrees the expert's heading is biased by during a gust, at disturbance 1
+GUST_FREE_END = 15.0  # m before the stop point without gusts
 
 
 class RouteRejected(RiverVLNError):
@@ -155,16 +160,41 @@ def expert_path(world: World, route: Route) -> np.ndarray:
     return pts
 
 
-def drive_expert(world: World, route: Route, rng: np.random.Generator) -> ExpertRun:
-    """Drive the route's reference path with the 20 Hz controller; raise RouteRejected on any failure."""
+class Gusts:
+    """DART-style noise on the expert's actions (Laskey et al., "DART: Noise Injection for Robust
+    Imitation Learning", CoRL 2017): at random times, for a few seconds, the expert steers as if its
+    heading were off by a random angle, so the vessel swings off the reference; the path follower's
+    recovery becomes part of the demonstration, and a policy learns to correct the deviations its own
+    errors cause in closed loop. Seeded by ``rng``; none in the last ``GUST_FREE_END`` m before the stop."""
+
+    def __init__(self, follower: PathFollower, rng: np.random.Generator, scale: float, rate_hz: float = 20.0):
+        self.follower, self.rng, self.scale = follower, rng, float(scale)
+        self.dt = 1.0 / rate_hz
+        self.ticks, self.bias = 0, 0.0
+
+    def command(self, state: VesselState):
+        if self.ticks == 0 and self.follower.remaining > GUST_FREE_END \
+                and self.rng.random() < self.dt / GUST_INTERVAL:
+            self.ticks = int(self.rng.uniform(*GUST_DURATION) / self.dt)
+            self.bias = self.rng.choice([-1.0, 1.0]) * math.radians(self.rng.uniform(*GUST_ANGLE)) * self.scale
+        if self.ticks > 0:
+            self.ticks -= 1
+            return self.follower.command(dataclasses.replace(state, yaw=state.yaw + self.bias))
+        return self.follower.command(state)
+
+
+def drive_expert(world: World, route: Route, rng: np.random.Generator, disturbance: float = 0.0) -> ExpertRun:
+    """Drive the route's reference path with the 20 Hz controller; raise RouteRejected on any failure.
+    ``disturbance`` > 0 adds :class:`Gusts` of that strength (the training split's demonstrations)."""
     path = expert_path(world, route)
     current_speed = float(rng.uniform(0.0, MAX_CURRENT))
     vessel = Catamaran(current=RiverCurrent(world, max_speed=current_speed))
     follower = PathFollower(vessel, path, ControllerConfig(max_speed=EXPERT_SPEED))
+    controller = Gusts(follower, rng, disturbance) if disturbance > 0 else follower
     geo = RouteGeometry(world, route)
     start = geo.start_pose()
     length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
-    traj = simulate(vessel, follower, VesselState.from_pose(start), 3.0 * length / 1.0 + 30.0, stop=follower.arrived)
+    traj = simulate(vessel, controller, VesselState.from_pose(start), 3.0 * length / 1.0 + 30.0, stop=follower.arrived)
     if world.footprint_collides(traj.poses[::2]).any():
         raise RouteRejected("the expert's hull touched a bank or an obstacle")
     final = traj.final
