@@ -35,16 +35,16 @@ def test_feature_samples(cached, text):
 
 def test_train_checkpoint_and_resume_exactly(cached, text, tmp_path):
     policy = PolicyConfig.for_method("pgt-nav", **SMALL)
-    cfg = TrainConfig.named("cpu", epochs=2, batch=64)
+    cfg = TrainConfig.named("cpu", epochs=3, batch=16)
     once = tmp_path / "once"
     best = train(cached, once, policy, cfg, MeanColour.name, text, progress=False)
     rows = list(csv.DictReader((once / "metrics.csv").open()))
-    assert [int(r["epoch"]) for r in rows] == [1, 2] and float(rows[1]["train_loss"]) < float(rows[0]["train_loss"])
-    assert best["epoch"] in (1, 2) and best["val_teacher_ade"] > 0
+    assert [int(r["epoch"]) for r in rows] == [1, 2, 3] and float(rows[2]["train_loss"]) < float(rows[0]["train_loss"])
+    assert best["epoch"] in (1, 2, 3) and best["val_teacher_ade"] > 0
     model, loaded = load_policy(once)
     assert loaded == policy
     twice = tmp_path / "twice"
-    train(cached, twice, policy, TrainConfig.named("cpu", epochs=1, batch=64), MeanColour.name, text, progress=False)
+    train(cached, twice, policy, TrainConfig.named("cpu", epochs=1, batch=16), MeanColour.name, text, progress=False)
     train(cached, twice, policy, cfg, MeanColour.name, text, progress=False)  # resumes at epoch 2
     a = torch.load(once / "last.pt", weights_only=True)["model"]
     b = torch.load(twice / "last.pt", weights_only=True)["model"]
