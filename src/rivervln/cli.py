@@ -312,7 +312,7 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
 @click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True, help="Trials per task.")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
 @click.option("--test-unseen/--no-test-unseen", default=None,
-              help="Add Table II's Test-Unseen row (20 held-out left/right trials); default: with --tasks all.")
+              help="Add Table II's Test-Unseen row (--trials held-out left/right trials); default: with --tasks all.")
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
 @click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
 @click.option("--videos", type=click.IntRange(min=0), default=1, show_default=True,
@@ -330,7 +330,7 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
     task_list = list(TASK_FAMILIES) if tasks == "all" else [t.strip() for t in tasks.split(",") if t.strip()]
     groups = {t: episode_specs(split, [t], trials) for t in task_list}
     if test_unseen if test_unseen is not None else (tasks == "all" and split == "val"):
-        groups["test-unseen"] = test_unseen_specs(20)
+        groups["test-unseen"] = test_unseen_specs(trials)
     info = evaluate_closed_loop(resolve_checkpoints(checkpoint, method_list), groups, out, workers=workers,
                                 executor=executor, videos=videos)
     click.echo(write_tables(info, out) or json.dumps(info["aggregated"], indent=1))
