@@ -33,8 +33,8 @@ def test_path_through_a_pier_goes_around_it(bridge_world):
     planner = SafetyPlanner(world)
     branch = world.branch(bridge.branch)
     pier_d = bridge.geometry["piers"][0][0]
-    start = branch.point_at(bridge.s - 4.0, pier_d)
-    corridor = np.array([branch.point_at(bridge.s - 4.0 + 1.5 * k, pier_d) for k in range(1, 7)])
+    start = branch.point_at(bridge.s - 7.0, pier_d)
+    corridor = np.array([branch.point_at(bridge.s - 7.0 + 2.5 * k, pier_d) for k in range(1, 7)])
     assert not planner.segment_free(start, corridor[2]) or not planner.is_free(corridor[2:3])[0]
     plan = planner.plan(start, corridor)
     assert plan.found and _free_path(planner, plan.points)
@@ -59,3 +59,15 @@ def test_goal_on_land_moves_to_the_nearest_free_corridor_point(bridge_world):
 def test_config_is_strict():
     with pytest.raises(Exception, match="unknown"):
         PlannerConfig.from_dict({"resolution": 0.5, "inflate_everything": True})
+
+
+def test_a_stop_keeps_the_bow_clear(bridge_world):
+    world, _ = bridge_world
+    planner = SafetyPlanner(world)
+    branch = world.branch(0)
+    half = branch.width_at(20.0) / 2
+    path = np.array([branch.point_at(20.0, d) for d in np.linspace(0.0, half + 3.0, 12)])
+    short = planner.stop_short(path)
+    assert planner.can_stop_at(short[-1:])[0]
+    assert world.clearance(short[-1:])[0] >= planner.inflation + planner.config.stop_clearance - 0.5
+    assert np.allclose(short[0], path[0]) and len(short) < len(path)

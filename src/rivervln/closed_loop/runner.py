@@ -36,6 +36,7 @@ from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurr
 
 STOP_PHASES = ("stop", "stop-before-target", "stop-near-target")
 CONTACT = ("collision", "left the water")
+STOP_DECEL = 0.5  # m/s^2 planned deceleration into a stop (the Otter stops from 2 m/s within 1 m)
 TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s; crossings are interpolated)
 
 
@@ -74,7 +75,7 @@ class ClosedLoopSession:
         world = scenario.world
         self.planner = SafetyPlanner(world)
         self.geo = RouteGeometry(world, scenario.route)
-        self.control = ControllerConfig(max_speed=self.config.max_speed)
+        self.control = ControllerConfig(max_speed=self.config.max_speed, decel=STOP_DECEL)
         self.limit = self.config.time_limit_factor * scenario.reference_duration
 
     def reset(self) -> list[Observation]:
@@ -200,6 +201,8 @@ class ClosedLoopSession:
                     break
                 path = np.vstack([path, p])
             stop = stop or blocked  # the prediction runs into an obstacle: slow into its free part
+            if stop:  # ... and only where the bow keeps clear
+                path = planner.stop_short(path)
             if path_length(path) < 0.05:
                 path = stub
         follower.retarget(path, stop_at_end=stop)

@@ -31,6 +31,7 @@ class PlannerConfig:
     corridor_weight: float = 1.5  # extra cost per metre of a step, per metre away from the corridor
     corridor_cap: float = 4.0  # m beyond which the corridor penalty stops growing
     corridor_band: float = 3.0  # m from the corridor a blocked W3 may be moved to
+    stop_clearance: float = 0.8  # m beyond the inflation a point where the vessel stops must keep (its bow)
     window: float = 14.0  # m of search box around the start and goal
     max_expansions: int = 20_000
 
@@ -58,6 +59,26 @@ class SafetyPlanner:
         self.inflation = self.half_beam + c.margin
         self.grid = world.occupancy_grid(c.resolution, inflate=self.inflation)
         self.blocked = self.grid.occupied
+        self.room = self.grid.distance_field()  # m from each free cell to the inflated obstacles
+
+    def can_stop_at(self, points) -> np.ndarray:
+        """Whether the vessel may come to rest at world points: free, with ``stop_clearance`` to spare."""
+        rc = self.grid.world_to_cell(np.asarray(points, float))
+        rows, cols = self.room.shape
+        inside = (rc[..., 0] >= 0) & (rc[..., 0] < rows) & (rc[..., 1] >= 0) & (rc[..., 1] < cols)
+        out = np.zeros(rc.shape[:-1], bool)
+        out[inside] = self.room[rc[..., 0][inside], rc[..., 1][inside]] >= self.config.stop_clearance
+        return out
+
+    def stop_short(self, path: np.ndarray) -> np.ndarray:
+        """``path`` cut back to its last point where the vessel may come to rest (its start if none)."""
+        dense = _densify(np.asarray(path, float), self.config.resolution * 0.5)
+        ok = np.flatnonzero(self.can_stop_at(dense))
+        end = dense[ok[-1]] if len(ok) else dense[0]
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+        keep = s[ok[-1]] if len(ok) else 0.0
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+        return np.vstack([np.asarray(path)[arc < keep - 1e-6], end[None]])
 
     def is_free(self, points) -> np.ndarray:
         return ~self.grid.is_occupied(points)
@@ -92,7 +113,7 @@ class SafetyPlanner:
         if self.is_free(w3[None])[0]:
             return w3, False
         c = self.config
-        r = c.corridor_band + 1.0
+        r = c.corridor_band + self.inflation + c.stop_clearance + 2.0
         (r0, c0), (r1, c1) = self.grid.world_to_cell(w3 - r), self.grid.world_to_cell(w3 + r)
         rows, cols = self.blocked.shape
         r0, c0, r1, c1 = max(r0, 0), max(c0, 0), min(r1, rows - 1), min(c1, cols - 1)
@@ -103,7 +124,7 @@ class SafetyPlanner:
         pts = self.grid.cell_to_world(np.stack([rr[free], cc[free]], -1))
         if not len(pts):
             return None, True
-        pts = pts[_distance_to_polyline(pts, corridor) <= c.corridor_band]
+        pts = pts[(_distance_to_polyline(pts, corridor) <= c.corridor_band) & self.can_stop_at(pts)]
         if not len(pts):
             return None, True
         return pts[np.argmin(np.linalg.norm(pts - w3, axis=1))], True
