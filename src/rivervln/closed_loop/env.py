@@ -27,8 +27,8 @@ import numpy as np
 from gymnasium import spaces
 
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
-from rivervln.closed_loop.metrics import episode_metrics
-from rivervln.closed_loop.runner import CONTACT, ClosedLoopConfig, ClosedLoopSession
+from rivervln.closed_loop.metrics import CONTACT, episode_metrics
+from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
 from rivervln.tasks import PHASES, TASK_FAMILIES
 
 INSTRUCTION_CHARS = string.ascii_letters + string.digits + " ,.;:'-!?()"
@@ -65,8 +65,6 @@ class RiverVLNEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        from rivervln.language import UnreadableInstruction, decompose
-
         options = options or {}
         spec = options.get("episode")
         if isinstance(spec, dict):
@@ -78,10 +76,7 @@ class RiverVLNEnv(gym.Env):
             pool = self.specs[task]
             spec = pool[int(self.np_random.integers(len(pool)))]
         scenario = Scenario(spec)
-        try:
-            plan = decompose(scenario.instruction)
-        except UnreadableInstruction:
-            plan = scenario.plan
+        plan, _ = scenario.decomposed_plan()
         self.session = ClosedLoopSession(scenario, plan, self.renderer, self.config)
         self._last = self.session.reset()[-1]
         self._progress = self._along()

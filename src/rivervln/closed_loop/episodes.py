@@ -60,6 +60,16 @@ class Scenario:
     def instruction(self) -> str:
         return self.plan.instruction
 
+    def decomposed_plan(self) -> tuple[PhasePlan, str]:
+        """The plan the online phase manager follows: the rule decomposer's reading of the instruction
+        (the true plan only if the instruction is unreadable), and where it came from."""
+        from rivervln.language import UnreadableInstruction, decompose
+
+        try:
+            return decompose(self.instruction), "rules"
+        except UnreadableInstruction:
+            return self.plan, "ground truth (the instruction was unreadable)"
+
     @property
     def reference_path(self) -> np.ndarray:
         return self.expert.path

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 NDTW_THRESHOLD = 3.0  # m, VLN-CE's success distance
-CONTACT = ("collision", "left the water")
+CONTACT = ("collision", "left the water")  # episode outcomes that count as contact
 
 
 def episode_metrics(record: dict) -> dict:

@@ -22,6 +22,7 @@ import numpy as np
 
 from rivervln.closed_loop.agent import PolicyAgent
 from rivervln.closed_loop.episodes import Scenario
+from rivervln.closed_loop.metrics import CONTACT
 from rivervln.config import from_dict
 from rivervln.data.format import jpeg_roundtrip
 from rivervln.geometry import accumulate_increments, body_to_world_points, compose, path_length
@@ -35,7 +36,6 @@ from rivervln.tasks.route import REST_SPEED, RouteGeometry
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, VesselState
 
 STOP_PHASES = ("stop", "stop-before-target", "stop-near-target")
-CONTACT = ("collision", "left the water")
 STOP_DECEL = 0.5  # m/s^2 planned deceleration into a stop (the Otter stops from 2 m/s within 1 m)
 TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s; crossings are interpolated)
 

@@ -14,6 +14,7 @@ is a pure function of its spec, so results do not depend on the number of worker
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
@@ -95,12 +96,7 @@ def load_method(checkpoint: str | Path, backbone_name: str):
 def make_agent(scenario: Scenario, model, policy, backbone, text) -> tuple[PolicyAgent, PhasePlan, str]:
     """The agent, the plan the phase manager follows (the rule decomposer's reading of the
     instruction) and where that plan came from."""
-    from rivervln.language import UnreadableInstruction, decompose
-
-    try:
-        plan, source = decompose(scenario.instruction), "rules"
-    except UnreadableInstruction:
-        plan, source = scenario.plan, "ground truth (the instruction was unreadable)"
+    plan, source = scenario.decomposed_plan()
     return PolicyAgent(model, policy, backbone, text.encode([scenario.instruction])[0]), plan, source
 
 
@@ -115,7 +111,7 @@ def run_job(job: Job) -> dict:
     model, policy = tools["models"][job.checkpoint]
     scenario = Scenario(job.spec)
     agent, plan, source = make_agent(scenario, model, policy, tools["backbone"], tools["text"])
-    cfg = job.config if not job.media else ClosedLoopConfig(**{**job.config.__dict__, "record_images": True})
+    cfg = dataclasses.replace(job.config, record_images=True) if job.media else job.config
     result = run_episode(scenario, agent, plan, tools["renderer"], cfg)
     record = result.record | {"method": job.method, "group": job.group, "plan_source": source}
     record["metrics"] = episode_metrics(record)

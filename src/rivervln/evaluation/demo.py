@@ -8,6 +8,7 @@ and a stop. Writes OUT/episode.gif (camera view with the grounded box and phases
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -39,7 +40,7 @@ def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spe
     scenario = Scenario(spec)
     agent, plan, source = make_agent(scenario, model, policy, backbone, TextEncoder())
     with Renderer() as renderer:
-        cfg = ClosedLoopConfig(**{**(config or ClosedLoopConfig()).__dict__, "record_images": True})
+        cfg = dataclasses.replace(config or ClosedLoopConfig(), record_images=True)
         result = run_episode(scenario, agent, plan, renderer, cfg)
     record = result.record | {"method": "pgt-nav", "checkpoint": str(checkpoint), "plan_source": source}
     record["metrics"] = metrics = episode_metrics(record)

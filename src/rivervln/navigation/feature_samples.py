@@ -61,11 +61,10 @@ class FeatureSamples(Dataset):
         if visible:
             w, h = box[2] - box[0], box[3] - box[1]
             box = np.clip(box + rng.normal(0, GROUNDING_JITTER * self.noise, 4) * np.array([w, h, w, h]), 0, 1)
-            g = Grounding(True, tuple(box), float(rng.uniform(0.6, 1.0)), last_box=tuple(box), since_seen=0,
-                          **step_ids(step))
+            g = Grounding(True, tuple(box), float(rng.uniform(0.6, 1.0)), **step_ids(step))
         else:
             g = Grounding(False, **step_ids(step))
-        return torch.from_numpy(g.vector())
+        return torch.from_numpy(g.for_policy().vector())  # the policy's form of G_t, one home
 
 
 def collate(items: list[dict]) -> dict:

@@ -36,8 +36,8 @@ class Grounding:
     detection: Detection | None = field(default=None, compare=False)
 
     def for_policy(self) -> Grounding:
-        """G_t as the policy was trained on it: no memory of a lost target (training draws only
-        visible-or-not, see navigation/feature_samples.py), the current box as its own last box."""
+        """G_t in the form the policy sees in training and online: no memory of a lost target (training
+        draws only visible-or-not, see navigation/feature_samples.py), the current box as its own last box."""
         ids = {"category_id": self.category_id, "color_id": self.color_id, "side_id": self.side_id}
         if not self.visible:
             return Grounding(False, **ids)
