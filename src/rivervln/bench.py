@@ -204,6 +204,7 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     from rivervln.navigation.backbone import EfficientNetLite0
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.policy_models import build_policy
+    from rivervln.navigation.processor import IncrementStats
     from rivervln.planning import SafetyPlanner
     from rivervln.sensors import Renderer
 
@@ -229,15 +230,15 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
             source = str(ck)
         else:
             policy = PolicyConfig.for_method("pgt-nav")
-            model, source = build_policy(policy).eval(), "untrained PGT-NAV"
+            model, source = build_policy(policy, IncrementStats.nominal()).eval(), "untrained PGT-NAV"
         scenario = Scenario(DEMO_SPEC)
-        agent = PolicyAgent(model, policy, backbone, TextEncoder().encode([scenario.instruction])[0])
+        agent = PolicyAgent(model, policy, backbone, TextEncoder())
         agent.backbone = timed("backbone", backbone)
-        agent.decide = timed("policy", agent.decide)
+        agent.act = timed("policy", agent.act)
         SafetyPlanner.plan = timed("planner", original_plan)
         with Renderer() as renderer:
             renderer.render = timed("render", renderer.render)
-            result = run_episode(scenario, agent, decompose(scenario.instruction), renderer)
+            result = run_episode(scenario, agent, renderer, plan=decompose(scenario.instruction))
     finally:
         SafetyPlanner.plan = original_plan
         torch.set_num_threads(threads)
@@ -258,13 +259,14 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
 
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.policy_models import PolicyInputs, build_policy
+    from rivervln.navigation.processor import IncrementStats
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         for method in ("pgt-nav", "gnm-style", "vint-style"):
             cfg = PolicyConfig.for_method(method)
-            model = build_policy(cfg).eval()
+            model = build_policy(cfg, IncrementStats.nominal()).eval()
             x = PolicyInputs(torch.randn(1, cfg.history, cfg.visual_dim), torch.randn(1, cfg.history, 3),
                              torch.ones(1, cfg.history, dtype=torch.bool), torch.randn(1, cfg.text_dim),
                              torch.zeros(1, dtype=torch.long), torch.randn(1, cfg.grounding_dim))
@@ -290,11 +292,12 @@ def train_throughput(steps: int = 20, batch: int = 32) -> Iterator[str]:
     from rivervln.navigation.losses import trajectory_loss
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.policy_models import PolicyInputs, build_policy
+    from rivervln.navigation.processor import IncrementStats
 
     torch.manual_seed(0)
     for method in ("pgt-nav", "gnm-style", "vint-style"):
         cfg = PolicyConfig.for_method(method)
-        model = build_policy(cfg)
+        model = build_policy(cfg, IncrementStats.nominal())
         opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
         x = PolicyInputs(torch.randn(batch, cfg.history, cfg.visual_dim), torch.randn(batch, cfg.history, 3),
                          torch.ones(batch, cfg.history, dtype=torch.bool), torch.randn(batch, cfg.text_dim),

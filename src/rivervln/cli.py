@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from rivervln.errors import RiverVLNError
+from rivervln.navigation.registry import METHOD_NAMES
 
 
 def _friendly(fn):
@@ -228,8 +229,7 @@ def features_cmd(root: Path, split: str | None, batch: int) -> None:
 
 @main.command("train")
 @click.option("--data", "root", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
-@click.option("--method", type=click.Choice(["pgt-nav", "gnm-style", "vint-style", "no-phase", "no-temporal",
-                                             "no-grounding"]), default="pgt-nav", show_default=True)
+@click.option("--method", type=click.Choice(list(METHOD_NAMES)), default="pgt-nav", show_default=True)
 @click.option("--config", "config_name", type=click.Choice(["paper", "cpu"]), default="cpu", show_default=True)
 @click.option("--epochs", type=click.IntRange(min=1), default=None, help="Override the config's epochs.")
 @click.option("--seed", type=int, default=0, show_default=True)
@@ -283,18 +283,18 @@ def eval_language(root: Path, splits: tuple[str, ...], noise: float, seed: int) 
 @_friendly
 def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
     """The paper's Table I (teacher-forced and recursive rollout) for every method found in RUNS."""
-    from rivervln.evaluation.offline import PAPER_TABLE_I, evaluate_offline, table_markdown
+    from rivervln.evaluation.offline import evaluate_offline, table_markdown
     from rivervln.language.text_encoder import TextEncoder
+    from rivervln.navigation import checkpoint
     from rivervln.navigation.feature_samples import FeatureSamples
-    from rivervln.navigation.training import load_policy
 
     text, results = TextEncoder(), {}
-    for method in PAPER_TABLE_I:
+    for method in METHOD_NAMES:
         if not (runs / method / "config.json").exists():
             continue
-        model, cfg = load_policy(runs / method)
-        backbone = json.loads((runs / method / "config.json").read_text())["backbone"]
-        results[method] = evaluate_offline(model, FeatureSamples(root, split, backbone, text, cfg.history))
+        ck = checkpoint.load(runs / method)
+        results[method] = evaluate_offline(ck.model, FeatureSamples(root, split, ck.meta["backbone"], text,
+                                                                    ck.policy.history))
     if not results:
         raise click.ClickException(f"no checkpoints under {runs} (expected e.g. {runs / 'pgt-nav'}/config.json)")
     click.echo(table_markdown(results))
@@ -306,13 +306,17 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
 @click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
               help="One checkpoint folder, or a folder of <method>/ checkpoints (default: the shipped checkpoints/).")
 @click.option("--methods", default="pgt-nav", show_default=True,
-              help="Comma-separated: pgt-nav, gnm-style, vint-style, no-phase, no-temporal, no-grounding.")
+              help="Comma-separated: learned methods (" + ", ".join(METHOD_NAMES) + ") and checkpoint-free agents "
+                   "(expert: the ceiling; straight, always-left: floors).")
 @click.option("--tasks", default="all", show_default=True,
               help="Comma-separated task families (long, bridge, left, right, l-turn, r-turn) or 'all'.")
 @click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True, help="Trials per task.")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
 @click.option("--test-unseen/--no-test-unseen", default=None,
               help="Add Table II's Test-Unseen row (--trials held-out left/right trials); default: with --tasks all.")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Dataset seed the scenarios are drawn from (0: the shipped models' training build; any other "
+                   "seed gives worlds no model was trained on).")
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
 @click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
 @click.option("--videos", type=click.IntRange(min=0), default=1, show_default=True,
@@ -320,7 +324,8 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @_friendly
 def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: int, split: str,
-                     test_unseen: bool | None, workers: int, executor: str, videos: int, out: Path) -> None:
+                     test_unseen: bool | None, seed: int, workers: int, executor: str, videos: int,
+                     out: Path) -> None:
     """Closed-loop episodes; Table II (PGT-NAV per task) and Table III (methods on left/right)."""
     from rivervln.closed_loop import episode_specs, test_unseen_specs
     from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
@@ -328,9 +333,9 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
 
     method_list = [m.strip() for m in methods.split(",") if m.strip()]
     task_list = list(TASK_FAMILIES) if tasks == "all" else [t.strip() for t in tasks.split(",") if t.strip()]
-    groups = {t: episode_specs(split, [t], trials) for t in task_list}
+    groups = {t: episode_specs(split, [t], trials, seed=seed) for t in task_list}
     if test_unseen if test_unseen is not None else (tasks == "all" and split == "val"):
-        groups["test-unseen"] = test_unseen_specs(trials)
+        groups["test-unseen"] = test_unseen_specs(trials, seed=seed)
     info = evaluate_closed_loop(resolve_checkpoints(checkpoint, method_list), groups, out, workers=workers,
                                 executor=executor, videos=videos)
     click.echo(write_tables(info, out) or json.dumps(info["aggregated"], indent=1))

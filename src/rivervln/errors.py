@@ -25,3 +25,7 @@ class VesselStateError(RiverVLNError, FloatingPointError):
 
 class RendererUnavailable(RiverVLNError, RuntimeError):
     """No headless OpenGL context could be created (missing EGL/Mesa packages or driver)."""
+
+
+class CheckpointError(RiverVLNError, ValueError):
+    """A policy checkpoint is missing, truncated, of another format, or does not match its config."""

@@ -3,7 +3,7 @@ import numpy as np
 from gymnasium.utils.env_checker import check_env
 
 from rivervln.closed_loop.env import RiverVLNEnv  # importing it registers RiverVLN-v0
-from rivervln.tasks import PHASES
+from rivervln.world.categories import CATEGORIES
 
 
 def test_env_passes_gymnasium_checker():
@@ -17,7 +17,11 @@ def test_env_steps_are_receding_horizon_cycles(renderer):
     obs, info = env.reset(seed=1)
     again, _ = env.reset(seed=1)
     assert np.array_equal(obs["image"], again["image"]) and obs["instruction"] == again["instruction"]
-    assert obs["image"].shape == (288, 512, 3) and PHASES[obs["phase"]] == "search"
+    assert obs["image"].shape == (288, 512, 3) and set(obs) == {"image", "pose", "detections", "time", "instruction"}
+    assert info["plan"]["phases"][0]["phase"] == "search", "the decomposed plan comes with reset"
+    dets = obs["detections"]
+    real = dets[dets[:, 0] >= 0]
+    assert np.all(real[:, 0] < len(CATEGORIES)) and np.all((real[:, 1:5] >= 0) & (real[:, 1:5] <= 1))
     start = obs["pose"].copy()
     total = 0.0
     for _ in range(4):

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
+from closed_loop_helpers import PerceivingExpert
 
-from conftest import ReferenceFollower
-from rivervln.closed_loop import ClosedLoopConfig, ClosedLoopSession, Scenario, run_episode
+from rivervln.closed_loop import ClosedLoopConfig, ClosedLoopSession, ExpertAgent, Scenario, StraightAgent, run_episode
 from rivervln.closed_loop.metrics import episode_metrics, ndtw
 from rivervln.evaluation.demo import DEMO_SPEC
 from rivervln.geometry import increments_from_waypoints
@@ -15,8 +15,8 @@ def test_reference_intent_succeeds_in_closed_loop(which, left_scenario, renderer
     expert's intent as the policy: the route is completed and scored a success. "demo" is the Long
     route of ``rivervln demo``: a three-opening bridge, a gate, a turn and a stop."""
     sc = left_scenario if which == "left" else Scenario(DEMO_SPEC)
-    agent = ReferenceFollower(sc.reference_path)
-    result = run_episode(sc, agent, decompose(sc.instruction), renderer)
+    agent = PerceivingExpert(sc.reference_path)
+    result = run_episode(sc, agent, renderer, plan=decompose(sc.instruction))
     rec = result.record
     m = episode_metrics(rec)
     assert rec["outcome"]["reason"] == "stopped", rec["outcome"]
@@ -31,8 +31,32 @@ def test_reference_intent_succeeds_in_closed_loop(which, left_scenario, renderer
     if which == "demo":
         assert [s["kind"] for s in rec["outcome"]["stages"]] == ["pass_opening", "pass_gate", "turn"]
         return
-    again = run_episode(sc, ReferenceFollower(sc.reference_path), decompose(sc.instruction), renderer).record
+    again = run_episode(sc, PerceivingExpert(sc.reference_path), renderer).record
     assert again["trajectory"] == rec["trajectory"], "same seed, same episode"
+    assert again["observations"] == rec["observations"]
+
+
+def test_the_expert_corrects_from_an_off_reference_start(left_scenario, renderer):
+    """The expert's intent is from the current state: started 4 m to the side of the reference and
+    turned 25 degrees away, it rejoins it and still takes the instructed opening."""
+    import dataclasses
+
+    sc = Scenario(left_scenario.spec)
+    x, y, yaw = sc.start_state[:3]
+    off = np.array(sc.start_state, float)
+    off[:3] = [x - 4.0 * np.sin(yaw), y + 4.0 * np.cos(yaw), yaw + np.radians(25)]
+    sc.expert = dataclasses.replace(sc.expert, trajectory=dataclasses.replace(
+        sc.expert.trajectory, states=np.vstack([off[None], sc.expert.trajectory.states[1:]])))
+    rec = run_episode(sc, ExpertAgent.for_scenario(sc), renderer).record
+    m = episode_metrics(rec)
+    assert m["success"], rec["outcome"]
+    assert m["p_total"] == 0 and m["g_total"] == 0, "an agent without a phase reports none"
+
+
+def test_straight_floor_runs_and_is_scored(left_scenario, renderer):
+    rec = run_episode(left_scenario, StraightAgent(), renderer).record
+    assert len(rec["decisions"]) > 3 and all(o["phase"] is None for o in rec["observations"])
+    assert not episode_metrics(rec)["success"]
 
 
 def test_planner_keeps_a_bad_policy_off_the_bank(left_scenario, renderer):

@@ -10,9 +10,11 @@ from rivervln.closed_loop import ClosedLoopConfig, episode_specs
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
 from rivervln.evaluation.demo import run_demo
+from rivervln.navigation import checkpoint
 from rivervln.navigation.backbone import DEFAULT_BACKBONE
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import build_policy
+from rivervln.navigation.processor import IncrementStats
 from rivervln.navigation.training import TrainConfig
 
 SHORT = ClosedLoopConfig(time_limit_factor=0.15)  # a few decisions per episode keep the test fast
@@ -22,10 +24,9 @@ def _checkpoint(root, method, backbone=DEFAULT_BACKBONE):
     policy = PolicyConfig.for_method(method, dim=32, heads=4, layers=1)
     torch.manual_seed(0)
     out = root / method
-    out.mkdir(parents=True)
-    torch.save(build_policy(policy).state_dict(), out / "model.pt")
-    (out / "config.json").write_text(json.dumps({"policy": policy.to_dict(), "train": asdict(TrainConfig()),
-                                                 "data": "none", "backbone": backbone, "best": {}}))
+    stats = IncrementStats.nominal()
+    checkpoint.save(out, build_policy(policy, stats), method, policy, stats, train=asdict(TrainConfig()),
+                    data="none", backbone=backbone)
     return out
 
 
@@ -56,6 +57,22 @@ def test_closed_loop_eval_writes_records_tables_and_media(runs, tmp_path):
     assert (tmp_path / "table2.csv").read_text().startswith("task,trials,sr")
     again = evaluate_closed_loop(ck, groups, tmp_path, workers=1, config=SHORT, progress=False)
     assert again["per_episode"] == info["per_episode"], "records on disk are reused"
+
+
+def test_checkpoint_free_agents_share_the_command_and_the_tables(tmp_path):
+    result = CliRunner().invoke(main, ["eval", "closed-loop", "--methods", "expert,straight,always-left",
+                                       "--tasks", "left,right", "--trials", "1", "--seed", "1", "--workers", "1",
+                                       "--videos", "0", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    info = json.loads((tmp_path / "eval_info.json").read_text())
+    assert set(info["aggregated"]) == {"expert", "straight", "always-left"}
+    assert info["aggregated"]["expert"]["average"]["sr"] == 1.0
+    assert info["aggregated"]["expert"]["left"]["p_acc"] is None, "the expert has no phase to score"
+    assert all(r["episode_id"].startswith(("val_", "test")) for r in info["per_episode"])
+    assert json.loads(next((tmp_path / "episodes" / "expert").glob("*.json")).read_text())["spec"]["route"]["seed"] == 1
+    assert "Expert (ceiling)" in (tmp_path / "table3.md").read_text() and "Straight (floor)" in result.output
+    with pytest.raises(ConfigError, match="unknown method"):
+        resolve_checkpoints(None, ["oracle"])
 
 
 def test_checkpoint_errors_are_named(runs, tmp_path):

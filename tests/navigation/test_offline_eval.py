@@ -41,7 +41,7 @@ def test_perfect_predictions_score_zero(val_data):
 
 def test_recursive_rollout_accumulates_drift(val_data):
     torch.manual_seed(0)
-    model = build_policy(PolicyConfig.for_method("pgt-nav", **SMALL))
+    model = build_policy(PolicyConfig.for_method("pgt-nav", **SMALL), val_data.increment_stats())
     r = evaluate_offline(model, val_data)
     assert r["rec_ade"] > r["teacher_ade"] > 0, "an untrained model drifts further when it anchors on itself"
     md = table_markdown({"pgt-nav": r})

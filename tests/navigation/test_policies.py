@@ -1,13 +1,23 @@
 import math
 
+import numpy as np
 import pytest
 import torch
 
 from rivervln.errors import ConfigError
 from rivervln.navigation.losses import LAMBDA, trajectory_loss
-from rivervln.navigation.policy_config import METHODS, PolicyConfig
-from rivervln.navigation.policy_models import PolicyInputs, build_policy
+from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.navigation.policy_models import PolicyInputs
+from rivervln.navigation.policy_models import build_policy as _build
+from rivervln.navigation.processor import IncrementStats
+from rivervln.navigation.registry import METHOD_NAMES, method_of
 from rivervln.tasks.plan import PHASES
+
+STATS = IncrementStats((0.996, 0.0, 0.0), (0.055, 0.021, 0.025))
+
+
+def build_policy(cfg):
+    return _build(cfg, STATS)
 
 
 def batch(b=4, h=20, seed=0):
@@ -19,7 +29,7 @@ def batch(b=4, h=20, seed=0):
                         torch.randn(b, 14, generator=g))
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", METHOD_NAMES)
 def test_every_method_predicts_six_increments(method):
     torch.manual_seed(0)
     model = build_policy(PolicyConfig.for_method(method)).eval()
@@ -92,13 +102,30 @@ def test_a_real_training_step_reduces_the_loss():
 
 
 def test_increment_processor_round_trips_and_centres_the_output():
-    from rivervln.navigation.policy_models import IncrementScaler
+    from rivervln.navigation.processor import IncrementScaler
 
-    cfg = PolicyConfig.for_method("pgt-nav")
-    scaler = IncrementScaler(cfg)
+    scaler = IncrementScaler(STATS)
     inc = torch.tensor([[1.1, -0.02, 0.03], [0.9, 0.04, -0.01]])
     assert torch.allclose(scaler.denormalise(scaler.normalise(inc)), inc, atol=1e-6)
-    assert scaler.normalise(torch.tensor(cfg.increment_mean)).abs().max() < 1e-6
+    assert scaler.normalise(torch.tensor(STATS.mean)).abs().max() < 1e-6
     masked = scaler.normalise(inc[None], torch.tensor([[False, True]]))
     assert torch.equal(masked[0, 0], torch.zeros(3)), "padding stays zero"
-    assert PolicyConfig.from_dict(cfg.to_dict() | {"increment_std": [0.1, 0.1, 0.1]}).increment_std == (0.1, 0.1, 0.1)
+    assert IncrementStats.from_dict(STATS.to_dict()) == STATS
+    with pytest.raises(ConfigError, match="stds > 0"):
+        IncrementStats((1.0, 0.0, 0.0), (0.1, 0.0, 0.1))
+    with pytest.raises(ConfigError, match="unknown key"):
+        IncrementStats.from_dict(STATS.to_dict() | {"gain": 2})
+
+
+def test_statistics_come_from_the_increments():
+    rng = np.random.default_rng(0)
+    inc = np.column_stack([rng.normal(1.0, 0.05, 500), rng.normal(0.0, 0.02, 500), np.zeros(500)])
+    stats = IncrementStats.from_increments(inc)
+    assert abs(stats.mean[0] - 1.0) < 0.01 and abs(stats.std[1] - 0.02) < 0.003
+    assert stats.std[2] == pytest.approx(1e-3), "a component that never varies gets the floor, not zero"
+
+
+@pytest.mark.parametrize("method", METHOD_NAMES)
+def test_the_registry_names_each_config_it_builds(method):
+    assert method_of(PolicyConfig.for_method(method)) == method
+    assert method_of(PolicyConfig.for_method(method, dim=64, heads=4, layers=1)) == method

@@ -50,3 +50,38 @@ def test_the_other_branch_is_a_wrong_passage(turn_route):
     pts = np.concatenate([world.branch(world.lineage(route.leaf)[0]).points[-30:], sibling.points[:40]])
     tracker = _track(world, route, pts)
     assert goal.kind == "turn" and tracker.stages[0].status == "wrong"
+
+
+@pytest.fixture(scope="module")
+def fork_routes():
+    """Every route with a turn on the paper-scale Val and Test-Unseen splits (dataset seed 0)."""
+    from rivervln.data import plan_routes
+
+    specs = [s for s in plan_routes("paper", 0) if s.split != "train" and s.task in ("long", "l-turn", "r-turn")]
+    return [(s.route_id, *sample_episode(s)) for s in specs]
+
+
+def test_every_fork_is_scored_right_and_a_wrong_branch_wrong(fork_routes):
+    assert len(fork_routes) >= 20
+    for rid, world, route, run in fork_routes:
+        i = next(k for k, g in enumerate(route.subgoals) if g.kind == "turn")
+        expert = _track(world, route, run.trajectory.poses[::4, :2])
+        assert expert.stages[i].status == "done", (rid, vars(expert.stages[i]))
+        child = world.branch(world.lineage(route.leaf)[1])
+        sibling = next(b for b in world.branches if b.parent == child.parent and b.id != child.id)
+        parent = world.branch(child.parent)
+        wrong = np.concatenate([parent.points[-40:], sibling.points])
+        tracker = _track(world, route, wrong)
+        assert tracker.stages[i].status == "wrong", (rid, vars(tracker.stages[i]))
+        assert str(sibling.id) in tracker.stages[i].detail
+
+
+def test_a_branch_is_scored_where_the_track_ends_up(turn_route):
+    world, route, _ = turn_route
+    child = world.branch(world.lineage(route.leaf)[1])
+    sibling = next(b for b in world.branches if b.parent == child.parent and b.id != child.id)
+    parent = world.branch(child.parent)
+    # down the instructed branch, then back up and down the other one (a U-turn into the wrong channel)
+    pts = np.concatenate([parent.points[-40:], child.points[:40], child.points[:40][::-1], sibling.points[:60]])
+    tracker = _track(world, route, pts)
+    assert tracker.stages[0].status == "wrong"

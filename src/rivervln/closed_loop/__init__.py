@@ -1,11 +1,15 @@
-"""Closed loop: receding-horizon execution of a trained policy, scenarios, and the Gymnasium env."""
+"""Closed loop: the Agent seam, receding-horizon execution, scenarios, the evaluator's probe, and the
+Gymnasium env."""
 
-from rivervln.closed_loop.agent import PolicyAgent
+from rivervln.closed_loop.agent import Agent, AgentReport, Observation, StraightAgent
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs, test_unseen_specs
-from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession, EpisodeResult, Observation, run_episode
+from rivervln.closed_loop.policy_agent import PolicyAgent
+from rivervln.closed_loop.reference_agents import SCENARIO_AGENTS, AlwaysLeftAgent, ExpertAgent
+from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession, EpisodeResult, run_episode
 
-__all__ = ["ClosedLoopConfig", "ClosedLoopSession", "EpisodeResult", "EpisodeSpec", "Observation", "PolicyAgent",
-           "RiverVLNEnv", "Scenario", "episode_specs", "run_episode", "test_unseen_specs"]
+__all__ = ["SCENARIO_AGENTS", "Agent", "AgentReport", "AlwaysLeftAgent", "ClosedLoopConfig", "ClosedLoopSession",
+           "EpisodeResult", "EpisodeSpec", "ExpertAgent", "Observation", "PolicyAgent", "RiverVLNEnv", "Scenario",
+           "StraightAgent", "episode_specs", "run_episode", "test_unseen_specs"]
 
 
 def __getattr__(name: str):

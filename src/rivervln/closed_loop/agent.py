@@ -1,59 +1,79 @@
-"""The policy side of the receding-horizon loop: observations in, six SE(2) increments out.
+"""The Agent seam: what every closed-loop agent is, and what it is given.
 
-Each observation (one frame per metre of travel, as the dataset's history) goes through the frozen
-backbone once. A decision stacks the latest H features and motion increments (oldest first, current
-last, masked where the episode is younger than H), the instruction embedding, the online phase and
-G_t from the session's phase manager, and runs the policy. Increments are body-frame (x forward,
-y left, yaw counter-clockwise) relative to the newest observation's pose.
+The session emits sensor outputs only (:class:`Observation`: the camera frame, the vessel's pose,
+the detector's detections, the time); an :class:`Agent` turns them into six body-frame SE(2)
+increments (dx m, dy m, dyaw rad; REP-103: x forward, y left, yaw counter-clockwise) from the newest
+observation's pose. The learned policy, the privileged expert (the ceiling), a straight-ahead floor
+and any user's agent are run and scored by the same loop.
+
+An agent that tracks its own phase and grounding says so in :meth:`Agent.report` (the evaluator
+scores P-Acc and G-Acc from it, and the executor slows into a stop in a stop phase); the others
+report nothing.
 """
 
 from __future__ import annotations
 
-from collections import deque
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
 
 import numpy as np
-import torch
 
-from rivervln.geometry import increments_from_poses
-from rivervln.navigation.grounding import Grounding
-from rivervln.navigation.policy_config import PolicyConfig
-from rivervln.navigation.policy_models import PolicyInputs
-from rivervln.tasks.plan import PHASES
+from rivervln.sensors import Detection
+from rivervln.tasks.plan import PhasePlan
 
 
-class PolicyAgent:
-    """One episode's history around a trained policy (``model`` in eval mode)."""
+@dataclass
+class Observation:
+    """One observation, taken every ``frame_spacing`` m of travel: ``rgb`` (H, W, 3) uint8 after the
+    dataset's JPEG pipeline, ``pose`` world (x m, y m, yaw rad), ``detections`` of the simulated
+    detector on that frame, ``t`` the episode time (s)."""
 
-    def __init__(self, model: torch.nn.Module, policy: PolicyConfig, backbone, text_embedding: np.ndarray):
-        self.model, self.policy, self.backbone = model, policy, backbone
-        self.text = torch.as_tensor(np.asarray(text_embedding, np.float32))[None]
-        self.features: deque[np.ndarray] = deque(maxlen=policy.history)
-        self.motion: deque[np.ndarray] = deque(maxlen=policy.history)
-        self.last_pose: np.ndarray | None = None
+    rgb: np.ndarray
+    pose: np.ndarray
+    detections: list[Detection] = field(default_factory=list)
+    t: float = 0.0
 
-    def observe(self, rgb: np.ndarray, pose_world) -> None:
-        pose = np.asarray(pose_world, float)
-        inc = np.zeros(3) if self.last_pose is None else increments_from_poses(np.stack([self.last_pose, pose]))[0]
-        self.features.append(self.backbone(rgb[None])[0].astype(np.float32))
-        self.motion.append(inc.astype(np.float32))
-        self.last_pose = pose
 
-    def inputs(self, phase: str, grounding: Grounding) -> PolicyInputs:
-        h, n = self.policy.history, len(self.features)
-        if n == 0:
-            raise RuntimeError("decide() before the first observe()")
-        visual = np.zeros((h, self.policy.visual_dim), np.float32)
-        motion = np.zeros((h, 3), np.float32)
-        mask = np.zeros(h, bool)
-        visual[h - n:] = np.stack(self.features)
-        motion[h - n:] = np.stack(self.motion)
-        mask[h - n:] = True
-        g = grounding.for_policy().vector()
-        return PolicyInputs(torch.from_numpy(visual)[None], torch.from_numpy(motion)[None],
-                            torch.from_numpy(mask)[None], self.text, torch.tensor([PHASES.index(phase)]),
-                            torch.from_numpy(g)[None])
+@dataclass(frozen=True)
+class AgentReport:
+    """What an agent believes after its latest observation: its phase (name and index in its plan)
+    and the detection it grounded the phase's target in (None where it has no such notion)."""
 
-    @torch.inference_mode()
-    def decide(self, phase: str, grounding: Grounding) -> np.ndarray:
-        """(horizon, 3) predicted body-frame increments from the newest observation's pose."""
-        return self.model(self.inputs(phase, grounding))[0].double().numpy()
+    phase: str | None = None
+    phase_index: int | None = None
+    grounded: Detection | None = None
+
+    @property
+    def grounded_box(self) -> list[float] | None:
+        return None if self.grounded is None else [round(v, 4) for v in self.grounded.box_norm]
+
+
+@runtime_checkable
+class Agent(Protocol):
+    def reset(self, instruction: str, plan: PhasePlan) -> None:
+        """A new episode: the instruction and the plan decomposed from it."""
+
+    def observe(self, obs: Observation) -> None:
+        """Take one observation (in order, one per metre of travel)."""
+
+    def act(self) -> np.ndarray:
+        """(6, 3) body-frame increments from the newest observation's pose."""
+
+    def report(self) -> AgentReport:
+        """The agent's phase and grounding after its latest observation (empty if it has none)."""
+
+
+class StraightAgent:
+    """The floor: six 1 m steps straight ahead, whatever it sees or is told."""
+
+    def reset(self, instruction: str, plan: PhasePlan) -> None:
+        pass
+
+    def observe(self, obs: Observation) -> None:
+        pass
+
+    def act(self) -> np.ndarray:
+        return np.tile([1.0, 0.0, 0.0], (6, 1))
+
+    def report(self) -> AgentReport:
+        return AgentReport()

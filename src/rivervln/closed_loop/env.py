@@ -1,15 +1,18 @@
 """``RiverVLN-v0``: the closed loop as a Gymnasium environment; one step is one receding-horizon cycle.
 
-- Observation (a ``Dict``): ``image`` the newest camera frame (288, 512, 3) uint8; ``pose`` world
-  (x m, y m, yaw rad); ``instruction`` the text; ``phase`` the online phase manager's phase id (index
-  into :data:`rivervln.tasks.PHASES`) and ``grounding`` its G_t vector (14 floats), for agents that
-  want them.
+- Observation (a ``Dict``), exactly what a closed-loop :class:`~rivervln.closed_loop.agent.Agent` gets:
+  ``image`` the newest camera frame (288, 512, 3) uint8 after the dataset's JPEG pipeline; ``pose``
+  world (x m, y m, yaw rad); ``detections`` the simulated detector's output on that frame,
+  (MAX_DETECTIONS, 6) rows of (category index into :data:`rivervln.world.categories.CATEGORIES`,
+  normalised box x0 y0 x1 y1, score), padded with rows of -1; ``time`` the episode time (s);
+  ``instruction`` the text. ``info["plan"]`` after reset is the rule decomposer's plan of it (what
+  the :class:`~rivervln.closed_loop.PolicyAgent` follows with its own phase manager).
 - Action: six body-frame SE(2) increments (6, 3) = (dx m, dy m, dyaw rad) from the newest
   observation's pose (REP-103: x forward, y left, yaw counter-clockwise). The safety planner plans to
   W3 and the vessel tracks it for 2 s.
 - Reward: metres of progress along the route's centerline, +10 on success, -10 on contact.
 - ``terminated`` when the episode ends at rest or on contact, ``truncated`` at the time limit;
-  ``info`` has the running metrics (SR, SCR, PLR, Coll, WPR, P-Acc, G-Acc, SPL, nDTW when done).
+  ``info`` has the running metrics (SR, SCR, PLR, Coll, WPR, SPL, nDTW).
 - ``reset(seed=..., options={"episode": EpisodeSpec or its dict, "task": name})``: without an
   episode, one of the split's scenarios is drawn with the seed.
 
@@ -29,13 +32,15 @@ from gymnasium import spaces
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
 from rivervln.closed_loop.metrics import CONTACT, episode_metrics
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
-from rivervln.tasks import PHASES, TASK_FAMILIES
+from rivervln.tasks import TASK_FAMILIES
+from rivervln.world.categories import CATEGORIES
 
 INSTRUCTION_CHARS = string.ascii_letters + string.digits + " ,.;:'-!?()"
 ACTION_LOW = np.array([-1.0, -2.0, -math.pi / 2], np.float32)
 ACTION_HIGH = np.array([3.0, 2.0, math.pi / 2], np.float32)
 SUCCESS_REWARD, CONTACT_PENALTY = 10.0, -10.0
 POSE_BOUND = 1e5  # m (and rad: headings are unwrapped)
+MAX_DETECTIONS = 32  # rows of the detections array (a frame has far fewer)
 
 
 class RiverVLNEnv(gym.Env):
@@ -56,8 +61,8 @@ class RiverVLNEnv(gym.Env):
             "image": spaces.Box(0, 255, (cam.height, cam.width, 3), np.uint8),
             "pose": spaces.Box(-POSE_BOUND, POSE_BOUND, (3,), np.float64),
             "instruction": spaces.Text(max_length=1000, min_length=1, charset=INSTRUCTION_CHARS),
-            "phase": spaces.Discrete(len(PHASES)),
-            "grounding": spaces.Box(-1.0, 64.0, (14,), np.float32),  # box, flags, recency, ids (see Grounding)
+            "detections": spaces.Box(-1.0, float(len(CATEGORIES)), (MAX_DETECTIONS, 6), np.float32),
+            "time": spaces.Box(0.0, 1e6, (1,), np.float64),  # s
         })
         self.action_space = spaces.Box(np.tile(ACTION_LOW, (6, 1)), np.tile(ACTION_HIGH, (6, 1)), (6, 3), np.float32)
         self.session: ClosedLoopSession | None = None
@@ -76,11 +81,11 @@ class RiverVLNEnv(gym.Env):
             pool = self.specs[task]
             spec = pool[int(self.np_random.integers(len(pool)))]
         scenario = Scenario(spec)
-        plan, _ = scenario.decomposed_plan()
+        plan, source = scenario.decomposed_plan()
         self.session = ClosedLoopSession(scenario, plan, self.renderer, self.config)
         self._last = self.session.reset()[-1]
         self._progress = self._along()
-        return self._obs(), self._info()
+        return self._obs(), self._info() | {"plan": plan.to_dict(), "plan_source": source}
 
     def step(self, action):
         if self.session is None:
@@ -113,13 +118,16 @@ class RiverVLNEnv(gym.Env):
 
     def _along(self) -> float:
         s = self.session.state
-        return self.session.geo.along((s.x, s.y))
+        return self.session.probe.geo.along((s.x, s.y))
 
     def _obs(self) -> dict:
         sess, last = self.session, self._last
         text = "".join(c for c in sess.scenario.instruction if c in INSTRUCTION_CHARS)[:1000]
-        return {"image": last.rgb.copy(), "pose": np.array(last.pose, np.float64), "instruction": text,
-                "phase": PHASES.index(sess.phase), "grounding": sess.grounding.vector().astype(np.float32)}
+        dets = np.full((MAX_DETECTIONS, 6), -1.0, np.float32)
+        for row, d in zip(dets, last.detections[:MAX_DETECTIONS], strict=False):
+            row[:] = (CATEGORIES.index(d.category), *d.box_norm, d.score)
+        return {"image": last.rgb.copy(), "pose": np.array(last.pose, np.float64), "detections": dets,
+                "time": np.array([last.t], np.float64), "instruction": text}
 
     def _info(self) -> dict:
         sess = self.session
@@ -127,8 +135,8 @@ class RiverVLNEnv(gym.Env):
         if sess.outcome is None:
             rec["outcome"]["reason"] = "running"
         return {"episode_id": sess.scenario.spec.episode_id, "task": sess.scenario.route.task,
-                "outcome": sess.outcome, "stages": rec["outcome"]["stages"], "phase": sess.phase,
-                "true_phase": sess.observations[-1]["true_phase"], "metrics": episode_metrics(rec)}
+                "outcome": sess.outcome, "stages": rec["outcome"]["stages"],
+                "true_phase": rec["observations"][-1]["true_phase"], "metrics": episode_metrics(rec)}
 
 
 gym.register(id="RiverVLN-v0", entry_point="rivervln.closed_loop.env:RiverVLNEnv")

@@ -8,6 +8,8 @@
 - WPR: entered a wrong bridge opening, outside a gate, or down the wrong branch.
 - G-Acc: among observations where grounding returned a detection, the fraction that is the active
   stage's true object. P-Acc: the fraction of observations whose online phase is the oracle's.
+- Branch: among the episode's forks (turn stages), how many the track took down the instructed branch
+  (``turn_done`` of ``turn_total``); the blind floors should stay near half.
 - SPL (Anderson et al. 2018): success x L_ref / max(L_exec, L_ref).
 - nDTW (Ilharco et al. 2019, as VLN-CE): exp(-DTW(executed, reference) / (|reference| x d_th)) with
   d_th = 3 m and both paths resampled at 1 m.
@@ -33,8 +35,10 @@ def episode_metrics(record: dict) -> dict:
     ref, executed = float(record["reference_length"]), float(record["executed_length"])
     obs = record["observations"]
     same_shape = len(record["plan"]["phases"]) == len(record["true_plan"]["phases"])
+    reported = [o for o in obs if o["phase"] is not None]  # agents without a phase report none
     phase_hits = [(o["phase_index"] == o["true_phase_index"]) if same_shape else (o["phase"] == o["true_phase"])
-                  for o in obs]
+                  for o in reported]
+    turns = [st for st in stages if st["kind"] == "turn"]
     grounded = [o for o in obs if o["grounded_box"] is not None]  # a false positive counts as wrong
     traj = np.asarray(record["trajectory"], float)[:, :2]
     return {
@@ -44,6 +48,7 @@ def episode_metrics(record: dict) -> dict:
         "p_correct": int(sum(phase_hits)), "p_total": len(phase_hits),
         "g_correct": int(sum(o["grounded"] is not None and o["grounded"] == o["true_target"] for o in grounded)),
         "g_total": len(grounded),
+        "turn_done": sum(st["status"] == "done" for st in turns), "turn_total": len(turns),
         "spl": float(success) * ref / max(executed, ref, 1e-9),
         "ndtw": ndtw(traj, np.asarray(record["reference_path"], float)),
     }

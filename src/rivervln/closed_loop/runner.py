@@ -1,13 +1,13 @@
 """The receding-horizon loop (paper §III-D): observe, predict six increments, plan to W3, track, repeat.
 
 A :class:`ClosedLoopSession` is one episode's world side. Time runs at the controller's 20 Hz on the
-Otter dynamics (100 Hz inside). It takes one observation per metre of travel (render, simulated
-detector, phase manager and grounding; the evaluator's oracle and stage tracker see the same pose).
-:meth:`ClosedLoopSession.step` takes one decision, six body-frame increments from the newest
-observation's pose: the safety planner plans a free path to W3, W4..W6 stay on as look-ahead while
-they are free, and the path follower tracks it for ``decision_interval`` s, after which the rest is
-discarded. In a stop phase, when the predicted motion is shorter than ``stop_length``, or when the
-prediction runs into an obstacle, the vessel slows into the end of the free part and keeps station.
+Otter dynamics (100 Hz inside). It takes one :class:`~rivervln.closed_loop.agent.Observation` per
+metre of travel (the rendered frame through the dataset's JPEG pipeline, the pose, the simulated
+detector's detections, the time): sensor outputs only. :meth:`ClosedLoopSession.step` takes one
+decision, six body-frame increments from the newest observation's pose, hands it to the
+:class:`~rivervln.planning.Executor` (plan to W3, look-ahead, stop rule), and the path follower tracks
+the result for ``decision_interval`` s, after which the rest is discarded. Its
+:class:`~rivervln.closed_loop.probe.EpisodeProbe` holds the evaluator's ground truth and the record.
 The episode ends at rest (``rest_time`` s below the rest speed), on contact with a bank or obstacle,
 or at the time limit (``time_limit_factor`` x the expert's duration).
 """
@@ -15,27 +15,23 @@ or at the time limit (``time_limit_factor`` x the expert's duration).
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from rivervln.closed_loop.agent import PolicyAgent
+from rivervln.closed_loop.agent import Agent, Observation
 from rivervln.closed_loop.episodes import Scenario
 from rivervln.closed_loop.metrics import CONTACT
+from rivervln.closed_loop.probe import EpisodeProbe
 from rivervln.config import from_dict
 from rivervln.data.format import jpeg_roundtrip
-from rivervln.geometry import accumulate_increments, body_to_world_points, compose, path_length
-from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
-from rivervln.planning import SafetyPlanner
+from rivervln.geometry import compose
+from rivervln.planning import Executor, SafetyPlanner
 from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector
-from rivervln.tasks.oracle import PhaseOracle
-from rivervln.tasks.plan import PhasePlan
-from rivervln.tasks.progress import StageTracker
-from rivervln.tasks.route import REST_SPEED, RouteGeometry
+from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
+from rivervln.tasks.route import REST_SPEED
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, VesselState
 
-STOP_PHASES = ("stop", "stop-before-target", "stop-near-target")
 STOP_DECEL = 0.5  # m/s^2 planned deceleration into a stop (the Otter stops from 2 m/s within 1 m)
 TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s; crossings are interpolated)
 
@@ -57,50 +53,39 @@ class ClosedLoopConfig:
         return from_dict(cls, data, where="closed-loop config")
 
 
-@dataclass
-class Observation:
-    rgb: np.ndarray
-    pose: np.ndarray  # world (x, y, yaw)
-    info: dict  # what goes into the record
-
-
 class ClosedLoopSession:
-    """One episode: ``reset()`` gives the first observation, each ``step(increments)`` the new ones."""
+    """One episode: ``reset()`` gives the first observation, each ``step(increments)`` the new ones.
+    ``plan`` is the plan the agent follows (kept in the record beside the true one)."""
 
-    def __init__(self, scenario: Scenario, plan: PhasePlan, renderer: Renderer,
-                 config: ClosedLoopConfig | None = None, manager: PhaseManagerConfig | None = None):
+    def __init__(self, scenario: Scenario, plan: PhasePlan, renderer: Renderer, config: ClosedLoopConfig | None = None):
         self.scenario, self.plan, self.renderer = scenario, plan, renderer
         self.config = config or ClosedLoopConfig()
-        self.manager_config = manager or PhaseManagerConfig.per_metre()
         world = scenario.world
-        self.planner = SafetyPlanner(world)
-        self.geo = RouteGeometry(world, scenario.route)
+        self.executor = Executor(SafetyPlanner(world), self.config.stop_length, self.config.stop_after)
         self.control = ControllerConfig(max_speed=self.config.max_speed, decel=STOP_DECEL)
         self.limit = self.config.time_limit_factor * scenario.reference_duration
 
     def reset(self) -> list[Observation]:
         cfg, sc = self.config, self.scenario
         spec, world = sc.spec, sc.world
-        self.wall = time.perf_counter()
         self.renderer.load_world(world)
         self.renderer.randomize(int(np.random.default_rng([spec.trial, spec.route.index, 11]).integers(2**31 - 1)))
         self.detector = SimulatedDetector(DetectorConfig(noise=cfg.detector_noise),
                                           seed=int(np.random.default_rng([spec.trial, spec.route.index, 13])
                                                    .integers(2**31)))
-        self.manager = PhaseManager(self.plan, self.manager_config)
         self.vessel = Catamaran(current=RiverCurrent(world, max_speed=sc.expert.current_speed))
-        self.oracle = PhaseOracle(world, sc.route, sc.plan)
-        self.tracker = StageTracker(world, sc.route)
+        self.probe = EpisodeProbe(sc, self.plan)
         s0 = sc.start_state
         self.state = VesselState.from_pose(s0[:3], u=float(s0[3]))
         ahead = compose(self.state.pose, (1.0, 0.0, 0.0))[:2]
         self.follower = PathFollower(self.vessel, [self.state.pose[:2], ahead], self.control, stop_at_end=True)
-        self.states, self.observations, self.decisions = [], [], []
+        self.states: list[tuple] = []
         self.images: list[np.ndarray] = []
         self.outcome: str | None = None
         self._rest_since: float | None = None
         self._travel = 0.0  # m since the last observation
         self._ticks = 0
+        self._frames = 0
         self._odometer = 0.0  # m travelled in the episode
         self.last_pose = np.array(self.state.pose)
         return [self._observe()]
@@ -109,20 +94,17 @@ class ClosedLoopSession:
     def done(self) -> bool:
         return self.outcome is not None
 
-    @property
-    def phase(self) -> str:
-        return self.manager.phase
-
-    @property
-    def grounding(self):
-        return self.manager.grounding
-
-    def step(self, increments: np.ndarray) -> list[Observation]:
-        """One decision: ``increments`` (K >= 3, 3) body-frame from :attr:`last_pose`; runs one
-        decision interval (or until the episode ends) and returns the observations taken meanwhile."""
+    def step(self, increments: np.ndarray, stop_phase: bool = False) -> list[Observation]:
+        """One decision: ``increments`` (K >= 3, 3) body-frame from :attr:`last_pose`; ``stop_phase``
+        when the agent is in a stop phase. Runs one decision interval (or until the episode ends) and
+        returns the observations taken meanwhile."""
         if self.done:
             raise RuntimeError("the episode is over; reset() first")
-        self.decisions.append(self._plan(np.asarray(increments, float)))
+        s = self.state
+        ex = self.executor.execute((s.x, s.y), s.yaw, self.last_pose, np.asarray(increments, float), stop_phase,
+                                   self._odometer)
+        self.follower.retarget(ex.path, stop_at_end=ex.stop)
+        self.probe.decision(s.t, ex.record)
         new: list[Observation] = []
         ticks = int(round(self.config.decision_interval / self.control.dt))
         for _ in range(ticks):
@@ -135,7 +117,7 @@ class ClosedLoopSession:
             self._ticks += 1
             self._check_end(s)
             if self._ticks % TRACK_EVERY == 0 or self.done:
-                self.tracker.update((s.x, s.y))
+                self.probe.track((s.x, s.y))
             if self.done:
                 break
             if self._travel >= self.config.frame_spacing:
@@ -159,76 +141,19 @@ class ClosedLoopSession:
     def _observe(self) -> Observation:
         s = self.state
         pose = np.array(s.pose)
-        k = len(self.observations)
         frame = self.renderer.render(pose)
         rgb = jpeg_roundtrip(frame.rgb)
-        detections = self.detector.detect(frame.rgb, frame.boxes, frame_index=k)
-        step = float(np.hypot(*(pose[:2] - self.last_pose[:2]))) if k else 0.0
-        self.manager.update(detections, step, float(pose[2]))
-        area = self.renderer.camera.width * self.renderer.camera.height
-        true_index = self.oracle.update(pose[:2], frame.boxes, area)
-        g = self.manager.grounding
-        det = g.detection if g.visible else None
-        info = {"t": round(s.t, 3), "pose": np.round(pose, 4).tolist(), "phase": self.manager.phase,
-                "phase_index": self.manager.index, "true_phase": self.oracle.phase, "true_phase_index": true_index,
-                "grounded": det.object_id if det is not None else None,
-                "grounded_box": [round(v, 4) for v in g.box] if g.visible else None,
-                "grounded_label": det.category if det is not None else None,
-                "true_target": self.oracle.target_id, "detections": len(detections)}
-        self.observations.append(info)
+        detections = self.detector.detect(frame.rgb, frame.boxes, frame_index=self._frames)
+        self._frames += 1
+        self.probe.observation(pose, s.t, frame.boxes, self.renderer.camera.width * self.renderer.camera.height,
+                               len(detections))
         if self.config.record_images:
             self.images.append(rgb)
         self.last_pose = pose
-        return Observation(rgb, pose, info)
-
-    def _plan(self, increments: np.ndarray) -> dict:
-        s, planner, follower = self.state, self.planner, self.follower
-        waypoints = accumulate_increments(increments[None], np)[0]  # (K, 3) in the anchor's frame
-        world_wp = body_to_world_points(self.last_pose, waypoints[:, :2])
-        here = np.array([s.x, s.y])
-        stub = np.vstack([here, here + 0.05 * np.array([math.cos(s.yaw), math.sin(s.yaw)])])
-        short = path_length(np.vstack([[0.0, 0.0], waypoints[:, :2]])) < self.config.stop_length
-        stop = self.phase in STOP_PHASES or (short and self._odometer >= self.config.stop_after)
-        plan = planner.plan(here, world_wp)
-        path = plan.points
-        if not plan.found:
-            path, stop = stub, True
-        else:
-            blocked = plan.goal_moved
-            for p in ([] if blocked else world_wp[3:]):
-                if not planner.segment_free(path[-1], p):
-                    blocked = True
-                    break
-                path = np.vstack([path, p])
-            stop = stop or blocked  # the prediction runs into an obstacle: slow into its free part
-            if stop:  # ... and only where the bow keeps clear
-                path = planner.stop_short(path)
-            if path_length(path) < 0.05:
-                path = stub
-        follower.retarget(path, stop_at_end=stop)
-        return {"t": round(s.t, 3), "anchor": np.round(self.last_pose, 4).tolist(),
-                "waypoints": np.round(world_wp, 3).tolist(), "path": np.round(path, 3).tolist(),
-                "stop": bool(stop), "goal_moved": bool(plan.goal_moved), "found": bool(plan.found)}
+        return Observation(rgb, pose, detections, float(s.t))
 
     def record(self) -> dict:
-        sc, final = self.scenario, self.state
-        traj = np.array(self.states) if self.states else np.array([(final.x, final.y, final.yaw, 0, 0, 0, 0.0)])
-        return {
-            "episode_id": sc.spec.episode_id, "spec": sc.spec.to_dict(), "task": sc.route.task,
-            "instruction": sc.instruction, "plan": self.plan.to_dict(), "true_plan": sc.plan.to_dict(),
-            "world_seed": sc.world.seed, "family": sc.world.family,
-            "outcome": {"reason": self.outcome,
-                        "terminal_satisfied": bool(self.geo.terminal_satisfied(final.x, final.y, final.speed)),
-                        "stages": [{"kind": st.kind, "status": st.status, "detail": st.detail}
-                                   for st in self.tracker.stages],
-                        "final_phase": self.manager.phase,
-                        "plan_complete": self.manager.index == len(self.plan.phases) - 1},
-            "reference_path": np.round(sc.reference_path, 3).tolist(), "reference_length": sc.reference_length,
-            "executed_length": path_length(traj[:, :2]), "duration_s": float(final.t),
-            "wall_s": time.perf_counter() - self.wall,
-            "trajectory": np.round(traj[::2], 4).tolist(),  # 10 Hz: x, y, yaw, u, v, r, t
-            "observations": self.observations, "decisions": self.decisions,
-        }
+        return self.probe.record(self.states, self.state, self.outcome)
 
 
 @dataclass
@@ -239,13 +164,20 @@ class EpisodeResult:
     images: list[np.ndarray]
 
 
-def run_episode(scenario: Scenario, agent: PolicyAgent, plan: PhasePlan, renderer: Renderer,
-                config: ClosedLoopConfig | None = None) -> EpisodeResult:
-    """One closed-loop episode of ``agent`` following ``plan`` (the decomposed instruction)."""
+def run_episode(scenario: Scenario, agent: Agent, renderer: Renderer, config: ClosedLoopConfig | None = None,
+                plan: PhasePlan | None = None) -> EpisodeResult:
+    """One closed-loop episode of ``agent`` given the instruction and ``plan`` (default: the rule
+    decomposer's reading of the instruction, :meth:`Scenario.decomposed_plan`)."""
+    plan = plan if plan is not None else scenario.decomposed_plan()[0]
     session = ClosedLoopSession(scenario, plan, renderer, config)
+    agent.reset(scenario.instruction, plan)
     new = session.reset()
     while not session.done:
         for obs in new:
-            agent.observe(obs.rgb, obs.pose)
-        new = session.step(agent.decide(session.phase, session.grounding))
+            agent.observe(obs)
+            session.probe.attach(agent.report())
+        new = session.step(agent.act(), stop_phase=agent.report().phase in TERMINAL_PHASES)
+    for obs in new:  # the last interval's observations, so every one has the agent's report
+        agent.observe(obs)
+        session.probe.attach(agent.report())
     return EpisodeResult(session.record(), session.images)

@@ -44,11 +44,27 @@ def plan_routes(scale: str, seed: int = 0) -> list[RouteSpec]:
     for split in SPLITS:
         unseen = split == "test-unseen"
         tasks = UNSEEN_TASKS if unseen else TASK_FAMILIES
-        for i in range(SCALES[scale][split]):
-            specs.append(RouteSpec(seed, split, i, tasks[i % len(tasks)], UNSEEN_FAMILIES if unseen else SEEN_FAMILIES,
+        names = [tasks[i % len(tasks)] for i in range(SCALES[scale][split])]
+        sides = iter(long_turn_sides(names))
+        for i, task in enumerate(names):
+            specs.append(RouteSpec(seed, split, i, task, UNSEEN_FAMILIES if unseen else SEEN_FAMILIES,
                                    "test-unseen" if unseen else "train",
-                                   TRAIN_DISTURBANCE if split == "train" else 0.0))
+                                   TRAIN_DISTURBANCE if split == "train" else 0.0,
+                                   next(sides) if task == "long" else None))
     return specs
+
+
+def long_turn_sides(tasks: list[str]) -> list[str]:
+    """The turn side of each Long route of a split, in order, so that left and right turns (the turn
+    tasks' and the Long routes') are as balanced as the split's size allows: the Long routes fill the
+    shorter side first, then alternate."""
+    count = {"left": tasks.count("l-turn"), "right": tasks.count("r-turn")}
+    out = []
+    for _ in range(tasks.count("long")):
+        side = "left" if count["left"] <= count["right"] else "right"
+        count[side] += 1
+        out.append(side)
+    return out
 
 
 _WORKER_RENDERER = None

@@ -43,6 +43,7 @@ class RouteSpec:
     families: tuple[str, ...]
     lexicon: str
     disturbance: float = 0.0  # strength of the expert's DART-style gusts (tasks.expert.Gusts)
+    turn_side: str | None = None  # a Long route's instructed side at its fork (balanced per split)
 
     @property
     def route_id(self) -> str:
@@ -58,7 +59,7 @@ def sample_episode(spec: RouteSpec):
         world = sample_world(world_seed, family=family)
         for attempt in range(ATTEMPTS_PER_WORLD):
             rng = np.random.default_rng([spec.seed, code, spec.index, w, attempt])
-            route = sample_route(world, spec.task, rng)
+            route = sample_route(world, spec.task, rng, spec.turn_side)
             if route is None:
                 continue
             try:

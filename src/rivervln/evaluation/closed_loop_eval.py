@@ -8,8 +8,11 @@ paper's Tables II and III.
     OUT/eval_info.json                        LeRobot's shape: per_episode and aggregated
     OUT/table2.md|csv, OUT/table3.md|csv      the tables, with the paper's numbers beside ours
 
-Each worker process keeps one renderer, backbone, text encoder and the loaded policies; every episode
-is a pure function of its spec, so results do not depend on the number of workers.
+Methods are the registry's learned policies (each from a checkpoint, run as a ``PolicyAgent``) and the
+checkpoint-free agents of :data:`rivervln.closed_loop.SCENARIO_AGENTS` (``expert``, the ceiling;
+``straight`` and ``always-left``, floors). Each worker process keeps one renderer, backbone, text
+encoder and the loaded policies; every episode is a pure function of its spec, so results do not
+depend on the number of workers.
 """
 
 from __future__ import annotations
@@ -24,11 +27,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
+from rivervln.closed_loop import SCENARIO_AGENTS, ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.data.format import write_json_atomic
-from rivervln.errors import ConfigError
+from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_metrics import aggregate, episode_metrics
-from rivervln.tasks.plan import PhasePlan
+from rivervln.navigation.registry import METHODS
 
 SHIPPED_CHECKPOINTS = Path(__file__).resolve().parents[3] / "checkpoints"
 
@@ -36,7 +39,7 @@ SHIPPED_CHECKPOINTS = Path(__file__).resolve().parents[3] / "checkpoints"
 @dataclass(frozen=True)
 class Job:
     method: str
-    checkpoint: str
+    checkpoint: str | None  # None for a checkpoint-free agent
     group: str  # a task name or "test-unseen"
     spec: EpisodeSpec
     media: bool
@@ -44,20 +47,32 @@ class Job:
     config: ClosedLoopConfig
 
 
-def resolve_checkpoints(checkpoint: str | Path | None, methods: list[str]) -> dict[str, Path]:
-    """Method -> checkpoint directory: ``checkpoint`` is one checkpoint (config.json inside) for a
-    single method, or a folder of ``<method>/`` checkpoints (default: the shipped ``checkpoints/``)."""
+def known_methods() -> list[str]:
+    return [*SCENARIO_AGENTS, *METHODS]
+
+
+def resolve_checkpoints(checkpoint: str | Path | None, methods: list[str]) -> dict[str, Path | None]:
+    """Method -> checkpoint directory (None for the checkpoint-free agents): ``checkpoint`` is one
+    checkpoint (config.json inside) for a single learned method, or a folder of ``<method>/``
+    checkpoints (default: the shipped ``checkpoints/``)."""
+    unknown = [m for m in methods if m not in known_methods()]
+    if unknown:
+        raise ConfigError(f"unknown method(s) {unknown}; choose from {known_methods()}")
+    learned = [m for m in methods if m in METHODS]
     root = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS
+    out: dict[str, Path | None] = {m: None for m in methods}
+    if not learned:
+        return out
     if (root / "config.json").exists():
-        if len(methods) != 1:
-            raise ConfigError(f"{root} is one checkpoint; pass a folder of <method>/ checkpoints for {methods}")
-        return {methods[0]: root}
-    found = {m: root / m for m in methods}
+        if len(learned) != 1:
+            raise ConfigError(f"{root} is one checkpoint; pass a folder of <method>/ checkpoints for {learned}")
+        return out | {learned[0]: root}
+    found = {m: root / m for m in learned}
     missing = [m for m, p in found.items() if not (p / "config.json").exists()]
     if missing:
         raise ConfigError(f"no checkpoint for {missing} under {root}; train them (rivervln train --method M "
                           f"--out {root}/M) or pass --checkpoint")
-    return found
+    return out | found
 
 
 _WORKER: dict = {}
@@ -69,35 +84,40 @@ def _init_worker(threads: int) -> None:
     torch.set_num_threads(threads)
 
 
-def _tools() -> dict:
+def _tools(learned: bool = True) -> dict:
+    """The worker's renderer and, once a learned method needs them, its backbone and text encoder."""
     if not _WORKER:
-        from rivervln.language.text_encoder import TextEncoder
-        from rivervln.navigation.backbone import EfficientNetLite0
         from rivervln.sensors import Renderer
 
-        _WORKER.update(renderer=Renderer(), backbone=EfficientNetLite0(), text=TextEncoder(), models={})
+        _WORKER.update(renderer=Renderer(), models={})
+    if learned and "backbone" not in _WORKER:
+        from rivervln.language.text_encoder import TextEncoder
+        from rivervln.navigation.backbone import EfficientNetLite0
+
+        _WORKER.update(backbone=EfficientNetLite0(), text=TextEncoder())
     return _WORKER
 
 
 def load_method(checkpoint: str | Path, backbone_name: str):
-    from rivervln.navigation.training import load_policy
+    """(model, PolicyConfig) of a checkpoint trained on ``backbone_name`` features (:class:`ConfigError`
+    naming the problem otherwise)."""
+    from rivervln.navigation import checkpoint as ck
 
-    path = Path(checkpoint) / "config.json"
-    if not path.exists():
-        raise ConfigError(f"no checkpoint at {checkpoint} (no config.json); train one with rivervln train "
-                          f"or pass --checkpoint")
-    meta = json.loads(path.read_text())
-    if meta.get("backbone") != backbone_name:
-        raise ConfigError(f"{checkpoint} was trained on {meta.get('backbone')!r} features but the closed loop "
-                          f"runs {backbone_name!r}; retrain on features of the current backbone")
-    return load_policy(checkpoint)
+    try:
+        loaded = ck.load(checkpoint, backbone=backbone_name)
+    except CheckpointError as e:
+        raise ConfigError(str(e)) from None
+    return loaded.model, loaded.policy
 
 
-def make_agent(scenario: Scenario, model, policy, backbone, text) -> tuple[PolicyAgent, PhasePlan, str]:
-    """The agent, the plan the phase manager follows (the rule decomposer's reading of the
-    instruction) and where that plan came from."""
-    plan, source = scenario.decomposed_plan()
-    return PolicyAgent(model, policy, backbone, text.encode([scenario.instruction])[0]), plan, source
+def make_agent(method: str, scenario: Scenario, tools: dict, checkpoint: str | None):
+    """The agent of ``method`` for ``scenario``: a checkpoint-free agent, or the learned policy."""
+    if method in SCENARIO_AGENTS:
+        return SCENARIO_AGENTS[method](scenario)
+    if checkpoint not in tools["models"]:
+        tools["models"][checkpoint] = load_method(checkpoint, tools["backbone"].name)
+    model, policy = tools["models"][checkpoint]
+    return PolicyAgent(model, policy, tools["backbone"], tools["text"])
 
 
 def run_job(job: Job) -> dict:
@@ -105,14 +125,12 @@ def run_job(job: Job) -> dict:
     path = Path(job.out) / "episodes" / job.method / f"{job.spec.episode_id}.json"
     if path.exists():
         return json.loads(path.read_text())["row"]
-    tools = _tools()
-    if job.checkpoint not in tools["models"]:
-        tools["models"][job.checkpoint] = load_method(job.checkpoint, tools["backbone"].name)
-    model, policy = tools["models"][job.checkpoint]
+    tools = _tools(learned=job.checkpoint is not None)
     scenario = Scenario(job.spec)
-    agent, plan, source = make_agent(scenario, model, policy, tools["backbone"], tools["text"])
+    agent = make_agent(job.method, scenario, tools, job.checkpoint)
+    plan, source = scenario.decomposed_plan()
     cfg = dataclasses.replace(job.config, record_images=True) if job.media else job.config
-    result = run_episode(scenario, agent, plan, tools["renderer"], cfg)
+    result = run_episode(scenario, agent, tools["renderer"], cfg, plan)
     record = result.record | {"method": job.method, "group": job.group, "plan_source": source}
     record["metrics"] = episode_metrics(record)
     row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record["task"],
@@ -129,13 +147,13 @@ def run_job(job: Job) -> dict:
     return row
 
 
-def evaluate_closed_loop(checkpoints: dict[str, Path], groups: dict[str, list[EpisodeSpec]], out: str | Path,
+def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, list[EpisodeSpec]], out: str | Path,
                          workers: int = 1, executor: str = "local", videos: int = 0,
                          config: ClosedLoopConfig | None = None, progress: bool = True) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cfg = config or ClosedLoopConfig()
-    jobs = [Job(m, str(ck), g, spec, i < videos, str(out), cfg)
+    jobs = [Job(m, None if ck is None else str(ck), g, spec, i < videos, str(out), cfg)
             for m, ck in checkpoints.items() for g, specs in groups.items() for i, spec in enumerate(specs)]
     start = time.perf_counter()
     rows = list(tqdm(_run(jobs, workers, executor), total=len(jobs), unit="episode", disable=not progress,
@@ -149,13 +167,13 @@ def evaluate_closed_loop(checkpoints: dict[str, Path], groups: dict[str, list[Ep
             "eval_ep_s": (time.perf_counter() - start) / max(len(jobs), 1),
             "pc_success": {m: 100.0 * sum(r["success"] for r in rows if r["method"] == m)
                            / max(sum(r["method"] == m for r in rows), 1) for m in checkpoints},
-            "config": cfg.__dict__, "checkpoints": {m: str(p) for m, p in checkpoints.items()}}
+            "config": cfg.__dict__, "checkpoints": {m: None if p is None else str(p) for m, p in checkpoints.items()}}
     write_json_atomic(out / "eval_info.json", info)
     return info
 
 
 def _mean_of_rows(aggs: list[dict]) -> dict:
-    keys = ("sr", "scr", "plr", "coll", "wpr", "g_acc", "p_acc", "spl", "ndtw")
+    keys = ("sr", "scr", "plr", "coll", "wpr", "g_acc", "p_acc", "branch", "spl", "ndtw")
     out = {"trials": sum(a.get("trials", 0) for a in aggs)}
     for k in keys:
         vals = [a[k] for a in aggs if a.get(k) is not None]
@@ -203,6 +221,8 @@ def write_tables(info: dict, out: str | Path) -> str:
         table2_rows,
         table3_markdown,
         table3_rows,
+        task_sr_markdown,
+        task_sr_rows,
     )
 
     out = Path(out)
@@ -213,6 +233,11 @@ def write_tables(info: dict, out: str | Path) -> str:
         (out / "table2.md").write_text(md + "\n")
         (out / "table2.csv").write_text(rows_csv(table2_rows(agg["pgt-nav"])))
         text.append("Table II: closed-loop performance (PGT-NAV)\n\n" + md)
+    if len(agg) > 1 and any(g not in ("average", "test-unseen") for a in agg.values() for g in a):
+        md = task_sr_markdown(agg)
+        (out / "task_sr.md").write_text(md + "\n")
+        (out / "task_sr.csv").write_text(rows_csv(task_sr_rows(agg)))
+        text.append("SR per task, every method (floors and ceiling included)\n\n" + md)
     pooled = {m: aggregate([r for r in info["per_episode"] if r["method"] == m and r["group"] in ("left", "right")])
               for m in agg}
     pooled = {m: a for m, a in pooled.items() if a["trials"]}

@@ -27,6 +27,9 @@ def aggregate(rows: list[dict]) -> dict:
         "wpr": float(np.mean([r["wrong_passage"] for r in rows])),
         "g_acc": sum(r["g_correct"] for r in rows) / g_total if g_total else None,
         "p_acc": sum(r["p_correct"] for r in rows) / p_total if p_total else None,
+        "branch": (sum(r.get("turn_done", 0) for r in rows) / turns) if (turns := sum(r.get("turn_total", 0)
+                                                                                       for r in rows)) else None,
+        "forks": sum(r.get("turn_total", 0) for r in rows),
         "spl": float(np.mean([r["spl"] for r in rows])),
         "ndtw": float(np.mean([r["ndtw"] for r in rows])),
     }

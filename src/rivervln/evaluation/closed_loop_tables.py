@@ -5,11 +5,14 @@ from __future__ import annotations
 import csv
 import io
 
+from rivervln.closed_loop.reference_agents import SCENARIO_AGENT_LABELS
+from rivervln.navigation.registry import METHODS
+
 TASK_LABELS = {"long": "Long", "bridge": "Bridge", "left": "Left", "right": "Right", "l-turn": "L-Turn",
                "r-turn": "R-Turn", "average": "Avg.", "test-unseen": "Test-Unseen"}
-METHOD_LABELS = {"gnm-style": "GNM-style", "vint-style": "ViNT-style", "no-phase": "w/o Phase",
-                 "no-temporal": "w/o Temporal", "no-grounding": "w/o Grounding", "pgt-nav": "PGT-NAV"}
-PHASE_AWARE = ("pgt-nav", "no-grounding", "no-temporal")  # methods with explicit phase-state tracking
+_FLOORS = {k: v for k, v in SCENARIO_AGENT_LABELS.items() if k != "expert"}
+METHOD_LABELS = {**_FLOORS, **{m.name: m.label for m in METHODS.values()}, "expert": SCENARIO_AGENT_LABELS["expert"]}
+PHASE_AWARE = tuple(m.name for m in METHODS.values() if m.phase_aware)  # explicit phase-state tracking
 
 # Table "Unity-ROS closed-loop performance": SR, SCR, PLR, Coll, WPR, G-Acc, P-Acc
 PAPER_TABLE2 = {
@@ -71,6 +74,25 @@ def table3_markdown(results: dict[str, dict]) -> str:
     for r in table3_rows(results):
         paper = " / ".join(_f(v, 3) for v in r["paper"]) if r["paper"] else "–"
         lines.append(f"| {r['method']} | {r['trials']} | " + " | ".join(_f(r[k]) for k in T3_KEYS) + f" | {paper} |")
+    return "\n".join(lines)
+
+
+def task_sr_rows(agg: dict[str, dict[str, dict]]) -> list[dict]:
+    """``agg``: method -> group -> aggregated metrics; one row per method: SR per task, the average, the
+    Test-Unseen row and contact."""
+    groups = [g for g in TASK_LABELS if any(g in a for a in agg.values())]
+    return [{"method": METHOD_LABELS.get(m, m), **{TASK_LABELS[g]: agg[m].get(g, {}).get("sr") for g in groups},
+             "Coll. (avg.)": agg[m].get("average", {}).get("coll")} for m in METHOD_LABELS if m in agg] + \
+        [{"method": m, **{TASK_LABELS[g]: agg[m].get(g, {}).get("sr") for g in groups},
+          "Coll. (avg.)": agg[m].get("average", {}).get("coll")} for m in agg if m not in METHOD_LABELS]
+
+
+def task_sr_markdown(agg: dict[str, dict[str, dict]]) -> str:
+    rows = task_sr_rows(agg)
+    cols = list(rows[0])
+    lines = ["| " + " | ".join(["Method", *cols[1:]]) + " |", "| --- |" + " ---: |" * (len(cols) - 1)]
+    for r in rows:
+        lines.append(f"| {r['method']} | " + " | ".join(_f(r[c], 2) for c in cols[1:]) + " |")
     return "\n".join(lines)
 
 

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import torch
 
-from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_episode
+from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.data import RouteSpec
 from rivervln.data.format import write_json_atomic
-from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_method, make_agent
+from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_method
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 
@@ -27,21 +27,30 @@ DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "trai
 
 def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spec: EpisodeSpec = DEMO_SPEC,
              threads: int = 1, config: ClosedLoopConfig | None = None) -> str:
+    start = time.perf_counter()
+    previous_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        return _demo(out, checkpoint, spec, config, start)
+    finally:
+        torch.set_num_threads(previous_threads)
+
+
+def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, start: float) -> str:
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation.backbone import EfficientNetLite0
     from rivervln.sensors import Renderer
 
-    start = time.perf_counter()
-    torch.set_num_threads(threads)
     out = Path(out)
     checkpoint = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
     backbone = EfficientNetLite0()
     model, policy = load_method(checkpoint, backbone.name)
     scenario = Scenario(spec)
-    agent, plan, source = make_agent(scenario, model, policy, backbone, TextEncoder())
+    agent = PolicyAgent(model, policy, backbone, TextEncoder())
+    plan, source = scenario.decomposed_plan()
     with Renderer() as renderer:
         cfg = dataclasses.replace(config or ClosedLoopConfig(), record_images=True)
-        result = run_episode(scenario, agent, plan, renderer, cfg)
+        result = run_episode(scenario, agent, renderer, cfg, plan)
     record = result.record | {"method": "pgt-nav", "checkpoint": str(checkpoint), "plan_source": source}
     record["metrics"] = metrics = episode_metrics(record)
     out.mkdir(parents=True, exist_ok=True)

@@ -32,9 +32,11 @@ def save_episode_map(world: World, record: dict, path: str | os.PathLike) -> Pat
     obs = record["observations"]
     pts = np.array([o["pose"][:2] for o in obs])
     for a, b, o in zip(pts[:-1], pts[1:], obs[1:], strict=True):
-        ax.plot([a[0], b[0]], [a[1], b[1]], color=PHASE_COLORS[o["phase"]], lw=2.6, solid_capstyle="round")
-    for ph in dict.fromkeys(o["phase"] for o in obs):
-        ax.plot([], [], color=PHASE_COLORS[ph], lw=3, label=f"online phase: {ph}")
+        ax.plot([a[0], b[0]], [a[1], b[1]], color=PHASE_COLORS[o["phase"] or o["true_phase"]], lw=2.6,
+                solid_capstyle="round")
+    which = "online" if any(o["phase"] for o in obs) else "true"  # agents without a phase: the oracle's
+    for ph in dict.fromkeys(o["phase"] or o["true_phase"] for o in obs):
+        ax.plot([], [], color=PHASE_COLORS[ph], lw=3, label=f"{which} phase: {ph}")
     w3 = np.array([d["waypoints"][2] for d in record["decisions"]])
     if len(w3):
         ax.scatter(w3[:, 0], w3[:, 1], s=9, color="#e0218a", zorder=5, label="W3 anchors")

@@ -19,6 +19,7 @@ from torch.utils.data import DataLoader
 from rivervln.geometry import accumulate_increments, compose, wrap_angle
 from rivervln.navigation.feature_samples import FeatureSamples, collate
 from rivervln.navigation.policy_models import PolicyInputs
+from rivervln.navigation.registry import METHODS
 
 EXEC_INDEX = 2  # W3
 STRIDE = 3  # frames (≈ m) between decisions in the rollout
@@ -30,8 +31,7 @@ PAPER_TABLE_I = {  # Teacher ADE, Anchor Yaw Err, Rec. ADE, Rec. FDE, Exec. Yaw 
     "no-grounding": (0.0557, 9.1439, 6.7696, 7.0825, 9.5724),
     "pgt-nav": (0.0858, 3.2770, 2.8171, 2.9080, 3.4283),
 }
-NAMES = {"gnm-style": "GNM-style", "vint-style": "ViNT-style", "no-phase": "w/o Phase", "no-temporal": "w/o Temporal",
-         "no-grounding": "w/o Grounding", "pgt-nav": "PGT-NAV"}
+NAMES = {m.name: m.label for m in METHODS.values()}
 
 
 

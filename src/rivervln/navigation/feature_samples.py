@@ -17,6 +17,11 @@ from torch.utils.data import Dataset
 from rivervln.data.torch_dataset import RiverVLNSamples
 from rivervln.navigation.feature_cache import load_features
 from rivervln.navigation.grounding import Grounding, step_ids
+from rivervln.navigation.policy_inputs import collate, policy_sample
+from rivervln.navigation.processor import IncrementStats
+from rivervln.tasks.plan import PHASES
+
+__all__ = ["FeatureSamples", "collate"]
 
 GROUNDING_MISS = 0.08  # probability the (visible) target is reported missing, at noise 1
 GROUNDING_JITTER = 0.06  # box edge jitter, fraction of the box side, at noise 1
@@ -35,6 +40,12 @@ class FeatureSamples(Dataset):
     def __len__(self) -> int:
         return len(self.samples)
 
+    def increment_stats(self) -> IncrementStats:
+        """The processor's statistics: per-metre increments of every frame but each route's first."""
+        inc = [np.stack([ep.frames["dx"][1:], ep.frames["dy"][1:], ep.frames["dyaw"][1:]], -1)
+               for ep in self.samples.episodes]
+        return IncrementStats.from_increments(np.concatenate(inc))
+
     def one_instruction_per_frame(self, seed: int) -> list[int]:
         """Sample indices with one seeded instruction per (route, frame), in index order."""
         keys = np.array([e * 1_000_000 + k for e, k, _ in self.samples.index], dtype=np.int64)
@@ -46,14 +57,13 @@ class FeatureSamples(Dataset):
         s = self.samples[i]
         e, k, j = self.samples.index[i]
         ep = self.samples.episodes[e]
-        ids = s["frame_ids"]
-        visual = torch.where((ids >= 0)[:, None], self.features[ids.clamp(min=0)], torch.zeros(()))
+        valid = s["mask"]
         step = ep.plans[j].phases[int(s["phase_index"])]
-        return {"visual": visual, "motion": s["motion"], "mask": s["mask"], "text": self.text[s["instruction"]],
-                "phase": s["phase"], "grounding": self._grounding(s["grounding"], step, i), "targets": s["targets"],
-                "target_visible": s["grounding"][4]}
+        item = policy_sample(self.features[s["frame_ids"][valid]], s["motion"][valid], self.text[s["instruction"]],
+                             PHASES[int(s["phase"])], self._grounding(s["grounding"], step, i), self.samples.history)
+        return item | {"targets": s["targets"], "target_visible": s["grounding"][4]}
 
-    def _grounding(self, annotated: torch.Tensor, step, i: int) -> torch.Tensor:
+    def _grounding(self, annotated: torch.Tensor, step, i: int) -> Grounding:
         rng = np.random.default_rng([self.seed, i])
         box, visible = annotated[:4].numpy().astype(float), bool(annotated[4] > 0.5)
         if visible and rng.random() < GROUNDING_MISS * self.noise:
@@ -61,11 +71,5 @@ class FeatureSamples(Dataset):
         if visible:
             w, h = box[2] - box[0], box[3] - box[1]
             box = np.clip(box + rng.normal(0, GROUNDING_JITTER * self.noise, 4) * np.array([w, h, w, h]), 0, 1)
-            g = Grounding(True, tuple(box), float(rng.uniform(0.6, 1.0)), **step_ids(step))
-        else:
-            g = Grounding(False, **step_ids(step))
-        return torch.from_numpy(g.for_policy().vector())  # the policy's form of G_t, one home
-
-
-def collate(items: list[dict]) -> dict:
-    return {k: torch.stack([it[k] for it in items]) for k in items[0]}
+            return Grounding(True, tuple(box), float(rng.uniform(0.6, 1.0)), **step_ids(step))
+        return Grounding(False, **step_ids(step))

@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.navigation.processor import IncrementScaler, IncrementStats
 
 
 @dataclass
@@ -46,22 +47,6 @@ class PolicyInputs:
                             self.grounding)
 
 
-class IncrementScaler(nn.Module):
-    """The processor step inside each model: per-metre increments in physical units <-> unit scale."""
-
-    def __init__(self, cfg: PolicyConfig):
-        super().__init__()
-        self.register_buffer("mean", torch.tensor(cfg.increment_mean, dtype=torch.float32), persistent=False)
-        self.register_buffer("std", torch.tensor(cfg.increment_std, dtype=torch.float32), persistent=False)
-
-    def normalise(self, increments: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
-        z = ((increments - self.mean) / self.std).clamp(-8.0, 8.0)
-        return z if mask is None else z * mask[..., None]
-
-    def denormalise(self, z: torch.Tensor) -> torch.Tensor:
-        return z * self.std + self.mean
-
-
 def _mlp(d_in: int, d_out: int, hidden: int | None = None, dropout: float = 0.0) -> nn.Sequential:
     hidden = hidden or d_out
     return nn.Sequential(nn.Linear(d_in, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, d_out))
@@ -79,7 +64,7 @@ def _encoder(cfg: PolicyConfig) -> nn.TransformerEncoder:
 
 
 class PGTNav(nn.Module):
-    def __init__(self, cfg: PolicyConfig):
+    def __init__(self, cfg: PolicyConfig, stats: IncrementStats):
         super().__init__()
         cfg.validate()
         self.cfg = cfg
@@ -94,7 +79,7 @@ class PGTNav(nn.Module):
         self.readout = nn.Parameter(torch.zeros(1, 1, d))
         self.encoder = _encoder(cfg)
         self.head = nn.Sequential(nn.LayerNorm(d), _mlp(d, cfg.horizon * 3, d))
-        self.scaler = IncrementScaler(cfg)
+        self.scaler = IncrementScaler(stats)
 
     def forward(self, x: PolicyInputs) -> torch.Tensor:
         cfg = self.cfg
@@ -119,7 +104,7 @@ class PGTNav(nn.Module):
 
 
 class GNMStyle(nn.Module):
-    def __init__(self, cfg: PolicyConfig):
+    def __init__(self, cfg: PolicyConfig, stats: IncrementStats):
         super().__init__()
         cfg.validate()
         self.cfg = cfg
@@ -128,7 +113,7 @@ class GNMStyle(nn.Module):
         self.goal = _projection(cfg.text_dim, per_frame)
         self.fuse = nn.Sequential(_mlp(per_frame * (cfg.history + 1), cfg.dim, 2 * cfg.dim, cfg.dropout), nn.GELU(),
                                   nn.Linear(cfg.dim, cfg.horizon * 3))
-        self.scaler = IncrementScaler(cfg)
+        self.scaler = IncrementScaler(stats)
 
     def forward(self, x: PolicyInputs) -> torch.Tensor:
         motion = self.scaler.normalise(x.motion, x.mask)
@@ -138,7 +123,7 @@ class GNMStyle(nn.Module):
 
 
 class ViNTStyle(nn.Module):
-    def __init__(self, cfg: PolicyConfig):
+    def __init__(self, cfg: PolicyConfig, stats: IncrementStats):
         super().__init__()
         cfg.validate()
         self.cfg = cfg
@@ -148,7 +133,7 @@ class ViNTStyle(nn.Module):
         self.position = nn.Parameter(torch.zeros(1, cfg.history + 1, d))
         self.encoder = _encoder(cfg)
         self.head = nn.Sequential(nn.LayerNorm(d), _mlp(d, cfg.horizon * 3, d))
-        self.scaler = IncrementScaler(cfg)
+        self.scaler = IncrementScaler(stats)
 
     def forward(self, x: PolicyInputs) -> torch.Tensor:
         b = x.mask.shape[0]
@@ -161,5 +146,9 @@ class ViNTStyle(nn.Module):
         return self.scaler.denormalise(self.head(pooled).view(b, self.cfg.horizon, 3))
 
 
-def build_policy(cfg: PolicyConfig) -> nn.Module:
-    return {"pgt-nav": PGTNav, "gnm-style": GNMStyle, "vint-style": ViNTStyle}[cfg.kind](cfg)
+MODEL_CLASSES: dict[str, type[nn.Module]] = {"pgt-nav": PGTNav, "gnm-style": GNMStyle, "vint-style": ViNTStyle}
+
+
+def build_policy(cfg: PolicyConfig, stats: IncrementStats) -> nn.Module:
+    """The model of ``cfg.kind`` with the processor statistics ``stats`` (from the training data)."""
+    return MODEL_CLASSES[cfg.kind](cfg, stats)

@@ -1,6 +1,7 @@
 """Training: AdamW with gradient accumulation, best-Val checkpoints, resumable, seeded, logged.
 
-    OUT/config.json        policy config, train config, data, backbone, the best epoch's metrics
+    OUT/config.json        method, policy config, processor statistics (from the train split), train
+                           config, data, backbone, the best epoch's metrics (navigation/checkpoint.py)
     OUT/model.pt           the best-Val weights (a plain state dict; load with ``weights_only=True``)
     OUT/last.pt            model + optimiser + epoch + best, to resume
     OUT/metrics.csv        one row per epoch: train loss, val loss, val teacher ADE (m)
@@ -22,10 +23,12 @@ from tqdm import tqdm
 from rivervln.config import from_dict
 from rivervln.errors import ConfigError
 from rivervln.geometry import accumulate_increments
+from rivervln.navigation import checkpoint
 from rivervln.navigation.feature_samples import FeatureSamples, collate
 from rivervln.navigation.losses import trajectory_loss
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import PolicyInputs, build_policy
+from rivervln.navigation.registry import method_of
 
 
 @dataclass(frozen=True)
@@ -58,8 +61,14 @@ def train(root: str | Path, out: str | Path, policy: PolicyConfig, cfg: TrainCon
     """Train ``policy`` on DIR's train split, select on val; resume from OUT/last.pt if present."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    method = method_of(policy)
+    if method is None:
+        raise ConfigError(f"{policy} is no registered method's configuration; see rivervln.navigation.registry")
+    data = {s: FeatureSamples(root, s, backbone, text_encoder, policy.history, cfg.grounding_noise, cfg.seed)
+            for s in ("train", "val")}
+    stats = data["train"].increment_stats()
     torch.manual_seed(cfg.seed)
-    model = build_policy(policy)
+    model = build_policy(policy, stats)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     state = {"epoch": 0, "best_val": float("inf"), "best": None}
     if (out / "last.pt").exists():
@@ -68,8 +77,6 @@ def train(root: str | Path, out: str | Path, policy: PolicyConfig, cfg: TrainCon
         opt.load_state_dict(saved["optim"])
         state = {"epoch": int(saved["epoch"]), "best_val": float(saved["best_val"]),
                  "best": json.loads(saved["best"]) if saved["best"] else None}
-    data = {s: FeatureSamples(root, s, backbone, text_encoder, policy.history, cfg.grounding_noise, cfg.seed)
-            for s in ("train", "val")}
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         start = time.perf_counter()
         torch.manual_seed(cfg.seed * 7919 + epoch)  # dropout draws per epoch: a resumed run matches an unbroken one
@@ -94,8 +101,8 @@ def train(root: str | Path, out: str | Path, policy: PolicyConfig, cfg: TrainCon
         _log(out / "metrics.csv", row)
         if val["val_loss"] < state["best_val"]:
             state["best_val"], state["best"] = val["val_loss"], row
-            _save(out / "model.pt", model.state_dict())
-            _write_config(out, policy, cfg, root, backbone, row)
+            checkpoint.save(out, model, method, policy, stats, train=asdict(cfg), data=str(root), backbone=backbone,
+                            best=row)
         torch.save({"model": model.state_dict(), "optim": opt.state_dict(), "epoch": epoch,
                     "best_val": state["best_val"], "best": json.dumps(state["best"])}, out / ".last.pt")
         os.replace(out / ".last.pt", out / "last.pt")
@@ -118,28 +125,10 @@ def evaluate_teacher(model, data: FeatureSamples, batch: int = 32) -> dict:
 
 
 def load_policy(directory: str | Path):
-    """(model, PolicyConfig) from a checkpoint directory; the config is validated first."""
-    directory = Path(directory)
-    meta = json.loads((directory / "config.json").read_text())
-    policy = PolicyConfig.from_dict(meta["policy"])
-    from_dict(TrainConfig, meta["train"], where="train config")
-    model = build_policy(policy)
-    model.load_state_dict(torch.load(directory / "model.pt", weights_only=True))
-    return model.eval(), policy
-
-
-def _save(path: Path, state_dict: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    torch.save(state_dict, tmp)
-    os.replace(tmp, path)
-
-
-def _write_config(out: Path, policy: PolicyConfig, cfg: TrainConfig, root, backbone: str, best: dict) -> None:
-    meta = {"policy": policy.to_dict(), "train": asdict(cfg), "data": str(root), "backbone": backbone,
-            "best": best}
-    tmp = out / ".config.json.tmp"
-    tmp.write_text(json.dumps(meta, indent=1))
-    os.replace(tmp, out / "config.json")
+    """(model, PolicyConfig) from a checkpoint directory, validated (see :mod:`.checkpoint`)."""
+    ck = checkpoint.load(directory)
+    from_dict(TrainConfig, ck.meta["train"], where="train config")
+    return ck.model, ck.policy
 
 
 def _log(path: Path, row: dict) -> None:

@@ -3,8 +3,9 @@
 A pass stage is **done** when the track crosses the stage's plane (along-route s of the bridge or
 gate) inside the right opening (pass_opening), inside any opening (pass_bridge), or between the gate's
 posts (pass_gate); crossing inside another opening, or outside the gate, is a **wrong passage**. A turn
-is done once the vessel is ``TURN_DEPTH`` m down the instructed branch; down a sibling branch it is a
-wrong passage (the instruction-inconsistent direction). Positions are world frame (m); the lateral
+is done once the vessel is ``TURN_DEPTH`` m down the instructed branch and outside its siblings' channels
+(the children's corridors overlap near the junction); down a sibling branch it is a wrong passage (the
+instruction-inconsistent direction); the last such decision stands. Positions are world frame (m); the lateral
 offset d is + left of the route's centerline, as :meth:`rivervln.world.Branch.project`.
 """
 
@@ -61,10 +62,10 @@ class StageTracker:
         s_arr, d_arr = self.geo.path.project(xy.reshape(1, 2))
         s, d = float(s_arr[0]), float(d_arr[0])
         for i, (g, st) in enumerate(zip(self.route.subgoals, self.stages, strict=True)):
-            if st.status != "pending":
-                continue
             if g.kind == "turn":
                 self._turn(i, xy)
+            elif st.status != "pending":
+                continue
             elif self._prev is not None and self._prev[0] < g.s <= s:
                 t = (g.s - self._prev[0]) / max(s - self._prev[0], 1e-9)
                 self._crossing(i, self._prev[1] + t * (d - self._prev[1]))
@@ -89,11 +90,23 @@ class StageTracker:
                                             f"{target.attributes.get('side')}"
 
     def _turn(self, i: int, xy: np.ndarray) -> None:
+        """The branch is decided where the track is ``TURN_DEPTH`` m down one child and outside every
+        sibling's channel (past the overlap of the children's corridors at the junction); a later such
+        sample down another child re-decides it, so the status says where the track ended up."""
         child, siblings = self._forks[i]
-        for bid, status in [(child, "done")] + [(b, "wrong") for b in siblings]:
-            branch = self.world.branch(bid)
-            s, d = branch.project(xy.reshape(1, 2))
-            if s[0] >= TURN_DEPTH and abs(d[0]) <= branch.width_at(s[0]) / 2:
+        family = [child, *siblings]
+        inside = {b: _in_channel(self.world.branch(b), xy) for b in family}
+        for bid in family:
+            depth, within = inside[bid]
+            if within and depth >= TURN_DEPTH and not any(inside[o][1] for o in family if o != bid):
                 st = self.stages[i]
-                st.status, st.detail = status, f"branch {bid} ({branch.side})"
+                st.status = "done" if bid == child else "wrong"
+                st.detail = f"branch {bid} ({self.world.branch(bid).side})"
                 return
+
+
+def _in_channel(branch, xy: np.ndarray) -> tuple[float, bool]:
+    """(along-branch s in m, whether ``xy`` lies inside the branch's channel width there)."""
+    s, d = branch.project(xy.reshape(1, 2))
+    s0, d0 = float(s[0]), float(d[0])
+    return s0, 0.0 < s0 < branch.length and abs(d0) <= float(branch.width_at(s0)) / 2

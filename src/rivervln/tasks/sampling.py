@@ -13,12 +13,19 @@ AFTER_GOAL = 12.0  # m past a pass plane (or past a fork's bend) before the next
 TERMINAL_REACH = 35.0  # m past the last stage within which the terminal stage lies (plus room to sidle)
 
 
-def sample_route(world: World, task: str, rng: np.random.Generator) -> Route | None:
+TURN_SIDES = {"l-turn": "left", "r-turn": "right"}
+
+
+def sample_route(world: World, task: str, rng: np.random.Generator, turn_side: str | None = None) -> Route | None:
+    """``turn_side`` ("left"/"right") makes a Long route turn that way at its fork (the dataset balances
+    the instructed side within each split); the turn tasks' side is their own."""
     if task not in TASK_FAMILIES:
         raise ValueError(f"unknown task family {task!r}; choose one of {TASK_FAMILIES}")
+    if turn_side not in (None, "left", "right"):
+        raise ValueError(f"turn_side must be None, 'left' or 'right'; got {turn_side!r}")
     leaves = world.leaves()
-    if task in ("l-turn", "r-turn"):
-        side = "left" if task == "l-turn" else "right"
+    side = TURN_SIDES.get(task, turn_side if task == "long" else None)
+    if side is not None:
         leaves = [leaf for leaf in leaves if (f := fork_on(world, leaf)) is not None and f[1] == side]
     if not leaves:
         return None

@@ -1,0 +1,73 @@
+"""The learned policy as an :class:`~rivervln.closed_loop.agent.Agent`: it owns its perception.
+
+Each observation (one frame per metre of travel, as the dataset's history) goes through the frozen
+backbone once, and its detections through the agent's own phase manager (eq. 3) and target grounding.
+A decision builds the policy's inputs with :func:`rivervln.navigation.policy_inputs.policy_sample`,
+the same builder training uses: the latest H features and motion increments, the instruction
+embedding, the online phase and G_t. Increments are body-frame (x forward, y left, yaw
+counter-clockwise) relative to the newest observation's pose.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+import torch
+
+from rivervln.closed_loop.agent import AgentReport, Observation
+from rivervln.geometry import increments_from_poses
+from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
+from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.navigation.policy_inputs import batch_of_one, policy_sample
+from rivervln.navigation.policy_models import PolicyInputs
+from rivervln.tasks.plan import PhasePlan
+
+
+class PolicyAgent:
+    """A trained ``model`` (eval mode) with its ``policy`` config, the frozen ``backbone`` (frames ->
+    features) and ``text_encoder`` (``encode(list[str]) -> (N, D)``)."""
+
+    def __init__(self, model: torch.nn.Module, policy: PolicyConfig, backbone, text_encoder,
+                 manager: PhaseManagerConfig | None = None):
+        self.model, self.policy, self.backbone, self.text_encoder = model, policy, backbone, text_encoder
+        self.manager_config = manager or PhaseManagerConfig.per_metre()
+        self._texts: dict[str, np.ndarray] = {}
+        self.manager: PhaseManager | None = None
+
+    def reset(self, instruction: str, plan: PhasePlan) -> None:
+        if instruction not in self._texts:
+            self._texts[instruction] = np.asarray(self.text_encoder.encode([instruction])[0], np.float32)
+        self.text = self._texts[instruction]
+        self.manager = PhaseManager(plan, self.manager_config)
+        self.features: deque[np.ndarray] = deque(maxlen=self.policy.history)
+        self.motion: deque[np.ndarray] = deque(maxlen=self.policy.history)
+        self.last_pose: np.ndarray | None = None
+
+    def observe(self, obs: Observation) -> None:
+        if self.manager is None:
+            raise RuntimeError("reset() before observe()")
+        pose = np.asarray(obs.pose, float)
+        inc = np.zeros(3) if self.last_pose is None else increments_from_poses(np.stack([self.last_pose, pose]))[0]
+        step = 0.0 if self.last_pose is None else float(np.hypot(*(pose[:2] - self.last_pose[:2])))
+        self.features.append(self.backbone(obs.rgb[None])[0].astype(np.float32))
+        self.motion.append(inc.astype(np.float32))
+        self.manager.update(obs.detections, step, float(pose[2]))
+        self.last_pose = pose
+
+    def inputs(self) -> PolicyInputs:
+        if not self.features:
+            raise RuntimeError("act() before the first observe()")
+        return batch_of_one(policy_sample(np.stack(self.features), np.stack(self.motion), self.text,
+                                          self.manager.phase, self.manager.grounding, self.policy.history))
+
+    @torch.inference_mode()
+    def act(self) -> np.ndarray:
+        """(horizon, 3) predicted body-frame increments from the newest observation's pose."""
+        return self.model(self.inputs())[0].double().numpy()
+
+    def report(self) -> AgentReport:
+        if self.manager is None:
+            return AgentReport()
+        g = self.manager.grounding
+        return AgentReport(self.manager.phase, self.manager.index, g.detection if g.visible else None)

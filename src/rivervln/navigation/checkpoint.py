@@ -1,0 +1,127 @@
+"""The one home of the policy checkpoint format.
+
+A checkpoint is a directory:
+
+    config.json   {"format": "rivervln-checkpoint", "version": 2, "method": <registered name>,
+                   "policy": PolicyConfig, "processor": IncrementStats (from the training data),
+                   "train": the training config, "data": the dataset, "backbone": the feature
+                   extractor's name, "best": the selected epoch's metrics}
+    model.pt      the weights, a plain state dict (read with ``weights_only=True``: no pickle runs)
+
+:func:`load` raises :class:`~rivervln.errors.CheckpointError` naming the problem for a missing,
+truncated or foreign file, a config of an older version (with the command that converts it), and a
+recorded method that is not what the policy config builds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from rivervln.errors import CheckpointError, ConfigError
+from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.navigation.policy_models import build_policy
+from rivervln.navigation.processor import IncrementStats
+from rivervln.navigation.registry import METHODS, method_of
+
+FORMAT = "rivervln-checkpoint"
+VERSION = 2
+CONVERT_HINT = "python scripts/convert_checkpoints.py DIR"
+
+
+@dataclass
+class Checkpoint:
+    model: nn.Module  # in eval mode
+    policy: PolicyConfig
+    stats: IncrementStats
+    method: str
+    meta: dict  # the whole config.json
+
+
+def save(directory: str | Path, model: nn.Module, method: str, policy: PolicyConfig, stats: IncrementStats,
+         *, train: dict, data: str, backbone: str, best: dict | None = None) -> None:
+    """Write ``model.pt`` then ``config.json`` (each atomically) under ``directory``."""
+    if method not in METHODS or method_of(policy) != method:
+        raise CheckpointError(f"method {method!r} does not match its policy config (which builds "
+                              f"{method_of(policy)!r})")
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    tmp = directory / ".model.pt.tmp"
+    torch.save(model.state_dict(), tmp)
+    os.replace(tmp, directory / "model.pt")
+    write_config(directory, {"format": FORMAT, "version": VERSION, "method": method, "policy": policy.to_dict(),
+                             "processor": stats.to_dict(), "train": train, "data": data, "backbone": backbone,
+                             "best": best})
+
+
+def write_config(directory: Path, meta: dict) -> None:
+    tmp = directory / ".config.json.tmp"
+    tmp.write_text(json.dumps(meta, indent=1))
+    os.replace(tmp, directory / "config.json")
+
+
+def read_config(directory: str | Path) -> dict:
+    path = Path(directory) / "config.json"
+    if not path.is_file():
+        raise CheckpointError(f"no checkpoint at {directory} (no config.json); train one with "
+                              f"`rivervln train --method M --out DIR` or pass --checkpoint")
+    try:
+        meta = json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise CheckpointError(f"{path} is not valid JSON ({e}); re-save or retrain the checkpoint") from None
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"{path} must hold a JSON object")
+    if meta.get("format") != FORMAT:
+        if "policy" in meta and "format" not in meta:
+            raise CheckpointError(f"{directory} is a version-1 checkpoint (processor statistics inside the policy "
+                                  f"config); convert it with `{CONVERT_HINT}`")
+        raise CheckpointError(f"{path} is not a rivervln checkpoint (format {meta.get('format')!r})")
+    if meta.get("version") != VERSION:
+        raise CheckpointError(f"{directory} has checkpoint version {meta.get('version')!r}; this rivervln reads "
+                              f"version {VERSION}")
+    return meta
+
+
+def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
+    """The checkpoint at ``directory``, validated; ``backbone`` (a feature extractor's name) must match
+    the one it was trained on when given."""
+    meta = read_config(directory)
+    try:
+        policy = PolicyConfig.from_dict(meta["policy"])
+        stats = IncrementStats.from_dict(meta["processor"])
+    except KeyError as e:
+        raise CheckpointError(f"{directory}/config.json lacks {e}") from None
+    except ConfigError as e:
+        raise CheckpointError(f"{directory}/config.json: {e}") from None
+    method = meta.get("method")
+    built = method_of(policy)
+    if method != built:
+        raise CheckpointError(f"{directory}/config.json records method {method!r} but its policy config builds "
+                              f"{built!r}; fix the record or retrain")
+    if backbone is not None and meta.get("backbone") != backbone:
+        raise CheckpointError(f"{directory} was trained on {meta.get('backbone')!r} features but this run uses "
+                              f"{backbone!r}; retrain on features of the current backbone")
+    weights = Path(directory) / "model.pt"
+    if not weights.is_file() or weights.stat().st_size == 0:
+        raise CheckpointError(f"{weights} is missing or empty; copy the checkpoint again or retrain")
+    try:
+        state = torch.load(weights, weights_only=True, map_location="cpu")
+    except (RuntimeError, EOFError, pickle.UnpicklingError, ValueError, OSError) as e:
+        raise CheckpointError(f"{weights} cannot be read as plain weights ({type(e).__name__}: "
+                              f"{str(e).splitlines()[0][:200]}); it is truncated or not a state dict") from None
+    model = build_policy(policy, stats)
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{weights} holds a {type(state).__name__}, not a state dict")
+    try:
+        model.load_state_dict({k: v.float() if torch.is_tensor(v) and v.is_floating_point() else v
+                               for k, v in state.items()})
+    except RuntimeError as e:
+        raise CheckpointError(f"{weights} does not fit a {method} model with this config ({str(e).splitlines()[0]}); "
+                              f"it belongs to another method or size") from None
+    return Checkpoint(model.eval(), policy, stats, method, meta)

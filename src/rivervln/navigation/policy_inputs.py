@@ -1,0 +1,45 @@
+"""The one builder of a policy's inputs X_t = (O_t, M_t, I, z_t, G_t), for training and online alike.
+
+:func:`policy_sample` takes one decision's raw pieces: the latest n <= H visual features and motion
+increments (oldest first, the current observation last; increments body-frame dx m, dy m, dyaw rad),
+the instruction embedding, the phase name and G_t, and lays them out as the model reads them: padded
+to H at the front with the mask False there, the phase as its index, G_t in the policy's form
+(:meth:`Grounding.for_policy`). Training samples (``feature_samples``) and the closed loop's
+``PolicyAgent`` both call it, so what a model learns from and what it is fed online cannot drift.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from rivervln.navigation.grounding import Grounding
+from rivervln.navigation.policy_models import PolicyInputs
+from rivervln.tasks.plan import PHASES
+
+
+def policy_sample(visual, motion, text, phase: str, grounding: Grounding, history: int) -> dict[str, torch.Tensor]:
+    """One sample's tensors: visual (H, Dv), motion (H, 3), mask (H,), text (Dt,), phase (), grounding (Dg,)."""
+    visual = torch.as_tensor(np.asarray(visual, np.float32) if not torch.is_tensor(visual) else visual,
+                             dtype=torch.float32)
+    motion = torch.as_tensor(np.asarray(motion, np.float32) if not torch.is_tensor(motion) else motion,
+                             dtype=torch.float32)
+    n = len(visual)
+    if n == 0 or n > history or len(motion) != n:
+        raise ValueError(f"need 1..{history} visual features and as many motion increments; got {n} and {len(motion)}")
+    padded_v = torch.zeros((history, visual.shape[1]), dtype=torch.float32)
+    padded_m = torch.zeros((history, 3), dtype=torch.float32)
+    mask = torch.zeros(history, dtype=torch.bool)
+    padded_v[history - n:], padded_m[history - n:], mask[history - n:] = visual, motion, True
+    text = torch.as_tensor(np.asarray(text, np.float32) if not torch.is_tensor(text) else text, dtype=torch.float32)
+    return {"visual": padded_v, "motion": padded_m, "mask": mask, "text": text,
+            "phase": torch.tensor(PHASES.index(phase)), "grounding": torch.from_numpy(grounding.for_policy().vector())}
+
+
+def collate(items: list[dict]) -> dict:
+    """Stack samples (dicts of equal-shaped tensors) into a batch."""
+    return {k: torch.stack([it[k] for it in items]) for k in items[0]}
+
+
+def batch_of_one(sample: dict[str, torch.Tensor]) -> PolicyInputs:
+    return PolicyInputs.from_batch(collate([sample]))

@@ -1,0 +1,107 @@
+import json
+import shutil
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+import torch
+
+from rivervln.errors import CheckpointError
+from rivervln.navigation import checkpoint
+from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.navigation.policy_models import build_policy
+from rivervln.navigation.processor import IncrementStats
+from rivervln.navigation.registry import METHOD_NAMES
+from rivervln.navigation.training import TrainConfig
+
+SHIPPED = Path(__file__).resolve().parents[2] / "checkpoints"
+STATS = IncrementStats((0.99, 0.001, -0.002), (0.05, 0.02, 0.03))
+
+
+def _save(directory, method="pgt-nav"):
+    policy = PolicyConfig.for_method(method, dim=32, heads=4, layers=1)
+    torch.manual_seed(0)
+    checkpoint.save(directory, build_policy(policy, STATS), method, policy, STATS, train=asdict(TrainConfig()),
+                    data="none", backbone="mean-colour")
+    return directory
+
+
+def test_round_trip_keeps_weights_statistics_and_method(tmp_path):
+    ck = checkpoint.load(_save(tmp_path / "a"), backbone="mean-colour")
+    assert ck.method == "pgt-nav" and ck.stats == STATS and ck.model.scaler.stats == STATS
+    again = checkpoint.load(tmp_path / "a")
+    assert all(torch.equal(a, b) for a, b in zip(ck.model.state_dict().values(), again.model.state_dict().values(),
+                                                 strict=True))
+
+
+def test_every_bad_checkpoint_is_a_named_error(tmp_path):
+    good = _save(tmp_path / "good")
+    with pytest.raises(CheckpointError, match="no config.json"):
+        checkpoint.load(tmp_path / "missing")
+    with pytest.raises(CheckpointError, match="retrain on features"):
+        checkpoint.load(good, backbone="efficientnet-lite0-256x144")
+
+    def variant(name, edit):
+        d = tmp_path / name
+        shutil.copytree(good, d)
+        edit(d)
+        return d
+
+    cases = {
+        "truncated": (lambda d: (d / "model.pt").write_bytes((d / "model.pt").read_bytes()[:300]), "truncated"),
+        "empty": (lambda d: (d / "model.pt").write_bytes(b""), "missing or empty"),
+        "no-weights": (lambda d: (d / "model.pt").unlink(), "missing or empty"),
+        "bad-json": (lambda d: (d / "config.json").write_text("{not json"), "not valid JSON"),
+        "foreign": (lambda d: (d / "config.json").write_text(json.dumps({"format": "other"})), "not a rivervln"),
+        "v1": (lambda d: (d / "config.json").write_text(json.dumps({"policy": {}, "train": {}})), "convert"),
+        "wrong-method": (lambda d: _rewrite(d, method="gnm-style"), "records method 'gnm-style'"),
+        "other-weights": (lambda d: torch.save(build_policy(PolicyConfig.for_method("gnm-style", dim=32), STATS)
+                                               .state_dict(), d / "model.pt"), "another method"),
+        "pickle": (lambda d: (d / "model.pt").write_bytes(_malicious_pickle()), "cannot be read"),
+    }
+    for name, (edit, message) in cases.items():
+        with pytest.raises(CheckpointError, match=message):
+            checkpoint.load(variant(name, edit))
+    assert not Path("pwned").exists(), "no pickle ran"
+
+
+def _rewrite(d, **changes):
+    meta = json.loads((d / "config.json").read_text())
+    (d / "config.json").write_text(json.dumps(meta | changes))
+
+
+class _Boom:
+    def __reduce__(self):
+        return (Path.touch, (Path("pwned"),))
+
+
+def _malicious_pickle() -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    torch.save({"x": _Boom()}, buf)
+    return buf.getvalue()
+
+
+@pytest.mark.parametrize("method", METHOD_NAMES)
+def test_shipped_checkpoints_load_in_the_current_format(method):
+    ck = checkpoint.load(SHIPPED / method)
+    assert ck.method == method and ck.meta["version"] == checkpoint.VERSION
+    assert 0.9 < ck.stats.mean[0] < 1.1 and min(ck.stats.std) > 0
+
+
+def test_training_saves_the_statistics_of_its_train_split(tiny, tmp_path):
+    from test_features import MeanColour
+
+    from rivervln.language.text_encoder import TextEncoder
+    from rivervln.navigation.feature_cache import cache_features
+    from rivervln.navigation.feature_samples import FeatureSamples
+    from rivervln.navigation.training import train
+
+    cache_features(tiny, MeanColour(), progress=False)
+    text = TextEncoder()
+    policy = PolicyConfig.for_method("no-phase", visual_dim=5, dim=32, heads=4, layers=1)
+    train(tiny, tmp_path, policy, TrainConfig.named("cpu", epochs=1, batch=64), MeanColour.name, text, progress=False)
+    ck = checkpoint.load(tmp_path)
+    assert ck.method == "no-phase"
+    assert ck.stats == FeatureSamples(tiny, "train", MeanColour.name, text).increment_stats()

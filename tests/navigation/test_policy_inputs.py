@@ -1,0 +1,51 @@
+"""Training and the closed loop build a policy's inputs through one function: same inputs, same bytes."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import torch
+from test_features import MeanColour
+
+from rivervln.closed_loop import Observation, PolicyAgent
+from rivervln.language.text_encoder import TextEncoder
+from rivervln.navigation.feature_cache import cache_features
+from rivervln.navigation.feature_samples import FeatureSamples
+from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.tasks.plan import PHASES
+
+
+class CachedFeatures:
+    """A backbone that returns a route's cached features in the order its frames are observed."""
+
+    def __init__(self, features):
+        self.features, self.k = features, 0
+
+    def __call__(self, images):
+        out = self.features[self.k:self.k + len(images)].numpy()
+        self.k += len(images)
+        return out
+
+
+def test_agent_and_training_sample_are_byte_identical(tiny):
+    cache_features(tiny, MeanColour(), progress=False)
+    text = TextEncoder()
+    data = FeatureSamples(tiny, "val", MeanColour.name, text)
+    ep = data.samples.episodes[0]
+    for k in (0, 7, ep.n_frames - 1):  # a short history (masked), a longer one, a full one
+        i = next(n for n, (e, kk, _) in enumerate(data.samples.index) if e == 0 and kk == k)
+        _, _, j = data.samples.index[i]
+        sample = data[i]
+        raw = data.samples[i]
+        grounding = data._grounding(raw["grounding"], ep.plans[j].phases[int(raw["phase_index"])], i)
+        base = data.samples.frame_base[0]
+        agent = PolicyAgent(None, PolicyConfig.for_method("pgt-nav", visual_dim=5), CachedFeatures(
+            data.features[base:base + ep.n_frames]), text)
+        agent.reset(ep.plans[j].instruction, ep.plans[j])
+        f = ep.frames
+        for n in range(k + 1):
+            agent.observe(Observation(np.zeros((2, 2, 3), np.uint8), np.array([f["x"][n], f["y"][n], f["yaw"][n]])))
+        agent.manager = SimpleNamespace(phase=PHASES[int(sample["phase"])], grounding=grounding)
+        online = agent.inputs()
+        for key in ("visual", "motion", "mask", "text", "phase", "grounding"):
+            a, b = getattr(online, key)[0], sample[key]
+            assert a.dtype == b.dtype and torch.equal(a, b), (k, key)
