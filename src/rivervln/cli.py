@@ -302,6 +302,37 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
         out.write_text(json.dumps(results, indent=1))
 
 
+@evaluate.command("sensitivity")
+@click.option("--data", "root", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
+@click.option("--runs", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True,
+              help="A folder with one checkpoint folder per method (e.g. the shipped checkpoints/).")
+@click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seeds the shuffles and replacements.")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the results as JSON here.")
+@_friendly
+def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | None) -> None:
+    """Teacher ADE and lateral W6 error of every method in RUNS with each input replaced in turn."""
+    from rivervln.evaluation.sensitivity import evaluate_sensitivity, sensitivity_markdown
+    from rivervln.language.text_encoder import TextEncoder
+    from rivervln.navigation import checkpoint
+    from rivervln.navigation.feature_samples import FeatureSamples
+    from rivervln.navigation.registry import METHODS
+
+    loaded = {m: checkpoint.load(runs / m) for m in METHOD_NAMES if (runs / m / "config.json").exists()}
+    if not loaded:
+        raise click.ClickException(f"no checkpoints under {runs} (expected e.g. {runs / 'pgt-nav'}/config.json)")
+    backbones = {ck.meta["backbone"] for ck in loaded.values()}
+    if len(backbones) != 1:
+        raise click.ClickException(f"the checkpoints in {runs} use different backbones {sorted(backbones)}")
+    history = max(ck.policy.history for ck in loaded.values())
+    data = FeatureSamples(root, split, backbones.pop(), TextEncoder(), history)
+    results = evaluate_sensitivity({m: ck.model for m, ck in loaded.items()}, data, seed=seed)
+    click.echo(sensitivity_markdown(results, {m: METHODS[m].label for m in METHODS}))
+    if out is not None:
+        out.write_text(json.dumps(results, indent=1))
+
+
 @evaluate.command("closed-loop")
 @click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
               help="One checkpoint folder, or a folder of <method>/ checkpoints (default: the shipped checkpoints/).")
