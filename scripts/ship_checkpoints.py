@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from rivervln.evaluation.offline import NAMES, PAPER_TABLE_I
-from rivervln.navigation.training import load_policy
+from rivervln.navigation import checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,7 +29,7 @@ def ship(run: Path, dest: Path) -> dict:
     torch.save({k: v.half() if v.is_floating_point() else v for k, v in state.items()}, dest / "model.pt")
     shutil.copy(run / "config.json", dest / "config.json")
     shutil.copy(run / "metrics.csv", dest / "metrics.csv")
-    load_policy(dest)  # the shipped copy loads and validates
+    checkpoint.load(dest)  # the shipped copy loads and validates
     rows = list(csv.DictReader((run / "metrics.csv").open()))
     return {"epochs": len(rows), "seconds": sum(float(r["seconds"]) for r in rows),
             "size_mb": (dest / "model.pt").stat().st_size / 2**20,
@@ -48,8 +48,9 @@ def main() -> None:
         "# Shipped checkpoints (model card)",
         "",
         "One folder per method of the paper's Table I: `model.pt` (a plain state dict, float16; "
-        "`rivervln.navigation.training.load_policy(folder)` validates `config.json` and loads it), "
-        "`config.json` (policy and training configs, data, backbone, the best epoch's metrics) and "
+        "`rivervln.navigation.checkpoint.load(folder)` validates `config.json` and loads it), "
+        "`config.json` (checkpoint format v2: method, policy config, the processor's statistics from the train "
+        "split, training config, data, backbone, the best epoch's metrics; docs/models.md) and "
         "`metrics.csv` (one row per epoch). `rivervln demo` and `rivervln eval closed-loop` use them.",
         "",
         "## How they were made",

@@ -264,7 +264,7 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        for method in ("pgt-nav", "gnm-style", "vint-style"):
+        for method in _one_per_model_kind():
             cfg = PolicyConfig.for_method(method)
             model = build_policy(cfg, IncrementStats.nominal()).eval()
             x = PolicyInputs(torch.randn(1, cfg.history, cfg.visual_dim), torch.randn(1, cfg.history, 3),
@@ -295,7 +295,7 @@ def train_throughput(steps: int = 20, batch: int = 32) -> Iterator[str]:
     from rivervln.navigation.processor import IncrementStats
 
     torch.manual_seed(0)
-    for method in ("pgt-nav", "gnm-style", "vint-style"):
+    for method in _one_per_model_kind():
         cfg = PolicyConfig.for_method(method)
         model = build_policy(cfg, IncrementStats.nominal())
         opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
@@ -337,3 +337,14 @@ BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
 
 def run(name: str) -> Iterator[str]:
     return BENCHMARKS[name]()
+
+
+def _one_per_model_kind() -> list[str]:
+    """One registered method per model class (the ablations share PGT-NAV's), PGT-NAV first."""
+    from rivervln.navigation.registry import METHODS
+
+    kinds: dict[str, str] = {}
+    for m in ("pgt-nav", *METHODS):
+        kinds.setdefault(METHODS[m].config().kind, m)
+    return list(kinds.values())
+

@@ -111,3 +111,16 @@ def test_bad_scale_and_missing_ray(tmp_path, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_ray)
     with pytest.raises(ConfigError, match="rivervln\\[ray\\]"):
         build_dataset(tmp_path / "r", "tiny", executor="ray", progress=False)
+
+
+def test_turn_sides_are_balanced_within_every_split():
+    from rivervln.data.builder import long_turn_sides, plan_routes
+
+    assert long_turn_sides(["l-turn", "l-turn", "r-turn", "long", "long", "long"]) == ["right", "left", "right"]
+    for seed in (0, 1):
+        for split in ("train", "val", "test-unseen"):
+            specs = [s for s in plan_routes("paper", seed) if s.split == split]
+            sides = [s.turn_side for s in specs if s.task == "long"]
+            sides += ["left" for s in specs if s.task == "l-turn"] + ["right" for s in specs if s.task == "r-turn"]
+            assert abs(sides.count("left") - sides.count("right")) <= 1, (seed, split)
+            assert all(s.turn_side is None for s in specs if s.task != "long")
