@@ -1,8 +1,8 @@
 """The execution policy of the receding-horizon loop (paper §III-D): six increments -> a path to track.
 
 From the anchor pose (the newest observation's, world frame) the increments become world waypoints;
-the safety planner plans a free path to W3, and W4..W6 stay on as look-ahead while the segments to
-them are free. The vessel slows into the end of the free part and keeps station (a *stop*) when the
+the safety planner plans a free path to W3, and W4..W6 stay on as look-ahead while they are free (a
+look-ahead point reached only around an obstacle's inflation is reached by a short A* detour). The vessel slows into the end of the free part and keeps station (a *stop*) when the
 agent is in a stop phase, when the predicted six-waypoint path is shorter than ``stop_length`` m once
 the vessel has travelled ``stop_after`` m (it starts at rest, like the data), or when the prediction
 runs into an obstacle; a stop ends only where the bow keeps clear (:meth:`SafetyPlanner.stop_short`).
@@ -55,10 +55,14 @@ class Executor:
         else:
             blocked = plan.goal_moved
             for p in ([] if blocked else world_wp[3:]):
-                if not planner.segment_free(path[-1], p):
+                if planner.segment_free(path[-1], p):
+                    path = np.vstack([path, p])
+                    continue
+                detour = planner.plan(path[-1], np.array([path[-1], p, p]))  # a free look-ahead behind a corner
+                if not detour.found or detour.goal_moved:
                     blocked = True
                     break
-                path = np.vstack([path, p])
+                path = np.vstack([path, detour.points[1:]])
             stop = stop or blocked  # the prediction runs into an obstacle: slow into its free part
             if stop:  # ... and only where the bow keeps clear
                 path = planner.stop_short(path)

@@ -5,8 +5,8 @@ expert's reference path (a disturbed state, DART: Laskey et al. 2017; or a learn
 Ross et al. 2011): six waypoints ``spacing`` m apart along the reference, ahead of the pose's
 projection, with the pose's lateral offset decaying to zero at ``REJOIN_SLOPE`` m of sideways motion
 per metre forward, so the intent rejoins the reference (and with it the instructed opening, gate or
-branch) and ends where the reference ends (the route's stop); within ``END_HOLD`` m of that end, or
-past it, the intent is to stay where the vessel is. The waypoints come back as body-frame
+branch) and ends where the reference ends (the route's stop); past that end the intent is to stay
+where the vessel is. The waypoints come back as body-frame
 SE(2) increments from the pose (x forward, y left, yaw counter-clockwise; m, rad), the policies'
 output form. Positions are world frame (m).
 """
@@ -19,8 +19,7 @@ from rivervln.geometry import increments_from_waypoints, wrap_angle
 
 REJOIN_SLOPE = 0.5  # m of lateral correction per m of travel (about 27 degrees)
 BACK_WINDOW = 3.0  # m the progress may slide back along the reference between two calls
-AHEAD_WINDOW = 25.0  # m the progress may jump ahead between two calls
-END_HOLD = 1.0  # m; this close to (or past) the reference's end the intent is to stay where it is
+AHEAD_WINDOW = 8.0  # m the progress may advance between two calls (a decision is <= 3 m of travel)
 
 
 class ReferenceIntent:
@@ -74,7 +73,7 @@ class ReferenceIntent:
         """(horizon, 3) world-frame waypoints (x, y, heading) of the intent, and the pose's progress s."""
         pose = np.asarray(pose_world, float)
         s, d = self.project(pose[:2], s_hint)
-        if self.length - s < END_HOLD:  # arrived (or overshot): stop here rather than turn back
+        if s >= self.length - 1e-6:  # past the end (an overshoot): stop here rather than turn back
             return np.tile(pose, (self.horizon, 1)), s
         k = np.arange(1, self.horizon + 1) * self.spacing
         marks = s + k
