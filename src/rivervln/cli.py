@@ -346,7 +346,8 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
 @click.option("--test-unseen/--no-test-unseen", default=None,
               help="Add Table II's Test-Unseen row (--trials held-out left/right trials); default: with --tasks all.")
 @click.option("--seed", type=int, default=0, show_default=True,
-              help="Dataset seed the scenarios are drawn from (0: the shipped models' training build; any other "
+              help="Dataset seed the scenarios are drawn from (0: the shipped models' training build, its Long "
+                   "routes since rebalanced; any other "
                    "seed gives worlds no model was trained on).")
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
 @click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)

@@ -29,3 +29,7 @@ class RendererUnavailable(RiverVLNError, RuntimeError):
 
 class CheckpointError(RiverVLNError, ValueError):
     """A policy checkpoint is missing, truncated, of another format, or does not match its config."""
+
+
+class ActionError(RiverVLNError, ValueError):
+    """An agent's action is malformed: not (K >= 3, 3) body-frame increments, or not finite."""

@@ -53,6 +53,18 @@ def test_the_expert_corrects_from_an_off_reference_start(left_scenario, renderer
     assert m["p_total"] == 0 and m["g_total"] == 0, "an agent without a phase reports none"
 
 
+def test_agents_get_sensor_outputs_only_and_bad_actions_are_named(left_scenario, renderer):
+    from rivervln.errors import ActionError
+
+    sess = ClosedLoopSession(left_scenario, decompose(left_scenario.instruction), renderer)
+    obs = sess.reset()[0]
+    assert obs.detections and all(d.object_id is None and not d.extra for d in obs.detections)
+    assert sess.probe._shown[0][1] != [None] * len(obs.detections), "the probe keeps the truth"
+    for bad in (np.zeros((2, 3)), np.full((6, 3), np.nan), np.zeros(18)):
+        with pytest.raises(ActionError):
+            sess.step(bad)
+
+
 def test_straight_floor_runs_and_is_scored(left_scenario, renderer):
     rec = run_episode(left_scenario, StraightAgent(), renderer).record
     assert len(rec["decisions"]) > 3 and all(o["phase"] is None for o in rec["observations"])

@@ -68,7 +68,7 @@ def test_checkpoint_free_agents_share_the_command_and_the_tables(tmp_path):
     assert set(info["aggregated"]) == {"expert", "straight", "always-left"}
     assert info["aggregated"]["expert"]["average"]["sr"] == 1.0
     assert info["aggregated"]["expert"]["left"]["p_acc"] is None, "the expert has no phase to score"
-    assert all(r["episode_id"].startswith(("val_", "test")) for r in info["per_episode"])
+    assert all(r["episode_id"].startswith(("s1_val_", "s1_test")) for r in info["per_episode"])
     assert json.loads(next((tmp_path / "episodes" / "expert").glob("*.json")).read_text())["spec"]["route"]["seed"] == 1
     assert "Expert (ceiling)" in (tmp_path / "table3.md").read_text() and "Straight (floor)" in result.output
     with pytest.raises(ConfigError, match="unknown method"):

@@ -55,6 +55,8 @@ def test_every_bad_checkpoint_is_a_named_error(tmp_path):
         "foreign": (lambda d: (d / "config.json").write_text(json.dumps({"format": "other"})), "not a rivervln"),
         "v1": (lambda d: (d / "config.json").write_text(json.dumps({"policy": {}, "train": {}})), "convert"),
         "wrong-method": (lambda d: _rewrite(d, method="gnm-style"), "records method 'gnm-style'"),
+        "unregistered": (lambda d: _rewrite(d, method=None, policy=PolicyConfig.for_method(
+            "pgt-nav", dim=32, heads=4, layers=1, history=1, use_phase=False).to_dict()), "no registered method"),
         "other-weights": (lambda d: torch.save(build_policy(PolicyConfig.for_method("gnm-style", dim=32), STATS)
                                                .state_dict(), d / "model.pt"), "another method"),
         "pickle": (lambda d: (d / "model.pt").write_bytes(_malicious_pickle()), "cannot be read"),

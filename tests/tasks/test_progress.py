@@ -85,3 +85,7 @@ def test_a_branch_is_scored_where_the_track_ends_up(turn_route):
     pts = np.concatenate([parent.points[-40:], child.points[:40], child.points[:40][::-1], sibling.points[:60]])
     tracker = _track(world, route, pts)
     assert tracker.stages[0].status == "wrong"
+    # ... and the other way round: down the wrong branch, back, then down the instructed one
+    pts = np.concatenate([parent.points[-40:], sibling.points[:40], sibling.points[:40][::-1], child.points[:60]])
+    tracker = _track(world, route, pts)
+    assert tracker.stages[0].status == "done" and tracker.stages[0].wrong_entered and tracker.wrong_passage

@@ -14,7 +14,9 @@
 - ``terminated`` when the episode ends at rest or on contact, ``truncated`` at the time limit;
   ``info`` has the running metrics (SR, SCR, PLR, Coll, WPR, SPL, nDTW).
 - ``reset(seed=..., options={"episode": EpisodeSpec or its dict, "task": name})``: without an
-  episode, one of the split's scenarios is drawn with the seed.
+  episode, one of the split's scenarios is drawn with the seed. ``dataset_seed`` picks the dataset
+  seed the scenarios come from (0: the shipped models' training build, its Long routes since
+  rebalanced by turn side).
 
 ``import rivervln.closed_loop.env`` registers it; ``gymnasium.make("rivervln.closed_loop.env:RiverVLN-v0")``
 imports and makes it in one call.
@@ -47,14 +49,15 @@ class RiverVLNEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
     def __init__(self, split: str = "val", tasks: tuple[str, ...] | list[str] = TASK_FAMILIES, scale: str = "paper",
-                 config: ClosedLoopConfig | dict | None = None, render_mode: str | None = None, renderer=None):
+                 config: ClosedLoopConfig | dict | None = None, render_mode: str | None = None, renderer=None,
+                 dataset_seed: int = 0):
         from rivervln.sensors import Renderer
 
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array'; got {render_mode!r}")
         self.render_mode = render_mode
         self.config = ClosedLoopConfig.from_dict(config) if isinstance(config, dict) else config or ClosedLoopConfig()
-        self.specs = {t: episode_specs(split, [t], 24, scale) for t in tasks}
+        self.specs = {t: episode_specs(split, [t], 24, scale, dataset_seed) for t in tasks}
         self.renderer = renderer or Renderer()
         cam = self.renderer.camera
         self.observation_space = spaces.Dict({

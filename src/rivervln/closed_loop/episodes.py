@@ -34,7 +34,9 @@ class EpisodeSpec:
 
     @property
     def episode_id(self) -> str:
-        return f"{self.route.route_id}_i{self.instruction}_t{self.trial:03d}"
+        """``<split>_<nnnn>_i<k>_t<nnn>``, prefixed ``s<seed>_`` for a dataset seed other than 0."""
+        prefix = f"s{self.route.seed}_" if self.route.seed else ""
+        return f"{prefix}{self.route.route_id}_i{self.instruction}_t{self.trial:03d}"
 
     def to_dict(self) -> dict:
         return {"route": asdict(self.route), "instruction": self.instruction, "trial": self.trial}

@@ -5,9 +5,10 @@
 - PLR: L_exec / L_ref, averaged over successful trials (the paper's Table III leaves it blank where
   no trial succeeds).
 - Coll: any contact with a bank or an obstacle (leaving the water included).
-- WPR: entered a wrong bridge opening, outside a gate, or down the wrong branch.
+- WPR: entered a wrong bridge opening, outside a gate, or down the wrong branch (even if it came back).
 - G-Acc: among observations where grounding returned a detection, the fraction that is the active
-  stage's true object. P-Acc: the fraction of observations whose online phase is the oracle's.
+  stage's true object. P-Acc: the fraction of observations whose online phase is the oracle's, over
+  the observations the agent reported a phase for (none for agents without one: P-Acc "–").
 - Branch: among the episode's forks (turn stages), how many the track took down the instructed branch
   (``turn_done`` of ``turn_total``); the blind floors should stay near half.
 - SPL (Anderson et al. 2018): success x L_ref / max(L_exec, L_ref).
@@ -44,7 +45,7 @@ def episode_metrics(record: dict) -> dict:
     return {
         "success": bool(success), "scr": (done + terminal) / (len(stages) + 1),
         "plr": executed / max(ref, 1e-9), "collision": bool(collided),
-        "wrong_passage": any(st["status"] == "wrong" for st in stages),
+        "wrong_passage": any(st["status"] == "wrong" or st.get("wrong_entered", False) for st in stages),
         "p_correct": int(sum(phase_hits)), "p_total": len(phase_hits),
         "g_correct": int(sum(o["grounded"] is not None and o["grounded"] == o["true_target"] for o in grounded)),
         "g_total": len(grounded),

@@ -30,19 +30,24 @@ class EpisodeProbe:
         self.observations: list[dict] = []
         self.decisions: list[dict] = []
         self._reported = 0
+        self._shown: list[tuple[list, list]] = []  # per observation: the agent's detections, their true objects
         self.wall = time.perf_counter()
 
     def track(self, xy) -> None:
         self.tracker.update(xy)
 
-    def observation(self, pose: np.ndarray, t: float, boxes, image_area: int, detections: int) -> None:
-        """The truth at a new observation; the agent's report is attached by :meth:`attach`."""
+    def observation(self, pose: np.ndarray, t: float, boxes, image_area: int, detections: list,
+                    true_ids: list) -> None:
+        """The truth at a new observation: the oracle's phase and target, and the true object of each of
+        the ``detections`` the agent is given (``true_ids``, None for a false positive); the agent's
+        report is attached by :meth:`attach`."""
         true_index = self.oracle.update(pose[:2], boxes, image_area)
+        self._shown.append((detections, true_ids))
         self.observations.append({"t": round(t, 3), "pose": np.round(pose, 4).tolist(), "phase": None,
                                   "phase_index": None, "true_phase": self.oracle.phase,
                                   "true_phase_index": true_index, "grounded": None, "grounded_box": None,
                                   "grounded_label": None, "true_target": self.oracle.target_id,
-                                  "detections": detections})
+                                  "detections": len(detections)})
 
     def attach(self, report: AgentReport) -> None:
         """What the agent reported after the oldest observation it has not reported on yet."""
@@ -51,9 +56,18 @@ class EpisodeProbe:
         entry = self.observations[self._reported]
         self._reported += 1
         det = report.grounded
-        entry.update(phase=report.phase, phase_index=report.phase_index,
-                     grounded=det.object_id if det is not None else None, grounded_box=report.grounded_box,
-                     grounded_label=det.category if det is not None else None)
+        entry.update(phase=report.phase, phase_index=report.phase_index, grounded=self._true_object(det),
+                     grounded_box=report.grounded_box, grounded_label=det.category if det is not None else None)
+
+    def _true_object(self, det) -> int | None:
+        """The true object of a detection the agent was shown (newest observation first)."""
+        if det is None:
+            return None
+        for shown, ids in reversed(self._shown[:self._reported]):
+            for d, i in zip(shown, ids, strict=True):
+                if d is det:
+                    return i
+        return None  # not one of the detector's: counts as a wrong grounding
 
     def decision(self, t: float, record: dict) -> None:
         self.decisions.append({"t": round(t, 3), **record})
@@ -68,7 +82,8 @@ class EpisodeProbe:
             "world_seed": sc.world.seed, "family": sc.world.family,
             "outcome": {"reason": outcome,
                         "terminal_satisfied": bool(self.geo.terminal_satisfied(final.x, final.y, final.speed)),
-                        "stages": [{"kind": st.kind, "status": st.status, "detail": st.detail}
+                        "stages": [{"kind": st.kind, "status": st.status, "detail": st.detail,
+                                    "wrong_entered": st.wrong_entered}
                                    for st in self.tracker.stages],
                         "final_phase": reported[-1]["phase"] if reported else None,
                         "plan_complete": bool(reported) and reported[-1]["phase_index"] == len(self.plan.phases) - 1},

@@ -14,6 +14,7 @@ or at the time limit (``time_limit_factor`` x the expert's duration).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -25,6 +26,7 @@ from rivervln.closed_loop.metrics import CONTACT
 from rivervln.closed_loop.probe import EpisodeProbe
 from rivervln.config import from_dict
 from rivervln.data.format import jpeg_roundtrip
+from rivervln.errors import ActionError
 from rivervln.geometry import compose
 from rivervln.planning import Executor, SafetyPlanner
 from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector
@@ -69,9 +71,11 @@ class ClosedLoopSession:
         cfg, sc = self.config, self.scenario
         spec, world = sc.spec, sc.world
         self.renderer.load_world(world)
-        self.renderer.randomize(int(np.random.default_rng([spec.trial, spec.route.index, 11]).integers(2**31 - 1)))
+        other = [spec.route.seed] if spec.route.seed else []  # seed 0 keeps its streams
+        self.renderer.randomize(int(np.random.default_rng([spec.trial, spec.route.index, 11, *other])
+                                    .integers(2**31 - 1)))
         self.detector = SimulatedDetector(DetectorConfig(noise=cfg.detector_noise),
-                                          seed=int(np.random.default_rng([spec.trial, spec.route.index, 13])
+                                          seed=int(np.random.default_rng([spec.trial, spec.route.index, 13, *other])
                                                    .integers(2**31)))
         self.vessel = Catamaran(current=RiverCurrent(world, max_speed=sc.expert.current_speed))
         self.probe = EpisodeProbe(sc, self.plan)
@@ -100,9 +104,14 @@ class ClosedLoopSession:
         returns the observations taken meanwhile."""
         if self.done:
             raise RuntimeError("the episode is over; reset() first")
+        increments = np.asarray(increments, float)
+        if increments.ndim != 2 or increments.shape[0] < 3 or increments.shape[1] != 3:
+            raise ActionError(f"an action is (K >= 3, 3) body-frame increments (dx, dy, dyaw); got shape "
+                              f"{increments.shape}")
+        if not np.isfinite(increments).all():
+            raise ActionError("the action has non-finite increments (NaN or inf)")
         s = self.state
-        ex = self.executor.execute((s.x, s.y), s.yaw, self.last_pose, np.asarray(increments, float), stop_phase,
-                                   self._odometer)
+        ex = self.executor.execute((s.x, s.y), s.yaw, self.last_pose, increments, stop_phase, self._odometer)
         self.follower.retarget(ex.path, stop_at_end=ex.stop)
         self.probe.decision(s.t, ex.record)
         new: list[Observation] = []
@@ -145,12 +154,13 @@ class ClosedLoopSession:
         rgb = jpeg_roundtrip(frame.rgb)
         detections = self.detector.detect(frame.rgb, frame.boxes, frame_index=self._frames)
         self._frames += 1
+        public = [dataclasses.replace(d, object_id=None, extra={}) for d in detections]  # no ground truth
         self.probe.observation(pose, s.t, frame.boxes, self.renderer.camera.width * self.renderer.camera.height,
-                               len(detections))
+                               public, [d.object_id for d in detections])
         if self.config.record_images:
             self.images.append(rgb)
         self.last_pose = pose
-        return Observation(rgb, pose, detections, float(s.t))
+        return Observation(rgb, pose, public, float(s.t))
 
     def record(self) -> dict:
         return self.probe.record(self.states, self.state, self.outcome)

@@ -124,7 +124,9 @@ def run_job(job: Job) -> dict:
     """One episode; writes its record (and media) and returns the metrics row."""
     path = Path(job.out) / "episodes" / job.method / f"{job.spec.episode_id}.json"
     if path.exists():
-        return json.loads(path.read_text())["row"]
+        saved = json.loads(path.read_text())
+        if saved.get("spec") == job.spec.to_dict():
+            return saved["row"]
     tools = _tools(learned=job.checkpoint is not None)
     scenario = Scenario(job.spec)
     agent = make_agent(job.method, scenario, tools, job.checkpoint)

@@ -68,10 +68,13 @@ def evaluate_sensitivity(models: dict[str, torch.nn.Module], data: FeatureSample
     for b in loader:
         x, target = PolicyInputs.from_batch(b), b["targets"]
         n = len(target)
-        perm = (torch.arange(n) + torch.randint(1, max(n, 2), (1,), generator=gen)) % n  # never the sample itself
+        if n < 2:  # nothing to swap with
+            continue
+        perm = (torch.arange(n) + torch.randint(1, n, (1,), generator=gen)) % n  # never the sample itself
         for method, model in models.items():
+            xm = x.last(model.cfg.history) if hasattr(model, "cfg") else x  # each model's own history length
             for v in VARIANTS:
-                add((method, v), model(_variant(x, v, perm)), target)
+                add((method, v), model(_variant(xm, v, perm)), target)
         last = torch.where(x.mask[:, -1:, None], x.motion[:, -1:], torch.tensor([1.0, 0.0, 0.0]))
         add(("no model", NO_MODEL[0]), last.expand(-1, target.shape[1], -1), target)
         add(("no model", NO_MODEL[1]), torch.tensor([1.0, 0.0, 0.0]).expand_as(target), target)

@@ -101,6 +101,9 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
         raise CheckpointError(f"{directory}/config.json: {e}") from None
     method = meta.get("method")
     built = method_of(policy)
+    if built is None:
+        raise CheckpointError(f"{directory}/config.json: its policy config is no registered method's "
+                              f"({sorted(METHODS)})")
     if method != built:
         raise CheckpointError(f"{directory}/config.json records method {method!r} but its policy config builds "
                               f"{built!r}; fix the record or retrain")

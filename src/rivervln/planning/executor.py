@@ -2,10 +2,12 @@
 
 From the anchor pose (the newest observation's, world frame) the increments become world waypoints;
 the safety planner plans a free path to W3, and W4..W6 stay on as look-ahead while they are free (a
-look-ahead point reached only around an obstacle's inflation is reached by a short A* detour). The vessel slows into the end of the free part and keeps station (a *stop*) when the
-agent is in a stop phase, when the predicted six-waypoint path is shorter than ``stop_length`` m once
-the vessel has travelled ``stop_after`` m (it starts at rest, like the data), or when the prediction
-runs into an obstacle; a stop ends only where the bow keeps clear (:meth:`SafetyPlanner.stop_short`).
+look-ahead point reached only around an obstacle's inflation is reached by a short A* detour). The
+vessel slows into the end of the free part and keeps station (a *stop*) when the agent is in a stop
+phase; once the vessel has travelled ``stop_after`` m (it starts at rest, like the data), when the
+predicted six-waypoint path is shorter than ``stop_length`` m or comes to rest within the horizon (its
+last increment under ``REST_STEP`` m); or when the prediction runs into an obstacle. A stop ends only
+where the bow keeps clear (:meth:`SafetyPlanner.stop_short`).
 """
 
 from __future__ import annotations

@@ -26,12 +26,14 @@ class ReferenceIntent:
     """The expert's corrective intent along one reference path ``(N, 2)`` (world frame, m)."""
 
     def __init__(self, reference_xy, horizon: int = 6, spacing: float = 1.0):
-        ref = np.asarray(reference_xy, float)[:, :2]
-        if ref.ndim != 2 or len(ref) < 2 or not np.isfinite(ref).all():
-            raise ValueError("the reference path needs at least two finite (x, y) points")
-        seg = np.hypot(*np.diff(ref, axis=0).T)
-        keep = np.concatenate([[True], seg > 1e-9])
+        ref = np.asarray(reference_xy, float)
+        if ref.ndim != 2 or ref.shape[1] < 2 or not np.isfinite(ref[:, :2]).all():
+            raise ValueError("the reference path must be (N, 2) finite world points")
+        ref = ref[:, :2]
+        keep = np.concatenate([[True], np.hypot(*np.diff(ref, axis=0).T) > 1e-9])
         self.ref = ref[keep]
+        if len(self.ref) < 2:
+            raise ValueError("the reference path needs at least two distinct points")
         self.s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self.ref, axis=0).T))])
         self.horizon, self.spacing = int(horizon), float(spacing)
 
@@ -44,14 +46,18 @@ class ReferenceIntent:
         the part of the reference from ``s_hint - BACK_WINDOW`` to ``s_hint + AHEAD_WINDOW`` is searched,
         so a reference that doubles back past itself is never confused."""
         p = np.asarray(xy, float)[:2]
+        if not np.isfinite(p).all():
+            raise ValueError(f"cannot project a non-finite position {p.tolist()}")
         a, b = self.ref[:-1], self.ref[1:]
         ab = b - a
         t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
         foot = a + t[:, None] * ab
         dist = np.hypot(*(p - foot).T)
         s_foot = self.s[:-1] + t * np.diff(self.s)
-        if s_hint is not None:
-            dist = np.where((s_foot >= s_hint - BACK_WINDOW) & (s_foot <= s_hint + AHEAD_WINDOW), dist, np.inf)
+        if s_hint is not None and np.isfinite(s_hint):
+            near = (s_foot >= s_hint - BACK_WINDOW) & (s_foot <= s_hint + AHEAD_WINDOW)
+            if near.any():  # else the vessel is nowhere near its last progress: search the whole reference
+                dist = np.where(near, dist, np.inf)
         k = int(np.argmin(dist))
         rel = p - foot[k]
         # the perpendicular part only: past either end of the reference the rest lies along it

@@ -26,10 +26,12 @@ class StageState:
     kind: str
     status: str = "pending"  # pending | done | wrong
     detail: str = ""
+    wrong_entered: bool = False  # a turn's track went down a wrong branch at some point (WPR counts it)
 
 
 class StageTracker:
-    """Feed it the vessel's positions in order; it marks each sub-goal done or wrong once."""
+    """Feed it the vessel's positions in order; it marks each pass stage done or wrong once, and each
+    turn by the branch the track is last decided in (remembering whether it ever entered a wrong one)."""
 
     def __init__(self, world: World, route: Route):
         self.world, self.route = world, route
@@ -51,7 +53,7 @@ class StageTracker:
 
     @property
     def wrong_passage(self) -> bool:
-        return any(st.status == "wrong" for st in self.stages)
+        return any(st.status == "wrong" or st.wrong_entered for st in self.stages)
 
     @property
     def all_done(self) -> bool:
@@ -101,6 +103,7 @@ class StageTracker:
             if within and depth >= TURN_DEPTH and not any(inside[o][1] for o in family if o != bid):
                 st = self.stages[i]
                 st.status = "done" if bid == child else "wrong"
+                st.wrong_entered = st.wrong_entered or bid != child
                 st.detail = f"branch {bid} ({self.world.branch(bid).side})"
                 return
 
