@@ -3,19 +3,18 @@ import pytest
 
 from rivervln import closed_loop
 from rivervln.closed_loop import EpisodeSpec, Scenario, episode_specs
-from rivervln.closed_loop.episodes import START_OFFSET, START_YAW
+from rivervln.closed_loop.episodes import START_YAW
 from rivervln.errors import ConfigError
 
 
-def test_trials_start_near_the_expert_but_not_on_it(left_scenario):
+def test_trials_start_where_the_expert_did_but_not_quite_its_heading(left_scenario):
     s0 = np.asarray(left_scenario.expert.trajectory.states[0], float)
     starts = [Scenario(EpisodeSpec(left_scenario.spec.route, 0, t)).start_state for t in range(8)]
-    lateral = [(-(s[0] - s0[0]) * np.sin(s0[2]) + (s[1] - s0[1]) * np.cos(s0[2])) for s in starts]
-    assert all(abs(d) <= START_OFFSET + 1e-9 for d in lateral) and min(lateral) < 0 < max(lateral)
-    assert all(abs(s[2] - s0[2]) <= START_YAW + 1e-9 for s in starts)
+    turn = [s[2] - s0[2] for s in starts]
+    assert all(np.array_equal(s[:2], s0[:2]) and np.array_equal(s[3:], s0[3:]) for s in starts)
+    assert all(abs(d) <= START_YAW for d in turn) and min(turn) < 0 < max(turn)
     assert np.array_equal(starts[3], Scenario(EpisodeSpec(left_scenario.spec.route, 2, 3)).start_state), \
         "the start depends on the trial only"
-    assert left_scenario.world.in_water(np.array([s[:2] for s in starts])).all()
 
 
 def test_specs_follow_the_dataset_seed():

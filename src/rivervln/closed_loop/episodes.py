@@ -1,8 +1,9 @@
 """Closed-loop scenarios: a dataset route (regenerated from its spec, no dataset on disk needed), one of
 its instructions, and a trial seed for what varies between trials (appearance, detector noise, and the
-start: up to ``START_OFFSET`` m to either side of the expert's start and ``START_YAW`` rad off its
-heading, so no trial starts exactly on the channel's centerline pointing exactly down it, where a
-blind agent would meet every fork's spit head-on and the planner's tie-break would choose its branch).
+start heading: up to ``START_YAW`` rad off the expert's, so no trial points exactly down the channel's
+centerline, where a blind agent would meet every fork's spit head-on and the planner's tie-break would
+choose its branch). The start position stays the expert's: a route may start a few metres before a
+pier, and a sideways offset there can leave no room to line up with the opening from rest.
 
 Trials of a task cycle through the split's routes of that task first, then through their instructions,
 so 20 trials on 6 routes use each route 3-4 times with different instructions and seeds.
@@ -22,8 +23,7 @@ from rivervln.geometry import path_length
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.tasks.plan import PhasePlan
 
-START_OFFSET = 1.5  # m, the largest lateral offset of a trial's start from the expert's
-START_YAW = 0.08  # rad (about 4.6 degrees), the largest heading offset
+START_YAW = 0.08  # rad (about 4.6 degrees), the largest heading offset of a trial's start
 
 
 @dataclass(frozen=True)
@@ -92,14 +92,11 @@ class Scenario:
 
     @property
     def start_state(self) -> np.ndarray:
-        """The trial's start: the expert's first state (x, y, yaw, u, ...) moved sideways and turned by
-        the trial's seeded offsets (body frame: + left, counter-clockwise)."""
+        """The trial's start: the expert's first state (x, y, yaw, u, ...) turned by the trial's seeded
+        heading offset (rad, counter-clockwise)."""
         s0 = np.array(self.expert.trajectory.states[0], float)
         rng = np.random.default_rng([self.spec.route.seed, self.spec.route.index, self.spec.trial, 17])
-        lateral, dyaw = rng.uniform(-1.0, 1.0, 2) * (START_OFFSET, START_YAW)
-        s0[0] -= lateral * np.sin(s0[2])
-        s0[1] += lateral * np.cos(s0[2])
-        s0[2] += dyaw
+        s0[2] += rng.uniform(-1.0, 1.0) * START_YAW
         return s0
 
 

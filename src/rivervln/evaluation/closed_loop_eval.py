@@ -125,7 +125,7 @@ def run_job(job: Job) -> dict:
     path = Path(job.out) / "episodes" / job.method / f"{job.spec.episode_id}.json"
     if path.exists():
         saved = json.loads(path.read_text())
-        if saved.get("spec") == job.spec.to_dict():
+        if saved.get("spec") == json.loads(json.dumps(job.spec.to_dict())):  # as JSON keeps it (lists)
             return saved["row"]
     tools = _tools(learned=job.checkpoint is not None)
     scenario = Scenario(job.spec)

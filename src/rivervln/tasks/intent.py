@@ -17,7 +17,7 @@ import numpy as np
 
 from rivervln.geometry import increments_from_waypoints, wrap_angle
 
-REJOIN_SLOPE = 0.5  # m of lateral correction per m of travel (about 27 degrees)
+REJOIN_SLOPE = 0.25  # m of lateral correction per m of travel (about 14 degrees)
 BACK_WINDOW = 3.0  # m the progress may slide back along the reference between two calls
 AHEAD_WINDOW = 8.0  # m the progress may advance between two calls (a decision is <= 3 m of travel)
 
