@@ -78,13 +78,12 @@ def table3_markdown(results: dict[str, dict]) -> str:
 
 
 def task_sr_rows(agg: dict[str, dict[str, dict]]) -> list[dict]:
-    """``agg``: method -> group -> aggregated metrics; one row per method: SR per task, the average, the
-    Test-Unseen row and contact."""
+    """``agg``: method -> group -> aggregated metrics; one row per method (table order, then any other):
+    SR per task, the average, the Test-Unseen row and contact."""
     groups = [g for g in TASK_LABELS if any(g in a for a in agg.values())]
+    order = [m for m in METHOD_LABELS if m in agg] + [m for m in agg if m not in METHOD_LABELS]
     return [{"method": METHOD_LABELS.get(m, m), **{TASK_LABELS[g]: agg[m].get(g, {}).get("sr") for g in groups},
-             "Coll. (avg.)": agg[m].get("average", {}).get("coll")} for m in METHOD_LABELS if m in agg] + \
-        [{"method": m, **{TASK_LABELS[g]: agg[m].get(g, {}).get("sr") for g in groups},
-          "Coll. (avg.)": agg[m].get("average", {}).get("coll")} for m in agg if m not in METHOD_LABELS]
+             "Coll. (avg.)": agg[m].get("average", {}).get("coll")} for m in order]
 
 
 def task_sr_markdown(agg: dict[str, dict[str, dict]]) -> str:

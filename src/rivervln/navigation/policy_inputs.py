@@ -20,10 +20,7 @@ from rivervln.tasks.plan import PHASES
 
 def policy_sample(visual, motion, text, phase: str, grounding: Grounding, history: int) -> dict[str, torch.Tensor]:
     """One sample's tensors: visual (H, Dv), motion (H, 3), mask (H,), text (Dt,), phase (), grounding (Dg,)."""
-    visual = torch.as_tensor(np.asarray(visual, np.float32) if not torch.is_tensor(visual) else visual,
-                             dtype=torch.float32)
-    motion = torch.as_tensor(np.asarray(motion, np.float32) if not torch.is_tensor(motion) else motion,
-                             dtype=torch.float32)
+    visual, motion, text = _f32(visual), _f32(motion), _f32(text)
     n = len(visual)
     if n == 0 or n > history or len(motion) != n:
         raise ValueError(f"need 1..{history} visual features and as many motion increments; got {n} and {len(motion)}")
@@ -31,9 +28,12 @@ def policy_sample(visual, motion, text, phase: str, grounding: Grounding, histor
     padded_m = torch.zeros((history, 3), dtype=torch.float32)
     mask = torch.zeros(history, dtype=torch.bool)
     padded_v[history - n:], padded_m[history - n:], mask[history - n:] = visual, motion, True
-    text = torch.as_tensor(np.asarray(text, np.float32) if not torch.is_tensor(text) else text, dtype=torch.float32)
     return {"visual": padded_v, "motion": padded_m, "mask": mask, "text": text,
             "phase": torch.tensor(PHASES.index(phase)), "grounding": torch.from_numpy(grounding.for_policy().vector())}
+
+
+def _f32(x) -> torch.Tensor:
+    return x.float() if torch.is_tensor(x) else torch.from_numpy(np.asarray(x, np.float32))
 
 
 def collate(items: list[dict]) -> dict:
