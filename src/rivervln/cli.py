@@ -288,15 +288,9 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
     from rivervln.navigation import checkpoint
     from rivervln.navigation.feature_samples import FeatureSamples
 
-    text, results = TextEncoder(), {}
-    for method in METHOD_NAMES:
-        if not (runs / method / "config.json").exists():
-            continue
-        ck = checkpoint.load(runs / method)
-        results[method] = evaluate_offline(ck.model, FeatureSamples(root, split, ck.meta["backbone"], text,
-                                                                    ck.policy.history))
-    if not results:
-        raise click.ClickException(f"no checkpoints under {runs} (expected e.g. {runs / 'pgt-nav'}/config.json)")
+    text = TextEncoder()
+    results = {m: evaluate_offline(ck.model, FeatureSamples(root, split, ck.meta["backbone"], text, ck.policy.history))
+               for m, ck in checkpoint.load_runs(runs).items()}
     click.echo(table_markdown(results))
     if out is not None:
         out.write_text(json.dumps(results, indent=1))
@@ -317,18 +311,15 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation import checkpoint
     from rivervln.navigation.feature_samples import FeatureSamples
-    from rivervln.navigation.registry import METHODS
 
-    loaded = {m: checkpoint.load(runs / m) for m in METHOD_NAMES if (runs / m / "config.json").exists()}
-    if not loaded:
-        raise click.ClickException(f"no checkpoints under {runs} (expected e.g. {runs / 'pgt-nav'}/config.json)")
+    loaded = checkpoint.load_runs(runs)
     backbones = {ck.meta["backbone"] for ck in loaded.values()}
     if len(backbones) != 1:
         raise click.ClickException(f"the checkpoints in {runs} use different backbones {sorted(backbones)}")
     history = max(ck.policy.history for ck in loaded.values())
     data = FeatureSamples(root, split, backbones.pop(), TextEncoder(), history)
     results = evaluate_sensitivity({m: ck.model for m, ck in loaded.items()}, data, seed=seed)
-    click.echo(sensitivity_markdown(results, {m: METHODS[m].label for m in METHODS}))
+    click.echo(sensitivity_markdown(results))
     if out is not None:
         out.write_text(json.dumps(results, indent=1))
 

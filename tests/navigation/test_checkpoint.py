@@ -107,3 +107,12 @@ def test_training_saves_the_statistics_of_its_train_split(tiny, tmp_path):
     ck = checkpoint.load(tmp_path)
     assert ck.method == "no-phase"
     assert ck.stats == FeatureSamples(tiny, "train", MeanColour.name, text).increment_stats()
+
+
+def test_load_runs_finds_each_registered_method(tmp_path):
+    _save(tmp_path / "pgt-nav")
+    _save(tmp_path / "no-phase", "no-phase")
+    (tmp_path / "notes").mkdir()
+    assert list(checkpoint.load_runs(tmp_path)) == ["no-phase", "pgt-nav"]
+    with pytest.raises(CheckpointError, match="no checkpoints under"):
+        checkpoint.load_runs(tmp_path / "notes")

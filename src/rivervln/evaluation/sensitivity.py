@@ -24,6 +24,7 @@ from torch.utils.data import DataLoader, Subset
 from rivervln.geometry import accumulate_increments
 from rivervln.navigation.feature_samples import FeatureSamples, collate
 from rivervln.navigation.policy_models import PolicyInputs
+from rivervln.navigation.registry import METHODS
 
 VARIANTS = ("true inputs", "visual shuffled", "motion from another sample", "instruction from another sample",
             "grounding zeroed")
@@ -85,7 +86,8 @@ def evaluate_sensitivity(models: dict[str, torch.nn.Module], data: FeatureSample
 
 
 def sensitivity_markdown(results: dict[str, dict[str, dict]], labels: dict[str, str] | None = None) -> str:
-    labels = labels or {}
+    """The table; methods are named by their registry labels unless ``labels`` says otherwise."""
+    labels = {m.name: m.label for m in METHODS.values()} | (labels or {})
     lines = ["| Method | Inputs | Teacher ADE (m) | Δ vs true | Lateral W6 error (m) | Δ vs true |",
              "| --- | --- | ---: | ---: | ---: | ---: |"]
     for method, rows in results.items():

@@ -28,7 +28,7 @@ from rivervln.errors import CheckpointError, ConfigError
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import build_policy
 from rivervln.navigation.processor import IncrementStats
-from rivervln.navigation.registry import METHODS, method_of
+from rivervln.navigation.registry import METHOD_NAMES, METHODS, method_of
 
 FORMAT = "rivervln-checkpoint"
 VERSION = 2
@@ -128,3 +128,12 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
         raise CheckpointError(f"{weights} does not fit a {method} model with this config ({str(e).splitlines()[0]}); "
                               f"it belongs to another method or size") from None
     return Checkpoint(model.eval(), policy, stats, method, meta)
+
+
+def load_runs(runs: str | Path) -> dict[str, Checkpoint]:
+    """Every registered method's checkpoint found under ``runs/<method>/``, in table order."""
+    runs = Path(runs)
+    found = {m: load(runs / m) for m in METHOD_NAMES if (runs / m / "config.json").exists()}
+    if not found:
+        raise CheckpointError(f"no checkpoints under {runs} (expected e.g. {runs / 'pgt-nav'}/config.json)")
+    return found
