@@ -11,7 +11,7 @@ from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
 from rivervln.evaluation.demo import run_demo
 from rivervln.navigation import checkpoint
-from rivervln.navigation.backbone import DEFAULT_BACKBONE
+from rivervln.navigation.backbone import POLICY_BACKBONE
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import build_policy
 from rivervln.navigation.processor import IncrementStats
@@ -20,7 +20,7 @@ from rivervln.navigation.training import TrainConfig
 SHORT = ClosedLoopConfig(time_limit_factor=0.15)  # a few decisions per episode keep the test fast
 
 
-def _checkpoint(root, method, backbone=DEFAULT_BACKBONE):
+def _checkpoint(root, method, backbone=POLICY_BACKBONE):
     policy = PolicyConfig.for_method(method, dim=32, heads=4, layers=1)
     torch.manual_seed(0)
     out = root / method

@@ -102,7 +102,7 @@ def test_training_saves_the_statistics_of_its_train_split(tiny, tmp_path):
 
     cache_features(tiny, MeanColour(), progress=False)
     text = TextEncoder()
-    policy = PolicyConfig.for_method("no-phase", visual_dim=5, dim=32, heads=4, layers=1)
+    policy = PolicyConfig.for_method("no-phase", visual_dim=5, visual_tokens=1, dim=32, heads=4, layers=1)
     train(tiny, tmp_path, policy, TrainConfig.named("cpu", epochs=1, batch=64), MeanColour.name, text, progress=False)
     ck = checkpoint.load(tmp_path)
     assert ck.method == "no-phase"

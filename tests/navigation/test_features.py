@@ -2,7 +2,13 @@ import numpy as np
 import pytest
 
 from rivervln.data import DatasetFormatError, RiverVLNDataset
-from rivervln.navigation.backbone import EfficientNetLite0
+from rivervln.navigation.backbone import (
+    COLUMNS_BACKBONE,
+    DEFAULT_BACKBONE,
+    BackboneUnavailable,
+    EfficientNetLite0,
+    backbone_from_name,
+)
 from rivervln.navigation.feature_cache import cache_features, feature_path, load_features
 
 
@@ -35,6 +41,33 @@ def test_efficientnet_lite0_features():
     half = imgs.reshape(2, 144, 2, 256, 2, 3).mean(axis=(2, 4)).round().astype(np.uint8)
     assert np.abs(bb(half) - f).max() < 0.1 < np.abs(bb(imgs[:, ::2, ::2]) - f).max(), "area-downsampled"
     assert bb.classify(imgs[:1]).shape == (1, 1000)
+
+
+class MeanColourColumns(MeanColour):
+    """The stand-in with two column tokens (left half, right half of the image), token-major."""
+
+    name = "mean-colour-cols2"
+    dim = 10
+    tokens = 2
+
+    def __call__(self, images):
+        w = images.shape[2] // 2
+        return np.concatenate([super().__call__(images[:, :, :w]), super().__call__(images[:, :, w:])], 1)
+
+
+def test_column_tokens_keep_the_layout_and_pool_to_the_pooled_feature():
+    cols, pooled = backbone_from_name(COLUMNS_BACKBONE), backbone_from_name(DEFAULT_BACKBONE)
+    assert cols.dim == 8 * pooled.dim and cols.name.endswith("-cols8") and pooled.name == DEFAULT_BACKBONE
+    rng = np.random.default_rng(0)
+    imgs = rng.integers(100, 156, (1, 288, 512, 3)).astype(np.uint8)
+    c = cols(imgs).reshape(1, 8, -1)
+    assert np.allclose(c.mean(1), pooled(imgs), atol=1e-4), "the columns' mean is the pooled feature"
+    changed = imgs.copy()
+    changed[:, 60:230, 448:] = rng.integers(0, 255, (1, 170, 64, 3))  # something appears at the right edge
+    delta = np.abs(cols(changed).reshape(1, 8, -1) - c).mean(2)[0]
+    assert delta[7] > 3 * delta[0] and delta.argmax() >= 6, f"the right columns see it, the left ones hardly: {delta}"
+    with pytest.raises(BackboneUnavailable, match="unknown backbone"):
+        backbone_from_name("resnet-50")
 
 
 class FreshMeanColour(MeanColour):

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 import torch
-from test_features import MeanColour
+from test_features import MeanColourColumns as MeanColour
 from test_training import SMALL
 
 from rivervln.evaluation.offline import evaluate_offline, table_markdown
@@ -14,7 +14,7 @@ from rivervln.navigation.policy_models import build_policy
 
 
 class Oracle(torch.nn.Module):
-    """Predicts the true increments: every offline error must be ~0."""
+    """Predicts the targets (the expert's intent from each frame): the teacher-forced errors are ~0."""
 
     def __init__(self, data):
         super().__init__()
@@ -27,6 +27,16 @@ class Oracle(torch.nn.Module):
         return out
 
 
+class Recorder(Oracle):
+    """Predicts what the recorded run did next: chained, it retraces the recording exactly."""
+
+    def __init__(self, data):
+        torch.nn.Module.__init__(self)
+        self.targets = torch.stack([torch.from_numpy(data.episodes[e].recorded_future(k).astype(np.float32))
+                                    for e, k, _ in data.index])
+        self.calls = 0
+
+
 @pytest.fixture(scope="module")
 def val_data(tiny):
     cache_features(tiny, MeanColour(), progress=False)
@@ -36,6 +46,7 @@ def val_data(tiny):
 def test_perfect_predictions_score_zero(val_data):
     r = evaluate_offline(Oracle(val_data), val_data, batch=len(val_data))
     assert r["teacher_ade"] < 1e-5 and r["anchor_yaw_err"] < 1e-3
+    r = evaluate_offline(Recorder(val_data), val_data, batch=len(val_data))
     assert r["rec_ade"] < 1e-3 and r["rec_fde"] < 1e-3 and r["exec_yaw_err"] < 1e-2
 
 

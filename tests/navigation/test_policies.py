@@ -24,7 +24,7 @@ def batch(b=4, h=20, seed=0):
     g = torch.Generator().manual_seed(seed)
     mask = torch.ones(b, h, dtype=torch.bool)
     mask[0, :12] = False  # the start of a route: missing history
-    return PolicyInputs(torch.randn(b, h, 1280, generator=g), torch.randn(b, h, 3, generator=g), mask,
+    return PolicyInputs(torch.randn(b, h, 8 * 1280, generator=g), torch.randn(b, h, 4, generator=g).abs(), mask,
                         torch.randn(b, 384, generator=g), torch.randint(0, 7, (b,), generator=g),
                         torch.randn(b, 14, generator=g))
 
@@ -129,3 +129,42 @@ def test_statistics_come_from_the_increments():
 def test_the_registry_names_each_config_it_builds(method):
     assert method_of(PolicyConfig.for_method(method)) == method
     assert method_of(PolicyConfig.for_method(method, dim=64, heads=4, layers=1)) == method
+
+
+def test_newest_frame_keeps_its_column_layout_older_frames_their_mean():
+    torch.manual_seed(0)
+    model = build_policy(PolicyConfig.for_method("pgt-nav")).eval()
+    x = batch()
+    out = model(x)
+
+    def flipped(frames):
+        v = x.visual.view(4, 20, 8, 1280).clone()
+        v[:, frames] = v[:, frames].flip(2)  # mirror the column order of those frames
+        return PolicyInputs(v.view(4, 20, -1), x.motion, x.mask, x.text, x.phase, x.grounding)
+
+    older = (model(flipped(slice(0, 19))) - out).abs().max()
+    newest = (model(flipped(slice(19, 20))) - out).abs().max()
+    assert older < 1e-6 < 1e-4 < newest, f"older frames enter by their mean ({older}), the newest ({newest})"
+
+
+def test_motion_dropout_only_in_training_and_speed_is_read():
+    torch.manual_seed(0)
+    model = build_policy(PolicyConfig.for_method("pgt-nav", motion_dropout=0.5))
+    x = batch(b=64)
+    model.eval()
+    assert torch.equal(model(x), model(x)), "no dropout of any kind in eval"
+    faster = PolicyInputs(x.visual, x.motion.clone(), x.mask, x.text, x.phase, x.grounding)
+    faster.motion[..., 3] += 1.0
+    assert not torch.allclose(model(faster), model(x)), "PGT-NAV reads the speed"
+    torch.manual_seed(0)
+    blind = build_policy(PolicyConfig.for_method("pgt-nav", motion_dim=3)).eval()
+    assert torch.allclose(blind(faster), blind(x)), "motion_dim 3 leaves the speed out"
+    model.train()
+    torch.manual_seed(1)
+    a = model(x)
+    torch.manual_seed(1)
+    model.cfg = PolicyConfig.for_method("pgt-nav", motion_dropout=0.0, dropout=0.1)
+    b = model(x)
+    assert not torch.allclose(a, b), "in training whole motion histories are hidden"
+    with pytest.raises(ConfigError):
+        PolicyConfig.for_method("pgt-nav", motion_dropout=1.0)

@@ -4,7 +4,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import torch
-from test_features import MeanColour
+from test_features import MeanColourColumns as MeanColour
 
 from rivervln.closed_loop import Observation, PolicyAgent
 from rivervln.language.text_encoder import TextEncoder
@@ -30,20 +30,21 @@ def test_agent_and_training_sample_are_byte_identical(tiny):
     cache_features(tiny, MeanColour(), progress=False)
     text = TextEncoder()
     data = FeatureSamples(tiny, "val", MeanColour.name, text)
-    ep = data.samples.episodes[0]
+    ep = data.episodes[0]
     for k in (0, 7, ep.n_frames - 1):  # a short history (masked), a longer one, a full one
-        i = next(n for n, (e, kk, _) in enumerate(data.samples.index) if e == 0 and kk == k)
-        _, _, j = data.samples.index[i]
+        i = next(n for n, (e, kk, _) in enumerate(data.index) if e == 0 and kk == k)
+        _, _, j = data.index[i]
         sample = data[i]
-        raw = data.samples[i]
+        raw = data.parts[0][i]
         grounding = data._grounding(raw["grounding"], ep.plans[j].phases[int(raw["phase_index"])], i)
-        base = data.samples.frame_base[0]
-        agent = PolicyAgent(None, PolicyConfig.for_method("pgt-nav", visual_dim=5), CachedFeatures(
+        base = data.parts[0].frame_base[0]
+        agent = PolicyAgent(None, PolicyConfig.for_method("pgt-nav", visual_dim=5, visual_tokens=2), CachedFeatures(
             data.features[base:base + ep.n_frames]), text)
         agent.reset(ep.plans[j].instruction, ep.plans[j])
         f = ep.frames
         for n in range(k + 1):
-            agent.observe(Observation(np.zeros((2, 2, 3), np.uint8), np.array([f["x"][n], f["y"][n], f["yaw"][n]])))
+            agent.observe(Observation(np.zeros((2, 2, 3), np.uint8), np.array([f["x"][n], f["y"][n], f["yaw"][n]]),
+                                      t=float(f["t"][n])))
         agent.manager = SimpleNamespace(phase=PHASES[int(sample["phase"])], grounding=grounding)
         online = agent.inputs()
         for key in ("visual", "motion", "mask", "text", "phase", "grounding"):

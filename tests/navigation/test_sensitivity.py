@@ -11,7 +11,7 @@ class Copycat(torch.nn.Module):
     """Repeats the last motion increment: uses nothing but the motion history."""
 
     def forward(self, x):
-        return x.motion[:, -1:].expand(-1, 6, -1)
+        return x.motion[:, -1:, :3].expand(-1, 6, -1)
 
 
 class LooksAtGrounding(torch.nn.Module):

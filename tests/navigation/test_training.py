@@ -2,7 +2,7 @@ import csv
 
 import pytest
 import torch
-from test_features import MeanColour
+from test_features import MeanColourColumns as MeanColour
 
 from rivervln.errors import ConfigError
 from rivervln.language.text_encoder import TextEncoder
@@ -11,7 +11,7 @@ from rivervln.navigation.feature_samples import FeatureSamples
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.training import TrainConfig, load_policy, train
 
-SMALL = dict(visual_dim=5, dim=32, heads=4, layers=1, dropout=0.1)
+SMALL = dict(visual_dim=5, visual_tokens=2, dim=32, heads=4, layers=1, dropout=0.1)
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +28,8 @@ def text():
 def test_feature_samples(cached, text):
     data = FeatureSamples(cached, "train", MeanColour.name, text)
     s = data[0]
-    assert s["visual"].shape == (20, 5) and s["grounding"].shape == (14,) and s["text"].shape == (384,)
+    assert s["visual"].shape == (20, 10) and s["grounding"].shape == (14,) and s["text"].shape == (384,)
+    assert s["motion"].shape == (20, 4)
     assert not s["mask"][:-1].any() and s["visual"][:-1].abs().sum() == 0
     assert torch.equal(data[10]["grounding"], data[10]["grounding"]), "seeded noise per sample"
 
@@ -60,8 +61,8 @@ def test_named_configs():
 def test_one_instruction_per_frame(cached, text):
     data = FeatureSamples(cached, "train", MeanColour.name, text)
     picked = data.one_instruction_per_frame(3)
-    frames = [data.samples.index[i][:2] for i in picked]
-    assert len(frames) == len(set(frames)) == data.samples.n_frames, "every frame once"
+    frames = [data.index[i][:2] for i in picked]
+    assert len(frames) == len(set(frames)) == sum(ep.n_frames for ep in data.episodes), "every frame once"
     assert picked == data.one_instruction_per_frame(3)
     other = data.one_instruction_per_frame(4)
-    assert picked != other and {data.samples.index[i][2] for i in picked} == {0, 1, 2, 3}
+    assert picked != other and {data.index[i][2] for i in picked} == {0, 1, 2, 3}

@@ -42,7 +42,9 @@ class PolicyAgent:
         self.manager = PhaseManager(plan, self.manager_config)
         self.features: deque[np.ndarray] = deque(maxlen=self.policy.history)
         self.motion: deque[np.ndarray] = deque(maxlen=self.policy.history)
+        self.dt: deque[float] = deque(maxlen=self.policy.history)
         self.last_pose: np.ndarray | None = None
+        self.last_t = 0.0
 
     def observe(self, obs: Observation) -> None:
         if self.manager is None:
@@ -52,14 +54,16 @@ class PolicyAgent:
         step = 0.0 if self.last_pose is None else float(np.hypot(*(pose[:2] - self.last_pose[:2])))
         self.features.append(self.backbone(obs.rgb[None])[0].astype(np.float32))
         self.motion.append(inc.astype(np.float32))
+        self.dt.append(0.0 if self.last_pose is None else float(obs.t) - self.last_t)
         self.manager.update(obs.detections, step, float(pose[2]))
-        self.last_pose = pose
+        self.last_pose, self.last_t = pose, float(obs.t)
 
     def inputs(self) -> PolicyInputs:
         if not self.features:
             raise RuntimeError("act() before the first observe()")
         return batch_of_one(policy_sample(np.stack(self.features), np.stack(self.motion), self.text,
-                                          self.manager.phase, self.manager.grounding, self.policy.history))
+                                          self.manager.phase, self.manager.grounding, self.policy.history,
+                                          np.array(self.dt)))
 
     @torch.inference_mode()
     def act(self) -> np.ndarray:

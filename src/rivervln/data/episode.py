@@ -23,6 +23,7 @@ from rivervln.sensors import Renderer
 from rivervln.tasks import RouteRejected, drive_expert, sample_route
 from rivervln.tasks.instructions import make_instructions
 from rivervln.tasks.oracle import PhaseOracle
+from rivervln.vessel import Trajectory
 from rivervln.world import World, sample_world, save_world
 
 SAMPLE_SPACING = 1.0  # m of travel between frames
@@ -91,31 +92,44 @@ def build_route(spec: RouteSpec, renderer: Renderer, root: Path) -> dict:
     if final.exists():
         return json.loads((final / "episode.json").read_text())["summary"]
     world, route, run = sample_episode(spec)
+    appearance = int(np.random.default_rng([spec.seed, spec.index, 9]).integers(2**31 - 1))
+    return write_route(root, spec.route_id, asdict(spec), world, route, route_instructions(spec, world, route),
+                       run.trajectory, run.path, run.current_speed, appearance, renderer,
+                       {"kind": "expert", "disturbance": spec.disturbance})
+
+
+def write_route(root: Path, route_id: str, spec: dict, world: World, route, plans: list, trajectory: Trajectory,
+                reference_path: np.ndarray, current_speed: float, appearance_seed: int, renderer: Renderer,
+                source: dict) -> dict:
+    """Write one route directory from a driven ``trajectory`` (states at 10-20 Hz, vessel.STATE_COLUMNS): its
+    frames every metre rendered with appearance ``appearance_seed`` and labelled by the phase oracle, the
+    reference path the training targets are measured against, and where the run came from (``source``:
+    the expert, a gust-disturbed expert, or a DAgger rollout). Built under ``root/.partial``, then renamed."""
+    final = root / "routes" / route_id
     world_file = root / "worlds" / f"world_{world.seed}.json"
     if not world_file.exists():
         save_world(world, world_file)
-    plans = route_instructions(spec, world, route)
-    work = root / ".partial" / spec.route_id
+    work = root / ".partial" / route_id
     if work.exists():
         shutil.rmtree(work)
     (work / "images").mkdir(parents=True)
     renderer.load_world(world)
-    renderer.randomize(int(np.random.default_rng([spec.seed, spec.index, 9]).integers(2**31 - 1)))
-    table, n_boxes = _frames(world, route, run, plans[0], renderer, work / "images")
+    renderer.randomize(appearance_seed)
+    states = trajectory.states
+    table, n_boxes = _frames(world, route, states, plans[0], renderer, work / "images")
     pq.write_table(table, work / "frames.parquet", compression="zstd")
-    states = run.trajectory.states
     summary = {
-        "route_id": spec.route_id, "split": spec.split, "task": spec.task, "world_seed": world.seed,
+        "route_id": route_id, "split": spec["split"], "task": spec["task"], "world_seed": world.seed,
         "family": world.family, "frames": table.num_rows, "instructions": len(plans),
-        "length_m": float(run.trajectory.distance_travelled()), "phases": len(plans[0].phases),
-        "phase_names": plans[0].names, "boxes": n_boxes, "duration_s": float(states[-1, 8]),
+        "length_m": float(trajectory.distance_travelled()), "phases": len(plans[0].phases),
+        "phase_names": plans[0].names, "boxes": n_boxes, "duration_s": float(states[-1, 8] - states[0, 8]),
     }
     episode = {
-        "format": EPISODE_FORMAT, "version": FORMAT_VERSION, "spec": asdict(spec),
+        "format": EPISODE_FORMAT, "version": FORMAT_VERSION, "spec": spec, "source": source,
         "world": f"worlds/world_{world.seed}.json", "route": route.to_dict(),
         "instructions": [p.to_dict() for p in plans], "expert": {
-            "current_speed": run.current_speed, "reference_path": np.round(run.path, 4).tolist(),
-            "trajectory_20hz": np.round(states[:, :6], 5).tolist()},
+            "current_speed": current_speed, "reference_path": np.round(reference_path, 4).tolist(),
+            "trajectory_20hz": np.round(states[:, :6], 5).tolist()},  # (the name of format v1; a rollout keeps 10 Hz)
         "summary": summary,
     }
     write_json_atomic(work / "episode.json", episode)
@@ -124,8 +138,7 @@ def build_route(spec: RouteSpec, renderer: Renderer, root: Path) -> dict:
     return summary
 
 
-def _frames(world: World, route, run, plan, renderer: Renderer, image_dir: Path) -> tuple[pa.Table, int]:
-    states = run.trajectory.states
+def _frames(world: World, route, states: np.ndarray, plan, renderer: Renderer, image_dir: Path) -> tuple[pa.Table, int]:
     idx = frame_indices(states[:, :2])
     picked = states[idx]
     poses = picked[:, :3]

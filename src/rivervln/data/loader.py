@@ -22,9 +22,11 @@ from rivervln.data.format import (
 )
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks import PhasePlan, Route
+from rivervln.tasks.intent import ReferenceIntent
 from rivervln.world import World, load_world
 
 HORIZON = 6  # future increments per sample (the policy's output)
+DRIFT_MIN_SPEED = 0.3  # m/s of surge below which a frame's drift angle is taken as 0
 
 
 def future_increments(poses: np.ndarray, i: int, k: int = HORIZON) -> np.ndarray:
@@ -112,7 +114,28 @@ class Episode:
             raise DatasetFormatError(f"{path}: corrupt image ({exc})") from None
 
     def targets(self, k: int) -> np.ndarray:
+        """Frame ``k``'s six training targets: the clean expert's intent from the frame's pose
+        (:class:`~rivervln.tasks.intent.ReferenceIntent` along the route's reference path), body-frame
+        (dx m, dy m, dyaw rad). For a gust-disturbed or a learner's frame this is the correction back to
+        the reference (DART, DAgger), never the trajectory's own future (:meth:`recorded_future`)."""
+        return self.intent_targets[k]
+
+    def recorded_future(self, k: int) -> np.ndarray:
+        """The increments the recorded trajectory actually made from frame ``k`` (zero past its end)."""
         return future_increments(self.poses, k)
+
+    @cached_property
+    def intent_targets(self) -> np.ndarray:
+        """(n_frames, 6, 3) float32: :meth:`targets` of every frame, the progress along the reference
+        carried from frame to frame so a reference that passes near itself is never confused."""
+        intent = ReferenceIntent(self.meta["expert"]["reference_path"], horizon=HORIZON)
+        out = np.empty((self.n_frames, HORIZON, 3), np.float32)
+        u, v = self.frames["u"], self.frames["v"]
+        drift = np.where(u > DRIFT_MIN_SPEED, np.arctan2(v, np.maximum(u, 1e-9)), 0.0)
+        s = None
+        for k, pose in enumerate(self.poses):
+            out[k], s = intent.increments(pose, s, float(drift[k]))
+        return out
 
 
 class RiverVLNDataset:

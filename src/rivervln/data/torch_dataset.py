@@ -50,10 +50,14 @@ class RiverVLNSamples(Dataset):
         ks = np.where(mask, ks, 0)
         motion = np.stack([f["dx"][ks], f["dy"][ks], f["dyaw"][ks]], -1).astype(np.float32)
         motion[~mask] = 0.0
+        t = f["t"]
+        dt = np.where(ks > 0, t[ks] - t[np.maximum(ks - 1, 0)], 0.0).astype(np.float32)
+        dt[~mask] = 0.0
         plan = ep.plans[j]
         phase_index = int(f["phase_index"][k])
         sample = {
             "motion": torch.from_numpy(motion),
+            "dt": torch.from_numpy(dt),  # s since the previous frame (0 for a route's first frame)
             "mask": torch.from_numpy(mask),
             "instruction": plan.instruction,
             "phase": torch.tensor(PHASES.index(plan.phases[phase_index].phase)),

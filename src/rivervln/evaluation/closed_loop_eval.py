@@ -90,12 +90,29 @@ def _tools(learned: bool = True) -> dict:
         from rivervln.sensors import Renderer
 
         _WORKER.update(renderer=Renderer(), models={})
-    if learned and "backbone" not in _WORKER:
+    if learned and "text" not in _WORKER:
         from rivervln.language.text_encoder import TextEncoder
-        from rivervln.navigation.backbone import EfficientNetLite0
 
-        _WORKER.update(backbone=EfficientNetLite0(), text=TextEncoder())
+        _WORKER.update(backbones={}, text=TextEncoder())
     return _WORKER
+
+
+def checkpoint_backbone(checkpoint: str | Path, backbones: dict):
+    """The frozen backbone a checkpoint was trained on (built once per name into ``backbones``)."""
+    from rivervln.navigation import checkpoint as ck
+    from rivervln.navigation.backbone import BackboneUnavailable, backbone_from_name
+
+    try:
+        name = ck.read_config(checkpoint).get("backbone")
+    except CheckpointError as e:
+        raise ConfigError(str(e)) from None
+    if name not in backbones:
+        try:
+            backbones[name] = backbone_from_name(name)
+        except BackboneUnavailable as e:
+            raise ConfigError(f"{checkpoint} was trained on features this rivervln cannot compute ({e}); retrain it "
+                              f"on features of a known backbone") from None
+    return backbones[name]
 
 
 def load_method(checkpoint: str | Path, backbone_name: str):
@@ -114,10 +131,11 @@ def make_agent(method: str, scenario: Scenario, tools: dict, checkpoint: str | N
     """The agent of ``method`` for ``scenario``: a checkpoint-free agent, or the learned policy."""
     if method in SCENARIO_AGENTS:
         return SCENARIO_AGENTS[method](scenario)
+    backbone = checkpoint_backbone(checkpoint, tools["backbones"])
     if checkpoint not in tools["models"]:
-        tools["models"][checkpoint] = load_method(checkpoint, tools["backbone"].name)
+        tools["models"][checkpoint] = load_method(checkpoint, backbone.name)
     model, policy = tools["models"][checkpoint]
-    return PolicyAgent(model, policy, tools["backbone"], tools["text"])
+    return PolicyAgent(model, policy, backbone, tools["text"])
 
 
 def run_job(job: Job) -> dict:

@@ -18,7 +18,7 @@ import torch
 from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.data import RouteSpec
 from rivervln.data.format import write_json_atomic
-from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_method
+from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, checkpoint_backbone, load_method
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 
@@ -38,12 +38,11 @@ def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spe
 
 def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, start: float) -> str:
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation.backbone import EfficientNetLite0
     from rivervln.sensors import Renderer
 
     out = Path(out)
     checkpoint = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
-    backbone = EfficientNetLite0()
+    backbone = checkpoint_backbone(checkpoint, {})
     model, policy = load_method(checkpoint, backbone.name)
     scenario = Scenario(spec)
     agent = PolicyAgent(model, policy, backbone, TextEncoder())

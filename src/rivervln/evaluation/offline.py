@@ -52,9 +52,9 @@ def evaluate_offline(model, data: FeatureSamples, batch: int = 64) -> dict:
 
 def _recursive(pred: np.ndarray, data: FeatureSamples) -> dict:
     """Roll each (route, instruction) out from its ground-truth start with the per-frame predictions."""
-    by_key = {key: i for i, key in enumerate(data.samples.index)}
+    by_key = {key: i for i, key in enumerate(data.index)}
     ade, fde, yaw_err = [], [], []
-    for e, ep in enumerate(data.samples.episodes):
+    for e, ep in enumerate(data.episodes):
         poses = ep.poses
         for j in range(len(ep.plans)):
             anchor = poses[0].copy()

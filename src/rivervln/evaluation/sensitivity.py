@@ -76,7 +76,7 @@ def evaluate_sensitivity(models: dict[str, torch.nn.Module], data: FeatureSample
             xm = x.last(model.cfg.history) if hasattr(model, "cfg") else x  # each model's own history length
             for v in VARIANTS:
                 add((method, v), model(_variant(xm, v, perm)), target)
-        last = torch.where(x.mask[:, -1:, None], x.motion[:, -1:], torch.tensor([1.0, 0.0, 0.0]))
+        last = torch.where(x.mask[:, -1:, None], x.motion[:, -1:, :3], torch.tensor([1.0, 0.0, 0.0]))
         add(("no model", NO_MODEL[0]), last.expand(-1, target.shape[1], -1), target)
         add(("no model", NO_MODEL[1]), torch.tensor([1.0, 0.0, 0.0]).expand_as(target), target)
     out: dict[str, dict[str, dict]] = {}

@@ -60,6 +60,11 @@ def save(directory: str | Path, model: nn.Module, method: str, policy: PolicyCon
                              "best": best})
 
 
+# Policy fields added after checkpoint format v2 was written: a config without them predates them and
+# was trained with these values (pooled features, no motion dropout).
+LEGACY_POLICY_FIELDS = {"visual_tokens": 1, "motion_dropout": 0.0}
+
+
 def write_config(directory: Path, meta: dict) -> None:
     tmp = directory / ".config.json.tmp"
     tmp.write_text(json.dumps(meta, indent=1))
@@ -93,7 +98,7 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
     the one it was trained on when given."""
     meta = read_config(directory)
     try:
-        policy = PolicyConfig.from_dict(meta["policy"])
+        policy = PolicyConfig.from_dict(LEGACY_POLICY_FIELDS | meta["policy"])
         stats = IncrementStats.from_dict(meta["processor"])
     except KeyError as e:
         raise CheckpointError(f"{directory}/config.json lacks {e}") from None

@@ -8,6 +8,7 @@ reproducible.
 
 from __future__ import annotations
 
+import bisect
 from pathlib import Path
 
 import numpy as np
@@ -28,39 +29,56 @@ GROUNDING_JITTER = 0.06  # box edge jitter, fraction of the box side, at noise 1
 
 
 class FeatureSamples(Dataset):
-    def __init__(self, root: str | Path, split: str, backbone: str, text_encoder, history: int = 20,
+    """The samples of ``split`` of one dataset ``root``, or of several (a list: a dataset and its DAgger
+    rounds, aggregated), on their cached ``backbone`` features."""
+
+    def __init__(self, root: str | Path | list, split: str, backbone: str, text_encoder, history: int = 20,
                  noise: float = 1.0, seed: int = 0):
-        self.samples = RiverVLNSamples(root, split, history=history, load_images=False)
-        per_route = [load_features(root, backbone, ep.route_id, ep.n_frames) for ep in self.samples.episodes]
-        self.features = torch.from_numpy(np.concatenate(per_route).astype(np.float32))
-        texts = sorted({p.instruction for ep in self.samples.episodes for p in ep.plans})
+        roots = list(root) if isinstance(root, (list, tuple)) else [root]
+        self.parts = [RiverVLNSamples(r, split, history=history, load_images=False) for r in roots]
+        self.history = int(history)
+        feats, self.starts, self.offsets, n, base = [], [], [], 0, 0
+        for r, part in zip(roots, self.parts, strict=True):
+            feats += [load_features(r, backbone, ep.route_id, ep.n_frames) for ep in part.episodes]
+            self.starts.append(n)
+            self.offsets.append(base)
+            n, base = n + len(part), base + part.n_frames
+        self.starts.append(n)
+        self.features = torch.from_numpy(np.concatenate(feats).astype(np.float16))  # float32 per sample
+        self.episodes = [ep for part in self.parts for ep in part.episodes]
+        self.index = [(e + sum(len(q.episodes) for q in self.parts[:p]), k, j)
+                      for p, part in enumerate(self.parts) for e, k, j in part.index]
+        texts = sorted({p.instruction for ep in self.episodes for p in ep.plans})
         self.text = dict(zip(texts, text_encoder.encode(texts), strict=True))
         self.noise, self.seed = float(noise), int(seed)
 
     def __len__(self) -> int:
-        return len(self.samples)
+        return self.starts[-1]
 
     def increment_stats(self) -> IncrementStats:
         """The processor's statistics: per-metre increments of every frame but each route's first."""
         inc = [np.stack([ep.frames["dx"][1:], ep.frames["dy"][1:], ep.frames["dyaw"][1:]], -1)
-               for ep in self.samples.episodes]
+               for ep in self.episodes]
         return IncrementStats.from_increments(np.concatenate(inc))
 
     def one_instruction_per_frame(self, seed: int) -> list[int]:
         """Sample indices with one seeded instruction per (route, frame), in index order."""
-        keys = np.array([e * 1_000_000 + k for e, k, _ in self.samples.index], dtype=np.int64)
+        keys = np.array([e * 1_000_000 + k for e, k, _ in self.index], dtype=np.int64)
         perm = np.random.default_rng(seed).permutation(len(keys))
         _, first = np.unique(keys[perm], return_index=True)
         return sorted(perm[first].tolist())
 
     def __getitem__(self, i: int) -> dict:
-        s = self.samples[i]
-        e, k, j = self.samples.index[i]
-        ep = self.samples.episodes[e]
+        p = bisect.bisect_right(self.starts, i) - 1
+        part = self.parts[p]
+        s = part[i - self.starts[p]]
+        e, k, j = part.index[i - self.starts[p]]
+        ep = part.episodes[e]
         valid = s["mask"]
         step = ep.plans[j].phases[int(s["phase_index"])]
-        item = policy_sample(self.features[s["frame_ids"][valid]], s["motion"][valid], self.text[s["instruction"]],
-                             PHASES[int(s["phase"])], self._grounding(s["grounding"], step, i), self.samples.history)
+        item = policy_sample(self.features[s["frame_ids"][valid] + self.offsets[p]], s["motion"][valid],
+                             self.text[s["instruction"]], PHASES[int(s["phase"])],
+                             self._grounding(s["grounding"], step, i), self.history, s["dt"][valid])
         return item | {"targets": s["targets"], "target_visible": s["grounding"][4]}
 
     def _grounding(self, annotated: torch.Tensor, step, i: int) -> Grounding:

@@ -26,9 +26,11 @@ class PolicyConfig:
     layers: int = 3
     ff_mult: int = 4
     dropout: float = 0.1
-    visual_dim: int = 1280  # EfficientNet-Lite0 pooled features
+    visual_dim: int = 1280  # EfficientNet-Lite0 channels per visual token
+    visual_tokens: int = 8  # column tokens per frame (backbone ...-cols8); 1: one pooled vector per frame
     text_dim: int = 384  # MiniLM sentence embedding
-    motion_dim: int = 3  # (dx, dy, dyaw) per observation
+    motion_dim: int = 4  # (dx, dy, dyaw, speed) per observation; 3 leaves the speed out
+    motion_dropout: float = 0.3  # training only: share of samples whose whole motion history is hidden
     grounding_dim: int = 14  # rivervln.navigation.Grounding.vector()
     phases: int = 7
     use_phase: bool = True  # E_s(z_t)
@@ -39,6 +41,8 @@ class PolicyConfig:
             raise ConfigError(f"unknown policy kind {self.kind!r}; choose one of {MODEL_KINDS}")
         if self.history < 1 or self.horizon < 3:
             raise ConfigError("history must be >= 1 and horizon >= 3 (W3 is the execution anchor)")
+        if self.visual_tokens < 1 or self.motion_dim not in (3, 4) or not 0.0 <= self.motion_dropout < 1.0:
+            raise ConfigError("visual_tokens must be >= 1, motion_dim 3 or 4 and motion_dropout in [0, 1)")
         if self.dim % self.heads:
             raise ConfigError(f"dim {self.dim} must be divisible by heads {self.heads}")
         if self.kind != "pgt-nav" and (self.use_phase or self.use_grounding):

@@ -18,14 +18,26 @@ from rivervln.navigation.policy_models import PolicyInputs
 from rivervln.tasks.plan import PHASES
 
 
-def policy_sample(visual, motion, text, phase: str, grounding: Grounding, history: int) -> dict[str, torch.Tensor]:
-    """One sample's tensors: visual (H, Dv), motion (H, 3), mask (H,), text (Dt,), phase (), grounding (Dg,)."""
-    visual, motion, text = _f32(visual), _f32(motion), _f32(text)
+def motion_tokens(increments, dt) -> torch.Tensor:
+    """(n, 4) motion observations: the body-frame increments (dx m, dy m, dyaw rad) since the previous
+    observation and the speed over it (m/s; 0 where ``dt`` (s) is 0, a route's first observation).
+    Observations are one per metre of travel, so the speed is what says how fast the vessel goes."""
+    inc, dt = _f32(increments), _f32(dt)
+    speed = torch.where(dt > 0, torch.hypot(inc[:, 0], inc[:, 1]) / dt.clamp(min=1e-6), torch.zeros_like(dt))
+    return torch.cat([inc, speed[:, None]], 1)
+
+
+def policy_sample(visual, motion, text, phase: str, grounding: Grounding, history: int,
+                  dt=None) -> dict[str, torch.Tensor]:
+    """One sample's tensors: visual (H, Dv), motion (H, 4) (:func:`motion_tokens`; ``motion`` (n, 3)
+    increments and ``dt`` (n,) s, default all 0), mask (H,), text (Dt,), phase (), grounding (Dg,)."""
+    visual, text = _f32(visual), _f32(text)
+    motion = motion_tokens(motion, np.zeros(len(motion)) if dt is None else dt)
     n = len(visual)
     if n == 0 or n > history or len(motion) != n:
         raise ValueError(f"need 1..{history} visual features and as many motion increments; got {n} and {len(motion)}")
     padded_v = torch.zeros((history, visual.shape[1]), dtype=torch.float32)
-    padded_m = torch.zeros((history, 3), dtype=torch.float32)
+    padded_m = torch.zeros((history, 4), dtype=torch.float32)
     mask = torch.zeros(history, dtype=torch.bool)
     padded_v[history - n:], padded_m[history - n:], mask[history - n:] = visual, motion, True
     return {"visual": padded_v, "motion": padded_m, "mask": mask, "text": text,

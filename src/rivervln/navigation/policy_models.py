@@ -5,8 +5,10 @@ All take the same batch (``PolicyInputs``) and predict six body-frame increments
 last; ``mask`` is False for missing history, which no token attends to.
 
 - PGT-NAV: tokens [E_v(O_t) × H, E_m(M_t) × H, E_l(I), E_s(z_t), E_g(G_t)] plus modality and time
-  embeddings and a learned readout token → Transformer encoder → head. Ablations drop E_s or E_g, or
-  use H = 1.
+  embeddings and a learned readout token → Transformer encoder → head. With column features
+  (``visual_tokens`` = C > 1) the newest frame enters as C column tokens (left to right, each with a
+  column embedding), keeping where banks, openings and the target lie across the view; older frames
+  enter as their columns' mean. Ablations drop E_s or E_g, or use H = 1.
 - GNM-style (Shah et al., GNM 2023): early fusion — the H stacked context features (visual + motion)
   and the goal (here the instruction embedding) concatenated through an MLP.
 - ViNT-style (Shah et al., ViNT 2023): one token per frame (visual + motion) plus a goal token (the
@@ -26,8 +28,8 @@ from rivervln.navigation.processor import IncrementScaler, IncrementStats
 
 @dataclass
 class PolicyInputs:
-    """A batch: visual (B, H, Dv), motion (B, H, 3), mask (B, H) bool, text (B, Dt),
-    phase (B,) long, grounding (B, Dg)."""
+    """A batch: visual (B, H, Dv), motion (B, H, 4) (dx m, dy m, dyaw rad, speed m/s; a model reads its
+    ``motion_dim`` first columns), mask (B, H) bool, text (B, Dt), phase (B,) long, grounding (B, Dg)."""
 
     visual: torch.Tensor
     motion: torch.Tensor
@@ -63,6 +65,16 @@ def _encoder(cfg: PolicyConfig) -> nn.TransformerEncoder:
     return nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)
 
 
+def frame_tokens(visual: torch.Tensor, tokens: int) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Visual features (B, H, C*D) -> one vector per frame (B, H, D), the columns' mean, and the newest
+    frame's C column tokens (B, C, D) (None when C = 1)."""
+    if tokens == 1:
+        return visual, None
+    b, h, _ = visual.shape
+    cols = visual.view(b, h, tokens, -1)
+    return cols.mean(2), cols[:, -1]
+
+
 class PGTNav(nn.Module):
     def __init__(self, cfg: PolicyConfig, stats: IncrementStats):
         super().__init__()
@@ -70,6 +82,8 @@ class PGTNav(nn.Module):
         self.cfg = cfg
         d = cfg.dim
         self.visual = _projection(cfg.visual_dim, d)
+        if cfg.visual_tokens > 1:
+            self.column = nn.Embedding(cfg.visual_tokens, d)
         self.motion = _mlp(cfg.motion_dim, d)
         self.text = _projection(cfg.text_dim, d)
         self.phase = nn.Embedding(cfg.phases, d)
@@ -85,25 +99,41 @@ class PGTNav(nn.Module):
         cfg = self.cfg
         x = x.last(cfg.history)
         b, h = x.mask.shape
-        t = self.time(torch.arange(h, device=x.mask.device))[None]
+        dev = x.mask.device
+        t = self.time(torch.arange(h, device=dev))[None]
         mod = self.modality.weight
-        tokens = [self.readout.expand(b, -1, -1) + mod[0],
-                  self.visual(x.visual) + t + mod[1], self.motion(self.scaler.normalise(x.motion, x.mask)) + t + mod[2],
+        one = torch.ones(b, 1, dtype=torch.bool, device=dev)
+        visual, columns = frame_tokens(x.visual, cfg.visual_tokens)
+        motion_keep = _motion_keep(self, x)  # against the copycat: in training, often no motion history
+        motion = self.motion(self.scaler.normalise(x.motion[..., :cfg.motion_dim], motion_keep))
+        tokens = [self.readout.expand(b, -1, -1) + mod[0], self.visual(visual) + t + mod[1], motion + t + mod[2],
                   (self.text(x.text) + mod[3])[:, None]]
-        keep = [torch.ones(b, 1, dtype=torch.bool, device=x.mask.device), x.mask, x.mask,
-                torch.ones(b, 1, dtype=torch.bool, device=x.mask.device)]
+        keep = [one, x.mask, motion_keep, one]
+        if columns is not None:
+            col = self.column(torch.arange(cfg.visual_tokens, device=dev))[None]
+            tokens.append(self.visual(columns) + col + t[:, -1:] + mod[1])
+            keep.append(one.expand(b, cfg.visual_tokens))
         if cfg.use_phase:
             tokens.append((self.phase(x.phase) + mod[4])[:, None])
-            keep.append(keep[0])
+            keep.append(one)
         if cfg.use_grounding:
             tokens.append((self.grounding(x.grounding) + mod[5])[:, None])
-            keep.append(keep[0])
+            keep.append(one)
         seq = torch.cat(tokens, 1)
         out = self.encoder(seq, src_key_padding_mask=~torch.cat(keep, 1))
         return self.scaler.denormalise(self.head(out[:, 0]).view(b, cfg.horizon, 3))
 
 
+def _motion_keep(model: nn.Module, x: PolicyInputs) -> torch.Tensor:
+    """The motion history's mask, with whole histories hidden at ``motion_dropout`` in training."""
+    if model.training and model.cfg.motion_dropout > 0:
+        return x.mask & (torch.rand(x.mask.shape[0], 1, device=x.mask.device) >= model.cfg.motion_dropout)
+    return x.mask
+
+
 class GNMStyle(nn.Module):
+    """Early fusion; the newest frame's column features (its spatial layout) enter flattened."""
+
     def __init__(self, cfg: PolicyConfig, stats: IncrementStats):
         super().__init__()
         cfg.validate()
@@ -111,18 +141,29 @@ class GNMStyle(nn.Module):
         per_frame = 64
         self.frame = _projection(cfg.visual_dim + cfg.motion_dim, per_frame)
         self.goal = _projection(cfg.text_dim, per_frame)
-        self.fuse = nn.Sequential(_mlp(per_frame * (cfg.history + 1), cfg.dim, 2 * cfg.dim, cfg.dropout), nn.GELU(),
+        chunks = cfg.history + 1
+        if cfg.visual_tokens > 1:
+            self.layout = _projection(cfg.visual_dim * cfg.visual_tokens, per_frame)
+            chunks += 1
+        self.fuse = nn.Sequential(_mlp(per_frame * chunks, cfg.dim, 2 * cfg.dim, cfg.dropout), nn.GELU(),
                                   nn.Linear(cfg.dim, cfg.horizon * 3))
         self.scaler = IncrementScaler(stats)
 
     def forward(self, x: PolicyInputs) -> torch.Tensor:
-        motion = self.scaler.normalise(x.motion, x.mask)
-        frames = self.frame(torch.cat([x.visual, motion], -1)) * x.mask[..., None]
-        fused = torch.cat([frames.flatten(1), self.goal(x.text)], 1)
-        return self.scaler.denormalise(self.fuse(fused).view(-1, self.cfg.horizon, 3))
+        cfg = self.cfg
+        keep = _motion_keep(self, x)
+        motion = self.scaler.normalise(x.motion[..., :cfg.motion_dim], keep)
+        visual, columns = frame_tokens(x.visual, cfg.visual_tokens)
+        frames = self.frame(torch.cat([visual, motion], -1)) * x.mask[..., None]
+        parts = [frames.flatten(1), self.goal(x.text)]
+        if columns is not None:
+            parts.append(self.layout(columns.flatten(1)))
+        return self.scaler.denormalise(self.fuse(torch.cat(parts, 1)).view(-1, cfg.horizon, 3))
 
 
 class ViNTStyle(nn.Module):
+    """One token per frame and a goal token; the newest frame's columns as extra tokens."""
+
     def __init__(self, cfg: PolicyConfig, stats: IncrementStats):
         super().__init__()
         cfg.validate()
@@ -131,19 +172,27 @@ class ViNTStyle(nn.Module):
         self.frame = _projection(cfg.visual_dim + cfg.motion_dim, d)
         self.goal = _projection(cfg.text_dim, d)
         self.position = nn.Parameter(torch.zeros(1, cfg.history + 1, d))
+        if cfg.visual_tokens > 1:
+            self.columns = _projection(cfg.visual_dim, d)
+            self.column = nn.Parameter(torch.zeros(1, cfg.visual_tokens, d))
         self.encoder = _encoder(cfg)
         self.head = nn.Sequential(nn.LayerNorm(d), _mlp(d, cfg.horizon * 3, d))
         self.scaler = IncrementScaler(stats)
 
     def forward(self, x: PolicyInputs) -> torch.Tensor:
+        cfg = self.cfg
         b = x.mask.shape[0]
-        motion = self.scaler.normalise(x.motion, x.mask)
-        seq = torch.cat([self.frame(torch.cat([x.visual, motion], -1)), self.goal(x.text)[:, None]], 1)
+        motion = self.scaler.normalise(x.motion[..., :cfg.motion_dim], _motion_keep(self, x))
+        visual, columns = frame_tokens(x.visual, cfg.visual_tokens)
+        seq = torch.cat([self.frame(torch.cat([visual, motion], -1)), self.goal(x.text)[:, None]], 1)
         seq = seq + self.position
         keep = torch.cat([x.mask, torch.ones(b, 1, dtype=torch.bool, device=x.mask.device)], 1)
+        if columns is not None:
+            seq = torch.cat([seq, self.columns(columns) + self.column], 1)
+            keep = torch.cat([keep, torch.ones(b, cfg.visual_tokens, dtype=torch.bool, device=x.mask.device)], 1)
         out = self.encoder(seq, src_key_padding_mask=~keep)
         pooled = (out * keep[..., None]).sum(1) / keep.sum(1, keepdim=True)
-        return self.scaler.denormalise(self.head(pooled).view(b, self.cfg.horizon, 3))
+        return self.scaler.denormalise(self.head(pooled).view(b, cfg.horizon, 3))
 
 
 MODEL_CLASSES: dict[str, type[nn.Module]] = {"pgt-nav": PGTNav, "gnm-style": GNMStyle, "vint-style": ViNTStyle}

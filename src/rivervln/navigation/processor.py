@@ -16,6 +16,7 @@ from torch import nn
 
 from rivervln.errors import ConfigError
 
+SPEED_SCALE = 2.0  # m/s, a motion observation's speed is divided by this (the expert's cruise speed)
 MIN_STD = 1e-3  # floor of a component's std (a split with no turning would otherwise divide by zero)
 
 
@@ -67,7 +68,10 @@ class IncrementScaler(nn.Module):
         self.register_buffer("std", torch.tensor(stats.std, dtype=torch.float32), persistent=False)
 
     def normalise(self, increments: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
-        z = ((increments - self.mean) / self.std).clamp(-8.0, 8.0)
+        """Increments (..., 3), or motion observations (..., 4) whose last column is a speed (m/s)."""
+        z = ((increments[..., :3] - self.mean) / self.std).clamp(-8.0, 8.0)
+        if increments.shape[-1] > 3:
+            z = torch.cat([z, increments[..., 3:] / SPEED_SCALE], -1)
         return z if mask is None else z * mask[..., None]
 
     def denormalise(self, z: torch.Tensor) -> torch.Tensor:

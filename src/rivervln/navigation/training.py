@@ -13,6 +13,7 @@ import csv
 import json
 import os
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -56,29 +57,48 @@ class TrainConfig:
 
 
 
-def train(root: str | Path, out: str | Path, policy: PolicyConfig, cfg: TrainConfig, backbone: str,
-          text_encoder, progress: bool = True) -> dict:
-    """Train ``policy`` on DIR's train split, select on val; resume from OUT/last.pt if present."""
+Selector = Callable[[Path, int], float]
+
+
+def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: TrainConfig, backbone: str,
+          text_encoder, progress: bool = True, init: str | Path | None = None,
+          selector: Selector | None = None) -> dict:
+    """Train ``policy`` on the train split of DIR (or of several: a list, a dataset first and then its
+    DAgger rounds), validate on the first's val split; resume from OUT/last.pt if present.
+
+    ``init``: a checkpoint of the same method to start from (its weights and processor statistics).
+    ``selector``: the model selection. Called after each epoch with a candidate checkpoint directory
+    and the epoch, it returns a score, higher better (closed-loop Val SR); the best score (ties: the
+    lower val loss) is kept. Without it the lowest val loss is kept."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     method = method_of(policy)
     if method is None:
         raise ConfigError(f"{policy} is no registered method's configuration; see rivervln.navigation.registry")
-    data = {s: FeatureSamples(root, s, backbone, text_encoder, policy.history, cfg.grounding_noise, cfg.seed)
-            for s in ("train", "val")}
-    stats = data["train"].increment_stats()
+    roots = list(root) if isinstance(root, (list, tuple)) else [root]
+    data = {"train": FeatureSamples(roots, "train", backbone, text_encoder, policy.history, cfg.grounding_noise,
+                                    cfg.seed),
+            "val": FeatureSamples(roots[0], "val", backbone, text_encoder, policy.history, cfg.grounding_noise,
+                                  cfg.seed)}
     torch.manual_seed(cfg.seed)
-    model = build_policy(policy, stats)
+    if init is not None:
+        start = checkpoint.load(init, backbone=backbone)
+        if start.method != method:
+            raise ConfigError(f"--init {init} is a {start.method} checkpoint; this run trains {method}")
+        stats, model = start.stats, start.model
+    else:
+        stats = data["train"].increment_stats()
+        model = build_policy(policy, stats)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    state = {"epoch": 0, "best_val": float("inf"), "best": None}
+    state = {"epoch": 0, "best": None}
+    key = (lambda row: (-row["val_sr"], row["val_loss"])) if selector else (lambda row: (row["val_loss"],))
     if (out / "last.pt").exists():
         saved = torch.load(out / "last.pt", weights_only=True)
         model.load_state_dict(saved["model"])
         opt.load_state_dict(saved["optim"])
-        state = {"epoch": int(saved["epoch"]), "best_val": float(saved["best_val"]),
-                 "best": json.loads(saved["best"]) if saved["best"] else None}
+        state = {"epoch": int(saved["epoch"]), "best": json.loads(saved["best"]) if saved["best"] else None}
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
-        start = time.perf_counter()
+        began = time.perf_counter()
         torch.manual_seed(cfg.seed * 7919 + epoch)  # dropout draws per epoch: a resumed run matches an unbroken one
         epoch_data = data["train"]
         if cfg.one_instruction_per_frame:
@@ -97,25 +117,32 @@ def train(root: str | Path, out: str | Path, policy: PolicyConfig, cfg: TrainCon
                 opt.zero_grad()
             total, n = total + loss.item() * len(b["phase"]), n + len(b["phase"])
         val = evaluate_teacher(model, data["val"], cfg.batch)
-        row = {"epoch": epoch, "train_loss": total / max(n, 1), **val, "seconds": time.perf_counter() - start}
+        row = {"epoch": epoch, "train_loss": total / max(n, 1), **val, "seconds": time.perf_counter() - began}
+        save = {"method": method, "policy": policy, "stats": stats, "train": asdict(cfg),
+                "data": [str(r) for r in roots] if len(roots) > 1 else str(roots[0]), "backbone": backbone}
+        if selector is not None:
+            candidate = out / "candidate"
+            checkpoint.save(candidate, model, **save, best=row)
+            row["val_sr"] = float(selector(candidate, epoch))
         _log(out / "metrics.csv", row)
-        if val["val_loss"] < state["best_val"]:
-            state["best_val"], state["best"] = val["val_loss"], row
-            checkpoint.save(out, model, method, policy, stats, train=asdict(cfg), data=str(root), backbone=backbone,
-                            best=row)
+        if state["best"] is None or key(row) < key(state["best"]):
+            state["best"] = row
+            checkpoint.save(out, model, **save, best=row)
         torch.save({"model": model.state_dict(), "optim": opt.state_dict(), "epoch": epoch,
-                    "best_val": state["best_val"], "best": json.dumps(state["best"])}, out / ".last.pt")
+                    "best": json.dumps(state["best"])}, out / ".last.pt")
         os.replace(out / ".last.pt", out / "last.pt")
     return state["best"] or {}
 
 
 @torch.no_grad()
 def evaluate_teacher(model, data: FeatureSamples, batch: int = 32) -> dict:
-    """Val loss and Teacher ADE (m): waypoints from the ground-truth anchor, mean over the six."""
+    """Val loss and Teacher ADE (m): waypoints from the ground-truth anchor, mean over the six; on
+    one (fixed, seeded) instruction per frame, as an epoch of the ``cpu`` recipe sees them."""
     model.eval()
     loss = ade = 0.0
     n = 0
-    for b in DataLoader(data, batch_size=batch, shuffle=False, collate_fn=collate):
+    for b in DataLoader(Subset(data, data.one_instruction_per_frame(0)), batch_size=max(batch, 128), shuffle=False,
+                        collate_fn=collate):
         pred = model(PolicyInputs.from_batch(b))
         loss += trajectory_loss(pred, b["targets"], b["phase"], b["target_visible"])["total"].item() * len(pred)
         wp_p, wp_t = accumulate_increments(pred, torch), accumulate_increments(b["targets"], torch)

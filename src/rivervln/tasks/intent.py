@@ -75,8 +75,10 @@ class ReferenceIntent:
         tangent = ahead / norm
         return np.stack([-tangent[..., 1], tangent[..., 0]], -1)
 
-    def waypoints(self, pose_world, s_hint: float | None = None) -> tuple[np.ndarray, float]:
-        """(horizon, 3) world-frame waypoints (x, y, heading) of the intent, and the pose's progress s."""
+    def waypoints(self, pose_world, s_hint: float | None = None, drift: float = 0.0) -> tuple[np.ndarray, float]:
+        """(horizon, 3) world-frame waypoints (x, y, heading) of the intent, and the pose's progress s.
+        A waypoint's heading is the course towards it less ``drift`` (rad, the vessel's current angle
+        between course and heading, ``atan2(v, u)``): a vessel crabbing in a current keeps its crab."""
         pose = np.asarray(pose_world, float)
         s, d = self.project(pose[:2], s_hint)
         if s >= self.length - 1e-6:  # past the end (an overshoot): stop here rather than turn back
@@ -88,11 +90,12 @@ class ReferenceIntent:
         steps = np.diff(np.vstack([pose[:2], pts]), axis=0)
         heads = np.arctan2(steps[:, 1], steps[:, 0])
         still = np.linalg.norm(steps, axis=1) < 1e-6  # past the end of the reference: hold the heading
+        heads = heads - drift
         for i in np.flatnonzero(still):
             heads[i] = heads[i - 1] if i else pose[2]
         return np.column_stack([pts, wrap_angle(heads)]), s
 
-    def increments(self, pose_world, s_hint: float | None = None) -> tuple[np.ndarray, float]:
+    def increments(self, pose_world, s_hint: float | None = None, drift: float = 0.0) -> tuple[np.ndarray, float]:
         """(horizon, 3) body-frame increments (dx m, dy m, dyaw rad) from ``pose_world``, and its progress s."""
-        wp, s = self.waypoints(pose_world, s_hint)
+        wp, s = self.waypoints(pose_world, s_hint, drift)
         return increments_from_waypoints(wp, np.asarray(pose_world, float)), s

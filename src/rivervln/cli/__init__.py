@@ -2,33 +2,24 @@
 
 from __future__ import annotations
 
-import functools
 import json
 from pathlib import Path
 
 import click
 
-from rivervln.errors import RiverVLNError
+from rivervln.cli.common import friendly as _friendly
+from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.navigation.registry import METHOD_NAMES
-
-
-def _friendly(fn):
-    """Turn rivervln's named errors into a clean one-line CLI error (exit code 1)."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except RiverVLNError as exc:
-            raise click.ClickException(f"{type(exc).__name__}: {exc}") from exc
-
-    return wrapper
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="rivervln")
 def main() -> None:
     """RiverVLN: long-horizon vision-language navigation for unmanned surface vehicles on rivers."""
+
+
+for _command in LEARNING_COMMANDS:
+    main.add_command(_command)
 
 
 @main.group()
@@ -211,44 +202,6 @@ def decompose_cmd(instruction: str, backend: str) -> None:
     click.echo(plan.to_json(indent=1))
 
 
-@main.command("features")
-@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
-@click.option("--split", type=click.Choice(["train", "val", "test-unseen"]), default=None,
-              help="Only this split (default: all).")
-@click.option("--batch", type=click.IntRange(min=1), default=4, show_default=True)
-@_friendly
-def features_cmd(root: Path, split: str | None, batch: int) -> None:
-    """Cache the frozen backbone's per-frame features of a dataset (resumable)."""
-    from rivervln.navigation.backbone import EfficientNetLite0
-    from rivervln.navigation.feature_cache import cache_features
-
-    backbone = EfficientNetLite0()
-    n = cache_features(root, backbone, split=split, batch=batch)
-    click.echo(f"cached {n} frames of {root} with {backbone.name}")
-
-
-@main.command("train")
-@click.option("--data", "root", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
-@click.option("--method", type=click.Choice(list(METHOD_NAMES)), default="pgt-nav", show_default=True)
-@click.option("--config", "config_name", type=click.Choice(["paper", "cpu"]), default="cpu", show_default=True)
-@click.option("--epochs", type=click.IntRange(min=1), default=None, help="Override the config's epochs.")
-@click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
-@_friendly
-def train_cmd(root: Path, method: str, config_name: str, epochs: int | None, seed: int, out: Path) -> None:
-    """Train a policy on cached features (run `rivervln features DIR` first); resumes from OUT."""
-    from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation.backbone import DEFAULT_BACKBONE
-    from rivervln.navigation.policy_config import PolicyConfig
-    from rivervln.navigation.training import TrainConfig, train
-
-    overrides = {"seed": seed} | ({"epochs": epochs} if epochs else {})
-    best = train(root, out, PolicyConfig.for_method(method), TrainConfig.named(config_name, **overrides),
-                 DEFAULT_BACKBONE, TextEncoder())
-    click.echo(f"{method}: best epoch {best.get('epoch')} val loss {best.get('val_loss', float('nan')):.4f} "
-               f"teacher ADE {best.get('val_teacher_ade', float('nan')):.3f} m -> {out}")
-
-
 @main.group("eval")
 def evaluate() -> None:
     """Evaluate: language/phase/grounding, offline Table I, closed-loop Tables II and III."""
@@ -397,7 +350,3 @@ def bench(names: tuple[str, ...], list_only: bool) -> None:
     for name in names or tuple(BENCHMARKS):
         for line in run(name):
             click.echo(line)
-
-
-if __name__ == "__main__":
-    main()

@@ -1,0 +1,22 @@
+"""What every ``rivervln`` command shares."""
+
+from __future__ import annotations
+
+import functools
+
+import click
+
+from rivervln.errors import RiverVLNError
+
+
+def friendly(fn):
+    """Turn rivervln's named errors into a clean one-line CLI error (exit code 1)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except RiverVLNError as exc:
+            raise click.ClickException(f"{type(exc).__name__}: {exc}") from exc
+
+    return wrapper

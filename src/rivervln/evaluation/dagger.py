@@ -1,0 +1,187 @@
+"""``rivervln dagger``: imitation in closed loop (DAgger, Ross, Gordon and Bagnell 2011), resumable.
+
+    OUT/round_0/                 the policy trained on the dataset alone (or ``--init``'s checkpoint)
+    OUT/rollouts/r<k>/           round k's rollouts as a RiverVLN dataset (train split only) with their
+                                 cached features; each route's ``source`` names the round, β, the learner
+    OUT/round_<k>/               the policy trained on the dataset and rollouts r1..rk, warm-started from
+                                 round k-1's
+    OUT/selection/round_<k>/     its closed-loop episodes on the fixed Val selection set
+    OUT/dagger.json              one entry per finished round (data, epochs, Val SR, seconds)
+    OUT/best/                    the round with the best Val SR (ties: the later round)
+
+Round k rolls the round k-1 policy out on train routes, each decision the expert's with probability
+β_k (the β-mixture of the early rounds), renders every visited state, labels it with the clean
+expert's intent from that state (:mod:`rivervln.closed_loop.demonstrations`), aggregates and retrains.
+Model selection is by closed-loop success rate on a fixed set of Val episodes (trial seeds that the
+reported Val evaluation, trials 0-19, does not use), never by Teacher ADE, and never on Test-Unseen.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from rivervln.closed_loop import EpisodeSpec
+from rivervln.data import RiverVLNDataset, RouteSpec
+from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, write_json_atomic
+from rivervln.errors import ConfigError
+from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
+from rivervln.tasks import TASK_FAMILIES
+
+SELECTION_TRIAL_BASE = 1000  # selection episodes use trial seeds from here (the reported ones are 0..N-1)
+
+
+@dataclass(frozen=True)
+class DaggerConfig:
+    rounds: int = 3
+    betas: tuple[float, ...] = (0.5, 0.25, 0.0)  # round k uses betas[k-1], the last repeating
+    init_epochs: int = 4  # round 0, on the dataset alone
+    round_epochs: int = 2  # each later round, on the aggregate, warm-started
+    routes: int = 0  # train routes rolled out per round (0: all), a seeded sample
+    selection_trials: int = 3  # Val selection episodes per task
+    workers: int = 2
+    seed: int = 0
+
+    def beta(self, k: int) -> float:
+        return float(self.betas[min(k - 1, len(self.betas) - 1)])
+
+    def validate(self) -> None:
+        if self.rounds < 0 or self.init_epochs < 1 or self.round_epochs < 1 or self.selection_trials < 1:
+            raise ConfigError("dagger: rounds >= 0, epochs >= 1 and selection trials >= 1")
+        if not self.betas or not all(0.0 <= b <= 1.0 for b in self.betas):
+            raise ConfigError(f"dagger: betas must be in [0, 1]; got {self.betas}")
+
+
+def selection_specs(data: str | Path, trials: int) -> dict[str, list[EpisodeSpec]]:
+    """The fixed Val selection set: ``trials`` episodes per task on the dataset's Val routes."""
+    manifest = RiverVLNDataset(data).manifest
+    routes = [RouteSpec(**(s | {"families": tuple(s["families"])})) for s in manifest["specs"]
+              if s["split"] == "val"]
+    out = {}
+    for task in TASK_FAMILIES:
+        mine = [r for r in routes if r.task == task]
+        if mine:
+            out[task] = [EpisodeSpec(mine[t % len(mine)], (t // len(mine)) % 4, SELECTION_TRIAL_BASE + t)
+                         for t in range(trials)]
+    return out
+
+
+def select_sr(data: str | Path, out: Path, method: str, trials: int, workers: int):
+    """A :data:`~rivervln.navigation.training.Selector`: average closed-loop SR over the selection set."""
+    groups = selection_specs(data, trials)
+
+    def score(candidate: Path, epoch: int) -> float:
+        where = out / f"epoch_{epoch}"
+        shutil.rmtree(where, ignore_errors=True)  # the candidate's weights are new: never reuse episodes
+        info = evaluate_closed_loop({method: candidate}, groups, where, workers=workers, progress=False)
+        return float(info["aggregated"][method]["average"]["sr"])
+
+    return score
+
+
+def train_routes(data: str | Path, count: int, seed: int, k: int) -> list[RouteSpec]:
+    specs = [RouteSpec(**(s | {"families": tuple(s["families"])})) for s in RiverVLNDataset(data).manifest["specs"]
+             if s["split"] == "train"]
+    if count and count < len(specs):
+        pick = np.random.default_rng([seed, k, 23]).choice(len(specs), count, replace=False)
+        specs = [specs[i] for i in sorted(pick)]
+    return specs
+
+
+@dataclass
+class DaggerLog:
+    path: Path
+    rounds: list[dict] = field(default_factory=list)
+
+    @classmethod
+    def open(cls, path: Path) -> DaggerLog:
+        return cls(path, json.loads(path.read_text())["rounds"] if path.exists() else [])
+
+    def done(self, k: int) -> dict | None:
+        return next((r for r in self.rounds if r["round"] == k), None)
+
+    def add(self, entry: dict) -> None:
+        self.rounds = [r for r in self.rounds if r["round"] != entry["round"]] + [entry]
+        write_json_atomic(self.path, {"rounds": self.rounds})
+
+
+def run_dagger(data: str | Path, out: str | Path, method: str, cfg: DaggerConfig, train_cfg, init: str | Path | None,
+               progress: bool = True, echo=print) -> dict:
+    """All rounds (resuming finished ones); returns the log."""
+    from rivervln.language.text_encoder import TextEncoder
+    from rivervln.navigation.backbone import backbone_from_name, backbone_name_for
+    from rivervln.navigation.feature_cache import cache_features
+    from rivervln.navigation.policy_config import PolicyConfig
+    from rivervln.navigation.training import train
+
+    cfg.validate()
+    data, out = Path(data), Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = DaggerLog.open(out / "dagger.json")
+    policy = PolicyConfig.for_method(method)
+    backbone_name = backbone_name_for(policy.visual_tokens)
+    text = TextEncoder()
+    roots: list[Path] = [data]
+    previous: Path | None = Path(init) if init else None
+    for k in range(cfg.rounds + 1):
+        began = time.perf_counter()
+        entry = log.done(k)
+        if k > 0:
+            roots.append(out / "rollouts" / f"r{k}")
+        if entry is not None:
+            previous = out / f"round_{k}"
+            continue
+        rollout_info = {}
+        if k > 0:
+            rollout_info = collect_round(data, roots[-1], previous, k, cfg, progress)
+            cache_features(roots[-1], backbone_from_name(backbone_name), progress=progress)
+        ckpt = out / f"round_{k}"
+        if k == 0 and init is not None:
+            shutil.copytree(init, ckpt, dirs_exist_ok=True)
+            best = {}
+        else:
+            selector = select_sr(data, out / "selection" / f"round_{k}", method, cfg.selection_trials, cfg.workers)
+            epochs = cfg.init_epochs if k == 0 else cfg.round_epochs
+            tc = replace(train_cfg, epochs=epochs, seed=cfg.seed)
+            best = train(roots, ckpt, policy, tc, backbone_name, text, progress, init=previous, selector=selector)
+        if "val_sr" not in best:  # an --init checkpoint: score it once
+            best = best | {"val_sr": select_sr(data, out / "selection" / "round_0", method, cfg.selection_trials,
+                                               cfg.workers)(ckpt, 0)}
+        entry = {"round": k, "beta": cfg.beta(k) if k else None, "data": [str(r) for r in roots], **rollout_info,
+                 "best_epoch": best.get("epoch"), "val_sr": best["val_sr"], "val_loss": best.get("val_loss"),
+                 "val_teacher_ade": best.get("val_teacher_ade"), "seconds": round(time.perf_counter() - began, 1)}
+        log.add(entry)
+        echo(f"round {k}: " + (f"beta {entry['beta']:.2f}, {rollout_info['routes']} rollouts "
+                               f"({rollout_info['frames']} frames, rollout success {rollout_info['success']:.2f}); "
+                               if k else "") +
+             f"Val SR {entry['val_sr']:.3f} (selection set) at epoch {entry['best_epoch']}; {entry['seconds']:.0f} s")
+        previous = ckpt
+    best = max(log.rounds, key=lambda r: (r["val_sr"], r["round"]))
+    shutil.copytree(out / f"round_{best['round']}", out / "best", dirs_exist_ok=True,
+                    ignore=shutil.ignore_patterns("last.pt", "candidate"))
+    return {"rounds": log.rounds, "best_round": best["round"]}
+
+
+def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConfig, progress: bool) -> dict:
+    """Roll round ``k``'s learner out on train routes into the dataset at ``root`` (resumable)."""
+    from rivervln.evaluation.dagger_jobs import RolloutJob, run_rollouts
+
+    specs = train_routes(data, cfg.routes, cfg.seed, k)
+    jobs = [RolloutJob(str(learner), EpisodeSpec(s, (k + s.index) % 4, 2000 + 100 * k + s.index % 100),
+                       f"r{k}_{s.route_id}", cfg.beta(k), k, str(root)) for s in specs]
+    summaries = list(tqdm(run_rollouts(jobs, cfg.workers), total=len(jobs), unit="rollout", disable=not progress,
+                          desc=f"DAgger round {k} (beta {cfg.beta(k):.2f})"))
+    written = [s for s in summaries if s is not None]
+    manifest = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "scale": f"dagger-r{k}", "seed": cfg.seed,
+                "splits": {"train": sorted(s["route_id"] for s in written), "val": [], "test-unseen": []},
+                "specs": [], "complete": True, "source": {"kind": "dagger", "round": k, "beta": cfg.beta(k),
+                                                          "learner": str(learner), "data": str(data)}}
+    write_json_atomic(root / "dataset.json", manifest)
+    return {"routes": len(written), "frames": int(sum(s["frames"] for s in written)),
+            "success": float(np.mean([s["success"] for s in written])) if written else 0.0}

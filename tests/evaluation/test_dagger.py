@@ -1,0 +1,76 @@
+"""DAgger: the learner drives, the expert labels every visited state; rounds aggregate and resume."""
+
+import json
+
+import numpy as np
+import pytest
+
+from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, StraightAgent
+from rivervln.closed_loop.demonstrations import MixtureAgent, rollout, write_rollout
+from rivervln.closed_loop.reference_agents import ExpertAgent
+from rivervln.data import RiverVLNDataset, plan_routes
+from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, write_json_atomic
+from rivervln.errors import ConfigError
+from rivervln.evaluation.dagger import DaggerConfig, run_dagger, selection_specs
+from rivervln.navigation.training import TrainConfig
+from rivervln.sensors import Renderer
+
+SHORT = ClosedLoopConfig(time_limit_factor=0.4)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    spec = next(s for s in plan_routes("tiny") if s.split == "train")
+    return Scenario(EpisodeSpec(spec, 0, 0))
+
+
+@pytest.mark.parametrize("beta", [0.0, 1.0])
+def test_mixture_takes_the_experts_decisions_at_rate_beta(scenario, beta, tmp_path):
+    agent = MixtureAgent(StraightAgent(), ExpertAgent.for_scenario(scenario), beta, np.random.default_rng(0))
+    with Renderer() as renderer:
+        result = rollout(scenario, agent, renderer, SHORT)
+        assert result.expert_share == beta and agent.decisions > 3
+        summary = write_rollout(tmp_path, "r1_route", scenario, result, 5, renderer,
+                                {"kind": "dagger", "round": 1, "beta": beta})
+    write_json_atomic(tmp_path / "dataset.json", {"format": FORMAT_NAME, "version": FORMAT_VERSION,
+                                                  "splits": {"train": ["r1_route"], "val": [], "test-unseen": []}})
+    ep = RiverVLNDataset(tmp_path).episode("r1_route")
+    assert ep.meta["source"]["beta"] == beta and ep.meta["source"]["outcome"] == result.outcome
+    assert summary["frames"] == ep.n_frames > 5
+    assert np.allclose(ep.meta["expert"]["reference_path"], scenario.reference_path, atol=1e-3)
+    if beta == 1.0:  # driven by the expert: the labels are its own next moves
+        assert np.abs(ep.targets(3)[:, 1]).max() < 0.3
+    with pytest.raises(ValueError, match="beta"):
+        MixtureAgent(StraightAgent(), StraightAgent(), 1.5, np.random.default_rng(0))
+
+
+def test_selection_set_is_fixed_and_not_the_reported_trials(tiny):
+    groups = selection_specs(tiny, 2)
+    assert groups and all(len(v) == 2 for v in groups.values())
+    assert all(s.trial >= 1000 and s.route.split == "val" for v in groups.values() for s in v)
+    assert selection_specs(tiny, 2) == groups
+
+
+def test_dagger_round_trains_on_its_rollouts_and_resumes(tiny, tmp_path):
+    from rivervln.navigation.backbone import POLICY_BACKBONE, backbone_from_name
+    from rivervln.navigation.feature_cache import cache_features
+
+    cache_features(tiny, backbone_from_name(POLICY_BACKBONE), progress=False)
+    cfg = DaggerConfig(rounds=1, betas=(0.5,), init_epochs=1, round_epochs=1, routes=2, selection_trials=1,
+                       workers=1)
+    lines = []
+    result = run_dagger(tiny, tmp_path, "pgt-nav", cfg, TrainConfig.named("cpu", batch=64), None, progress=False,
+                        echo=lines.append)
+    assert [r["round"] for r in result["rounds"]] == [0, 1] and len(lines) == 2 and "Val SR" in lines[1]
+    rollouts = RiverVLNDataset(tmp_path / "rollouts" / "r1")
+    assert 1 <= len(rollouts.route_ids("train")) <= 2 and rollouts.manifest["source"]["beta"] == 0.5
+    for ep in rollouts.episodes("train"):
+        assert ep.meta["source"]["learner"] == str(tmp_path / "round_0")
+    meta = json.loads((tmp_path / "round_1" / "config.json").read_text())
+    assert meta["data"] == [str(tiny), str(tmp_path / "rollouts" / "r1")] and "val_sr" in meta["best"]
+    assert (tmp_path / "best" / "model.pt").exists()
+    again = run_dagger(tiny, tmp_path, "pgt-nav", cfg, TrainConfig.named("cpu"), None, progress=False,
+                       echo=lines.append)
+    assert again["rounds"] == result["rounds"] and len(lines) == 2, "finished rounds are not redone"
+    with pytest.raises(ConfigError, match="betas"):
+        DaggerConfig(betas=(2.0,)).validate()
