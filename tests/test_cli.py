@@ -67,3 +67,12 @@ def test_render_frame_with_boxes(tmp_path):
     assert data["size"] == [320, 180] and any(b["category"] == "bridge" for b in data["boxes"])
     res = runner.invoke(main, ["render", str(world), "--out", str(out), "--pose", "1,2"])
     assert res.exit_code != 0 and "X,Y,YAW" in res.output
+
+
+def test_learning_commands_are_listed_and_check_their_options(tmp_path):
+    res = CliRunner().invoke(main, ["--help"])
+    assert all(c in res.output for c in ("features", "train", "dagger"))
+    res = CliRunner().invoke(main, ["dagger", "--data", str(tmp_path), "--out", str(tmp_path / "o"), "--betas", "x"])
+    assert res.exit_code == 1 and "ConfigError" in res.output and "--betas" in res.output
+    res = CliRunner().invoke(main, ["features", str(tmp_path), "--backbone", "resnet-50"])
+    assert res.exit_code == 1 and "BackboneUnavailable" in res.output and "cols8" in res.output

@@ -165,9 +165,9 @@ def backbone_features(images: int = 64, batch: int = 8) -> Iterator[str]:
     the per-frame cost of the feature cache (batched) and of one closed-loop observation (batch 1)."""
     import torch
 
-    from rivervln.navigation.backbone import EfficientNetLite0
+    from rivervln.navigation.backbone import POLICY_BACKBONE, backbone_from_name
 
-    bb = EfficientNetLite0()
+    bb = backbone_from_name(POLICY_BACKBONE)
     frames = np.random.default_rng(0).integers(0, 255, size=(batch, 288, 512, 3), dtype=np.uint8)
     bb(frames[:2])
     start = time.perf_counter()
@@ -197,11 +197,11 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     import torch
 
     from rivervln.closed_loop import PolicyAgent, Scenario, run_episode
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_method
+    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, checkpoint_backbone, load_method
     from rivervln.evaluation.demo import DEMO_SPEC
     from rivervln.language import decompose
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation.backbone import EfficientNetLite0
+    from rivervln.navigation.backbone import backbone_from_name, backbone_name_for
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.policy_models import build_policy
     from rivervln.navigation.processor import IncrementStats
@@ -223,13 +223,14 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
         return wrapper
 
     try:
-        backbone = EfficientNetLite0()
         ck = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
         if (ck / "config.json").exists():
+            backbone = checkpoint_backbone(ck, {})
             model, policy = load_method(ck, backbone.name)
             source = str(ck)
         else:
             policy = PolicyConfig.for_method("pgt-nav")
+            backbone = backbone_from_name(backbone_name_for(policy.visual_tokens))
             model, source = build_policy(policy, IncrementStats.nominal()).eval(), "untrained PGT-NAV"
         scenario = Scenario(DEMO_SPEC)
         agent = PolicyAgent(model, policy, backbone, TextEncoder())
@@ -267,7 +268,8 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
         for method in _one_per_model_kind():
             cfg = PolicyConfig.for_method(method)
             model = build_policy(cfg, IncrementStats.nominal()).eval()
-            x = PolicyInputs(torch.randn(1, cfg.history, cfg.visual_dim), torch.randn(1, cfg.history, 3),
+            x = PolicyInputs(torch.randn(1, cfg.history, cfg.visual_dim * cfg.visual_tokens),
+                             torch.randn(1, cfg.history, 4),
                              torch.ones(1, cfg.history, dtype=torch.bool), torch.randn(1, cfg.text_dim),
                              torch.zeros(1, dtype=torch.long), torch.randn(1, cfg.grounding_dim))
             with torch.inference_mode():
@@ -299,7 +301,8 @@ def train_throughput(steps: int = 20, batch: int = 32) -> Iterator[str]:
         cfg = PolicyConfig.for_method(method)
         model = build_policy(cfg, IncrementStats.nominal())
         opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
-        x = PolicyInputs(torch.randn(batch, cfg.history, cfg.visual_dim), torch.randn(batch, cfg.history, 3),
+        x = PolicyInputs(torch.randn(batch, cfg.history, cfg.visual_dim * cfg.visual_tokens),
+                         torch.randn(batch, cfg.history, 4),
                          torch.ones(batch, cfg.history, dtype=torch.bool), torch.randn(batch, cfg.text_dim),
                          torch.randint(0, 7, (batch,)), torch.randn(batch, cfg.grounding_dim))
         true, visible = torch.randn(batch, cfg.horizon, 3) * 0.1, torch.ones(batch)
