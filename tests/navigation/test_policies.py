@@ -168,3 +168,22 @@ def test_motion_dropout_only_in_training_and_speed_is_read():
     assert not torch.allclose(a, b), "in training whole motion histories are hidden"
     with pytest.raises(ConfigError):
         PolicyConfig.for_method("pgt-nav", motion_dropout=1.0)
+
+
+def test_outputs_are_scaled_by_the_targets_statistics():
+    from rivervln.navigation.processor import IncrementScaler
+
+    stats = IncrementStats((1.0, 0.0, 0.0), (0.05, 0.03, 0.09), (0.98, 0.0, 0.0), (0.14, 0.13, 0.12))
+    scaler = IncrementScaler(stats)
+    one = torch.ones(3)
+    assert torch.allclose(scaler.denormalise(one), torch.tensor([1.12, 0.13, 0.12]))
+    assert torch.allclose(scaler.normalise(torch.tensor([1.05, 0.03, 0.09])), one), "inputs by their own"
+    assert IncrementStats.from_dict(stats.to_dict()) == stats
+    legacy = IncrementStats.from_dict({"increment_mean": [1, 0, 0], "increment_std": [0.1, 0.1, 0.1]})
+    assert legacy.out_std == legacy.std and "target_std" not in legacy.to_dict(), "older checkpoints unchanged"
+    rng = np.random.default_rng(0)
+    inc, targets = rng.normal(0, 0.03, (500, 3)), rng.normal(0, 0.13, (100, 6, 3))
+    fitted = IncrementStats.from_increments(inc, targets)
+    assert abs(fitted.std[1] - 0.03) < 0.005 and abs(fitted.out_std[1] - 0.13) < 0.01
+    with pytest.raises(ConfigError, match="both"):
+        IncrementStats((1.0, 0.0, 0.0), (0.1,) * 3, (1.0, 0.0, 0.0), None)

@@ -56,10 +56,12 @@ class FeatureSamples(Dataset):
         return self.starts[-1]
 
     def increment_stats(self) -> IncrementStats:
-        """The processor's statistics: per-metre increments of every frame but each route's first."""
+        """The processor's statistics: per-metre increments of every frame but each route's first (the
+        inputs), and every frame's six targets (the outputs)."""
         inc = [np.stack([ep.frames["dx"][1:], ep.frames["dy"][1:], ep.frames["dyaw"][1:]], -1)
                for ep in self.episodes]
-        return IncrementStats.from_increments(np.concatenate(inc))
+        return IncrementStats.from_increments(np.concatenate(inc),
+                                              np.concatenate([ep.intent_targets for ep in self.episodes]))
 
     def one_instruction_per_frame(self, seed: int) -> list[int]:
         """Sample indices with one seeded instruction per (route, frame), in index order."""

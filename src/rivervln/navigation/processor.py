@@ -4,6 +4,10 @@ Motion increments going in and the six predicted increments coming out are body-
 dyaw rad) per observation (one per metre of travel). :class:`IncrementStats` are computed from the
 training split's frames when training starts and saved with the checkpoint (``config.json``,
 ``"processor"``), never taken from constants; :class:`IncrementScaler` applies them inside a model.
+Inputs and outputs have statistics of their own: the recorded motion (what the vessel did, std of dy
+about 0.03 m) and the targets (the expert's corrections, std of dy about 0.13 m) differ by a factor
+of four, and an output scaled by the inputs' spread shrinks every correction towards straight ahead.
+A checkpoint without target statistics (older ones) scales its outputs by the inputs'.
 """
 
 from __future__ import annotations
@@ -20,23 +24,46 @@ SPEED_SCALE = 2.0  # m/s, a motion observation's speed is divided by this (the e
 MIN_STD = 1e-3  # floor of a component's std (a split with no turning would otherwise divide by zero)
 
 
+def _mean_std(x, what: str) -> tuple[tuple, tuple]:
+    x = np.asarray(x, float).reshape(-1, 3)
+    if len(x) < 2:
+        raise ConfigError(f"{what} statistics need at least two increments")
+    return tuple(float(v) for v in x.mean(0)), tuple(float(max(v, MIN_STD)) for v in x.std(0))
+
+
 @dataclass(frozen=True)
 class IncrementStats:
+    """``mean``/``std`` of the motion increments (inputs); ``target_mean``/``target_std`` of the
+    targets (outputs; None: the inputs')."""
+
     mean: tuple[float, float, float]
     std: tuple[float, float, float]
+    target_mean: tuple[float, float, float] | None = None
+    target_std: tuple[float, float, float] | None = None
 
     def __post_init__(self):
-        if len(self.mean) != 3 or len(self.std) != 3 or not all(np.isfinite(self.mean + self.std)) \
-                or min(self.std) <= 0:
-            raise ConfigError(f"increment statistics need three finite means and three stds > 0; got {self}")
+        for mean, std in ((self.mean, self.std), (self.out_mean, self.out_std)):
+            if len(mean) != 3 or len(std) != 3 or not all(np.isfinite(tuple(mean) + tuple(std))) or min(std) <= 0:
+                raise ConfigError(f"increment statistics need three finite means and three stds > 0; got {self}")
+        if (self.target_mean is None) != (self.target_std is None):
+            raise ConfigError("give both target_mean and target_std, or neither")
+
+    @property
+    def out_mean(self) -> tuple:
+        return self.mean if self.target_mean is None else self.target_mean
+
+    @property
+    def out_std(self) -> tuple:
+        return self.std if self.target_std is None else self.target_std
 
     @classmethod
-    def from_increments(cls, increments) -> IncrementStats:
-        """From (N, 3) per-metre increments (a split's frames, the routes' first frames left out)."""
-        x = np.asarray(increments, float).reshape(-1, 3)
-        if len(x) < 2:
-            raise ConfigError("increment statistics need at least two increments")
-        return cls(tuple(float(v) for v in x.mean(0)), tuple(float(max(v, MIN_STD)) for v in x.std(0)))
+    def from_increments(cls, increments, targets=None) -> IncrementStats:
+        """From (N, 3) per-metre increments (a split's frames, the routes' first frames left out) and,
+        if given, the (…, 3) targets the model is trained to predict."""
+        mean, std = _mean_std(increments, "increment")
+        if targets is None:
+            return cls(mean, std)
+        return cls(mean, std, *_mean_std(targets, "target"))
 
     @classmethod
     def nominal(cls) -> IncrementStats:
@@ -44,18 +71,25 @@ class IncrementStats:
         return cls((1.0, 0.0, 0.0), (1.0, 1.0, 1.0))
 
     def to_dict(self) -> dict:
-        return {"increment_mean": list(self.mean), "increment_std": list(self.std)}
+        out = {"increment_mean": list(self.mean), "increment_std": list(self.std)}
+        if self.target_mean is not None:
+            out |= {"target_mean": list(self.target_mean), "target_std": list(self.target_std)}
+        return out
 
     @classmethod
     def from_dict(cls, data: dict) -> IncrementStats:
-        unknown = sorted(set(data) - {"increment_mean", "increment_std"})
+        known = ("increment_mean", "increment_std", "target_mean", "target_std")
+        unknown = sorted(set(data) - set(known))
         if unknown:
-            raise ConfigError(f"processor: unknown key(s) {unknown}; known keys are increment_mean, increment_std")
+            raise ConfigError(f"processor: unknown key(s) {unknown}; known keys are {', '.join(known)}")
         try:
-            return cls(tuple(float(v) for v in data["increment_mean"]), tuple(float(v) for v in data["increment_std"]))
+            vals = [None if data.get(k) is None else tuple(float(v) for v in data[k]) for k in known]
+            if vals[0] is None or vals[1] is None:
+                raise KeyError("increment_mean and increment_std")
+            return cls(*vals)
         except (KeyError, TypeError, ValueError) as e:
-            raise ConfigError(f"processor statistics are malformed ({e}); expected increment_mean and "
-                              f"increment_std, three numbers each") from None
+            raise ConfigError(f"processor statistics are malformed ({e}); expected increment_mean and increment_std "
+                              f"(and optionally target_mean and target_std), three numbers each") from None
 
 
 class IncrementScaler(nn.Module):
@@ -66,6 +100,8 @@ class IncrementScaler(nn.Module):
         self.stats = stats
         self.register_buffer("mean", torch.tensor(stats.mean, dtype=torch.float32), persistent=False)
         self.register_buffer("std", torch.tensor(stats.std, dtype=torch.float32), persistent=False)
+        self.register_buffer("out_mean", torch.tensor(stats.out_mean, dtype=torch.float32), persistent=False)
+        self.register_buffer("out_std", torch.tensor(stats.out_std, dtype=torch.float32), persistent=False)
 
     def normalise(self, increments: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
         """Increments (..., 3), or motion observations (..., 4) whose last column is a speed (m/s)."""
@@ -75,4 +111,5 @@ class IncrementScaler(nn.Module):
         return z if mask is None else z * mask[..., None]
 
     def denormalise(self, z: torch.Tensor) -> torch.Tensor:
-        return z * self.std + self.mean
+        """A model's unit-scale output (..., 3) in increments (m, m, rad), by the targets' statistics."""
+        return z * self.out_std + self.out_mean
