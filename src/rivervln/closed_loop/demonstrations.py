@@ -28,7 +28,7 @@ from rivervln.tasks.intent import ReferenceIntent
 from rivervln.vessel import Trajectory
 
 MAX_OFFSET = 10.0  # m off the reference beyond which a rollout's states are not kept
-MIN_FRAMES = 8  # a rollout that keeps fewer metres than this writes no route
+MIN_TRAVEL = 8.0  # m; a rollout that keeps less travel than this writes no route
 
 
 class MixtureAgent:
@@ -67,9 +67,12 @@ class Rollout:
 
     trajectory: Trajectory
     record: dict  # the evaluator's episode record (closed_loop.probe)
-    outcome: str | None
     expert_share: float
     kept_s: float  # s of the episode kept (up to MAX_OFFSET off the reference)
+
+    @property
+    def outcome(self) -> str | None:
+        return self.record["outcome"]["reason"]
 
 
 def rollout(scenario: Scenario, agent: MixtureAgent, renderer: Renderer,
@@ -80,8 +83,8 @@ def rollout(scenario: Scenario, agent: MixtureAgent, renderer: Renderer,
     rows = np.asarray(record["trajectory"], float)  # x, y, yaw, u, v, r, t
     rows = rows[:_within_reach(rows[:, :2], scenario.reference_path)]
     states = np.column_stack([rows[:, :6], np.zeros((len(rows), 2)), rows[:, 6]])
-    return Rollout(Trajectory(states), record, record["outcome"]["reason"],
-                   agent.expert_decisions / max(agent.decisions, 1), float(rows[-1, 6] - rows[0, 6]))
+    return Rollout(Trajectory(states), record, agent.expert_decisions / max(agent.decisions, 1),
+                   float(rows[-1, 6] - rows[0, 6]))
 
 
 def _within_reach(xy: np.ndarray, reference_xy: np.ndarray) -> int:
@@ -97,8 +100,8 @@ def _within_reach(xy: np.ndarray, reference_xy: np.ndarray) -> int:
 
 def write_rollout(root, route_id: str, scenario: Scenario, result: Rollout, appearance_seed: int,
                   renderer: Renderer, source: dict) -> dict | None:
-    """The rollout as a route of the dataset at ``root`` (None when it kept fewer than MIN_FRAMES m)."""
-    if result.trajectory.distance_travelled() < MIN_FRAMES:
+    """The rollout as a route of the dataset at ``root`` (None when it kept less than MIN_TRAVEL m)."""
+    if result.trajectory.distance_travelled() < MIN_TRAVEL:
         return None
     spec = asdict(scenario.spec.route)
     return write_route(root, route_id, spec, scenario.world, scenario.route, scenario.plans, result.trajectory,

@@ -84,7 +84,7 @@ def _init_worker(threads: int) -> None:
     torch.set_num_threads(threads)
 
 
-def _tools(learned: bool = True) -> dict:
+def worker_tools(learned: bool = True) -> dict:
     """The worker's renderer and, once a learned method needs them, its backbone and text encoder."""
     if not _WORKER:
         from rivervln.sensors import Renderer
@@ -131,10 +131,15 @@ def make_agent(method: str, scenario: Scenario, tools: dict, checkpoint: str | N
     """The agent of ``method`` for ``scenario``: a checkpoint-free agent, or the learned policy."""
     if method in SCENARIO_AGENTS:
         return SCENARIO_AGENTS[method](scenario)
-    backbone = checkpoint_backbone(checkpoint, tools["backbones"])
+    return learned_agent(checkpoint, tools)
+
+
+def learned_agent(checkpoint: str, tools: dict) -> PolicyAgent:
+    """A fresh ``PolicyAgent`` of ``checkpoint``; its model and backbone are loaded once per worker."""
     if checkpoint not in tools["models"]:
-        tools["models"][checkpoint] = load_method(checkpoint, backbone.name)
-    model, policy = tools["models"][checkpoint]
+        backbone = checkpoint_backbone(checkpoint, tools["backbones"])
+        tools["models"][checkpoint] = (*load_method(checkpoint, backbone.name), backbone)
+    model, policy, backbone = tools["models"][checkpoint]
     return PolicyAgent(model, policy, backbone, tools["text"])
 
 
@@ -145,7 +150,7 @@ def run_job(job: Job) -> dict:
         saved = json.loads(path.read_text())
         if saved.get("spec") == json.loads(json.dumps(job.spec.to_dict())):  # as JSON keeps it (lists)
             return saved["row"]
-    tools = _tools(learned=job.checkpoint is not None)
+    tools = worker_tools(learned=job.checkpoint is not None)
     scenario = Scenario(job.spec)
     agent = make_agent(job.method, scenario, tools, job.checkpoint)
     plan, source = scenario.decomposed_plan()
@@ -176,7 +181,7 @@ def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, 
     jobs = [Job(m, None if ck is None else str(ck), g, spec, i < videos, str(out), cfg)
             for m, ck in checkpoints.items() for g, specs in groups.items() for i, spec in enumerate(specs)]
     start = time.perf_counter()
-    rows = list(tqdm(_run(jobs, workers, executor), total=len(jobs), unit="episode", disable=not progress,
+    rows = list(tqdm(map_jobs(run_job, jobs, workers, executor), total=len(jobs), unit="episode", disable=not progress,
                      desc="closed loop"))
     results = {m: {g: aggregate([r for r in rows if r["method"] == m and r["group"] == g]) for g in groups}
                for m in checkpoints}
@@ -201,15 +206,17 @@ def _mean_of_rows(aggs: list[dict]) -> dict:
     return out
 
 
-def _run(jobs: list[Job], workers: int, executor: str):
+def map_jobs(fn, jobs: list, workers: int, executor: str = "local"):
+    """``fn(job)`` for every job, in order: in this process (``workers`` 1), a spawned process pool or
+    Ray; each worker process runs torch on one thread and keeps its tools (``worker_tools``) between jobs."""
     if executor == "ray":
         try:
             import ray
         except ImportError:
             raise ConfigError("--executor ray needs Ray: pip install 'rivervln[ray]'") from None
         ray.init(ignore_reinit_error=True, num_cpus=workers, log_to_driver=False)
-        remote = ray.remote(num_cpus=1)(_ray_job)
-        refs = [remote.remote(j) for j in jobs]
+        remote = ray.remote(num_cpus=1)(_ray_call)
+        refs = [remote.remote(fn, j) for j in jobs]
         while refs:
             done, refs = ray.wait(refs, num_returns=1)
             yield ray.get(done[0])
@@ -218,18 +225,18 @@ def _run(jobs: list[Job], workers: int, executor: str):
         raise ConfigError(f"unknown executor {executor!r}; choose local or ray")
     if workers <= 1:
         _init_worker(int(os.environ.get("RIVERVLN_THREADS", "1")))
-        yield from map(run_job, jobs)
+        yield from map(fn, jobs)
         return
     import multiprocessing as mp
 
     with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
                              initargs=(1,)) as pool:
-        yield from pool.map(run_job, jobs, chunksize=1)
+        yield from pool.map(fn, jobs, chunksize=1)
 
 
-def _ray_job(job: Job) -> dict:
+def _ray_call(fn, job):
     _init_worker(1)
-    return run_job(job)
+    return fn(job)
 
 
 def write_tables(info: dict, out: str | Path) -> str:

@@ -18,6 +18,7 @@ reported Val evaluation, trials 0-19, does not use), never by Teacher ADE, and n
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import time
@@ -27,8 +28,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from rivervln.closed_loop import EpisodeSpec
-from rivervln.data import RiverVLNDataset, RouteSpec
+from rivervln.closed_loop import EpisodeSpec, episode_specs
+from rivervln.data import RiverVLNDataset, RouteSpec, plan_routes
+from rivervln.data.episode import INSTRUCTIONS_PER_ROUTE
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, write_json_atomic
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
@@ -59,17 +61,13 @@ class DaggerConfig:
 
 
 def selection_specs(data: str | Path, trials: int) -> dict[str, list[EpisodeSpec]]:
-    """The fixed Val selection set: ``trials`` episodes per task on the dataset's Val routes."""
+    """The fixed Val selection set: ``trials`` episodes per task on the dataset's Val routes (the
+    reported evaluation's cycling over routes and instructions, at trial seeds from SELECTION_TRIAL_BASE)."""
     manifest = RiverVLNDataset(data).manifest
-    routes = [RouteSpec(**(s | {"families": tuple(s["families"])})) for s in manifest["specs"]
-              if s["split"] == "val"]
-    out = {}
-    for task in TASK_FAMILIES:
-        mine = [r for r in routes if r.task == task]
-        if mine:
-            out[task] = [EpisodeSpec(mine[t % len(mine)], (t // len(mine)) % 4, SELECTION_TRIAL_BASE + t)
-                         for t in range(trials)]
-    return out
+    tasks = {s["task"] for s in manifest["specs"] if s["split"] == "val"}
+    return {task: [dataclasses.replace(e, trial=SELECTION_TRIAL_BASE + e.trial)
+                   for e in episode_specs("val", [task], trials, manifest["scale"], manifest["seed"])]
+            for task in TASK_FAMILIES if task in tasks}
 
 
 def select_sr(data: str | Path, out: Path, method: str, trials: int, workers: int):
@@ -86,8 +84,8 @@ def select_sr(data: str | Path, out: Path, method: str, trials: int, workers: in
 
 
 def train_routes(data: str | Path, count: int, seed: int, k: int) -> list[RouteSpec]:
-    specs = [RouteSpec(**(s | {"families": tuple(s["families"])})) for s in RiverVLNDataset(data).manifest["specs"]
-             if s["split"] == "train"]
+    manifest = RiverVLNDataset(data).manifest
+    specs = [r for r in plan_routes(manifest["scale"], manifest["seed"]) if r.split == "train"]
     if count and count < len(specs):
         pick = np.random.default_rng([seed, k, 23]).choice(len(specs), count, replace=False)
         specs = [specs[i] for i in sorted(pick)]
@@ -173,7 +171,8 @@ def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConf
     from rivervln.evaluation.dagger_jobs import RolloutJob, run_rollouts
 
     specs = train_routes(data, cfg.routes, cfg.seed, k)
-    jobs = [RolloutJob(str(learner), EpisodeSpec(s, (k + s.index) % 4, 2000 + 100 * k + s.index % 100),
+    jobs = [RolloutJob(str(learner), EpisodeSpec(s, (k + s.index) % INSTRUCTIONS_PER_ROUTE,
+                                                 2000 + 100 * k + s.index % 100),
                        f"r{k}_{s.route_id}", cfg.beta(k), k, str(root)) for s in specs]
     summaries = list(tqdm(run_rollouts(jobs, cfg.workers), total=len(jobs), unit="rollout", disable=not progress,
                           desc=f"DAgger round {k} (beta {cfg.beta(k):.2f})"))

@@ -37,17 +37,14 @@ class FeatureSamples(Dataset):
         roots = list(root) if isinstance(root, (list, tuple)) else [root]
         self.parts = [RiverVLNSamples(r, split, history=history, load_images=False) for r in roots]
         self.history = int(history)
-        feats, self.starts, self.offsets, n, base = [], [], [], 0, 0
+        feats, self.starts, self.offsets, self.episodes, self.index = [], [0], [], [], []
         for r, part in zip(roots, self.parts, strict=True):
+            self.offsets.append(sum(len(f) for f in feats))  # the part's first row in self.features
             feats += [load_features(r, backbone, ep.route_id, ep.n_frames) for ep in part.episodes]
-            self.starts.append(n)
-            self.offsets.append(base)
-            n, base = n + len(part), base + part.n_frames
-        self.starts.append(n)
+            self.index += [(e + len(self.episodes), k, j) for e, k, j in part.index]  # episode ids across parts
+            self.episodes += part.episodes
+            self.starts.append(len(self.index))
         self.features = torch.from_numpy(np.concatenate(feats).astype(np.float16))  # float32 per sample
-        self.episodes = [ep for part in self.parts for ep in part.episodes]
-        self.index = [(e + sum(len(q.episodes) for q in self.parts[:p]), k, j)
-                      for p, part in enumerate(self.parts) for e, k, j in part.index]
         texts = sorted({p.instruction for ep in self.episodes for p in ep.plans})
         self.text = dict(zip(texts, text_encoder.encode(texts), strict=True))
         self.noise, self.seed = float(noise), int(seed)
