@@ -42,3 +42,12 @@ def test_clean_frames_follow_the_recorded_path_and_stop_at_its_end(tiny):
         "at the stop the intent is to reach the reference's end (within the stop's tolerance) and stay"
     lengths = [np.hypot(*ep.targets(k)[:, :2].T).sum() for k in range(ep.n_frames - 8, ep.n_frames)]
     assert lengths[0] > 4.0 and lengths[-1] < 1.0 and lengths[-4] < lengths[0], "the plan shortens into the stop"
+
+
+def test_phase_ages_count_frames_since_the_true_phase_began(tiny):
+    ep = RiverVLNDataset(tiny).episodes("val")[0]
+    idx, ages = np.asarray(ep.frames["phase_index"]), ep.phase_ages
+    starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
+    assert len(starts) >= 2 and (ages[starts] == 0).all()
+    for a, b in zip(starts, np.r_[starts[1:], len(idx)], strict=True):
+        assert (ages[a:b] == np.arange(b - a)).all()

@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -187,3 +188,23 @@ def test_outputs_are_scaled_by_the_targets_statistics():
     assert abs(fitted.std[1] - 0.03) < 0.005 and abs(fitted.out_std[1] - 0.13) < 0.01
     with pytest.raises(ConfigError, match="both"):
         IncrementStats((1.0, 0.0, 0.0), (0.1,) * 3, (1.0, 0.0, 0.0), None)
+
+
+def test_phase_age_and_grounding_ids_reach_pgt_nav():
+    torch.manual_seed(0)
+    model = build_policy(PolicyConfig.for_method("pgt-nav")).eval()
+    x = batch()
+    x.grounding[:, 11:] = torch.tensor([3.0, -1.0, 0.0])  # category 3, no colour, left
+    older = dataclasses.replace(x, phase_age=torch.full((4,), 30.0))
+    assert not torch.allclose(model(x), model(older), atol=1e-5), "the phase age enters E_s"
+    right = dataclasses.replace(x, grounding=x.grounding.clone())
+    right.grounding[:, 13] = 2.0
+    assert not torch.allclose(model(x), model(right), atol=1e-5), "the side id enters E_g"
+    far = dataclasses.replace(x, phase_age=torch.full((4,), 1e4))  # clipped: no blow-up on a very long phase
+    assert torch.isfinite(model(far)).all()
+    legacy = build_policy(PolicyConfig.for_method("pgt-nav", phase_age=False, grounding_id_embeddings=False)).eval()
+    assert torch.allclose(legacy(x), legacy(older)), "a legacy model ignores the age"
+    state = {k.replace("grounding.mlp.", "grounding."): v for k, v in legacy.state_dict().items()}
+    again = build_policy(PolicyConfig.for_method("pgt-nav", phase_age=False, grounding_id_embeddings=False))
+    again.load_state_dict(state)  # the pre-encoder layout of E_g's weights still loads
+    assert torch.allclose(again.eval()(x), legacy(x))

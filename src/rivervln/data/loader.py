@@ -125,6 +125,15 @@ class Episode:
         return future_increments(self.poses, k)
 
     @cached_property
+    def phase_ages(self) -> np.ndarray:
+        """(n_frames,) int: frames (one per metre) since the frame's true phase began (0 at its first)."""
+        idx = np.asarray(self.frames["phase_index"])
+        ages = np.zeros(len(idx), np.int64)
+        for k in range(1, len(idx)):
+            ages[k] = ages[k - 1] + 1 if idx[k] == idx[k - 1] else 0
+        return ages
+
+    @cached_property
     def intent_targets(self) -> np.ndarray:
         """(n_frames, 6, 3) float32: :meth:`targets` of every frame, the progress along the reference
         carried from frame to frame so a reference that passes near itself is never confused."""

@@ -62,6 +62,7 @@ class RiverVLNSamples(Dataset):
             "instruction": plan.instruction,
             "phase": torch.tensor(PHASES.index(plan.phases[phase_index].phase)),
             "phase_index": torch.tensor(phase_index),
+            "phase_age": torch.tensor(int(ep.phase_ages[k])),  # frames since the true phase began
             "grounding": torch.from_numpy(ep.active_boxes[k].copy()),  # parsed once per route, not per sample
             "targets": torch.from_numpy(ep.targets(k).astype(np.float32)),
             "frame_ids": torch.from_numpy(np.where(mask, self.frame_base[e] + ks, -1)),

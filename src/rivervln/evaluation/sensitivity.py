@@ -17,6 +17,8 @@ numbers do not move when an input is replaced does not use that input; a model n
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
@@ -39,14 +41,14 @@ def _errors(pred: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, tor
 
 def _variant(x: PolicyInputs, name: str, perm: torch.Tensor) -> PolicyInputs:
     if name == "visual shuffled":
-        return PolicyInputs(x.visual[perm], x.motion, x.mask, x.text, x.phase, x.grounding)
+        return replace(x, visual=x.visual[perm])
     if name == "motion from another sample":
         both = x.mask[perm] & x.mask  # history slots present in both samples
-        return PolicyInputs(x.visual, x.motion[perm] * both[..., None], both, x.text, x.phase, x.grounding)
+        return replace(x, motion=x.motion[perm] * both[..., None], mask=both)
     if name == "instruction from another sample":
-        return PolicyInputs(x.visual, x.motion, x.mask, x.text[perm], x.phase, x.grounding)
+        return replace(x, text=x.text[perm])
     if name == "grounding zeroed":
-        return PolicyInputs(x.visual, x.motion, x.mask, x.text, x.phase, torch.zeros_like(x.grounding))
+        return replace(x, grounding=torch.zeros_like(x.grounding))
     return x
 
 

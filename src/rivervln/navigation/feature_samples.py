@@ -77,7 +77,8 @@ class FeatureSamples(Dataset):
         step = ep.plans[j].phases[int(s["phase_index"])]
         item = policy_sample(self.features[s["frame_ids"][valid] + self.offsets[p]], s["motion"][valid],
                              self.text[s["instruction"]], PHASES[int(s["phase"])],
-                             self._grounding(s["grounding"], step, i), self.history, s["dt"][valid])
+                             self._grounding(s["grounding"], step, i), self.history, s["dt"][valid],
+                             int(s["phase_age"]))
         return item | {"targets": s["targets"], "target_visible": s["grounding"][4]}
 
     def _grounding(self, annotated: torch.Tensor, step, i: int) -> Grounding:

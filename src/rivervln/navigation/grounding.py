@@ -17,6 +17,9 @@ from rivervln.sensors import Detection
 from rivervln.tasks.plan import DIRECTIONS, SIDES, PlanStep
 from rivervln.world.categories import CATEGORIES, COLORS
 
+# G_t's vector ends in these ids (-1: none), each with the size of its vocabulary
+GROUNDING_ID_SIZES = (len(CATEGORIES), len(COLORS), max(len(SIDES), len(DIRECTIONS)))
+
 SIDE_BINS = {2: ("left", "right"), 3: ("left", "middle", "right"), 4: ("left", "middle", "middle", "right")}
 
 

@@ -35,6 +35,8 @@ class PolicyConfig:
     phases: int = 7
     use_phase: bool = True  # E_s(z_t)
     use_grounding: bool = True  # E_g(G_t)
+    phase_age: bool = True  # E_s(z_t) also reads the m travelled since the phase began; with use_phase only
+    grounding_id_embeddings: bool = True  # G_t's category, colour and side ids as embeddings; False: raw numbers
 
     def validate(self) -> None:
         if self.kind not in MODEL_KINDS:

@@ -28,9 +28,11 @@ def motion_tokens(increments, dt) -> torch.Tensor:
 
 
 def policy_sample(visual, motion, text, phase: str, grounding: Grounding, history: int,
-                  dt=None) -> dict[str, torch.Tensor]:
+                  dt=None, phase_age: float = 0.0) -> dict[str, torch.Tensor]:
     """One sample's tensors: visual (H, Dv), motion (H, 4) (:func:`motion_tokens`; ``motion`` (n, 3)
-    increments and ``dt`` (n,) s, default all 0), mask (H,), text (Dt,), phase (), grounding (Dg,)."""
+    increments and ``dt`` (n,) s, default all 0), mask (H,), text (Dt,), phase (), grounding (Dg,),
+    phase_age () m travelled since the phase began (in training the true phase's frames, one per metre;
+    online the phase manager's distance)."""
     visual, text = _f32(visual), _f32(text)
     motion = motion_tokens(motion, np.zeros(len(motion)) if dt is None else dt)
     n = len(visual)
@@ -41,7 +43,8 @@ def policy_sample(visual, motion, text, phase: str, grounding: Grounding, histor
     mask = torch.zeros(history, dtype=torch.bool)
     padded_v[history - n:], padded_m[history - n:], mask[history - n:] = visual, motion, True
     return {"visual": padded_v, "motion": padded_m, "mask": mask, "text": text,
-            "phase": torch.tensor(PHASES.index(phase)), "grounding": torch.from_numpy(grounding.for_policy().vector())}
+            "phase": torch.tensor(PHASES.index(phase)), "grounding": torch.from_numpy(grounding.for_policy().vector()),
+            "phase_age": torch.tensor(float(phase_age))}
 
 
 def _f32(x) -> torch.Tensor:

@@ -17,11 +17,12 @@ last; ``mask`` is False for missing history, which no token attends to.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 from torch import nn
 
+from rivervln.navigation.grounding import GROUNDING_ID_SIZES
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.processor import IncrementScaler, IncrementStats
 
@@ -29,7 +30,8 @@ from rivervln.navigation.processor import IncrementScaler, IncrementStats
 @dataclass
 class PolicyInputs:
     """A batch: visual (B, H, Dv), motion (B, H, 4) (dx m, dy m, dyaw rad, speed m/s; a model reads its
-    ``motion_dim`` first columns), mask (B, H) bool, text (B, Dt), phase (B,) long, grounding (B, Dg)."""
+    ``motion_dim`` first columns), mask (B, H) bool, text (B, Dt), phase (B,) long, grounding (B, Dg),
+    phase_age (B,) m travelled since the phase began (None: 0)."""
 
     visual: torch.Tensor
     motion: torch.Tensor
@@ -37,16 +39,16 @@ class PolicyInputs:
     text: torch.Tensor
     phase: torch.Tensor
     grounding: torch.Tensor
+    phase_age: torch.Tensor | None = None
 
     @classmethod
     def from_batch(cls, b: dict) -> PolicyInputs:
         """From a collated batch of :class:`~rivervln.navigation.feature_samples.FeatureSamples`."""
-        return cls(b["visual"], b["motion"], b["mask"], b["text"], b["phase"], b["grounding"])
+        return cls(b["visual"], b["motion"], b["mask"], b["text"], b["phase"], b["grounding"], b.get("phase_age"))
 
     def last(self, h: int) -> PolicyInputs:
         """Only the latest ``h`` observations (for H = 1, the ablation without temporal context)."""
-        return PolicyInputs(self.visual[:, -h:], self.motion[:, -h:], self.mask[:, -h:], self.text, self.phase,
-                            self.grounding)
+        return replace(self, visual=self.visual[:, -h:], motion=self.motion[:, -h:], mask=self.mask[:, -h:])
 
 
 def _mlp(d_in: int, d_out: int, hidden: int | None = None, dropout: float = 0.0) -> nn.Sequential:
@@ -63,6 +65,41 @@ def _encoder(cfg: PolicyConfig) -> nn.TransformerEncoder:
     layer = nn.TransformerEncoderLayer(cfg.dim, cfg.heads, cfg.dim * cfg.ff_mult, cfg.dropout, activation="gelu",
                                        batch_first=True, norm_first=True)
     return nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)
+
+
+PHASE_AGE_SCALE = 20.0  # m: the phase age enters as age / scale, clipped at AGE_CLIP
+AGE_CLIP = 5.0
+
+
+class GroundingEncoder(nn.Module):
+    """E_g(G_t): the box, visibility, confidence, last box and recency through an MLP; the category,
+    colour and side ids (the vector's last entries, -1 for none) as embeddings, or, for checkpoints from
+    before them (``embeddings`` False), all entries through the MLP as raw numbers."""
+
+    def __init__(self, grounding_dim: int, d: int, embeddings: bool):
+        super().__init__()
+        self.embeddings = embeddings
+        n_ids = len(GROUNDING_ID_SIZES) if embeddings else 0
+        self.mlp = _mlp(grounding_dim - n_ids, d)
+        if embeddings:
+            self.ids = nn.ModuleList(nn.Embedding(size + 1, d) for size in GROUNDING_ID_SIZES)
+        self._register_load_state_dict_pre_hook(_mlp_at_top_level)
+
+
+    def forward(self, g: torch.Tensor) -> torch.Tensor:
+        if not self.embeddings:
+            return self.mlp(g)
+        n = len(GROUNDING_ID_SIZES)
+        out = self.mlp(g[:, :-n])
+        for k, table in enumerate(self.ids):
+            out = out + table((g[:, k - n].round().long() + 1).clamp(0, table.num_embeddings - 1))
+        return out
+
+
+def _mlp_at_top_level(state_dict: dict, prefix: str, *_) -> None:
+    """Checkpoints from before :class:`GroundingEncoder` kept E_g's MLP at ``grounding.0...``."""
+    for key in [k for k in state_dict if k.startswith(prefix) and k[len(prefix):][:1].isdigit()]:
+        state_dict[prefix + "mlp." + key[len(prefix):]] = state_dict.pop(key)
 
 
 def frame_tokens(visual: torch.Tensor, tokens: int) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -87,7 +124,9 @@ class PGTNav(nn.Module):
         self.motion = _mlp(cfg.motion_dim, d)
         self.text = _projection(cfg.text_dim, d)
         self.phase = nn.Embedding(cfg.phases, d)
-        self.grounding = _mlp(cfg.grounding_dim, d)
+        if cfg.use_phase and cfg.phase_age:
+            self.phase_age = _mlp(1, d)
+        self.grounding = GroundingEncoder(cfg.grounding_dim, d, cfg.grounding_id_embeddings)
         self.modality = nn.Embedding(6, d)  # readout, visual, motion, text, phase, grounding
         self.time = nn.Embedding(cfg.history, d)
         self.readout = nn.Parameter(torch.zeros(1, 1, d))
@@ -114,7 +153,11 @@ class PGTNav(nn.Module):
             tokens.append(self.visual(columns) + col + t[:, -1:] + mod[1])
             keep.append(one.expand(b, cfg.visual_tokens))
         if cfg.use_phase:
-            tokens.append((self.phase(x.phase) + mod[4])[:, None])
+            phase = self.phase(x.phase)
+            if cfg.phase_age:
+                age = torch.zeros(b, device=dev) if x.phase_age is None else x.phase_age.float()
+                phase = phase + self.phase_age((age / PHASE_AGE_SCALE).clamp(0, AGE_CLIP)[:, None])
+            tokens.append((phase + mod[4])[:, None])
             keep.append(one)
         if cfg.use_grounding:
             tokens.append((self.grounding(x.grounding) + mod[5])[:, None])
