@@ -51,3 +51,19 @@ def test_agent_and_training_sample_are_byte_identical(tiny):
         for key in ("visual", "motion", "mask", "text", "phase", "grounding", "phase_age"):
             a, b = getattr(online, key)[0], sample[key]
             assert a.dtype == b.dtype and torch.equal(a, b), (k, key)
+
+
+def test_phase_age_jitter_is_seeded_bounded_and_off_by_default(tiny):
+    cache_features(tiny, MeanColour(), progress=False)
+    text = TextEncoder()
+    plain = FeatureSamples(tiny, "val", MeanColour.name, text)
+    shaken = FeatureSamples(tiny, "val", MeanColour.name, text, age_jitter=20.0)
+    again = FeatureSamples(tiny, "val", MeanColour.name, text, age_jitter=20.0)
+    picks = range(0, len(plain), max(1, len(plain) // 40))
+    true = np.array([float(plain.parts[0][i]["phase_age"]) for i in picks])
+    assert np.array_equal(true, [float(plain[i]["phase_age"]) for i in picks])
+    ages = np.array([float(shaken[i]["phase_age"]) for i in picks])
+    assert np.array_equal(ages, [float(again[i]["phase_age"]) for i in picks])
+    shift = ages - true
+    assert (ages >= 0).all() and (shift <= 20.0).all() and ((shift >= -10.0) | (ages == 0)).all()
+    assert np.abs(shift).max() > 1.0

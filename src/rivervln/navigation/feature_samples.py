@@ -3,7 +3,10 @@
 Visual features come from the feature cache, instruction embeddings from the text encoder (once per
 instruction), the phase is the true phase (training only), and G_t is the annotated target box with
 the simulated detector's kind of noise (jitter, occasional misses), seeded per sample so an epoch is
-reproducible.
+reproducible. The phase age (m since the true phase began) is shifted by the phase manager's kind of
+timing error: online it enters a phase up to ~30 m early or ~10 m late (measured against the oracle in
+closed-loop Val episodes), so the policy must not read the distance left from the age alone where G_t
+can tell it.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ class FeatureSamples(Dataset):
     rounds, aggregated), on their cached ``backbone`` features."""
 
     def __init__(self, root: str | Path | list, split: str, backbone: str, text_encoder, history: int = 20,
-                 noise: float = 1.0, seed: int = 0):
+                 noise: float = 1.0, seed: int = 0, age_jitter: float = 0.0):
         roots = list(root) if isinstance(root, (list, tuple)) else [root]
         self.parts = [RiverVLNSamples(r, split, history=history, load_images=False) for r in roots]
         self.history = int(history)
@@ -47,7 +50,7 @@ class FeatureSamples(Dataset):
         self.features = torch.from_numpy(np.concatenate(feats).astype(np.float16))  # float32 per sample
         texts = sorted({p.instruction for ep in self.episodes for p in ep.plans})
         self.text = dict(zip(texts, text_encoder.encode(texts), strict=True))
-        self.noise, self.seed = float(noise), int(seed)
+        self.noise, self.seed, self.age_jitter = float(noise), int(seed), float(age_jitter)
 
     def __len__(self) -> int:
         return self.starts[-1]
@@ -78,8 +81,14 @@ class FeatureSamples(Dataset):
         item = policy_sample(self.features[s["frame_ids"][valid] + self.offsets[p]], s["motion"][valid],
                              self.text[s["instruction"]], PHASES[int(s["phase"])],
                              self._grounding(s["grounding"], step, i), self.history, s["dt"][valid],
-                             int(s["phase_age"]))
+                             self._phase_age(int(s["phase_age"]), i))
         return item | {"targets": s["targets"], "target_visible": s["grounding"][4]}
+
+    def _phase_age(self, age: int, i: int) -> float:
+        if self.age_jitter <= 0:
+            return float(age)
+        shift = np.random.default_rng([self.seed, i, 1]).uniform(-0.5 * self.age_jitter, self.age_jitter)
+        return max(0.0, age + float(shift))
 
     def _grounding(self, annotated: torch.Tensor, step, i: int) -> Grounding:
         rng = np.random.default_rng([self.seed, i])

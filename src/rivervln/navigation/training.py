@@ -44,6 +44,7 @@ class TrainConfig:
     weight_decay: float = 1e-4
     seed: int = 0
     grounding_noise: float = 1.0
+    phase_age_jitter: float = 20.0  # m; the phase ages shift by U(-j/2, j), as the online phase manager's do
     one_instruction_per_frame: bool = False  # per epoch, one of a frame's (four) instructions, seeded
 
 
@@ -77,9 +78,9 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
         raise ConfigError(f"{policy} is no registered method's configuration; see rivervln.navigation.registry")
     roots = list(root) if isinstance(root, (list, tuple)) else [root]
     data = {"train": FeatureSamples(roots, "train", backbone, text_encoder, policy.history, cfg.grounding_noise,
-                                    cfg.seed),
+                                    cfg.seed, cfg.phase_age_jitter),
             "val": FeatureSamples(roots[0], "val", backbone, text_encoder, policy.history, cfg.grounding_noise,
-                                  cfg.seed)}
+                                  cfg.seed, cfg.phase_age_jitter)}
     torch.manual_seed(cfg.seed)
     if init is not None:
         start = checkpoint.load(init, backbone=backbone)
