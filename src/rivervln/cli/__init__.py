@@ -318,6 +318,30 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
     click.echo(f"{len(info['per_episode'])} episodes in {info['eval_s']:.0f} s -> {out}")
 
 
+@evaluate.command("instruction-swap")
+@click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+              help="A learned policy's checkpoint folder (default: the shipped checkpoints/pgt-nav).")
+@click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True,
+              help="Trials per task (left, right).")
+@click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True, help="Dataset seed the scenarios are drawn from.")
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write OUT/instruction_swap.json.")
+@_friendly
+def eval_instruction_swap(checkpoint: Path | None, trials: int, split: str, seed: int, workers: int,
+                          out: Path | None) -> None:
+    """Left/right bridge-opening trials run as told and with the instruction mirrored (left <-> right):
+    which opening the vessel passes each time, and how often it changes."""
+    from rivervln.closed_loop import episode_specs
+    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
+    from rivervln.evaluation.instruction_swap import SWAP_TASKS, evaluate_instruction_swap, swap_markdown
+
+    checkpoint = checkpoint or SHIPPED_CHECKPOINTS / "pgt-nav"
+    specs = [s for t in SWAP_TASKS for s in episode_specs(split, [t], trials, seed=seed)]
+    click.echo(swap_markdown(evaluate_instruction_swap(checkpoint, specs, out, workers=workers)))
+
+
 @main.command("demo")
 @click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
               help="PGT-NAV checkpoint folder (default: the shipped checkpoints/pgt-nav).")
