@@ -3,10 +3,9 @@
 Visual features come from the feature cache, instruction embeddings from the text encoder (once per
 instruction), the phase is the true phase (training only), and G_t is the annotated target box with
 the simulated detector's kind of noise (jitter, occasional misses), seeded per sample so an epoch is
-reproducible. The phase age (m since the true phase began) is shifted by the phase manager's kind of
-timing error: online it enters a phase up to ~30 m early or ~10 m late (measured against the oracle in
-closed-loop Val episodes), so the policy must not read the distance left from the age alone where G_t
-can tell it.
+reproducible. With ``age_jitter`` j > 0 the phase age (m since the true phase began) is shifted by
+U(-j/2, j), the online phase manager's kind of timing error (it enters a phase up to ~30 m early or
+~10 m late against the oracle in closed-loop Val episodes).
 """
 
 from __future__ import annotations

@@ -44,7 +44,8 @@ class TrainConfig:
     weight_decay: float = 1e-4
     seed: int = 0
     grounding_noise: float = 1.0
-    phase_age_jitter: float = 20.0  # m; the phase ages shift by U(-j/2, j), as the online phase manager's do
+    phase_age_jitter: float = 0.0  # m; > 0: the phase ages shift by U(-j/2, j), as the online phase manager's
+    # do (j = 20 measured worse in closed loop: bare stops overshot; docs/results.md)
     one_instruction_per_frame: bool = False  # per epoch, one of a frame's (four) instructions, seeded
 
 
