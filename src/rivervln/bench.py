@@ -197,7 +197,7 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     import torch
 
     from rivervln.closed_loop import PolicyAgent, Scenario, run_episode
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, checkpoint_backbone, load_method
+    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learned
     from rivervln.evaluation.demo import DEMO_SPEC
     from rivervln.language import decompose
     from rivervln.language.text_encoder import TextEncoder
@@ -225,8 +225,7 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     try:
         ck = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
         if (ck / "config.json").exists():
-            backbone = checkpoint_backbone(ck, {})
-            model, policy = load_method(ck, backbone.name)
+            model, policy, backbone = load_learned(ck, {})
             source = str(ck)
         else:
             policy = PolicyConfig.for_method("pgt-nav")

@@ -128,10 +128,9 @@ class Episode:
     def phase_ages(self) -> np.ndarray:
         """(n_frames,) int: frames (one per metre) since the frame's true phase began (0 at its first)."""
         idx = np.asarray(self.frames["phase_index"])
-        ages = np.zeros(len(idx), np.int64)
-        for k in range(1, len(idx)):
-            ages[k] = ages[k - 1] + 1 if idx[k] == idx[k - 1] else 0
-        return ages
+        k = np.arange(len(idx))
+        began = np.maximum.accumulate(np.where(np.r_[True, idx[1:] != idx[:-1]], k, 0))
+        return (k - began).astype(np.int64)
 
     @cached_property
     def intent_targets(self) -> np.ndarray:

@@ -134,11 +134,17 @@ def make_agent(method: str, scenario: Scenario, tools: dict, checkpoint: str | N
     return learned_agent(checkpoint, tools)
 
 
+def load_learned(checkpoint: str | Path, backbones: dict):
+    """(model, PolicyConfig, backbone) of a learned policy's checkpoint, its backbone built once per name
+    into ``backbones``."""
+    backbone = checkpoint_backbone(checkpoint, backbones)
+    return (*load_method(checkpoint, backbone.name), backbone)
+
+
 def learned_agent(checkpoint: str, tools: dict) -> PolicyAgent:
     """A fresh ``PolicyAgent`` of ``checkpoint``; its model and backbone are loaded once per worker."""
     if checkpoint not in tools["models"]:
-        backbone = checkpoint_backbone(checkpoint, tools["backbones"])
-        tools["models"][checkpoint] = (*load_method(checkpoint, backbone.name), backbone)
+        tools["models"][checkpoint] = load_learned(checkpoint, tools["backbones"])
     model, policy, backbone = tools["models"][checkpoint]
     return PolicyAgent(model, policy, backbone, tools["text"])
 

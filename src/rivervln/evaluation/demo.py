@@ -18,7 +18,7 @@ import torch
 from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.data import RouteSpec
 from rivervln.data.format import write_json_atomic
-from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, checkpoint_backbone, load_method
+from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learned
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 
@@ -42,8 +42,7 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
 
     out = Path(out)
     checkpoint = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
-    backbone = checkpoint_backbone(checkpoint, {})
-    model, policy = load_method(checkpoint, backbone.name)
+    model, policy, backbone = load_learned(checkpoint, {})
     scenario = Scenario(spec)
     agent = PolicyAgent(model, policy, backbone, TextEncoder())
     plan, source = scenario.decomposed_plan()

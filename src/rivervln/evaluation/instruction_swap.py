@@ -85,13 +85,18 @@ def run_swap_job(job: SwapJob) -> dict:
     return row | {"opening": passed_opening(record), "success": bool(episode_metrics(record)["success"])}
 
 
-def summarise(rows: list[dict]) -> dict:
-    """Pairs of one trial's two runs; ``changed``: the share of pairs passing an opening both times whose
-    openings differ."""
+def _pairs(rows: list[dict]) -> list[tuple[dict, dict]]:
+    """(as told, mirrored) rows of every trial that has both."""
     by_trial: dict[str, dict] = {}
     for r in rows:
         by_trial.setdefault(r["episode_id"], {})[r["mirrored"]] = r
-    pairs = [(p[False], p[True]) for p in by_trial.values() if False in p and True in p]
+    return [(p[False], p[True]) for p in by_trial.values() if False in p and True in p]
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Pairs of one trial's two runs; ``changed``: the share of pairs passing an opening both times whose
+    openings differ."""
+    pairs = _pairs(rows)
     both = [(a, b) for a, b in pairs if a["opening"] is not None and b["opening"] is not None]
     changed = sum(a["opening"] != b["opening"] for a, b in both)
     return {"trials": len(pairs), "both_passed": len(both), "changed": changed,
@@ -118,13 +123,9 @@ def swap_markdown(info: dict) -> str:
     s = info["summary"]
     share = "–" if s["changed_share"] is None else f"{s['changed_share']:.2f}"
     counts: dict[tuple, int] = {}
-    by_trial: dict[str, dict] = {}
-    for r in info["rows"]:
-        by_trial.setdefault(r["episode_id"], {})[r["mirrored"]] = r
-    for p in by_trial.values():
-        if False in p and True in p:
-            key = (p[False]["task"], p[False]["opening"] or "none", p[True]["opening"] or "none")
-            counts[key] = counts.get(key, 0) + 1
+    for told, mirrored in _pairs(info["rows"]):
+        key = (told["task"], told["opening"] or "none", mirrored["opening"] or "none")
+        counts[key] = counts.get(key, 0) + 1
     lines = ["| task | opening passed, as told | opening passed, told the mirror | trials |",
              "| --- | --- | --- | ---: |"]
     lines += [f"| {t} | {a} | {b} | {n} |" for (t, a, b), n in sorted(counts.items())]

@@ -85,7 +85,6 @@ class GroundingEncoder(nn.Module):
             self.ids = nn.ModuleList(nn.Embedding(size + 1, d) for size in GROUNDING_ID_SIZES)
         self._register_load_state_dict_pre_hook(_mlp_at_top_level)
 
-
     def forward(self, g: torch.Tensor) -> torch.Tensor:
         if not self.embeddings:
             return self.mlp(g)
