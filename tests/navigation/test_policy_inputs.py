@@ -3,6 +3,7 @@
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 import torch
 from test_features import MeanColourColumns as MeanColour
 
@@ -67,3 +68,51 @@ def test_phase_age_jitter_is_seeded_bounded_and_off_by_default(tiny):
     shift = ages - true
     assert (ages >= 0).all() and (shift <= 20.0).all() and ((shift >= -10.0) | (ages == 0)).all()
     assert np.abs(shift).max() > 1.0
+
+
+@pytest.mark.parametrize("memory", [False, True])
+def test_online_phases_are_what_the_agent_feeds_online(tiny, memory):
+    """phases="online": a sample's phase, phase age and G_t (with or without the grounder's memory) are
+    exactly a PolicyAgent's, fed the same frames with the same seeded detector's detections (stripped of
+    ground truth, as the closed loop does)."""
+    import dataclasses
+
+    from rivervln.navigation.online_phases import detector_seed
+    from rivervln.sensors import DetectorConfig, SimulatedDetector
+    from rivervln.sensors.boxes import box_from_dict
+
+    cache_features(tiny, MeanColour(), progress=False)
+    text = TextEncoder()
+    data = FeatureSamples(tiny, "val", MeanColour.name, text, phases="online", memory=memory)
+    oracle = FeatureSamples(tiny, "val", MeanColour.name, text)
+    ep = data.episodes[0]
+    j = 1
+    agent = PolicyAgent(None, PolicyConfig.for_method("pgt-nav", visual_dim=5, visual_tokens=2,
+                                                      grounding_memory=memory),
+                        CachedFeatures(data.features[:ep.n_frames]), text)
+    agent.reset(ep.plans[j].instruction, ep.plans[j])
+    detector = SimulatedDetector(DetectorConfig(noise=1.0), seed=detector_seed(0, ep.route_id, j))
+    f = ep.frames
+    differs = remembered = 0
+    for k in range(ep.n_frames):
+        boxes = [box_from_dict(b) for b in ep.boxes(k)]
+        detections = [dataclasses.replace(d, object_id=None, extra={}) for d in detector.detect(None, boxes, k)]
+        agent.observe(Observation(np.zeros((2, 2, 3), np.uint8), np.array([f["x"][k], f["y"][k], f["yaw"][k]]),
+                                  detections, t=float(f["t"][k])))
+        i = data.index.index((0, k, j))
+        sample, online = data[i], agent.inputs()
+        for key in ("phase", "grounding", "phase_age"):
+            a, b = getattr(online, key)[0], sample[key]
+            assert a.dtype == b.dtype and torch.allclose(a, b), (k, key)
+        assert int(sample["loss_phase"]) == int(oracle[i]["phase"])  # the loss still weights by the truth
+        differs += int(sample["phase"]) != int(oracle[i]["phase"]) or sample["phase_age"] != oracle[i]["phase_age"]
+        g = sample["grounding"]
+        remembered += int(g[4] == 0 and g[10] > 0)  # not visible, yet a recency: a remembered sighting
+    assert differs > 0, "the manager's timings should differ from the oracle's somewhere on a real route"
+    assert (remembered > 0) == memory
+
+
+def test_memory_needs_online_phases(tiny):
+    cache_features(tiny, MeanColour(), progress=False)
+    with pytest.raises(ValueError, match="online"):
+        FeatureSamples(tiny, "val", MeanColour.name, TextEncoder(), memory=True)

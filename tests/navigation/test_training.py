@@ -58,6 +58,14 @@ def test_named_configs():
         TrainConfig.named("gpu-farm")
 
 
+def test_unknown_phase_source_is_refused_before_any_work(cached, text, tmp_path):
+    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    with pytest.raises(ConfigError, match="phases"):
+        train(cached, tmp_path / "run", policy, TrainConfig.named("cpu", phases="psychic"), MeanColour.name, text,
+              progress=False)
+    assert not (tmp_path / "run" / "metrics.csv").exists()
+
+
 def test_one_instruction_per_frame(cached, text):
     data = FeatureSamples(cached, "train", MeanColour.name, text)
     picked = data.one_instruction_per_frame(3)

@@ -43,10 +43,12 @@ def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str |
               help="Select the epoch by closed-loop Val SR over this many episodes per task (0: by val loss).")
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
               help="Processes for the selection episodes.")
+@click.option("--phases", type=click.Choice(["oracle", "online"]), default=None,
+              help="Train on the true phases or on the online phase manager's (default: the config's).")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @friendly
 def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str, epochs: int | None, seed: int,
-              init: Path | None, select_trials: int, workers: int, out: Path) -> None:
+              init: Path | None, select_trials: int, workers: int, phases: str | None, out: Path) -> None:
     """Train a policy on cached features (run `rivervln features DIR` first); resumes from OUT."""
     from rivervln.evaluation.dagger import select_sr
     from rivervln.language.text_encoder import TextEncoder
@@ -54,7 +56,7 @@ def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.training import TrainConfig, train
 
-    overrides = {"seed": seed} | ({"epochs": epochs} if epochs else {})
+    overrides = {"seed": seed} | ({"epochs": epochs} if epochs else {}) | ({"phases": phases} if phases else {})
     policy = PolicyConfig.for_method(method)
     selector = select_sr(root, out / "selection", method, select_trials, workers) if select_trials else None
     best = train([root, *extra], out, policy, TrainConfig.named(config_name, **overrides),

@@ -63,7 +63,7 @@ class PolicyAgent:
             raise RuntimeError("act() before the first observe()")
         return batch_of_one(policy_sample(np.stack(self.features), np.stack(self.motion), self.text,
                                           self.manager.phase, self.manager.grounding, self.policy.history,
-                                          np.array(self.dt), self.manager.distance))
+                                          np.array(self.dt), self.manager.distance, self.policy.grounding_memory))
 
     @torch.inference_mode()
     def act(self) -> np.ndarray:

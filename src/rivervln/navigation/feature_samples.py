@@ -3,9 +3,13 @@
 Visual features come from the feature cache, instruction embeddings from the text encoder (once per
 instruction), the phase is the true phase (training only), and G_t is the annotated target box with
 the simulated detector's kind of noise (jitter, occasional misses), seeded per sample so an epoch is
-reproducible. With ``age_jitter`` j > 0 the phase age (m since the true phase began) is shifted by
-U(-j/2, j), the online phase manager's kind of timing error (it enters a phase up to ~30 m early or
-~10 m late against the oracle in closed-loop Val episodes).
+reproducible. With ``phases="online"`` the phase, its age and G_t are instead what the online phase
+manager makes of the frames' simulated detections (:mod:`rivervln.navigation.online_phases`), the
+closed loop's inputs, while the loss still weights by the true phase; ``memory`` keeps G_t's last
+sighting of a target that left the view, as the manager's grounder remembers it. With ``age_jitter``
+j > 0 the phase age (m since the phase began) is shifted by U(-j/2, j), the online phase manager's
+kind of timing error (it enters a phase up to ~30 m early or ~10 m late against the oracle in
+closed-loop Val episodes).
 """
 
 from __future__ import annotations
@@ -16,10 +20,12 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch.utils.data import Dataset
+from tqdm import tqdm
 
 from rivervln.data.torch_dataset import RiverVLNSamples
 from rivervln.navigation.feature_cache import load_features
 from rivervln.navigation.grounding import Grounding, step_ids
+from rivervln.navigation.online_phases import OnlinePhases, detector_seed, online_phases
 from rivervln.navigation.policy_inputs import collate, policy_sample
 from rivervln.navigation.processor import IncrementStats
 from rivervln.tasks.plan import PHASES
@@ -28,6 +34,7 @@ __all__ = ["FeatureSamples", "collate"]
 
 GROUNDING_MISS = 0.08  # probability the (visible) target is reported missing, at noise 1
 GROUNDING_JITTER = 0.06  # box edge jitter, fraction of the box side, at noise 1
+PHASE_SOURCES = ("oracle", "online")  # where a sample's phase, phase age and G_t come from
 
 
 class FeatureSamples(Dataset):
@@ -35,13 +42,21 @@ class FeatureSamples(Dataset):
     rounds, aggregated), on their cached ``backbone`` features."""
 
     def __init__(self, root: str | Path | list, split: str, backbone: str, text_encoder, history: int = 20,
-                 noise: float = 1.0, seed: int = 0, age_jitter: float = 0.0):
+                 noise: float = 1.0, seed: int = 0, age_jitter: float = 0.0, phases: str = "oracle",
+                 memory: bool = False, progress: bool = False):
+        if phases not in PHASE_SOURCES:
+            raise ValueError(f"phases must be one of {PHASE_SOURCES}; got {phases!r}")
+        if memory and phases != "online":
+            raise ValueError("G_t with a memory exists only with phases='online' (the oracle's G_t has none)")
+        self.memory = bool(memory)
         roots = list(root) if isinstance(root, (list, tuple)) else [root]
         self.parts = [RiverVLNSamples(r, split, history=history, load_images=False) for r in roots]
         self.history = int(history)
         feats, self.starts, self.offsets, self.episodes, self.index = [], [0], [], [], []
+        self.episode_base = []
         for r, part in zip(roots, self.parts, strict=True):
             self.offsets.append(sum(len(f) for f in feats))  # the part's first row in self.features
+            self.episode_base.append(len(self.episodes))
             feats += [load_features(r, backbone, ep.route_id, ep.n_frames) for ep in part.episodes]
             self.index += [(e + len(self.episodes), k, j) for e, k, j in part.index]  # episode ids across parts
             self.episodes += part.episodes
@@ -50,6 +65,12 @@ class FeatureSamples(Dataset):
         texts = sorted({p.instruction for ep in self.episodes for p in ep.plans})
         self.text = dict(zip(texts, text_encoder.encode(texts), strict=True))
         self.noise, self.seed, self.age_jitter = float(noise), int(seed), float(age_jitter)
+        self.online: dict[tuple[int, int], OnlinePhases] | None = None
+        if phases == "online":
+            self.online = {(e, j): online_phases(ep, plan, detector_seed(self.seed, ep.route_id, j), self.noise)
+                           for e, ep in enumerate(tqdm(self.episodes, desc=f"{split}: online phases",
+                                                       disable=not progress, leave=False))
+                           for j, plan in enumerate(ep.plans)}
 
     def __len__(self) -> int:
         return self.starts[-1]
@@ -76,14 +97,19 @@ class FeatureSamples(Dataset):
         e, k, j = part.index[i - self.starts[p]]
         ep = part.episodes[e]
         valid = s["mask"]
-        step = ep.plans[j].phases[int(s["phase_index"])]
+        if self.online is None:
+            step = ep.plans[j].phases[int(s["phase_index"])]
+            phase, grounding, age = PHASES[int(s["phase"])], self._grounding(s["grounding"], step, i), s["phase_age"]
+        else:
+            o = self.online[(self.episode_base[p] + e, j)]
+            phase, age = PHASES[int(o.phase[k])], o.age[k]
+            grounding = o.grounding_memory[k] if self.memory else o.grounding[k]
         item = policy_sample(self.features[s["frame_ids"][valid] + self.offsets[p]], s["motion"][valid],
-                             self.text[s["instruction"]], PHASES[int(s["phase"])],
-                             self._grounding(s["grounding"], step, i), self.history, s["dt"][valid],
-                             self._phase_age(int(s["phase_age"]), i))
-        return item | {"targets": s["targets"], "target_visible": s["grounding"][4]}
+                             self.text[s["instruction"]], phase, grounding, self.history, s["dt"][valid],
+                             self._phase_age(float(age), i))
+        return item | {"targets": s["targets"], "target_visible": s["grounding"][4], "loss_phase": s["phase"]}
 
-    def _phase_age(self, age: int, i: int) -> float:
+    def _phase_age(self, age: float, i: int) -> float:
         if self.age_jitter <= 0:
             return float(age)
         shift = np.random.default_rng([self.seed, i, 1]).uniform(-0.5 * self.age_jitter, self.age_jitter)

@@ -37,6 +37,8 @@ class PolicyConfig:
     use_grounding: bool = True  # E_g(G_t)
     phase_age: bool = True  # E_s(z_t) also reads the m travelled since the phase began; with use_phase only
     grounding_id_embeddings: bool = True  # G_t's category, colour and side ids as embeddings; False: raw numbers
+    grounding_memory: bool = False  # G_t keeps the target's last box and recency once it is out of view; needs
+    # training on the online phase manager's G_t (TrainConfig.phases "online"), the only one with a memory
 
     def validate(self) -> None:
         if self.kind not in MODEL_KINDS:

@@ -27,10 +27,12 @@ def motion_tokens(increments, dt) -> torch.Tensor:
     return torch.cat([inc, speed[:, None]], 1)
 
 
-def policy_sample(visual, motion, text, phase: str, grounding: Grounding, history: int,
-                  dt=None, phase_age: float = 0.0) -> dict[str, torch.Tensor]:
+def policy_sample(visual, motion, text, phase: str, grounding: Grounding | np.ndarray, history: int,
+                  dt=None, phase_age: float = 0.0, memory: bool = False) -> dict[str, torch.Tensor]:
     """One sample's tensors: visual (H, Dv), motion (H, 4) (:func:`motion_tokens`; ``motion`` (n, 3)
-    increments and ``dt`` (n,) s, default all 0), mask (H,), text (Dt,), phase (), grounding (Dg,),
+    increments and ``dt`` (n,) s, default all 0), mask (H,), text (Dt,), phase (), grounding (Dg,)
+    (from a :class:`Grounding`: with ``memory`` its full vector, last sighting included, else
+    ``for_policy()``'s; or that vector already made),
     phase_age () m travelled since the phase began (in training the true phase's frames, one per metre;
     online the phase manager's distance)."""
     visual, text = _f32(visual), _f32(text)
@@ -43,8 +45,15 @@ def policy_sample(visual, motion, text, phase: str, grounding: Grounding, histor
     mask = torch.zeros(history, dtype=torch.bool)
     padded_v[history - n:], padded_m[history - n:], mask[history - n:] = visual, motion, True
     return {"visual": padded_v, "motion": padded_m, "mask": mask, "text": text,
-            "phase": torch.tensor(PHASES.index(phase)), "grounding": torch.from_numpy(grounding.for_policy().vector()),
+            "phase": torch.tensor(PHASES.index(phase)),
+            "grounding": torch.from_numpy(_grounding_vector(grounding, memory)),
             "phase_age": torch.tensor(float(phase_age))}
+
+
+def _grounding_vector(g: Grounding | np.ndarray, memory: bool) -> np.ndarray:
+    if isinstance(g, Grounding):
+        return (g if memory else g.for_policy()).vector()
+    return np.asarray(g, np.float32)
 
 
 def _f32(x) -> torch.Tensor:

@@ -25,7 +25,7 @@ from rivervln.config import from_dict
 from rivervln.errors import ConfigError
 from rivervln.geometry import accumulate_increments
 from rivervln.navigation import checkpoint
-from rivervln.navigation.feature_samples import FeatureSamples, collate
+from rivervln.navigation.feature_samples import PHASE_SOURCES, FeatureSamples, collate
 from rivervln.navigation.losses import trajectory_loss
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import PolicyInputs, build_policy
@@ -47,6 +47,8 @@ class TrainConfig:
     phase_age_jitter: float = 0.0  # m; > 0: the phase ages shift by U(-j/2, j), as the online phase manager's
     # do (j = 20 measured worse in closed loop: bare stops overshot; docs/results.md)
     one_instruction_per_frame: bool = False  # per epoch, one of a frame's (four) instructions, seeded
+    phases: str = "oracle"  # a sample's phase, phase age and G_t: the true ones, or the online phase manager's
+    # on the frames' simulated detections (navigation/online_phases.py)
 
 
     @classmethod
@@ -72,16 +74,21 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
     ``selector``: the model selection. Called after each epoch with a candidate checkpoint directory
     and the epoch, it returns a score, higher better (closed-loop Val SR); the best score (ties: the
     lower val loss) is kept. Without it the lowest val loss is kept."""
+    if cfg.phases not in PHASE_SOURCES:
+        raise ConfigError(f"train config phases must be one of {list(PHASE_SOURCES)}; got {cfg.phases!r}")
+    if policy.grounding_memory and cfg.phases != "online":
+        raise ConfigError("a policy with grounding_memory learns from the online phase manager's G_t: train it "
+                          "with phases 'online' (`rivervln train --phases online`)")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     method = method_of(policy)
     if method is None:
         raise ConfigError(f"{policy} is no registered method's configuration; see rivervln.navigation.registry")
     roots = list(root) if isinstance(root, (list, tuple)) else [root]
-    data = {"train": FeatureSamples(roots, "train", backbone, text_encoder, policy.history, cfg.grounding_noise,
-                                    cfg.seed, cfg.phase_age_jitter),
-            "val": FeatureSamples(roots[0], "val", backbone, text_encoder, policy.history, cfg.grounding_noise,
-                                  cfg.seed, cfg.phase_age_jitter)}
+    data = {split: FeatureSamples(roots if split == "train" else roots[0], split, backbone, text_encoder,
+                                  policy.history, cfg.grounding_noise, cfg.seed, cfg.phase_age_jitter, cfg.phases,
+                                  policy.grounding_memory, progress)
+            for split in ("train", "val")}
     torch.manual_seed(cfg.seed)
     if init is not None:
         start = checkpoint.load(init, backbone=backbone)
@@ -112,7 +119,7 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
         opt.zero_grad()
         for step, b in enumerate(tqdm(loader, desc=f"epoch {epoch}", disable=not progress, leave=False)):
             pred = model(PolicyInputs.from_batch(b))
-            loss = trajectory_loss(pred, b["targets"], b["phase"], b["target_visible"])["total"]
+            loss = trajectory_loss(pred, b["targets"], b["loss_phase"], b["target_visible"])["total"]
             (loss / cfg.grad_accum).backward()
             if (step + 1) % cfg.grad_accum == 0 or step + 1 == len(loader):
                 opt.step()
@@ -146,7 +153,7 @@ def evaluate_teacher(model, data: FeatureSamples, batch: int = 32) -> dict:
     for b in DataLoader(Subset(data, data.one_instruction_per_frame(0)), batch_size=max(batch, 128), shuffle=False,
                         collate_fn=collate):
         pred = model(PolicyInputs.from_batch(b))
-        loss += trajectory_loss(pred, b["targets"], b["phase"], b["target_visible"])["total"].item() * len(pred)
+        loss += trajectory_loss(pred, b["targets"], b["loss_phase"], b["target_visible"])["total"].item() * len(pred)
         wp_p, wp_t = accumulate_increments(pred, torch), accumulate_increments(b["targets"], torch)
         ade += torch.linalg.norm(wp_p[..., :2] - wp_t[..., :2], dim=-1).mean(1).sum().item()
         n += len(pred)

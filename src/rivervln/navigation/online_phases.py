@@ -1,0 +1,67 @@
+"""The phase manager's view of a recorded route: the phase, phase age and G_t the closed loop would feed.
+
+The phase oracle labels a route's frames with the true phase, which begins exactly where the route's
+geometry says (a stop-near-target phase 15 m before the stop point). Online the phase manager (eq. 3)
+decides from detections and enters phases tens of metres early or late (docs/results.md), so a policy
+trained on the oracle's phases and ages learns timings it never gets in the closed loop: it stops where
+the oracle's age says, not where the target is. Here a route's stored ground-truth boxes go through the
+simulated detector (seeded per route and instruction, as the closed loop seeds one detector per
+episode) and that instruction's phase manager, frame by frame, exactly as
+:class:`~rivervln.closed_loop.policy_agent.PolicyAgent` runs them online. The training targets stay the
+clean expert's intent from each frame's state, so the policy learns to act right in the world whatever
+the manager says, reading where it is from vision and G_t.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from rivervln.data.loader import Episode
+from rivervln.navigation.grounding import Grounding
+from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
+from rivervln.sensors import DetectorConfig, SimulatedDetector
+from rivervln.sensors.boxes import box_from_dict
+from rivervln.tasks.plan import PHASES, PhasePlan
+
+
+@dataclass(frozen=True)
+class OnlinePhases:
+    """Per frame of one (route, instruction): ``phase`` (n,) index into PHASES, ``age`` (n,) m since the
+    manager's last transition, ``grounding`` (n, Dg) G_t in the policy's form without a memory of a lost
+    target (``Grounding.for_policy().vector()``) and ``grounding_memory`` (n, Dg) with it (``vector()``)."""
+
+    phase: np.ndarray
+    age: np.ndarray
+    grounding: np.ndarray
+    grounding_memory: np.ndarray
+
+
+def detector_seed(seed: int, route_id: str, instruction: int) -> int:
+    """The simulated detector's seed for one (route, instruction) of a training run with ``seed``."""
+    return int(np.random.default_rng([int(seed), zlib.crc32(route_id.encode()), int(instruction)])
+               .integers(2**31 - 1))
+
+
+def online_phases(episode: Episode, plan: PhasePlan, detector_seed: int, noise: float = 1.0,
+                  manager: PhaseManagerConfig | None = None) -> OnlinePhases:
+    """Run ``plan``'s phase manager over ``episode``'s frames on simulated detections of their boxes."""
+    detector = SimulatedDetector(DetectorConfig(noise=noise), seed=detector_seed)
+    pm = PhaseManager(plan, manager or PhaseManagerConfig.per_metre())
+    poses = episode.poses
+    steps = np.r_[0.0, np.hypot(*np.diff(poses[:, :2], axis=0).T)]
+    n = episode.n_frames
+    phase, age, grounding, memory = np.empty(n, np.int64), np.empty(n, np.float32), [], []
+    for k in range(n):
+        boxes = [box_from_dict(b) for b in episode.boxes(k)]
+        detections = [dataclasses.replace(d, object_id=None, extra={})  # what the closed loop hands an agent
+                      for d in detector.detect(None, boxes, frame_index=k)]
+        pm.update(detections, float(steps[k]), float(poses[k, 2]))
+        phase[k], age[k] = PHASES.index(pm.phase), pm.distance
+        grounding.append(pm.grounding.for_policy().vector())
+        memory.append(pm.grounding.vector())
+    empty = np.zeros((0, len(Grounding(False).vector())), np.float32)
+    return OnlinePhases(phase, age, np.stack(grounding) if n else empty, np.stack(memory) if n else empty)
