@@ -75,33 +75,3 @@ def test_stop_points_keep_their_promises(routes):
         if t.kind == "stop-before-target":
             assert 3.0 <= t.plane_s - geo.along(t.point) <= 10.0
         assert math.isfinite(run.current_speed) and 0.0 <= run.current_speed <= 0.3
-
-
-def test_a_bare_stop_is_labelled_at_the_middle_of_its_span():
-    """The sampler draws a bare stop uniformly in a 20 m span; the training labels aim at the span's
-    middle, which every drawn point's terminal zone contains, and the reference is cut or run on to it."""
-    from rivervln.tasks.route import STOP_AFTER_TOLERANCE, route_path
-    from rivervln.tasks.sampling import bare_stop_centre, bare_stop_reference, bare_stop_span
-
-    found = []
-    for index in range(40):
-        world, route, run = find_route("l-turn", index=index)
-        if route.terminal.kind == "stop":
-            found.append((world, route, run))
-        if len(found) == 3:
-            break
-    assert found, "no bare stop among 40 seeded l-turn routes"
-    for world, route, run in found:
-        path = route_path(world, route.leaf)
-        lo, hi = bare_stop_span(path.length, route.subgoals[-1])
-        centre = bare_stop_centre(route, path.length)
-        assert lo <= route.terminal.s <= hi and centre == pytest.approx((lo + hi) / 2)
-        assert abs(centre - route.terminal.s) <= STOP_AFTER_TOLERANCE
-        ref = bare_stop_reference(run.path, world, route)
-        geo = RouteGeometry(world, route)
-        assert geo.along(ref[-1]) == pytest.approx(centre, abs=0.5) and geo.in_terminal_zone(ref[-1])
-        steps = np.hypot(*np.diff(ref, axis=0).T)
-        assert steps.max() < 3.0, "no jump where the reference is cut or run on"
-    other = next(r for r in (find_route("bridge", index=i) for i in range(40)) if r[1].terminal.kind != "stop")
-    assert np.array_equal(bare_stop_reference(other[2].path, other[0], other[1]),
-                          np.asarray(other[2].path)[:, :2])

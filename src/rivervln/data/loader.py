@@ -23,7 +23,6 @@ from rivervln.data.format import (
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks import PhasePlan, Route
 from rivervln.tasks.intent import ReferenceIntent
-from rivervln.tasks.sampling import bare_stop_reference
 from rivervln.world import World, load_world
 
 HORIZON = 6  # future increments per sample (the policy's output)
@@ -134,21 +133,10 @@ class Episode:
         return (k - began).astype(np.int64)
 
     @cached_property
-    def label_reference(self) -> np.ndarray:
-        """(N, 2) world frame: the path the training targets follow. The expert's reference path, but a
-        bare stop ("then stop", no place named) ends at the middle of the span its point was drawn from
-        (:func:`rivervln.tasks.sampling.bare_stop_reference`): nothing a policy sees tells where in the
-        span the sampler put it, and the middle is inside the terminal tolerance of every drawn point."""
-        reference = np.asarray(self.meta["expert"]["reference_path"], float)
-        if self.route.terminal.kind != "stop":
-            return reference[:, :2]
-        return bare_stop_reference(reference, self.world, self.route)
-
-    @cached_property
     def intent_targets(self) -> np.ndarray:
         """(n_frames, 6, 3) float32: :meth:`targets` of every frame, the progress along the reference
         carried from frame to frame so a reference that passes near itself is never confused."""
-        intent = ReferenceIntent(self.label_reference, horizon=HORIZON)
+        intent = ReferenceIntent(self.meta["expert"]["reference_path"], horizon=HORIZON)
         out = np.empty((self.n_frames, HORIZON, 3), np.float32)
         u, v = self.frames["u"], self.frames["v"]
         drift = np.where(u > DRIFT_MIN_SPEED, np.arctan2(v, np.maximum(u, 1e-9)), 0.0)

@@ -97,23 +97,6 @@ def _goals(world: World, task: str, leaf: int, rng: np.random.Generator) -> list
     return stages if len(stages) >= 2 else []
 
 
-def bare_stop_span(route_length: float, last: SubGoal) -> tuple[float, float] | None:
-    """Along-route s (m) between which a bare stop ("then stop", no place named) is drawn uniformly after
-    the ``last`` sub-goal on a route path ``route_length`` m long (None: no room)."""
-    after = last.s + (40.0 if last.kind == "turn" else AFTER_GOAL)  # a turn's bend is ~30-50 m long
-    sidle, end = abs(last.d) / 0.45, route_length - 12.0  # m of travel to move back to the centerline
-    return None if after + 10.0 + sidle > end else (after + 10.0 + sidle, min(after + 30.0 + sidle, end))
-
-
-def bare_stop_centre(route: Route, route_length: float) -> float | None:
-    """The middle of a bare stop's span: where an agent that cannot know the drawn point should stop (at
-    most 10 m from any drawn point, inside the terminal tolerance; tasks.route.STOP_AFTER_TOLERANCE)."""
-    if route.terminal.kind != "stop" or not route.subgoals:
-        return None
-    span = bare_stop_span(route_length, route.subgoals[-1])
-    return None if span is None else 0.5 * (span[0] + span[1])
-
-
 def _terminal(world: World, leaf: int, goals: list[SubGoal], rng: np.random.Generator) -> Terminal | None:
     path = route_path(world, leaf)
     last = goals[-1]
@@ -127,10 +110,9 @@ def _terminal(world: World, leaf: int, goals: list[SubGoal], rng: np.random.Gene
     sidle = abs(last.d) / 0.45  # metres of travel to move back to the centerline
     for kind in options:
         if kind == "stop":
-            span = bare_stop_span(path.length, last)
-            if span is None:
+            if after + 10.0 + sidle > end:
                 continue
-            s = float(rng.uniform(*span))
+            s = float(rng.uniform(after + 10.0 + sidle, min(after + 30.0 + sidle, end)))
             fork = fork_on(world, leaf)
             if fork is not None and last.s < fork[0] < s + 10.0:
                 continue  # a bare stop past a fork the instruction does not mention would be ambiguous
@@ -150,23 +132,3 @@ def _terminal(world: World, leaf: int, goals: list[SubGoal], rng: np.random.Gene
                 m = marks[int(rng.integers(len(marks)))]
                 return Terminal(kind, m.obj.id, m.stop_xy, m.s, anchor=m.anchor)
     return None
-
-
-def bare_stop_reference(reference_xy, world: World, route: Route) -> np.ndarray:
-    """A bare-stop route's reference path ``(N, 2)`` (world frame, m) ending at :func:`bare_stop_centre`
-    instead of the drawn stop point: cut short along it, or run on along the centerline (where the drawn
-    point lies too). Other routes' reference paths come back unchanged."""
-    ref = np.asarray(reference_xy, float)[:, :2]
-    path = route_path(world, route.leaf)
-    centre = bare_stop_centre(route, path.length)
-    if centre is None:
-        return ref
-    drawn = route.terminal.s
-    if centre > drawn:
-        run_on = path.point_at(np.append(np.arange(drawn + 1.0, centre, 1.0), centre), 0.0)
-        return np.vstack([ref, run_on])
-    back = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref[::-1], axis=0).T))])  # m from the end
-    tail = np.flatnonzero(back[::-1] <= drawn - centre + 15.0)  # the reference's last metres only
-    s_tail, _ = path.project(ref[tail])
-    cut = tail[0] + int(np.argmax(s_tail >= centre)) if (s_tail >= centre).any() else len(ref)
-    return np.vstack([ref[:max(cut, 1)], path.point_at(centre, 0.0)[None]])
