@@ -64,6 +64,9 @@ def test_unknown_phase_source_is_refused_before_any_work(cached, text, tmp_path)
         train(cached, tmp_path / "run", policy, TrainConfig.named("cpu", phases="psychic"), MeanColour.name, text,
               progress=False)
     assert not (tmp_path / "run" / "metrics.csv").exists()
+    remembering = PolicyConfig.for_method("pgt-nav", grounding_memory=True, **SMALL)
+    with pytest.raises(ConfigError, match="online"):
+        train(cached, tmp_path / "run", remembering, TrainConfig.named("cpu"), MeanColour.name, text, progress=False)
 
 
 def test_one_instruction_per_frame(cached, text):
