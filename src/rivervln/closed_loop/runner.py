@@ -14,7 +14,6 @@ or at the time limit (``time_limit_factor`` x the expert's duration).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -29,7 +28,7 @@ from rivervln.data.format import jpeg_roundtrip
 from rivervln.errors import ActionError
 from rivervln.geometry import compose
 from rivervln.planning import Executor, SafetyPlanner
-from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector
+from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector, public_detections
 from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
 from rivervln.tasks.route import REST_SPEED
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, VesselState
@@ -154,7 +153,7 @@ class ClosedLoopSession:
         rgb = jpeg_roundtrip(frame.rgb)
         detections = self.detector.detect(frame.rgb, frame.boxes, frame_index=self._frames)
         self._frames += 1
-        public = [dataclasses.replace(d, object_id=None, extra={}) for d in detections]  # no ground truth
+        public = public_detections(detections)
         self.probe.observation(pose, s.t, frame.boxes, self.renderer.camera.width * self.renderer.camera.height,
                                public, [d.object_id for d in detections])
         if self.config.record_images:

@@ -25,7 +25,7 @@ from tqdm import tqdm
 from rivervln.data.torch_dataset import RiverVLNSamples
 from rivervln.navigation.feature_cache import load_features
 from rivervln.navigation.grounding import Grounding, step_ids
-from rivervln.navigation.online_phases import OnlinePhases, detector_seed, online_phases
+from rivervln.navigation.online_phases import OnlinePhases, online_phases
 from rivervln.navigation.policy_inputs import collate, policy_sample
 from rivervln.navigation.processor import IncrementStats
 from rivervln.tasks.plan import PHASES
@@ -48,15 +48,12 @@ class FeatureSamples(Dataset):
             raise ValueError(f"phases must be one of {PHASE_SOURCES}; got {phases!r}")
         if memory and phases != "online":
             raise ValueError("G_t with a memory exists only with phases='online' (the oracle's G_t has none)")
-        self.memory = bool(memory)
         roots = list(root) if isinstance(root, (list, tuple)) else [root]
         self.parts = [RiverVLNSamples(r, split, history=history, load_images=False) for r in roots]
         self.history = int(history)
         feats, self.starts, self.offsets, self.episodes, self.index = [], [0], [], [], []
-        self.episode_base = []
         for r, part in zip(roots, self.parts, strict=True):
             self.offsets.append(sum(len(f) for f in feats))  # the part's first row in self.features
-            self.episode_base.append(len(self.episodes))
             feats += [load_features(r, backbone, ep.route_id, ep.n_frames) for ep in part.episodes]
             self.index += [(e + len(self.episodes), k, j) for e, k, j in part.index]  # episode ids across parts
             self.episodes += part.episodes
@@ -65,12 +62,11 @@ class FeatureSamples(Dataset):
         texts = sorted({p.instruction for ep in self.episodes for p in ep.plans})
         self.text = dict(zip(texts, text_encoder.encode(texts), strict=True))
         self.noise, self.seed, self.age_jitter = float(noise), int(seed), float(age_jitter)
-        self.online: dict[tuple[int, int], OnlinePhases] | None = None
+        self.online: list[list[OnlinePhases]] | None = None  # per episode, per instruction
         if phases == "online":
-            self.online = {(e, j): online_phases(ep, plan, detector_seed(self.seed, ep.route_id, j), self.noise)
-                           for e, ep in enumerate(tqdm(self.episodes, desc=f"{split}: online phases",
-                                                       disable=not progress, leave=False))
-                           for j, plan in enumerate(ep.plans)}
+            self.online = [online_phases(ep, self.seed, self.noise, memory)
+                           for ep in tqdm(self.episodes, desc=f"{split}: online phases", disable=not progress,
+                                          leave=False)]
 
     def __len__(self) -> int:
         return self.starts[-1]
@@ -101,9 +97,8 @@ class FeatureSamples(Dataset):
             step = ep.plans[j].phases[int(s["phase_index"])]
             phase, grounding, age = PHASES[int(s["phase"])], self._grounding(s["grounding"], step, i), s["phase_age"]
         else:
-            o = self.online[(self.episode_base[p] + e, j)]
-            phase, age = PHASES[int(o.phase[k])], o.age[k]
-            grounding = o.grounding_memory[k] if self.memory else o.grounding[k]
+            o = self.online[self.index[i][0]][j]  # self.index holds the episode id across parts
+            phase, age, grounding = PHASES[int(o.phase[k])], o.age[k], o.grounding[k]
         item = policy_sample(self.features[s["frame_ids"][valid] + self.offsets[p]], s["motion"][valid],
                              self.text[s["instruction"]], phase, grounding, self.history, s["dt"][valid],
                              self._phase_age(float(age), i))

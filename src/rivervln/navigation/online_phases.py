@@ -14,7 +14,6 @@ the manager says, reading where it is from vision and G_t.
 
 from __future__ import annotations
 
-import dataclasses
 import zlib
 from dataclasses import dataclass
 
@@ -23,21 +22,21 @@ import numpy as np
 from rivervln.data.loader import Episode
 from rivervln.navigation.grounding import Grounding
 from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
-from rivervln.sensors import DetectorConfig, SimulatedDetector
+from rivervln.sensors import DetectorConfig, SimulatedDetector, public_detections
 from rivervln.sensors.boxes import box_from_dict
-from rivervln.tasks.plan import PHASES, PhasePlan
+from rivervln.tasks.plan import PHASES
+
+GROUNDING_SIZE = Grounding(False).vector().size
 
 
 @dataclass(frozen=True)
 class OnlinePhases:
     """Per frame of one (route, instruction): ``phase`` (n,) index into PHASES, ``age`` (n,) m since the
-    manager's last transition, ``grounding`` (n, Dg) G_t in the policy's form without a memory of a lost
-    target (``Grounding.for_policy().vector()``) and ``grounding_memory`` (n, Dg) with it (``vector()``)."""
+    manager's last transition, ``grounding`` (n, Dg) G_t as the policy reads it (``Grounding.policy_vector``)."""
 
     phase: np.ndarray
     age: np.ndarray
     grounding: np.ndarray
-    grounding_memory: np.ndarray
 
 
 def detector_seed(seed: int, route_id: str, instruction: int) -> int:
@@ -46,22 +45,24 @@ def detector_seed(seed: int, route_id: str, instruction: int) -> int:
                .integers(2**31 - 1))
 
 
-def online_phases(episode: Episode, plan: PhasePlan, detector_seed: int, noise: float = 1.0,
-                  manager: PhaseManagerConfig | None = None) -> OnlinePhases:
-    """Run ``plan``'s phase manager over ``episode``'s frames on simulated detections of their boxes."""
-    detector = SimulatedDetector(DetectorConfig(noise=noise), seed=detector_seed)
-    pm = PhaseManager(plan, manager or PhaseManagerConfig.per_metre())
+def online_phases(episode: Episode, seed: int, noise: float = 1.0, memory: bool = False,
+                  manager: PhaseManagerConfig | None = None) -> list[OnlinePhases]:
+    """One :class:`OnlinePhases` per instruction of ``episode``: its phase manager run over the frames on
+    simulated detections of their boxes (``detector_seed(seed, route, instruction)``); ``memory``: G_t
+    keeps a lost target's last sighting."""
+    boxes = [[box_from_dict(b) for b in episode.boxes(k)] for k in range(episode.n_frames)]  # parsed once
     poses = episode.poses
     steps = np.r_[0.0, np.hypot(*np.diff(poses[:, :2], axis=0).T)]
     n = episode.n_frames
-    phase, age, grounding, memory = np.empty(n, np.int64), np.empty(n, np.float32), [], []
-    for k in range(n):
-        boxes = [box_from_dict(b) for b in episode.boxes(k)]
-        detections = [dataclasses.replace(d, object_id=None, extra={})  # what the closed loop hands an agent
-                      for d in detector.detect(None, boxes, frame_index=k)]
-        pm.update(detections, float(steps[k]), float(poses[k, 2]))
-        phase[k], age[k] = PHASES.index(pm.phase), pm.distance
-        grounding.append(pm.grounding.for_policy().vector())
-        memory.append(pm.grounding.vector())
-    empty = np.zeros((0, len(Grounding(False).vector())), np.float32)
-    return OnlinePhases(phase, age, np.stack(grounding) if n else empty, np.stack(memory) if n else empty)
+    out = []
+    for j, plan in enumerate(episode.plans):
+        detector = SimulatedDetector(DetectorConfig(noise=noise), seed=detector_seed(seed, episode.route_id, j))
+        pm = PhaseManager(plan, manager or PhaseManagerConfig.per_metre())
+        phase, age = np.empty(n, np.int64), np.empty(n, np.float32)
+        grounding = np.empty((n, GROUNDING_SIZE), np.float32)
+        for k in range(n):
+            pm.update(public_detections(detector.detect(None, boxes[k], frame_index=k)), float(steps[k]),
+                      float(poses[k, 2]))
+            phase[k], age[k], grounding[k] = PHASES.index(pm.phase), pm.distance, pm.grounding.policy_vector(memory)
+        out.append(OnlinePhases(phase, age, grounding))
+    return out

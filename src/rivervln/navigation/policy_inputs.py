@@ -51,9 +51,7 @@ def policy_sample(visual, motion, text, phase: str, grounding: Grounding | np.nd
 
 
 def _grounding_vector(g: Grounding | np.ndarray, memory: bool) -> np.ndarray:
-    if isinstance(g, Grounding):
-        return (g if memory else g.for_policy()).vector()
-    return np.asarray(g, np.float32)
+    return g.policy_vector(memory) if isinstance(g, Grounding) else np.asarray(g, np.float32)
 
 
 def _f32(x) -> torch.Tensor:

@@ -3,8 +3,9 @@
 from rivervln.sensors.appearance import Appearance
 from rivervln.sensors.boxes import GroundingBox, grounding_boxes, id_boxes
 from rivervln.sensors.camera import CameraModel, CameraMount
-from rivervln.sensors.detector import Detection, Detector, DetectorConfig, SimulatedDetector
+from rivervln.sensors.detector import Detection, Detector, DetectorConfig, SimulatedDetector, public_detections
 from rivervln.sensors.renderer import Frame, Renderer, create_context
 
 __all__ = ["Appearance", "CameraModel", "CameraMount", "Detection", "Detector", "DetectorConfig", "Frame",
-           "GroundingBox", "Renderer", "SimulatedDetector", "create_context", "grounding_boxes", "id_boxes"]
+           "GroundingBox", "Renderer", "SimulatedDetector", "create_context", "grounding_boxes", "id_boxes",
+           "public_detections"]

@@ -19,7 +19,7 @@ index always give the same detections.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -69,6 +69,11 @@ class Detection:
     def center_norm(self) -> tuple[float, float]:
         x0, y0, x1, y1 = self.box_norm
         return ((x0 + x1) / 2, (y0 + y1) / 2)
+
+
+def public_detections(detections: list[Detection]) -> list[Detection]:
+    """``detections`` as an agent may see them: without the true object id or the ground-truth extras."""
+    return [replace(d, object_id=None, extra={}) for d in detections]
 
 
 class Detector(Protocol):
