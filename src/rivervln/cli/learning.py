@@ -45,19 +45,23 @@ def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str |
               help="Processes for the selection episodes.")
 @click.option("--phases", type=click.Choice(["oracle", "online"]), default=None,
               help="Train on the true phases or on the online phase manager's (default: the config's).")
+@click.option("--target-fix", is_flag=True,
+              help="G_t also carries the target triangulated from its bearings (PGT-NAV; docs/models.md).")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @friendly
 def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str, epochs: int | None, seed: int,
-              init: Path | None, select_trials: int, workers: int, phases: str | None, out: Path) -> None:
+              init: Path | None, select_trials: int, workers: int, phases: str | None, target_fix: bool,
+              out: Path) -> None:
     """Train a policy on cached features (run `rivervln features DIR` first); resumes from OUT."""
     from rivervln.evaluation.dagger import select_sr
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation.backbone import backbone_name_for
-    from rivervln.navigation.policy_config import PolicyConfig
+    from rivervln.navigation.policy_config import BASE_GROUNDING_DIM, PolicyConfig
     from rivervln.navigation.training import TrainConfig, train
 
     overrides = {"seed": seed} | ({"epochs": epochs} if epochs else {}) | ({"phases": phases} if phases else {})
-    policy = PolicyConfig.for_method(method)
+    fix = {"target_fix": True, "grounding_dim": BASE_GROUNDING_DIM + 3} if target_fix else {}
+    policy = PolicyConfig.for_method(method, **fix)
     selector = select_sr(root, out / "selection", method, select_trials, workers) if select_trials else None
     best = train([root, *extra], out, policy, TrainConfig.named(config_name, **overrides),
                  backbone_name_for(policy.visual_tokens), TextEncoder(), init=init, selector=selector)

@@ -21,6 +21,7 @@ from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_inputs import batch_of_one, policy_sample
 from rivervln.navigation.policy_models import PolicyInputs
+from rivervln.navigation.target_fix import with_fix
 from rivervln.tasks.plan import PhasePlan
 
 
@@ -55,15 +56,18 @@ class PolicyAgent:
         self.features.append(self.backbone(obs.rgb[None])[0].astype(np.float32))
         self.motion.append(inc.astype(np.float32))
         self.dt.append(0.0 if self.last_pose is None else float(obs.t) - self.last_t)
-        self.manager.update(obs.detections, step, float(pose[2]))
+        self.manager.update(obs.detections, step, float(pose[2]), pose[:2])
         self.last_pose, self.last_t = pose, float(obs.t)
 
     def inputs(self) -> PolicyInputs:
         if not self.features:
             raise RuntimeError("act() before the first observe()")
-        return batch_of_one(policy_sample(np.stack(self.features), np.stack(self.motion), self.text,
-                                          self.manager.phase, self.manager.grounding, self.policy.history,
-                                          np.array(self.dt), self.manager.distance, self.policy.grounding_memory))
+        m = self.manager
+        grounding = m.grounding.policy_vector(self.policy.grounding_memory)
+        if self.policy.target_fix:
+            grounding = with_fix(grounding, m.fix)
+        return batch_of_one(policy_sample(np.stack(self.features), np.stack(self.motion), self.text, m.phase,
+                                          grounding, self.policy.history, np.array(self.dt), m.distance))
 
     @torch.inference_mode()
     def act(self) -> np.ndarray:

@@ -48,7 +48,7 @@ def evaluate_language(root: str | Path, split: str, detector: DetectorConfig | N
         for k in range(ep.n_frames):
             detections = det.detect(None, [box_from_dict(b) for b in ep.boxes(k)], frame_index=k)
             step = float(f["travel"][k] - f["travel"][k - 1]) if k else 0.0
-            idx = pm.update(detections, step, float(f["yaw"][k]))
+            idx = pm.update(detections, step, float(f["yaw"][k]), (float(f["x"][k]), float(f["y"][k])))
             true_idx = int(f["phase_index"][k])
             true_name = ep.plans[0].phases[true_idx].phase
             frames += 1

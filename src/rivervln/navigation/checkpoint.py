@@ -63,7 +63,8 @@ def save(directory: str | Path, model: nn.Module, method: str, policy: PolicyCon
 # Policy fields added after checkpoint format v2 was written: a config without them predates them and
 # was trained with these values (pooled features, no motion dropout, no phase age, raw grounding ids).
 LEGACY_POLICY_FIELDS = {"visual_tokens": 1, "motion_dropout": 0.0, "phase_age": False,
-                        "grounding_id_embeddings": False, "grounding_memory": False}
+                        "grounding_id_embeddings": False, "grounding_memory": False,
+                        "target_fix": False}
 
 
 def write_config(directory: Path, meta: dict) -> None:

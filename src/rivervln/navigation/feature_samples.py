@@ -6,7 +6,9 @@ the simulated detector's kind of noise (jitter, occasional misses), seeded per s
 reproducible. With ``phases="online"`` the phase, its age and G_t are instead what the online phase
 manager makes of the frames' simulated detections (:mod:`rivervln.navigation.online_phases`), the
 closed loop's inputs, while the loss still weights by the true phase; ``memory`` keeps G_t's last
-sighting of a target that left the view, as the manager's grounder remembers it. With ``age_jitter``
+sighting of a target that left the view, as the manager's grounder remembers it. ``fix`` adds the
+target triangulated from its bearings (:mod:`rivervln.navigation.target_fix`): the manager's online,
+else the annotated target's over the simulated detector's boxes (``oracle_fixes``). With ``age_jitter``
 j > 0 the phase age (m since the phase began) is shifted by U(-j/2, j), the online phase manager's
 kind of timing error (it enters a phase up to ~30 m early or ~10 m late against the oracle in
 closed-loop Val episodes).
@@ -25,9 +27,10 @@ from tqdm import tqdm
 from rivervln.data.torch_dataset import RiverVLNSamples
 from rivervln.navigation.feature_cache import load_features
 from rivervln.navigation.grounding import Grounding, step_ids
-from rivervln.navigation.online_phases import OnlinePhases, online_phases
+from rivervln.navigation.online_phases import OnlinePhases, online_phases, oracle_fixes
 from rivervln.navigation.policy_inputs import collate, policy_sample
 from rivervln.navigation.processor import IncrementStats
+from rivervln.navigation.target_fix import with_fix
 from rivervln.tasks.plan import PHASES
 
 __all__ = ["FeatureSamples", "collate"]
@@ -43,7 +46,7 @@ class FeatureSamples(Dataset):
 
     def __init__(self, root: str | Path | list, split: str, backbone: str, text_encoder, history: int = 20,
                  noise: float = 1.0, seed: int = 0, age_jitter: float = 0.0, phases: str = "oracle",
-                 memory: bool = False, progress: bool = False):
+                 memory: bool = False, progress: bool = False, fix: bool = False):
         if phases not in PHASE_SOURCES:
             raise ValueError(f"phases must be one of {PHASE_SOURCES}; got {phases!r}")
         if memory and phases != "online":
@@ -63,10 +66,15 @@ class FeatureSamples(Dataset):
         self.text = dict(zip(texts, text_encoder.encode(texts), strict=True))
         self.noise, self.seed, self.age_jitter = float(noise), int(seed), float(age_jitter)
         self.online: list[list[OnlinePhases]] | None = None  # per episode, per instruction
+        self.fixes: list[np.ndarray] | None = None  # per episode (n_frames, 3): the oracle G_t's target fix
         if phases == "online":
-            self.online = [online_phases(ep, self.seed, self.noise, memory)
+            self.online = [online_phases(ep, self.seed, self.noise, memory, fix=fix)
                            for ep in tqdm(self.episodes, desc=f"{split}: online phases", disable=not progress,
                                           leave=False)]
+        elif fix:
+            self.fixes = [oracle_fixes(ep, self.seed, self.noise)
+                          for ep in tqdm(self.episodes, desc=f"{split}: target fixes", disable=not progress,
+                                         leave=False)]
 
     def __len__(self) -> int:
         return self.starts[-1]
@@ -96,6 +104,8 @@ class FeatureSamples(Dataset):
         if self.online is None:
             step = ep.plans[j].phases[int(s["phase_index"])]
             phase, grounding, age = PHASES[int(s["phase"])], self._grounding(s["grounding"], step, i), s["phase_age"]
+            if self.fixes is not None:
+                grounding = with_fix(grounding.policy_vector(), self.fixes[self.index[i][0]][k])
         else:
             o = self.online[self.index[i][0]][j]  # self.index holds the episode id across parts
             phase, age, grounding = PHASES[int(o.phase[k])], o.age[k], o.grounding[k]

@@ -22,6 +22,7 @@ import numpy as np
 from rivervln.data.loader import Episode
 from rivervln.navigation.grounding import Grounding
 from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
+from rivervln.navigation.target_fix import FIX_SIZE, TargetLocator, with_fix
 from rivervln.sensors import DetectorConfig, SimulatedDetector, public_detections
 from rivervln.sensors.boxes import box_from_dict
 from rivervln.tasks.plan import PHASES
@@ -46,10 +47,10 @@ def detector_seed(seed: int, route_id: str, instruction: int) -> int:
 
 
 def online_phases(episode: Episode, seed: int, noise: float = 1.0, memory: bool = False,
-                  manager: PhaseManagerConfig | None = None) -> list[OnlinePhases]:
+                  manager: PhaseManagerConfig | None = None, fix: bool = False) -> list[OnlinePhases]:
     """One :class:`OnlinePhases` per instruction of ``episode``: its phase manager run over the frames on
     simulated detections of their boxes (``detector_seed(seed, route, instruction)``); ``memory``: G_t
-    keeps a lost target's last sighting."""
+    keeps a lost target's last sighting; ``fix``: G_t carries the manager's triangulated target."""
     boxes = [[box_from_dict(b) for b in episode.boxes(k)] for k in range(episode.n_frames)]  # parsed once
     poses = episode.poses
     steps = np.r_[0.0, np.hypot(*np.diff(poses[:, :2], axis=0).T)]
@@ -59,10 +60,36 @@ def online_phases(episode: Episode, seed: int, noise: float = 1.0, memory: bool 
         detector = SimulatedDetector(DetectorConfig(noise=noise), seed=detector_seed(seed, episode.route_id, j))
         pm = PhaseManager(plan, manager or PhaseManagerConfig.per_metre())
         phase, age = np.empty(n, np.int64), np.empty(n, np.float32)
-        grounding = np.empty((n, GROUNDING_SIZE), np.float32)
+        grounding = np.empty((n, GROUNDING_SIZE + (FIX_SIZE if fix else 0)), np.float32)
         for k in range(n):
             pm.update(public_detections(detector.detect(None, boxes[k], frame_index=k)), float(steps[k]),
-                      float(poses[k, 2]))
-            phase[k], age[k], grounding[k] = PHASES.index(pm.phase), pm.distance, pm.grounding.policy_vector(memory)
+                      float(poses[k, 2]), poses[k, :2])
+            g = pm.grounding.policy_vector(memory)
+            phase[k], age[k], grounding[k] = PHASES.index(pm.phase), pm.distance, with_fix(g, pm.fix) if fix else g
         out.append(OnlinePhases(phase, age, grounding))
+    return out
+
+
+def oracle_fixes(episode: Episode, seed: int, noise: float = 1.0) -> np.ndarray:
+    """(n_frames, 3) the triangulated target fix (:meth:`TargetFix.vector`, zeros without one) of the
+    route's annotated active target, frame by frame, from the simulated detector's boxes of that object
+    (its jitter and misses; seeded as instruction 0's detector): the fix a policy trained on the
+    oracle's phases reads beside the annotated G_t. The locator restarts when the active target changes."""
+    detector = SimulatedDetector(DetectorConfig(noise=noise), seed=detector_seed(seed, episode.route_id, 0))
+    locator, poses = TargetLocator(), episode.poses
+    out = np.zeros((episode.n_frames, FIX_SIZE), np.float32)
+    active_id = None
+    for k in range(episode.n_frames):
+        stored = episode.boxes(k)
+        now = next((b["object_id"] for b in stored if b.get("active")), active_id)
+        if now != active_id:
+            locator.reset()
+            active_id = now
+        seen = [d for d in detector.detect(None, [box_from_dict(b) for b in stored], frame_index=k)
+                if d.object_id == active_id and active_id is not None]
+        if seen:
+            locator.add(poses[k], max(seen, key=lambda d: d.score).box_norm)
+        found = locator.fix(poses[k])
+        if found is not None:
+            out[k] = found.vector()
     return out

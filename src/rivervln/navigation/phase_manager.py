@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from rivervln.geometry import wrap_angle
 from rivervln.navigation.grounding import Grounding, TargetGrounder
+from rivervln.navigation.target_fix import TargetFix, TargetLocator
 from rivervln.sensors import Detection
 from rivervln.tasks.plan import PhasePlan
 
@@ -41,7 +42,8 @@ class PhaseManagerConfig:
     settled: float = math.radians(8)  # rad turned over the last settle_window m: the bend is over
     settle_window: float = 8.0  # m
     maneuver_distance: float = 10.0  # m travelled in a maneuver before it can complete
-    stop_near_range: float = 25.0  # m, estimated range to a stop-near target when the stop phase begins
+    stop_near_range: float = 25.0  # m, range from box height to a stop-near target when its stop begins (no fix)
+    stop_near_ahead: float = 15.0  # m ahead of a triangulated stop-near target when its stop begins (the oracle's zone)
     stop_before_range: float = 18.0  # m, estimated range to the target plane ahead for stop-before-target
     stop_lost: float = 3.0  # m since a close stop-near target left the view (it is now beside the vessel)
     unseen_fallback: float = 60.0  # m after which a never-seen search target is given up on (approach)
@@ -60,6 +62,7 @@ class PhaseManager:
         self.plan = plan
         self.config = config or PhaseManagerConfig()
         self.grounder = TargetGrounder()
+        self.locator = TargetLocator()
         self.reset()
 
     def reset(self) -> None:
@@ -76,7 +79,9 @@ class PhaseManager:
         self._odometer = 0.0
         self._yaw_total = 0.0
         self.grounder.reset()
+        self.locator.reset()
         self.grounding = Grounding(False)
+        self.fix: TargetFix | None = None  # the active target triangulated from its bearings (needs poses)
 
     @property
     def step(self):
@@ -86,15 +91,22 @@ class PhaseManager:
     def phase(self) -> str:
         return self.step.phase
 
-    def update(self, detections: list[Detection], distance: float, yaw: float) -> int:
+    def update(self, detections: list[Detection], distance: float, yaw: float, xy=None) -> int:
         """One observation: this frame's detections, the distance (m) travelled since the last
-        observation, and the vessel's yaw (rad). Returns the active phase index."""
+        observation, the vessel's yaw (rad) and, if known, its world position ``xy`` (m; it lets the
+        manager triangulate the target, :mod:`rivervln.navigation.target_fix`). Returns the active
+        phase index."""
         self._motion(distance, yaw)
         self._count_bridges(detections)
         g = self.grounder.ground(self.step, detections, self.bridges_passed)
         self.grounding = g
         if g.visible:
             self.seen, self.since_seen = True, 0.0
+        if xy is not None:
+            pose = (float(xy[0]), float(xy[1]), float(yaw))
+            if g.visible:
+                self.locator.add(pose, g.box)
+            self.fix = self.locator.fix(pose)
         self.votes.append(self._predicate(g))
         self.age += 1
         c = self.config
@@ -141,6 +153,8 @@ class PhaseManager:
             self.since_seen = math.inf
             self.seen = False
             self.grounder.reset()
+            self.locator.reset()
+            self.fix = None
 
     def _predicate(self, g: Grounding) -> bool:
         c, step = self.config, self.step
@@ -159,6 +173,8 @@ class PhaseManager:
                 turning = sign * self.turned_over(c.settle_window) >= c.turning
                 return turning or (self.seen and not g.visible and self.since_seen >= c.sign_lost)
             if nxt == "stop-near-target":
+                if self.fix is not None:  # triangulated: abreast of the target within the oracle's zone
+                    return self.fix.forward <= c.stop_near_ahead
                 if g.visible:
                     self._near_seen = self._near_seen or estimated_range(g) <= 2 * c.stop_near_range
                     return estimated_range(g) <= c.stop_near_range

@@ -14,6 +14,7 @@ from rivervln.config import from_dict
 from rivervln.errors import ConfigError
 
 MODEL_KINDS = ("pgt-nav", "gnm-style", "vint-style")
+BASE_GROUNDING_DIM = 14  # Grounding.vector(): box 4, visible, confidence, last box 4, recency, 3 ids
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,7 @@ class PolicyConfig:
     text_dim: int = 384  # MiniLM sentence embedding
     motion_dim: int = 4  # (dx, dy, dyaw, speed) per observation; 3 leaves the speed out
     motion_dropout: float = 0.3  # training only: share of samples whose whole motion history is hidden
-    grounding_dim: int = 14  # rivervln.navigation.Grounding.vector()
+    grounding_dim: int = BASE_GROUNDING_DIM  # rivervln.navigation.Grounding.vector(); + 3 with target_fix
     phases: int = 7
     use_phase: bool = True  # E_s(z_t)
     use_grounding: bool = True  # E_g(G_t)
@@ -39,6 +40,8 @@ class PolicyConfig:
     grounding_id_embeddings: bool = True  # G_t's category, colour and side ids as embeddings; False: raw numbers
     grounding_memory: bool = False  # G_t keeps the target's last box and recency once it is out of view; needs
     # training on the online phase manager's G_t (TrainConfig.phases "online"), the only one with a memory
+    target_fix: bool = False  # G_t also carries the target triangulated from its bearings (forward, left, valid;
+    # rivervln.navigation.target_fix); grounding_dim is then 3 larger
 
     def validate(self) -> None:
         if self.kind not in MODEL_KINDS:
@@ -49,6 +52,11 @@ class PolicyConfig:
             raise ConfigError("visual_tokens must be >= 1, motion_dim 3 or 4 and motion_dropout in [0, 1)")
         if self.dim % self.heads:
             raise ConfigError(f"dim {self.dim} must be divisible by heads {self.heads}")
+        if self.target_fix and not self.use_grounding:
+            raise ConfigError("target_fix is part of G_t: it needs use_grounding")
+        if self.target_fix and self.grounding_dim != BASE_GROUNDING_DIM + 3:
+            raise ConfigError(f"a policy with target_fix reads G_t of {BASE_GROUNDING_DIM + 3} numbers; got "
+                              f"grounding_dim {self.grounding_dim}")
         if self.kind != "pgt-nav" and (self.use_phase or self.use_grounding):
             raise ConfigError(f"{self.kind} gets neither the phase nor grounding (paper §IV-B)")
 

@@ -87,7 +87,7 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
     roots = list(root) if isinstance(root, (list, tuple)) else [root]
     data = {split: FeatureSamples(roots if split == "train" else roots[0], split, backbone, text_encoder,
                                   policy.history, cfg.grounding_noise, cfg.seed, cfg.phase_age_jitter, cfg.phases,
-                                  policy.grounding_memory, progress)
+                                  policy.grounding_memory, progress, policy.target_fix)
             for split in ("train", "val")}
     torch.manual_seed(cfg.seed)
     if init is not None:
