@@ -11,7 +11,7 @@ from rivervln.closed_loop import Observation, PolicyAgent
 from rivervln.language.text_encoder import TextEncoder
 from rivervln.navigation.feature_cache import cache_features
 from rivervln.navigation.feature_samples import FeatureSamples
-from rivervln.navigation.policy_config import PolicyConfig
+from rivervln.navigation.policy_config import BASE_GROUNDING_DIM, PolicyConfig
 from rivervln.tasks.plan import PHASES
 
 
@@ -70,11 +70,11 @@ def test_phase_age_jitter_is_seeded_bounded_and_off_by_default(tiny):
     assert np.abs(shift).max() > 1.0
 
 
-@pytest.mark.parametrize("memory", [False, True])
-def test_online_phases_are_what_the_agent_feeds_online(tiny, memory):
-    """phases="online": a sample's phase, phase age and G_t (with or without the grounder's memory) are
-    exactly a PolicyAgent's, fed the same frames with the same seeded detector's detections (stripped of
-    ground truth, as the closed loop does)."""
+@pytest.mark.parametrize("memory,fix", [(False, False), (True, False), (False, True)])
+def test_online_phases_are_what_the_agent_feeds_online(tiny, memory, fix):
+    """phases="online": a sample's phase, phase age and G_t (with or without the grounder's memory, with
+    or without the triangulated target fix) are exactly a PolicyAgent's, fed the same frames with the same
+    seeded detector's detections (stripped of ground truth, as the closed loop does)."""
     import dataclasses
 
     from rivervln.navigation.online_phases import detector_seed
@@ -83,17 +83,18 @@ def test_online_phases_are_what_the_agent_feeds_online(tiny, memory):
 
     cache_features(tiny, MeanColour(), progress=False)
     text = TextEncoder()
-    data = FeatureSamples(tiny, "val", MeanColour.name, text, phases="online", memory=memory)
+    data = FeatureSamples(tiny, "val", MeanColour.name, text, phases="online", memory=memory, fix=fix)
     oracle = FeatureSamples(tiny, "val", MeanColour.name, text)
     ep = data.episodes[0]
     j = 1
+    extra = {"target_fix": True, "grounding_dim": BASE_GROUNDING_DIM + 3} if fix else {}
     agent = PolicyAgent(None, PolicyConfig.for_method("pgt-nav", visual_dim=5, visual_tokens=2,
-                                                      grounding_memory=memory),
+                                                      grounding_memory=memory, **extra),
                         CachedFeatures(data.features[:ep.n_frames]), text)
     agent.reset(ep.plans[j].instruction, ep.plans[j])
     detector = SimulatedDetector(DetectorConfig(noise=1.0), seed=detector_seed(0, ep.route_id, j))
     f = ep.frames
-    differs = remembered = 0
+    differs = remembered = fixed = 0
     for k in range(ep.n_frames):
         boxes = [box_from_dict(b) for b in ep.boxes(k)]
         detections = [dataclasses.replace(d, object_id=None, extra={}) for d in detector.detect(None, boxes, k)]
@@ -108,8 +109,30 @@ def test_online_phases_are_what_the_agent_feeds_online(tiny, memory):
         differs += int(sample["phase"]) != int(oracle[i]["phase"]) or sample["phase_age"] != oracle[i]["phase_age"]
         g = sample["grounding"]
         remembered += int(g[4] == 0 and g[10] > 0)  # not visible, yet a recency: a remembered sighting
+        fixed += int(len(g) == BASE_GROUNDING_DIM + 3 and g[-4] == 1.0)
     assert differs > 0, "the manager's timings should differ from the oracle's somewhere on a real route"
     assert (remembered > 0) == memory
+    assert (fixed > 0) == fix
+
+
+def test_oracle_phases_carry_the_annotated_targets_fix(tiny):
+    """phases="oracle" with ``fix``: G_t gains the annotated target's triangulated fix (seeded, the same on
+    every build), between the base vector and the ids; the rest of G_t is unchanged."""
+    from rivervln.navigation.online_phases import oracle_fixes
+
+    cache_features(tiny, MeanColour(), progress=False)
+    text = TextEncoder()
+    plain = FeatureSamples(tiny, "val", MeanColour.name, text)
+    fixed = FeatureSamples(tiny, "val", MeanColour.name, text, fix=True)
+    ep = fixed.episodes[0]
+    expected = oracle_fixes(ep, 0)
+    assert np.array_equal(expected, oracle_fixes(ep, 0)) and (expected[:, 2] == 1.0).any()
+    for k in range(0, ep.n_frames, 5):
+        i = fixed.index.index((0, k, 0))
+        g, base = fixed[i]["grounding"].numpy(), plain[i]["grounding"].numpy()
+        assert g.size == BASE_GROUNDING_DIM + 3
+        assert np.array_equal(g[:-6], base[:-3]) and np.array_equal(g[-3:], base[-3:])
+        assert np.array_equal(g[-6:-3], expected[k])
 
 
 def test_memory_needs_online_phases(tiny):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rivervln.geometry import world_to_body_points
+from rivervln.geometry import body_to_world_points, world_to_body_points
 from rivervln.sensors import CameraModel
 
 EDGE = 0.005  # normalised x within this of the image edge: the box is cut, its centre is biased
@@ -75,9 +75,10 @@ class TargetLocator:
         x0, _, x1, _ = box_norm
         if x0 <= EDGE or x1 >= 1.0 - EDGE or x1 <= x0:
             return
-        x, y, yaw = (float(v) for v in pose[:3])
+        pose = np.asarray(pose, float)[:3]
         m = self.camera.mount
-        origin = np.array([x + m.x * math.cos(yaw) - m.y * math.sin(yaw), y + m.x * math.sin(yaw) + m.y * math.cos(yaw)])
+        origin = body_to_world_points(pose, np.array([[m.x, m.y]]))[0]
+        yaw = float(pose[2])
         offset = (0.5 - (x0 + x1) / 2) * self._tan_per_x
         self._origins.append(origin)
         self._bearings.append(yaw + math.atan(offset))
