@@ -52,6 +52,18 @@ def test_train_checkpoint_and_resume_exactly(cached, text, tmp_path):
     assert all(torch.equal(a[k], b[k]) for k in a), "a resumed run ends exactly where an unbroken one does"
 
 
+def test_resume_refuses_another_policys_run(cached, text, tmp_path):
+    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    out = tmp_path / "run"
+    train(cached, out, policy, TrainConfig.named("cpu", epochs=1, batch=16), MeanColour.name, text, progress=False)
+    other = PolicyConfig.for_method("pgt-nav", **SMALL, target_fix=True, grounding_dim=17)
+    with pytest.raises(ConfigError, match="grounding_dim, target_fix"):
+        train(cached, out, other, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
+    (out / "config.json").unlink()  # no record of the policy: the weights themselves are checked
+    with pytest.raises(ConfigError, match="another model's weights"):
+        train(cached, out, other, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
+
+
 def test_named_configs():
     assert TrainConfig.named("paper").epochs == 200 and TrainConfig.named("paper").grad_accum == 4
     with pytest.raises(ConfigError):

@@ -80,6 +80,7 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
         raise ConfigError("a policy with grounding_memory learns from the online phase manager's G_t: train it "
                           "with phases 'online' (`rivervln train --phases online`)")
     out = Path(out)
+    _check_resumable(out, policy)
     out.mkdir(parents=True, exist_ok=True)
     method = method_of(policy)
     if method is None:
@@ -103,7 +104,11 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
     key = (lambda row: (-row["val_sr"], row["val_loss"])) if selector else (lambda row: (row["val_loss"],))
     if (out / "last.pt").exists():
         saved = torch.load(out / "last.pt", weights_only=True)
-        model.load_state_dict(saved["model"])
+        try:
+            model.load_state_dict(saved["model"])
+        except RuntimeError:
+            raise ConfigError(f"{out / 'last.pt'} holds another model's weights, so this run cannot resume it; "
+                              f"train into a new OUT or delete {out}") from None
         opt.load_state_dict(saved["optim"])
         state = {"epoch": int(saved["epoch"]), "best": json.loads(saved["best"]) if saved["best"] else None}
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
@@ -174,3 +179,17 @@ def _log(path: Path, row: dict) -> None:
         if new:
             w.writeheader()
         w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def _check_resumable(out: Path, policy: PolicyConfig) -> None:
+    """Refuse, before any data is loaded, an OUT whose saved run trained another policy configuration."""
+    if not (out / "last.pt").exists() or not (out / "config.json").exists():
+        return
+    try:
+        saved = json.loads((out / "config.json").read_text()).get("policy")
+    except (OSError, ValueError, AttributeError):
+        return  # unreadable: the resume's own weight check still stands
+    if isinstance(saved, dict) and saved != policy.to_dict():
+        differ = sorted(k for k in set(saved) | set(policy.to_dict()) if saved.get(k) != policy.to_dict().get(k))
+        raise ConfigError(f"{out} holds a run of another policy configuration (differs in {', '.join(differ)}); "
+                          f"train into a new OUT or delete it to start over")
