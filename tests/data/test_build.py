@@ -26,6 +26,30 @@ def test_kill_and_resume_is_byte_identical(tiny, tmp_path):
     assert tree_bytes(other) == tree_bytes(tiny)
 
 
+def test_resume_refuses_another_build(tiny, tmp_path):
+    """A re-run with another seed or scale over existing routes is refused, not mislabelled."""
+    from rivervln.errors import ConfigError
+
+    part = tmp_path / "part"
+    build_dataset(part, "tiny", seed=0, workers=1, progress=False, limit=1)
+    before = tree_bytes(part)
+    with pytest.raises(ConfigError, match="seed"):
+        build_dataset(part, "tiny", seed=1, workers=1, progress=False, limit=0)
+    assert tree_bytes(part) == before, "nothing written by a refused resume"
+    stray = tmp_path / "stray"
+    shutil.copytree(part, stray)
+    built = next((stray / "routes").iterdir())
+    built.rename(built.with_name("train_0099"))  # a route a tiny build never plans (a bigger build's)
+    with pytest.raises(ConfigError, match="train_0099.*does not plan.*new --out"):
+        build_dataset(stray, "tiny", seed=0, workers=1, progress=False, limit=0)
+    done = tmp_path / "done"
+    done.mkdir()
+    shutil.copy(tiny / "dataset.json", done / "dataset.json")
+    with pytest.raises(ConfigError, match="'tiny' build of seed 0"):
+        build_dataset(done, "tiny", seed=1, workers=1, progress=False, limit=0)
+    assert build_dataset(part, "tiny", seed=0, workers=1, progress=False, limit=0)["complete"] is False
+
+
 def test_dataset_contents(tiny):
     ds = RiverVLNDataset(tiny)
     specs = plan_routes("tiny")

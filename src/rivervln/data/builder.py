@@ -10,6 +10,7 @@ written last.
 
 from __future__ import annotations
 
+import json
 import shutil
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
@@ -109,8 +110,9 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
     """Build (or resume) a dataset at ``out``; returns the manifest. ``limit`` stops after that many new
     routes (for tests of resuming); ``on_route`` is called with each finished route's summary."""
     root = Path(out)
-    root.mkdir(parents=True, exist_ok=True)
     specs = plan_routes(scale, seed)
+    _check_same_build(root, specs, scale, seed)
+    root.mkdir(parents=True, exist_ok=True)
     todo = [s for s in specs if not (root / "routes" / s.route_id / "episode.json").exists()]
     if limit is not None:
         todo = todo[:limit]
@@ -136,3 +138,33 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
     }
     write_json_atomic(root / "dataset.json", manifest)
     return manifest
+
+
+def _check_same_build(root: Path, specs: list[RouteSpec], scale: str, seed: int) -> None:
+    """Refuse to resume into ``root`` when what is there is another build (another scale or seed): its
+    finished routes would be kept under this build's manifest, mislabelled."""
+    redo = f"build into a new --out, or delete {root} to start over"
+    manifest = root / "dataset.json"
+    if manifest.exists():
+        try:
+            saved = json.loads(manifest.read_text())
+        except (OSError, ValueError):
+            saved = None
+        if isinstance(saved, dict) and (saved.get("scale"), saved.get("seed")) != (scale, seed):
+            raise ConfigError(f"{root} holds a {saved.get('scale')!r} build of seed {saved.get('seed')}, not "
+                              f"{scale!r} of seed {seed}; {redo}")
+    planned = {s.route_id: json.loads(json.dumps(asdict(s))) for s in specs}
+    routes = root / "routes"
+    for episode in sorted(routes.glob("*/episode.json")) if routes.is_dir() else []:
+        rid = episode.parent.name
+        if rid not in planned:
+            raise ConfigError(f"{root} holds route {rid}, which a {scale!r} build of seed {seed} does not plan; {redo}")
+        try:
+            spec = json.loads(episode.read_text()).get("spec")
+        except (OSError, ValueError, AttributeError):
+            continue  # unreadable: the loader names it; the route is not this check's to judge
+        if spec != planned[rid]:
+            known = spec if isinstance(spec, dict) else {}
+            differs = ", ".join(k for k in planned[rid] if known.get(k) != planned[rid][k]) or "spec"
+            raise ConfigError(f"{root} holds route {rid} from another build (its {differs} differs from this "
+                              f"{scale!r} build of seed {seed}); {redo}")
