@@ -1,8 +1,10 @@
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 
 from rivervln.closed_loop.env import RiverVLNEnv  # importing it registers RiverVLN-v0
+from rivervln.errors import ActionError
 from rivervln.world.categories import CATEGORIES
 
 
@@ -32,3 +34,25 @@ def test_env_steps_are_receding_horizon_cycles(renderer):
     assert 5.0 < total < 14.0, "the reward is progress along the route (m)"
     assert set(info["metrics"]) >= {"success", "scr", "plr", "collision", "wrong_passage", "spl", "ndtw"}
     assert env.render().shape == (288, 512, 3)
+
+
+def test_env_refuses_bad_actions_and_use_after_close(renderer):
+    env = RiverVLNEnv(tasks=("left",), renderer=renderer)
+    obs, _ = env.reset(seed=2)
+    pose = obs["pose"].copy()
+    ok = np.tile([1.0, 0.0, 0.0], (6, 1))
+    for shape in [(18,), (6, 3, 1), (3, 6)]:
+        with pytest.raises(ActionError, match="shape"):
+            env.step(np.ones(shape))
+    partial = ok.copy()
+    partial[4, 1] = np.nan
+    for bad in (np.full((6, 3), np.nan), partial):
+        with pytest.raises(ActionError, match="NaN"):
+            env.step(bad)
+    assert np.array_equal(env._obs()["pose"], pose), "a refused action does not move the boat"
+    env.step(np.where(ok > 0, np.inf, ok))  # ±inf is clipped to the action space, as before
+    own = RiverVLNEnv(tasks=("left",))
+    own.reset(seed=2)
+    own.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        own.step(ok)

@@ -8,8 +8,9 @@
   ``instruction`` the text. ``info["plan"]`` after reset is the rule decomposer's plan of it (what
   the :class:`~rivervln.closed_loop.PolicyAgent` follows with its own phase manager).
 - Action: six body-frame SE(2) increments (6, 3) = (dx m, dy m, dyaw rad) from the newest
-  observation's pose (REP-103: x forward, y left, yaw counter-clockwise). The safety planner plans to
-  W3 and the vessel tracks it for 2 s.
+  observation's pose (REP-103: x forward, y left, yaw counter-clockwise), clipped to the action space
+  (±inf included); another shape or a NaN raises ``ActionError``. The safety planner plans to W3 and
+  the vessel tracks it for 2 s.
 - Reward: metres of progress along the route's centerline, +10 on success, -10 on contact.
 - ``terminated`` when the episode ends at rest or on contact, ``truncated`` at the time limit;
   ``info`` has the running metrics (SR, SCR, PLR, Coll, WPR, SPL, nDTW).
@@ -34,6 +35,7 @@ from gymnasium import spaces
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
 from rivervln.closed_loop.metrics import CONTACT, episode_metrics
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
+from rivervln.errors import ActionError
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.world.categories import CATEGORIES
 
@@ -91,9 +93,17 @@ class RiverVLNEnv(gym.Env):
         return self._obs(), self._info() | {"plan": plan.to_dict(), "plan_source": source}
 
     def step(self, action):
+        if self.renderer is None:
+            raise RuntimeError("this environment is closed; make a new one")
         if self.session is None:
             raise RuntimeError("call reset() before step()")
-        action = np.clip(np.asarray(action, np.float64).reshape(6, 3), ACTION_LOW, ACTION_HIGH)
+        action = np.asarray(action, np.float64)
+        if action.shape != (6, 3):
+            raise ActionError(f"an action is (6, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "
+                              f"{action.shape}")
+        if np.isnan(action).any():
+            raise ActionError("the action has NaN entries; every increment must be a number (±inf is clipped)")
+        action = np.clip(action, ACTION_LOW, ACTION_HIGH)
         new = self.session.step(action)
         if new:
             self._last = new[-1]
