@@ -167,13 +167,30 @@ def _first_category(clause: Clause, allowed: tuple[str, ...] | None = None) -> s
     return None
 
 
+QUOTE_CHARS = 160  # an error message quotes at most this much of an instruction
+QUOTE_WORDS = 12  # ... and lists at most this many unplaceable words
+
+
+def _quoted(text: str) -> str:
+    """``text`` as an error message quotes it: whole when short, else its start and its length."""
+    if len(text) <= QUOTE_CHARS:
+        return repr(text)
+    return f"{text[:QUOTE_CHARS]!r}... ({len(text):,} characters in all)"
+
+
+def _quoted_words(words: list[str]) -> str:
+    shown = ", ".join(repr(w[:40]) for w in words[:QUOTE_WORDS])
+    return f"[{shown}]" if len(words) <= QUOTE_WORDS else f"[{shown}, ... ({len(words):,} words in all)]"
+
+
 def read_plan(text: str) -> PhasePlan:
     if not text or not text.strip():
         raise UnreadableInstruction("the instruction is empty", [])
     clauses = [tag(c) for c in split_clauses(text)]
     unknown = [w for c in clauses for w in c.unknown]
     if unknown:
-        raise UnreadableInstruction(f"could not place the word(s) {unknown} in {text!r}", unknown)
+        raise UnreadableInstruction(f"could not place the word(s) {_quoted_words(unknown)} in {_quoted(text)}",
+                                    unknown)
     steps: list[PlanStep] = []
     held: tuple[str, dict] | None = None  # a target seen or sought, for "stop beside it"
     before: tuple[str, dict] | None = None  # "before reaching X," waiting for its stop
@@ -224,14 +241,16 @@ def read_plan(text: str) -> PhasePlan:
                 held = (category, _attrs_for(c, category))
             continue
         words = [w for w in c.text.split() if w not in FILLER]
-        raise UnreadableInstruction(f"could not read the clause {c.text!r} of {text!r}", words or [c.text])
+        raise UnreadableInstruction(f"could not read the clause {_quoted(c.text)} of {_quoted(text)}",
+                                    words or [c.text])
     if held is not None:  # "head for the red dock." with no explicit stop: stop near it
         steps += steps_for_goal("stop-near-target", held[0], held[1])
     if not steps or steps[-1].phase not in ("stop", "stop-before-target", "stop-near-target"):
         steps.append(PlanStep("stop", None, {}))
     terminal = [i for i, s in enumerate(steps) if s.phase in ("stop", "stop-before-target", "stop-near-target")]
     if terminal != [len(steps) - 1]:
-        raise UnreadableInstruction(f"impossible order: the instruction stops before its last stage: {text!r}", [])
+        raise UnreadableInstruction(f"impossible order: the instruction stops before its last stage: "
+                                    f"{_quoted(text)}", [])
     plan = PhasePlan(text, tuple(steps))
     plan.validate()
     return plan
