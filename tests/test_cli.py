@@ -25,6 +25,18 @@ def test_world_sample_show_info(tmp_path):
     assert lines[0]["branch"] == 0 and any(line.get("category") == "bridge" for line in lines)
 
 
+def test_ctrl_c_exits_130(tmp_path, monkeypatch):
+    import rivervln.world
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rivervln.world, "sample_world", interrupted)
+    res = CliRunner().invoke(main, ["world", "sample", "--seed", "3", "--out", str(tmp_path / "w.json")])
+    assert res.exit_code == 130 and "Interrupted" in res.output and "Aborted" not in res.output
+    assert not (tmp_path / "w.json").exists()
+
+
 def test_same_seed_same_file(tmp_path):
     runner = CliRunner()
     a, b = tmp_path / "a.json", tmp_path / "b.json"

@@ -11,8 +11,21 @@ from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.navigation.registry import METHOD_NAMES
 
+INTERRUPTED = 130  # the shell's exit status for a run stopped by SIGINT (128 + 2)
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+
+class _InterruptibleGroup(click.Group):
+    """Ctrl-C ends any command with status 130 and one line, instead of click's "Aborted!" and 1."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            click.echo("Interrupted.", err=True)
+            ctx.exit(INTERRUPTED)
+
+
+@click.group(cls=_InterruptibleGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="rivervln")
 def main() -> None:
     """RiverVLN: long-horizon vision-language navigation for unmanned surface vehicles on rivers."""
