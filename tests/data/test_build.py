@@ -24,6 +24,12 @@ def test_kill_and_resume_is_byte_identical(tiny, tmp_path):
     build_dataset(other, "tiny", seed=0, workers=2, progress=False)
     assert not (other / ".partial").exists()
     assert tree_bytes(other) == tree_bytes(tiny)
+    mine = other / ".partial" / "notes.txt"  # not the builder's: a finished re-run leaves it alone
+    mine.parent.mkdir()
+    mine.write_text("keep me")
+    (other / ".partial" / "train_0001").mkdir()  # the builder's own leftover goes
+    build_dataset(other, "tiny", seed=0, workers=1, progress=False)
+    assert mine.read_text() == "keep me" and not (other / ".partial" / "train_0001").exists()
 
 
 def test_resume_refuses_another_build(tiny, tmp_path):

@@ -130,7 +130,7 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
     missing = [s.route_id for s in specs if not (root / "routes" / s.route_id / "episode.json").exists()]
     if missing:
         return {"complete": False, "missing": missing}
-    shutil.rmtree(root / ".partial", ignore_errors=True)
+    _clear_partial(root / ".partial", [s.route_id for s in specs])
     manifest = {
         "format": FORMAT_NAME, "version": FORMAT_VERSION, "scale": scale, "seed": seed,
         "splits": {split: [s.route_id for s in specs if s.split == split] for split in SPLITS},
@@ -138,6 +138,17 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
     }
     write_json_atomic(root / "dataset.json", manifest)
     return manifest
+
+
+def _clear_partial(partial: Path, route_ids: list[str]) -> None:
+    """Remove what the builder left under ``partial`` (its routes' work folders), and the folder itself
+    only if nothing else is in it."""
+    for rid in route_ids:
+        shutil.rmtree(partial / rid, ignore_errors=True)
+    try:
+        partial.rmdir()
+    except OSError:
+        pass  # absent, or holding someone else's files: leave them
 
 
 def _check_same_build(root: Path, specs: list[RouteSpec], scale: str, seed: int) -> None:
