@@ -56,11 +56,11 @@ def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str
     from rivervln.evaluation.dagger import select_sr
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation.backbone import backbone_name_for
-    from rivervln.navigation.policy_config import BASE_GROUNDING_DIM, PolicyConfig
+    from rivervln.navigation.policy_config import FIX_GROUNDING_DIM, PolicyConfig
     from rivervln.navigation.training import TrainConfig, train
 
     overrides = {"seed": seed} | ({"epochs": epochs} if epochs else {}) | ({"phases": phases} if phases else {})
-    fix = {"target_fix": True, "grounding_dim": BASE_GROUNDING_DIM + 3} if target_fix else {}
+    fix = {"target_fix": True, "grounding_dim": FIX_GROUNDING_DIM} if target_fix else {}
     policy = PolicyConfig.for_method(method, **fix)
     selector = select_sr(root, out / "selection", method, select_trials, workers) if select_trials else None
     best = train([root, *extra], out, policy, TrainConfig.named(config_name, **overrides),

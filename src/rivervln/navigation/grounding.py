@@ -59,6 +59,9 @@ class Grounding:
                          self.category_id, self.color_id, self.side_id], np.float32)
 
 
+GROUNDING_DIM = Grounding(False).vector().size  # numbers in G_t's vector (the ids last)
+
+
 def _center_x(d: Detection) -> float:
     x0, _, x1, _ = d.box_norm
     return (x0 + x1) / 2

@@ -20,14 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from rivervln.data.loader import Episode
-from rivervln.navigation.grounding import Grounding
+from rivervln.navigation.grounding import GROUNDING_DIM
 from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.navigation.target_fix import FIX_SIZE, TargetLocator, with_fix
 from rivervln.sensors import DetectorConfig, SimulatedDetector, public_detections
 from rivervln.sensors.boxes import box_from_dict
 from rivervln.tasks.plan import PHASES
-
-GROUNDING_SIZE = Grounding(False).vector().size
 
 
 @dataclass(frozen=True)
@@ -60,7 +58,7 @@ def online_phases(episode: Episode, seed: int, noise: float = 1.0, memory: bool 
         detector = SimulatedDetector(DetectorConfig(noise=noise), seed=detector_seed(seed, episode.route_id, j))
         pm = PhaseManager(plan, manager or PhaseManagerConfig.per_metre())
         phase, age = np.empty(n, np.int64), np.empty(n, np.float32)
-        grounding = np.empty((n, GROUNDING_SIZE + (FIX_SIZE if fix else 0)), np.float32)
+        grounding = np.empty((n, GROUNDING_DIM + (FIX_SIZE if fix else 0)), np.float32)
         for k in range(n):
             pm.update(public_detections(detector.detect(None, boxes[k], frame_index=k)), float(steps[k]),
                       float(poses[k, 2]), poses[k, :2])

@@ -12,9 +12,12 @@ from dataclasses import dataclass
 
 from rivervln.config import from_dict
 from rivervln.errors import ConfigError
+from rivervln.navigation.grounding import GROUNDING_DIM
+from rivervln.navigation.target_fix import FIX_SIZE
 
 MODEL_KINDS = ("pgt-nav", "gnm-style", "vint-style")
-BASE_GROUNDING_DIM = 14  # Grounding.vector(): box 4, visible, confidence, last box 4, recency, 3 ids
+BASE_GROUNDING_DIM = GROUNDING_DIM  # Grounding.vector(): box 4, visible, confidence, last box 4, recency, 3 ids
+FIX_GROUNDING_DIM = BASE_GROUNDING_DIM + FIX_SIZE  # G_t with the target fix (target_fix)
 
 
 @dataclass(frozen=True)
@@ -54,8 +57,8 @@ class PolicyConfig:
             raise ConfigError(f"dim {self.dim} must be divisible by heads {self.heads}")
         if self.target_fix and not self.use_grounding:
             raise ConfigError("target_fix is part of G_t: it needs use_grounding")
-        if self.target_fix and self.grounding_dim != BASE_GROUNDING_DIM + 3:
-            raise ConfigError(f"a policy with target_fix reads G_t of {BASE_GROUNDING_DIM + 3} numbers; got "
+        if self.target_fix and self.grounding_dim != FIX_GROUNDING_DIM:
+            raise ConfigError(f"a policy with target_fix reads G_t of {FIX_GROUNDING_DIM} numbers; got "
                               f"grounding_dim {self.grounding_dim}")
         if self.kind != "pgt-nav" and (self.use_phase or self.use_grounding):
             raise ConfigError(f"{self.kind} gets neither the phase nor grounding (paper §IV-B)")

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rivervln.geometry import body_to_world_points, world_to_body_points
+from rivervln.navigation.grounding import GROUNDING_ID_SIZES
 from rivervln.sensors import CameraModel
 
 EDGE = 0.005  # normalised x within this of the image edge: the box is cut, its centre is biased
@@ -47,7 +48,8 @@ NO_FIX_VECTOR = np.zeros(3, np.float32)  # the policy's three numbers without a 
 FIX_SIZE = NO_FIX_VECTOR.size
 
 
-def with_fix(grounding_vector: np.ndarray, fix: TargetFix | np.ndarray | None, n_ids: int = 3) -> np.ndarray:
+def with_fix(grounding_vector: np.ndarray, fix: TargetFix | np.ndarray | None,
+             n_ids: int = len(GROUNDING_ID_SIZES)) -> np.ndarray:
     """G_t's vector with the fix's three numbers (or a ready :meth:`TargetFix.vector`) inserted before its
     ``n_ids`` trailing ids (which the policy embeds), as a policy with ``target_fix`` reads it."""
     v = np.asarray(grounding_vector, np.float32)
@@ -69,6 +71,8 @@ class TargetLocator:
         self._origins: list[np.ndarray] = []
         self._bearings: list[float] = []
         self._sigmas: list[float] = []
+        self._solved: tuple[np.ndarray, float] | None = None  # (world point, spread) of the current rays
+        self._stale = False  # the rays changed since _solved
 
     def add(self, pose, box_norm) -> None:
         """One sighting: the vessel ``pose`` (world x, y, yaw) and the target's normalised box."""
@@ -86,10 +90,22 @@ class TargetLocator:
         self._sigmas.append((0.04 * (x1 - x0) + 0.002) * self._tan_per_x / (1.0 + offset * offset))
         if len(self._bearings) > MAX_RAYS:
             del self._origins[0], self._bearings[0], self._sigmas[0]
+        self._stale = True
 
     def fix(self, pose) -> TargetFix | None:
         """The target's position in ``pose``'s body frame, or None while the rays are too few, too
-        parallel, or meet behind the camera or beyond ``max_range``."""
+        parallel, or meet behind the camera or beyond ``max_range``. The rays are solved once per new
+        sighting; between sightings only the frame changes."""
+        if self._stale:
+            self._solved, self._stale = self._solve(), False
+        if self._solved is None:
+            return None
+        point, spread = self._solved
+        fwd, left = world_to_body_points(np.asarray(pose, float)[:3], point[None])[0]
+        return TargetFix(float(fwd), float(left), spread, len(self._bearings))
+
+    def _solve(self) -> tuple[np.ndarray, float] | None:
+        """The rays' weighted least-squares meeting point (world, m) and their bearing spread (rad)."""
         if len(self._bearings) < 3:
             return None
         b = np.unwrap(np.array(self._bearings))
@@ -119,8 +135,7 @@ class TargetLocator:
         e = to_point / max(dist, 1e-9)
         if math.sqrt(float(e @ cov @ e)) > self.rel_std * dist + 1.0:  # too uncertain along the line of sight
             return None
-        fwd, left = world_to_body_points(np.asarray(pose, float)[:3], point[None])[0]
-        return TargetFix(float(fwd), float(left), spread, len(b))
+        return point, spread
 
 
 def _intersect(p: np.ndarray, u: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
