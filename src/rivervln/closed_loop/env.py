@@ -101,9 +101,7 @@ class RiverVLNEnv(gym.Env):
         if action.shape != (6, 3):
             raise ActionError(f"an action is (6, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "
                               f"{action.shape}")
-        if np.isnan(action).any():
-            raise ActionError("the action has NaN entries; every increment must be a number (±inf is clipped)")
-        action = np.clip(action, ACTION_LOW, ACTION_HIGH)
+        action = np.clip(action, ACTION_LOW, ACTION_HIGH)  # ±inf clips; a NaN stays and the session refuses it
         new = self.session.step(action)
         if new:
             self._last = new[-1]
