@@ -9,11 +9,13 @@ from rivervln.language import decompose
 from rivervln.language.llm import LLMConfig, LLMDecomposer, LLMUnavailable
 
 TEXT = "Pass through the left opening of the bridge, then stop beside the red building."
-GOOD = {"phases": [
-    {"phase": "search", "target": "bridge_opening", "attributes": {"side": "left"}},
-    {"phase": "approach", "target": "bridge_opening", "attributes": {"side": "left"}},
-    {"phase": "pass", "target": "bridge_opening", "attributes": {"side": "left"}},
-    {"phase": "stop", "target": None, "attributes": {}}]}
+OPENING = [{"phase": p, "target": "bridge_opening", "attributes": {"side": "left"}}
+           for p in ("search", "approach", "pass")]
+BUILDING = [{"phase": p, "target": "building", "attributes": {"color": "red"}}
+            for p in ("search", "approach", "stop-near-target")]
+GOOD = {"phases": OPENING + BUILDING}
+DROPPED = {"phases": OPENING + [{"phase": "stop", "target": None, "attributes": {}}]}  # lost the red building
+INVENTED = {"phases": OPENING + [dict(s, target="crane") for s in BUILDING]}  # a crane the text never names
 
 
 class FakeEndpoint(BaseHTTPRequestHandler):
@@ -24,6 +26,11 @@ class FakeEndpoint(BaseHTTPRequestHandler):
         body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
         type(self).requests.append(body)
         mode = type(self).mode
+        try:
+            if mode in BROKEN:
+                return BROKEN[mode](self)
+        except OSError:  # the client gave up, as it should
+            return
         if mode == "timeout":
             time.sleep(1.5)
         if mode == "500":
@@ -32,6 +39,7 @@ class FakeEndpoint(BaseHTTPRequestHandler):
             self.wfile.write(b"internal error")
             return
         content = {"good": json.dumps(GOOD), "malformed": "{not json", "timeout": json.dumps(GOOD),
+                   "dropped": json.dumps(DROPPED), "invented_target": json.dumps(INVENTED),
                    "invented": json.dumps({"phases": [{"phase": "teleport", "target": "bridge", "attributes": {}},
                                                       {"phase": "stop", "target": None, "attributes": {}}]})}[mode]
         payload = json.dumps({"choices": [{"message": {"role": "assistant", "content": content}}]}).encode()
@@ -45,10 +53,81 @@ class FakeEndpoint(BaseHTTPRequestHandler):
         pass
 
 
+def _headers(h, length=None, status=200):
+    h.send_response(status)
+    h.send_header("Content-Type", "application/json")
+    if length is not None:
+        h.send_header("Content-Length", str(length))
+    h.end_headers()
+
+
+def _drip(h):  # a valid answer, one byte every 0.2 s (the 2 s of the issue, scaled to the test)
+    payload = json.dumps({"choices": [{"message": {"content": json.dumps(GOOD)}}]}).encode()
+    _headers(h, len(payload))
+    for k in range(len(payload)):
+        h.wfile.write(payload[k:k + 1])
+        h.wfile.flush()
+        time.sleep(0.2)
+
+
+def _drip_headers(h):  # even the status line comes a byte at a time
+    for ch in b"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\n":
+        h.wfile.write(bytes([ch]))
+        h.wfile.flush()
+        time.sleep(0.2)
+
+
+def _huge_declared(h):
+    _headers(h, 200_000_000)
+    h.wfile.write(b"{" * 65536)
+
+
+def _huge_streamed(h):  # no Content-Length: 200 MB until the client hangs up
+    h.send_response(200)
+    h.send_header("Connection", "close")
+    h.end_headers()
+    block = b" " * 65536
+    for _ in range(200_000_000 // len(block)):
+        h.wfile.write(block)
+
+
+def _not_utf8(h):
+    payload = b'{"choices": [{"message": {"content": "\xff\xfe\xfa"}}]}'
+    _headers(h, len(payload))
+    h.wfile.write(payload)
+
+
+def _not_http(h):
+    h.wfile.write(b"SSH-2.0-OpenSSH_9.6\r\n")
+
+
+def _short_body(h):
+    payload = json.dumps({"choices": [{"message": {"content": json.dumps(GOOD)}}]}).encode()
+    _headers(h, len(payload) + 500)
+    h.wfile.write(payload)
+    h.close_connection = True
+
+
+def _not_a_completion(h):
+    payload = b'{"error": "model not loaded"}'
+    _headers(h, len(payload))
+    h.wfile.write(payload)
+
+
+BROKEN = {"drip": _drip, "drip_headers": _drip_headers, "huge_declared": _huge_declared,
+          "huge_streamed": _huge_streamed, "not_utf8": _not_utf8, "not_http": _not_http, "short_body": _short_body,
+          "not_a_completion": _not_a_completion}
+
+
+class _Server(ThreadingHTTPServer):
+    daemon_threads = True
+    block_on_close = False
+
+
 @pytest.fixture()
 def endpoint():
     FakeEndpoint.requests = []
-    server = ThreadingHTTPServer(("127.0.0.1", 0), FakeEndpoint)
+    server = _Server(("127.0.0.1", 0), FakeEndpoint)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     yield f"http://127.0.0.1:{server.server_address[1]}/v1"
@@ -57,21 +136,22 @@ def endpoint():
 
 
 def decomposer(url, **kw):
-    return LLMDecomposer(LLMConfig(base_url=url, timeout_s=0.5, retries=1, **kw))
+    return LLMDecomposer(LLMConfig(base_url=url, **({"timeout_s": 0.5, "retries": 1} | kw)))
 
 
 def test_good_answer_is_validated_and_cached(endpoint):
     FakeEndpoint.mode = "good"
     d = decomposer(endpoint, api_key="secret")
     plan = d.decompose(TEXT)
-    assert plan.instruction == TEXT and plan.names == ["search", "approach", "pass", "stop"]
+    assert plan.instruction == TEXT and plan.to_dict()["phases"] == GOOD["phases"]
     assert d.decompose(TEXT) is plan and d.calls == 1, "one call per instruction"
     req = FakeEndpoint.requests[0]
     assert req["model"] == "Qwen2.5-7B-Instruct" and req["response_format"]["type"] == "json_schema"
     assert "stop-near-target" in req["messages"][0]["content"] and req["messages"][1]["content"] == TEXT
 
 
-@pytest.mark.parametrize("mode", ["malformed", "invented", "500", "timeout"])
+@pytest.mark.parametrize("mode", ["malformed", "invented", "500", "timeout", "dropped", "invented_target",
+                                  "not_utf8", "not_http", "short_body", "not_a_completion", "huge_declared"])
 def test_bad_answers_fall_back_to_the_rules_with_a_warning(endpoint, mode):
     FakeEndpoint.mode = mode
     d = decomposer(endpoint)
@@ -95,3 +175,35 @@ def test_config_from_environment(monkeypatch):
     monkeypatch.setenv("RIVERVLN_LLM_MODEL", "qwen2.5:7b")
     cfg = LLMConfig.from_env(timeout_s=1.0)
     assert cfg.base_url.endswith("/v1") and cfg.model == "qwen2.5:7b" and cfg.timeout_s == 1.0
+
+
+@pytest.mark.parametrize("mode", ["drip", "drip_headers", "huge_streamed", "timeout"])
+def test_slow_huge_and_dripping_servers_end_within_the_deadline(endpoint, mode):
+    FakeEndpoint.mode = mode
+    d = decomposer(endpoint, timeout_s=2.0, deadline_s=1.0, retries=3, max_body_bytes=100_000)
+    start = time.monotonic()
+    with pytest.warns(UserWarning, match="rule decomposer") as record:
+        plan = d.decompose(TEXT)
+    elapsed = time.monotonic() - start
+    assert plan == decompose(TEXT)
+    assert elapsed < 1.6, f"{mode}: decompose took {elapsed:.1f} s against a 1 s deadline"
+    message = str(record[0].message)
+    assert ("deadline" in message) or ("cap" in message), message
+
+
+def test_a_plan_that_drops_a_landmark_is_named_in_the_warning(endpoint):
+    FakeEndpoint.mode = "dropped"
+    with pytest.warns(UserWarning, match=r"drops landmark\(s\) \['building'\]"):
+        decomposer(endpoint, retries=0).decompose(TEXT)
+
+
+def test_config_refuses_unbounded_settings():
+    for bad in ({"timeout_s": 0}, {"deadline_s": float("inf")}, {"max_body_bytes": -1}, {"retries": -1}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            LLMConfig(base_url="http://127.0.0.1:9/v1", **bad)
+
+
+def test_unreachable_endpoint_falls_back():
+    d = LLMDecomposer(LLMConfig(base_url="http://127.0.0.1:9/v1", timeout_s=0.5, retries=1))
+    with pytest.warns(UserWarning, match="request failed"):
+        assert d.decompose(TEXT) == decompose(TEXT)

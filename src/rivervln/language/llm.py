@@ -2,9 +2,12 @@
 
 The paper used Qwen2.5-7B-Instruct. The prompt restricts the model to the 7 phases, the 16 categories
 and the attribute keys; the request asks for JSON-schema output; the answer is validated against the
-same :class:`PhasePlan` schema. Errors (HTTP, timeout, malformed JSON, an invented phase) are retried
-a bounded number of times, then the rule decomposer answers, with a warning. One call per
-instruction: results are cached.
+same :class:`PhasePlan` schema and then against the text (every landmark and colour it names is in the
+text, none of the text's is missing: :mod:`rivervln.language.plan_check`). Each request is bounded
+(``http_json.post_json``: a wall-clock deadline, a body cap); any failure (network, protocol, size,
+deadline, decoding, schema, disagreement with the text) is retried while attempts and the total
+``deadline_s`` last, then the rule decomposer answers, with a warning. Results are cached per
+instruction.
 
 Configuration (``LLMConfig``) or environment: ``RIVERVLN_LLM_BASE_URL`` (e.g. http://127.0.0.1:8000/v1),
 ``RIVERVLN_LLM_MODEL`` (default Qwen2.5-7B-Instruct), ``RIVERVLN_LLM_API_KEY`` (optional).
@@ -14,12 +17,13 @@ from __future__ import annotations
 
 import json
 import os
-import urllib.error
-import urllib.request
+import time
 import warnings
 from dataclasses import dataclass, replace
 
 from rivervln.errors import RiverVLNError
+from rivervln.language.http_json import TransportError, post_json
+from rivervln.language.plan_check import plan_disagreements
 from rivervln.language.rules import read_plan
 from rivervln.tasks.plan import ATTRIBUTE_KEYS, PHASES, PhasePlan, PlanFormatError
 from rivervln.world.categories import CATEGORIES, COLORS
@@ -34,9 +38,21 @@ class LLMConfig:
     base_url: str | None = None
     model: str = "Qwen2.5-7B-Instruct"
     api_key: str | None = None
-    timeout_s: float = 20.0
+    timeout_s: float = 20.0  # s, the most one attempt may take, headers and body together
+    deadline_s: float = 45.0  # s, the most one instruction may take, all attempts together
+    max_body_bytes: int = 1_000_000  # a plan is a few kB; a larger answer is refused unread
     retries: int = 2  # extra attempts after the first
     temperature: float = 0.0
+
+    def __post_init__(self):
+        for name in ("timeout_s", "deadline_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 < value < float("inf")):
+                raise ValueError(f"LLMConfig.{name} must be a positive number of seconds, got {value!r}")
+        if not (isinstance(self.max_body_bytes, int) and self.max_body_bytes > 0):
+            raise ValueError(f"LLMConfig.max_body_bytes must be a positive integer, got {self.max_body_bytes!r}")
+        if not (isinstance(self.retries, int) and self.retries >= 0):
+            raise ValueError(f"LLMConfig.retries must be a non-negative integer, got {self.retries!r}")
 
     @classmethod
     def from_env(cls, **overrides) -> LLMConfig:
@@ -108,24 +124,30 @@ class LLMDecomposer:
         return plan
 
     def ask(self, text: str) -> PhasePlan:
-        """One validated plan from the endpoint, or :class:`LLMUnavailable` after the retries."""
-        errors = []
+        """One plan from the endpoint that passes the schema and the text check, or
+        :class:`LLMUnavailable` once the attempts or the total deadline are spent."""
+        errors: list[str] = []
+        end = time.monotonic() + self.config.deadline_s
         for _ in range(1 + self.config.retries):
+            if time.monotonic() >= end:
+                errors.append(f"total deadline of {self.config.deadline_s:g} s spent")
+                break
             try:
-                content = self._post(text)
-                data = json.loads(content)
-                if isinstance(data, dict):
-                    data = {"instruction": text, "phases": data.get("phases")}
-                return PhasePlan.from_dict(data)
-            except (urllib.error.URLError, TimeoutError, ConnectionError) as exc:
+                content = self._post(text, min(end, time.monotonic() + self.config.timeout_s))
+                plan = _plan_from_content(text, content)
+            except TransportError as exc:
                 errors.append(f"request failed: {exc}")
-            except (json.JSONDecodeError, KeyError, TypeError, IndexError) as exc:
-                errors.append(f"malformed answer: {exc}")
+                continue
             except PlanFormatError as exc:
                 errors.append(f"invalid plan: {exc}")
+                continue
+            problems = plan_disagreements(plan, text)
+            if not problems:
+                return plan
+            errors.append("plan disagrees with the text: " + "; ".join(problems))
         raise LLMUnavailable("; ".join(errors))
 
-    def _post(self, text: str) -> str:
+    def _post(self, text: str, deadline: float) -> str:
         cfg = self.config
         body = {
             "model": cfg.model, "temperature": cfg.temperature,
@@ -136,9 +158,23 @@ class LLMDecomposer:
         headers = {"Content-Type": "application/json"}
         if cfg.api_key:
             headers["Authorization"] = f"Bearer {cfg.api_key}"
-        req = urllib.request.Request(cfg.base_url.rstrip("/") + "/chat/completions", json.dumps(body).encode(),
-                                     headers, method="POST")
         self.calls += 1
-        with urllib.request.urlopen(req, timeout=cfg.timeout_s) as resp:
-            payload = json.loads(resp.read().decode("utf-8"))
-        return payload["choices"][0]["message"]["content"]
+        payload = post_json(cfg.base_url.rstrip("/") + "/chat/completions", body, headers, deadline=deadline,
+                            max_bytes=cfg.max_body_bytes)
+        try:
+            content = payload["choices"][0]["message"]["content"]
+        except (KeyError, IndexError, TypeError):
+            raise TransportError("the answer is not a chat completion (no choices[0].message.content)") from None
+        if not isinstance(content, str):
+            raise TransportError("the completion's content is not text")
+        return content
+
+
+def _plan_from_content(text: str, content: str) -> PhasePlan:
+    try:
+        data = json.loads(content)
+    except ValueError as exc:
+        raise PlanFormatError(f"the model's answer is not JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise PlanFormatError("the model's answer is not a JSON object")
+    return PhasePlan.from_dict({"instruction": text, "phases": data.get("phases")})

@@ -254,3 +254,10 @@ def read_plan(text: str) -> PhasePlan:
     plan = PhasePlan(text, tuple(steps))
     plan.validate()
     return plan
+
+
+def mentions(text: str) -> tuple[set[str], set[str]]:
+    """The landmark categories and colours ``text`` names, as the tagger reads them (the boat itself is
+    not a landmark); unplaceable words are skipped."""
+    clauses = [tag(c) for c in split_clauses(text)]
+    return ({v for c in clauses for v in c.values("cat")}, {v for c in clauses for v in c.values("color")})
