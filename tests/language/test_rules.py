@@ -1,6 +1,6 @@
 import pytest
 
-from rivervln.language import UnreadableInstruction, decompose
+from rivervln.language import IgnoredWords, UnreadableInstruction, decompose
 
 
 def goals(text):
@@ -41,7 +41,7 @@ def test_reads_human_phrasing(text, expected):
 
 @pytest.mark.parametrize("text, words", [
     ("Pass under the purple bridge.", ["purple"]),
-    ("Fly over the bridge and land.", ["fly", "over", "land"]),
+    ("Fly over the bridge and land.", ["fly", "land"]),
     ("Stop beside the submarine.", ["submarine"]),
 ])
 def test_unreadable_names_the_words(text, words):
@@ -71,3 +71,50 @@ def test_empty_and_impossible_order():
 def test_dataset_grammar_is_read_exactly(routes_for_language):
     for plan in routes_for_language:
         assert decompose(plan.instruction).to_dict() == plan.to_dict(), plan.instruction
+
+
+@pytest.mark.parametrize("text, expected", [
+    # the boat itself is no landmark; a coloured or moored boat is
+    ("Steer the boat through the port arch of the blue bridge and bring the vessel to a halt beside the red boat.",
+     [("pass", "bridge_opening", {"color": "blue", "side": "left"}), ("stop-near-target", "moored_boat",
+                                                                      {"color": "red"})]),
+    # "go past X" is a pass stage of X, whatever X is
+    ("Continue past the white lighthouse, go past the green gate and halt.",
+     [("pass", "lighthouse", {"color": "white"}), ("pass", "light_gate", {"color": "green"}), ("stop", None, {})]),
+    # a sign described by a participle, the turn said in the next sentence
+    ("A fork is coming up. There's a sign at it pointing right. Go that way. Stop.",
+     [("maneuver", "direction_sign", {"direction": "right"}), ("stop", None, {})]),
+    # the sign named after the turn it shows
+    ("Take the left fork (there's an arrow sign showing left) and tie up next to the yellow quay.",
+     [("maneuver", "direction_sign", {"direction": "left"}), ("stop-near-target", "dock", {"color": "yellow"})]),
+    # the order the boat does it, not the order it is said
+    ("Before you turn left at the fork, go under the orange bridge.",
+     [("pass", "bridge", {"color": "orange"}), ("maneuver", None, {"direction": "left"}), ("stop", None, {})]),
+    ("Left fork after the blue gate. Heave to short of the white bridge.",
+     [("pass", "light_gate", {"color": "blue"}), ("maneuver", None, {"direction": "left"}),
+      ("stop-before-target", "bridge", {"color": "white"})]),
+    # a bridge named first, its opening in a later sentence; "right" as intensifier and river-edge words
+    ("The bridge ahead has three spans. Take the right one. Then stop right beside the lamp post on the bank.",
+     [("pass", "bridge_opening", {"count": 3, "side": "right"}), ("stop-near-target", "lamp_post", {})]),
+    ("Fork: right. Stop.", [("maneuver", None, {"direction": "right"}), ("stop", None, {})]),
+])
+def test_reads_varied_english(text, expected):
+    assert goals(text) == expected
+
+
+def test_words_with_no_navigation_meaning_are_ignored_and_listed():
+    with pytest.warns(IgnoredWords) as record:
+        plan = decompose("Pilot our craft beneath the yellow bridge, cheers, then halt.")
+    assert [(s.phase, s.target) for s in plan.phases][-2:] == [("pass", "bridge"), ("stop", None)]
+    assert record[0].message.words == ["pilot", "cheers"]
+
+
+@pytest.mark.parametrize("text, words", [
+    ("Turn left at the fork and moor next to the windmill.", ["windmill"]),  # no such landmark
+    ("Go under the pink bridge, then stop.", ["pink"]),  # no such colour
+    ("Climb onto the red jetty.", ["climb"]),  # no boat does that
+])
+def test_refuses_only_what_cannot_be_placed(text, words):
+    with pytest.raises(UnreadableInstruction) as info:
+        decompose(text)
+    assert info.value.words == words

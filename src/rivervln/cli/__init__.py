@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from rivervln.cli.common import friendly as _friendly
+from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.navigation.registry import METHOD_NAMES
 
@@ -31,7 +32,7 @@ def main() -> None:
     """RiverVLN: long-horizon vision-language navigation for unmanned surface vehicles on rivers."""
 
 
-for _command in LEARNING_COMMANDS:
+for _command in LEARNING_COMMANDS + LANGUAGE_COMMANDS:
     main.add_command(_command)
 
 
@@ -200,43 +201,13 @@ def dataset_show(root: Path, route_id: str, out: Path) -> None:
     click.echo(f"route {route_id} -> {out}")
 
 
-@main.command("decompose")
-@click.argument("instruction")
-@click.option("--backend", type=click.Choice(["rules", "llm"]), default="rules", show_default=True,
-              help="rules: deterministic; llm: an OpenAI-compatible endpoint (RIVERVLN_LLM_*), else the rules.")
-def decompose_cmd(instruction: str, backend: str) -> None:
-    """Print an instruction's phase plan as JSON (DESIGN.md §5 schema)."""
-    from rivervln.language import UnreadableInstruction, decompose
-
-    try:
-        plan = decompose(instruction, backend=backend)
-    except UnreadableInstruction as exc:
-        raise click.ClickException(f"UnreadableInstruction: {exc}") from exc
-    click.echo(plan.to_json(indent=1))
-
-
 @main.group("eval")
 def evaluate() -> None:
     """Evaluate: language/phase/grounding, offline Table I, closed-loop Tables II and III."""
 
 
-@evaluate.command("language")
-@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
-@click.option("--split", "splits", multiple=True, type=click.Choice(["train", "val", "test-unseen"]),
-              default=("val", "test-unseen"), show_default=True, help="Split(s) to evaluate.")
-@click.option("--noise", type=float, default=1.0, show_default=True, help="Simulated detector noise scale.")
-@click.option("--seed", type=int, default=0, show_default=True)
-@_friendly
-def eval_language(root: Path, splits: tuple[str, ...], noise: float, seed: int) -> None:
-    """Decomposition exact-match, phase-manager P-Acc and grounding G-Acc, as a Markdown table."""
-    from rivervln.evaluation.language_eval import evaluate_language, language_markdown
-    from rivervln.sensors import DetectorConfig
-
-    results = [evaluate_language(root, s, DetectorConfig(noise=noise), seed=seed) for s in splits]
-    click.echo(language_markdown(results))
-    for r in results:
-        if r["unreadable"]:
-            click.echo(f"{r['split']}: {len(r['unreadable'])} unreadable, e.g. {r['unreadable'][0]!r}")
+for _command in EVAL_LANGUAGE_COMMANDS:
+    evaluate.add_command(_command)
 
 
 @evaluate.command("offline")

@@ -1,6 +1,6 @@
 """Language: instruction → phase plan (rules by default, an LLM when configured), and the text encoder."""
 
-from rivervln.language.rules import UnreadableInstruction, read_plan
+from rivervln.language.rules import IgnoredWords, UnreadableInstruction, read_plan
 from rivervln.tasks.plan import PhasePlan
 
 
@@ -19,4 +19,4 @@ def decompose(text: str, backend: str = "rules", **options) -> PhasePlan:
     raise ValueError(f"unknown decomposer backend {backend!r}; choose 'rules' or 'llm'")
 
 
-__all__ = ["PhasePlan", "UnreadableInstruction", "decompose", "read_plan"]
+__all__ = ["IgnoredWords", "PhasePlan", "UnreadableInstruction", "decompose", "read_plan"]

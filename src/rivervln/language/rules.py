@@ -1,145 +1,68 @@
 """The rule decomposer: instruction text → phase plan, deterministic, no network.
 
-1. Normalise (lower case, hyphens and punctuation to spaces or clause breaks) and split into clauses
-   at sentence ends, commas, semicolons and connectives ("then", "after that", "and", ...).
-2. Tag each clause's words with the vocabulary (longest phrase first): categories, colours, sides,
-   ordinals, counts ("three-arched"), action cues, stopping relations, pronouns; fillers are dropped;
-   anything else is collected as unreadable.
-3. Read each clause as one stage: a stop (bare, before a target, or near/beside one), a turn (a
-   direction with a turn cue, at a sign if one is named), or a pass (through an opening, a gate, under
-   a bridge). "Until you see X" / "head for X" hold X for a following "stop beside it"; "before reaching
-   X, stop" is one stop-before-target.
-4. Build the plan by the paper's rule (search → approach → goal for each targeted stage; a bare stop is
-   ``stop``) and check the order: exactly one stop phase, and last.
+1. Tag the clauses (:mod:`rivervln.language.tagging`): categories, colours, sides, ordinals, counts,
+   action cues, relations, pronouns, forks, the boat itself. A clause that opens with "before" and
+   holds a stage of its own ("Before you turn left, pass under the bridge") is read after the next
+   clause; "X after Y" inside a clause is read Y, X.
+2. Read each clause as at most one stage, with what earlier clauses left open (:class:`_Context`): a
+   target sought or named ("until you see X", "at the red house,"), a bridge whose opening comes next
+   ("The bridge ahead has three spans. Take the right one."), a sign's direction ("a sign pointing
+   right. Go that way."), a fork named before its turn.
+   - a stop: bare, before a target, or near one; a later bare stop repeats it;
+   - a turn: a side with a turn cue or at a named fork, at the sign if one is named;
+   - a pass: an opening, a gate or a bridge; "go past X" passes any landmark X.
+3. Build the plan by the paper's rule (search → approach → goal for each targeted stage) and check the
+   order: one stop phase, last.
 
-An instruction it cannot read fully raises :class:`UnreadableInstruction` naming the words it could
-not place — never a plausible-looking wrong plan.
+Words the vocabulary does not hold are ignored and listed in an :class:`IgnoredWords` warning. It
+refuses (:class:`UnreadableInstruction`, naming the words) only what cannot be placed: a landmark that
+is none of the 16 categories after a landmark preposition, a colour outside the seven, an action no
+boat does, a stop before the last stage, or an instruction with no stage at all.
 """
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass
 
 from rivervln.errors import RiverVLNError
-from rivervln.language.vocabulary import (
-    BEFORE_PHRASES,
-    CATEGORY_PHRASES,
-    COLORS,
-    CONNECTIVES,
-    FILLER,
-    NEAR_AS_NEAR,
-    NEAR_PHRASES,
-    NUMBERS,
-    ORDINALS,
-    PASS_CUES,
-    PRONOUNS,
-    SIDE_PHRASES,
-    STOP_CUES,
-    TURN_CUES,
-)
-from rivervln.tasks.plan import PhasePlan, PlanStep, steps_for_goal
+from rivervln.language.tagging import Clause, mentions, split_clauses, tag
+from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan, PlanStep, steps_for_goal
 
 PASSABLE = ("bridge_opening", "light_gate", "bridge")
-OPENING_WORDS = set(CATEGORY_PHRASES["bridge_opening"]) | {"arched", "opening", "span"}
+BRIDGE_KEYS = ("color", "ordinal", "count")
 
 
 class UnreadableInstruction(RiverVLNError, ValueError):
-    """The decomposer could not read the whole instruction; ``words`` lists what it could not place."""
+    """The decomposer could not read the instruction; ``words`` lists what it could not place."""
 
     def __init__(self, message: str, words: list[str] | None = None):
         super().__init__(message)
         self.words = list(words or [])
 
 
-def _phrase_table() -> list[tuple[list[str], str]]:
-    table: list[tuple[list[str], str]] = []
+class IgnoredWords(UserWarning):
+    """Words the decomposer read as carrying no navigation meaning; ``words`` lists them."""
 
-    def add(phrase: str, token: str) -> None:
-        table.append((phrase.split(), token))
-
-    for cat, phrases in CATEGORY_PHRASES.items():
-        for ph in phrases:
-            add(ph, f"cat:{cat}")
-    for c in COLORS:
-        add(c, f"color:{c}")
-    for side, phrases in SIDE_PHRASES.items():
-        for ph in phrases:
-            add(ph, f"side:{side}")
-    for word, n in ORDINALS.items():
-        add(word, f"ord:{n}")
-    for ph in BEFORE_PHRASES:
-        add(ph, "rel:before")
-    for ph in NEAR_PHRASES:
-        add(ph, "rel:near" if ph in NEAR_AS_NEAR else "rel:beside")
-    for ph in STOP_CUES:
-        add(ph, "act:stop")
-    for ph in TURN_CUES:
-        add(ph, "act:turn")
-    for ph in PASS_CUES:
-        add(ph, "act:pass")
-    for ph in PRONOUNS:
-        add(ph, "ref:it")
-    for ph in ("until you see", "until", "comes into view", "come into view", "towards", "toward", "for", "to"):
-        add(ph, "act:seek")
-    # longest phrases first; stop phrases before the single words they contain
-    table.sort(key=lambda e: -len(e[0]))
-    return table
+    def __init__(self, message: str, words: list[str]):
+        super().__init__(message)
+        self.words = list(words)
 
 
-PHRASES = _phrase_table()
+QUOTE_CHARS = 160  # an error message quotes at most this much of an instruction
+QUOTE_WORDS = 12  # ... and lists at most this many unplaceable words
 
 
-@dataclass
-class Clause:
-    text: str
-    tokens: list[str] = field(default_factory=list)
-    unknown: list[str] = field(default_factory=list)
-
-    def has(self, prefix: str) -> bool:
-        return any(t.startswith(prefix) for t in self.tokens)
-
-    def values(self, kind: str) -> list[str]:
-        return [t.split(":", 1)[1] for t in self.tokens if t.startswith(kind + ":")]
+def _quoted(text: str) -> str:
+    """``text`` as an error message quotes it: whole when short, else its start and its length."""
+    if len(text) <= QUOTE_CHARS:
+        return repr(text)
+    return f"{text[:QUOTE_CHARS]!r}... ({len(text):,} characters in all)"
 
 
-def normalise(text: str) -> str:
-    t = text.lower().replace("’", "'")
-    t = re.sub(r"(\w)'s\b", r"\1", t)  # the bridge's left arch -> the bridge left arch
-    t = re.sub(r"[-/]", " ", t)
-    t = re.sub(r"[()\"]", " ", t)
-    return re.sub(r"\s+", " ", t).strip()
-
-
-def split_clauses(text: str) -> list[str]:
-    t = " " + normalise(text) + " "
-    t = re.sub(r"[.;:!?,]", " | ", t)
-    for c in CONNECTIVES:
-        t = t.replace(c, " | ")
-    return [c.strip() for c in t.split("|") if c.strip()]
-
-
-def tag(clause: str) -> Clause:
-    words = clause.split()
-    out = Clause(clause)
-    i = 0
-    while i < len(words):
-        w = words[i]
-        # counts: "three arched bridge", "two opening bridge", "bridge with three openings", "3 span"
-        if w in NUMBERS and i + 1 < len(words) and words[i + 1] in OPENING_WORDS:
-            out.tokens.append(f"count:{NUMBERS[w]}")
-            i += 2
-            continue
-        for phrase, token in PHRASES:
-            if words[i:i + len(phrase)] == phrase:
-                out.tokens.append(token)
-                i += len(phrase)
-                break
-        else:
-            if w not in FILLER:
-                out.unknown.append(w)
-            i += 1
-    return out
+def _quoted_words(words: list[str]) -> str:
+    shown = ", ".join(repr(w[:40]) for w in words[:QUOTE_WORDS])
+    return f"[{shown}]" if len(words) <= QUOTE_WORDS else f"[{shown}, ... ({len(words):,} words in all)]"
 
 
 def _attrs_for(clause: Clause, category: str) -> dict:
@@ -160,104 +83,248 @@ def _attrs_for(clause: Clause, category: str) -> dict:
     return a
 
 
-def _first_category(clause: Clause, allowed: tuple[str, ...] | None = None) -> str | None:
-    for c in clause.values("cat"):
-        if allowed is None or c in allowed:
-            return c
-    return None
+@dataclass
+class _Context:
+    held: tuple[str, dict] | None = None  # a target sought or named, for "stop beside it" / "go under it"
+    pending: tuple[str, dict] | None = None  # a bridge or gate sought but not yet passed ("until you see X")
+    before: tuple[str, dict] | None = None  # "before reaching X," waiting for its stop
+    sign: str | None = None  # a sign named before its turn: its direction, or "" when it gave none
+    fork: bool = False  # a fork named before its turn
+    last: str | None = None  # the last category named, for "the yellow one"
 
 
-QUOTE_CHARS = 160  # an error message quotes at most this much of an instruction
-QUOTE_WORDS = 12  # ... and lists at most this many unplaceable words
+class _Reader:
+    def __init__(self, text: str):
+        self.text = text
+        self.steps: list[PlanStep] = []
+        self.ctx = _Context()
+        self.stopped = False
+
+    # -- emitting stages -------------------------------------------------------------------------
+    def _emit(self, phase: str, target: str | None, attrs: dict) -> None:
+        if self.stopped:
+            raise UnreadableInstruction(f"impossible order: the instruction stops before its last stage: "
+                                        f"{_quoted(self.text)}", [])
+        self._flush_bridge()
+        self.steps += steps_for_goal(phase, target, attrs)
+
+    @property
+    def _bridge(self) -> dict | None:
+        """The attributes of a bridge sought and not yet passed, for "the one on the left"."""
+        p = self.ctx.pending
+        return p[1] if p is not None and p[0] == "bridge" else None
+
+    def _flush_bridge(self) -> None:
+        pending, self.ctx.pending = self.ctx.pending, None
+        if pending is not None:  # a bridge or gate sought and reached is passed
+            self.steps += steps_for_goal("pass", pending[0], pending[1])
+            self.ctx.held = None
+
+    def _stop(self, phase: str, target: str | None, attrs: dict) -> None:
+        if self.stopped:
+            if target is None:
+                return  # "stop the boat and wait": one stop
+            if self.steps[-1].target is None:
+                self.steps.pop()  # "halt, then tie up beside the red dock": the second says where
+                self.stopped = False
+        if self.ctx.pending is not None and (target, attrs) == self.ctx.pending:
+            self.ctx.pending = None  # "until you see the red gate, stop before it"
+        self._emit(phase, target, attrs)
+        self.stopped = True
+        self.ctx.held = self.ctx.before = None
+
+    def _pass(self, category: str, attrs: dict) -> None:
+        last = self.steps[-1] if self.steps else None
+        if category == "bridge_opening" and not any(k in attrs for k in BRIDGE_KEYS):
+            if self._bridge is not None:
+                attrs = {**self._bridge, **attrs}
+                self.ctx.pending = None
+            elif last is not None and last.phase == "pass" and last.target == "bridge":
+                attrs = {**last.attributes, **attrs}  # "Head for the blue bridge. Use its leftmost arch."
+                del self.steps[-3:]
+        self._emit("pass", category, attrs)
+        self.ctx.held = None
+
+    def _turn(self, direction: str, at_sign: bool) -> None:
+        last = self.steps[-1] if self.steps else None
+        if last is not None and last.phase == "maneuver" and last.attributes["direction"] == direction \
+                and not self.ctx.fork:  # "keep to the right and go into the right-hand branch": one turn
+            if at_sign and last.target is None:
+                self.steps[-1:] = steps_for_goal("maneuver", "direction_sign", {"direction": direction})
+            self.ctx.sign, self.ctx.held = None, None
+            return
+        self._emit("maneuver", "direction_sign" if at_sign else None, {"direction": direction})
+        self.ctx.sign, self.ctx.fork, self.ctx.held = None, False, None
+
+    # -- reading one clause ----------------------------------------------------------------------
+    def read(self, c: Clause) -> None:
+        ctx = self.ctx
+        if "fork" in c.tokens:
+            ctx.fork = True
+        stop, turn = c.has("act:stop"), c.has("act:turn")
+        cats = c.values("cat")
+        category = cats[0] if cats else None
+        sides = c.values("side")
+        lr = [s for s in sides if s in ("left", "right")]
+        if category is None and "ref:one" in c.tokens and ctx.last is not None:
+            category = "bridge_opening" if ctx.last == "bridge" and sides else ctx.last
+        if category is not None:
+            ctx.last = "bridge" if category == "bridge" else category
+        if stop:
+            return self._read_stop(c, category)
+        if category == "direction_sign" and (not turn or not lr):
+            return self._read_sign(lr)
+        scenery = "bank" in c.tokens and not (turn or ctx.fork or "ref:one" in c.tokens)  # "by the right shore"
+        turn_context = turn or ctx.fork or ctx.sign is not None or category == "direction_sign"
+        if category in (None, "direction_sign") and lr and not scenery and (turn_context
+                                                                            or not self._opening_context(c)):
+            return self._turn(lr[0], category == "direction_sign" or ctx.sign is not None or self._held("sign"))
+        if category is None and sides and not scenery and self._opening_context(c):
+            return self._pass("bridge_opening", _attrs_for(c, "bridge_opening"))
+        if category is None and (turn or c.has("act:pass")) and ctx.sign:
+            return self._turn(ctx.sign, True)  # "a sign pointing right. Go that way."
+        if category in PASSABLE:
+            return self._read_passable(c, category)
+        if category is not None:
+            if c.has("act:passby"):
+                return self._pass(category, _attrs_for(c, category))
+            attrs = _attrs_for(c, category)
+            if "before" in c.values("rel"):
+                ctx.before = (category, attrs)
+            else:
+                ctx.held = (category, attrs)  # "at the red house," / "until you see the red house"
+            return None
+        if c.has("ref:it") and c.has("act:pass") and ctx.pending is not None:
+            return self._flush_bridge()  # "You come to the red bridge. Go under it."
+        return None  # movement with no constraint: "follow the river", "keep going"
+
+    def _held(self, kind: str) -> bool:
+        return self.ctx.held is not None and self.ctx.held[0] == "direction_sign" and kind == "sign"
+
+    def _opening_context(self, c: Clause) -> bool:
+        last = self.steps[-1] if self.steps else None
+        return ("ref:one" in c.tokens or self._bridge is not None
+                or (last is not None and last.phase == "pass" and last.target == "bridge"
+                    and c.has("act:pass") and not c.has("act:turn")))
+
+    def _read_sign(self, lr: list[str]) -> None:
+        last = self.steps[-1] if self.steps else None
+        if last is not None and last.phase == "maneuver" and last.target is None and \
+                (not lr or lr[0] == last.attributes["direction"]):
+            self.steps[-1:] = steps_for_goal("maneuver", "direction_sign", dict(last.attributes))  # "(arrow: left)"
+            return
+        self.ctx.sign = lr[0] if lr else ""
+        self.ctx.held = ("direction_sign", {})
+
+    def _read_stop(self, c: Clause, category: str | None) -> None:
+        ctx = self.ctx
+        rels = c.values("rel")
+        rel = "before" if "before" in rels else next(iter(rels), None)
+        target = (category, _attrs_for(c, category)) if category else None
+        if target is None and (c.has("ref:it") or rel is not None):
+            target = ctx.held if ctx.held is not None else ctx.pending
+        if target is None and rel is None and ctx.before is not None:
+            target, rel = ctx.before, "before"
+        if target is None and rel is not None and ctx.before is not None:
+            target = ctx.before
+        if target is None:
+            self._stop("stop", None, {})
+        else:
+            self._stop("stop-before-target" if rel == "before" else "stop-near-target", target[0], target[1])
+
+    def _read_passable(self, c: Clause, category: str) -> None:
+        ctx = self.ctx
+        cat = "bridge_opening" if "bridge_opening" in c.values("cat") else category
+        if "before" in c.values("rel"):
+            ctx.before = (cat, _attrs_for(c, cat))
+            return
+        attrs = _attrs_for(c, cat)
+        acted = c.has("act:pass") or c.has("act:passby") or c.has("act:turn")
+        if cat == "bridge_opening" and not c.values("side") and not acted:
+            if self._bridge is not None and "count" in attrs:  # "It has three arches."
+                ctx.pending = ("bridge", {**self._bridge, "count": attrs["count"]})
+            return
+        last = self.steps[-1] if self.steps else None
+        if cat == "bridge" and not acted and last is not None and last.target == "bridge_opening" \
+                and not any(k in last.attributes for k in BRIDGE_KEYS):
+            merged = {**last.attributes, **attrs}  # "Leftmost arch, red bridge."
+            self.steps[-3:] = steps_for_goal("pass", "bridge_opening", merged)
+            return
+        if cat in ("bridge", "light_gate") and c.has("act:seek") and not c.has("act:passby") and not _crosses(c):
+            self._flush_bridge()
+            ctx.pending = (cat, attrs)  # "until you come to the bridge with two arches"
+            ctx.held = None
+            return
+        self._pass(cat, attrs)
 
 
-def _quoted(text: str) -> str:
-    """``text`` as an error message quotes it: whole when short, else its start and its length."""
-    if len(text) <= QUOTE_CHARS:
-        return repr(text)
-    return f"{text[:QUOTE_CHARS]!r}... ({len(text):,} characters in all)"
+def _crosses(c: Clause) -> bool:
+    return any(w in c.text.split() for w in ("under", "through", "beneath", "below", "underneath", "between"))
 
 
-def _quoted_words(words: list[str]) -> str:
-    shown = ", ".join(repr(w[:40]) for w in words[:QUOTE_WORDS])
-    return f"[{shown}]" if len(words) <= QUOTE_WORDS else f"[{shown}, ... ({len(words):,} words in all)]"
+def _ordered(clauses: list[Clause]) -> list[Clause]:
+    """Subordinate stages in the order the boat does them ("Before you turn left, pass under ...")."""
+    out: list[Clause] = []
+    i = 0
+    while i < len(clauses):
+        c = clauses[i]
+        if c.opens_with == "before" and i + 1 < len(clauses) and \
+                any(c.has(k) for k in ("act:stop", "act:turn", "act:pass", "act:passby")):
+            out += [clauses[i + 1], c]
+            i += 2
+            continue
+        out.append(c)
+        i += 1
+    return out
+
+
+def _split_after(texts: list[str]) -> list[str]:
+    """"Left fork after the blue gate" is read "after the blue gate", then "left fork"."""
+    out = []
+    for t in texts:
+        head, sep, tail = t.partition(" after ")
+        if sep and tag(tail).values("cat") and not tail.startswith(("that", "this", "it ")):
+            out += ["after " + tail, head]
+        else:
+            out.append(t)
+    return out
 
 
 def read_plan(text: str) -> PhasePlan:
     if not text or not text.strip():
         raise UnreadableInstruction("the instruction is empty", [])
-    clauses = [tag(c) for c in split_clauses(text)]
-    unknown = [w for c in clauses for w in c.unknown]
-    if unknown:
-        raise UnreadableInstruction(f"could not place the word(s) {_quoted_words(unknown)} in {_quoted(text)}",
-                                    unknown)
-    steps: list[PlanStep] = []
-    held: tuple[str, dict] | None = None  # a target seen or sought, for "stop beside it"
-    before: tuple[str, dict] | None = None  # "before reaching X," waiting for its stop
-    for c in clauses:
-        if not c.tokens:
-            continue  # only fillers ("Next,", "Please,")
-        stop, turn = c.has("act:stop"), c.has("act:turn")
-        category = _first_category(c)
-        if not stop and category is None and not c.values("side") and not c.has("ref:"):
-            continue  # movement with no constraint: "follow the river", "keep going"
-        if stop:
-            rel = "before" if "before" in c.values("rel") else next((r for r in c.values("rel") if r != "before"),
-                                                                     None)
-            target = (category, _attrs_for(c, category)) if category else None
-            if target is None and c.has("ref:it"):
-                target = held
-            if target is None and rel is None and before is not None:
-                target, rel = before, "before"
-            if target is None:
-                steps.append(PlanStep("stop", None, {}))
-            elif rel == "before":
-                steps += steps_for_goal("stop-before-target", target[0], target[1])
-            else:  # the phase name carries the relation (DESIGN.md §5 example)
-                steps += steps_for_goal("stop-near-target", target[0], target[1])
-            held = before = None
-            continue
-        if category in PASSABLE or (category is None and c.values("side") and not turn):
-            if "before" in c.values("rel"):
-                before = (category, _attrs_for(c, category))
-                continue
-            cat = "bridge_opening" if "bridge_opening" in c.values("cat") or category is None else category
-            steps += steps_for_goal("pass", cat, _attrs_for(c, cat))
-            held = None
-            continue
-        if turn and c.values("side") and category in (None, "direction_sign"):
-            at_sign = category == "direction_sign" or (held is not None and held[0] == "direction_sign")
-            steps += steps_for_goal("maneuver", "direction_sign" if at_sign else None,
-                                    {"direction": c.values("side")[0]})
-            held = None
-            continue
-        if category is not None and not (c.has("act:") or c.has("rel:")):
-            held = (category, _attrs_for(c, category))  # "when you reach the sign," / "at the red house,"
-            continue
-        if category is not None and (c.has("act:seek") or c.has("act:pass") or c.has("act:turn")):
-            if "before" in c.values("rel"):
-                before = (category, _attrs_for(c, category))
-            else:
-                held = (category, _attrs_for(c, category))
-            continue
-        words = [w for w in c.text.split() if w not in FILLER]
-        raise UnreadableInstruction(f"could not read the clause {_quoted(c.text)} of {_quoted(text)}",
-                                    words or [c.text])
-    if held is not None:  # "head for the red dock." with no explicit stop: stop near it
-        steps += steps_for_goal("stop-near-target", held[0], held[1])
-    if not steps or steps[-1].phase not in ("stop", "stop-before-target", "stop-near-target"):
-        steps.append(PlanStep("stop", None, {}))
-    terminal = [i for i, s in enumerate(steps) if s.phase in ("stop", "stop-before-target", "stop-near-target")]
+    clauses = [tag(c) for c in _split_after(split_clauses(text))]
+    unplaceable = [w for c in clauses for w in c.unplaceable]
+    if unplaceable:
+        raise UnreadableInstruction(f"could not place the word(s) {_quoted_words(unplaceable)} in {_quoted(text)}",
+                                    unplaceable)
+    ignored = [w for c in clauses for w in c.unknown]
+    reader = _Reader(text)
+    for c in _ordered(clauses):
+        reader.read(c)
+    steps, ctx = reader.steps, reader.ctx
+    if not reader.stopped:
+        reader._flush_bridge()
+        if ctx.held is not None and ctx.held[0] not in PASSABLE + ("direction_sign",):
+            steps += steps_for_goal("stop-near-target", ctx.held[0], ctx.held[1])  # "head for the red dock."
+        elif ctx.before is not None:
+            steps += steps_for_goal("stop-before-target", ctx.before[0], ctx.before[1])
+        elif not steps:
+            words = ignored or [text]
+            raise UnreadableInstruction(f"found no stage to do in {_quoted(text)}; could not place "
+                                        f"{_quoted_words(words)}", words)
+        else:
+            steps.append(PlanStep("stop", None, {}))
+    terminal = [i for i, s in enumerate(steps) if s.phase in TERMINAL_PHASES]
     if terminal != [len(steps) - 1]:
         raise UnreadableInstruction(f"impossible order: the instruction stops before its last stage: "
                                     f"{_quoted(text)}", [])
+    if ignored:
+        warnings.warn(IgnoredWords(f"ignored {len(ignored)} word(s) with no navigation meaning: "
+                                   f"{_quoted_words(ignored)}", ignored), stacklevel=3)
     plan = PhasePlan(text, tuple(steps))
     plan.validate()
     return plan
 
 
-def mentions(text: str) -> tuple[set[str], set[str]]:
-    """The landmark categories and colours ``text`` names, as the tagger reads them (the boat itself is
-    not a landmark); unplaceable words are skipped."""
-    clauses = [tag(c) for c in split_clauses(text)]
-    return ({v for c in clauses for v in c.values("cat")}, {v for c in clauses for v in c.values("color")})
+__all__ = ["IgnoredWords", "UnreadableInstruction", "mentions", "read_plan"]

@@ -1,0 +1,70 @@
+"""``rivervln decompose``, ``eval language`` and ``eval instructions``: the language commands."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from rivervln.cli.common import friendly
+
+
+@click.command("decompose")
+@click.argument("instruction")
+@click.option("--backend", type=click.Choice(["rules", "llm"]), default="rules", show_default=True,
+              help="rules: deterministic; llm: an OpenAI-compatible endpoint (RIVERVLN_LLM_*), else the rules.")
+def decompose_cmd(instruction: str, backend: str) -> None:
+    """Print an instruction's phase plan as JSON (DESIGN.md §5 schema)."""
+    import warnings
+
+    from rivervln.language import UnreadableInstruction, decompose
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            plan = decompose(instruction, backend=backend)
+        except UnreadableInstruction as exc:
+            raise click.ClickException(f"UnreadableInstruction: {exc}") from exc
+    for w in caught:
+        click.echo(f"warning: {w.message}", err=True)
+    click.echo(plan.to_json(indent=1))
+
+
+@click.command("language")
+@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--split", "splits", multiple=True, type=click.Choice(["train", "val", "test-unseen"]),
+              default=("val", "test-unseen"), show_default=True, help="Split(s) to evaluate.")
+@click.option("--noise", type=float, default=1.0, show_default=True, help="Simulated detector noise scale.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@friendly
+def eval_language(root: Path, splits: tuple[str, ...], noise: float, seed: int) -> None:
+    """Decomposition exact-match, phase-manager P-Acc and grounding G-Acc, as a Markdown table."""
+    from rivervln.evaluation.language_eval import evaluate_language, language_markdown
+    from rivervln.sensors import DetectorConfig
+
+    results = [evaluate_language(root, s, DetectorConfig(noise=noise), seed=seed) for s in splits]
+    click.echo(language_markdown(results))
+    for r in results:
+        if r["unreadable"]:
+            click.echo(f"{r['split']}: {len(r['unreadable'])} unreadable, e.g. {r['unreadable'][0]!r}")
+
+
+@click.command("instructions")
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--misses/--no-misses", default=False, show_default=True, help="Also print every line read wrong.")
+@friendly
+def eval_instructions(path: Path, misses: bool) -> None:
+    """Exact-match of the rule decomposer on a JSON Lines file of instructions with expected goals
+    (tests/language/data/handwritten_*.jsonl; the format is in evaluation/instruction_set_eval.py)."""
+    from rivervln.evaluation.instruction_set_eval import evaluate_instruction_set, instruction_set_markdown
+
+    result = evaluate_instruction_set(path)
+    click.echo(instruction_set_markdown(result))
+    if misses:
+        for m in result["misses"]:
+            click.echo(f"\n{m['id']}: {m['instruction']}\n  expected {m['expected']}\n  got      "
+                       f"{m['got'] if m['error'] is None else m['error']}")
+
+
+LANGUAGE_COMMANDS = (decompose_cmd,)
+EVAL_LANGUAGE_COMMANDS = (eval_language, eval_instructions)

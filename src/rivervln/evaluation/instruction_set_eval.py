@@ -1,0 +1,102 @@
+"""``rivervln eval instructions FILE``: exact-match of the rule decomposer on a file of hand-written
+instructions with their expected plans.
+
+The file is JSON Lines, one instruction per line::
+
+    {"id": "h001", "style": "terse", "family": "long", "instruction": "...",
+     "goals": [["pass", "light_gate", {"color": "green"}], ["stop", null, {}]]}
+
+``goals`` lists the stages in the order the boat does them, ``[phase, target, attributes]``; the plan
+they stand for is the paper's expansion (search → approach → goal for each targeted stage,
+``tasks.plan.steps_for_goal``). ``goals: null`` means the instruction must be refused
+(:class:`~rivervln.language.UnreadableInstruction`). A line counts as exact when the decomposer's plan
+equals the expected one (phases, targets, attributes), or when it refuses a line that must be refused.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+from rivervln.errors import RiverVLNError
+from rivervln.language import UnreadableInstruction, decompose
+from rivervln.tasks.plan import PhasePlan, PlanFormatError, steps_for_goal
+
+
+class InstructionSetError(RiverVLNError, ValueError):
+    """An instruction-set file is malformed (names the line and what is wrong)."""
+
+
+@dataclass(frozen=True)
+class Case:
+    id: str
+    family: str
+    style: str
+    instruction: str
+    expected: PhasePlan | None  # None: must be refused
+
+
+def load_instruction_set(path: str | Path) -> list[Case]:
+    cases: list[Case] = []
+    for n, line in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+            text = row["instruction"]
+            goals = row["goals"]
+            expected = None
+            if goals is not None:
+                steps = [s for phase, target, attrs in goals for s in steps_for_goal(phase, target, attrs)]
+                expected = PhasePlan.from_dict({"instruction": text, "phases": [s.to_dict() for s in steps]})
+            cases.append(Case(str(row.get("id", n)), str(row.get("family", "")), str(row.get("style", "")), text,
+                              expected))
+        except (ValueError, KeyError, TypeError, PlanFormatError) as exc:
+            raise InstructionSetError(f"{path}, line {n}: {type(exc).__name__}: {exc}") from None
+    if not cases:
+        raise InstructionSetError(f"{path} holds no instructions")
+    return cases
+
+
+def _goal_view(plan: PhasePlan | None) -> list | None:
+    if plan is None:
+        return None
+    return [[s.phase, s.target, s.attributes] for s in plan.phases if s.phase not in ("search", "approach")]
+
+
+def evaluate_instruction_set(path: str | Path) -> dict:
+    """Exact-match overall, per family and per style, and every miss with what came out."""
+    total, exact = Counter(), Counter()
+    misses, ignored = [], Counter()
+    cases = load_instruction_set(path)
+    for case in cases:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                got = decompose(case.instruction)
+                error = None
+            except UnreadableInstruction as exc:
+                got, error = None, str(exc)
+        for w in caught:
+            for word in getattr(w.message, "words", ()):
+                ignored[word] += 1
+        ok = (got is None) if case.expected is None else (got is not None and got.to_dict() == case.expected.to_dict())
+        for key in ("all", f"family:{case.family}", f"style:{case.style}"):
+            total[key] += 1
+            exact[key] += ok
+        if not ok:
+            misses.append({"id": case.id, "instruction": case.instruction, "expected": _goal_view(case.expected),
+                           "got": _goal_view(got), "error": error})
+    return {"path": str(path), "n": len(cases), "exact": exact["all"] / len(cases),
+            "by": {k: (exact[k], total[k]) for k in sorted(total) if k != "all"}, "misses": misses,
+            "ignored_words": dict(ignored.most_common())}
+
+
+def instruction_set_markdown(result: dict) -> str:
+    lines = [f"{result['path']}: exact-match {result['exact']:.3f} ({result['n'] - len(result['misses'])} of "
+             f"{result['n']})", "", "| group | exact | of |", "| --- | ---: | ---: |"]
+    lines += [f"| {k} | {e} | {t} |" for k, (e, t) in result["by"].items()]
+    return "\n".join(lines)

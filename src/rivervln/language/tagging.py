@@ -1,0 +1,223 @@
+"""The rule decomposer's first half: normalise an instruction, split it into clauses, tag their words.
+
+Tags are the vocabulary's ``KIND:value`` tokens (:mod:`rivervln.language.vocabulary`), longest phrase
+first. Three readings need the neighbouring words:
+- the boat itself ("steer the boat", "bring the vessel to a halt") is ``ego``, not a moored boat,
+  unless a colour or "moored"/"tied"... comes before it or a landmark preposition governs it;
+- an ordinal counts only when a landmark follows it ("the second bridge", not "first, go ...");
+- "right" before a relation or adverb ("stop right next to it") is an intensifier, not a side.
+Words outside the vocabulary are kept in ``Clause.unknown``: the reader ignores them, or refuses the
+ones that name a landmark, a colour or an action it cannot place (``Clause.unplaceable``).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+from rivervln.language.vocabulary import (
+    BANK_WORDS,
+    BEFORE_PHRASES,
+    CATEGORY_PHRASES,
+    COLORS,
+    COMPOUND_CUES,
+    CONNECTIVES,
+    EGO_BREAKERS,
+    EGO_NOUNS,
+    FILLER,
+    FOREIGN_ACTIONS,
+    FOREIGN_COLORS,
+    FORK_WORDS,
+    INTERJECTION_RIGHT,
+    LANDMARK_PREPOSITIONS,
+    NEAR_AS_NEAR,
+    NEAR_PHRASES,
+    NUMBERS,
+    ONE_WORDS,
+    ORDINALS,
+    PASS_CUES,
+    PASSBY_CUES,
+    PRONOUNS,
+    SCENERY,
+    SEEK_CUES,
+    SIDE_PHRASES,
+    STOP_CUES,
+    TURN_CUES,
+)
+
+OPENING_WORDS = set(CATEGORY_PHRASES["bridge_opening"]) | {"arched", "opening", "span", "spanned"}
+DETERMINERS = frozenset({"the", "a", "an", "this", "that", "your", "our", "my", "its"})
+SPELLINGS = {"thru": "through", "n": "and", "&": "and", "+": "and", "underneath": "underneath", "centre": "centre",
+             "nr": "near", "b4": "before", "u": "you", "ur": "your", "bridges": "bridges"}
+
+
+def _phrase_table() -> list[tuple[list[str], list[str]]]:
+    table: list[tuple[list[str], list[str]]] = []
+
+    def add(phrase: str, tokens: str) -> None:
+        table.append((phrase.split(), tokens.split()))
+
+    for cat, phrases in CATEGORY_PHRASES.items():
+        for ph in phrases:
+            add(ph, f"cat:{cat}")
+    for c in COLORS:
+        add(c, f"color:{c}")
+    for side, phrases in SIDE_PHRASES.items():
+        for ph in phrases:
+            add(ph, f"side:{side}")
+    for word, n in ORDINALS.items():
+        add(word, f"ord:{n}")
+    for ph in BEFORE_PHRASES:
+        add(ph, "rel:before")
+    for ph in NEAR_PHRASES:
+        add(ph, "rel:near" if ph in NEAR_AS_NEAR else "rel:beside")
+    for ph, tokens in COMPOUND_CUES.items():
+        add(ph, tokens)
+    for ph in STOP_CUES:
+        add(ph, "act:stop")
+    for ph in PASSBY_CUES:
+        add(ph, "act:passby")
+    for ph in TURN_CUES:
+        add(ph, "act:turn")
+    for ph in FORK_WORDS:
+        add(ph, "fork")
+    for ph in BANK_WORDS:
+        add(ph, "bank")
+    for ph in PASS_CUES:
+        add(ph, "act:pass")
+    for ph in PRONOUNS:
+        add(ph, "ref:it")
+    for ph in ONE_WORDS:
+        add(ph, "ref:one")
+    for ph in SEEK_CUES:
+        add(ph, "act:seek")
+    table.sort(key=lambda e: -len(e[0]))  # longest first; ties keep the order above
+    return table
+
+
+PHRASES = _phrase_table()
+_FIRST_WORDS = {}
+for _phrase, _tokens in PHRASES:
+    _FIRST_WORDS.setdefault(_phrase[0], []).append((_phrase, _tokens))
+
+
+@dataclass
+class Clause:
+    text: str
+    tokens: list[str] = field(default_factory=list)
+    unknown: list[str] = field(default_factory=list)
+    unplaceable: list[str] = field(default_factory=list)  # words naming what no stage can hold
+    opens_with: str = ""  # "before" / "after" when the clause is subordinate ("before you turn ...")
+
+    def has(self, prefix: str) -> bool:
+        return any(t.startswith(prefix) for t in self.tokens)
+
+    def values(self, kind: str) -> list[str]:
+        return [t.split(":", 1)[1] for t in self.tokens if t.startswith(kind + ":")]
+
+
+def normalise(text: str) -> str:
+    t = text.lower().replace("’", "'").replace("‘", "'")
+    t = re.sub(r"\bthere(?:'s| is| are|'ll be| will be| should be|'re)\b", " ", t)  # not the pronoun "there"
+    t = re.sub(r"(\w)'s\b", r"\1", t)  # the bridge's left arch -> the bridge left arch
+    t = re.sub(r"(\w)'(ll|re|ve|d|m)\b", r"\1", t)  # you'll, we're, you've, i'd
+    t = re.sub(r"n't\b", " not", t)
+    t = re.sub(r"\bmore than (one|two|three)\b|\bnot the \w+ one\b|\bnot the \w+ \w+\b(?= ?[,.;])", " ", t)
+    t = re.sub(r"[-/]", " ", t)
+    t = re.sub(r"[()\"\[\]]", " , ", t)
+    t = re.sub(r"[—–]", " ; ", t)
+    t = re.sub(r"\s+", " ", t).strip()
+    t = re.sub(r"(^|[.!?] )(right|ok|okay|alright|so)\s*,\s*", r"\1", t)  # "Right, so ...": no side
+    t = " ".join(SPELLINGS.get(w, w) for w in t.split(" "))
+    return INTERJECTION_RIGHT.sub("", t)
+
+
+def split_clauses(text: str) -> list[str]:
+    t = " " + normalise(text) + " "
+    t = re.sub(r"[.;:!?,]", " | ", t)
+    for c in CONNECTIVES:
+        t = t.replace(c, " | ")
+    return [c.strip() for c in t.split("|") if c.strip()]
+
+
+def _is_ego(words: list[str], i: int) -> bool:
+    before = words[max(0, i - 3):i]
+    if any(w in EGO_BREAKERS or w in COLORS for w in before[-2:]):
+        return False
+    j = i - 1
+    while j >= 0 and words[j] in DETERMINERS:
+        j -= 1
+    if j >= 0 and (words[j] in LANDMARK_PREPOSITIONS or words[j] in {"to", "of", "from"}):
+        return False
+    return True
+
+
+def tag(clause: str) -> Clause:
+    words = clause.split()
+    out = Clause(clause)
+    if words and words[0] in ("before", "after") and len(words) > 1 and words[1] not in ("that", "this", "it"):
+        out.opens_with = words[0]
+    i = 0
+    while i < len(words):
+        w = words[i]
+        if w in EGO_NOUNS and _is_ego(words, i):
+            out.tokens.append("ego")
+            i += 1
+            continue
+        # counts: "three arched bridge", "two opening bridge", "bridge with three openings", "3 span"
+        if w in NUMBERS and i + 1 < len(words) and words[i + 1] in OPENING_WORDS:
+            out.tokens.append(f"count:{NUMBERS[w]}")
+            i += 2
+            continue
+        for phrase, tokens in _FIRST_WORDS.get(w, ()):
+            if words[i:i + len(phrase)] == phrase:
+                if tokens[0].startswith("ord:") and not _landmark_follows(words, i + len(phrase)):
+                    continue
+                out.tokens.extend(tokens)
+                i += len(phrase)
+                break
+        else:
+            if w not in FILLER:
+                out.unknown.append(w)
+                if w in FOREIGN_COLORS or w in FOREIGN_ACTIONS:
+                    out.unplaceable.append(w)
+            i += 1
+    out.unplaceable += _unplaced_nouns(words)
+    return out
+
+
+def _landmark_follows(words: list[str], j: int) -> bool:
+    """A landmark noun right after an ordinal, past colours, counts and size words ("second red bridge")."""
+    while j < len(words) and (words[j] in COLORS or words[j] in NUMBERS or words[j] in OPENING_WORDS - {"opening"}
+                              or words[j] in ("big", "small", "large", "tall", "little", "low", "high")):
+        j += 1
+    if j >= len(words) or words[j] in EGO_NOUNS:
+        return False
+    return any(t[0].startswith("cat:") or t[0] == "ref:one" for _, t in _FIRST_WORDS.get(words[j], ()))
+
+
+def _known(w: str) -> bool:
+    return w in _FIRST_WORDS or w in NUMBERS
+
+
+def _unplaced_nouns(words: list[str]) -> list[str]:
+    """Head nouns of noun phrases after a landmark preposition that name no landmark ("beside the submarine")."""
+    out = []
+    for i, w in enumerate(words[:-1]):
+        if w not in LANDMARK_PREPOSITIONS or words[i + 1] not in DETERMINERS:
+            continue
+        j, head = i + 2, None
+        while j < len(words) and not _known(words[j]) and words[j] not in FILLER:
+            head = words[j]
+            j += 1
+        phrase_goes_on = j < len(words) and words[j] not in FILLER and words[j] not in LANDMARK_PREPOSITIONS
+        if head is not None and head not in SCENERY and not phrase_goes_on and head not in EGO_NOUNS:
+            out.append(head)
+    return out
+
+
+def mentions(text: str) -> tuple[set[str], set[str]]:
+    """The landmark categories and colours ``text`` names, as the tagger reads them (the boat itself is
+    not a landmark); unplaceable words are skipped."""
+    clauses = [tag(c) for c in split_clauses(text)]
+    return ({v for c in clauses for v in c.values("cat")}, {v for c in clauses for v in c.values("color")})

@@ -1,0 +1,50 @@
+"""The hand-written instruction sets (tests/language/data): the development set the vocabulary was
+tuned on, and the held-out set written apart from it and never used to tune."""
+
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from rivervln.cli import main
+from rivervln.evaluation.instruction_set_eval import (
+    InstructionSetError,
+    evaluate_instruction_set,
+    load_instruction_set,
+)
+
+DATA = Path(__file__).parent / "data"
+
+
+def test_sets_are_large_cover_every_family_and_hold_valid_plans():
+    for name, size in (("handwritten_dev.jsonl", 100), ("handwritten_heldout.jsonl", 150)):
+        cases = load_instruction_set(DATA / name)
+        assert len(cases) >= size
+        families = {c.family for c in cases}
+        assert {"long", "bridge", "left", "right", "l-turn", "r-turn", "refuse"} <= families
+        assert all((c.expected is None) == (c.family == "refuse") for c in cases)
+
+
+@pytest.mark.parametrize("name, bar", [("handwritten_dev.jsonl", 0.95), ("handwritten_heldout.jsonl", 0.90)])
+def test_exact_match_on_hand_written_instructions(name, bar):
+    result = evaluate_instruction_set(DATA / name)
+    assert result["exact"] >= bar, [m["id"] for m in result["misses"]]
+
+
+def test_a_malformed_set_is_a_named_error(tmp_path):
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"instruction": "Halt.", "goals": [["stop", null, {}]]}\n'
+                   '{"instruction": "Halt.", "goals": [["teleport", null, {}]]}\n')
+    with pytest.raises(InstructionSetError, match="line 2"):
+        load_instruction_set(bad)
+
+
+def test_cli_reports_exact_match_and_misses(tmp_path):
+    f = tmp_path / "set.jsonl"
+    f.write_text('{"id": "a", "family": "bridge", "instruction": "Go under the red bridge and halt.", '
+                 '"goals": [["pass", "bridge", {"color": "red"}], ["stop", null, {}]]}\n'
+                 '{"id": "b", "family": "bridge", "instruction": "Go under the red bridge and halt.", '
+                 '"goals": [["pass", "bridge", {"color": "blue"}], ["stop", null, {}]]}\n')
+    res = CliRunner().invoke(main, ["eval", "instructions", str(f), "--misses"])
+    assert res.exit_code == 0, res.output
+    assert "exact-match 0.500 (1 of 2)" in res.output and "\nb: Go under" in res.output
