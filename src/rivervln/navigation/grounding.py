@@ -106,15 +106,20 @@ class TargetGrounder:
     """Chooses the active target among detections; remembers its last sighting."""
 
     def __init__(self) -> None:
-        self.last_box = (0.0, 0.0, 0.0, 0.0)
-        self.since_seen = -1
+        self.reset()
 
     def reset(self) -> None:
         self.last_box, self.since_seen = (0.0, 0.0, 0.0, 0.0), -1
+        self.peak_box = (0.0, 0.0, 0.0, 0.0)  # the largest sighting of this target so far
 
     def ground(self, step: PlanStep, detections: list[Detection], bridges_passed: int = 0) -> Grounding:
         chosen = self.choose(step, detections, bridges_passed)
-        if chosen is None and 0 <= self.since_seen < TRACK_GAP and step.target is not None:
+        recent = 0 <= self.since_seen < TRACK_GAP and step.target is not None
+        if chosen is not None and ((recent and _jumped_away(self.last_box, chosen.box_norm))
+                                   or (_area(self.peak_box) >= PEAK_AREA and _jumped_away(self.peak_box,
+                                                                                          chosen.box_norm))):
+            chosen = None  # a far look-alike, not the target that filled the view before
+        if chosen is None and recent:
             chosen = _track(self.last_box, [d for d in detections if d.category == step.target])
         if self.since_seen >= 0:
             self.since_seen += 1
@@ -122,6 +127,8 @@ class TargetGrounder:
         if chosen is None:
             return Grounding(False, last_box=self.last_box, since_seen=self.since_seen, **ids)
         self.last_box, self.since_seen = chosen.box_norm, 0
+        if _area(chosen.box_norm) > _area(self.peak_box):
+            self.peak_box = chosen.box_norm
         return Grounding(True, chosen.box_norm, chosen.score, last_box=self.last_box, since_seen=0,
                          detection=chosen, **ids)
 
@@ -150,6 +157,18 @@ def _iou(a, b) -> float:
     inter = ix * iy
     union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
     return inter / union if union > 0 else 0.0
+
+
+SHRINK = 0.25  # a target seen a moment ago cannot come back at under this fraction of its box area
+PEAK_AREA = 0.05  # once a target's box has covered this much of the image, a far look-alike is not it
+
+
+def _area(b) -> float:
+    return max(0.0, b[2] - b[0]) * max(0.0, b[3] - b[1])
+
+
+def _jumped_away(last_box, box) -> bool:
+    return _area(box) < SHRINK * _area(last_box) and _iou(last_box, box) < TRACK_IOU
 
 
 def _track(last_box, candidates: list[Detection]) -> Detection | None:

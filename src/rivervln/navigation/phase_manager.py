@@ -33,6 +33,8 @@ class PhaseManagerConfig:
     pass_width: float = 0.45  # normalised box width of an opening or gate when its pass begins (several m away)
     pass_top: float = 0.02  # normalised top of a bridge box when its pass begins (the deck leaves the view, ~8 m)
     pass_center: float = 0.3  # |box centre x - 0.5| at most, to begin a pass (the target is ahead)
+    pass_delay: float = 0.0  # m travelled after the target first looks close before the pass begins
+    opening_by_deck: bool = False  # an opening's pass begins when its bridge's deck leaves the view
     turning: float = math.radians(8)  # rad already turned the instructed way: the vessel is at the fork
     pass_distance: float = 18.0  # m travelled in a pass before it can complete
     pass_clear: float = 4.0  # m travelled since the target was last seen, to complete a pass
@@ -47,6 +49,8 @@ class PhaseManagerConfig:
     stop_before_range: float = 18.0  # m, estimated range to the target plane ahead for stop-before-target
     stop_lost: float = 3.0  # m since a close stop-near target left the view (it is now beside the vessel)
     unseen_fallback: float = 60.0  # m after which a never-seen search target is given up on (approach)
+    edge_margin: float = 0.1  # normalised distance from a side edge where a box leaves the view sideways
+    search_lost: float = 16.0  # m since a search target seen too small to count went out of view (it is near)
 
     @classmethod
     def per_metre(cls) -> PhaseManagerConfig:
@@ -75,6 +79,8 @@ class PhaseManager:
         self.bridges_passed = 0
         self._big_bridge = 0  # observations since a bridge filled the view
         self._near_seen = False  # a stop-near target has been seen within twice its stop range
+        self._close_since: float | None = None  # odometer (m) when the pass target first looked close
+        self._detections: list[Detection] = []
         self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
         self._odometer = 0.0
         self._yaw_total = 0.0
@@ -98,6 +104,7 @@ class PhaseManager:
         phase index."""
         self._motion(distance, yaw)
         self._count_bridges(detections)
+        self._detections = detections
         g = self.grounder.ground(self.step, detections, self.bridges_passed)
         self.grounding = g
         if g.visible:
@@ -149,6 +156,7 @@ class PhaseManager:
         self.votes.clear()
         self.age = 0
         self.distance = 0.0
+        self._close_since = None
         if not same_target:  # search -> approach -> goal share their target and its sightings
             self.since_seen = math.inf
             self.seen = False
@@ -162,12 +170,28 @@ class PhaseManager:
         nxt = self.plan.phases[self.index + 1].phase if self.index + 1 < len(self.plan.phases) else None
         if phase == "search":  # visible pixels ~ box area x the category's typical fill of its box
             need = c.search_area / BOX_FILL.get(step.target, 0.6)
-            return (g.visible and area >= need) or self.distance >= c.unseen_fallback
+            at_side = g.last_box[0] <= c.edge_margin or g.last_box[2] >= 1.0 - c.edge_margin
+            passed_by = self.seen and not g.visible and at_side and self.since_seen >= c.search_lost  # now beside
+            return (g.visible and area >= need) or passed_by or self.distance >= c.unseen_fallback
         if phase == "approach":
             if nxt == "pass":
                 x0, y0, x1, y1 = g.box
-                close = (y0 <= c.pass_top) if step.target == "bridge" else (x1 - x0 >= c.pass_width)
-                return g.visible and close and abs(_cx(g) - 0.5) <= c.pass_center
+                if step.target == "bridge":
+                    close = y0 <= c.pass_top
+                elif step.target == "bridge_opening" and c.opening_by_deck:
+                    deck = _parent_bridge(g, self._detections)
+                    close = deck[1] <= c.pass_top if deck is not None else x1 - x0 >= c.pass_width
+                else:
+                    close = x1 - x0 >= c.pass_width
+                close = close and g.visible and abs(_cx(g) - 0.5) <= c.pass_center
+                if close and self._close_since is None:
+                    self._close_since = self._odometer
+                if not close and not g.visible:
+                    return self._close_since is not None and self._odometer - self._close_since >= c.pass_delay
+                if not close:
+                    self._close_since = None
+                    return False
+                return self._odometer - self._close_since >= c.pass_delay
             if nxt == "maneuver":
                 sign = 1.0 if self.plan.phases[self.index + 1].attributes.get("direction") == "left" else -1.0
                 turning = sign * self.turned_over(c.settle_window) >= c.turning
@@ -198,10 +222,12 @@ TYPICAL_HEIGHT = {"building": 14.0, "house": 7.0, "tower": 25.0, "lighthouse": 1
                   "moored_boat": 1.8, "buoy": 1.3, "bridge": 5.5, "light_gate": 3.2, "bridge_opening": 4.0}
 FY_PER_HEIGHT = 0.5 / math.tan(math.radians(30))  # focal length in image heights (60° vertical FOV)
 # Typical fraction of a box that the object's pixels fill (a bridge box is mostly sky under the deck,
-# a gate box mostly the gap between its posts), to compare box areas with visible-pixel counts.
-BOX_FILL = {"bridge": 0.3, "bridge_opening": 0.9, "light_gate": 0.15, "direction_sign": 0.8, "building": 0.9,
-            "house": 0.8, "tower": 0.8, "lighthouse": 0.7, "crane": 0.2, "dock": 0.8, "moored_boat": 0.7,
-            "buoy": 0.7}
+# a gate box mostly the gap between its posts), to compare box areas with visible-pixel counts: the
+# median over the paper-scale build's Train boxes whose object fills 0.3-0.6 % of the image (about the
+# search threshold), `python benchmarks/box_fill.py` style; Val and Test-Unseen were not used.
+BOX_FILL = {"bridge": 0.46, "bridge_opening": 0.99, "light_gate": 0.12, "direction_sign": 0.42, "building": 0.70,
+            "house": 0.74, "tower": 0.72, "lighthouse": 0.79, "crane": 0.15, "dock": 0.46, "moored_boat": 0.69,
+            "buoy": 0.91, "tree": 0.53, "lamp_post": 0.39, "barrel": 0.93, "rock": 0.72}
 
 
 def estimated_range(g: Grounding) -> float:
@@ -216,6 +242,20 @@ def estimated_range(g: Grounding) -> float:
 def _area(g: Grounding) -> float:
     x0, y0, x1, y1 = g.box
     return max(0.0, x1 - x0) * max(0.0, y1 - y0)
+
+
+def _parent_bridge(g: Grounding, detections: list[Detection]):
+    """The normalised box of the bridge detection that holds the grounded opening, or None."""
+    x0, y0, x1, y1 = g.box
+    cx = (x0 + x1) / 2
+    best = None
+    for d in detections:
+        if d.category != "bridge":
+            continue
+        b = d.box_norm
+        if b[0] <= cx <= b[2] and b[1] <= y0 + 0.02 and (best is None or b[1] < best[1]):
+            best = b
+    return best
 
 
 def _cx(g: Grounding) -> float:
