@@ -45,7 +45,8 @@ def test_walks_search_approach_pass_stop_in_order():
     first = {i: seq.index(i) for i in range(4)}
     assert first[1] > 8, "approach only once the gate is seen"
     assert 24 <= first[2] <= 40, "the pass begins when the gate is wide and ahead"
-    assert first[3] >= first[2] + PhaseManagerConfig().pass_distance, "a pass needs distance, not just disappearance"
+    assert first[3] >= first[2] + PhaseManagerConfig().gate_pass_distance, \
+        "a pass needs distance, not just disappearance"
 
 
 def test_noise_suppression_and_phase_age():
@@ -83,3 +84,34 @@ def test_grounding_output_and_memory():
     assert seen.visible and seen.color_id >= 0 and seen.vector().shape == (14,)
     lost = g.ground(step, [])
     assert not lost.visible and lost.last_box == seen.box and lost.since_seen == 1
+
+
+def test_search_ends_when_a_small_target_passes_out_of_view_at_the_side():
+    steps = steps_for_goal("maneuver", "direction_sign", {"direction": "left"}) + [PlanStep("stop", None, {})]
+    plan = Plan("At the sign, bear left, then stop.", tuple(steps))
+    cfg = PhaseManagerConfig.per_metre()
+    small = [[det("direction_sign", (0.80 + 0.01 * k, 0.45, 0.82 + 0.01 * k, 0.47), "white")] if k < 18 else []
+             for k in range(60)]  # too small to count, drifting to the right edge, then gone
+    seq = run(PhaseManager(plan, cfg), small)
+    assert seq[17] == 0 and seq.index(1) >= 17 + cfg.search_lost - 1, "search ends once it has been beside long enough"
+    centred = [[det("direction_sign", (0.49, 0.45, 0.51, 0.47), "white")] if k < 18 else [] for k in range(60)]
+    assert set(run(PhaseManager(plan, cfg), centred)) == {0}, "a small target lost ahead, not at a side, is not found"
+
+
+def test_a_search_target_seen_small_is_not_given_up_on():
+    cfg = PhaseManagerConfig.per_metre()
+    far = [[det("light_gate", (0.49, 0.49, 0.51, 0.51), "green")] for _ in range(int(cfg.unseen_fallback) + 20)]
+    assert set(run(PhaseManager(gate_plan(), cfg), far)) == {0}, "in view but small: still searching"
+    nothing = [[] for _ in range(int(cfg.unseen_fallback) + 20)]
+    assert run(PhaseManager(gate_plan(), cfg), nothing)[-1] == 1, "never seen: given up on after the fallback"
+
+
+def test_grounder_refuses_a_far_look_alike_of_a_target_that_filled_the_view():
+    g = TargetGrounder()
+    step = PlanStep("pass", "light_gate", {"color": "green"})
+    assert g.ground(step, [det("light_gate", (0.1, 0.1, 0.9, 0.9), "green")]).visible
+    far = det("light_gate", (0.48, 0.48, 0.52, 0.52), "green", oid=7)
+    for _ in range(5):
+        assert not g.ground(step, [far]).visible, "the next green gate far ahead is not the one just passed"
+    g.reset()
+    assert g.ground(step, [far]).visible, "a new target starts afresh"

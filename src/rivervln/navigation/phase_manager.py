@@ -36,7 +36,8 @@ class PhaseManagerConfig:
     pass_delay: float = 0.0  # m travelled after the target first looks close before the pass begins
     opening_by_deck: bool = False  # an opening's pass begins when its bridge's deck leaves the view
     turning: float = math.radians(8)  # rad already turned the instructed way: the vessel is at the fork
-    pass_distance: float = 18.0  # m travelled in a pass before it can complete
+    pass_distance: float = 18.0  # m travelled in a pass under a bridge before it can complete
+    gate_pass_distance: float = 14.0  # m, the same between a gate's posts (no deck: the oracle's zone is shorter)
     pass_clear: float = 4.0  # m travelled since the target was last seen, to complete a pass
     sign_lost: float = 25.0  # m since a seen sign went out of view: the vessel is near the fork
     maneuver_heading: float = math.radians(30)  # rad turned the instructed way over the last turn_window m
@@ -78,7 +79,7 @@ class PhaseManager:
         self.seen = False
         self.bridges_passed = 0
         self._big_bridge = 0  # observations since a bridge filled the view
-        self._near_seen = False  # a stop-near target has been seen within twice its stop range
+        self._near_sightings = 0  # sightings of a stop-near target within twice its stop range
         self._close_since: float | None = None  # odometer (m) when the pass target first looked close
         self._detections: list[Detection] = []
         self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
@@ -172,7 +173,8 @@ class PhaseManager:
             need = c.search_area / BOX_FILL.get(step.target, 0.6)
             at_side = g.last_box[0] <= c.edge_margin or g.last_box[2] >= 1.0 - c.edge_margin
             passed_by = self.seen and not g.visible and at_side and self.since_seen >= c.search_lost  # now beside
-            return (g.visible and area >= need) or passed_by or self.distance >= c.unseen_fallback
+            given_up = not self.seen and self.distance >= c.unseen_fallback
+            return (g.visible and area >= need) or passed_by or given_up
         if phase == "approach":
             if nxt == "pass":
                 x0, y0, x1, y1 = g.box
@@ -200,15 +202,16 @@ class PhaseManager:
                 if self.fix is not None:  # triangulated: abreast of the target within the oracle's zone
                     return self.fix.forward <= c.stop_near_ahead
                 if g.visible:
-                    self._near_seen = self._near_seen or estimated_range(g) <= 2 * c.stop_near_range
+                    self._near_sightings += estimated_range(g) <= 2 * c.stop_near_range
                     return estimated_range(g) <= c.stop_near_range
-                return self._near_seen and self.since_seen >= c.stop_lost
+                return self._near_sightings >= 2 and self.since_seen >= c.stop_lost  # one could be a look-alike
             if nxt == "stop-before-target":
                 return g.visible and estimated_range(g) <= c.stop_before_range
             return False
         if phase == "pass":  # disappearance is not enough: also distance travelled in the pass
             gone = not g.visible or area > 0.5
-            return self.distance >= c.pass_distance and gone and (self.since_seen >= c.pass_clear or area > 0.5)
+            length = c.gate_pass_distance if step.target == "light_gate" else c.pass_distance
+            return self.distance >= length and gone and (self.since_seen >= c.pass_clear or area > 0.5)
         if phase == "maneuver":
             sign = 1.0 if step.attributes.get("direction") == "left" else -1.0
             turned = sign * self.turned_over(c.turn_window) >= c.maneuver_heading

@@ -130,7 +130,7 @@ class TargetLocator:
         ahead = np.einsum("ij,ij->i", point - p, u)
         to_point = point - p[-1]
         dist = float(np.hypot(*to_point))
-        if np.median(ahead) <= 0 or dist > self.max_range:
+        if not (ahead[keep] > 0).all() or dist > self.max_range:  # every sighting looked toward it
             return None
         e = to_point / max(dist, 1e-9)
         if math.sqrt(float(e @ cov @ e)) > self.rel_std * dist + 1.0:  # too uncertain along the line of sight
