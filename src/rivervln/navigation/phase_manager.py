@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from rivervln.geometry import wrap_angle
 from rivervln.navigation.grounding import Grounding, TargetGrounder
 from rivervln.navigation.target_fix import TargetFix, TargetLocator
-from rivervln.sensors import Detection
+from rivervln.sensors import CameraModel, Detection
 from rivervln.tasks.plan import PhasePlan
 
 
@@ -33,8 +33,7 @@ class PhaseManagerConfig:
     pass_width: float = 0.45  # normalised box width of an opening or gate when its pass begins (several m away)
     pass_top: float = 0.02  # normalised top of a bridge box when its pass begins (the deck leaves the view, ~8 m)
     pass_center: float = 0.3  # |box centre x - 0.5| at most, to begin a pass (the target is ahead)
-    pass_delay: float = 0.0  # m travelled after the target first looks close before the pass begins
-    opening_by_deck: bool = False  # an opening's pass begins when its bridge's deck leaves the view
+    pass_waterline: float = 9.0  # m, waterline range to an opening or gate when its pass begins (oracle: 8 m)
     turning: float = math.radians(8)  # rad already turned the instructed way: the vessel is at the fork
     pass_distance: float = 18.0  # m travelled in a pass under a bridge before it can complete
     gate_pass_distance: float = 14.0  # m, the same between a gate's posts (no deck: the oracle's zone is shorter)
@@ -47,6 +46,7 @@ class PhaseManagerConfig:
     maneuver_distance: float = 10.0  # m travelled in a maneuver before it can complete
     stop_near_range: float = 25.0  # m, range from box height to a stop-near target when its stop begins (no fix)
     stop_near_ahead: float = 15.0  # m ahead of a triangulated stop-near target when its stop begins (the oracle's zone)
+    range_agreement: float = 3.0  # a fix is used only while its range is within this factor of the box-height one
     stop_before_range: float = 18.0  # m, estimated range to the target plane ahead for stop-before-target
     stop_lost: float = 3.0  # m since a close stop-near target left the view (it is now beside the vessel)
     unseen_fallback: float = 60.0  # m after which a never-seen search target is given up on (approach)
@@ -80,7 +80,6 @@ class PhaseManager:
         self.bridges_passed = 0
         self._big_bridge = 0  # observations since a bridge filled the view
         self._near_sightings = 0  # sightings of a stop-near target within twice its stop range
-        self._close_since: float | None = None  # odometer (m) when the pass target first looked close
         self._detections: list[Detection] = []
         self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
         self._odometer = 0.0
@@ -157,7 +156,6 @@ class PhaseManager:
         self.votes.clear()
         self.age = 0
         self.distance = 0.0
-        self._close_since = None
         if not same_target:  # search -> approach -> goal share their target and its sightings
             self.since_seen = math.inf
             self.seen = False
@@ -180,27 +178,18 @@ class PhaseManager:
                 x0, y0, x1, y1 = g.box
                 if step.target == "bridge":
                     close = y0 <= c.pass_top
-                elif step.target == "bridge_opening" and c.opening_by_deck:
-                    deck = _parent_bridge(g, self._detections)
-                    close = deck[1] <= c.pass_top if deck is not None else x1 - x0 >= c.pass_width
+                elif c.pass_waterline > 0:  # an opening or a gate stands in the water: range from its waterline
+                    close = waterline_range(g) <= c.pass_waterline
                 else:
                     close = x1 - x0 >= c.pass_width
-                close = close and g.visible and abs(_cx(g) - 0.5) <= c.pass_center
-                if close and self._close_since is None:
-                    self._close_since = self._odometer
-                if not close and not g.visible:
-                    return self._close_since is not None and self._odometer - self._close_since >= c.pass_delay
-                if not close:
-                    self._close_since = None
-                    return False
-                return self._odometer - self._close_since >= c.pass_delay
+                return close and g.visible and abs(_cx(g) - 0.5) <= c.pass_center
             if nxt == "maneuver":
                 sign = 1.0 if self.plan.phases[self.index + 1].attributes.get("direction") == "left" else -1.0
                 turning = sign * self.turned_over(c.settle_window) >= c.turning
                 return turning or (self.seen and not g.visible and self.since_seen >= c.sign_lost)
             if nxt == "stop-near-target":
-                if self.fix is not None:  # triangulated: abreast of the target within the oracle's zone
-                    return self.fix.forward <= c.stop_near_ahead
+                if self.fix is not None and _agrees(self.fix, g, c.range_agreement):
+                    return self.fix.forward <= c.stop_near_ahead  # triangulated: within the oracle's zone
                 if g.visible:
                     self._near_sightings += estimated_range(g) <= 2 * c.stop_near_range
                     return estimated_range(g) <= c.stop_near_range
@@ -242,23 +231,36 @@ def estimated_range(g: Grounding) -> float:
     return TYPICAL_HEIGHT.get(g.detection.category, 5.0) * FY_PER_HEIGHT / height
 
 
+CAMERA = CameraModel.network()
+
+
+def waterline_range(g: Grounding, camera: CameraModel = CAMERA) -> float:
+    """Range (m) to where the grounded target meets the water, from its box's bottom edge below the horizon
+    on a flat water plane (camera height and focal length; level camera). A box cut by the image's
+    bottom edge is nearer than the nearest water in view; no box, or a bottom above the horizon, is inf."""
+    if not g.visible:
+        return math.inf
+    below = g.box[3] - 0.5 - camera.mount.pitch * camera.fy / camera.height
+    if g.box[3] >= 0.99:
+        below = 0.5
+    if below <= 0:
+        return math.inf
+    return camera.mount.z * (camera.fy / camera.height) / below
+
+
+def _agrees(fix: TargetFix, g: Grounding, factor: float) -> bool:
+    """A fix whose range and the box height's range (while the target is in view) agree within ``factor``:
+    a fix from a few rays at long range can be far off while its covariance still looks small."""
+    est = estimated_range(g)
+    if not math.isfinite(est):
+        return True
+    dist = math.hypot(fix.forward, fix.left)
+    return est / factor <= dist <= est * factor
+
+
 def _area(g: Grounding) -> float:
     x0, y0, x1, y1 = g.box
     return max(0.0, x1 - x0) * max(0.0, y1 - y0)
-
-
-def _parent_bridge(g: Grounding, detections: list[Detection]):
-    """The normalised box of the bridge detection that holds the grounded opening, or None."""
-    x0, y0, x1, y1 = g.box
-    cx = (x0 + x1) / 2
-    best = None
-    for d in detections:
-        if d.category != "bridge":
-            continue
-        b = d.box_norm
-        if b[0] <= cx <= b[2] and b[1] <= y0 + 0.02 and (best is None or b[1] < best[1]):
-            best = b
-    return best
 
 
 def _cx(g: Grounding) -> float:
