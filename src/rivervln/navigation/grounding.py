@@ -110,12 +110,14 @@ class TargetGrounder:
 
     def reset(self) -> None:
         self.last_box, self.since_seen = (0.0, 0.0, 0.0, 0.0), -1
-        self.peak_box = (0.0, 0.0, 0.0, 0.0)  # the largest sighting of this target so far
+        self.peak_box = (0.0, 0.0, 0.0, 0.0)  # the largest confirmed sighting of this target so far
+        self.streak = 0  # consecutive sightings, each overlapping the one before (a confirmed track)
 
     def ground(self, step: PlanStep, detections: list[Detection], bridges_passed: int = 0) -> Grounding:
         chosen = self.choose(step, detections, bridges_passed)
         recent = 0 <= self.since_seen < TRACK_GAP and step.target is not None
-        if chosen is not None and ((recent and _jumped_away(self.last_box, chosen.box_norm))
+        confirmed = recent and self.streak >= CONFIRM
+        if chosen is not None and ((confirmed and _jumped_away(self.last_box, chosen.box_norm))
                                    or (_area(self.peak_box) >= PEAK_AREA and _jumped_away(self.peak_box,
                                                                                           chosen.box_norm))):
             chosen = None  # a far look-alike, not the target that filled the view before
@@ -126,8 +128,10 @@ class TargetGrounder:
         ids = step_ids(step)
         if chosen is None:
             return Grounding(False, last_box=self.last_box, since_seen=self.since_seen, **ids)
+        follows = self.since_seen >= 0 and _iou(self.last_box, chosen.box_norm) > 0.0
+        self.streak = self.streak + 1 if follows else 1
         self.last_box, self.since_seen = chosen.box_norm, 0
-        if _area(chosen.box_norm) > _area(self.peak_box):
+        if self.streak >= CONFIRM and _area(chosen.box_norm) > _area(self.peak_box):
             self.peak_box = chosen.box_norm
         return Grounding(True, chosen.box_norm, chosen.score, last_box=self.last_box, since_seen=0,
                          detection=chosen, **ids)
@@ -160,6 +164,7 @@ def _iou(a, b) -> float:
 
 
 SHRINK = 0.25  # a target seen a moment ago cannot come back at under this fraction of its box area
+CONFIRM = 2  # sightings in a row that make a track (one false detection is not the target's peak)
 PEAK_AREA = 0.05  # once a target's box has covered this much of the image, a far look-alike is not it
 
 
