@@ -109,9 +109,12 @@ def test_a_search_target_seen_small_is_not_given_up_on():
 def test_grounder_refuses_a_far_look_alike_of_a_target_that_filled_the_view():
     g = TargetGrounder()
     step = PlanStep("pass", "light_gate", {"color": "green"})
-    assert g.ground(step, [det("light_gate", (0.1, 0.1, 0.9, 0.9), "green")]).visible
+    for box in ((0.15, 0.15, 0.85, 0.85), (0.1, 0.1, 0.9, 0.9)):  # a confirmed track, growing
+        assert g.ground(step, [det("light_gate", box, "green")]).visible
     far = det("light_gate", (0.48, 0.48, 0.52, 0.52), "green", oid=7)
     for _ in range(5):
         assert not g.ground(step, [far]).visible, "the next green gate far ahead is not the one just passed"
     g.reset()
     assert g.ground(step, [far]).visible, "a new target starts afresh"
+    assert g.ground(step, [det("light_gate", (0.0, 0.1, 0.2, 0.9), "green", oid=9)]).visible  # one false detection
+    assert g.ground(step, [far]).visible, "a single large sighting does not lock the small target out"
