@@ -177,7 +177,11 @@ class PhaseManager:
             if nxt == "pass":
                 x0, y0, x1, y1 = g.box
                 if step.target == "bridge":
-                    close = y0 <= c.pass_top
+                    below = _openings_under(g, self._detections)  # the pass is through one of them
+                    if below and c.pass_waterline > 0:
+                        close = min(map(waterline_range, below)) <= c.pass_waterline
+                    else:
+                        close = y0 <= c.pass_top
                 elif c.pass_waterline > 0:  # an opening or a gate stands in the water: range from its waterline
                     close = waterline_range(g) <= c.pass_waterline
                 else:
@@ -191,8 +195,9 @@ class PhaseManager:
                 if self.fix is not None and _agrees(self.fix, g, c.range_agreement):
                     return self.fix.forward <= c.stop_near_ahead  # triangulated: within the oracle's zone
                 if g.visible:
+                    near = _uncut(g) and estimated_range(g) <= c.stop_near_range
                     self._near_sightings += estimated_range(g) <= 2 * c.stop_near_range
-                    return estimated_range(g) <= c.stop_near_range
+                    return near
                 return self._near_sightings >= 2 and self.since_seen >= c.stop_lost  # one could be a look-alike
             if nxt == "stop-before-target":
                 return g.visible and estimated_range(g) <= c.stop_before_range
@@ -209,6 +214,7 @@ class PhaseManager:
         return False  # stop phases are terminal
 
 
+EDGE_CUT = 0.01  # a box within this of an image edge is cut by it
 # Typical heights (m) above the water or bank of what a stop can name, for a range from box height.
 TYPICAL_HEIGHT = {"building": 14.0, "house": 7.0, "tower": 25.0, "lighthouse": 18.0, "crane": 24.0, "dock": 1.0,
                   "moored_boat": 1.8, "buoy": 1.3, "bridge": 5.5, "light_gate": 3.2, "bridge_opening": 4.0}
@@ -224,7 +230,7 @@ BOX_FILL = {"bridge": 0.46, "bridge_opening": 0.99, "light_gate": 0.12, "directi
 
 def estimated_range(g: Grounding) -> float:
     """Range (m) to the grounded target from its box height and its category's typical height
-    (under-estimated when the box is cut by the image edge, which only happens close by)."""
+    (over-estimated when the box is cut by the image's top edge, close by: see :func:`_uncut`)."""
     if not g.visible or g.detection is None:
         return math.inf
     height = max(g.box[3] - g.box[1], 1e-6)
@@ -248,12 +254,27 @@ def waterline_range(g: Grounding, camera: CameraModel = CAMERA) -> float:
     return camera.mount.z * (camera.fy / camera.height) / below
 
 
+def _openings_under(g: Grounding, detections: list[Detection]) -> list[Grounding]:
+    """The openings detected inside the grounded bridge's box, as groundings (for their waterlines)."""
+    x0, _, x1, _ = g.box
+    out = []
+    for d in detections:
+        if d.category == "bridge_opening" and x0 <= (d.box_norm[0] + d.box_norm[2]) / 2 <= x1:
+            out.append(Grounding(True, d.box_norm, d.score, detection=d))
+    return out
+
+
+def _uncut(g: Grounding) -> bool:
+    """The box is clear of the image's top and side edges, so its height is the object's."""
+    return g.visible and g.box[1] > EDGE_CUT and g.box[0] > EDGE_CUT and g.box[2] < 1.0 - EDGE_CUT
+
+
 def _agrees(fix: TargetFix, g: Grounding, factor: float) -> bool:
-    """A fix whose range and the box height's range (while the target is in view) agree within ``factor``:
-    a fix from a few rays at long range can be far off while its covariance still looks small."""
-    est = estimated_range(g)
-    if not math.isfinite(est):
+    """A fix whose range and the box height's range (while the whole target is in view) agree within
+    ``factor``: a fix from a few rays at long range can be far off while its covariance still looks small."""
+    if not _uncut(g):
         return True
+    est = estimated_range(g)
     dist = math.hypot(fix.forward, fix.left)
     return est / factor <= dist <= est * factor
 
