@@ -34,15 +34,16 @@ class PhaseManagerConfig:
     pass_top: float = 0.02  # normalised top of a bridge box when its pass begins (the deck leaves the view, ~8 m)
     pass_center: float = 0.3  # |box centre x - 0.5| at most, to begin a pass (the target is ahead)
     pass_waterline: float = 9.0  # m, waterline range to an opening or gate when its pass begins (oracle: 8 m)
-    turning: float = math.radians(8)  # rad already turned the instructed way: the vessel is at the fork
+    turning: float = math.radians(8)  # rad already turned the instructed way over turning_window: at the fork
+    turning_window: float = 8.0  # m
     pass_distance: float = 18.0  # m travelled in a pass under a bridge before it can complete
     gate_pass_distance: float = 14.0  # m, the same between a gate's posts (no deck: the oracle's zone is shorter)
     pass_clear: float = 4.0  # m travelled since the target was last seen, to complete a pass
     sign_lost: float = 25.0  # m since a seen sign went out of view: the vessel is near the fork
     maneuver_heading: float = math.radians(30)  # rad turned the instructed way over the last turn_window m
     turn_window: float = 50.0  # m of track over which a maneuver's turn is measured
-    settled: float = math.radians(8)  # rad turned over the last settle_window m: the bend is over
-    settle_window: float = 8.0  # m
+    settled: float = math.radians(4)  # rad turned over the last settle_window m: the bend is over
+    settle_window: float = 4.0  # m (mid-bend the expert turns ~1.5°/m, at the bend's end under 1°/m)
     maneuver_distance: float = 10.0  # m travelled in a maneuver before it can complete
     stop_near_range: float = 25.0  # m, range from box height to a stop-near target when its stop begins (no fix)
     stop_near_ahead: float = 15.0  # m ahead of a triangulated stop-near target when its stop begins (the oracle's zone)
@@ -189,7 +190,7 @@ class PhaseManager:
                 return close and g.visible and abs(_cx(g) - 0.5) <= c.pass_center
             if nxt == "maneuver":
                 sign = 1.0 if self.plan.phases[self.index + 1].attributes.get("direction") == "left" else -1.0
-                turning = sign * self.turned_over(c.settle_window) >= c.turning
+                turning = sign * self.turned_over(c.turning_window) >= c.turning
                 return turning or (self.seen and not g.visible and self.since_seen >= c.sign_lost)
             if nxt == "stop-near-target":
                 if self.fix is not None and _agrees(self.fix, g, c.range_agreement):
