@@ -127,6 +127,9 @@ class TargetLocator:
             keep = resid <= max(3.0, 3.0 * float(np.median(resid)))  # a confused or false detection's ray drops
             if keep.sum() < 3:
                 return None
+        dof = int(keep.sum()) - 2
+        if dof > 0:  # rays that disagree more than their assumed noise (a box changing shape) widen the fix
+            cov = cov * max(1.0, float(np.sum(resid[keep] ** 2)) / dof)
         ahead = np.einsum("ij,ij->i", point - p, u)
         to_point = point - p[-1]
         dist = float(np.hypot(*to_point))
