@@ -46,6 +46,7 @@ class PhaseManagerConfig:
     settle_window: float = 4.0  # m (mid-bend the expert turns ~1.5°/m, at the bend's end under 1°/m)
     maneuver_distance: float = 10.0  # m travelled in a maneuver before it can complete
     stop_near_range: float = 25.0  # m, range from box height to a stop-near target when its stop begins (no fix)
+    stop_near_waterline: float = 17.0  # m, the same from the waterline of a target in the water (close to the path)
     stop_near_ahead: float = 15.0  # m ahead of a triangulated stop-near target when its stop begins (the oracle's zone)
     range_agreement: float = 3.0  # a fix is used only while its range is within this factor of the box-height one
     stop_before_range: float = 18.0  # m, estimated range to the target plane ahead for stop-before-target
@@ -196,8 +197,10 @@ class PhaseManager:
                 if self.fix is not None and _agrees(self.fix, g, c.range_agreement):
                     return self.fix.forward <= c.stop_near_ahead  # triangulated: within the oracle's zone
                 if g.visible:
-                    near = _uncut(g) and estimated_range(g) <= c.stop_near_range
-                    self._near_sightings += estimated_range(g) <= 2 * c.stop_near_range
+                    rng = target_range(g)
+                    limit = c.stop_near_waterline if _in_water(g) else c.stop_near_range
+                    near = (_uncut(g) or _in_water(g)) and rng <= limit
+                    self._near_sightings += rng <= 2 * limit
                     return near
                 return self._near_sightings >= 2 and self.since_seen >= c.stop_lost  # one could be a look-alike
             if nxt == "stop-before-target":
@@ -265,6 +268,19 @@ def _openings_under(g: Grounding, detections: list[Detection]) -> list[Grounding
     return out
 
 
+IN_WATER = frozenset({"dock", "moored_boat", "buoy", "barrel", "rock", "light_gate", "bridge_opening"})
+
+
+def _in_water(g: Grounding) -> bool:
+    return g.detection is not None and g.detection.category in IN_WATER
+
+
+def target_range(g: Grounding) -> float:
+    """Range (m) to the grounded target: from its waterline for what stands in the water (no typical
+    height needed), else from its box height."""
+    return waterline_range(g) if _in_water(g) else estimated_range(g)
+
+
 def _uncut(g: Grounding) -> bool:
     """The box is clear of the image's top and side edges, so its height is the object's."""
     return g.visible and g.box[1] > EDGE_CUT and g.box[0] > EDGE_CUT and g.box[2] < 1.0 - EDGE_CUT
@@ -273,9 +289,9 @@ def _uncut(g: Grounding) -> bool:
 def _agrees(fix: TargetFix, g: Grounding, factor: float) -> bool:
     """A fix whose range and the box height's range (while the whole target is in view) agree within
     ``factor``: a fix from a few rays at long range can be far off while its covariance still looks small."""
-    if not _uncut(g):
+    if not (_uncut(g) or _in_water(g)):
         return True
-    est = estimated_range(g)
+    est = target_range(g)
     dist = math.hypot(fix.forward, fix.left)
     return est / factor <= dist <= est * factor
 
