@@ -29,6 +29,7 @@ class PhaseManagerConfig:
     window: int = 8  # observations in the voting window (paper: 8, at its 10 Hz camera)
     min_positive: int = 5  # positive observations needed in the window (paper: 5)
     min_age: int = 15  # observations a phase lasts at least (paper: 15)
+    search_min_age: bool = True  # False: search -> approach needs only the votes (its target is the same)
     search_area: float = 0.004  # visible fraction of the image that counts as seeing the target (as the oracle)
     pass_width: float = 0.45  # normalised box width of an opening or gate when its pass begins (several m away)
     pass_top: float = 0.02  # normalised top of a bridge box when its pass begins (the deck leaves the view, ~8 m)
@@ -58,8 +59,10 @@ class PhaseManagerConfig:
     @classmethod
     def per_metre(cls) -> PhaseManagerConfig:
         """The paper's guards rescaled to observations every ~1 m of travel (the dataset's frames):
-        its 5-of-8 and 15 observations at a 10 Hz camera span ~1.5 s, i.e. ~3 m at 2 m/s."""
-        return cls(window=3, min_positive=2, min_age=3)
+        its 5-of-8 and 15 observations at a 10 Hz camera span ~1.5 s, i.e. ~3 m at 2 m/s. Search ->
+        approach keeps the votes but not the age: it stays on the same target, so no evidence of an
+        earlier target can complete it, and a target in view from the start is found at once."""
+        return cls(window=3, min_positive=2, min_age=3, search_min_age=False)
 
 
 class PhaseManager:
@@ -119,7 +122,8 @@ class PhaseManager:
         self.votes.append(self._predicate(g))
         self.age += 1
         c = self.config
-        if self.index < len(self.plan.phases) - 1 and self.age >= c.min_age and sum(self.votes) >= c.min_positive:
+        aged = self.age >= c.min_age or (self.phase == "search" and not c.search_min_age)
+        if self.index < len(self.plan.phases) - 1 and aged and sum(self.votes) >= c.min_positive:
             self._advance()
         return self.index
 
