@@ -1,5 +1,6 @@
-"""The hand-written instruction sets (tests/language/data): the development set the vocabulary was
-tuned on, and the held-out set written apart from it and never used to tune."""
+"""The hand-written instruction sets (tests/language/data): two development sets the vocabulary was
+tuned on, and the held-out set written apart from them and never used to tune (its misses were never
+read)."""
 
 from pathlib import Path
 
@@ -17,7 +18,8 @@ DATA = Path(__file__).parent / "data"
 
 
 def test_sets_are_large_cover_every_family_and_hold_valid_plans():
-    for name, size in (("handwritten_dev.jsonl", 100), ("handwritten_heldout.jsonl", 150)):
+    for name, size in (("handwritten_dev.jsonl", 100), ("handwritten_dev2.jsonl", 150),
+                       ("handwritten_heldout.jsonl", 150)):
         cases = load_instruction_set(DATA / name)
         assert len(cases) >= size
         families = {c.family for c in cases}
@@ -25,7 +27,8 @@ def test_sets_are_large_cover_every_family_and_hold_valid_plans():
         assert all((c.expected is None) == (c.family == "refuse") for c in cases)
 
 
-@pytest.mark.parametrize("name, bar", [("handwritten_dev.jsonl", 0.95), ("handwritten_heldout.jsonl", 0.90)])
+@pytest.mark.parametrize("name, bar", [("handwritten_dev.jsonl", 0.95), ("handwritten_dev2.jsonl", 0.95),
+                                       ("handwritten_heldout.jsonl", 0.90)])
 def test_exact_match_on_hand_written_instructions(name, bar):
     result = evaluate_instruction_set(DATA / name)
     assert result["exact"] >= bar, [m["id"] for m in result["misses"]]

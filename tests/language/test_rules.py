@@ -118,3 +118,20 @@ def test_refuses_only_what_cannot_be_placed(text, words):
     with pytest.raises(UnreadableInstruction) as info:
         decompose(text)
     assert info.value.words == words
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("go under the brige w 2 arches and stop b4 the lighthouse",  # typing slips and texting shorthand
+     [("pass", "bridge", {"count": 2}), ("stop-before-target", "lighthouse", {})]),
+    ("Go left at the fork. Please don't go right. Then just stop.",  # a negated stage is none
+     [("maneuver", None, {"direction": "left"}), ("stop", None, {})]),
+    ("Stop before the rock so we don't scrape it.", [("stop-before-target", "rock", {})]),
+    ("Stop beside the red dock. But first, go through the blue light gate.",  # said last, done first
+     [("pass", "light_gate", {"color": "blue"}), ("stop-near-target", "dock", {"color": "red"})]),
+    ("There's a light gate first, blue in colour. Go through it. After the gate comes the four-arched bridge; "
+     "use its central arch. Then halt.",
+     [("pass", "light_gate", {"color": "blue"}), ("pass", "bridge_opening", {"count": 4, "side": "middle"}),
+      ("stop", None, {})]),
+])
+def test_reads_slips_negations_and_narrative_order(text, expected):
+    assert goals(text) == expected

@@ -30,6 +30,8 @@ from rivervln.language.tagging import Clause, mentions, split_clauses, tag
 from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan, PlanStep, steps_for_goal
 
 PASSABLE = ("bridge_opening", "light_gate", "bridge")
+NEGATIONS = frozenset({"not", "never", "avoid", "ignore", "dont", "without"})
+FIRST_MARKERS = ("but first", "first of all", "but before that", "before that", "first")
 BRIDGE_KEYS = ("color", "ordinal", "count")
 
 
@@ -159,19 +161,31 @@ class _Reader:
     # -- reading one clause ----------------------------------------------------------------------
     def read(self, c: Clause) -> None:
         ctx = self.ctx
+        if _negated(c):
+            return None  # "don't go right", "ignore the left-hand channel": no stage
         if "fork" in c.tokens:
             ctx.fork = True
+        if c.values("color") and not c.values("cat") and "ref:one" not in c.tokens and not c.has("act:"):
+            return self._colour_after(c.values("color")[0])  # "..., blue in colour." / "its color is black"
         stop, turn = c.has("act:stop"), c.has("act:turn")
         cats = c.values("cat")
         category = cats[0] if cats else None
         sides = c.values("side")
         lr = [s for s in sides if s in ("left", "right")]
         if category is None and "ref:one" in c.tokens and ctx.last is not None:
+            acts = [t for t in c.tokens if t.startswith("act:") and t != "act:seek"]
+            if not (sides or c.values("color") or c.values("ord") or c.values("count") or acts):
+                return None  # "the one my husband used to paint": the same object again
             category = "bridge_opening" if ctx.last == "bridge" and sides else ctx.last
+        if c.opens_with == "after" and len(cats) > 1 and self.steps and cats[0] == self.steps[-1].target:
+            cats = cats[1:]  # "After the gate comes the four-arched bridge": the gate is behind
+            category = cats[0]
         if category is not None:
             ctx.last = "bridge" if category == "bridge" else category
         if stop:
             return self._read_stop(c, category)
+        if category == "direction_sign" and lr and ctx.fork and not turn:
+            return self._turn(lr[0], True)  # "at the fork where the arrow board shows right"
         if category == "direction_sign" and (not turn or not lr):
             return self._read_sign(lr)
         scenery = "bank" in c.tokens and not (turn or ctx.fork or "ref:one" in c.tokens)  # "by the right shore"
@@ -197,6 +211,18 @@ class _Reader:
         if c.has("ref:it") and c.has("act:pass") and ctx.pending is not None:
             return self._flush_bridge()  # "You come to the red bridge. Go under it."
         return None  # movement with no constraint: "follow the river", "keep going"
+
+    def _colour_after(self, color: str) -> None:
+        """A colour said in a clause of its own belongs to the target just named, if it has none."""
+        ctx = self.ctx
+        for ref in ("pending", "held"):
+            t = getattr(ctx, ref)
+            if t is not None and "color" not in t[1]:
+                setattr(ctx, ref, (t[0], {**t[1], "color": color}))
+                return
+        if self.steps and self.steps[-1].target is not None and "color" not in self.steps[-1].attributes:
+            last = self.steps[-1]
+            self.steps[-3:] = steps_for_goal(last.phase, last.target, {**last.attributes, "color": color})
 
     def _held(self, kind: str) -> bool:
         return self.ctx.held is not None and self.ctx.held[0] == "direction_sign" and kind == "sign"
@@ -258,12 +284,27 @@ class _Reader:
         self._pass(cat, attrs)
 
 
+def _negated(c: Clause) -> bool:
+    """The clause's stage is negated: a negation comes before any of its stage words ("please don't go
+    right"), not after ("stop before the rock so we don't scrape it")."""
+    words = c.text.split()
+    at = next((i for i, w in enumerate(words) if w in NEGATIONS), None)
+    if at is None:
+        return False
+    head = tag(" ".join(words[:at]))
+    return not any(t.startswith(("act:stop", "act:pass", "act:turn", "cat:", "side:")) for t in head.tokens)
+
+
 def _crosses(c: Clause) -> bool:
     return any(w in c.text.split() for w in ("under", "through", "beneath", "below", "underneath", "between"))
 
 
 def _ordered(clauses: list[Clause]) -> list[Clause]:
-    """Subordinate stages in the order the boat does them ("Before you turn left, pass under ...")."""
+    """Stages in the order the boat does them: "Stop beside X. But first, go through ..." and
+    "Before you turn left, pass under ..."."""
+    first = next((i for i, c in enumerate(clauses) if i and c.text.startswith(FIRST_MARKERS)), None)
+    if first is not None and any(c.has("act:stop") for c in clauses[:first]):
+        clauses = clauses[first:] + clauses[:first]
     out: list[Clause] = []
     i = 0
     while i < len(clauses):

@@ -12,6 +12,7 @@ ones that name a landmark, a colour or an action it cannot place (``Clause.unpla
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass, field
 
@@ -47,8 +48,8 @@ from rivervln.language.vocabulary import (
 
 OPENING_WORDS = set(CATEGORY_PHRASES["bridge_opening"]) | {"arched", "opening", "span", "spanned"}
 DETERMINERS = frozenset({"the", "a", "an", "this", "that", "your", "our", "my", "its"})
-SPELLINGS = {"thru": "through", "n": "and", "&": "and", "+": "and", "underneath": "underneath", "centre": "centre",
-             "nr": "near", "b4": "before", "u": "you", "ur": "your", "bridges": "bridges"}
+SPELLINGS = {"thru": "through", "n": "and", "&": "and", "+": "and", "nr": "near", "b4": "before", "u": "you",
+             "ur": "your", "w": "with", "w/": "with", "pls": "please", "plz": "please"}
 
 
 def _phrase_table() -> list[tuple[list[str], list[str]]]:
@@ -96,9 +97,11 @@ def _phrase_table() -> list[tuple[list[str], list[str]]]:
 
 
 PHRASES = _phrase_table()
-_FIRST_WORDS = {}
+_FIRST_WORDS: dict[str, list] = {}
 for _phrase, _tokens in PHRASES:
     _FIRST_WORDS.setdefault(_phrase[0], []).append((_phrase, _tokens))
+# words a misspelling may be corrected to: those that name a landmark, colour, side, order or action
+CONTENT_WORDS = frozenset(w for p, _ in PHRASES for w in p if len(w) >= 4) - FILLER
 
 
 @dataclass
@@ -129,7 +132,31 @@ def normalise(text: str) -> str:
     t = re.sub(r"\s+", " ", t).strip()
     t = re.sub(r"(^|[.!?] )(right|ok|okay|alright|so)\s*,\s*", r"\1", t)  # "Right, so ...": no side
     t = " ".join(SPELLINGS.get(w, w) for w in t.split(" "))
+    t = re.sub(r"[a-z]+", lambda m: corrected(m.group()), t)
     return INTERJECTION_RIGHT.sub("", t)
+
+
+def _edits(w: str) -> set[str]:
+    """Words one typing slip away: a swap of neighbours (any length >= 4), or for words of 5+ letters
+    one letter dropped, added or changed."""
+    out = {w[:i] + w[i + 1] + w[i] + w[i + 2:] for i in range(len(w) - 1)} if len(w) >= 4 else set()
+    if len(w) >= 5:
+        letters = "abcdefghijklmnopqrstuvwxyz"
+        out |= {w[:i] + w[i + 1:] for i in range(len(w))}
+        out |= {w[:i] + c + w[i:] for i in range(len(w) + 1) for c in letters}
+        out |= {w[:i] + c + w[i + 1:] for i in range(len(w)) for c in letters}
+    return out - {w}
+
+
+@functools.lru_cache(maxsize=4096)
+def corrected(w: str) -> str:
+    """``w``, or the one content word of the vocabulary it is a typing slip of ("brige", "yelow", "bouy")."""
+    if not w.isalpha() or w in _FIRST_WORDS or w in FILLER or w in SCENERY or w in NUMBERS or len(w) < 4:
+        return w
+    hits = sorted(_edits(w) & CONTENT_WORDS)
+    if len(hits) > 1:  # a slip rarely hits the first letter
+        hits = [h for h in hits if h[0] == w[0]]
+    return hits[0] if len(hits) == 1 else w
 
 
 def split_clauses(text: str) -> list[str]:

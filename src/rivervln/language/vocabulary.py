@@ -64,7 +64,7 @@ PASS_CUES = ("pass through", "pass under", "pass beneath", "pass", "passing", "g
 PASSBY_CUES = ("go past", "continue past", "carry on past", "keep going past", "cruise past", "motor past",
                "sail past", "steer past", "head past", "move past", "pass by", "go by", "past", "overtake")
 TURN_CUES = ("turn", "bear", "keep", "veer", "follow", "choose", "take", "branch", "channel", "head", "swing",
-             "hang", "alter course", "bear away", "way", "arm", "branches", "fork off", "turning", "turns",
+             "hang", "alter course", "alter", "bear away", "way", "arm", "branches", "fork off", "turning", "turns",
              "bearing", "veering", "keeping", "following", "follows", "taking")
 FORK_WORDS = ("fork", "forks", "forking", "splits", "split", "splitting", "divides", "divide", "dividing",
               "bifurcation", "bifurcates", "junction", "confluence", "parting", "separates")
@@ -73,7 +73,8 @@ STOP_CUES = ("come to a stop", "come to a halt", "come to rest", "bring the boat
              "halt", "stop", "wait", "rest", "park", "anchor", "heave to", "all stop", "tie up", "tie",
              "make fast", "berth", "finish up", "finish", "conclude", "end up", "pull in", "pull over",
              "hold there", "hold here", "stay put", "brake", "stopping", "stops", "halting", "mooring up",
-             "stay there", "remain there", "idle", "drop anchor", "tie off", "terminate")
+             "stay there", "remain there", "idle", "drop anchor", "tie off", "terminate", "standstill",
+             "stopped", "halted", "cease motion", "cut the engine", "kill the engine", "stand still")
 # phrases that stand for several tokens
 COMPOUND_CUES = {"come alongside": "act:stop rel:beside", "come up alongside": "act:stop rel:beside",
                  "bring her alongside": "act:stop rel:beside", "come to port": "act:turn side:left",
@@ -101,13 +102,14 @@ swim swimming walk walking jump jumping hover hovering teleport submerge submerg
 riverbed takeoff ascend descend reverse backwards parachute""".split())
 # after these, a noun phrase must hold a landmark (or be the river's own: SCENERY)
 LANDMARK_PREPOSITIONS = frozenset("""beside near by alongside before past under beneath through at underneath below
-front behind to of""".split())
+front behind to""".split())
 BANK_WORDS = ("bank", "banks", "riverbank", "shore", "shoreline", "embankment", "edge", "water edge", "waterside",
               "river bank", "side of the river")
 SCENERY = frozenset("""river rivers water waters bank banks riverbank shore shores shoreline edge edges embankment
 side sides channel channels stream waterway course route way end middle centre center pace speed distance point
 place spot area moment time while trip journey current flow bend corner mouth surface view arm stretch reach
 section part bit plan job thing lane fairway direction metres meters yards feet other one ones left right split
+town city village countryside scenery sights view photos photo picture trip tour ride
 fork branch junction it them there here this that canal bottom top downstream upstream gap approach same
 """.split())
 
