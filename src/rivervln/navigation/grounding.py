@@ -117,7 +117,8 @@ class TargetGrounder:
         chosen = self.choose(step, detections, bridges_passed)
         recent = 0 <= self.since_seen < TRACK_GAP and step.target is not None
         confirmed = recent and self.streak >= CONFIRM
-        if chosen is not None and ((confirmed and _jumped_away(self.last_box, chosen.box_norm))
+        if chosen is not None and ((confirmed and (_jumped_away(self.last_box, chosen.box_norm)
+                                                   or _jumped_aside(self.last_box, chosen.box_norm)))
                                    or (_area(self.peak_box) >= PEAK_AREA and _jumped_away(self.peak_box,
                                                                                           chosen.box_norm))):
             chosen = None  # a far look-alike, not the target that filled the view before
@@ -147,7 +148,7 @@ class TargetGrounder:
         if "color" in a:
             cands = [d for d in cands if d.attributes.get("color") == a["color"]]
         if step.target == "bridge":
-            cands = _bridge_by_reference(cands, a, bridges_passed)
+            cands = _bridge_by_reference(cands, a, bridges_passed, detections)
         return max(cands, key=lambda d: (d.area_norm * d.score)) if cands else None
 
 
@@ -176,13 +177,35 @@ def _jumped_away(last_box, box) -> bool:
     return _area(box) < SHRINK * _area(last_box) and _iou(last_box, box) < TRACK_IOU
 
 
+JUMP_X = 0.15  # normalised: a tracked target's box does not leap this far sideways between observations
+
+
+def _jumped_aside(last_box, box) -> bool:
+    """A box that does not overlap the target's last one and sits far to its side is another object
+    (the opening next to it, when the side ranking slips as the bridge fills the view)."""
+    return _iou(last_box, box) == 0.0 and abs((box[0] + box[2]) - (last_box[0] + last_box[2])) / 2 > JUMP_X
+
+
 def _track(last_box, candidates: list[Detection]) -> Detection | None:
     """The candidate that overlaps the target's last box (the same object, close up or half hidden)."""
     best = max(candidates, key=lambda d: _iou(last_box, d.box_norm), default=None)
     return best if best is not None and _iou(last_box, best.box_norm) >= TRACK_IOU else None
 
 
-def _bridge_by_reference(bridges: list[Detection], a: dict, bridges_passed: int) -> list[Detection]:
+def _openings_in(bridge: Detection, detections: list[Detection]) -> int:
+    bx0, by0, bx1, by1 = bridge.box_norm
+    m = 0.02
+    return sum(1 for d in detections if d.category == "bridge_opening"
+               and bx0 - m <= d.box_norm[0] and d.box_norm[2] <= bx1 + m and by0 - m <= d.box_norm[1]
+               and d.box_norm[3] <= by1 + m)
+
+
+def _bridge_by_reference(bridges: list[Detection], a: dict, bridges_passed: int,
+                         detections: list[Detection] = ()) -> list[Detection]:
+    if "count" in a and len(bridges) > 1:  # "the three-arched bridge": the one showing three openings
+        matching = [b for b in bridges if _openings_in(b, detections) == a["count"]]
+        if matching:
+            return matching
     if "ordinal" in a:
         k = a["ordinal"] - bridges_passed - 1  # 0: the next bridge ahead, the largest in view
         order = sorted(bridges, key=lambda d: -d.area_norm)
@@ -194,7 +217,7 @@ def _choose_opening(a: dict, detections: list[Detection], bridges_passed: int) -
     bridges = [d for d in detections if d.category == "bridge"]
     if "color" in a:
         bridges = [d for d in bridges if d.attributes.get("color") == a["color"]]
-    bridges = _bridge_by_reference(bridges, a, bridges_passed)
+    bridges = _bridge_by_reference(bridges, a, bridges_passed, detections)
     bridge = max(bridges, key=lambda d: d.area_norm) if bridges else None
     openings = [d for d in detections if d.category == "bridge_opening"]
     if bridge is not None:

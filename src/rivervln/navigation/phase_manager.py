@@ -263,12 +263,14 @@ def waterline_range(g: Grounding, camera: CameraModel = CAMERA) -> float:
 
 
 def _openings_under(g: Grounding, detections: list[Detection]) -> list[Grounding]:
-    """The openings detected inside the grounded bridge's box, as groundings (for their waterlines)."""
-    x0, _, x1, _ = g.box
+    """The openings detected within the grounded bridge's box, as groundings (for their waterlines)."""
+    x0, y0, x1, y1 = g.box
+    m = 0.02  # detector jitter
     out = []
-    for d in detections:
-        if d.category == "bridge_opening" and x0 <= (d.box_norm[0] + d.box_norm[2]) / 2 <= x1:
-            out.append(Grounding(True, d.box_norm, d.score, detection=d))
+    for d in detections:  # inside the bridge's box: a nearer bridge's openings overlap a far one's box
+        b = d.box_norm
+        if d.category == "bridge_opening" and x0 - m <= b[0] and b[2] <= x1 + m and y0 - m <= b[1] and b[3] <= y1 + m:
+            out.append(Grounding(True, b, d.score, detection=d))
     return out
 
 
