@@ -40,6 +40,7 @@ class PhaseManagerConfig:
     pass_distance: float = 18.0  # m travelled in a pass under a bridge before it can complete
     gate_pass_distance: float = 14.0  # m, the same between a gate's posts (no deck: the oracle's zone is shorter)
     pass_clear: float = 4.0  # m travelled since the target was last seen, to complete a pass
+    sign_behind: float = 9.0  # m the triangulated sign is behind the vessel when the maneuver begins (0: off)
     sign_lost: float = 25.0  # m since a seen sign went out of view: the vessel is near the fork
     maneuver_heading: float = math.radians(30)  # rad turned the instructed way over the last turn_window m
     turn_window: float = 50.0  # m of track over which a maneuver's turn is measured
@@ -175,8 +176,11 @@ class PhaseManager:
         nxt = self.plan.phases[self.index + 1].phase if self.index + 1 < len(self.plan.phases) else None
         if phase == "search":  # visible pixels ~ box area x the category's typical fill of its box
             need = c.search_area / BOX_FILL.get(step.target, 0.6)
-            at_side = g.last_box[0] <= c.edge_margin or g.last_box[2] >= 1.0 - c.edge_margin
-            passed_by = self.seen and not g.visible and at_side and self.since_seen >= c.search_lost  # now beside
+            if self.fix is not None:  # the oracle hidden-target rule fires about abreast of it
+                passed_by = not g.visible and self.fix.forward <= 0.0
+            else:  # seen too small to count, then left the view at a side edge
+                at_side = g.last_box[0] <= c.edge_margin or g.last_box[2] >= 1.0 - c.edge_margin
+                passed_by = self.seen and not g.visible and at_side and self.since_seen >= c.search_lost
             given_up = not self.seen and self.distance >= c.unseen_fallback
             return (g.visible and area >= need) or passed_by or given_up
         if phase == "approach":
@@ -196,6 +200,8 @@ class PhaseManager:
             if nxt == "maneuver":
                 sign = 1.0 if self.plan.phases[self.index + 1].attributes.get("direction") == "left" else -1.0
                 turning = sign * self.turned_over(c.turning_window) >= c.turning
+                if self.fix is not None and c.sign_behind > 0:  # the sign stands 12-22 m before the junction
+                    return turning or self.fix.forward <= -c.sign_behind
                 return turning or (self.seen and not g.visible and self.since_seen >= c.sign_lost)
             if nxt == "stop-near-target":
                 if self.fix is not None and _agrees(self.fix, g, c.range_agreement):
