@@ -135,3 +135,15 @@ def test_refuses_only_what_cannot_be_placed(text, words):
 ])
 def test_reads_slips_negations_and_narrative_order(text, expected):
     assert goals(text) == expected
+
+
+def test_pathological_text_gets_an_answer_and_long_words_are_not_spell_checked():
+    from rivervln.language.tagging import corrected
+
+    assert corrected("x" * 50_000) == "x" * 50_000, "only words of 4-20 letters are candidates for a slip"
+    assert corrected("brdige") == "bridge"
+    for text in ("a" * 200_000, "Stop beside the " + "x" * 50_000 + ".", "🚤 " * 5_000, "\x00\x01 halt"):
+        try:
+            decompose(text)
+        except UnreadableInstruction as exc:
+            assert len(str(exc)) < 1_000

@@ -151,7 +151,7 @@ def _edits(w: str) -> set[str]:
 @functools.lru_cache(maxsize=4096)
 def corrected(w: str) -> str:
     """``w``, or the one content word of the vocabulary it is a typing slip of ("brige", "yelow", "bouy")."""
-    if not w.isalpha() or w in _FIRST_WORDS or w in FILLER or w in SCENERY or w in NUMBERS or len(w) < 4:
+    if not w.isalpha() or w in _FIRST_WORDS or w in FILLER or w in SCENERY or w in NUMBERS or not 4 <= len(w) <= 20:
         return w
     hits = sorted(_edits(w) & CONTENT_WORDS)
     if len(hits) > 1:  # a slip rarely hits the first letter
