@@ -207,3 +207,29 @@ def test_unreachable_endpoint_falls_back():
     d = LLMDecomposer(LLMConfig(base_url="http://127.0.0.1:9/v1", timeout_s=0.5, retries=1))
     with pytest.warns(UserWarning, match="request failed"):
         assert d.decompose(TEXT) == decompose(TEXT)
+
+
+def _deep(h):  # a body nested 100,000 deep: json.loads raises RecursionError
+    payload = b"[" * 100_000 + b"]" * 100_000
+    _headers(h, len(payload))
+    h.wfile.write(payload)
+
+
+BROKEN["deep"] = _deep
+
+
+def test_deeply_nested_answer_and_bad_urls_fall_back(endpoint):
+    FakeEndpoint.mode = "deep"
+    with pytest.warns(UserWarning, match="nested too deeply"):
+        assert decomposer(endpoint).decompose(TEXT) == decompose(TEXT)
+    for url in ("http://127.0.0.1:abc/v1", "http://127.0.0.1:99999/v1", "http://[::1/v1", "ftp://example/v1"):
+        with pytest.warns(UserWarning, match="rule decomposer"):
+            assert LLMDecomposer(LLMConfig(base_url=url, timeout_s=0.5, retries=0)).decompose(TEXT) == decompose(TEXT)
+
+
+def test_endpoint_keeps_the_query_and_the_key_is_checked():
+    assert LLMConfig(base_url="http://h:1/v1/?api-version=2024").endpoint() == \
+        "http://h:1/v1/chat/completions?api-version=2024"
+    assert LLMConfig(base_url="http://h:1/v1").endpoint() == "http://h:1/v1/chat/completions"
+    with pytest.raises(ValueError, match="control characters"):
+        LLMConfig(base_url="http://h:1/v1", api_key="abc\r\nX-Evil: 1")

@@ -1,7 +1,9 @@
 """A bounded JSON-over-HTTP POST: one wall-clock deadline for the whole exchange and a cap on the body.
 
 ``urllib``'s ``timeout`` bounds each socket read, not the request, so a server that drips a byte every
-few seconds holds it forever, and ``resp.read()`` takes a body of any size. Here a timer shuts the
+few seconds holds it forever, and ``resp.read()`` takes a body of any size. (The name lookup before
+connecting is the system resolver's and is not bounded by the deadline: give an IP address or a local
+name where that matters.) Here a timer shuts the
 socket down at the deadline (which unblocks any read, in the headers or the body), the body is read
 in chunks and refused past ``max_bytes``, and every way the exchange can fail — refused connection,
 reset, a reply that is not HTTP, a short body, a non-200 status, bytes that are not UTF-8, text that
@@ -72,14 +74,18 @@ def post_json(url: str, body: dict, headers: dict[str, str], *, deadline: float,
     ``deadline`` is a :func:`time.monotonic` instant by which the whole exchange (connect, send,
     headers, body) ends; ``max_bytes`` caps the answer's body. Raises :class:`TransportError`.
     """
-    parts = urllib.parse.urlsplit(url)
+    try:
+        parts = urllib.parse.urlsplit(url)
+        port = parts.port  # raises on a port that is not a number in 0-65535
+    except ValueError as exc:
+        raise TransportError(f"{url!r} is not a valid URL ({exc})") from None
     if parts.scheme not in ("http", "https") or not parts.hostname:
         raise TransportError(f"{url!r} is not an http(s) URL")
     remaining = deadline - time.monotonic()
     if remaining <= 0:
         raise TransportError("no time left before the deadline")
     cls = http.client.HTTPSConnection if parts.scheme == "https" else http.client.HTTPConnection
-    conn = cls(parts.hostname, parts.port, timeout=remaining)
+    conn = cls(parts.hostname, port, timeout=remaining)
     watchdog = _Watchdog(remaining)
     path = (parts.path or "/") + (f"?{parts.query}" if parts.query else "")
     try:
@@ -97,11 +103,11 @@ def post_json(url: str, body: dict, headers: dict[str, str], *, deadline: float,
         if time.monotonic() >= deadline:
             raise TransportError(f"no complete answer within the deadline ({remaining:.1f} s)") from None
         raise
-    except (OSError, http.client.HTTPException, UnicodeDecodeError, ValueError) as exc:
+    except (OSError, http.client.HTTPException, UnicodeDecodeError, ValueError, RecursionError) as exc:
         if time.monotonic() >= deadline:
             raise TransportError(f"no complete answer within the deadline ({remaining:.1f} s)") from exc
-        kind = {UnicodeDecodeError: "the answer is not UTF-8",
-                json.JSONDecodeError: "the answer is not JSON"}.get(type(exc), "the exchange failed")
+        kind = {UnicodeDecodeError: "the answer is not UTF-8", json.JSONDecodeError: "the answer is not JSON",
+                RecursionError: "the answer is nested too deeply"}.get(type(exc), "the exchange failed")
         raise TransportError(f"{kind}: {type(exc).__name__}: {str(exc)[:200]}") from exc
     finally:
         watchdog.cancel()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import urllib.parse
 import warnings
 from dataclasses import dataclass, replace
 
@@ -53,6 +54,17 @@ class LLMConfig:
             raise ValueError(f"LLMConfig.max_body_bytes must be a positive integer, got {self.max_body_bytes!r}")
         if not (isinstance(self.retries, int) and self.retries >= 0):
             raise ValueError(f"LLMConfig.retries must be a non-negative integer, got {self.retries!r}")
+        if self.api_key is not None and (not isinstance(self.api_key, str)
+                                         or any(ord(ch) < 32 or ord(ch) == 127 for ch in self.api_key)):
+            raise ValueError("LLMConfig.api_key must be text without control characters (line breaks, tabs)")
+
+    def endpoint(self) -> str:
+        """The chat-completions URL: ``/chat/completions`` after the base URL's path, its query kept."""
+        try:
+            parts = urllib.parse.urlsplit(self.base_url or "")
+        except ValueError:  # not a URL at all: the request then fails and the rules answer
+            return (self.base_url or "").rstrip("/") + "/chat/completions"
+        return urllib.parse.urlunsplit(parts._replace(path=parts.path.rstrip("/") + "/chat/completions"))
 
     @classmethod
     def from_env(cls, **overrides) -> LLMConfig:
@@ -159,8 +171,7 @@ class LLMDecomposer:
         if cfg.api_key:
             headers["Authorization"] = f"Bearer {cfg.api_key}"
         self.calls += 1
-        payload = post_json(cfg.base_url.rstrip("/") + "/chat/completions", body, headers, deadline=deadline,
-                            max_bytes=cfg.max_body_bytes)
+        payload = post_json(cfg.endpoint(), body, headers, deadline=deadline, max_bytes=cfg.max_body_bytes)
         try:
             content = payload["choices"][0]["message"]["content"]
         except (KeyError, IndexError, TypeError):
@@ -173,8 +184,8 @@ class LLMDecomposer:
 def _plan_from_content(text: str, content: str) -> PhasePlan:
     try:
         data = json.loads(content)
-    except ValueError as exc:
-        raise PlanFormatError(f"the model's answer is not JSON ({exc})") from None
+    except (ValueError, RecursionError) as exc:
+        raise PlanFormatError(f"the model's answer is not JSON ({type(exc).__name__})") from None
     if not isinstance(data, dict):
         raise PlanFormatError("the model's answer is not a JSON object")
     return PhasePlan.from_dict({"instruction": text, "phases": data.get("phases")})

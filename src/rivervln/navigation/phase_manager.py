@@ -44,8 +44,9 @@ class PhaseManagerConfig:
     sign_lost: float = 25.0  # m since a seen sign went out of view: the vessel is near the fork
     maneuver_heading: float = math.radians(30)  # rad turned the instructed way over the last turn_window m
     turn_window: float = 50.0  # m of track over which a maneuver's turn is measured
-    settled: float = math.radians(4)  # rad turned over the last settle_window m: the bend is over
-    settle_window: float = 4.0  # m (mid-bend the expert turns ~1.5°/m, at the bend's end under 1°/m)
+    settled: float = math.radians(8)  # rad turned over the last settle_window m: the bend is over
+    settle_window: float = 8.0  # m (4° over 4 m matched the expert's paths better but ended the policy's
+    # own, less even turns mid-bend in closed loop: Val R-Turn SR 0.95 -> 0.65, seed 0)
     maneuver_distance: float = 10.0  # m travelled in a maneuver before it can complete
     stop_near_range: float = 25.0  # m, range from box height to a stop-near target when its stop begins (no fix)
     stop_near_waterline: float = 17.0  # m, the same from the waterline of a target in the water (close to the path)
