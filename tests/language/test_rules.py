@@ -147,3 +147,23 @@ def test_pathological_text_gets_an_answer_and_long_words_are_not_spell_checked()
             decompose(text)
         except UnreadableInstruction as exc:
             assert len(str(exc)) < 1_000
+
+
+@pytest.mark.parametrize("text, expected", [  # found by an independent probe of the decomposer
+    ("Go through the gate before stopping at the dock.",
+     [("pass", "light_gate", {}), ("stop-near-target", "dock", {})]),
+    ("Before stopping at the dock, go through the gate.",
+     [("pass", "light_gate", {}), ("stop-near-target", "dock", {})]),
+    ("Stop beside the tree, but before that go under the bridge.",
+     [("pass", "bridge", {}), ("stop-near-target", "tree", {})]),
+    ("Do not stop before the bridge; go under it and stop at the dock.",
+     [("pass", "bridge", {}), ("stop-near-target", "dock", {})]),
+    ("Don't stop until you reach the dock.", [("stop-near-target", "dock", {})]),
+    ("Pass the red buoy, then stop beside the crane.",
+     [("pass", "buoy", {"color": "red"}), ("stop-near-target", "crane", {})]),
+    ("Go under the bridge — the red one — then stop.", [("pass", "bridge", {"color": "red"}), ("stop", None, {})]),
+    ("Go under the “red” bridge… then stop…", [("pass", "bridge", {"color": "red"}), ("stop", None, {})]),
+    ("Stop before the tree that hangs over the water.", [("stop-before-target", "tree", {})]),
+])
+def test_reads_what_a_probe_found(text, expected):
+    assert goals(text) == expected

@@ -161,8 +161,13 @@ class _Reader:
     # -- reading one clause ----------------------------------------------------------------------
     def read(self, c: Clause) -> None:
         ctx = self.ctx
-        if _negated(c):
-            return None  # "don't go right", "ignore the left-hand channel": no stage
+        if _negated(c):  # "don't go right", "ignore the left-hand channel": no stage, but "it" may follow
+            cats = c.values("cat")
+            if cats and cats[0] in PASSABLE:
+                ctx.pending = (cats[0], _attrs_for(c, cats[0]))
+            elif cats:
+                ctx.held = (cats[0], _attrs_for(c, cats[0]))
+            return None
         if "fork" in c.tokens:
             ctx.fork = True
         if c.values("color") and not c.values("cat") and "ref:one" not in c.tokens and not c.has("act:"):
@@ -176,6 +181,9 @@ class _Reader:
             acts = [t for t in c.tokens if t.startswith("act:") and t != "act:seek"]
             if not (sides or c.values("color") or c.values("ord") or c.values("count") or acts):
                 return None  # "the one my husband used to paint": the same object again
+            if not (sides or acts) and c.values("color") and self.steps and self.steps[-1].target == ctx.last \
+                    and "color" not in self.steps[-1].attributes:
+                return self._colour_after(c.values("color")[0])  # "under the bridge (the red one)"
             category = "bridge_opening" if ctx.last == "bridge" and sides else ctx.last
         if c.opens_with == "after" and len(cats) > 1 and self.steps and cats[0] == self.steps[-1].target:
             cats = cats[1:]  # "After the gate comes the four-arched bridge": the gate is behind
@@ -289,7 +297,7 @@ def _negated(c: Clause) -> bool:
     right"), not after ("stop before the rock so we don't scrape it")."""
     words = c.text.split()
     at = next((i for i, w in enumerate(words) if w in NEGATIONS), None)
-    if at is None:
+    if at is None or "until" in words[at:]:  # "don't stop until you reach the dock" is a stop at it
         return False
     head = tag(" ".join(words[:at]))
     return not any(t.startswith(("act:stop", "act:pass", "act:turn", "cat:", "side:")) for t in head.tokens)
@@ -299,12 +307,19 @@ def _crosses(c: Clause) -> bool:
     return any(w in c.text.split() for w in ("under", "through", "beneath", "below", "underneath", "between"))
 
 
+def _done_first(texts: list[str]) -> list[str]:
+    """"Stop beside X. But first (before that), go through ...": what is said after the marker is done
+    before what was said ahead of it, when that held a stop."""
+    for i, t in enumerate(texts):
+        marker = next((m for m in FIRST_MARKERS if t == m or t.startswith(m + " ")), None)
+        if i and marker and any(tag(x).has("act:stop") for x in texts[:i]):
+            rest = t[len(marker):].strip()
+            return ([rest] if rest else []) + texts[i + 1:] + texts[:i]
+    return texts
+
+
 def _ordered(clauses: list[Clause]) -> list[Clause]:
-    """Stages in the order the boat does them: "Stop beside X. But first, go through ..." and
-    "Before you turn left, pass under ..."."""
-    first = next((i for i, c in enumerate(clauses) if i and c.text.startswith(FIRST_MARKERS)), None)
-    if first is not None and any(c.has("act:stop") for c in clauses[:first]):
-        clauses = clauses[first:] + clauses[:first]
+    """Subordinate stages in the order the boat does them ("Before you turn left, pass under ...")."""
     out: list[Clause] = []
     i = 0
     while i < len(clauses):
@@ -326,15 +341,19 @@ def _split_after(texts: list[str]) -> list[str]:
         head, sep, tail = t.partition(" after ")
         if sep and tag(tail).values("cat") and not tail.startswith(("that", "this", "it ")):
             out += ["after " + tail, head]
-        else:
-            out.append(t)
+            continue
+        head, sep, tail = t.partition(" before ")  # "go through the gate before stopping at the dock"
+        if sep and tag(head).has("act:") and any(tag(tail).has(k) for k in ("act:stop", "act:turn", "act:pass")):
+            out += [head, "then " + tail]
+            continue
+        out.append(t)
     return out
 
 
 def read_plan(text: str) -> PhasePlan:
     if not text or not text.strip():
         raise UnreadableInstruction("the instruction is empty", [])
-    clauses = [tag(c) for c in _split_after(split_clauses(text))]
+    clauses = [tag(c) for c in _split_after(_done_first(split_clauses(text)))]
     unplaceable = [w for c in clauses for w in c.unplaceable]
     if unplaceable:
         raise UnreadableInstruction(f"could not place the word(s) {_quoted_words(unplaceable)} in {_quoted(text)}",

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import re
+import unicodedata
 from dataclasses import dataclass, field
 
 from rivervln.language.vocabulary import (
@@ -119,15 +120,26 @@ class Clause:
         return [t.split(":", 1)[1] for t in self.tokens if t.startswith(kind + ":")]
 
 
+def _plain(text: str) -> str:
+    """NFKC-folded text in which any other Unicode punctuation, symbol or control character is a space
+    (an ellipsis a full stop, curly quotes plain ones), so "bridge…" or "“red”" read as words."""
+    t = unicodedata.normalize("NFKC", text).replace("…", ".").replace("’", "'").replace("‘", "'")
+    t = t.replace("“", '"').replace("”", '"')
+    keep = set(".,;:!?'\"-/()[]—–")
+    return "".join(ch if ch.isalnum() or ch.isspace() or ch in keep
+                   or not unicodedata.category(ch).startswith(("P", "S", "C")) else " " for ch in t)
+
+
 def normalise(text: str) -> str:
-    t = text.lower().replace("’", "'").replace("‘", "'")
+    t = _plain(text).lower()
     t = re.sub(r"\bthere(?:'s| is| are|'ll be| will be| should be|'re)\b", " ", t)  # not the pronoun "there"
     t = re.sub(r"(\w)'s\b", r"\1", t)  # the bridge's left arch -> the bridge left arch
     t = re.sub(r"(\w)'(ll|re|ve|d|m)\b", r"\1", t)  # you'll, we're, you've, i'd
     t = re.sub(r"n't\b", " not", t)
     t = re.sub(r"\bmore than (one|two|three)\b|\bnot the \w+ one\b|\bnot the \w+ \w+\b(?= ?[,.;])", " ", t)
     t = re.sub(r"[-/]", " ", t)
-    t = re.sub(r"[()\"\[\]]", " , ", t)
+    t = re.sub(r"[()\[\]]", " , ", t)  # an aside in brackets is a clause of its own; quotes are not
+    t = t.replace('"', " ")
     t = re.sub(r"[—–]", " ; ", t)
     t = re.sub(r"\s+", " ", t).strip()
     t = re.sub(r"(^|[.!?] )(right|ok|okay|alright|so)\s*,\s*", r"\1", t)  # "Right, so ...": no side
@@ -153,7 +165,7 @@ def corrected(w: str) -> str:
     """``w``, or the one content word of the vocabulary it is a typing slip of ("brige", "yelow", "bouy")."""
     if not w.isalpha() or w in _FIRST_WORDS or w in FILLER or w in SCENERY or w in NUMBERS or not 4 <= len(w) <= 20:
         return w
-    hits = sorted(_edits(w) & CONTENT_WORDS)
+    hits = sorted(_edits(w) & CONTENT_WORDS - {w[:-1]})  # "hangs" is an inflection of "hang", not a slip
     if len(hits) > 1:  # a slip rarely hits the first letter
         hits = [h for h in hits if h[0] == w[0]]
     return hits[0] if len(hits) == 1 else w
@@ -210,6 +222,9 @@ def tag(clause: str) -> Clause:
                     out.unplaceable.append(w)
             i += 1
     out.unplaceable += _unplaced_nouns(words)
+    if out.opens_with == "before" and out.tokens[:1] == ["rel:before"] and any(
+            t in ("act:stop", "act:turn", "act:pass", "act:passby") for t in out.tokens):
+        del out.tokens[0]  # "before you stop beside the dock": a conjunction, not the stop's relation
     return out
 
 

@@ -62,7 +62,8 @@ PASS_CUES = ("pass through", "pass under", "pass beneath", "pass", "passing", "g
              "glide", "slide", "motor", "run", "negotiate", "squeeze", "duck under", "nip", "scoot")
 # "go past X": a pass stage of X, whatever X is (a pass cue alone only passes what can be passed through)
 PASSBY_CUES = ("go past", "continue past", "carry on past", "keep going past", "cruise past", "motor past",
-               "sail past", "steer past", "head past", "move past", "pass by", "go by", "past", "overtake")
+               "sail past", "steer past", "head past", "move past", "pass by", "go by", "past", "overtake",
+               "pass", "passing", "passed")
 TURN_CUES = ("turn", "bear", "keep", "veer", "follow", "choose", "take", "branch", "channel", "head", "swing",
              "hang", "alter course", "alter", "bear away", "way", "arm", "branches", "fork off", "turning", "turns",
              "bearing", "veering", "keeping", "following", "follows", "taking")
@@ -124,6 +125,7 @@ continue continuing going having posts post reach at
 bring brings her him us kindly carry carrying down downstream upstream along onwards on off out over across
 pointing points pointed showing shows indicating indicates indicated saying says marked reading
 big small large tall little wide narrow huge ahead soon later first up then there okay ok
+not never avoid ignore dont without but
 """.split())
 # the grammar's own connective phrases (split points)
 CONNECTIVES = (" and then ", " then ", " after that ", " afterwards ", " followed by this", " finally ", " and ")
