@@ -37,3 +37,12 @@ def test_colour_and_ordinal():
     assert choose(PlanStep("search", "bridge", {"ordinal": 2}), [near, far], passed=1) == 1
     assert choose(PlanStep("search", "bridge", {"color": "green"}), [near, far]) is None
     assert choose(PlanStep("stop", None, {}), [near]) is None
+
+
+def test_an_opening_of_a_nearer_bridge_in_front_is_not_the_named_bridges():
+    far = det("bridge", (0.35, 0.40, 0.65, 0.50), "black", oid=10)
+    near_opening = det("bridge_opening", (0.04, 0.35, 0.98, 0.57), oid=1)  # fills the view, centred on the far bridge
+    far_openings = [det("bridge_opening", (0.36, 0.44, 0.49, 0.50), oid=2),
+                    det("bridge_opening", (0.51, 0.44, 0.64, 0.50), oid=3)]
+    step = PlanStep("pass", "bridge_opening", {"side": "right", "color": "black"})
+    assert choose(step, [far, near_opening, *far_openings]) == 3

@@ -192,12 +192,17 @@ def _track(last_box, candidates: list[Detection]) -> Detection | None:
     return best if best is not None and _iou(last_box, best.box_norm) >= TRACK_IOU else None
 
 
+INSIDE_MARGIN = 0.02  # normalised: detector jitter between a bridge's box and its openings
+
+
+def box_inside(box, outer, m: float = INSIDE_MARGIN) -> bool:
+    """Normalised ``box`` lies within ``outer``'s width and below its top (up to ``m`` of jitter): where an
+    opening of that bridge can be (its bottom may reach below a box drawn around the deck)."""
+    return outer[0] - m <= box[0] and box[2] <= outer[2] + m and outer[1] - m <= box[1]
+
+
 def _openings_in(bridge: Detection, detections: list[Detection]) -> int:
-    bx0, by0, bx1, by1 = bridge.box_norm
-    m = 0.02
-    return sum(1 for d in detections if d.category == "bridge_opening"
-               and bx0 - m <= d.box_norm[0] and d.box_norm[2] <= bx1 + m and by0 - m <= d.box_norm[1]
-               and d.box_norm[3] <= by1 + m)
+    return sum(1 for d in detections if d.category == "bridge_opening" and box_inside(d.box_norm, bridge.box_norm))
 
 
 def _bridge_by_reference(bridges: list[Detection], a: dict, bridges_passed: int,
@@ -220,9 +225,8 @@ def _choose_opening(a: dict, detections: list[Detection], bridges_passed: int) -
     bridges = _bridge_by_reference(bridges, a, bridges_passed, detections)
     bridge = max(bridges, key=lambda d: d.area_norm) if bridges else None
     openings = [d for d in detections if d.category == "bridge_opening"]
-    if bridge is not None:
-        bx0, _, bx1, _ = bridge.box_norm
-        openings = [o for o in openings if bx0 - 0.02 <= _center_x(o) <= bx1 + 0.02]
+    if bridge is not None:  # inside the bridge's box: a nearer bridge's opening can sit in front of it
+        openings = [o for o in openings if box_inside(o.box_norm, bridge.box_norm)]
     elif "color" in a or "ordinal" in a:
         return None  # the named bridge is not in view: its openings cannot be told apart
     if not openings:

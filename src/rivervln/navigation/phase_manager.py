@@ -16,7 +16,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from rivervln.geometry import wrap_angle
-from rivervln.navigation.grounding import Grounding, TargetGrounder
+from rivervln.navigation.grounding import Grounding, TargetGrounder, box_inside
 from rivervln.navigation.target_fix import TargetFix, TargetLocator
 from rivervln.sensors import CameraModel, Detection
 from rivervln.tasks.plan import PhasePlan
@@ -271,14 +271,9 @@ def waterline_range(g: Grounding, camera: CameraModel = CAMERA) -> float:
 
 def _openings_under(g: Grounding, detections: list[Detection]) -> list[Grounding]:
     """The openings detected within the grounded bridge's box, as groundings (for their waterlines)."""
-    x0, y0, x1, y1 = g.box
-    m = 0.02  # detector jitter
-    out = []
-    for d in detections:  # inside the bridge's box: a nearer bridge's openings overlap a far one's box
-        b = d.box_norm
-        if d.category == "bridge_opening" and x0 - m <= b[0] and b[2] <= x1 + m and y0 - m <= b[1] and b[3] <= y1 + m:
-            out.append(Grounding(True, b, d.score, detection=d))
-    return out
+    # inside the bridge's box: a nearer bridge's openings overlap a far one's box
+    return [Grounding(True, d.box_norm, d.score, detection=d) for d in detections
+            if d.category == "bridge_opening" and box_inside(d.box_norm, g.box)]
 
 
 IN_WATER = frozenset({"dock", "moored_boat", "buoy", "barrel", "rock", "light_gate", "bridge_opening"})
