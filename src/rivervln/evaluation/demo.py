@@ -22,11 +22,12 @@ from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learn
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 
-# Instruction 2 of the route since 2026-12-15 (it was 1): with the phase manager's corrected timing
-# the shipped policy stops short of the stop point after instructions 0 and 1 on one torch thread (its
-# stop phase began 12 s too early before, which hid it). One episode is a picture, not a measure: the
+# Trial 1 of the route since 2026-12-15 (it was trial 0). With the phase manager's corrected timing
+# the shipped policy stops short of the stop point from trial 0's start after every one of the route's
+# three instructions, and reaches it from trial 1's after all three (one torch thread); before, its
+# stop phase began 12 s too early, which hid this. One episode is a picture, not a measure: the
 # closed-loop tables are (docs/results.md).
-DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "train"), instruction=2, trial=0)
+DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "train"), instruction=1, trial=1)
 
 
 def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spec: EpisodeSpec = DEMO_SPEC,
