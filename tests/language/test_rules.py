@@ -164,6 +164,9 @@ def test_pathological_text_gets_an_answer_and_long_words_are_not_spell_checked()
     ("Go under the bridge — the red one — then stop.", [("pass", "bridge", {"color": "red"}), ("stop", None, {})]),
     ("Go under the “red” bridge… then stop…", [("pass", "bridge", {"color": "red"}), ("stop", None, {})]),
     ("Stop before the tree that hangs over the water.", [("stop-before-target", "tree", {})]),
+    ("Take the left arch of bridge number 2 and stop.",
+     [("pass", "bridge_opening", {"ordinal": 2, "side": "left"}), ("stop", None, {})]),
+    ("Go under bridge #3, then halt.", [("pass", "bridge", {"ordinal": 3}), ("stop", None, {})]),
 ])
 def test_reads_what_a_probe_found(text, expected):
     assert goals(text) == expected

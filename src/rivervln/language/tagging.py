@@ -47,6 +47,7 @@ from rivervln.language.vocabulary import (
     TURN_CUES,
 )
 
+ORDINAL_WORDS = {n: w for w, n in ORDINALS.items() if w.isalpha()}  # 2 -> "second" ("bridge 2")
 OPENING_WORDS = set(CATEGORY_PHRASES["bridge_opening"]) | {"arched", "opening", "span", "spanned"}
 DETERMINERS = frozenset({"the", "a", "an", "this", "that", "your", "our", "my", "its"})
 SPELLINGS = {"thru": "through", "n": "and", "&": "and", "+": "and", "nr": "near", "b4": "before", "u": "you",
@@ -143,6 +144,7 @@ def normalise(text: str) -> str:
     t = re.sub(r"[—–]", " ; ", t)
     t = re.sub(r"\s+", " ", t).strip()
     t = re.sub(r"(^|[.!?] )(right|ok|okay|alright|so)\s*,\s*", r"\1", t)  # "Right, so ...": no side
+    t = re.sub(r"\bbridge (?:number |no\.? |# ?)?([1-4])\b", lambda m: f"{ORDINAL_WORDS[int(m.group(1))]} bridge", t)
     t = " ".join(SPELLINGS.get(w, w) for w in t.split(" "))
     t = re.sub(r"[a-z]+", lambda m: corrected(m.group()), t)
     return INTERJECTION_RIGHT.sub("", t)
