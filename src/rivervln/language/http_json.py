@@ -35,11 +35,11 @@ class _Watchdog:
 
     def __init__(self, seconds: float):
         self.sock: socket.socket | None = None
-        self._timer = threading.Timer(seconds, self._fire)
+        self._timer = threading.Timer(seconds, self.fire)
         self._timer.daemon = True
         self._timer.start()
 
-    def _fire(self) -> None:
+    def fire(self) -> None:
         if self.sock is not None:
             try:
                 self.sock.shutdown(socket.SHUT_RDWR)
@@ -92,7 +92,7 @@ def post_json(url: str, body: dict, headers: dict[str, str], *, deadline: float,
         conn.connect()
         watchdog.sock = conn.sock
         if time.monotonic() >= deadline:  # the watchdog fired during the connect
-            watchdog._fire()
+            watchdog.fire()
         conn.request("POST", path, body=json.dumps(body).encode(), headers=headers)
         resp = conn.getresponse()
         raw = _read_capped(resp, max_bytes)

@@ -9,7 +9,7 @@ text at all; the model may).
 
 from __future__ import annotations
 
-from rivervln.language.rules import mentions
+from rivervln.language.tagging import mentions
 from rivervln.tasks.plan import PhasePlan
 
 # a plan's target also covers the text's mention of these (an opening is named through its bridge)

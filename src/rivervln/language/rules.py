@@ -26,7 +26,7 @@ import warnings
 from dataclasses import dataclass
 
 from rivervln.errors import RiverVLNError
-from rivervln.language.tagging import Clause, mentions, split_clauses, tag
+from rivervln.language.tagging import Clause, split_clauses, tag
 from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan, PlanStep, steps_for_goal
 
 PASSABLE = ("bridge_opening", "light_gate", "bridge")
@@ -107,7 +107,7 @@ class _Reader:
         if self.stopped:
             raise UnreadableInstruction(f"impossible order: the instruction stops before its last stage: "
                                         f"{_quoted(self.text)}", [])
-        self._flush_bridge()
+        self._flush_pending()
         self.steps += steps_for_goal(phase, target, attrs)
 
     @property
@@ -116,7 +116,7 @@ class _Reader:
         p = self.ctx.pending
         return p[1] if p is not None and p[0] == "bridge" else None
 
-    def _flush_bridge(self) -> None:
+    def _flush_pending(self) -> None:
         pending, self.ctx.pending = self.ctx.pending, None
         if pending is not None:  # a bridge or gate sought and reached is passed
             self.steps += steps_for_goal("pass", pending[0], pending[1])
@@ -189,7 +189,7 @@ class _Reader:
             cats = cats[1:]  # "After the gate comes the four-arched bridge": the gate is behind
             category = cats[0]
         if category is not None:
-            ctx.last = "bridge" if category == "bridge" else category
+            ctx.last = category
         if stop:
             return self._read_stop(c, category)
         if category == "direction_sign" and lr and ctx.fork and not turn:
@@ -200,7 +200,7 @@ class _Reader:
         turn_context = turn or ctx.fork or ctx.sign is not None or category == "direction_sign"
         if category in (None, "direction_sign") and lr and not scenery and (turn_context
                                                                             or not self._opening_context(c)):
-            return self._turn(lr[0], category == "direction_sign" or ctx.sign is not None or self._held("sign"))
+            return self._turn(lr[0], category == "direction_sign" or ctx.sign is not None or self._sign_held())
         if category is None and sides and not scenery and self._opening_context(c):
             return self._pass("bridge_opening", _attrs_for(c, "bridge_opening"))
         if category is None and (turn or c.has("act:pass")) and ctx.sign:
@@ -217,7 +217,7 @@ class _Reader:
                 ctx.held = (category, attrs)  # "at the red house," / "until you see the red house"
             return None
         if c.has("ref:it") and c.has("act:pass") and ctx.pending is not None:
-            return self._flush_bridge()  # "You come to the red bridge. Go under it."
+            return self._flush_pending()  # "You come to the red bridge. Go under it."
         return None  # movement with no constraint: "follow the river", "keep going"
 
     def _colour_after(self, color: str) -> None:
@@ -232,8 +232,8 @@ class _Reader:
             last = self.steps[-1]
             self.steps[-3:] = steps_for_goal(last.phase, last.target, {**last.attributes, "color": color})
 
-    def _held(self, kind: str) -> bool:
-        return self.ctx.held is not None and self.ctx.held[0] == "direction_sign" and kind == "sign"
+    def _sign_held(self) -> bool:
+        return self.ctx.held is not None and self.ctx.held[0] == "direction_sign"
 
     def _opening_context(self, c: Clause) -> bool:
         last = self.steps[-1] if self.steps else None
@@ -257,10 +257,8 @@ class _Reader:
         target = (category, _attrs_for(c, category)) if category else None
         if target is None and (c.has("ref:it") or rel is not None):
             target = ctx.held if ctx.held is not None else ctx.pending
-        if target is None and rel is None and ctx.before is not None:
-            target, rel = ctx.before, "before"
-        if target is None and rel is not None and ctx.before is not None:
-            target = ctx.before
+        if target is None and ctx.before is not None:  # "before reaching X, stop" / "..., stop beside it"
+            target, rel = ctx.before, rel or "before"
         if target is None:
             self._stop("stop", None, {})
         else:
@@ -285,7 +283,7 @@ class _Reader:
             self.steps[-3:] = steps_for_goal("pass", "bridge_opening", merged)
             return
         if cat in ("bridge", "light_gate") and c.has("act:seek") and not c.has("act:passby") and not _crosses(c):
-            self._flush_bridge()
+            self._flush_pending()
             ctx.pending = (cat, attrs)  # "until you come to the bridge with two arches"
             ctx.held = None
             return
@@ -364,7 +362,7 @@ def read_plan(text: str) -> PhasePlan:
         reader.read(c)
     steps, ctx = reader.steps, reader.ctx
     if not reader.stopped:
-        reader._flush_bridge()
+        reader._flush_pending()
         if ctx.held is not None and ctx.held[0] not in PASSABLE + ("direction_sign",):
             steps += steps_for_goal("stop-near-target", ctx.held[0], ctx.held[1])  # "head for the red dock."
         elif ctx.before is not None:
@@ -387,4 +385,4 @@ def read_plan(text: str) -> PhasePlan:
     return plan
 
 
-__all__ = ["IgnoredWords", "UnreadableInstruction", "mentions", "read_plan"]
+__all__ = ["IgnoredWords", "UnreadableInstruction", "read_plan"]

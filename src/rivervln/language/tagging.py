@@ -76,24 +76,11 @@ def _phrase_table() -> list[tuple[list[str], list[str]]]:
         add(ph, "rel:near" if ph in NEAR_AS_NEAR else "rel:beside")
     for ph, tokens in COMPOUND_CUES.items():
         add(ph, tokens)
-    for ph in STOP_CUES:
-        add(ph, "act:stop")
-    for ph in PASSBY_CUES:
-        add(ph, "act:passby")
-    for ph in TURN_CUES:
-        add(ph, "act:turn")
-    for ph in FORK_WORDS:
-        add(ph, "fork")
-    for ph in BANK_WORDS:
-        add(ph, "bank")
-    for ph in PASS_CUES:
-        add(ph, "act:pass")
-    for ph in PRONOUNS:
-        add(ph, "ref:it")
-    for ph in ONE_WORDS:
-        add(ph, "ref:one")
-    for ph in SEEK_CUES:
-        add(ph, "act:seek")
+    for phrases, token in ((STOP_CUES, "act:stop"), (PASSBY_CUES, "act:passby"), (TURN_CUES, "act:turn"),
+                           (FORK_WORDS, "fork"), (BANK_WORDS, "bank"), (PASS_CUES, "act:pass"),
+                           (PRONOUNS, "ref:it"), (ONE_WORDS, "ref:one"), (SEEK_CUES, "act:seek")):
+        for ph in phrases:  # in this order: a phrase in two lists takes the first one's token
+            add(ph, token)
     table.sort(key=lambda e: -len(e[0]))  # longest first; ties keep the order above
     return table
 

@@ -52,12 +52,12 @@ SIDE_PHRASES: dict[str, tuple[str, ...]] = {
     "middle": ("centermost", "centremost", "middle", "central", "centre", "center", "centre one", "middle one"),
 }
 # cue phrases for actions
-PASS_CUES = ("pass through", "pass under", "pass beneath", "pass", "passing", "go through", "go under", "go beneath",
+PASS_CUES = ("pass through", "pass under", "pass beneath", "go through", "go under", "go beneath",
              "going through", "going under", "steer through", "steer between", "steer", "head under", "head through",
              "continue under", "continue through", "take", "cruise beneath", "cruise under", "cruise between",
              "cruise through", "cruise", "make your way through", "make your way under", "make your way",
              "thread through", "slip under", "slip through", "aim for", "through", "under", "beneath", "below",
-             "between", "cleared", "clear", "passed", "navigate", "sail", "travel", "move", "go", "head", "proceed",
+             "between", "cleared", "clear", "navigate", "sail", "travel", "move", "go", "head", "proceed",
              "using", "via", "traverse", "cross", "underneath", "shoot", "transit", "use", "pick", "make way",
              "glide", "slide", "motor", "run", "negotiate", "squeeze", "duck under", "nip", "scoot")
 # "go past X": a pass stage of X, whatever X is (a pass cue alone only passes what can be passed through)

@@ -119,7 +119,7 @@ class TargetGrounder:
         confirmed = recent and self.streak >= CONFIRM
         if chosen is not None and ((confirmed and (_jumped_away(self.last_box, chosen.box_norm)
                                                    or _jumped_aside(self.last_box, chosen.box_norm)))
-                                   or (_area(self.peak_box) >= PEAK_AREA and _jumped_away(self.peak_box,
+                                   or (box_area(self.peak_box) >= PEAK_AREA and _jumped_away(self.peak_box,
                                                                                           chosen.box_norm))):
             chosen = None  # a far look-alike, not the target that filled the view before
         if chosen is None and recent:
@@ -132,7 +132,7 @@ class TargetGrounder:
         follows = self.since_seen >= 0 and _iou(self.last_box, chosen.box_norm) > 0.0
         self.streak = self.streak + 1 if follows else 1
         self.last_box, self.since_seen = chosen.box_norm, 0
-        if self.streak >= CONFIRM and _area(chosen.box_norm) > _area(self.peak_box):
+        if self.streak >= CONFIRM and box_area(chosen.box_norm) > box_area(self.peak_box):
             self.peak_box = chosen.box_norm
         return Grounding(True, chosen.box_norm, chosen.score, last_box=self.last_box, since_seen=0,
                          detection=chosen, **ids)
@@ -169,12 +169,13 @@ CONFIRM = 2  # sightings in a row that make a track (one false detection is not 
 PEAK_AREA = 0.05  # once a target's box has covered this much of the image, a far look-alike is not it
 
 
-def _area(b) -> float:
+def box_area(b) -> float:
+    """Area of a normalised (x0, y0, x1, y1) box, as a fraction of the image."""
     return max(0.0, b[2] - b[0]) * max(0.0, b[3] - b[1])
 
 
 def _jumped_away(last_box, box) -> bool:
-    return _area(box) < SHRINK * _area(last_box) and _iou(last_box, box) < TRACK_IOU
+    return box_area(box) < SHRINK * box_area(last_box) and _iou(last_box, box) < TRACK_IOU
 
 
 JUMP_X = 0.15  # normalised: a tracked target's box does not leap this far sideways between observations

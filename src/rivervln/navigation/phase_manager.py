@@ -16,10 +16,11 @@ from collections import deque
 from dataclasses import dataclass
 
 from rivervln.geometry import wrap_angle
-from rivervln.navigation.grounding import Grounding, TargetGrounder, box_inside
+from rivervln.navigation.grounding import Grounding, TargetGrounder, box_area, box_inside
 from rivervln.navigation.target_fix import TargetFix, TargetLocator
 from rivervln.sensors import CameraModel, Detection
 from rivervln.tasks.plan import PhasePlan
+from rivervln.world.categories import IN_WATER_CATEGORIES
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,6 @@ class PhaseManager:
         self.bridges_passed = 0
         self._big_bridge = 0  # observations since a bridge filled the view
         self._near_sightings = 0  # sightings of a stop-near target within twice its stop range
-        self._detections: list[Detection] = []
         self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
         self._odometer = 0.0
         self._yaw_total = 0.0
@@ -111,7 +111,6 @@ class PhaseManager:
         phase index."""
         self._motion(distance, yaw)
         self._count_bridges(detections)
-        self._detections = detections
         g = self.grounder.ground(self.step, detections, self.bridges_passed)
         self.grounding = g
         if g.visible:
@@ -121,7 +120,7 @@ class PhaseManager:
             if g.visible:
                 self.locator.add(pose, g.box)
             self.fix = self.locator.fix(pose)
-        self.votes.append(self._predicate(g))
+        self.votes.append(self._predicate(g, detections))
         self.age += 1
         c = self.config
         aged = self.age >= c.min_age or (self.phase == "search" and not c.search_min_age)
@@ -171,9 +170,9 @@ class PhaseManager:
             self.locator.reset()
             self.fix = None
 
-    def _predicate(self, g: Grounding) -> bool:
+    def _predicate(self, g: Grounding, detections: list[Detection]) -> bool:
         c, step = self.config, self.step
-        phase, area = step.phase, _area(g)
+        phase, area = step.phase, box_area(g.box)
         nxt = self.plan.phases[self.index + 1].phase if self.index + 1 < len(self.plan.phases) else None
         if phase == "search":  # visible pixels ~ box area x the category's typical fill of its box
             need = c.search_area / BOX_FILL.get(step.target, 0.6)
@@ -188,7 +187,7 @@ class PhaseManager:
             if nxt == "pass":
                 x0, y0, x1, y1 = g.box
                 if step.target == "bridge":
-                    below = _openings_under(g, self._detections)  # the pass is through one of them
+                    below = _openings_under(g, detections)  # the pass is through one of them
                     if below and c.pass_waterline > 0:
                         close = min(map(waterline_range, below)) <= c.pass_waterline
                     else:
@@ -276,7 +275,8 @@ def _openings_under(g: Grounding, detections: list[Detection]) -> list[Grounding
             if d.category == "bridge_opening" and box_inside(d.box_norm, g.box)]
 
 
-IN_WATER = frozenset({"dock", "moored_boat", "buoy", "barrel", "rock", "light_gate", "bridge_opening"})
+# what stands in the water and meets it at its box's bottom (a bridge's box bottom is its banks' or piers')
+IN_WATER = (IN_WATER_CATEGORIES - {"bridge"}) | {"bridge_opening"}
 
 
 def _in_water(g: Grounding) -> bool:
@@ -302,11 +302,6 @@ def _agrees(fix: TargetFix, g: Grounding, factor: float) -> bool:
     est = target_range(g)
     dist = math.hypot(fix.forward, fix.left)
     return est / factor <= dist <= est * factor
-
-
-def _area(g: Grounding) -> float:
-    x0, y0, x1, y1 = g.box
-    return max(0.0, x1 - x0) * max(0.0, y1 - y0)
 
 
 def _cx(g: Grounding) -> float:
