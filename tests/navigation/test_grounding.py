@@ -46,3 +46,17 @@ def test_an_opening_of_a_nearer_bridge_in_front_is_not_the_named_bridges():
                     det("bridge_opening", (0.51, 0.44, 0.64, 0.50), oid=3)]
     step = PlanStep("pass", "bridge_opening", {"side": "right", "color": "black"})
     assert choose(step, [far, near_opening, *far_openings]) == 3
+
+
+def test_a_farther_bridge_seen_within_the_nearer_ones_box_keeps_its_openings():
+    near = det("bridge", (0.0, 0.25, 1.0, 0.6), oid=10)
+    near_openings = [det("bridge_opening", (0.05, 0.42, 0.3, 0.6), oid=1),
+                     det("bridge_opening", (0.36, 0.42, 0.64, 0.6), oid=2),
+                     det("bridge_opening", (0.7, 0.42, 0.95, 0.6), oid=3)]
+    far = det("bridge", (0.39, 0.44, 0.61, 0.5), oid=20)  # seen through the near bridge's middle opening
+    far_openings = [det("bridge_opening", (0.4, 0.46, 0.48, 0.5), oid=4),
+                    det("bridge_opening", (0.52, 0.46, 0.6, 0.5), oid=5)]
+    dets = [near, *near_openings, far, *far_openings]
+    for side, oid in (("left", 1), ("middle", 2), ("right", 3)):
+        assert choose(PlanStep("pass", "bridge_opening", {"side": side, "ordinal": 1}), dets) == oid
+    assert choose(PlanStep("pass", "bridge_opening", {"side": "right", "ordinal": 2}), dets) == 5

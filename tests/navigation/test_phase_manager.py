@@ -1,6 +1,8 @@
 import math
 
 from rivervln.navigation import PhaseManager, PhaseManagerConfig, TargetGrounder
+from rivervln.navigation.grounding import Grounding
+from rivervln.navigation.phase_manager import waterline_range
 from rivervln.sensors import Detection
 from rivervln.tasks.plan import PhasePlan as Plan
 from rivervln.tasks.plan import PlanStep, steps_for_goal
@@ -118,3 +120,36 @@ def test_grounder_refuses_a_far_look_alike_of_a_target_that_filled_the_view():
     assert g.ground(step, [far]).visible, "a new target starts afresh"
     assert g.ground(step, [det("light_gate", (0.0, 0.1, 0.2, 0.9), "green", oid=9)]).visible  # one false detection
     assert g.ground(step, [far]).visible, "a single large sighting does not lock the small target out"
+
+
+def sign_plan():
+    steps = steps_for_goal("maneuver", "direction_sign", {"direction": "left"}) + [PlanStep("stop", None, {})]
+    return Plan("At the sign, bear left, then stop.", tuple(steps))
+
+
+def test_search_ends_when_a_near_target_leaves_the_view_through_a_side_edge():
+    cfg = PhaseManagerConfig.per_metre()
+    # a sign 20 m off (its box ~0.2 of the image high), drifting out through the left edge, then gone
+    near = [[det("direction_sign", (0.08 - 0.02 * k, 0.4, 0.1 - 0.02 * k, 0.6), "white")] if k < 5 else []
+            for k in range(12)]
+    seq = run(PhaseManager(sign_plan(), cfg), near)
+    assert seq[4] == 0 and seq[6] == 1, "found as it leaves the view beside the vessel (the oracle's rule)"
+    # the same box lost before it reaches the edge stays searched for
+    inside = [[det("direction_sign", (0.3, 0.4, 0.32, 0.6), "white")] if k < 5 else [] for k in range(12)]
+    assert set(run(PhaseManager(sign_plan(), cfg), inside)) == {0}
+
+
+def test_search_for_a_small_final_target_ends_within_the_oracles_reach():
+    cfg = PhaseManagerConfig.per_metre()
+    steps = steps_for_goal("stop-near-target", "buoy", {"color": "red"})
+    plan = Plan("Stop near the red buoy.", tuple(steps))
+
+    def buoy(bottom):  # a buoy too small to count (0.02 x 0.02), its waterline lower in the image as it nears
+        return [det("buoy", (0.49, bottom - 0.02, 0.51, bottom), "red")]
+
+    far, near = 0.52, 0.58
+    assert waterline_range(Grounding(True, (0.49, far - 0.02, 0.51, far))) > cfg.search_reach_stop
+    assert waterline_range(Grounding(True, (0.49, near - 0.02, 0.51, near))) < cfg.search_reach_stop
+    assert set(run(PhaseManager(plan, cfg), [buoy(far)] * 10)) == {0}
+    seq = run(PhaseManager(plan, cfg), [buoy(far)] * 5 + [buoy(near)] * 5)
+    assert seq[4] == 0 and seq.index(1) in (5, 6), "ranged within reach: found (the oracle's hidden-target rule)"

@@ -37,3 +37,32 @@ def test_oracle_walks_the_plan_in_order(routes):
             assert in_goal.min() > goal.s - 12.0, "the goal phase starts near the plane / fork"
             if plan.phases[goal_index].phase == "pass":
                 assert in_goal.max() >= goal.s, "a pass lasts until the vessel is through"
+
+
+def _box(object_id, x0, x1, pixels, range_m):
+    from rivervln.sensors import GroundingBox
+    w, h = 512, 288
+    box = (int(x0 * w), 130, int(x1 * w), 150)
+    return GroundingBox(object_id, "direction_sign", {}, box, (box[0] / w, 130 / h, box[2] / w, 150 / h),
+                        pixels, box[0] == 0 or box[2] == w, range_m, 0.7)
+
+
+def test_search_ends_when_its_small_target_leaves_the_view_sideways_close_by(routes):
+    world, route, _ = routes["l-turn"]
+    plan = make_instructions(world, route, 1, np.random.default_rng(0))[0]
+    start = RouteGeometry(world, route).start_pose()[:2]
+    small = 200  # px: under the 0.4 % (590 px at 512x288) that counts as seen
+
+    def after(sightings):
+        oracle = PhaseOracle(world, route, plan)
+        assert oracle.phase == "search"
+        target = oracle.target_id
+        for x0, x1, range_m in sightings:
+            oracle.update(start, [_box(target, x0, x1, small, range_m)] if x0 is not None else [], 512 * 288)
+        return oracle.phase
+
+    assert after([(0.02, 0.05, 20.0), (0.0, 0.03, 18.0), (None, None, None)]) == "approach"
+    assert after([(0.95, 0.98, 20.0), (0.97, 1.0, 18.0), (None, None, None)]) == "approach"
+    assert after([(0.45, 0.48, 20.0), (None, None, None)]) == "search", "lost in mid-view: not beside the vessel"
+    assert after([(0.0, 0.03, 60.0), (None, None, None)]) == "search", "far: it left the view on a bend"
+    assert after([(0.0, 0.03, 18.0)]) == "search", "still in view"

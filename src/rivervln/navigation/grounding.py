@@ -202,8 +202,17 @@ def box_inside(box, outer, m: float = INSIDE_MARGIN) -> bool:
     return outer[0] - m <= box[0] and box[2] <= outer[2] + m and outer[1] - m <= box[1]
 
 
+def openings_of(bridge: Detection, detections: list[Detection]) -> list[Detection]:
+    """The detected openings of ``bridge``: inside its box and not inside a smaller bridge box (a farther
+    bridge seen through or beside the nearer one's openings, whose own openings sit inside both boxes)."""
+    inner = [d.box_norm for d in detections if d.category == "bridge" and d is not bridge
+             and box_area(d.box_norm) < box_area(bridge.box_norm)]
+    return [d for d in detections if d.category == "bridge_opening" and box_inside(d.box_norm, bridge.box_norm)
+            and not any(box_inside(d.box_norm, b) for b in inner)]
+
+
 def _openings_in(bridge: Detection, detections: list[Detection]) -> int:
-    return sum(1 for d in detections if d.category == "bridge_opening" and box_inside(d.box_norm, bridge.box_norm))
+    return len(openings_of(bridge, detections))
 
 
 def _bridge_by_reference(bridges: list[Detection], a: dict, bridges_passed: int,
@@ -227,7 +236,7 @@ def _choose_opening(a: dict, detections: list[Detection], bridges_passed: int) -
     bridge = max(bridges, key=lambda d: d.area_norm) if bridges else None
     openings = [d for d in detections if d.category == "bridge_opening"]
     if bridge is not None:  # inside the bridge's box: a nearer bridge's opening can sit in front of it
-        openings = [o for o in openings if box_inside(o.box_norm, bridge.box_norm)]
+        openings = openings_of(bridge, detections)
     elif "color" in a or "ordinal" in a:
         return None  # the named bridge is not in view: its openings cannot be told apart
     if not openings:

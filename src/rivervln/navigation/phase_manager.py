@@ -58,6 +58,11 @@ class PhaseManagerConfig:
     unseen_fallback: float = 60.0  # m after which a never-seen search target is given up on (approach)
     edge_margin: float = 0.1  # normalised distance from a side edge where a box leaves the view sideways
     search_lost: float = 16.0  # m since a search target seen too small to count went out of view (it is near)
+    # m ahead of a stop-near target where its search ends though it is too small to count (a buoy): the
+    # oracle's hidden-target rule ends it 10 m before the 15 m stop zone (a pass target or a sign counts
+    # long before its own reach, measured: no gain)
+    search_reach_stop: float = 25.0
+    side_exit: float = 40.0  # m: a search target lost through a side edge within this range is found (oracle: 40)
 
     @classmethod
     def per_metre(cls) -> PhaseManagerConfig:
@@ -88,6 +93,7 @@ class PhaseManager:
         self.bridges_passed = 0
         self._big_bridge = 0  # observations since a bridge filled the view
         self._near_sightings = 0  # sightings of a stop-near target within twice its stop range
+        self._last_range = math.inf  # m, the search target's range at its latest sighting
         self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
         self._odometer = 0.0
         self._yaw_total = 0.0
@@ -163,6 +169,7 @@ class PhaseManager:
         self.votes.clear()
         self.age = 0
         self.distance = 0.0
+        self._last_range = math.inf
         if not same_target:  # search -> approach -> goal share their target and its sightings
             self.since_seen = math.inf
             self.seen = False
@@ -170,19 +177,34 @@ class PhaseManager:
             self.locator.reset()
             self.fix = None
 
+    def _within_reach(self, g: Grounding) -> bool:
+        """A search for the final stop-near target, ranged (its fix, else its waterline) within the
+        oracle's hidden-target reach."""
+        if self.plan.phases[-1].phase != "stop-near-target" or self.plan.phases[-1].target != self.step.target \
+                or any(p.phase in ("pass", "maneuver") for p in self.plan.phases[self.index + 1:]):
+            return False
+        if self.fix is not None and _agrees(self.fix, g, self.config.range_agreement):
+            return 0.0 < self.fix.forward <= self.config.search_reach_stop
+        return _in_water(g) and target_range(g) <= self.config.search_reach_stop
+
     def _predicate(self, g: Grounding, detections: list[Detection]) -> bool:
         c, step = self.config, self.step
         phase, area = step.phase, box_area(g.box)
         nxt = self.plan.phases[self.index + 1].phase if self.index + 1 < len(self.plan.phases) else None
         if phase == "search":  # visible pixels ~ box area x the category's typical fill of its box
             need = c.search_area / BOX_FILL.get(step.target, 0.6)
+            at_side = g.last_box[0] <= c.edge_margin or g.last_box[2] >= 1.0 - c.edge_margin
+            if g.visible:
+                self._last_range = math.hypot(self.fix.forward, self.fix.left) if self.fix else target_range(g)
+            elif c.side_exit > 0 and self._last_range <= c.side_exit and (
+                    g.last_box[0] <= SIDE_EDGE or g.last_box[2] >= 1.0 - SIDE_EDGE):
+                return True  # out through a side edge close by: beside the vessel (the oracle's rule)
             if self.fix is not None:  # the oracle hidden-target rule fires about abreast of it
                 passed_by = not g.visible and self.fix.forward <= 0.0
             else:  # seen too small to count, then left the view at a side edge
-                at_side = g.last_box[0] <= c.edge_margin or g.last_box[2] >= 1.0 - c.edge_margin
                 passed_by = self.seen and not g.visible and at_side and self.since_seen >= c.search_lost
             given_up = not self.seen and self.distance >= c.unseen_fallback
-            return (g.visible and area >= need) or passed_by or given_up
+            return (g.visible and area >= need) or passed_by or given_up or self._within_reach(g)
         if phase == "approach":
             if nxt == "pass":
                 x0, y0, x1, y1 = g.box
@@ -229,6 +251,7 @@ class PhaseManager:
 
 
 EDGE_CUT = 0.01  # a box within this of an image edge is cut by it
+SIDE_EDGE = 0.02  # a detected box within this of a side edge touches it (the detector's jitter)
 # Typical heights (m) above the water or bank of what a stop can name, for a range from box height.
 TYPICAL_HEIGHT = {"building": 14.0, "house": 7.0, "tower": 25.0, "lighthouse": 18.0, "crane": 24.0, "dock": 1.0,
                   "moored_boat": 1.8, "buoy": 1.3, "bridge": 5.5, "light_gate": 3.2, "bridge_opening": 4.0}
