@@ -153,3 +153,21 @@ def test_search_for_a_small_final_target_ends_within_the_oracles_reach():
     assert set(run(PhaseManager(plan, cfg), [buoy(far)] * 10)) == {0}
     seq = run(PhaseManager(plan, cfg), [buoy(far)] * 5 + [buoy(near)] * 5)
     assert seq[4] == 0 and seq.index(1) in (5, 6), "ranged within reach: found (the oracle's hidden-target rule)"
+
+
+def test_a_target_in_view_is_found_on_the_first_observation_and_right_after_a_pass():
+    cfg = PhaseManagerConfig.per_metre()
+    big_gate = [det("light_gate", (0.3, 0.4, 0.7, 0.6), "green")]
+    assert run(PhaseManager(gate_plan(), cfg), [big_gate] * 2)[0] == 1, \
+        "a target in view at the start skips search at once (the oracle's rule): no history to outvote it"
+    blip = [[det("light_gate", (0.3, 0.4, 0.7, 0.6), "green")] if k in (5, 9) else [] for k in range(12)]
+    assert set(run(PhaseManager(gate_plan(), cfg), blip)) == {0}, "later, one sighting is still not a transition"
+
+    steps = steps_for_goal("pass", "light_gate", {"color": "green"}) + steps_for_goal(
+        "stop-near-target", "building", {"color": "red"})
+    plan = Plan("Pass the green gate, then stop near the red building.", tuple(steps))
+    building = det("building", (0.6, 0.2, 0.9, 0.6), "red", oid=2)  # large: counts as seen at once
+    frames = [[*(d for d in f if d.category == "light_gate"), building] for f in gate_frames()[:40]] + [[building]] * 30
+    seq = run(PhaseManager(plan, cfg), frames)
+    passed = seq.index(3)
+    assert seq[passed + 1] == 4, "the next target, already in view when the pass completes, is found one frame on"

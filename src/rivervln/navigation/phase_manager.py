@@ -62,6 +62,9 @@ class PhaseManagerConfig:
     # oracle's hidden-target rule ends it 10 m before the 15 m stop zone (a pass target or a sign counts
     # long before its own reach, measured: no gain)
     search_reach_stop: float = 25.0
+    first_look: bool = True  # the first observation of an episode may end its search alone (the oracle skips a
+    # search whose target is in view at the start; no earlier observation can outvote it)
+    chain_search: bool = True  # a new search votes on the observation that began it (its target may be in view)
     side_exit: float = 40.0  # m: a search target lost through a side edge within this range is found (oracle: 40)
 
     @classmethod
@@ -94,6 +97,7 @@ class PhaseManager:
         self._big_bridge = 0  # observations since a bridge filled the view
         self._near_sightings = 0  # sightings of a stop-near target within twice its stop range
         self._last_range = math.inf  # m, the search target's range at its latest sighting
+        self._observations = 0
         self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
         self._odometer = 0.0
         self._yaw_total = 0.0
@@ -115,8 +119,23 @@ class PhaseManager:
         observation, the vessel's yaw (rad) and, if known, its world position ``xy`` (m; it lets the
         manager triangulate the target, :mod:`rivervln.navigation.target_fix`). Returns the active
         phase index."""
+        self._observations += 1
         self._motion(distance, yaw)
         self._count_bridges(detections)
+        self._observe(detections, yaw, xy)
+        c = self.config
+        aged = self.age >= c.min_age or (self.phase == "search" and not c.search_min_age)
+        need = c.min_positive
+        if c.first_look and self._observations == 1 and self.phase == "search":
+            need = 1  # the first observation has no history to outvote it: a target in view at once is found
+        if self.index < len(self.plan.phases) - 1 and aged and sum(self.votes) >= need:
+            self._advance()
+            if self.phase == "search" and c.chain_search:  # the next target may be in this very frame
+                self._observe(detections, yaw, xy)
+        return self.index
+
+    def _observe(self, detections: list[Detection], yaw: float, xy) -> None:
+        """Ground the active step's target in this frame, update its fix, and vote on its predicate."""
         g = self.grounder.ground(self.step, detections, self.bridges_passed)
         self.grounding = g
         if g.visible:
@@ -128,11 +147,6 @@ class PhaseManager:
             self.fix = self.locator.fix(pose)
         self.votes.append(self._predicate(g, detections))
         self.age += 1
-        c = self.config
-        aged = self.age >= c.min_age or (self.phase == "search" and not c.search_min_age)
-        if self.index < len(self.plan.phases) - 1 and aged and sum(self.votes) >= c.min_positive:
-            self._advance()
-        return self.index
 
     def _motion(self, distance: float, yaw: float) -> None:
         self.distance += distance
