@@ -171,3 +171,20 @@ def test_a_target_in_view_is_found_on_the_first_observation_and_right_after_a_pa
     seq = run(PhaseManager(plan, cfg), frames)
     passed = seq.index(3)
     assert seq[passed + 1] == 4, "the next target, already in view when the pass completes, is found one frame on"
+
+
+def test_search_for_a_gate_to_stop_before_ends_within_the_oracles_reach_of_its_plane():
+    cfg = PhaseManagerConfig.per_metre()
+    plan = Plan("Stop before the green gate.", tuple(steps_for_goal("stop-before-target", "light_gate",
+                                                                    {"color": "green"})))
+
+    def gate(bottom):  # thin posts: a box of 0.1 x 0.05 is far under the gate's area that counts as seen
+        return [det("light_gate", (0.45, bottom - 0.05, 0.55, bottom), "green")]
+
+    far, near = 0.52, 0.535
+    reach = cfg.search_reach_stop + cfg.stop_before_offset
+    assert waterline_range(Grounding(True, (0.45, far - 0.05, 0.55, far))) > reach
+    assert cfg.search_reach_stop < waterline_range(Grounding(True, (0.45, near - 0.05, 0.55, near))) < reach
+    assert set(run(PhaseManager(plan, cfg), [gate(far)] * 10)) == {0}
+    seq = run(PhaseManager(plan, cfg), [gate(far)] * 5 + [gate(near)] * 5)
+    assert seq[4] == 0 and seq.index(1) in (5, 6), "ranged within the stop zone's reach of its plane: found"

@@ -62,6 +62,7 @@ class PhaseManagerConfig:
     # oracle's hidden-target rule ends it 10 m before the 15 m stop zone (a pass target or a sign counts
     # long before its own reach, measured: no gain)
     search_reach_stop: float = 25.0
+    stop_before_offset: float = 6.5  # m, a stop-before-target's stop point before the plane (the sampler's 5-8 m)
     first_look: bool = True  # the first observation of an episode may end its search alone (the oracle skips a
     # search whose target is in view at the start; no earlier observation can outvote it)
     chain_search: bool = True  # a new search votes on the observation that began it (its target may be in view)
@@ -192,14 +193,18 @@ class PhaseManager:
             self.fix = None
 
     def _within_reach(self, g: Grounding) -> bool:
-        """A search for the final stop-near target, ranged (its fix, else its waterline) within the
-        oracle's hidden-target reach."""
-        if self.plan.phases[-1].phase != "stop-near-target" or self.plan.phases[-1].target != self.step.target \
+        """A search for the final stop's target, ranged (its fix, else its waterline) within the oracle's
+        hidden-target reach: ``search_reach_stop`` before a stop-near target, plus the stop's offset
+        before a stop-before target's plane."""
+        last = self.plan.phases[-1]
+        if last.phase not in ("stop-near-target", "stop-before-target") or last.target != self.step.target \
                 or any(p.phase in ("pass", "maneuver") for p in self.plan.phases[self.index + 1:]):
             return False
-        if self.fix is not None and _agrees(self.fix, g, self.config.range_agreement):
-            return 0.0 < self.fix.forward <= self.config.search_reach_stop
-        return _in_water(g) and target_range(g) <= self.config.search_reach_stop
+        c = self.config
+        reach = c.search_reach_stop + (c.stop_before_offset if last.phase == "stop-before-target" else 0.0)
+        if self.fix is not None and _agrees(self.fix, g, c.range_agreement):
+            return 0.0 < self.fix.forward <= reach
+        return _in_water(g) and target_range(g) <= reach
 
     def _predicate(self, g: Grounding, detections: list[Detection]) -> bool:
         c, step = self.config, self.step
