@@ -60,3 +60,13 @@ def test_a_farther_bridge_seen_within_the_nearer_ones_box_keeps_its_openings():
     for side, oid in (("left", 1), ("middle", 2), ("right", 3)):
         assert choose(PlanStep("pass", "bridge_opening", {"side": side, "ordinal": 1}), dets) == oid
     assert choose(PlanStep("pass", "bridge_opening", {"side": "right", "ordinal": 2}), dets) == 5
+
+
+def test_a_nearer_bridges_tall_opening_over_a_farther_bridge_stays_the_nearer_ones():
+    near = det("bridge", (0.37, 0.2, 1.0, 0.53), oid=0)
+    near_openings = [det("bridge_opening", (0.44, 0.38, 0.62, 0.54), oid=1),  # in front of the far bridge
+                     det("bridge_opening", (0.61, 0.37, 0.91, 0.54), oid=2)]
+    far = det("bridge", (0.44, 0.40, 0.85, 0.51), oid=3)
+    far_openings = [det("bridge_opening", (0.49 + 0.08 * i, 0.46, 0.55 + 0.08 * i, 0.51), oid=4 + i) for i in range(3)]
+    step = PlanStep("pass", "bridge_opening", {"side": "left", "count": 2})
+    assert choose(step, [near, *near_openings, far, *far_openings]) == 1

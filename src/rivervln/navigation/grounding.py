@@ -202,13 +202,21 @@ def box_inside(box, outer, m: float = INSIDE_MARGIN) -> bool:
     return outer[0] - m <= box[0] and box[2] <= outer[2] + m and outer[1] - m <= box[1]
 
 
+DECK_BELOW = 0.8  # an opening's box is at most this fraction of its bridge box's height (the deck above it)
+
+
+def _height(box) -> float:
+    return box[3] - box[1]
+
+
 def openings_of(bridge: Detection, detections: list[Detection]) -> list[Detection]:
-    """The detected openings of ``bridge``: inside its box and not inside a smaller bridge box (a farther
-    bridge seen through or beside the nearer one's openings, whose own openings sit inside both boxes)."""
+    """The detected openings of ``bridge``: inside its box and not an opening of a smaller bridge box
+    within it (a farther bridge seen through or beside the nearer one's openings, whose own openings
+    sit inside both boxes). An opening of a bridge is lower than the bridge's box, by its deck."""
     inner = [d.box_norm for d in detections if d.category == "bridge" and d is not bridge
              and box_area(d.box_norm) < box_area(bridge.box_norm)]
     return [d for d in detections if d.category == "bridge_opening" and box_inside(d.box_norm, bridge.box_norm)
-            and not any(box_inside(d.box_norm, b) for b in inner)]
+            and not any(box_inside(d.box_norm, b) and _height(d.box_norm) <= DECK_BELOW * _height(b) for b in inner)]
 
 
 def _openings_in(bridge: Detection, detections: list[Detection]) -> int:
