@@ -24,3 +24,6 @@ def test_eval_language_table(tiny):
     assert "| val (4 instr." in res.output and "G-Acc" in res.output
     row = [line for line in res.output.splitlines() if line.startswith("| val")][0]
     assert row.split("|")[2].strip() == "1.000", "the grammar's own instructions decompose exactly"
+    res = CliRunner().invoke(main, ["eval", "language", str(tiny), "--split", "val", "--diagnostics"])
+    assert res.exit_code == 0, res.output
+    assert "| true \\ manager |" in res.output and "| transition / target | n | median lag |" in res.output

@@ -36,14 +36,23 @@ def decompose_cmd(instruction: str, backend: str) -> None:
               default=("val", "test-unseen"), show_default=True, help="Split(s) to evaluate.")
 @click.option("--noise", type=float, default=1.0, show_default=True, help="Simulated detector noise scale.")
 @click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--diagnostics/--no-diagnostics", default=False, show_default=True,
+              help="Also print, per split, the confusion of true and managed phases and each transition's lag.")
 @friendly
-def eval_language(root: Path, splits: tuple[str, ...], noise: float, seed: int) -> None:
+def eval_language(root: Path, splits: tuple[str, ...], noise: float, seed: int, diagnostics: bool) -> None:
     """Decomposition exact-match, phase-manager P-Acc and grounding G-Acc, as a Markdown table."""
     from rivervln.evaluation.language_eval import evaluate_language, language_markdown
+    from rivervln.evaluation.phase_diagnostics import confusion_markdown, lag_markdown
     from rivervln.sensors import DetectorConfig
 
     results = [evaluate_language(root, s, DetectorConfig(noise=noise), seed=seed) for s in splits]
     click.echo(language_markdown(results))
+    if diagnostics:
+        for r in results:
+            click.echo(f"\n{r['split']}: frames by true phase (rows) and the manager's (columns)\n")
+            click.echo(confusion_markdown(r))
+            click.echo(f"\n{r['split']}: lag of each transition (frames of ~1 m; negative: early)\n")
+            click.echo(lag_markdown(r))
     for r in results:
         if r["unreadable"]:
             click.echo(f"{r['split']}: {len(r['unreadable'])} unreadable, e.g. {r['unreadable'][0]!r}")

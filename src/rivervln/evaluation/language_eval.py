@@ -13,6 +13,7 @@ from collections import Counter
 from pathlib import Path
 
 from rivervln.data import RiverVLNDataset
+from rivervln.evaluation.phase_diagnostics import PhaseDiagnostics
 from rivervln.language import UnreadableInstruction, decompose
 from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.sensors import DetectorConfig, SimulatedDetector
@@ -29,6 +30,7 @@ def evaluate_language(root: str | Path, split: str, detector: DetectorConfig | N
     frames = correct = 0
     per_total, per_correct = Counter(), Counter()
     g_total = g_correct = 0
+    diagnostics = PhaseDiagnostics()
     for r, ep in enumerate(ds.episodes(split)):
         decoded = []
         for gt in ep.plans:
@@ -45,11 +47,14 @@ def evaluate_language(root: str | Path, split: str, detector: DetectorConfig | N
         pm = PhaseManager(plan, manager or PhaseManagerConfig.per_metre())
         det = SimulatedDetector(detector, seed=seed * 100_003 + r)
         f = ep.frames
+        true_seq, predicted_seq = [], []
         for k in range(ep.n_frames):
             detections = det.detect(None, [box_from_dict(b) for b in ep.boxes(k)], frame_index=k)
             step = float(f["travel"][k] - f["travel"][k - 1]) if k else 0.0
             idx = pm.update(detections, step, float(f["yaw"][k]), (float(f["x"][k]), float(f["y"][k])))
             true_idx = int(f["phase_index"][k])
+            true_seq.append(true_idx)
+            predicted_seq.append(idx)
             true_name = ep.plans[0].phases[true_idx].phase
             frames += 1
             per_total[true_name] += 1
@@ -61,11 +66,12 @@ def evaluate_language(root: str | Path, split: str, detector: DetectorConfig | N
             if g.visible and g.detection is not None and idx < len(stages.stage_of):
                 g_total += 1
                 g_correct += g.detection.object_id == stages.zones[stages.stage_of[idx]].target_id
+        diagnostics.add_route(ep.plans[0], plan, true_seq, predicted_seq)
     return {
         "split": split, "instructions": instructions, "exact_match": exact / max(instructions, 1),
         "unreadable": unreadable, "frames": frames, "p_acc": correct / max(frames, 1),
         "p_acc_by_phase": {p: per_correct[p] / per_total[p] for p in PHASES if per_total[p]},
-        "g_acc": g_correct / max(g_total, 1), "grounded_frames": g_total,
+        "g_acc": g_correct / max(g_total, 1), "grounded_frames": g_total, **diagnostics.to_dict(),
     }
 
 
