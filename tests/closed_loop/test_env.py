@@ -19,7 +19,9 @@ def test_env_steps_are_receding_horizon_cycles(renderer):
     obs, info = env.reset(seed=1)
     again, _ = env.reset(seed=1)
     assert np.array_equal(obs["image"], again["image"]) and obs["instruction"] == again["instruction"]
-    assert obs["image"].shape == (288, 512, 3) and set(obs) == {"image", "pose", "detections", "time", "instruction"}
+    assert obs["image"].shape == (288, 512, 3)
+    assert set(obs) == {"image", "pose", "detections", "time", "instruction", "fork_ahead"}
+    assert env.observation_space["fork_ahead"].contains(obs["fork_ahead"]), "the chart's distance to the fork"
     assert info["plan"]["phases"][0]["phase"] == "search", "the decomposed plan comes with reset"
     dets = obs["detections"]
     real = dets[dets[:, 0] >= 0]

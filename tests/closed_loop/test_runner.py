@@ -60,6 +60,9 @@ def test_agents_get_sensor_outputs_only_and_bad_actions_are_named(left_scenario,
     obs = sess.reset()[0]
     assert obs.detections and all(d.object_id is None and not d.extra for d in obs.detections)
     assert sess.probe._shown[0][1] != [None] * len(obs.detections), "the probe keeps the truth"
+    assert all(d.pixels is not None and d.pixels > 0 for d in obs.detections), "the detector's mask areas"
+    from rivervln.world.chart import ForkChart
+    assert obs.fork_ahead == ForkChart(left_scenario.world).fork_ahead(obs.pose[:2]) > 0, "the chart's fork"
     for bad in (np.zeros((2, 3)), np.full((6, 3), np.nan), np.zeros(18)):
         with pytest.raises(ActionError):
             sess.step(bad)

@@ -1,5 +1,7 @@
 import math
 
+import pytest
+
 from rivervln.navigation import PhaseManager, PhaseManagerConfig, TargetGrounder
 from rivervln.navigation.grounding import Grounding
 from rivervln.navigation.phase_manager import waterline_range
@@ -188,3 +190,39 @@ def test_search_for_a_gate_to_stop_before_ends_within_the_oracles_reach_of_its_p
     assert set(run(PhaseManager(plan, cfg), [gate(far)] * 10)) == {0}
     seq = run(PhaseManager(plan, cfg), [gate(far)] * 5 + [gate(near)] * 5)
     assert seq[4] == 0 and seq.index(1) in (5, 6), "ranged within the stop zone's reach of its plane: found"
+
+
+def test_search_reads_the_mask_area_where_the_detector_segments():
+    cfg = PhaseManagerConfig.per_metre()
+    box = (0.45, 0.4, 0.55, 0.5)  # 0.01 of the image: a gate's box is mostly the gap between its posts
+    image = SIZE[0] * SIZE[1]
+
+    def gate(mask_fraction):
+        d = det("light_gate", box, "green")
+        return [Detection(d.category, d.attributes, d.box, d.score, d.object_id, SIZE, pixels=mask_fraction * image)]
+
+    assert gate(0.005)[0].mask_fraction == pytest.approx(0.005)
+    assert run(PhaseManager(gate_plan(), cfg), [[]] + [gate(0.005)] * 3)[-1] == 1, \
+        "its posts cover 0.5 % of the image: seen (the oracle's visible-pixel rule)"
+    assert set(run(PhaseManager(gate_plan(), cfg), [[]] + [gate(0.002)] * 3)) == {0}, "0.2 %: not yet"
+    box_only = [det("light_gate", box, "green")] * 3  # no mask: the box times the gate's typical fill (0.12)
+    assert set(run(PhaseManager(gate_plan(), cfg), [[]] + [box_only] * 3)) == {0}
+    no_mask = PhaseManagerConfig(**{**cfg.__dict__, "search_mask": False})
+    assert set(run(PhaseManager(gate_plan(), no_mask), [[]] + [gate(0.005)] * 3)) == {0}
+
+
+def test_the_charted_fork_begins_the_maneuver_and_ends_a_hidden_signs_search():
+    cfg = PhaseManagerConfig.per_metre()
+    forks = [40.0 - k for k in range(41)]  # the vessel runs straight at a fork 40 m ahead; the sign stays hidden
+    pm = PhaseManager(sign_plan(), cfg)
+    assert {pm.update([], 1.0, 0.0, None, None) for _ in forks} == {0}, \
+        "without a chart nothing tells a hidden sign's search it is over"
+    pm = PhaseManager(sign_plan(), cfg)
+    seq = [pm.update([], 1.0, 0.0, None, f) for f in forks]
+    found, maneuver = seq.index(1), seq.index(2)
+    assert forks[found] <= cfg.fork_search and forks[found - 1] > cfg.fork_search - 2, \
+        "found within the fork's reach (the oracle's hidden-target rule, 18 m before the fork)"
+    assert cfg.fork_maneuver - 2 <= forks[maneuver] <= cfg.fork_maneuver, "the maneuver begins 8 m before the fork"
+    off = PhaseManagerConfig(**{**cfg.__dict__, "chart_forks": False})
+    pm = PhaseManager(sign_plan(), off)
+    assert set(pm.update([], 1.0, 0.0, None, f) for f in forks) == {0}, "chart_forks=False ignores the chart"

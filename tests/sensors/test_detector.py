@@ -78,3 +78,20 @@ def test_id_boxes_match_a_brute_force_count():
             else:
                 assert counts[k] == len(xs)
                 assert tuple(boxes[k]) == (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
+
+
+def test_mask_area_is_the_visible_pixels_scaled_with_the_box():
+    boxes = [gt_box(i, 900 + 50 * i, 30.0, box=(100 + 40 * i, 50, 140 + 40 * i, 110)) for i in range(6)]
+    exact = SimulatedDetector(DetectorConfig(noise=0.0), seed=1).detect(RGB, boxes, frame_index=0)
+    assert [d.pixels for d in exact] == [b.pixels for b in boxes], "noise 0: the mask is the visible pixels"
+    assert exact[0].mask_fraction == pytest.approx(boxes[0].pixels / (512 * 288))
+    noisy = SimulatedDetector(seed=3).detect(RGB, boxes, frame_index=5)
+    by_id = {b.object_id: b for b in boxes}
+    true_positives = [d for d in noisy if d.object_id is not None]
+    assert true_positives
+    for d in true_positives:
+        b = by_id[d.object_id]
+        ratio = (d.box[2] - d.box[0]) * (d.box[3] - d.box[1]) / ((b.box[2] - b.box[0]) * (b.box[3] - b.box[1]))
+        assert d.pixels == pytest.approx(b.pixels * ratio), "the mask errs with the box"
+    assert any(d.pixels != by_id[d.object_id].pixels for d in true_positives)
+    assert all(d.pixels is not None and d.pixels > 0 for d in noisy)

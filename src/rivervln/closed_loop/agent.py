@@ -26,12 +26,15 @@ from rivervln.tasks.plan import PhasePlan
 class Observation:
     """One observation, taken every ``frame_spacing`` m of travel: ``rgb`` (H, W, 3) uint8 after the
     dataset's JPEG pipeline, ``pose`` world (x m, y m, yaw rad), ``detections`` of the simulated
-    detector on that frame, ``t`` the episode time (s)."""
+    detector on that frame, ``t`` the episode time (s), ``fork_ahead`` the chart's distance (m along
+    the channel) to the next fork downstream (inf: none; None: no chart), from
+    :class:`rivervln.world.chart.ForkChart`."""
 
     rgb: np.ndarray
     pose: np.ndarray
     detections: list[Detection] = field(default_factory=list)
     t: float = 0.0
+    fork_ahead: float | None = None
 
 
 @dataclass(frozen=True)

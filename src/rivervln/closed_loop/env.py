@@ -5,6 +5,8 @@
   world (x m, y m, yaw rad); ``detections`` the simulated detector's output on that frame,
   (MAX_DETECTIONS, 6) rows of (category index into :data:`rivervln.world.categories.CATEGORIES`,
   normalised box x0 y0 x1 y1, score), padded with rows of -1; ``time`` the episode time (s);
+  ``fork_ahead`` the chart's distance (m along the channel) to the next fork downstream (capped at
+  FORK_HORIZON, 10 km: no fork ahead);
   ``instruction`` the text. ``info["plan"]`` after reset is the rule decomposer's plan of it (what
   the :class:`~rivervln.closed_loop.PolicyAgent` follows with its own phase manager).
 - Action: six body-frame SE(2) increments (6, 3) = (dx m, dy m, dyaw rad) from the newest
@@ -44,6 +46,7 @@ ACTION_LOW = np.array([-1.0, -2.0, -math.pi / 2], np.float32)
 ACTION_HIGH = np.array([3.0, 2.0, math.pi / 2], np.float32)
 SUCCESS_REWARD, CONTACT_PENALTY = 10.0, -10.0
 POSE_BOUND = 1e5  # m (and rad: headings are unwrapped)
+FORK_HORIZON = 10_000.0  # m: the fork_ahead of a branch that ends without a fork
 MAX_DETECTIONS = 32  # rows of the detections array (a frame has far fewer)
 
 
@@ -68,6 +71,7 @@ class RiverVLNEnv(gym.Env):
             "instruction": spaces.Text(max_length=1000, min_length=1, charset=INSTRUCTION_CHARS),
             "detections": spaces.Box(-1.0, float(len(CATEGORIES)), (MAX_DETECTIONS, 6), np.float32),
             "time": spaces.Box(0.0, 1e6, (1,), np.float64),  # s
+            "fork_ahead": spaces.Box(0.0, FORK_HORIZON, (1,), np.float64),  # m
         })
         self.action_space = spaces.Box(np.tile(ACTION_LOW, (6, 1)), np.tile(ACTION_HIGH, (6, 1)), (6, 3), np.float32)
         self.session: ClosedLoopSession | None = None
@@ -138,7 +142,8 @@ class RiverVLNEnv(gym.Env):
         for row, d in zip(dets, last.detections[:MAX_DETECTIONS], strict=False):
             row[:] = (CATEGORIES.index(d.category), *d.box_norm, d.score)
         return {"image": last.rgb.copy(), "pose": np.array(last.pose, np.float64), "detections": dets,
-                "time": np.array([last.t], np.float64), "instruction": text}
+                "time": np.array([last.t], np.float64), "instruction": text,
+                "fork_ahead": np.array([min(last.fork_ahead, FORK_HORIZON)], np.float64)}
 
     def _info(self) -> dict:
         sess = self.session

@@ -32,6 +32,7 @@ from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector, public
 from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
 from rivervln.tasks.route import REST_SPEED
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, VesselState
+from rivervln.world.chart import ForkChart
 
 STOP_DECEL = 0.5  # m/s^2 planned deceleration into a stop (the Otter stops from 2 m/s within 1 m)
 TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s; crossings are interpolated)
@@ -63,6 +64,7 @@ class ClosedLoopSession:
         self.config = config or ClosedLoopConfig()
         world = scenario.world
         self.executor = Executor(SafetyPlanner(world), self.config.stop_length, self.config.stop_after)
+        self.chart = ForkChart(world)  # the map's forks, as the safety planner has the map
         self.control = ControllerConfig(max_speed=self.config.max_speed, decel=STOP_DECEL)
         self.limit = self.config.time_limit_factor * scenario.reference_duration
 
@@ -159,7 +161,7 @@ class ClosedLoopSession:
         if self.config.record_images:
             self.images.append(rgb)
         self.last_pose = pose
-        return Observation(rgb, pose, public, float(s.t))
+        return Observation(rgb, pose, public, float(s.t), self.chart.fork_ahead(pose[:2]))
 
     def record(self) -> dict:
         return self.probe.record(self.states, self.state, self.outcome)

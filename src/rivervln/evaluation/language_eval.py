@@ -20,6 +20,7 @@ from rivervln.sensors import DetectorConfig, SimulatedDetector
 from rivervln.sensors.boxes import box_from_dict
 from rivervln.tasks.oracle import PhaseOracle
 from rivervln.tasks.plan import PHASES
+from rivervln.world.chart import ForkChart
 
 
 def evaluate_language(root: str | Path, split: str, detector: DetectorConfig | None = None,
@@ -47,11 +48,13 @@ def evaluate_language(root: str | Path, split: str, detector: DetectorConfig | N
         pm = PhaseManager(plan, manager or PhaseManagerConfig.per_metre())
         det = SimulatedDetector(detector, seed=seed * 100_003 + r)
         f = ep.frames
+        chart = ForkChart(ep.world)
         true_seq, predicted_seq = [], []
         for k in range(ep.n_frames):
             detections = det.detect(None, [box_from_dict(b) for b in ep.boxes(k)], frame_index=k)
             step = float(f["travel"][k] - f["travel"][k - 1]) if k else 0.0
-            idx = pm.update(detections, step, float(f["yaw"][k]), (float(f["x"][k]), float(f["y"][k])))
+            xy = (float(f["x"][k]), float(f["y"][k]))
+            idx = pm.update(detections, step, float(f["yaw"][k]), xy, chart.fork_ahead(xy))
             true_idx = int(f["phase_index"][k])
             true_seq.append(true_idx)
             predicted_seq.append(idx)

@@ -26,6 +26,7 @@ from rivervln.navigation.target_fix import FIX_SIZE, TargetLocator, with_fix
 from rivervln.sensors import DetectorConfig, SimulatedDetector, public_detections
 from rivervln.sensors.boxes import box_from_dict
 from rivervln.tasks.plan import PHASES
+from rivervln.world.chart import ForkChart
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,8 @@ def online_phases(episode: Episode, seed: int, noise: float = 1.0, memory: bool 
     poses = episode.poses
     steps = np.r_[0.0, np.hypot(*np.diff(poses[:, :2], axis=0).T)]
     n = episode.n_frames
+    chart = ForkChart(episode.world)
+    forks = [chart.fork_ahead(poses[k, :2]) for k in range(n)]
     out = []
     for j, plan in enumerate(episode.plans):
         detector = SimulatedDetector(DetectorConfig(noise=noise), seed=detector_seed(seed, episode.route_id, j))
@@ -61,7 +64,7 @@ def online_phases(episode: Episode, seed: int, noise: float = 1.0, memory: bool 
         grounding = np.empty((n, GROUNDING_DIM + (FIX_SIZE if fix else 0)), np.float32)
         for k in range(n):
             pm.update(public_detections(detector.detect(None, boxes[k], frame_index=k)), float(steps[k]),
-                      float(poses[k, 2]), poses[k, :2])
+                      float(poses[k, 2]), poses[k, :2], forks[k])
             g = pm.grounding.policy_vector(memory)
             phase[k], age[k], grounding[k] = PHASES.index(pm.phase), pm.distance, with_fix(g, pm.fix) if fix else g
         out.append(OnlinePhases(phase, age, grounding))

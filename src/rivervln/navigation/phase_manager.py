@@ -19,7 +19,7 @@ from rivervln.geometry import wrap_angle
 from rivervln.navigation.grounding import Grounding, TargetGrounder, box_area, box_inside
 from rivervln.navigation.target_fix import TargetFix, TargetLocator
 from rivervln.sensors import CameraModel, Detection
-from rivervln.tasks.oracle import HIDDEN_FALLBACK, SIDE_EXIT_RANGE, STOP_ZONE
+from rivervln.tasks.oracle import HIDDEN_FALLBACK, MANEUVER_BEFORE, SIDE_EXIT_RANGE, STOP_ZONE
 from rivervln.tasks.plan import PhasePlan
 from rivervln.world.categories import IN_WATER_CATEGORIES
 
@@ -33,6 +33,7 @@ class PhaseManagerConfig:
     min_age: int = 15  # observations a phase lasts at least (paper: 15)
     search_min_age: bool = True  # False: search -> approach needs only the votes (its target is the same)
     search_area: float = 0.004  # visible fraction of the image that counts as seeing the target (as the oracle)
+    search_mask: bool = True  # read the visible fraction from the detection's mask where it has one (else box x fill)
     pass_width: float = 0.45  # normalised box width of an opening or gate when its pass begins (several m away)
     pass_top: float = 0.02  # normalised top of a bridge box when its pass begins (the deck leaves the view, ~8 m)
     pass_center: float = 0.3  # |box centre x - 0.5| at most, to begin a pass (the target is ahead)
@@ -68,6 +69,10 @@ class PhaseManagerConfig:
     # search whose target is in view at the start; no earlier observation can outvote it)
     chain_search: bool = True  # a new search votes on the observation that began it (its target may be in view)
     side_exit: float = SIDE_EXIT_RANGE  # m: a search target lost through a side edge within this range is found
+    # the chart's fork (``fork_ahead``, m along the channel to the next fork, where the caller gives it):
+    chart_forks: bool = True  # False: the fork only from the sign and the turn, as without a chart
+    fork_maneuver: float = MANEUVER_BEFORE  # m before the fork where the maneuver begins (the oracle's zone)
+    fork_search: float = MANEUVER_BEFORE + HIDDEN_FALLBACK  # m before it where a sign's search ends (its reach)
 
     @classmethod
     def per_metre(cls) -> PhaseManagerConfig:
@@ -99,6 +104,7 @@ class PhaseManager:
         self._big_bridge = 0  # observations since a bridge filled the view
         self._near_sightings = 0  # sightings of a stop-near target within twice its stop range
         self._last_range = math.inf  # m, the search target's range at its latest sighting
+        self._fork_ahead: float | None = None  # m to the chart's next fork, where the caller gives it
         self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
         self._odometer = 0.0
         self._yaw_total = 0.0
@@ -115,11 +121,14 @@ class PhaseManager:
     def phase(self) -> str:
         return self.step.phase
 
-    def update(self, detections: list[Detection], distance: float, yaw: float, xy=None) -> int:
+    def update(self, detections: list[Detection], distance: float, yaw: float, xy=None,
+               fork_ahead: float | None = None) -> int:
         """One observation: this frame's detections, the distance (m) travelled since the last
         observation, the vessel's yaw (rad) and, if known, its world position ``xy`` (m; it lets the
-        manager triangulate the target, :mod:`rivervln.navigation.target_fix`). Returns the active
-        phase index."""
+        manager triangulate the target, :mod:`rivervln.navigation.target_fix`) and the chart's
+        distance (m, along the channel) to the next fork ahead (:class:`rivervln.world.chart.ForkChart`;
+        inf: none). Returns the active phase index."""
+        self._fork_ahead = fork_ahead if self.config.chart_forks else None
         self._motion(distance, yaw)
         self._count_bridges(detections)
         self._observe(detections, yaw, xy)
@@ -205,12 +214,25 @@ class PhaseManager:
             return 0.0 < self.fix.forward <= reach
         return _in_water(g) and target_range(g) <= reach
 
+    def _fork_within(self, metres: float) -> bool:
+        """A search whose stage ends in a maneuver (a sign's), with the chart's fork within ``metres``."""
+        if self._fork_ahead is None or self.index + 2 >= len(self.plan.phases):
+            return False
+        return self.plan.phases[self.index + 2].phase == "maneuver" and self._fork_ahead <= metres
+
+    def _visible_fraction(self, g: Grounding) -> float:
+        """The grounded target's visible pixels as a fraction of the image: its mask's area, or for a
+        box-only detection the box's area times its category's typical fill of its box."""
+        mask = g.detection.mask_fraction if g.detection is not None else None
+        if self.config.search_mask and mask is not None:
+            return mask
+        return box_area(g.box) * BOX_FILL.get(self.step.target, 0.6)
+
     def _predicate(self, g: Grounding, detections: list[Detection]) -> bool:
         c, step = self.config, self.step
         phase, area = step.phase, box_area(g.box)
         nxt = self.plan.phases[self.index + 1].phase if self.index + 1 < len(self.plan.phases) else None
-        if phase == "search":  # visible pixels ~ box area x the category's typical fill of its box
-            need = c.search_area / BOX_FILL.get(step.target, 0.6)
+        if phase == "search":
             if g.visible:
                 self._last_range = math.hypot(self.fix.forward, self.fix.left) if self.fix else target_range(g)
             elif c.side_exit > 0 and self._last_range <= c.side_exit and _at_side(g.last_box, SIDE_EDGE):
@@ -221,7 +243,8 @@ class PhaseManager:
                 passed_by = self.seen and not g.visible and _at_side(g.last_box, c.edge_margin) \
                     and self.since_seen >= c.search_lost
             given_up = not self.seen and self.distance >= c.unseen_fallback
-            return (g.visible and area >= need) or passed_by or given_up or self._within_reach(g)
+            return (g.visible and self._visible_fraction(g) >= c.search_area) or passed_by or given_up \
+                or self._within_reach(g) or self._fork_within(c.fork_search)
         if phase == "approach":
             if nxt == "pass":
                 x0, y0, x1, y1 = g.box
@@ -238,6 +261,8 @@ class PhaseManager:
                 return close and g.visible and abs(_cx(g) - 0.5) <= c.pass_center
             if nxt == "maneuver":
                 sign = 1.0 if self.plan.phases[self.index + 1].attributes.get("direction") == "left" else -1.0
+                if self._fork_ahead is not None:
+                    return self._fork_ahead <= c.fork_maneuver  # charted: the oracle's zone itself
                 turning = sign * self.turned_over(c.turning_window) >= c.turning
                 if self.fix is not None and c.sign_behind > 0:  # the sign stands 12-22 m before the junction
                     return turning or self.fix.forward <= -c.sign_behind

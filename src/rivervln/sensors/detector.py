@@ -6,6 +6,9 @@ Noise model (all rates scale with ``DetectorConfig.noise``; ``noise=0`` returns 
 - recall: p = recall_max · (1 − exp(−pixels / pixel_scale)) · exp(−max(0, range − range_free) / range_decay)
   (small and distant objects are missed more often); boxes under ``min_pixels`` are never detected.
 - box jitter: each edge moves by N(0, (jitter · side length)²), clipped to the image.
+- mask area: the detector is an instance-segmentation one; its mask's pixel count is the object's
+  visible pixels (occluded parts excluded) scaled by the jittered box's area over the true box's (the
+  mask's outline errs with the box's, no extra draw).
 - class confusion: with probability ``class_confusion`` a detection takes a confusable category
   (buoy↔barrel, building↔house, tower↔lighthouse, dock↔moored_boat, light_gate↔lamp_post, ...).
 - colour confusion: with probability ``color_confusion`` the colour becomes a neighbouring one
@@ -43,7 +46,8 @@ class Detection:
     """One detection: category, attributes as perceived, pixel box (x0, y0, x1, y1), score in (0, 1].
 
     ``object_id`` is the true object for a true positive (even when the class or colour is confused),
-    None for a false positive.
+    None for a false positive. ``pixels`` is the instance mask's area (pixels) where the detector
+    segments, None for a box-only detector.
     """
 
     category: str
@@ -53,6 +57,15 @@ class Detection:
     object_id: int | None
     image_size: tuple[int, int]
     extra: dict = field(default_factory=dict)
+    pixels: float | None = None
+
+    @property
+    def mask_fraction(self) -> float | None:
+        """The mask's area as a fraction of the image (None without a mask)."""
+        if self.pixels is None:
+            return None
+        w, h = self.image_size
+        return self.pixels / (w * h)
 
     @property
     def box_norm(self) -> tuple[float, float, float, float]:
@@ -134,6 +147,7 @@ class SimulatedDetector:
             if "color" in attributes and u[2] < c.color_confusion * c.noise:
                 attributes["color"] = str(rng.choice(CONFUSABLE_COLORS[attributes["color"]]))
             x0, y0, x1, y1 = (float(v) for v in box.box)
+            true_area = max((x1 - x0) * (y1 - y0), 1.0)
             if c.noise > 0:
                 sw, sh = (x1 - x0) * c.jitter * c.noise, (y1 - y0) * c.jitter * c.noise
                 j = rng.normal(size=4)
@@ -143,7 +157,9 @@ class SimulatedDetector:
                 y0, y1 = max(0.0, y0), min(float(h), max(y1, y0 + 1.0))
             score = float(np.clip(0.55 + 0.45 * self.recall(box) - 0.1 * u[3] * c.noise, 0.05, 1.0))
             extra = {"parent": box.extra["parent"]} if "parent" in box.extra else {}
-            out.append(Detection(category, attributes, (x0, y0, x1, y1), score, box.object_id, (w, h), extra))
+            pixels = box.pixels * (x1 - x0) * (y1 - y0) / true_area
+            out.append(Detection(category, attributes, (x0, y0, x1, y1), score, box.object_id, (w, h), extra,
+                                 pixels))
         n_fp = int(rng.poisson(c.false_positives * c.noise)) if c.noise > 0 and boxes else 0
         for _ in range(n_fp):
             out.append(self._false_positive(boxes[int(rng.integers(len(boxes)))], rng, (w, h)))
@@ -161,5 +177,7 @@ class SimulatedDetector:
         attributes = dict(near.attributes)
         if "color" in attributes:
             attributes["color"] = str(rng.choice(list(CONFUSABLE_COLORS)))
-        return Detection(category, attributes, box, float(rng.uniform(0.2, 0.5)), None, size, {"false_positive": True})
+        pixels = near.pixels * (box[2] - box[0]) * (box[3] - box[1]) / max((x1 - x0) * (y1 - y0), 1.0)
+        return Detection(category, attributes, box, float(rng.uniform(0.2, 0.5)), None, size, {"false_positive": True},
+                         pixels)
 
