@@ -79,6 +79,25 @@ def test_render_frame_with_boxes(tmp_path):
     assert data["size"] == [320, 180] and any(b["category"] == "bridge" for b in data["boxes"])
     res = runner.invoke(main, ["render", str(world), "--out", str(out), "--pose", "1,2"])
     assert res.exit_code != 0 and "X,Y,YAW" in res.output
+    fresh = tmp_path / "g.png"
+    for bad, code, says in ((["--pose", "nan,0,0"], 2, "finite"), (["--pose", "1,inf,0"], 2, "finite"),
+                            (["--size", "100000x100000"], 1, "16 to 4096")):
+        res = runner.invoke(main, ["render", str(world), "--out", str(fresh), *bad])
+        assert res.exit_code == code and says in res.output, res.output
+        assert not fresh.exists(), "nothing written"
+
+
+def test_a_world_with_a_bad_number_is_refused_by_every_world_command(tmp_path):
+    world = tmp_path / "w.json"
+    assert CliRunner().invoke(main, ["world", "sample", "--seed", "3", "--out", str(world)]).exit_code == 0
+    data = json.loads(world.read_text())
+    data["branches"][0]["points"][2] = [1e300, 0.0]  # `world show` used to run past 90 s on this
+    world.write_text(json.dumps(data))
+    for args in (["world", "show", str(world), "--out", str(tmp_path / "m.png")], ["world", "info", str(world)],
+                 ["render", str(world), "--out", str(tmp_path / "f.png")]):
+        res = CliRunner().invoke(main, args)
+        assert res.exit_code == 1 and "branches[0].points[2][0] must be a finite number" in res.output, res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.json"], "nothing written"
 
 
 def test_learning_commands_are_listed_and_check_their_options(tmp_path):

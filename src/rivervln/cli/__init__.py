@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import click
@@ -102,6 +103,8 @@ def _parse_pose(text: str) -> tuple[float, float, float]:
         x, y, yaw = (float(v) for v in text.split(","))
     except ValueError:
         raise click.BadParameter(f"expected X,Y,YAW (metres, metres, radians); got {text!r}") from None
+    if not all(math.isfinite(v) for v in (x, y, yaw)):
+        raise click.BadParameter(f"X, Y and YAW must be finite numbers; got {text!r}")
     return x, y, yaw
 
 

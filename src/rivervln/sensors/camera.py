@@ -22,6 +22,8 @@ import numpy as np
 
 from rivervln.errors import ConfigError
 
+MIN_SIDE, MAX_SIDE = 16, 4096  # pixels per image side (every GL 3.3 driver's framebuffers reach 4096)
+
 
 @dataclass(frozen=True)
 class CameraMount:
@@ -67,6 +69,9 @@ class CameraModel:
             w, h = (int(v) for v in size.lower().split("x"))
         except ValueError:
             raise ConfigError(f"image size must look like 512x288; got {size!r}") from None
+        if not (MIN_SIDE <= w <= MAX_SIDE and MIN_SIDE <= h <= MAX_SIDE):
+            raise ConfigError(f"image size {w}x{h}: each side must be {MIN_SIDE} to {MAX_SIDE} pixels "
+                              "(the renderer's framebuffer)")
         return cls(w, h, 60.0, mount or CameraMount())
 
     # --- intrinsics -----------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """World JSON files: versioned, validated on load, written atomically.
 
-The format is documented in docs/world_format.md.
+The format is documented in docs/worlds.md ("The JSON format"); the checks are in world/validation.py.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from rivervln.errors import WorldFormatError
 from rivervln.world.branch import Branch
 from rivervln.world.categories import CATEGORIES
 from rivervln.world.model import SCHEMA_NAME, SCHEMA_VERSION, World, WorldObject
+from rivervln.world.validation import validate_world_dict
 
 _TOP_KEYS = {"schema", "version", "seed", "family", "options", "start_pose", "branches", "objects"}
 
@@ -41,6 +42,11 @@ def load_world(path: str | os.PathLike) -> World:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise WorldFormatError(f"{path}: no such world file") from None
+    except UnicodeDecodeError:
+        raise WorldFormatError(f"{path}: not a text (UTF-8 JSON) file; a world file is written by "
+                               "`rivervln world sample`") from None
+    except OSError as exc:
+        raise WorldFormatError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -66,6 +72,7 @@ def world_from_dict(data: dict, source: str = "world") -> World:
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
         raise WorldFormatError(f"{source}: unknown key(s) {unknown}")
+    validate_world_dict(data, source)
     try:
         branches = tuple(Branch.from_dict(b) for b in data["branches"])
     except (KeyError, TypeError, ValueError) as exc:
