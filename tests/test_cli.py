@@ -37,6 +37,21 @@ def test_ctrl_c_exits_130(tmp_path, monkeypatch):
     assert not (tmp_path / "w.json").exists()
 
 
+def test_an_error_during_a_progress_bar_starts_on_its_own_line(tmp_path, monkeypatch):
+    import rivervln.data.builder as builder
+    from rivervln.errors import ConfigError
+
+    def fails(job):
+        raise ConfigError("the route could not be built")
+
+    monkeypatch.setattr(builder, "_work", fails)
+    res = CliRunner().invoke(main, ["dataset", "build", "--out", str(tmp_path / "d"), "--scale", "tiny"])
+    assert res.exit_code == 1
+    error = next(line for line in res.output.splitlines() if "ConfigError" in line)
+    assert error.startswith("Error: ConfigError: the route could not be built"), res.output
+    assert "building tiny" in res.output, "the bar was shown before the error"
+
+
 def test_same_seed_same_file(tmp_path):
     runner = CliRunner()
     a, b = tmp_path / "a.json", tmp_path / "b.json"

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from rivervln.cli.common import end_progress_bars
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
@@ -23,8 +24,12 @@ class _InterruptibleGroup(click.Group):
         try:
             return super().invoke(ctx)
         except KeyboardInterrupt:
+            end_progress_bars()
             click.echo("Interrupted.", err=True)
             ctx.exit(INTERRUPTED)
+        except Exception:
+            end_progress_bars()
+            raise
 
 
 @click.group(cls=_InterruptibleGroup, context_settings={"help_option_names": ["-h", "--help"]})

@@ -20,3 +20,12 @@ def friendly(fn):
             raise click.ClickException(f"{type(exc).__name__}: {exc}") from exc
 
     return wrapper
+
+
+def end_progress_bars() -> None:
+    """Close every progress bar a failed or interrupted command left open, so that the message after it
+    starts on a line of its own instead of on the bar's."""
+    from tqdm import tqdm
+
+    for bar in list(getattr(tqdm, "_instances", ())):
+        bar.close()

@@ -82,6 +82,9 @@ def _work(spec_root: tuple[RouteSpec, str]) -> dict:
     return build_route(spec, _WORKER_RENDERER, Path(root))
 
 
+BUILD_FOLDERS = ("routes", "worlds", ".partial")  # what a build makes under --out
+
+
 def _run_local(jobs: list[tuple[RouteSpec, str]], workers: int) -> Iterable[dict]:
     if workers <= 1:
         for job in jobs:
@@ -112,6 +115,10 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
     root = Path(out)
     specs = plan_routes(scale, seed)
     _check_same_build(root, specs, scale, seed)
+    for name in BUILD_FOLDERS:
+        if (root / name).exists() and not (root / name).is_dir():
+            raise ConfigError(f"{root / name} is a file, but the build keeps its {name} there; move it away "
+                              "or choose another --out")
     root.mkdir(parents=True, exist_ok=True)
     todo = [s for s in specs if not (root / "routes" / s.route_id / "episode.json").exists()]
     if limit is not None:

@@ -66,6 +66,8 @@ def read_json(path: Path, what: str) -> dict:
         raise DatasetFormatError(f"{path}: missing {what}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetFormatError(f"{path}: corrupt {what} ({exc})") from None
+    except OSError as exc:  # a folder, no permission, an I/O error
+        raise DatasetFormatError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
 
 
 def jpeg_roundtrip(rgb, quality: int = JPEG_QUALITY):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -26,6 +27,7 @@ from rivervln.tasks.intent import ReferenceIntent
 from rivervln.world import World, load_world
 
 HORIZON = 6  # future increments per sample (the policy's output)
+ROUTE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,127}")  # a plain folder name under routes/
 DRIFT_MIN_SPEED = 0.3  # m/s of surge below which a frame's drift angle is taken as 0
 
 
@@ -51,13 +53,13 @@ class Episode:
     @cached_property
     def meta(self) -> dict:
         data = read_json(self.dir / "episode.json", "episode file")
-        if data.get("format") != EPISODE_FORMAT or data.get("version") != FORMAT_VERSION:
+        if not isinstance(data, dict) or data.get("format") != EPISODE_FORMAT or data.get("version") != FORMAT_VERSION:
             raise DatasetFormatError(f"{self.dir / 'episode.json'}: not a {EPISODE_FORMAT} v{FORMAT_VERSION} file")
         return data
 
     @cached_property
     def world(self) -> World:
-        return load_world(self.root / self.meta["world"])
+        return load_world(inside(self.root, self.meta.get("world"), f"{self.dir / 'episode.json'}: world"))
 
     @cached_property
     def route(self) -> Route:
@@ -152,22 +154,38 @@ class RiverVLNDataset:
     def __init__(self, root: str | Path):
         self.root = Path(root)
         self.manifest = read_json(self.root / "dataset.json", "dataset manifest (is the build complete?)")
+        if not isinstance(self.manifest, dict):
+            raise DatasetFormatError(f"{self.root / 'dataset.json'}: expected a JSON object, got "
+                                     f"{type(self.manifest).__name__}; rebuild with `rivervln dataset build`")
         if self.manifest.get("format") != FORMAT_NAME:
             raise DatasetFormatError(f"{self.root}: not a RiverVLN dataset (format {self.manifest.get('format')!r})")
         if self.manifest.get("version") != FORMAT_VERSION:
             raise DatasetFormatError(f"{self.root}: dataset format version {self.manifest.get('version')!r}; this "
                                      f"rivervln reads version {FORMAT_VERSION}. Rebuild with `rivervln dataset build`.")
+        splits = self.manifest.get("splits")
+        if not isinstance(splits, dict) or not all(isinstance(v, list) for v in splits.values()):
+            raise DatasetFormatError(f"{self.root / 'dataset.json'}: 'splits' must map each split to a list of "
+                                     "route ids; rebuild with `rivervln dataset build`")
+        unknown = sorted(set(splits) - set(SPLITS))
+        if unknown:
+            raise DatasetFormatError(f"{self.root / 'dataset.json'}: unknown split(s) {unknown}; "
+                                     f"splits are {list(SPLITS)}")
         for split in SPLITS:
-            for rid in self.manifest["splits"].get(split, []):
+            for rid in splits.get(split, []):
+                if not isinstance(rid, str) or not ROUTE_ID.fullmatch(rid) or ".." in rid:
+                    shown = repr(rid)[:60]
+                    raise DatasetFormatError(f"{self.root / 'dataset.json'}: route id {shown} of split {split} is "
+                                             "not a plain folder name (letters, digits, _ . -)")
                 if not (self.root / "routes" / rid / "episode.json").exists():
                     raise DatasetFormatError(f"{self.root}: route {rid} of split {split} is missing")
 
     def route_ids(self, split: str | None = None) -> list[str]:
+        splits = self.manifest["splits"]
         if split is None:
-            return [r for s in SPLITS for r in self.manifest["splits"][s]]
+            return [r for s in SPLITS for r in splits.get(s, [])]
         if split not in SPLITS:
             raise DatasetFormatError(f"unknown split {split!r}; splits are {list(SPLITS)}")
-        return list(self.manifest["splits"][split])
+        return list(splits.get(split, []))
 
     def episode(self, route_id: str) -> Episode:
         if route_id not in self.route_ids():
@@ -176,3 +194,15 @@ class RiverVLNDataset:
 
     def episodes(self, split: str | None = None) -> list[Episode]:
         return [Episode(self.root, r) for r in self.route_ids(split)]
+
+
+def inside(root: Path, relative, what: str) -> Path:
+    """``root / relative`` for a relative path that stays under ``root`` (no absolute path, no ``..``
+    out of it); else :class:`DatasetFormatError` naming ``what``."""
+    if not isinstance(relative, str) or not relative:
+        raise DatasetFormatError(f"{what} must be a path relative to the dataset, got {relative!r}")
+    path = Path(relative)
+    base = root.resolve()
+    if path.is_absolute() or not (base / path).resolve().is_relative_to(base):
+        raise DatasetFormatError(f"{what} {relative!r} leaves the dataset folder {root}")
+    return root / path

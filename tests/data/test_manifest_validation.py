@@ -1,0 +1,82 @@
+"""A manifest or episode file that is not what the builder writes gives a DatasetFormatError, through the
+loader and every command that reads a dataset, and a path in a file never leaves the dataset."""
+import json
+import shutil
+
+import pytest
+from click.testing import CliRunner
+
+from rivervln.cli import main
+from rivervln.data import DatasetFormatError, RiverVLNDataset, build_dataset
+from rivervln.errors import ConfigError
+
+
+@pytest.fixture()
+def copy(tiny, tmp_path):
+    root = tmp_path / "d"
+    shutil.copytree(tiny, root)
+    return root
+
+
+def _manifest(root, change):
+    data = json.loads((root / "dataset.json").read_text())
+    data = change(data)
+    (root / "dataset.json").write_text(json.dumps(data))
+    return data
+
+
+BAD_MANIFESTS = [
+    (lambda m: [], "expected a JSON object"),
+    (lambda m: {k: v for k, v in m.items() if k != "splits"}, "'splits' must map"),
+    (lambda m: {**m, "splits": {"train": "train_0000"}}, "'splits' must map"),
+    (lambda m: {**m, "splits": {**m["splits"], "holdout": []}}, "unknown split"),
+    (lambda m: {**m, "splits": {**m["splits"], "train": ["/etc"]}}, "not a plain folder name"),
+    (lambda m: {**m, "splits": {**m["splits"], "train": ["../../outside"]}}, "not a plain folder name"),
+    (lambda m: {**m, "splits": {**m["splits"], "train": [7]}}, "not a plain folder name"),
+]
+
+
+@pytest.mark.parametrize("change, says", BAD_MANIFESTS, ids=[s for _, s in BAD_MANIFESTS])
+def test_a_bad_manifest_is_named_by_the_loader_and_the_commands(copy, change, says):
+    _manifest(copy, change)
+    with pytest.raises(DatasetFormatError, match=says):
+        RiverVLNDataset(copy)
+    before = sorted(p.relative_to(copy) for p in copy.rglob("*"))
+    for args in (["dataset", "stats", str(copy)], ["eval", "language", str(copy)], ["features", str(copy)],
+                 ["dataset", "show", str(copy), "train_0000", "--out", str(copy / "show.png")]):
+        res = CliRunner().invoke(main, args)
+        assert res.exit_code == 1 and "DatasetFormatError" in res.output and says in res.output, (args, res.output)
+    assert sorted(p.relative_to(copy) for p in copy.rglob("*")) == before, "nothing written"
+
+
+def test_an_episode_world_path_may_not_leave_the_dataset(copy, tmp_path):
+    ds = RiverVLNDataset(copy)
+    rid = ds.route_ids("train")[0]
+    episode = copy / "routes" / rid / "episode.json"
+    data = json.loads(episode.read_text())
+    outside = tmp_path / "elsewhere.json"
+    shutil.copy(copy / data["world"], outside)
+    for bad in (str(outside), "../elsewhere.json", "worlds/../../elsewhere.json"):
+        episode.write_text(json.dumps({**data, "world": bad}))
+        with pytest.raises(DatasetFormatError, match="leaves the dataset folder"):
+            _ = RiverVLNDataset(copy).episode(rid).world
+    episode.write_text(json.dumps([data]))
+    with pytest.raises(DatasetFormatError, match="not a rivervln.episode"):
+        _ = RiverVLNDataset(copy).episode(rid).meta
+
+
+def test_an_unreadable_manifest_is_named(copy):
+    (copy / "dataset.json").unlink()
+    (copy / "dataset.json").mkdir()  # a folder reads as an OSError for every user, root too
+    with pytest.raises(DatasetFormatError, match="cannot read the dataset manifest"):
+        RiverVLNDataset(copy)
+
+
+@pytest.mark.parametrize("name", ["routes", "worlds", ".partial"])
+def test_build_refuses_a_file_where_it_keeps_a_folder(tmp_path, name):
+    out = tmp_path / "d"
+    out.mkdir()
+    (out / name).write_text("mine")
+    with pytest.raises(ConfigError, match=f"{name} is a file"):
+        build_dataset(out, "tiny", progress=False)
+    assert sorted(p.name for p in out.iterdir()) == [name] and (out / name).read_text() == "mine"
