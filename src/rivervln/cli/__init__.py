@@ -190,6 +190,23 @@ def dataset_stats_cmd(root: Path, no_paper: bool) -> None:
     click.echo(stats_markdown(dataset_stats(RiverVLNDataset(root)), with_paper=not no_paper))
 
 
+@dataset.command("verify")
+@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@_friendly
+def dataset_verify(root: Path) -> None:
+    """Check every file of a dataset against the checksums recorded when it was built (exit 1 if any differ)."""
+    from tqdm import tqdm
+
+    from rivervln.data import RiverVLNDataset
+    from rivervln.data.integrity import DatasetIntegrityError, verify_dataset
+
+    ds = RiverVLNDataset(root)
+    report = verify_dataset(ds, tqdm(ds.route_ids(), unit="route", desc="verifying", leave=False))
+    if not report.ok:
+        raise DatasetIntegrityError(f"{root}: {report.summary()}")
+    click.echo(f"{root}: {report.summary()}")
+
+
 @dataset.command("show")
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.argument("route_id")

@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from rivervln.data.episode import RouteSpec, build_route
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, SPLITS, write_json_atomic
+from rivervln.data.integrity import manifest_checksums
 from rivervln.errors import ConfigError
 from rivervln.tasks import TASK_FAMILIES
 
@@ -142,6 +143,7 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
         "format": FORMAT_NAME, "version": FORMAT_VERSION, "scale": scale, "seed": seed,
         "splits": {split: [s.route_id for s in specs if s.split == split] for split in SPLITS},
         "specs": [asdict(s) for s in specs], "complete": True,
+        "episode_sha256": manifest_checksums(root, [s.route_id for s in specs]),
     }
     write_json_atomic(root / "dataset.json", manifest)
     return manifest

@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 from PIL import Image
 
 from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, JPEG_QUALITY, write_json_atomic
+from rivervln.data.integrity import folder_checksums, sha256_file
 from rivervln.geometry import increments_from_poses
 from rivervln.sensors import Renderer
 from rivervln.tasks import RouteRejected, drive_expert, sample_route
@@ -130,7 +131,7 @@ def write_route(root: Path, route_id: str, spec: dict, world: World, route, plan
         "instructions": [p.to_dict() for p in plans], "expert": {
             "current_speed": current_speed, "reference_path": np.round(reference_path, 4).tolist(),
             "trajectory_20hz": np.round(states[:, :6], 5).tolist()},  # (the name of format v1; a rollout keeps 10 Hz)
-        "summary": summary,
+        "summary": summary, "files": folder_checksums(work), "world_sha256": sha256_file(world_file),
     }
     write_json_atomic(work / "episode.json", episode)
     final.parent.mkdir(parents=True, exist_ok=True)

@@ -83,3 +83,15 @@ def jpeg_roundtrip(rgb, quality: int = JPEG_QUALITY):
     Image.fromarray(rgb).save(buf, format="JPEG", quality=quality)
     buf.seek(0)
     return np.asarray(Image.open(buf).convert("RGB"))
+
+
+def inside(root: Path, relative, what: str) -> Path:
+    """``root / relative`` for a relative path that stays under ``root`` (no absolute path, no ``..``
+    out of it); else :class:`DatasetFormatError` naming ``what``."""
+    if not isinstance(relative, str) or not relative:
+        raise DatasetFormatError(f"{what} must be a path relative to the dataset, got {relative!r}")
+    path = Path(relative)
+    base = root.resolve()
+    if path.is_absolute() or not (base / path).resolve().is_relative_to(base):
+        raise DatasetFormatError(f"{what} {relative!r} leaves the dataset folder {root}")
+    return root / path

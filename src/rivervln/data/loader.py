@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import re
 from dataclasses import dataclass
@@ -9,6 +10,7 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 from PIL import Image
 
@@ -19,8 +21,10 @@ from rivervln.data.format import (
     FRAME_COLUMNS,
     SPLITS,
     DatasetFormatError,
+    inside,
     read_json,
 )
+from rivervln.data.integrity import EPISODE_FILE, check_bytes
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks import PhasePlan, Route
 from rivervln.tasks.intent import ReferenceIntent
@@ -43,8 +47,14 @@ def future_increments(poses: np.ndarray, i: int, k: int = HORIZON) -> np.ndarray
 
 @dataclass(frozen=True)
 class Episode:
+    """One route of a dataset. With ``verify``, every file is checked against the checksum recorded at
+    build time as it is read (episode.json against ``episode_sha256``, from the manifest; the rest
+    against episode.json's), raising :class:`~rivervln.data.integrity.DatasetIntegrityError`."""
+
     root: Path
     route_id: str
+    verify: bool = False
+    episode_sha256: str | None = None
 
     @property
     def dir(self) -> Path:
@@ -52,14 +62,20 @@ class Episode:
 
     @cached_property
     def meta(self) -> dict:
-        data = read_json(self.dir / "episode.json", "episode file")
+        path = self.dir / EPISODE_FILE
+        if self.verify:
+            check_bytes(_read_bytes(path, "episode file"), self.episode_sha256, path)
+        data = read_json(path, "episode file")
         if not isinstance(data, dict) or data.get("format") != EPISODE_FORMAT or data.get("version") != FORMAT_VERSION:
             raise DatasetFormatError(f"{self.dir / 'episode.json'}: not a {EPISODE_FORMAT} v{FORMAT_VERSION} file")
         return data
 
     @cached_property
     def world(self) -> World:
-        return load_world(inside(self.root, self.meta.get("world"), f"{self.dir / 'episode.json'}: world"))
+        path = inside(self.root, self.meta.get("world"), f"{self.dir / EPISODE_FILE}: world")
+        if self.verify:
+            check_bytes(_read_bytes(path, "world file"), self.meta.get("world_sha256"), path)
+        return load_world(path)
 
     @cached_property
     def route(self) -> Route:
@@ -72,8 +88,9 @@ class Episode:
     @cached_property
     def frames(self) -> dict[str, np.ndarray]:
         path = self.dir / "frames.parquet"
+        source = pa.BufferReader(self._checked(path)) if self.verify else path
         try:
-            table = pq.read_table(path)
+            table = pq.read_table(source)
         except FileNotFoundError:
             raise DatasetFormatError(f"{path}: missing frames table") from None
         except Exception as exc:  # pyarrow raises several kinds for a corrupt file
@@ -107,13 +124,20 @@ class Episode:
 
     def image(self, k: int) -> np.ndarray:
         path = self.dir / "images" / str(self.frames["image"][k])
+        source = io.BytesIO(self._checked(path)) if self.verify else path
         try:
-            with Image.open(path) as im:
+            with Image.open(source) as im:
                 return np.asarray(im.convert("RGB"))
         except FileNotFoundError:
             raise DatasetFormatError(f"{path}: missing image") from None
         except OSError as exc:
             raise DatasetFormatError(f"{path}: corrupt image ({exc})") from None
+
+    def _checked(self, path: Path) -> bytes:
+        """The bytes of a file of this route's folder, checked against episode.json's checksum."""
+        files = self.meta.get("files")
+        expected = files.get(path.relative_to(self.dir).as_posix()) if isinstance(files, dict) else None
+        return check_bytes(_read_bytes(path, "file"), expected, path)
 
     def targets(self, k: int) -> np.ndarray:
         """Frame ``k``'s six training targets: the clean expert's intent from the frame's pose
@@ -151,8 +175,9 @@ class Episode:
 class RiverVLNDataset:
     """A built dataset directory. Opening validates the manifest and that every listed route exists."""
 
-    def __init__(self, root: str | Path):
+    def __init__(self, root: str | Path, verify: bool = False):
         self.root = Path(root)
+        self.verify = verify
         self.manifest = read_json(self.root / "dataset.json", "dataset manifest (is the build complete?)")
         if not isinstance(self.manifest, dict):
             raise DatasetFormatError(f"{self.root / 'dataset.json'}: expected a JSON object, got "
@@ -190,19 +215,21 @@ class RiverVLNDataset:
     def episode(self, route_id: str) -> Episode:
         if route_id not in self.route_ids():
             raise KeyError(f"no route {route_id!r} in {self.root}")
-        return Episode(self.root, route_id)
+        return self._episode(route_id)
 
     def episodes(self, split: str | None = None) -> list[Episode]:
-        return [Episode(self.root, r) for r in self.route_ids(split)]
+        return [self._episode(r) for r in self.route_ids(split)]
+
+    def _episode(self, route_id: str) -> Episode:
+        recorded = self.manifest.get("episode_sha256")
+        expected = recorded.get(route_id) if isinstance(recorded, dict) else None
+        return Episode(self.root, route_id, self.verify, expected)
 
 
-def inside(root: Path, relative, what: str) -> Path:
-    """``root / relative`` for a relative path that stays under ``root`` (no absolute path, no ``..``
-    out of it); else :class:`DatasetFormatError` naming ``what``."""
-    if not isinstance(relative, str) or not relative:
-        raise DatasetFormatError(f"{what} must be a path relative to the dataset, got {relative!r}")
-    path = Path(relative)
-    base = root.resolve()
-    if path.is_absolute() or not (base / path).resolve().is_relative_to(base):
-        raise DatasetFormatError(f"{what} {relative!r} leaves the dataset folder {root}")
-    return root / path
+def _read_bytes(path: Path, what: str) -> bytes:
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise DatasetFormatError(f"{path}: missing {what}") from None
+    except OSError as exc:
+        raise DatasetFormatError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None

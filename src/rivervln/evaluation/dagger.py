@@ -32,6 +32,7 @@ from rivervln.closed_loop import EpisodeSpec, episode_specs
 from rivervln.data import RiverVLNDataset, RouteSpec, plan_routes
 from rivervln.data.episode import INSTRUCTIONS_PER_ROUTE
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, write_json_atomic
+from rivervln.data.integrity import manifest_checksums
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
 from rivervln.tasks import TASK_FAMILIES
@@ -180,7 +181,8 @@ def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConf
     manifest = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "scale": f"dagger-r{k}", "seed": cfg.seed,
                 "splits": {"train": sorted(s["route_id"] for s in written), "val": [], "test-unseen": []},
                 "specs": [], "complete": True, "source": {"kind": "dagger", "round": k, "beta": cfg.beta(k),
-                                                          "learner": str(learner), "data": str(data)}}
+                                                          "learner": str(learner), "data": str(data)},
+                "episode_sha256": manifest_checksums(root, [s["route_id"] for s in written])}
     write_json_atomic(root / "dataset.json", manifest)
     return {"routes": len(written), "frames": int(sum(s["frames"] for s in written)),
             "success": float(np.mean([s["success"] for s in written])) if written else 0.0}

@@ -1,0 +1,129 @@
+"""Checksums of a dataset's files, and the check that every file is the one the builder wrote.
+
+A route's ``episode.json`` records the SHA-256 of each file of its folder (``files``: frames.parquet and
+every image) and of the world file it names (``world_sha256``); the manifest records the SHA-256 of each
+route's ``episode.json`` (``episode_sha256``). :func:`verify_dataset` (``rivervln dataset verify DIR``)
+checks all of them; ``RiverVLNDataset(DIR, verify=True)`` checks each file as it is read.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rivervln.data.format import DatasetFormatError
+
+EPISODE_FILE = "episode.json"
+MAX_SHOWN = 20  # problems quoted in an error message
+
+
+class DatasetIntegrityError(DatasetFormatError):
+    """A dataset file differs from the checksum recorded when it was built (or none was recorded)."""
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def folder_checksums(folder: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``folder`` but its episode.json, by POSIX path relative to it, sorted."""
+    files = sorted(p for p in folder.rglob("*") if p.is_file() and p.relative_to(folder).as_posix() != EPISODE_FILE)
+    return {p.relative_to(folder).as_posix(): sha256_file(p) for p in files}
+
+
+def check_bytes(data: bytes, expected: str | None, path: Path) -> bytes:
+    """``data`` if its SHA-256 is ``expected``; raise :class:`DatasetIntegrityError` otherwise."""
+    if expected is None:
+        raise DatasetIntegrityError(f"{path}: no checksum recorded (built before checksums); rebuild the dataset "
+                                    "with `rivervln dataset build` to verify it")
+    if sha256_bytes(data) != expected:
+        raise DatasetIntegrityError(f"{path}: contents differ from the checksum recorded at build time "
+                                    "(the file was changed or damaged); rebuild this route")
+    return data
+
+
+@dataclass
+class IntegrityReport:
+    """What :func:`verify_dataset` checked and what it found wrong (one line per problem)."""
+
+    routes: int = 0
+    files: int = 0
+    worlds: int = 0
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def summary(self) -> str:
+        head = f"{self.routes} routes, {self.files} files, {self.worlds} worlds checked"
+        if self.ok:
+            return f"{head}: every checksum matches"
+        shown = "\n".join(f"  {p}" for p in self.problems[:MAX_SHOWN])
+        more = f"\n  ... and {len(self.problems) - MAX_SHOWN} more" if len(self.problems) > MAX_SHOWN else ""
+        return f"{head}: {len(self.problems)} problem(s)\n{shown}{more}"
+
+
+def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport:
+    """Check every route of ``dataset`` (a :class:`~rivervln.data.loader.RiverVLNDataset`): its
+    episode.json against the manifest, its files and its world against episode.json, and no file in
+    its folder that the build did not record. ``progress`` wraps the route ids (a tqdm, say)."""
+    report = IntegrityReport()
+    recorded = dataset.manifest.get("episode_sha256")
+    if not isinstance(recorded, dict):
+        report.problems.append(f"{dataset.root / 'dataset.json'}: no episode checksums recorded (built before "
+                               "checksums); rebuild with `rivervln dataset build`")
+        recorded = {}
+    worlds: dict[str, str | None] = {}
+    for rid in progress if progress is not None else dataset.route_ids():
+        report.routes += 1
+        folder = dataset.root / "routes" / rid
+        episode_path = folder / EPISODE_FILE
+        raw = episode_path.read_bytes()
+        if rid in recorded and sha256_bytes(raw) != recorded[rid]:
+            report.problems.append(f"{episode_path}: differs from the checksum in dataset.json")
+        try:
+            meta = json.loads(raw)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            report.problems.append(f"{episode_path}: not valid JSON")
+            continue
+        files = meta.get("files") if isinstance(meta, dict) else None
+        if not isinstance(files, dict):
+            report.problems.append(f"{episode_path}: no file checksums recorded (built before checksums)")
+            continue
+        on_disk = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()} - {EPISODE_FILE}
+        for name in sorted(on_disk - set(files)):
+            report.problems.append(f"{folder / name}: not written by the build (no checksum recorded)")
+        for name, expected in sorted(files.items()):
+            report.files += 1
+            path = folder / name
+            if name not in on_disk:
+                report.problems.append(f"{path}: missing")
+            elif sha256_file(path) != expected:
+                report.problems.append(f"{path}: contents differ from the recorded checksum")
+        world = meta.get("world")
+        if isinstance(world, str) and world not in worlds:
+            worlds[world] = meta.get("world_sha256")
+            path = dataset.root / world
+            if not path.is_file():
+                report.problems.append(f"{path}: missing world file")
+            elif worlds[world] is None or sha256_file(path) != worlds[world]:
+                report.problems.append(f"{path}: differs from the checksum in {episode_path}")
+    report.worlds = len(worlds)
+    return report
+
+
+def manifest_checksums(root: Path, route_ids: Iterable[str]) -> dict[str, str]:
+    """``{route id: SHA-256 of its episode.json}`` for the manifest."""
+    return {rid: sha256_file(root / "routes" / rid / EPISODE_FILE) for rid in sorted(route_ids)}
