@@ -7,7 +7,7 @@ from click.testing import CliRunner
 
 from rivervln.cli import main
 from rivervln.closed_loop import ClosedLoopConfig, episode_specs
-from rivervln.errors import ConfigError
+from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
 from rivervln.evaluation.demo import run_demo
 from rivervln.navigation import checkpoint
@@ -79,7 +79,7 @@ def test_checkpoint_errors_are_named(runs, tmp_path):
     with pytest.raises(ConfigError, match="no checkpoint for"):
         resolve_checkpoints(runs, ["vint-style"])
     old = _checkpoint(tmp_path, "pgt-nav", backbone="efficientnet-lite0")
-    with pytest.raises(ConfigError, match="retrain"):
+    with pytest.raises(CheckpointError, match="retrain"):
         run_demo(tmp_path / "demo", old, config=SHORT)
     result = CliRunner().invoke(main, ["eval", "closed-loop", "--checkpoint", str(runs), "--methods", "no-phase",
                                        "--tasks", "left", "--trials", "1", "--out", str(tmp_path / "x")])
@@ -93,3 +93,9 @@ def test_demo_writes_video_map_and_metrics(runs, tmp_path):
         assert (tmp_path / "demo" / name).stat().st_size > 0
     metrics = json.loads((tmp_path / "demo" / "metrics.json").read_text())
     assert metrics["real_time_factor"] > 1 and set(metrics["metrics"]) >= {"success", "scr", "ndtw"}
+    assert metrics["method"] == "pgt-nav" and text.startswith("pgt-nav on: ")
+    run_demo(tmp_path / "demo_gnm", runs / "gnm-style", config=SHORT)
+    for name in ("metrics.json", "episode.json"):
+        assert json.loads((tmp_path / "demo_gnm" / name).read_text())["method"] == "gnm-style", \
+            "the demo records the checkpoint's true method"
+

@@ -10,6 +10,7 @@ import click
 
 from rivervln.cli.common import end_progress_bars
 from rivervln.cli.common import friendly as _friendly
+from rivervln.cli.common import removes_empty_out as _removes_empty_out
 from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.navigation.registry import METHOD_NAMES
@@ -308,6 +309,7 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
               help="Episodes per task and method that get a map and a camera GIF.")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @_friendly
+@_removes_empty_out
 def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: int, split: str,
                      test_unseen: bool | None, seed: int, workers: int, executor: str, videos: int,
                      out: Path) -> None:
@@ -357,6 +359,7 @@ def eval_instruction_swap(checkpoint: Path | None, trials: int, split: str, seed
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("demo"),
               show_default=True)
 @_friendly
+@_removes_empty_out
 def demo(checkpoint: Path | None, out: Path) -> None:
     """The main job: one closed-loop PGT-NAV episode (a three-opening bridge, a gate, a turn and a stop),
     writing OUT/episode.gif, OUT/map.png and OUT/metrics.json."""

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import shutil
+from pathlib import Path
 
 import click
 
@@ -29,3 +31,23 @@ def end_progress_bars() -> None:
 
     for bar in list(getattr(tqdm, "_instances", ())):
         bar.close()
+
+
+def removes_empty_out(fn):
+    """A command whose ``out`` folder it created is removed again when the command fails before writing
+    any file into it (a failed train or closed-loop run leaves no empty folders behind; a folder that
+    was there before, or holds results, is kept)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        out = kwargs.get("out")
+        existed = out is None or Path(out).exists()
+        try:
+            return fn(*args, **kwargs)
+        except BaseException:
+            folder = Path(out) if out is not None else None
+            if not existed and folder.is_dir() and not any(p.is_file() for p in folder.rglob("*")):
+                shutil.rmtree(folder)
+            raise
+
+    return wrapper

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import friendly
+from rivervln.cli.common import friendly, removes_empty_out
 from rivervln.navigation.registry import METHOD_NAMES
 
 _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
@@ -49,6 +49,7 @@ def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str |
               help="G_t also carries the target triangulated from its bearings (PGT-NAV; docs/models.md).")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @friendly
+@removes_empty_out
 def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str, epochs: int | None, seed: int,
               init: Path | None, select_trials: int, workers: int, phases: str | None, target_fix: bool,
               out: Path) -> None:
@@ -88,6 +89,7 @@ def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @friendly
+@removes_empty_out
 def dagger_cmd(root: Path, method: str, out: Path, rounds: int, betas: str, routes: int, init_epochs: int,
                round_epochs: int, selection_trials: int, init: Path | None, config_name: str, workers: int,
                seed: int) -> None:

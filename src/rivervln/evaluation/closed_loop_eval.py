@@ -102,28 +102,22 @@ def checkpoint_backbone(checkpoint: str | Path, backbones: dict):
     from rivervln.navigation import checkpoint as ck
     from rivervln.navigation.backbone import BackboneUnavailable, backbone_from_name
 
-    try:
-        name = ck.read_config(checkpoint).get("backbone")
-    except CheckpointError as e:
-        raise ConfigError(str(e)) from None
+    name = ck.read_config(checkpoint).get("backbone")  # CheckpointError names a bad checkpoint
     if name not in backbones:
         try:
             backbones[name] = backbone_from_name(name)
         except BackboneUnavailable as e:
-            raise ConfigError(f"{checkpoint} was trained on features this rivervln cannot compute ({e}); retrain it "
-                              f"on features of a known backbone") from None
+            raise CheckpointError(f"{checkpoint} was trained on features this rivervln cannot compute ({e}); "
+                                  f"retrain it on features of a known backbone") from None
     return backbones[name]
 
 
 def load_method(checkpoint: str | Path, backbone_name: str):
-    """(model, PolicyConfig) of a checkpoint trained on ``backbone_name`` features (:class:`ConfigError`
+    """(model, PolicyConfig) of a checkpoint trained on ``backbone_name`` features (:class:`CheckpointError`
     naming the problem otherwise)."""
     from rivervln.navigation import checkpoint as ck
 
-    try:
-        loaded = ck.load(checkpoint, backbone=backbone_name)
-    except CheckpointError as e:
-        raise ConfigError(str(e)) from None
+    loaded = ck.load(checkpoint, backbone=backbone_name)
     return loaded.model, loaded.policy
 
 

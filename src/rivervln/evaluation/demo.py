@@ -21,6 +21,7 @@ from rivervln.data.format import write_json_atomic
 from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learned
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
+from rivervln.navigation.registry import method_of
 
 # Trial 1 of the route since 2026-12-15 (it was trial 0). With the phase manager's corrected timing
 # the shipped policy stops short of the stop point from trial 0's start after every one of the route's
@@ -54,19 +55,20 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
     with Renderer() as renderer:
         cfg = dataclasses.replace(config or ClosedLoopConfig(), record_images=True)
         result = run_episode(scenario, agent, renderer, cfg, plan)
-    record = result.record | {"method": "pgt-nav", "checkpoint": str(checkpoint), "plan_source": source}
+    record = result.record | {"method": method_of(policy), "checkpoint": str(checkpoint), "plan_source": source}
     record["metrics"] = metrics = episode_metrics(record)
     out.mkdir(parents=True, exist_ok=True)
     save_episode_gif(record, result.images, out / "episode.gif")
     save_episode_map(scenario.world, record, out / "map.png")
     write_json_atomic(out / "episode.json", record)
-    summary = {"episode": spec.episode_id, "instruction": scenario.instruction, "outcome": record["outcome"],
+    summary = {"episode": spec.episode_id, "method": record["method"], "instruction": scenario.instruction,
+               "outcome": record["outcome"],
                "metrics": metrics, "sim_s": record["duration_s"], "episode_wall_s": record["wall_s"],
                "real_time_factor": record["duration_s"] / max(record["wall_s"], 1e-9),
                "total_wall_s": time.perf_counter() - start}
     write_json_atomic(out / "metrics.json", summary)
     stages = ", ".join(f"{s['kind']} {s['status']}" for s in record["outcome"]["stages"])
-    return (f"{scenario.instruction}\n"
+    return (f"{record['method']} on: {scenario.instruction}\n"
             f"outcome: {record['outcome']['reason']}; stages: {stages}; terminal "
             f"{'met' if record['outcome']['terminal_satisfied'] else 'not met'}; success {metrics['success']}\n"
             f"SCR {metrics['scr']:.2f}  PLR {metrics['plr']:.2f}  P-Acc "
