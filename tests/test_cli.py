@@ -83,7 +83,7 @@ def test_render_frame_with_boxes(tmp_path):
     runner = CliRunner()
     world = tmp_path / "w.json"
     assert runner.invoke(main, ["world", "sample", "--seed", "3", "--out", str(world)]).exit_code == 0
-    out, boxes = tmp_path / "f.png", tmp_path / "boxes.json"
+    out, boxes = tmp_path / "f.png", tmp_path / "missing" / "boxes.json"  # --json into a folder not there yet
     res = runner.invoke(main, ["render", str(world), "--out", str(out), "--boxes", "--size", "320x180",
                                "--json", str(boxes), "--appearance-seed", "2"])
     assert res.exit_code == 0, res.output

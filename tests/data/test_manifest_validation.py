@@ -1,10 +1,13 @@
 """A manifest or episode file that is not what the builder writes gives a DatasetFormatError, through the
 loader and every command that reads a dataset, and a path in a file never leaves the dataset."""
 import json
+import math
 import shutil
 
 import pytest
 from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from rivervln.cli import main
 from rivervln.data import DatasetFormatError, RiverVLNDataset, build_dataset
@@ -80,3 +83,33 @@ def test_build_refuses_a_file_where_it_keeps_a_folder(tmp_path, name):
     with pytest.raises(ConfigError, match=f"{name} is a file"):
         build_dataset(out, "tiny", progress=False)
     assert sorted(p.name for p in out.iterdir()) == [name] and (out / name).read_text() == "mine"
+
+
+JUNK = st.one_of(st.sampled_from([math.nan, math.inf, -1, 2**70, "", "/etc", "../..", None, True, [], {}]),
+                 st.text(max_size=4), st.lists(st.text(max_size=3), max_size=2))
+
+
+@settings(max_examples=150, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_any_mutated_manifest_loads_or_is_named(copy, data):
+    pristine = json.loads((copy / "dataset.json").read_text())
+    bad = json.loads(json.dumps(pristine))
+    target = data.draw(st.sampled_from(["format", "version", "splits", "splits.train", "splits.val.0", "scale"]))
+    parent, key = bad, target
+    if "." in target:
+        *head, key = target.split(".")
+        for part in head:
+            parent = parent[part]
+        key = int(key) if key.isdigit() else key
+    parent[key] = data.draw(JUNK)
+    (copy / "dataset.json").write_text(json.dumps(bad))
+    try:
+        ds = RiverVLNDataset(copy)
+        for ep in ds.episodes():
+            _ = ep.meta, ep.world
+    except DatasetFormatError:
+        pass
+    finally:
+        (copy / "dataset.json").write_text(json.dumps(pristine))
+    assert sorted(p.name for p in copy.parent.iterdir()) == ["d"], "nothing written beside the dataset"

@@ -148,8 +148,10 @@ def render(world_file: Path, pose_text: str | None, out: Path, boxes: bool, size
     image.save(tmp)
     tmp.replace(out)
     if json_out is not None:
-        json_out.write_text(json.dumps({"pose": list(pose), "size": [camera.width, camera.height],
-                                        "boxes": [b.to_dict() for b in frame.boxes]}, indent=1))
+        from rivervln.data.format import write_json_atomic
+
+        write_json_atomic(json_out, {"pose": list(pose), "size": [camera.width, camera.height],
+                                     "boxes": [b.to_dict() for b in frame.boxes]})
     click.echo(f"frame {camera.width}x{camera.height} at pose {tuple(round(v, 2) for v in pose)}: "
                f"{len(frame.boxes)} visible objects -> {out}")
 
@@ -256,7 +258,9 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
                for m, ck in checkpoint.load_runs(runs).items()}
     click.echo(table_markdown(results))
     if out is not None:
-        out.write_text(json.dumps(results, indent=1))
+        from rivervln.data.format import write_json_atomic
+
+        write_json_atomic(out, results)
 
 
 @evaluate.command("sensitivity")
@@ -284,7 +288,9 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
     results = evaluate_sensitivity({m: ck.model for m, ck in loaded.items()}, data, seed=seed)
     click.echo(sensitivity_markdown(results))
     if out is not None:
-        out.write_text(json.dumps(results, indent=1))
+        from rivervln.data.format import write_json_atomic
+
+        write_json_atomic(out, results)
 
 
 @evaluate.command("closed-loop")
