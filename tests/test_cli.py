@@ -1,8 +1,11 @@
 import json
+import math
 import subprocess
 import sys
 
 from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rivervln.cli import main
 
@@ -122,3 +125,28 @@ def test_learning_commands_are_listed_and_check_their_options(tmp_path):
     assert res.exit_code == 1 and "ConfigError" in res.output and "--betas" in res.output
     res = CliRunner().invoke(main, ["features", str(tmp_path), "--backbone", "resnet-50"])
     assert res.exit_code == 1 and "BackboneUnavailable" in res.output and "cols8" in res.output
+
+
+@settings(max_examples=200, deadline=None, derandomize=True, database=None)
+@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
+                          st.text(max_size=3)), min_size=0, max_size=4),
+       st.integers(-10, 10**6), st.integers(-10, 10**6))
+def test_cli_numbers_are_finite_and_bounded_or_refused(values, width, height):
+    import click
+
+    from rivervln.cli import _parse_pose
+    from rivervln.errors import ConfigError
+    from rivervln.sensors import CameraModel
+
+    text = ",".join(str(v) for v in values)
+    try:
+        pose = _parse_pose(text)
+    except click.BadParameter:
+        pose = None
+    if pose is not None:
+        assert len(pose) == 3 and all(math.isfinite(v) for v in pose)
+    try:
+        camera = CameraModel.from_size(f"{width}x{height}")
+    except ConfigError:
+        return
+    assert 16 <= camera.width <= 4096 and 16 <= camera.height <= 4096
