@@ -4,5 +4,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 .venv/bin/ruff check src tests benchmarks
-if [ -f ../shared/tools/layers.py ]; then .venv/bin/python ../shared/tools/layers.py .; fi
+.venv/bin/lint-imports  # the layer contract in pyproject.toml (docs/architecture.md)
 .venv/bin/python -m pytest "$@"

@@ -10,7 +10,7 @@ settings.register_profile("dev", deadline=None, print_blob=True)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 
-DESIGN_EXAMPLE = {  # DESIGN.md §5, verbatim
+DESIGN_EXAMPLE = {  # docs/architecture.md, Contracts, verbatim
     "instruction": "Pass through the left opening of the bridge, then stop beside the red building.",
     "phases": [
         {"phase": "search", "target": "bridge_opening", "attributes": {"side": "left"}},

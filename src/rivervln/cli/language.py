@@ -14,7 +14,7 @@ from rivervln.cli.common import friendly
 @click.option("--backend", type=click.Choice(["rules", "llm"]), default="rules", show_default=True,
               help="rules: deterministic; llm: an OpenAI-compatible endpoint (RIVERVLN_LLM_*), else the rules.")
 def decompose_cmd(instruction: str, backend: str) -> None:
-    """Print an instruction's phase plan as JSON (DESIGN.md §5 schema)."""
+    """Print an instruction's phase plan as JSON (docs/architecture.md, Contracts)."""
     import warnings
 
     from rivervln.language import UnreadableInstruction, decompose

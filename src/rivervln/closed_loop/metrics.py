@@ -1,4 +1,4 @@
-"""Per-episode closed-loop metrics from episode records (paper §IV-C; DESIGN.md §2), plus VLN-CE's SPL and nDTW.
+"""Per-episode closed-loop metrics from episode records (paper §IV-C), plus VLN-CE's SPL and nDTW.
 
 - SR: every instruction-critical stage done, the terminal condition met, no contact.
 - SCR: the fraction of semantic stages completed (the sub-goals and the terminal stop).

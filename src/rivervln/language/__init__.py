@@ -5,7 +5,7 @@ from rivervln.tasks.plan import PhasePlan
 
 
 def decompose(text: str, backend: str = "rules", **options) -> PhasePlan:
-    """Decompose an instruction into its phase plan (DESIGN.md §5 schema).
+    """Decompose an instruction into its phase plan (docs/architecture.md, Contracts).
 
     ``backend="rules"`` is the deterministic rule decomposer; ``backend="llm"`` asks an
     OpenAI-compatible chat endpoint (see :mod:`rivervln.language.llm`) and falls back to the rules.

@@ -16,7 +16,7 @@ from rivervln.geometry import body_to_world_points
 from rivervln.sensors.mesh import MATERIAL_EMISSIVE, MATERIAL_GLASS, MeshBuilder
 from rivervln.world import WorldObject
 
-# Display colours (sRGB, 0..1) for the named colours of DESIGN.md §5.
+# Display colours (sRGB, 0..1) for the named colours of the phase plan contract (docs/architecture.md).
 NAMED_COLORS: dict[str, tuple[float, float, float]] = {
     "red": (0.72, 0.10, 0.08), "green": (0.12, 0.50, 0.16), "yellow": (0.92, 0.76, 0.12),
     "blue": (0.10, 0.24, 0.70), "white": (0.88, 0.88, 0.86), "orange": (0.95, 0.45, 0.08),

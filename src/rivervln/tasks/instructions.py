@@ -3,7 +3,7 @@
 Each stage of a route becomes a clause; a targeted stage gives search → approach → (pass | maneuver |
 stop-before-target | stop-near-target) in the plan, a bare stop gives ``stop``. The attributes in the
 plan are exactly the ones the clause says (colour, side, ordinal, count, direction; the stop phase's
-name already says before / near, so no ``relation``, as in DESIGN.md's example), and
+name already says before / near, so no ``relation``, as in the contract's example (docs/architecture.md)), and
 every reference is unique in the world (colours are unique per category, ordinals and counts are
 counted along the route), so an instruction determines its route. All instructions of a route share
 one plan structure (phases and targets), so they share the frames' phase labels.

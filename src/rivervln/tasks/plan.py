@@ -1,4 +1,4 @@
-"""The phase plan: the ordered semantic phases of an instruction (DESIGN.md §5 schema).
+"""The phase plan: the ordered semantic phases of an instruction (docs/architecture.md, Contracts).
 
 ``PhasePlan.to_dict()`` is exactly what ``rivervln decompose`` prints and what the dataset stores as
 ground truth; ``PhasePlan.from_dict`` validates a plan from anywhere (a file, an LLM) and raises

@@ -1,6 +1,6 @@
 """The 16 object categories, their colours, and the world families' landmark mixes.
 
-Category names are a contract (DESIGN.md §5): the phase plan's ``target`` uses exactly these.
+Category names are a contract (docs/architecture.md, Contracts): the phase plan's ``target`` uses exactly these.
 """
 
 from __future__ import annotations
