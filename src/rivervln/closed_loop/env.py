@@ -35,7 +35,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
-from rivervln.closed_loop.metrics import CONTACT, episode_metrics
+from rivervln.closed_loop.metrics import CONTACT, Outcome, episode_metrics
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
 from rivervln.errors import ActionError
 from rivervln.tasks import TASK_FAMILIES
@@ -114,8 +114,8 @@ class RiverVLNEnv(gym.Env):
         self._progress = along
         info = self._info()
         outcome = self.session.outcome
-        terminated = outcome is not None and outcome != "time limit"
-        truncated = outcome == "time limit"
+        terminated = outcome is not None and outcome != Outcome.TIME_LIMIT
+        truncated = outcome == Outcome.TIME_LIMIT
         if outcome is not None:
             m = info["metrics"]
             reward += SUCCESS_REWARD * m["success"] + CONTACT_PENALTY * (outcome in CONTACT)

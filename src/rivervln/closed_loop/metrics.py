@@ -19,11 +19,31 @@
 from __future__ import annotations
 
 import math
+from enum import Enum
 
 import numpy as np
 
 NDTW_THRESHOLD = 3.0  # m, VLN-CE's success distance
-CONTACT = ("collision", "left the water")  # episode outcomes that count as contact
+
+
+class Outcome(str, Enum):
+    """How a closed-loop episode ended, the one home of these words (str-valued, as the record stores
+    them: ``Outcome.STOPPED == "stopped"``)."""
+
+    STOPPED = "stopped"  # at rest for the rest time
+    TIME_LIMIT = "time limit"  # 3x the expert's duration
+    COLLISION = "collision"  # the hull touched an obstacle or the bank
+    LEFT_WATER = "left the water"
+
+    __str__ = str.__str__
+    __format__ = str.__format__
+
+    @property
+    def is_contact(self) -> bool:
+        return self in (Outcome.COLLISION, Outcome.LEFT_WATER)
+
+
+CONTACT = tuple(o.value for o in Outcome if o.is_contact)  # episode outcomes that count as contact
 
 
 def episode_metrics(record: dict) -> dict:

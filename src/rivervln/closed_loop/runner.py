@@ -21,7 +21,7 @@ import numpy as np
 
 from rivervln.closed_loop.agent import Agent, Observation
 from rivervln.closed_loop.episodes import Scenario
-from rivervln.closed_loop.metrics import CONTACT
+from rivervln.closed_loop.metrics import Outcome
 from rivervln.closed_loop.probe import EpisodeProbe
 from rivervln.config import from_dict
 from rivervln.data.format import jpeg_roundtrip
@@ -86,7 +86,7 @@ class ClosedLoopSession:
         self.follower = PathFollower(self.vessel, [self.state.pose[:2], ahead], self.control, stop_at_end=True)
         self.states: list[tuple] = []
         self.images: list[np.ndarray] = []
-        self.outcome: str | None = None
+        self.outcome: Outcome | None = None
         self._rest_since: float | None = None
         self._travel = 0.0  # m since the last observation
         self._ticks = 0
@@ -138,15 +138,15 @@ class ClosedLoopSession:
     def _check_end(self, s: VesselState) -> None:
         world, cfg = self.scenario.world, self.config
         if world.footprint_collides(np.array([s.pose]))[0]:
-            self.outcome = CONTACT[1] if not world.in_water(np.array([[s.x, s.y]]))[0] else CONTACT[0]
+            self.outcome = Outcome.LEFT_WATER if not world.in_water(np.array([[s.x, s.y]]))[0] else Outcome.COLLISION
         elif s.speed < REST_SPEED and abs(s.r) < 0.1:
             self._rest_since = s.t if self._rest_since is None else self._rest_since
             if s.t - self._rest_since >= cfg.rest_time and s.t > cfg.rest_time + 2 * cfg.decision_interval:
-                self.outcome = "stopped"
+                self.outcome = Outcome.STOPPED
         else:
             self._rest_since = None
         if self.outcome is None and s.t >= self.limit:
-            self.outcome = "time limit"
+            self.outcome = Outcome.TIME_LIMIT
 
     def _observe(self) -> Observation:
         s = self.state

@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image, ImageDraw  # noqa: E402
 
+from rivervln.closed_loop.metrics import CONTACT  # noqa: E402
 from rivervln.sensors.overlay import overlay_font  # noqa: E402
 from rivervln.tasks.plan import PHASES  # noqa: E402
 from rivervln.world import World  # noqa: E402
@@ -43,7 +44,7 @@ def save_episode_map(world: World, record: dict, path: str | os.PathLike) -> Pat
     traj = np.asarray(record["trajectory"])
     end = traj[-1]
     reason = record["outcome"]["reason"]
-    if reason in ("collision", "left the water"):
+    if reason in CONTACT:
         ax.scatter([end[0]], [end[1]], marker="X", s=160, color="red", zorder=6, label=reason)
     else:
         ax.scatter([end[0]], [end[1]], marker="o", s=70, color="white", edgecolor="black", zorder=6, label="end")

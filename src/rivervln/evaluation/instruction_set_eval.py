@@ -23,7 +23,7 @@ from pathlib import Path
 
 from rivervln.errors import RiverVLNError
 from rivervln.language import UnreadableInstruction, decompose
-from rivervln.tasks.plan import PhasePlan, PlanFormatError, steps_for_goal
+from rivervln.tasks.plan import Phase, PhasePlan, PlanFormatError, steps_for_goal
 
 
 class InstructionSetError(RiverVLNError, ValueError):
@@ -64,7 +64,7 @@ def load_instruction_set(path: str | Path) -> list[Case]:
 def _goal_view(plan: PhasePlan | None) -> list | None:
     if plan is None:
         return None
-    return [[s.phase, s.target, s.attributes] for s in plan.phases if s.phase not in ("search", "approach")]
+    return [[s.phase, s.target, s.attributes] for s in plan.phases if s.phase not in (Phase.SEARCH, Phase.APPROACH)]
 
 
 def evaluate_instruction_set(path: str | Path) -> dict:

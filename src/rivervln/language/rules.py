@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from rivervln.errors import RiverVLNError
 from rivervln.language.tagging import Clause, split_clauses, tag
-from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan, PlanStep, steps_for_goal
+from rivervln.tasks.plan import TERMINAL_PHASES, Phase, PhasePlan, PlanStep, steps_for_goal
 
 PASSABLE = ("bridge_opening", "light_gate", "bridge")
 NEGATIONS = frozenset({"not", "never", "avoid", "ignore", "dont", "without"})
@@ -119,7 +119,7 @@ class _Reader:
     def _flush_pending(self) -> None:
         pending, self.ctx.pending = self.ctx.pending, None
         if pending is not None:  # a bridge or gate sought and reached is passed
-            self.steps += steps_for_goal("pass", pending[0], pending[1])
+            self.steps += steps_for_goal(Phase.PASS, pending[0], pending[1])
             self.ctx.held = None
 
     def _stop(self, phase: str, target: str | None, attrs: dict) -> None:
@@ -141,21 +141,21 @@ class _Reader:
             if self._bridge is not None:
                 attrs = {**self._bridge, **attrs}
                 self.ctx.pending = None
-            elif last is not None and last.phase == "pass" and last.target == "bridge":
+            elif last is not None and last.phase == Phase.PASS and last.target == "bridge":
                 attrs = {**last.attributes, **attrs}  # "Head for the blue bridge. Use its leftmost arch."
                 del self.steps[-3:]
-        self._emit("pass", category, attrs)
+        self._emit(Phase.PASS, category, attrs)
         self.ctx.held = None
 
     def _turn(self, direction: str, at_sign: bool) -> None:
         last = self.steps[-1] if self.steps else None
-        if last is not None and last.phase == "maneuver" and last.attributes["direction"] == direction \
+        if last is not None and last.phase == Phase.MANEUVER and last.attributes["direction"] == direction \
                 and not self.ctx.fork:  # "keep to the right and go into the right-hand branch": one turn
             if at_sign and last.target is None:
-                self.steps[-1:] = steps_for_goal("maneuver", "direction_sign", {"direction": direction})
+                self.steps[-1:] = steps_for_goal(Phase.MANEUVER, "direction_sign", {"direction": direction})
             self.ctx.sign, self.ctx.held = None, None
             return
-        self._emit("maneuver", "direction_sign" if at_sign else None, {"direction": direction})
+        self._emit(Phase.MANEUVER, "direction_sign" if at_sign else None, {"direction": direction})
         self.ctx.sign, self.ctx.fork, self.ctx.held = None, False, None
 
     # -- reading one clause ----------------------------------------------------------------------
@@ -238,14 +238,14 @@ class _Reader:
     def _opening_context(self, c: Clause) -> bool:
         last = self.steps[-1] if self.steps else None
         return ("ref:one" in c.tokens or self._bridge is not None
-                or (last is not None and last.phase == "pass" and last.target == "bridge"
+                or (last is not None and last.phase == Phase.PASS and last.target == "bridge"
                     and c.has("act:pass") and not c.has("act:turn")))
 
     def _read_sign(self, lr: list[str]) -> None:
         last = self.steps[-1] if self.steps else None
-        if last is not None and last.phase == "maneuver" and last.target is None and \
+        if last is not None and last.phase == Phase.MANEUVER and last.target is None and \
                 (not lr or lr[0] == last.attributes["direction"]):
-            self.steps[-1:] = steps_for_goal("maneuver", "direction_sign", dict(last.attributes))  # "(arrow: left)"
+            self.steps[-1:] = steps_for_goal(Phase.MANEUVER, "direction_sign", dict(last.attributes))  # "(arrow: left)"
             return
         self.ctx.sign = lr[0] if lr else ""
         self.ctx.held = ("direction_sign", {})
@@ -260,9 +260,9 @@ class _Reader:
         if target is None and ctx.before is not None:  # "before reaching X, stop" / "..., stop beside it"
             target, rel = ctx.before, rel or "before"
         if target is None:
-            self._stop("stop", None, {})
+            self._stop(Phase.STOP, None, {})
         else:
-            self._stop("stop-before-target" if rel == "before" else "stop-near-target", target[0], target[1])
+            self._stop(Phase.STOP_BEFORE if rel == "before" else Phase.STOP_NEAR, target[0], target[1])
 
     def _read_passable(self, c: Clause, category: str) -> None:
         ctx = self.ctx
@@ -280,7 +280,7 @@ class _Reader:
         if cat == "bridge" and not acted and last is not None and last.target == "bridge_opening" \
                 and not any(k in last.attributes for k in BRIDGE_KEYS):
             merged = {**last.attributes, **attrs}  # "Leftmost arch, red bridge."
-            self.steps[-3:] = steps_for_goal("pass", "bridge_opening", merged)
+            self.steps[-3:] = steps_for_goal(Phase.PASS, "bridge_opening", merged)
             return
         if cat in ("bridge", "light_gate") and c.has("act:seek") and not c.has("act:passby") and not _crosses(c):
             self._flush_pending()
@@ -364,15 +364,15 @@ def read_plan(text: str) -> PhasePlan:
     if not reader.stopped:
         reader._flush_pending()
         if ctx.held is not None and ctx.held[0] not in PASSABLE + ("direction_sign",):
-            steps += steps_for_goal("stop-near-target", ctx.held[0], ctx.held[1])  # "head for the red dock."
+            steps += steps_for_goal(Phase.STOP_NEAR, ctx.held[0], ctx.held[1])  # "head for the red dock."
         elif ctx.before is not None:
-            steps += steps_for_goal("stop-before-target", ctx.before[0], ctx.before[1])
+            steps += steps_for_goal(Phase.STOP_BEFORE, ctx.before[0], ctx.before[1])
         elif not steps:
             words = ignored or [text]
             raise UnreadableInstruction(f"found no stage to do in {_quoted(text)}; could not place "
                                         f"{_quoted_words(words)}", words)
         else:
-            steps.append(PlanStep("stop", None, {}))
+            steps.append(PlanStep(Phase.STOP, None, {}))
     terminal = [i for i, s in enumerate(steps) if s.phase in TERMINAL_PHASES]
     if terminal != [len(steps) - 1]:
         raise UnreadableInstruction(f"impossible order: the instruction stops before its last stage: "

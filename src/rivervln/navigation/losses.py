@@ -23,15 +23,15 @@ import torch
 from torch.nn import functional as F
 
 from rivervln.geometry import accumulate_increments
-from rivervln.tasks.plan import PHASES
+from rivervln.tasks.plan import PHASES, Phase
 
 W_DELTA = (1.0, 3.0, 12.0)
 W_WAYPOINT = (1.0, 3.0, 8.0)
 W_EXEC = (1.0, 4.0, 16.0)
 LAMBDA = {"delta": 1.0, "waypoint": 0.5, "exec": 2.0, "straight": 1.0, "relation": 0.25, "stop": 1.0}
 STRAIGHT_DY, STRAIGHT_DYAW = 0.05, math.radians(2.0)
-ALIGN_PHASES = (PHASES.index("approach"), PHASES.index("pass"))
-STOP_PHASES = tuple(PHASES.index(p) for p in ("stop", "stop-before-target", "stop-near-target"))
+ALIGN_PHASES = (PHASES.index(Phase.APPROACH), PHASES.index(Phase.PASS))
+STOP_PHASES = tuple(i for i, p in enumerate(Phase) if p.is_terminal)
 EXEC_INDEX = 2  # W3
 
 

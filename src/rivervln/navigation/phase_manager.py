@@ -20,7 +20,7 @@ from rivervln.navigation.grounding import Grounding, TargetGrounder, box_area, b
 from rivervln.navigation.target_fix import TargetFix, TargetLocator
 from rivervln.sensors import CameraModel, Detection
 from rivervln.tasks.oracle import HIDDEN_FALLBACK, MANEUVER_BEFORE, SIDE_EXIT_RANGE, STOP_ZONE
-from rivervln.tasks.plan import PhasePlan
+from rivervln.tasks.plan import Phase, PhasePlan
 from rivervln.world.categories import IN_WATER_CATEGORIES
 
 
@@ -133,13 +133,13 @@ class PhaseManager:
         self._count_bridges(detections)
         self._observe(detections, yaw, xy)
         c = self.config
-        aged = self.age >= c.min_age or (self.phase == "search" and not c.search_min_age)
+        aged = self.age >= c.min_age or (self.phase == Phase.SEARCH and not c.search_min_age)
         need = c.min_positive
-        if c.first_look and len(self._trail) == 1 and self.phase == "search":
+        if c.first_look and len(self._trail) == 1 and self.phase == Phase.SEARCH:
             need = 1  # the first observation has no history to outvote it: a target in view at once is found
         if self.index < len(self.plan.phases) - 1 and aged and sum(self.votes) >= need:
             self._advance()
-            if self.phase == "search" and c.chain_search:  # the next target may be in this very frame
+            if self.phase == Phase.SEARCH and c.chain_search:  # the next target may be in this very frame
                 self._observe(detections, yaw, xy)
         return self.index
 
@@ -205,11 +205,11 @@ class PhaseManager:
         hidden-target reach: ``search_reach_stop`` before a stop-near target, plus the stop's offset
         before a stop-before target's plane."""
         last = self.plan.phases[-1]
-        if last.phase not in ("stop-near-target", "stop-before-target") or last.target != self.step.target \
-                or any(p.phase in ("pass", "maneuver") for p in self.plan.phases[self.index + 1:]):
+        if last.phase not in (Phase.STOP_NEAR, Phase.STOP_BEFORE) or last.target != self.step.target \
+                or any(p.phase in (Phase.PASS, Phase.MANEUVER) for p in self.plan.phases[self.index + 1:]):
             return False
         c = self.config
-        reach = c.search_reach_stop + (c.stop_before_offset if last.phase == "stop-before-target" else 0.0)
+        reach = c.search_reach_stop + (c.stop_before_offset if last.phase == Phase.STOP_BEFORE else 0.0)
         if self.fix is not None and _agrees(self.fix, g, c.range_agreement):
             return 0.0 < self.fix.forward <= reach
         return _in_water(g) and target_range(g) <= reach
@@ -218,7 +218,7 @@ class PhaseManager:
         """A search whose stage ends in a maneuver (a sign's), with the chart's fork within ``metres``."""
         if self._fork_ahead is None or self.index + 2 >= len(self.plan.phases):
             return False
-        return self.plan.phases[self.index + 2].phase == "maneuver" and self._fork_ahead <= metres
+        return self.plan.phases[self.index + 2].phase == Phase.MANEUVER and self._fork_ahead <= metres
 
     def _visible_fraction(self, g: Grounding) -> float:
         """The grounded target's visible pixels as a fraction of the image: its mask's area, or for a
@@ -232,7 +232,7 @@ class PhaseManager:
         c, step = self.config, self.step
         phase, area = step.phase, box_area(g.box)
         nxt = self.plan.phases[self.index + 1].phase if self.index + 1 < len(self.plan.phases) else None
-        if phase == "search":
+        if phase == Phase.SEARCH:
             if g.visible:
                 self._last_range = math.hypot(self.fix.forward, self.fix.left) if self.fix else target_range(g)
             elif c.side_exit > 0 and self._last_range <= c.side_exit and _at_side(g.last_box, SIDE_EDGE):
@@ -245,8 +245,8 @@ class PhaseManager:
             given_up = not self.seen and self.distance >= c.unseen_fallback
             return (g.visible and self._visible_fraction(g) >= c.search_area) or passed_by or given_up \
                 or self._within_reach(g) or self._fork_within(c.fork_search)
-        if phase == "approach":
-            if nxt == "pass":
+        if phase == Phase.APPROACH:
+            if nxt == Phase.PASS:
                 x0, y0, x1, y1 = g.box
                 if step.target == "bridge":
                     below = _openings_under(g, detections)  # the pass is through one of them
@@ -259,7 +259,7 @@ class PhaseManager:
                 else:
                     close = x1 - x0 >= c.pass_width
                 return close and g.visible and abs(_cx(g) - 0.5) <= c.pass_center
-            if nxt == "maneuver":
+            if nxt == Phase.MANEUVER:
                 sign = 1.0 if self.plan.phases[self.index + 1].attributes.get("direction") == "left" else -1.0
                 if self._fork_ahead is not None:
                     return self._fork_ahead <= c.fork_maneuver  # charted: the oracle's zone itself
@@ -267,7 +267,7 @@ class PhaseManager:
                 if self.fix is not None and c.sign_behind > 0:  # the sign stands 12-22 m before the junction
                     return turning or self.fix.forward <= -c.sign_behind
                 return turning or (self.seen and not g.visible and self.since_seen >= c.sign_lost)
-            if nxt == "stop-near-target":
+            if nxt == Phase.STOP_NEAR:
                 if self.fix is not None and _agrees(self.fix, g, c.range_agreement):
                     return self.fix.forward <= c.stop_near_ahead  # triangulated: within the oracle's zone
                 if g.visible:
@@ -277,14 +277,14 @@ class PhaseManager:
                     self._near_sightings += rng <= 2 * limit
                     return near
                 return self._near_sightings >= 2 and self.since_seen >= c.stop_lost  # one could be a look-alike
-            if nxt == "stop-before-target":
+            if nxt == Phase.STOP_BEFORE:
                 return g.visible and estimated_range(g) <= c.stop_before_range
             return False
-        if phase == "pass":  # disappearance is not enough: also distance travelled in the pass
+        if phase == Phase.PASS:  # disappearance is not enough: also distance travelled in the pass
             gone = not g.visible or area > 0.5
             length = c.gate_pass_distance if step.target == "light_gate" else c.pass_distance
             return self.distance >= length and gone and (self.since_seen >= c.pass_clear or area > 0.5)
-        if phase == "maneuver":
+        if phase == Phase.MANEUVER:
             sign = 1.0 if step.attributes.get("direction") == "left" else -1.0
             turned = sign * self.turned_over(c.turn_window) >= c.maneuver_heading
             settled = abs(self.turned_over(c.settle_window)) < c.settled

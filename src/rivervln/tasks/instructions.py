@@ -17,7 +17,7 @@ import numpy as np
 
 from rivervln.tasks.features import features_on
 from rivervln.tasks.lexicon import LEXICONS, Lexicon
-from rivervln.tasks.plan import PhasePlan, PlanStep, steps_for_goal
+from rivervln.tasks.plan import Phase, PhasePlan, PlanStep, steps_for_goal
 from rivervln.tasks.route import Route
 from rivervln.world import World
 
@@ -77,34 +77,34 @@ def stage_clauses(world: World, route: Route, lex: Lexicon, rng: np.random.Gener
             words = dict(side=_pick(rng, lex.side[side]), opening=_pick(rng, lex.opening), bridge=bridge)
             attrs = {"side": side} | battrs
             stages.append(Stage(_pick(rng, lex.pass_opening).format(**words),
-                                steps_for_goal("pass", "bridge_opening", attrs),
+                                steps_for_goal(Phase.PASS, "bridge_opening", attrs),
                                 f"the {words['side']} {words['opening']} of {bridge}"))
         elif g.kind == "pass_bridge":
             bridge, battrs = _bridge_ref(world, route, g, lex, rng)
             stages.append(Stage(_pick(rng, lex.pass_bridge).format(bridge=bridge),
-                                steps_for_goal("pass", "bridge", battrs), bridge))
+                                steps_for_goal(Phase.PASS, "bridge", battrs), bridge))
         elif g.kind == "pass_gate":
             color = g.attributes["color"]
             gate = f"the {color} {_pick(rng, lex.gate)}"
             stages.append(Stage(_pick(rng, lex.pass_gate).format(gate=gate),
-                                steps_for_goal("pass", "light_gate", {"color": color}), gate))
+                                steps_for_goal(Phase.PASS, "light_gate", {"color": color}), gate))
         elif g.kind == "turn":
             d = g.attributes["direction"]
             branch = _pick(rng, lex.direction[d][1:])
             text = _pick(rng, lex.turn).format(sign=_pick(rng, lex.sign), dir=d, dir_branch=branch)
             target = "direction_sign" if g.target_id is not None else None
-            stages.append(Stage(text, steps_for_goal("maneuver", target, {"direction": d})))
+            stages.append(Stage(text, steps_for_goal(Phase.MANEUVER, target, {"direction": d})))
     t = route.terminal
-    if t.kind == "stop":
-        stages.append(Stage(_pick(rng, lex.stop), [PlanStep("stop", None, {})]))
-    elif t.kind == "stop-before-target":
+    if t.kind == Phase.STOP:
+        stages.append(Stage(_pick(rng, lex.stop), [PlanStep(Phase.STOP, None, {})]))
+    elif t.kind == Phase.STOP_BEFORE:
         ref, category, attrs = _target_ref(world, t.target_id, lex, rng)
         stages.append(Stage(_pick(rng, lex.stop_before).format(target=ref),
-                            steps_for_goal("stop-before-target", category, attrs)))
+                            steps_for_goal(Phase.STOP_BEFORE, category, attrs)))
     else:
         ref, category, attrs = _target_ref(world, t.target_id, lex, rng)
         template = _pick(rng, lex.stop_near + lex.until_near)
-        stages.append(Stage(template.format(target=ref), steps_for_goal("stop-near-target", category, attrs)))
+        stages.append(Stage(template.format(target=ref), steps_for_goal(Phase.STOP_NEAR, category, attrs)))
     return stages
 
 

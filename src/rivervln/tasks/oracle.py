@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rivervln.sensors import GroundingBox
-from rivervln.tasks.plan import PhasePlan
+from rivervln.tasks.plan import Phase, PhasePlan
 from rivervln.tasks.route import Route, RouteGeometry
 from rivervln.world import World
 
@@ -24,7 +24,7 @@ PASS_BEFORE = 8.0  # m before a plane (beyond half its thickness) where a pass b
 PASS_AFTER = 6.0  # m past a plane (beyond half its thickness) after which a pass is complete
 MANEUVER_BEFORE = 8.0  # m before the fork's junction
 STOP_ZONE = 15.0  # m (along the route) before the stop point where a stop phase begins
-GOAL_PHASES = frozenset({"pass", "maneuver", "stop", "stop-before-target", "stop-near-target"})
+GOAL_PHASES = frozenset({Phase.PASS, Phase.MANEUVER} | {p for p in Phase if p.is_terminal})
 
 
 @dataclass(frozen=True)
@@ -88,14 +88,14 @@ class PhaseOracle:
         while True:
             phase = self.plan.phases[self.index].phase
             zone = self.zones[self.stage_of[self.index]]
-            if phase == "search":
+            if phase == Phase.SEARCH:
                 box = by_id.get(zone.target_id)
                 seen = box is not None and box.pixels >= VISIBLE_FRACTION * image_pixels
                 done = seen or self._left_sideways(box) or s >= zone.start_s - HIDDEN_FALLBACK
                 self._last_seen = box or self._last_seen
-            elif phase == "approach":
+            elif phase == Phase.APPROACH:
                 done = s >= zone.start_s
-            elif phase in ("pass", "maneuver"):
+            elif phase in (Phase.PASS, Phase.MANEUVER):
                 done = s >= zone.end_s
             else:
                 done = False  # a stop phase is terminal

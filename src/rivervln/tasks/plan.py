@@ -9,12 +9,35 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from enum import Enum
 
 from rivervln.errors import RiverVLNError
 from rivervln.world.categories import CATEGORIES, COLORS
 
-PHASES: tuple[str, ...] = ("search", "approach", "maneuver", "pass", "stop", "stop-before-target", "stop-near-target")
-TERMINAL_PHASES = frozenset({"stop", "stop-before-target", "stop-near-target"})
+
+class Phase(str, Enum):
+    """The paper's seven phases, the one home of their names. str-valued: ``Phase.SEARCH == "search"``,
+    and JSON, ``str()`` and f-strings give the name as the plan schema spells it."""
+
+    SEARCH = "search"
+    APPROACH = "approach"
+    MANEUVER = "maneuver"
+    PASS = "pass"
+    STOP = "stop"
+    STOP_BEFORE = "stop-before-target"
+    STOP_NEAR = "stop-near-target"
+
+    __str__ = str.__str__
+    __format__ = str.__format__
+
+    @property
+    def is_terminal(self) -> bool:
+        """A stop phase: the plan's last, where the vessel comes to rest."""
+        return self in (Phase.STOP, Phase.STOP_BEFORE, Phase.STOP_NEAR)
+
+
+PHASES: tuple[str, ...] = tuple(p.value for p in Phase)  # in the policy's phase-embedding order
+TERMINAL_PHASES = frozenset(p.value for p in Phase if p.is_terminal)
 SIDES = ("left", "middle", "right")
 DIRECTIONS = ("left", "right")
 RELATIONS = ("before", "after", "beside", "near")
@@ -33,6 +56,9 @@ class PlanStep:
     phase: str
     target: str | None
     attributes: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "phase", str(self.phase))  # a Phase is stored as its plain name
 
     def to_dict(self) -> dict:
         return {"phase": self.phase, "target": self.target, "attributes": dict(self.attributes)}
@@ -89,7 +115,7 @@ def _step(i: int, s) -> PlanStep:
         raise PlanFormatError(f"phase {i}: {phase!r} is not one of {list(PHASES)}")
     if target is not None and target not in CATEGORIES:
         raise PlanFormatError(f"phase {i}: target {target!r} is not one of the 16 categories")
-    if target is None and phase not in ("stop", "maneuver"):
+    if target is None and phase not in (Phase.STOP, Phase.MANEUVER):
         raise PlanFormatError(f"phase {i}: a {phase} phase needs a target")
     if not isinstance(attrs, dict):
         raise PlanFormatError(f"phase {i}: attributes must be an object")
@@ -109,5 +135,5 @@ def steps_for_goal(goal_phase: str, target: str | None, attributes: dict) -> lis
     one ``stop`` phase (and a maneuver with no target is just the maneuver)."""
     if target is None:
         return [PlanStep(goal_phase, None, dict(attributes))]
-    return [PlanStep("search", target, dict(attributes)), PlanStep("approach", target, dict(attributes)),
-            PlanStep(goal_phase, target, dict(attributes))]
+    return [PlanStep(Phase.SEARCH.value, target, dict(attributes)),
+            PlanStep(Phase.APPROACH.value, target, dict(attributes)), PlanStep(goal_phase, target, dict(attributes))]

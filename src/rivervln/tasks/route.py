@@ -14,13 +14,14 @@ from functools import cached_property
 import numpy as np
 import shapely
 
+from rivervln.tasks.plan import Phase
 from rivervln.world import Branch, World
 from rivervln.world.categories import IN_WATER_CATEGORIES
 from rivervln.world.footprints import footprint
 
 TASK_FAMILIES = ("long", "bridge", "left", "right", "l-turn", "r-turn")
 GOAL_KINDS = ("pass_opening", "pass_bridge", "pass_gate", "turn")
-TERMINAL_KINDS = ("stop", "stop-before-target", "stop-near-target")
+TERMINAL_KINDS = tuple(p for p in Phase if p.is_terminal)  # a terminal's kind is its phase
 REST_SPEED = 0.15  # m/s, "at rest"
 STOP_BEFORE_RANGE = (3.0, 10.0)  # m short of the target's plane
 STOP_NEAR_RADIUS = 5.0  # m from the target (or the bank point nearest a bank landmark)
@@ -135,10 +136,10 @@ class RouteGeometry:
         """Whether a world point satisfies the route's terminal position condition (speed aside)."""
         t = self.route.terminal
         p = np.asarray(xy, float)
-        if t.kind == "stop-near-target":
+        if t.kind == Phase.STOP_NEAR:
             return self.near_distance(p) <= STOP_NEAR_RADIUS
         s = self.along(p)
-        if t.kind == "stop-before-target":
+        if t.kind == Phase.STOP_BEFORE:
             short = t.plane_s - s
             return STOP_BEFORE_RANGE[0] <= short <= STOP_BEFORE_RANGE[1]
         last = max([g.s for g in self.route.subgoals], default=self.route.start_s)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from rivervln.tasks.features import Feature, features_on, fork_on, landmarks_on, neutral_opening, openings_of
+from rivervln.tasks.plan import Phase
 from rivervln.tasks.route import TASK_FAMILIES, Route, SubGoal, Terminal, route_path
 from rivervln.world import World
 
@@ -105,11 +106,11 @@ def _terminal(world: World, leaf: int, goals: list[SubGoal], rng: np.random.Gene
     if after + 15.0 > end:
         return None
     reach = after + TERMINAL_REACH + abs(last.d) / 0.45  # the terminal stage stays within reach of the last goal
-    options = ["stop", "stop-before-target", "stop-near-target"]
+    options = [p for p in Phase if p.is_terminal]
     rng.shuffle(options)
     sidle = abs(last.d) / 0.45  # metres of travel to move back to the centerline
     for kind in options:
-        if kind == "stop":
+        if kind == Phase.STOP:
             if after + 10.0 + sidle > end:
                 continue
             s = float(rng.uniform(after + 10.0 + sidle, min(after + 30.0 + sidle, end)))
@@ -117,15 +118,15 @@ def _terminal(world: World, leaf: int, goals: list[SubGoal], rng: np.random.Gene
             if fork is not None and last.s < fork[0] < s + 10.0:
                 continue  # a bare stop past a fork the instruction does not mention would be ambiguous
             xy = path.point_at(s, 0.0)
-            return Terminal("stop", None, (float(xy[0]), float(xy[1])), s)
-        if kind == "stop-before-target":
+            return Terminal(Phase.STOP, None, (float(xy[0]), float(xy[1])), s)
+        if kind == Phase.STOP_BEFORE:
             ahead = [f for f in features_on(world, leaf) if after + 20.0 + sidle < f.s < min(end, reach + 20.0)]
             if ahead:
                 f = ahead[0]
                 s = f.s - float(rng.uniform(5.0, 8.0))
                 xy = path.point_at(s, 0.0)
                 return Terminal(kind, f.obj.id, (float(xy[0]), float(xy[1])), s, plane_s=f.s)
-        if kind == "stop-near-target":
+        if kind == Phase.STOP_NEAR:
             marks = [m for m in landmarks_on(world, leaf)  # room to sidle over to its side of the channel
                      if after + 10.0 + abs(m.d - last.d) / 0.45 < m.s < min(end, reach + abs(m.d) / 0.45)]
             if marks:
