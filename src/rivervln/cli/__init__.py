@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from rivervln.atomic import atomic_write, write_json_atomic
 from rivervln.cli.common import end_progress_bars
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
@@ -142,14 +143,9 @@ def render(world_file: Path, pose_text: str | None, out: Path, boxes: bool, size
         if appearance_seed is not None:
             renderer.randomize(appearance_seed)
         frame = renderer.render(pose)
-    out.parent.mkdir(parents=True, exist_ok=True)
     image = draw_boxes(frame.rgb, frame.boxes) if boxes else draw_boxes(frame.rgb, [])
-    tmp = out.with_name(f".{out.name}.tmp.png")
-    image.save(tmp)
-    tmp.replace(out)
+    atomic_write(out, lambda tmp: image.save(tmp, format="PNG"))
     if json_out is not None:
-        from rivervln.data.format import write_json_atomic
-
         write_json_atomic(json_out, {"pose": list(pose), "size": [camera.width, camera.height],
                                      "boxes": [b.to_dict() for b in frame.boxes]})
     click.echo(f"frame {camera.width}x{camera.height} at pose {tuple(round(v, 2) for v in pose)}: "
@@ -258,8 +254,6 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
                for m, ck in checkpoint.load_runs(runs).items()}
     click.echo(table_markdown(results))
     if out is not None:
-        from rivervln.data.format import write_json_atomic
-
         write_json_atomic(out, results)
 
 
@@ -288,8 +282,6 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
     results = evaluate_sensitivity({m: ck.model for m, ck in loaded.items()}, data, seed=seed)
     click.echo(sensitivity_markdown(results))
     if out is not None:
-        from rivervln.data.format import write_json_atomic
-
         write_json_atomic(out, results)
 
 

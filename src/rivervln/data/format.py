@@ -12,10 +12,9 @@ A route directory appears only when complete (built under DIR/.partial/, then re
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
+from rivervln.atomic import write_json_atomic  # noqa: F401 - the data layer's JSON writer
 from rivervln.errors import RiverVLNError
 
 FORMAT_NAME = "rivervln.dataset"
@@ -44,19 +43,6 @@ FRAME_COLUMNS: dict[str, tuple[str, str]] = {
 
 class DatasetFormatError(RiverVLNError, ValueError):
     """A dataset directory or one of its files is missing, corrupt, or of another format version."""
-
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=1, sort_keys=True)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def read_json(path: Path, what: str) -> dict:

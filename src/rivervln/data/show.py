@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image, ImageDraw  # noqa: E402
 
+from rivervln.atomic import atomic_write  # noqa: E402
 from rivervln.data.loader import Episode  # noqa: E402
 from rivervln.tasks.plan import PHASES  # noqa: E402
 from rivervln.world.plot import draw_world  # noqa: E402
@@ -64,8 +65,7 @@ def save_route_figure(ep: Episode, path: str | os.PathLike, strip: int = 5) -> P
         a.imshow(_frame_with_target(ep, int(k)))
         a.set_axis_off()
         a.set_title(f"frame {k} ({f['travel'][k]:.0f} m)", fontsize=8)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
+    finally:
+        plt.close(fig)

@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image, ImageDraw  # noqa: E402
 
+from rivervln.atomic import atomic_write  # noqa: E402
 from rivervln.closed_loop.metrics import CONTACT  # noqa: E402
 from rivervln.sensors.overlay import overlay_font  # noqa: E402
 from rivervln.tasks.plan import PHASES  # noqa: E402
@@ -88,8 +89,5 @@ def save_episode_gif(record: dict, images: list[np.ndarray], path: str | os.Path
     path = Path(path)
     frames = [annotated_frame(img, o) for img, o in zip(images[::every], record["observations"][::every],
                                                          strict=False)]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, lambda tmp: frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                                                         duration=int(1000 / fps), loop=0))

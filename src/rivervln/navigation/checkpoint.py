@@ -16,7 +16,6 @@ recorded method that is not what the policy config builds.
 from __future__ import annotations
 
 import json
-import os
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from rivervln.atomic import atomic_write, write_json_atomic
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import build_policy
@@ -52,9 +52,8 @@ def save(directory: str | Path, model: nn.Module, method: str, policy: PolicyCon
                               f"{method_of(policy)!r})")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    tmp = directory / ".model.pt.tmp"
-    torch.save(model.state_dict(), tmp)
-    os.replace(tmp, directory / "model.pt")
+    state = model.state_dict()
+    atomic_write(directory / "model.pt", lambda tmp: torch.save(state, tmp))
     write_config(directory, {"format": FORMAT, "version": VERSION, "method": method, "policy": policy.to_dict(),
                              "processor": stats.to_dict(), "train": train, "data": data, "backbone": backbone,
                              "best": best})
@@ -68,9 +67,7 @@ LEGACY_POLICY_FIELDS = {"visual_tokens": 1, "motion_dropout": 0.0, "phase_age": 
 
 
 def write_config(directory: Path, meta: dict) -> None:
-    tmp = directory / ".config.json.tmp"
-    tmp.write_text(json.dumps(meta, indent=1))
-    os.replace(tmp, directory / "config.json")
+    write_json_atomic(Path(directory) / "config.json", meta, indent=1, sort_keys=False)
 
 
 def read_config(directory: str | Path) -> dict:

@@ -10,13 +10,12 @@ the backbone.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from rivervln.atomic import atomic_write
 from rivervln.data import DatasetFormatError, RiverVLNDataset
 from rivervln.navigation.backbone import Backbone
 
@@ -57,13 +56,8 @@ def load_features(root: str | Path, backbone_name: str, route_id: str, n_frames:
 
 
 def _save_atomic(path: Path, array: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npy", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:  # a handle: np.save would add ".npy" to a path
             np.save(fh, array)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    atomic_write(path, write)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
@@ -21,6 +20,7 @@ import torch
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
+from rivervln.atomic import atomic_write
 from rivervln.config import from_dict
 from rivervln.errors import ConfigError
 from rivervln.geometry import accumulate_increments
@@ -142,9 +142,9 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
         if state["best"] is None or key(row) < key(state["best"]):
             state["best"] = row
             checkpoint.save(out, model, **save, best=row)
-        torch.save({"model": model.state_dict(), "optim": opt.state_dict(), "epoch": epoch,
-                    "best": json.dumps(state["best"])}, out / ".last.pt")
-        os.replace(out / ".last.pt", out / "last.pt")
+        last = {"model": model.state_dict(), "optim": opt.state_dict(), "epoch": epoch,
+                "best": json.dumps(state["best"])}
+        atomic_write(out / "last.pt", lambda tmp, last=last: torch.save(last, tmp))
     return state["best"] or {}
 
 

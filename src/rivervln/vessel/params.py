@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rivervln.world.queries import HULL_BEAM, HULL_LENGTH
+
 G = 9.81  # m/s^2
 RHO = 1025.0  # kg/m^3, sea water as in [MSS]
 
@@ -34,8 +36,8 @@ def hoerner_cd(beam: float, draft: float) -> float:
 class OtterParams:
     """Physical inputs (SI). Everything the dynamics need is derived in :meth:`derived`."""
 
-    length: float = 2.0  # m [MSS]
-    beam: float = 1.08  # m [MSS]
+    length: float = HULL_LENGTH  # m [MSS]
+    beam: float = HULL_BEAM  # m [MSS]
     hull_mass: float = 55.0  # kg [MSS]
     payload_mass: float = 25.0  # kg [MSS default]
     hull_cg_x: float = 0.2  # m, hull CG ahead of the origin (midships) [MSS rg]

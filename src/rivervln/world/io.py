@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
+from rivervln.atomic import write_json_atomic
 from rivervln.errors import WorldFormatError
 from rivervln.world.branch import Branch
 from rivervln.world.categories import CATEGORIES
@@ -21,18 +21,7 @@ _TOP_KEYS = {"schema", "version", "seed", "family", "options", "start_pose", "br
 
 def save_world(world: World, path: str | os.PathLike) -> Path:
     """Write ``world`` as JSON to ``path`` (via a temporary file and a rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(world.to_dict(), fh)
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a world file is ordinary data
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_json_atomic(path, world.to_dict(), indent=None, sort_keys=False)
 
 
 def load_world(path: str | os.PathLike) -> World:

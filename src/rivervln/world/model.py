@@ -177,9 +177,13 @@ class World:
         ``inflate`` m."""
         return self.map.occupancy_grid(resolution, inflate)
 
-    def footprint_collides(self, poses_world, length: float = 2.0, beam: float = 1.08) -> np.ndarray:
-        """True where a vessel rectangle (length x beam, centred on the pose) touches a bank or obstacle."""
-        return self.map.footprint_collides(poses_world, length, beam)
+    def footprint_collides(self, poses_world, length: float | None = None, beam: float | None = None) -> np.ndarray:
+        """True where a vessel rectangle (length x beam m, centred on the pose; default the Otter's hull,
+        ``world.queries.HULL_LENGTH`` x ``HULL_BEAM``) touches a bank or obstacle."""
+        from rivervln.world.queries import HULL_BEAM, HULL_LENGTH
+
+        return self.map.footprint_collides(poses_world, HULL_LENGTH if length is None else length,
+                                           HULL_BEAM if beam is None else beam)
 
     # --- serialisation ----------------------------------------------------------------------
     def to_dict(self) -> dict:

@@ -15,6 +15,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
+from rivervln.atomic import atomic_write  # noqa: E402
 from rivervln.world.footprints import footprint, obstacle_parts  # noqa: E402
 from rivervln.world.model import World  # noqa: E402
 
@@ -131,15 +132,13 @@ def _draw_object(ax, world: World, obj, labels: bool) -> None:
 def save_world_png(world: World, path: str | os.PathLike) -> Path:
     """Render the top-down map of ``world`` to a PNG at ``path``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(13, 9), dpi=110)
     draw_world(world, ax)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
+    finally:
+        plt.close(fig)
 
 
 __all__ = ["draw_world", "save_world_png"]

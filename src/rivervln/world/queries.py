@@ -16,6 +16,11 @@ from rivervln.geometry import body_to_world_points
 from rivervln.world.footprints import obstacle_parts
 from rivervln.world.model import World
 
+# The hull's footprint (m), the one home of these numbers: the Otter USV's length and beam (Fossen's MSS
+# toolbox), read by the collision queries here and by vessel.params.OtterParams.
+HULL_LENGTH = 2.0
+HULL_BEAM = 1.08
+
 
 @dataclass(frozen=True)
 class OccupancyGrid:
@@ -101,7 +106,7 @@ class WaterMap:
             occupied = free_dist <= inflate
         return OccupancyGrid((xmin, ymin), resolution, occupied)
 
-    def footprint_collides(self, poses_world, length: float = 2.0, beam: float = 1.08) -> np.ndarray:
+    def footprint_collides(self, poses_world, length: float = HULL_LENGTH, beam: float = HULL_BEAM) -> np.ndarray:
         poses = np.asarray(poses_world, float)
         flat = poses.reshape(-1, 3)
         hl, hw = length / 2.0, beam / 2.0
