@@ -116,3 +116,15 @@ def test_load_runs_finds_each_registered_method(tmp_path):
     assert list(checkpoint.load_runs(tmp_path)) == ["no-phase", "pgt-nav"]
     with pytest.raises(CheckpointError, match="no checkpoints under"):
         checkpoint.load_runs(tmp_path / "notes")
+
+
+def test_phase_and_grounding_sizes_must_be_their_owners(tmp_path):
+    from rivervln.errors import ConfigError
+
+    for bad, says in (({"phases": 6}, "phases is 6"), ({"grounding_dim": 13}, "grounding_dim 13")):
+        with pytest.raises(ConfigError, match=says):
+            PolicyConfig.for_method("pgt-nav", **bad)
+    d = _save(tmp_path / "a")
+    _rewrite(d, policy={**json.loads((d / "config.json").read_text())["policy"], "phases": 8})
+    with pytest.raises(CheckpointError, match="phases is 8"):
+        checkpoint.load(d)

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from rivervln.data.format import IMAGE_SIZE
 from rivervln.data.loader import RiverVLNDataset
 from rivervln.tasks.plan import PHASES
 
@@ -68,7 +69,8 @@ class RiverVLNSamples(Dataset):
             "frame_ids": torch.from_numpy(np.where(mask, self.frame_base[e] + ks, -1)),
         }
         if self.load_images:
-            imgs = np.zeros((h, 288, 512, 3), np.uint8)
+            width, height = IMAGE_SIZE
+            imgs = np.zeros((h, height, width, 3), np.uint8)
             for slot in np.nonzero(mask)[0]:
                 imgs[slot] = ep.image(int(ks[slot]))
             sample["images"] = torch.from_numpy(imgs).permute(0, 3, 1, 2)

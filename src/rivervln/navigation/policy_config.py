@@ -14,6 +14,7 @@ from rivervln.config import from_dict
 from rivervln.errors import ConfigError
 from rivervln.navigation.grounding import GROUNDING_DIM
 from rivervln.navigation.target_fix import FIX_SIZE
+from rivervln.tasks.plan import PHASES
 
 MODEL_KINDS = ("pgt-nav", "gnm-style", "vint-style")
 BASE_GROUNDING_DIM = GROUNDING_DIM  # Grounding.vector(): box 4, visible, confidence, last box 4, recency, 3 ids
@@ -30,13 +31,14 @@ class PolicyConfig:
     layers: int = 3
     ff_mult: int = 4
     dropout: float = 0.1
-    visual_dim: int = 1280  # EfficientNet-Lite0 channels per visual token
+    visual_dim: int = 1280  # EfficientNet-Lite0 channels per visual token (backbone.CHANNELS)
     visual_tokens: int = 8  # column tokens per frame (backbone ...-cols8); 1: one pooled vector per frame
-    text_dim: int = 384  # MiniLM sentence embedding
+    text_dim: int = 384  # MiniLM sentence embedding (TextEncoder.dim). Neither is imported: this module, like
+    # the registry, imports no torch, so the CLI lists the methods cheaply
     motion_dim: int = 4  # (dx, dy, dyaw, speed) per observation; 3 leaves the speed out
     motion_dropout: float = 0.3  # training only: share of samples whose whole motion history is hidden
     grounding_dim: int = BASE_GROUNDING_DIM  # rivervln.navigation.Grounding.vector(); + 3 with target_fix
-    phases: int = 7
+    phases: int = len(PHASES)
     use_phase: bool = True  # E_s(z_t)
     use_grounding: bool = True  # E_g(G_t)
     phase_age: bool = True  # E_s(z_t) also reads the m travelled since the phase began; with use_phase only
@@ -60,6 +62,12 @@ class PolicyConfig:
         if self.target_fix and self.grounding_dim != FIX_GROUNDING_DIM:
             raise ConfigError(f"a policy with target_fix reads G_t of {FIX_GROUNDING_DIM} numbers; got "
                               f"grounding_dim {self.grounding_dim}")
+        if self.phases != len(PHASES):
+            raise ConfigError(f"phases is {self.phases} but there are {len(PHASES)}; the config belongs to "
+                              "another phase set")
+        if self.grounding_dim not in (BASE_GROUNDING_DIM, FIX_GROUNDING_DIM):
+            raise ConfigError(f"grounding_dim {self.grounding_dim} is neither G_t's {BASE_GROUNDING_DIM} numbers "
+                              f"nor {FIX_GROUNDING_DIM} with the target fix")
         if self.kind != "pgt-nav" and (self.use_phase or self.use_grounding):
             raise ConfigError(f"{self.kind} gets neither the phase nor grounding (paper §IV-B)")
 
