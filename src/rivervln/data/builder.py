@@ -12,10 +12,8 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
 from dataclasses import asdict
-from multiprocessing import get_context
 from pathlib import Path
 
 from tqdm import tqdm
@@ -24,6 +22,7 @@ from rivervln.data.episode import RouteSpec, build_route
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, SPLITS, write_json_atomic
 from rivervln.data.integrity import manifest_checksums
 from rivervln.errors import ConfigError
+from rivervln.parallel import map_jobs
 from rivervln.tasks import TASK_FAMILIES
 
 SCALES: dict[str, dict[str, int]] = {
@@ -86,28 +85,6 @@ def _work(spec_root: tuple[RouteSpec, str]) -> dict:
 BUILD_FOLDERS = ("routes", "worlds", ".partial")  # what a build makes under --out
 
 
-def _run_local(jobs: list[tuple[RouteSpec, str]], workers: int) -> Iterable[dict]:
-    if workers <= 1:
-        for job in jobs:
-            yield _work(job)
-        return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        yield from pool.map(_work, jobs, chunksize=1)
-
-
-def _run_ray(jobs: list[tuple[RouteSpec, str]], workers: int) -> Iterable[dict]:
-    try:
-        import ray
-    except ImportError:
-        raise ConfigError("--executor ray needs Ray: pip install 'rivervln[ray]'") from None
-    ray.init(num_cpus=max(1, workers), ignore_reinit_error=True, include_dashboard=False)
-    remote = ray.remote(_work)
-    pending = [remote.remote(job) for job in jobs]
-    while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        yield ray.get(done[0])
-
-
 def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: int = 1, executor: str = "local",
                   progress: bool = True, limit: int | None = None,
                   on_route: Callable[[dict], None] | None = None) -> dict:
@@ -125,12 +102,10 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
     if limit is not None:
         todo = todo[:limit]
     jobs = [(s, str(root)) for s in todo]
-    runner = {"local": _run_local, "ray": _run_ray}.get(executor)
-    if runner is None:
-        raise ConfigError(f"unknown executor {executor!r}; choose local or ray")
+    results = map_jobs(_work, jobs, workers, executor)  # refuses an unknown executor before the bar shows
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), unit="route", disable=not progress,
                desc=f"building {scale}")
-    for summary in runner(jobs, workers):
+    for summary in results:
         bar.update(1)
         if on_route is not None:
             on_route(summary)

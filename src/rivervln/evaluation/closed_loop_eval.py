@@ -21,12 +21,12 @@ import dataclasses
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm import tqdm
 
+from rivervln import parallel
 from rivervln.closed_loop import SCENARIO_AGENTS, ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.data.format import write_json_atomic
 from rivervln.errors import CheckpointError, ConfigError
@@ -207,36 +207,11 @@ def _mean_of_rows(aggs: list[dict]) -> dict:
 
 
 def map_jobs(fn, jobs: list, workers: int, executor: str = "local"):
-    """``fn(job)`` for every job, in order: in this process (``workers`` 1), a spawned process pool or
-    Ray; each worker process runs torch on one thread and keeps its tools (``worker_tools``) between jobs."""
-    if executor == "ray":
-        try:
-            import ray
-        except ImportError:
-            raise ConfigError("--executor ray needs Ray: pip install 'rivervln[ray]'") from None
-        ray.init(ignore_reinit_error=True, num_cpus=workers, log_to_driver=False)
-        remote = ray.remote(num_cpus=1)(_ray_call)
-        refs = [remote.remote(fn, j) for j in jobs]
-        while refs:
-            done, refs = ray.wait(refs, num_returns=1)
-            yield ray.get(done[0])
-        return
-    if executor != "local":
-        raise ConfigError(f"unknown executor {executor!r}; choose local or ray")
-    if workers <= 1:
-        _init_worker(int(os.environ.get("RIVERVLN_THREADS", "1")))
-        yield from map(fn, jobs)
-        return
-    import multiprocessing as mp
-
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                             initargs=(1,)) as pool:
-        yield from pool.map(fn, jobs, chunksize=1)
-
-
-def _ray_call(fn, job):
-    _init_worker(1)
-    return fn(job)
+    """``fn(job)`` for every job on ``workers`` processes (:func:`rivervln.parallel.map_jobs`); each worker
+    runs torch on one thread (in this process, with one local worker: ``RIVERVLN_THREADS``, default 1)
+    and keeps its tools (``worker_tools``) between jobs."""
+    threads = int(os.environ.get("RIVERVLN_THREADS", "1")) if workers <= 1 and executor == "local" else 1
+    return parallel.map_jobs(fn, jobs, workers, executor, init=_init_worker, init_args=(threads,))
 
 
 def write_tables(info: dict, out: str | Path) -> str:

@@ -1,0 +1,59 @@
+"""The one way rivervln runs many independent jobs: in this process, a local process pool, or Ray.
+
+``map_jobs(fn, jobs, workers, executor, init, init_args)`` calls ``fn(job)`` for every job. Locally the
+results come in job order; with Ray, as jobs finish. ``init(*init_args)`` runs once in each worker
+process before its first job (with one worker: once, in this process), so a worker can set itself up
+(torch's thread count, say); state a worker keeps between jobs (a renderer, loaded models) lives in
+``fn``'s module and is created on first use. Processes are spawned, never forked: an OpenGL context or
+torch's thread pool does not survive a fork.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
+from rivervln.errors import ConfigError
+
+EXECUTORS = ("local", "ray")
+
+
+def map_jobs(fn: Callable, jobs: Sequence, workers: int = 1, executor: str = "local",
+             init: Callable | None = None, init_args: tuple = ()) -> Iterator:
+    """``fn(job)`` for each of ``jobs`` on ``workers`` processes of ``executor`` ("local" or "ray")."""
+    if executor not in EXECUTORS:
+        raise ConfigError(f"unknown executor {executor!r}; choose local or ray")
+    if executor == "ray":
+        return _ray(fn, jobs, workers, init, init_args)
+    return _local(fn, jobs, workers, init, init_args)
+
+
+def _local(fn, jobs, workers, init, init_args) -> Iterator:
+    if workers <= 1:
+        if init is not None:
+            init(*init_args)
+        yield from map(fn, jobs)
+        return
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=init,
+                             initargs=init_args) as pool:
+        yield from pool.map(fn, jobs, chunksize=1)
+
+
+def _ray(fn, jobs: Iterable, workers: int, init, init_args) -> Iterator:
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("--executor ray needs Ray: pip install 'rivervln[ray]'") from None
+    ray.init(num_cpus=max(1, workers), ignore_reinit_error=True, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(num_cpus=1)(_ray_call)
+    pending = [remote.remote(fn, init, init_args, job) for job in jobs]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(done[0])
+
+
+def _ray_call(fn, init, init_args, job):
+    if init is not None:
+        init(*init_args)  # a Ray worker may run several jobs; init is cheap and idempotent
+    return fn(job)

@@ -1,0 +1,21 @@
+import math
+
+import pytest
+
+from rivervln.errors import ConfigError
+from rivervln.parallel import map_jobs
+
+
+def test_local_jobs_come_back_in_order_with_one_init_per_process():
+    calls = []
+    assert list(map_jobs(abs, [-3, 2, -1], workers=1, init=calls.append, init_args=("ready",))) == [3, 2, 1]
+    assert calls == ["ready"], "one worker: init runs once, in this process, before the first job"
+    assert list(map_jobs(abs, list(range(-6, 0)), workers=2, init=math.factorial, init_args=(3,))) == \
+        [6, 5, 4, 3, 2, 1], "a spawned pool keeps the jobs' order"
+
+
+def test_an_unknown_executor_is_refused_before_any_job_runs():
+    ran = []
+    with pytest.raises(ConfigError, match="unknown executor 'slurm'"):
+        map_jobs(ran.append, [1, 2], executor="slurm")
+    assert not ran
