@@ -196,7 +196,7 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     Uses the shipped PGT-NAV checkpoint if present, else an untrained full-size PGT-NAV (same cost)."""
     import torch
 
-    from rivervln.closed_loop import PolicyAgent, Scenario, run_episode
+    from rivervln.closed_loop import PartTimes, PolicyAgent, Scenario, run_episode
     from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learned
     from rivervln.evaluation.demo import DEMO_SPEC
     from rivervln.language import decompose
@@ -205,22 +205,15 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.policy_models import build_policy
     from rivervln.navigation.processor import IncrementStats
-    from rivervln.planning import SafetyPlanner
     from rivervln.sensors import Renderer
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    original_plan = SafetyPlanner.plan
-    spent: dict[str, float] = {"render": 0.0, "backbone": 0.0, "policy": 0.0, "planner": 0.0}
+    times = PartTimes()
 
-    def timed(name, fn):
-        def wrapper(*a, **k):
-            t0 = time.perf_counter()
-            try:
-                return fn(*a, **k)
-            finally:
-                spent[name] += time.perf_counter() - t0
-        return wrapper
+    def timed_backbone(frames):  # the backbone is passed in to the agent, timed
+        with times.part("backbone"):
+            return backbone(frames)
 
     try:
         ck = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
@@ -232,15 +225,10 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
             backbone = backbone_from_name(backbone_name_for(policy.visual_tokens))
             model, source = build_policy(policy, IncrementStats.nominal()).eval(), "untrained PGT-NAV"
         scenario = Scenario(DEMO_SPEC)
-        agent = PolicyAgent(model, policy, backbone, TextEncoder())
-        agent.backbone = timed("backbone", backbone)
-        agent.act = timed("policy", agent.act)
-        SafetyPlanner.plan = timed("planner", original_plan)
+        agent = PolicyAgent(model, policy, timed_backbone, TextEncoder())
         with Renderer() as renderer:
-            renderer.render = timed("render", renderer.render)
-            result = run_episode(scenario, agent, renderer, plan=decompose(scenario.instruction))
+            result = run_episode(scenario, agent, renderer, plan=decompose(scenario.instruction), times=times)
     finally:
-        SafetyPlanner.plan = original_plan
         torch.set_num_threads(threads)
     rec = result.record
     rtf = rec["duration_s"] / rec["wall_s"]
@@ -248,6 +236,9 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     yield (f"closed_loop_rtf: {rtf:.1f}x real time ({rec['duration_s']:.0f} s simulated in {rec['wall_s']:.1f} s, "
            f"{len(rec['observations'])} observations, {len(rec['decisions'])} decisions; {source}; 1 thread, "
            f"{os.cpu_count()} cores; goal >= 50x: {verdict})")
+    t = times.seconds
+    spent = {"render": t["render"], "backbone": t["backbone"], "phase manager and history":
+             t["observe"] - t["backbone"], "policy": t["act"], "planner": t["planner"]}
     other = rec["wall_s"] - sum(spent.values())
     parts = ", ".join(f"{k} {v / rec['wall_s'] * 100:.0f}%" for k, v in {**spent, "rest": other}.items())
     yield f"closed_loop_breakdown: {parts} of the episode's wall time"

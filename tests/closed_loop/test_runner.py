@@ -69,9 +69,14 @@ def test_agents_get_sensor_outputs_only_and_bad_actions_are_named(left_scenario,
 
 
 def test_straight_floor_runs_and_is_scored(left_scenario, renderer):
-    rec = run_episode(left_scenario, StraightAgent(), renderer).record
+    from rivervln.closed_loop import PartTimes
+
+    times = PartTimes()
+    rec = run_episode(left_scenario, StraightAgent(), renderer, times=times).record
     assert len(rec["decisions"]) > 3 and all(o["phase"] is None for o in rec["observations"])
     assert not episode_metrics(rec)["success"]
+    assert set(times.seconds) == {"render", "planner", "observe", "act"} and all(v > 0 for v in times.seconds.values())
+    assert sum(times.seconds.values()) < rec["wall_s"], "the parts are timed inside the episode's wall time"
 
 
 def test_planner_keeps_a_bad_policy_off_the_bank(left_scenario, renderer):

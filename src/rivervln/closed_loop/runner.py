@@ -15,6 +15,9 @@ or at the time limit (``time_limit_factor`` x the expert's duration).
 from __future__ import annotations
 
 import math
+import time
+from collections import defaultdict
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,8 +62,10 @@ class ClosedLoopSession:
     """One episode: ``reset()`` gives the first observation, each ``step(increments)`` the new ones.
     ``plan`` is the plan the agent follows (kept in the record beside the true one)."""
 
-    def __init__(self, scenario: Scenario, plan: PhasePlan, renderer: Renderer, config: ClosedLoopConfig | None = None):
+    def __init__(self, scenario: Scenario, plan: PhasePlan, renderer: Renderer, config: ClosedLoopConfig | None = None,
+                 times: PartTimes | None = None):
         self.scenario, self.plan, self.renderer = scenario, plan, renderer
+        self.times = times
         self.config = config or ClosedLoopConfig()
         world = scenario.world
         self.executor = Executor(SafetyPlanner(world), self.config.stop_length, self.config.stop_after)
@@ -112,7 +117,8 @@ class ClosedLoopSession:
         if not np.isfinite(increments).all():
             raise ActionError("the action has non-finite increments (NaN or inf)")
         s = self.state
-        ex = self.executor.execute((s.x, s.y), s.yaw, self.last_pose, increments, stop_phase, self._odometer)
+        with _part(self.times, "planner"):
+            ex = self.executor.execute((s.x, s.y), s.yaw, self.last_pose, increments, stop_phase, self._odometer)
         self.follower.retarget(ex.path, stop_at_end=ex.stop)
         self.probe.decision(s.t, ex.record)
         new: list[Observation] = []
@@ -151,7 +157,8 @@ class ClosedLoopSession:
     def _observe(self) -> Observation:
         s = self.state
         pose = np.array(s.pose)
-        frame = self.renderer.render(pose)
+        with _part(self.times, "render"):
+            frame = self.renderer.render(pose)
         rgb = jpeg_roundtrip(frame.rgb)
         detections = self.detector.detect(frame.rgb, frame.boxes, frame_index=self._frames)
         self._frames += 1
@@ -176,19 +183,45 @@ class EpisodeResult:
 
 
 def run_episode(scenario: Scenario, agent: Agent, renderer: Renderer, config: ClosedLoopConfig | None = None,
-                plan: PhasePlan | None = None) -> EpisodeResult:
+                plan: PhasePlan | None = None, times: PartTimes | None = None) -> EpisodeResult:
     """One closed-loop episode of ``agent`` given the instruction and ``plan`` (default: the rule
-    decomposer's reading of the instruction, :meth:`Scenario.decomposed_plan`)."""
+    decomposer's reading of the instruction, :meth:`Scenario.decomposed_plan`); ``times`` collects the
+    wall time of its parts (render, planner, the agent's observe and act)."""
     plan = plan if plan is not None else scenario.decomposed_plan()[0]
-    session = ClosedLoopSession(scenario, plan, renderer, config)
+    session = ClosedLoopSession(scenario, plan, renderer, config, times)
     agent.reset(scenario.instruction, plan)
     new = session.reset()
     while not session.done:
         for obs in new:
-            agent.observe(obs)
+            with _part(times, "observe"):
+                agent.observe(obs)
             session.probe.attach(agent.report())
-        new = session.step(agent.act(), stop_phase=agent.report().phase in TERMINAL_PHASES)
+        with _part(times, "act"):
+            action = agent.act()
+        new = session.step(action, stop_phase=agent.report().phase in TERMINAL_PHASES)
     for obs in new:  # the last interval's observations, so every one has the agent's report
-        agent.observe(obs)
+        with _part(times, "observe"):
+            agent.observe(obs)
         session.probe.attach(agent.report())
     return EpisodeResult(session.record(), session.images)
+
+
+class PartTimes:
+    """Wall time (s) per part of the loop, filled by :func:`run_episode` when one is passed in (the
+    benchmarks' breakdown; nothing is patched): ``seconds["render"]``, ``["planner"]``, ``["observe"]``
+    (the agent's perception), ``["act"]`` (its decision)."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = defaultdict(float)
+
+    @contextmanager
+    def part(self, name: str):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - start
+
+
+def _part(times: PartTimes | None, name: str):
+    return nullcontext() if times is None else times.part(name)
