@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -206,11 +205,10 @@ def _mean_of_rows(aggs: list[dict]) -> dict:
     return out
 
 
-def map_jobs(fn, jobs: list, workers: int, executor: str = "local"):
+def map_jobs(fn, jobs: list, workers: int, executor: str = "local", threads: int = 1):
     """``fn(job)`` for every job on ``workers`` processes (:func:`rivervln.parallel.map_jobs`); each worker
-    runs torch on one thread (in this process, with one local worker: ``RIVERVLN_THREADS``, default 1)
-    and keeps its tools (``worker_tools``) between jobs."""
-    threads = int(os.environ.get("RIVERVLN_THREADS", "1")) if workers <= 1 and executor == "local" else 1
+    runs torch on ``threads`` threads (one by default: the workers share the cores) and keeps its tools
+    (``worker_tools``) between jobs. Settings come in as arguments; nothing here reads the environment."""
     return parallel.map_jobs(fn, jobs, workers, executor, init=_init_worker, init_args=(threads,))
 
 
