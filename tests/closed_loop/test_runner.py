@@ -104,3 +104,26 @@ def test_ndtw():
     assert ndtw(line, line) == pytest.approx(1.0)
     assert ndtw(line + [0, 3.0], line) == pytest.approx(np.exp(-1.0), rel=0.05)
     assert ndtw(line + [0, 10.0], line) < ndtw(line + [0, 3.0], line)
+
+
+def test_running_ndtw_equals_the_whole_computation_as_the_path_grows():
+    from rivervln.closed_loop.metrics import RunningNDTW
+
+    rng = np.random.default_rng(3)
+    reference = np.column_stack([np.linspace(0, 40, 81), 3 * np.sin(np.linspace(0, 3, 81))])
+    steps = rng.normal([0.25, 0.0], [0.05, 0.08], size=(400, 2))
+    executed = np.cumsum(np.vstack([[0.0, 0.5], steps]), axis=0)  # a wobbly track, 10 Hz-like points
+    running = RunningNDTW(reference)
+    for n in (1, 2, 5, 17, 40, 41, 120, 121, 122, 300, 401):
+        assert running.update(executed[:n]) == ndtw(executed[:n], reference), f"after {n} points"
+    assert running.kept > 50, "the settled samples' rows are kept, not recomputed"
+
+
+def test_env_metrics_use_the_running_ndtw_and_match_the_record(renderer):
+    from rivervln.closed_loop.env import RiverVLNEnv
+
+    env = RiverVLNEnv(tasks=("left",), renderer=renderer)
+    env.reset(seed=2)
+    for _ in range(4):
+        _, _, _, _, info = env.step(np.tile([[1.5, 0.0, 0.0]], (6, 1)))
+    assert info["metrics"]["ndtw"] == episode_metrics(env.session.record())["ndtw"]

@@ -35,7 +35,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
-from rivervln.closed_loop.metrics import CONTACT, Outcome, episode_metrics
+from rivervln.closed_loop.metrics import CONTACT, Outcome, RunningNDTW, episode_metrics
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
 from rivervln.errors import ActionError
 from rivervln.tasks import TASK_FAMILIES
@@ -93,6 +93,7 @@ class RiverVLNEnv(gym.Env):
         plan, source = scenario.decomposed_plan()
         self.session = ClosedLoopSession(scenario, plan, self.renderer, self.config)
         self._last = self.session.reset()[-1]
+        self._ndtw = None  # the episode's running nDTW, made from its record's reference on first use
         self._progress = self._along()
         return self._obs(), self._info() | {"plan": plan.to_dict(), "plan_source": source}
 
@@ -152,7 +153,13 @@ class RiverVLNEnv(gym.Env):
             rec["outcome"]["reason"] = "running"
         return {"episode_id": sess.scenario.spec.episode_id, "task": sess.scenario.route.task,
                 "outcome": sess.outcome, "stages": rec["outcome"]["stages"],
-                "true_phase": rec["observations"][-1]["true_phase"], "metrics": episode_metrics(rec)}
+                "true_phase": rec["observations"][-1]["true_phase"],
+                "metrics": episode_metrics(rec, self._running(rec))}
+
+    def _running(self, rec: dict) -> RunningNDTW:
+        if self._ndtw is None:
+            self._ndtw = RunningNDTW(np.asarray(rec["reference_path"], float))
+        return self._ndtw
 
 
 gym.register(id="RiverVLN-v0", entry_point="rivervln.closed_loop.env:RiverVLNEnv")

@@ -46,7 +46,9 @@ class Outcome(str, Enum):
 CONTACT = tuple(o.value for o in Outcome if o.is_contact)  # episode outcomes that count as contact
 
 
-def episode_metrics(record: dict) -> dict:
+def episode_metrics(record: dict, running: RunningNDTW | None = None) -> dict:
+    """The metrics of one episode record. ``running`` (the episode's :class:`RunningNDTW`) gives its
+    nDTW without redoing the whole dynamic programme (the env scores every step)."""
     out = record["outcome"]
     stages = out["stages"]
     done = sum(st["status"] == "done" for st in stages)
@@ -71,7 +73,8 @@ def episode_metrics(record: dict) -> dict:
         "g_total": len(grounded),
         "turn_done": sum(st["status"] == "done" for st in turns), "turn_total": len(turns),
         "spl": float(success) * ref / max(executed, ref, 1e-9),
-        "ndtw": ndtw(traj, np.asarray(record["reference_path"], float)),
+        "ndtw": running.update(traj) if running is not None
+        else ndtw(traj, np.asarray(record["reference_path"], float)),
     }
 
 
@@ -87,17 +90,50 @@ def resample(path: np.ndarray, spacing: float = 1.0) -> np.ndarray:
 
 def dtw(a: np.ndarray, b: np.ndarray) -> float:
     """Dynamic time warping distance (sum of matched Euclidean distances)."""
-    cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
     acc = np.full((len(a) + 1, len(b) + 1), math.inf)
     acc[0, 0] = 0.0
+    _dtw_rows(acc, a, b)
+    return float(acc[-1, -1])
+
+
+def _dtw_rows(acc: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
+    """Fill rows 1.. of ``acc`` (len(a) + 1, len(b) + 1), row 0 given, with DTW's accumulated costs."""
+    cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
     for i in range(1, len(a) + 1):
         row, prev = acc[i], acc[i - 1]
         diag_up = np.minimum(prev[:-1], prev[1:]) + cost[i - 1]  # from (i-1, j-1) or (i-1, j)
         for j in range(1, len(b) + 1):  # the left neighbour makes the row sequential
             row[j] = min(diag_up[j - 1], row[j - 1] + cost[i - 1, j - 1])
-    return float(acc[-1, -1])
 
 
 def ndtw(executed: np.ndarray, reference: np.ndarray, threshold: float = NDTW_THRESHOLD) -> float:
     ref = resample(reference)
     return math.exp(-dtw(resample(executed), ref) / (len(ref) * threshold))
+
+
+class RunningNDTW:
+    """nDTW of a growing executed path against a fixed reference, equal to :func:`ndtw` at every call.
+
+    The executed path is resampled at 1 m from its start, so every sample but the path's end point
+    stays put as the path grows: their DTW rows are kept, and a call computes only the rows of new
+    samples and of the provisional end point."""
+
+    def __init__(self, reference: np.ndarray, threshold: float = NDTW_THRESHOLD):
+        self.ref = resample(reference)
+        self.threshold = threshold
+        self.kept = 0  # settled executed samples whose DTW row is in self.row
+        self.row = np.full(len(self.ref) + 1, math.inf)
+        self.row[0] = 0.0
+
+    def update(self, executed: np.ndarray) -> float:
+        a = resample(executed)
+        settled = len(a) - 1 if len(a) > 1 else 0  # the last sample is the path's end point, still moving
+        if settled > self.kept:
+            acc = np.full((settled - self.kept + 1, len(self.row)), math.inf)
+            acc[0] = self.row
+            _dtw_rows(acc, a[self.kept:settled], self.ref)
+            self.row, self.kept = acc[-1].copy(), settled
+        acc = np.full((len(a) - self.kept + 1, len(self.row)), math.inf)
+        acc[0] = self.row
+        _dtw_rows(acc, a[self.kept:], self.ref)
+        return math.exp(-float(acc[-1, -1]) / (len(self.ref) * self.threshold))
