@@ -3,7 +3,7 @@ import math
 import pytest
 
 from rivervln.errors import ConfigError
-from rivervln.parallel import map_jobs
+from rivervln.utils.parallel import map_jobs
 
 
 def test_local_jobs_come_back_in_order_with_one_init_per_process():

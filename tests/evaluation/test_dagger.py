@@ -9,11 +9,12 @@ from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, Straig
 from rivervln.closed_loop.demonstrations import MixtureAgent, rollout, write_rollout
 from rivervln.closed_loop.reference_agents import ExpertAgent
 from rivervln.data import RiverVLNDataset, plan_routes
-from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, write_json_atomic
+from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION
 from rivervln.errors import ConfigError
 from rivervln.evaluation.dagger import DaggerConfig, run_dagger, selection_specs
 from rivervln.navigation.training import TrainConfig
 from rivervln.sensors import Renderer
+from rivervln.utils.atomic import write_json_atomic
 
 SHORT = ClosedLoopConfig(time_limit_factor=0.4)
 

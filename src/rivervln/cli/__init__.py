@@ -8,13 +8,13 @@ from pathlib import Path
 
 import click
 
-from rivervln.atomic import atomic_write, write_json_atomic
 from rivervln.cli.common import end_progress_bars
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
 from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.navigation.registry import METHOD_NAMES
+from rivervln.utils.atomic import atomic_write, write_json_atomic
 
 INTERRUPTED = 130  # the shell's exit status for a run stopped by SIGINT (128 + 2)
 

@@ -19,11 +19,12 @@ from pathlib import Path
 from tqdm import tqdm
 
 from rivervln.data.episode import RouteSpec, build_route
-from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, SPLITS, write_json_atomic
+from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, SPLITS
 from rivervln.data.integrity import manifest_checksums
 from rivervln.errors import ConfigError
-from rivervln.parallel import map_jobs
 from rivervln.tasks import TASK_FAMILIES
+from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.parallel import map_jobs
 
 SCALES: dict[str, dict[str, int]] = {
     "tiny": {"train": 3, "val": 1, "test-unseen": 1},

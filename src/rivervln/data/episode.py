@@ -17,13 +17,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from PIL import Image
 
-from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, JPEG_QUALITY, write_json_atomic
+from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, JPEG_QUALITY
 from rivervln.data.integrity import folder_checksums, sha256_file
 from rivervln.geometry import increments_from_poses
 from rivervln.sensors import Renderer
 from rivervln.tasks import RouteRejected, drive_expert, sample_route
 from rivervln.tasks.instructions import make_instructions
 from rivervln.tasks.oracle import PhaseOracle
+from rivervln.utils.atomic import write_json_atomic
 from rivervln.vessel import Trajectory
 from rivervln.world import World, sample_world, save_world
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rivervln.atomic import write_json_atomic  # noqa: F401 - the data layer's JSON writer
 from rivervln.errors import RiverVLNError
 
 FORMAT_NAME = "rivervln.dataset"

@@ -12,9 +12,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image, ImageDraw  # noqa: E402
 
-from rivervln.atomic import atomic_write  # noqa: E402
 from rivervln.data.loader import Episode  # noqa: E402
 from rivervln.tasks.plan import PHASES  # noqa: E402
+from rivervln.utils.atomic import atomic_write  # noqa: E402
 from rivervln.world.plot import draw_world  # noqa: E402
 
 PHASE_COLORS = dict(zip(PHASES, ("#9e9e9e", "#1f77b4", "#9467bd", "#2ca02c", "#d62728", "#ff7f0e", "#e377c2"),

@@ -25,12 +25,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from rivervln import parallel
 from rivervln.closed_loop import SCENARIO_AGENTS, ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
-from rivervln.data.format import write_json_atomic
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_metrics import aggregate, episode_metrics
 from rivervln.navigation.registry import METHODS
+from rivervln.utils import parallel
+from rivervln.utils.atomic import write_json_atomic
 
 SHIPPED_CHECKPOINTS = Path(__file__).resolve().parents[3] / "checkpoints"
 
@@ -206,7 +206,7 @@ def _mean_of_rows(aggs: list[dict]) -> dict:
 
 
 def map_jobs(fn, jobs: list, workers: int, executor: str = "local", threads: int = 1):
-    """``fn(job)`` for every job on ``workers`` processes (:func:`rivervln.parallel.map_jobs`); each worker
+    """``fn(job)`` for every job on ``workers`` processes (:func:`rivervln.utils.parallel.map_jobs`); each worker
     runs torch on ``threads`` threads (one by default: the workers share the cores) and keeps its tools
     (``worker_tools``) between jobs. Settings come in as arguments; nothing here reads the environment."""
     return parallel.map_jobs(fn, jobs, workers, executor, init=_init_worker, init_args=(threads,))

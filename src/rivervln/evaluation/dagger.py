@@ -31,11 +31,12 @@ from tqdm import tqdm
 from rivervln.closed_loop import EpisodeSpec, episode_specs
 from rivervln.data import RiverVLNDataset, RouteSpec, plan_routes
 from rivervln.data.episode import INSTRUCTIONS_PER_ROUTE
-from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, write_json_atomic
+from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION
 from rivervln.data.integrity import manifest_checksums
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
 from rivervln.tasks import TASK_FAMILIES
+from rivervln.utils.atomic import write_json_atomic
 
 SELECTION_TRIAL_BASE = 1000  # selection episodes use trial seeds from here (the reported ones are 0..N-1)
 

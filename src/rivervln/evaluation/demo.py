@@ -17,11 +17,11 @@ import torch
 
 from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.data import RouteSpec
-from rivervln.data.format import write_json_atomic
 from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learned
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 from rivervln.navigation.registry import method_of
+from rivervln.utils.atomic import write_json_atomic
 
 # Trial 1 of the route since 2026-12-15 (it was trial 0). With the phase manager's corrected timing
 # the shipped policy stops short of the stop point from trial 0's start after every one of the route's

@@ -14,10 +14,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image, ImageDraw  # noqa: E402
 
-from rivervln.atomic import atomic_write  # noqa: E402
 from rivervln.closed_loop.metrics import CONTACT  # noqa: E402
 from rivervln.sensors.overlay import overlay_font  # noqa: E402
 from rivervln.tasks.plan import PHASES  # noqa: E402
+from rivervln.utils.atomic import atomic_write  # noqa: E402
 from rivervln.world import World  # noqa: E402
 from rivervln.world.plot import draw_world  # noqa: E402
 

@@ -20,9 +20,9 @@ from pathlib import Path
 from tqdm import tqdm
 
 from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_episode
-from rivervln.data.format import write_json_atomic
 from rivervln.evaluation.closed_loop_eval import learned_agent, map_jobs, worker_tools
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
+from rivervln.utils.atomic import write_json_atomic
 
 SWAPS = {"left": "right", "right": "left", "leftmost": "rightmost", "rightmost": "leftmost",
          "port": "starboard", "starboard": "port"}

@@ -23,12 +23,12 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from rivervln.atomic import atomic_write, write_json_atomic
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import build_policy
 from rivervln.navigation.processor import IncrementStats
 from rivervln.navigation.registry import METHOD_NAMES, METHODS, method_of
+from rivervln.utils.atomic import atomic_write, write_json_atomic
 
 FORMAT = "rivervln-checkpoint"
 VERSION = 2

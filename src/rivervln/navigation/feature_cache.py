@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from rivervln.atomic import atomic_write
 from rivervln.data import DatasetFormatError, RiverVLNDataset
 from rivervln.navigation.backbone import Backbone
+from rivervln.utils.atomic import atomic_write
 
 
 def feature_path(root: str | Path, backbone_name: str, route_id: str) -> Path:

@@ -20,7 +20,6 @@ import torch
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
-from rivervln.atomic import atomic_write
 from rivervln.config import from_dict
 from rivervln.errors import ConfigError
 from rivervln.geometry import accumulate_increments
@@ -30,6 +29,7 @@ from rivervln.navigation.losses import trajectory_loss
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import PolicyInputs, build_policy
 from rivervln.navigation.registry import method_of
+from rivervln.utils.atomic import atomic_write
 
 
 @dataclass(frozen=True)

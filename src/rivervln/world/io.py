@@ -9,8 +9,8 @@ import json
 import os
 from pathlib import Path
 
-from rivervln.atomic import write_json_atomic
 from rivervln.errors import WorldFormatError
+from rivervln.utils.atomic import write_json_atomic
 from rivervln.world.branch import Branch
 from rivervln.world.categories import CATEGORIES
 from rivervln.world.model import SCHEMA_NAME, SCHEMA_VERSION, World, WorldObject

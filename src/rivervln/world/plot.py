@@ -15,7 +15,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
-from rivervln.atomic import atomic_write  # noqa: E402
+from rivervln.utils.atomic import atomic_write  # noqa: E402
 from rivervln.world.footprints import footprint, obstacle_parts  # noqa: E402
 from rivervln.world.model import World  # noqa: E402
 
