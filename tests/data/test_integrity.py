@@ -88,3 +88,13 @@ def test_a_dataset_built_before_checksums_says_so(copy):
     with pytest.raises(DatasetIntegrityError, match="no checksum recorded"):
         _ = RiverVLNDataset(copy, verify=True).episodes()[0].meta
     assert "no episode checksums recorded" in verify_dataset(RiverVLNDataset(copy)).problems[0]
+
+
+def test_verify_does_not_follow_a_world_path_out_of_the_dataset(copy, tmp_path):
+    ds = RiverVLNDataset(copy)
+    rid = ds.route_ids()[0]
+    episode = copy / "routes" / rid / "episode.json"
+    data = json.loads(episode.read_text())
+    episode.write_text(json.dumps({**data, "world": "../../elsewhere.json"}))
+    problems = verify_dataset(RiverVLNDataset(copy)).problems
+    assert any("leaves the dataset folder" in p for p in problems), problems

@@ -44,15 +44,23 @@ class DatasetFormatError(RiverVLNError, ValueError):
     """A dataset directory or one of its files is missing, corrupt, or of another format version."""
 
 
-def read_json(path: Path, what: str) -> dict:
+def read_bytes(path: Path, what: str) -> bytes:
+    """The bytes of the dataset file ``path`` (``what`` names it in the error)."""
     try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
+        return Path(path).read_bytes()
     except FileNotFoundError:
         raise DatasetFormatError(f"{path}: missing {what}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetFormatError(f"{path}: corrupt {what} ({exc})") from None
     except OSError as exc:  # a folder, no permission, an I/O error
         raise DatasetFormatError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+
+
+def read_json(path: Path, what: str, data: bytes | None = None):
+    """The JSON of ``path``, or of its bytes ``data`` already read."""
+    raw = read_bytes(path, what) if data is None else data
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DatasetFormatError(f"{path}: corrupt {what} ({exc})") from None
 
 
 def jpeg_roundtrip(rgb, quality: int = JPEG_QUALITY):

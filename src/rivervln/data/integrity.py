@@ -14,7 +14,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rivervln.data.format import DatasetFormatError
+from rivervln.data.format import DatasetFormatError, inside
 
 EPISODE_FILE = "episode.json"
 MAX_SHOWN = 20  # problems quoted in an error message
@@ -36,10 +36,15 @@ def sha256_file(path: Path) -> str:
     return digest.hexdigest()
 
 
+def route_files(folder: Path) -> list[str]:
+    """Every file under a route ``folder`` but its episode.json, as sorted POSIX paths relative to it."""
+    names = (p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
+    return sorted(n for n in names if n != EPISODE_FILE)
+
+
 def folder_checksums(folder: Path) -> dict[str, str]:
-    """SHA-256 of every file under ``folder`` but its episode.json, by POSIX path relative to it, sorted."""
-    files = sorted(p for p in folder.rglob("*") if p.is_file() and p.relative_to(folder).as_posix() != EPISODE_FILE)
-    return {p.relative_to(folder).as_posix(): sha256_file(p) for p in files}
+    """SHA-256 of every file of a route ``folder`` but its episode.json, by POSIX path relative to it."""
+    return {name: sha256_file(folder / name) for name in route_files(folder)}
 
 
 def check_bytes(data: bytes, expected: str | None, path: Path) -> bytes:
@@ -102,7 +107,7 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
         if not isinstance(files, dict):
             report.problems.append(f"{episode_path}: no file checksums recorded (built before checksums)")
             continue
-        on_disk = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()} - {EPISODE_FILE}
+        on_disk = set(route_files(folder))
         for name in sorted(on_disk - set(files)):
             report.problems.append(f"{folder / name}: not written by the build (no checksum recorded)")
         for name, expected in sorted(files.items()):
@@ -115,7 +120,11 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
         world = meta.get("world")
         if isinstance(world, str) and world not in worlds:
             worlds[world] = meta.get("world_sha256")
-            path = dataset.root / world
+            try:
+                path = inside(dataset.root, world, f"{episode_path}: world")
+            except DatasetFormatError as exc:
+                report.problems.append(str(exc))
+                continue
             if not path.is_file():
                 report.problems.append(f"{path}: missing world file")
             elif worlds[world] is None or sha256_file(path) != worlds[world]:

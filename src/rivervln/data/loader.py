@@ -22,6 +22,7 @@ from rivervln.data.format import (
     SPLITS,
     DatasetFormatError,
     inside,
+    read_bytes,
     read_json,
 )
 from rivervln.data.integrity import EPISODE_FILE, check_bytes
@@ -63,9 +64,8 @@ class Episode:
     @cached_property
     def meta(self) -> dict:
         path = self.dir / EPISODE_FILE
-        if self.verify:
-            check_bytes(_read_bytes(path, "episode file"), self.episode_sha256, path)
-        data = read_json(path, "episode file")
+        raw = read_bytes(path, "episode file")
+        data = read_json(path, "episode file", check_bytes(raw, self.episode_sha256, path) if self.verify else raw)
         if not isinstance(data, dict) or data.get("format") != EPISODE_FORMAT or data.get("version") != FORMAT_VERSION:
             raise DatasetFormatError(f"{self.dir / 'episode.json'}: not a {EPISODE_FORMAT} v{FORMAT_VERSION} file")
         return data
@@ -74,7 +74,7 @@ class Episode:
     def world(self) -> World:
         path = inside(self.root, self.meta.get("world"), f"{self.dir / EPISODE_FILE}: world")
         if self.verify:
-            check_bytes(_read_bytes(path, "world file"), self.meta.get("world_sha256"), path)
+            check_bytes(read_bytes(path, "world file"), self.meta.get("world_sha256"), path)
         return load_world(path)
 
     @cached_property
@@ -137,7 +137,7 @@ class Episode:
         """The bytes of a file of this route's folder, checked against episode.json's checksum."""
         files = self.meta.get("files")
         expected = files.get(path.relative_to(self.dir).as_posix()) if isinstance(files, dict) else None
-        return check_bytes(_read_bytes(path, "file"), expected, path)
+        return check_bytes(read_bytes(path, "file"), expected, path)
 
     def targets(self, k: int) -> np.ndarray:
         """Frame ``k``'s six training targets: the clean expert's intent from the frame's pose
@@ -225,11 +225,3 @@ class RiverVLNDataset:
         expected = recorded.get(route_id) if isinstance(recorded, dict) else None
         return Episode(self.root, route_id, self.verify, expected)
 
-
-def _read_bytes(path: Path, what: str) -> bytes:
-    try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise DatasetFormatError(f"{path}: missing {what}") from None
-    except OSError as exc:
-        raise DatasetFormatError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
