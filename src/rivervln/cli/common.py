@@ -41,13 +41,12 @@ def removes_empty_out(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         out = kwargs.get("out")
-        existed = out is None or Path(out).exists()
+        created = out is not None and not Path(out).exists()
         try:
             return fn(*args, **kwargs)
         except BaseException:
-            folder = Path(out) if out is not None else None
-            if not existed and folder.is_dir() and not any(p.is_file() for p in folder.rglob("*")):
-                shutil.rmtree(folder)
+            if created and Path(out).is_dir() and not any(p.is_file() for p in Path(out).rglob("*")):
+                shutil.rmtree(out)
             raise
 
     return wrapper
