@@ -135,6 +135,8 @@ class HarbourReach:
         return params["length"], 0.0
 
 
+FORK_BLOCK = "fork"  # the lead-in to a fork: laid by the network grower, not drawn from the registry
+
 BLOCKS: dict[str, BlockType] = {b.name: b for b in (Straight(), Bend(), BridgeReach(), GateReach(),
                                                      HarbourReach())}
 

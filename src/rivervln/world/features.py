@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from rivervln.world.blocks import MIN_OPENING_WIDTH
+from rivervln.world.blocks import FORK_BLOCK, MIN_OPENING_WIDTH
 from rivervln.world.branch import BlockRecord, Branch
 from rivervln.world.categories import OPENING_SIDES
 from rivervln.world.footprints import disc, rectangle
@@ -28,7 +28,7 @@ def place_features(p: Placer) -> None:
                 place_gates(p, branch, block)
             elif block.type == "harbour":
                 place_harbour(p, branch, block)
-            elif block.type == "fork":
+            elif block.type == FORK_BLOCK:
                 place_fork_sign(p, branch, block)
     place_spit_landmark(p)
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from rivervln.world.blocks import BLOCKS, BlockContext, arc_points, fork_params, sample_block_type
+from rivervln.world.blocks import BLOCKS, FORK_BLOCK, BlockContext, arc_points, fork_params, sample_block_type
 from rivervln.world.branch import BlockRecord, Branch, strip_polygon
 
 LAND_GAP = 12.0  # m of land kept between water of non-neighbouring blocks
@@ -191,7 +191,7 @@ class NetworkGrower:
         """Fork ``parent``; ``forking_child`` (0 left, 1 right) forks again and gets no free budget."""
         compact = self.forks > 1
         params = fork_params(self.rng, float(parent.width(parent.length)), self.spec["width"], compact)
-        if not self._add(parent, "fork", params, params["lead_in"], 0.0, fixed=True, exclude=set()):
+        if not self._add(parent, FORK_BLOCK, params, params["lead_in"], 0.0, fixed=True, exclude=set()):
             raise RetryLayout("no room for a fork lead-in")
         parent_last = (parent.id, parent.pieces[-1].index)
         start = parent.end_pose()

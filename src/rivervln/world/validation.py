@@ -13,14 +13,14 @@ from __future__ import annotations
 import math
 
 from rivervln.errors import WorldFormatError
-from rivervln.world.blocks import BLOCKS
+from rivervln.world.blocks import BLOCKS, FORK_BLOCK
 from rivervln.world.categories import CATEGORIES, FAMILIES
 
 COORD_LIMIT = 100_000.0  # m from the world origin
 LENGTH_LIMIT = 1_000.0  # m: a channel's width, an object's side, a bridge's span
 MAX_POINTS = 100_000  # per branch centreline
 MAX_OBJECTS = 10_000
-BLOCK_TYPES = frozenset(BLOCKS) | {"fork"}  # the registry's reach types and the lead-in to a fork
+BLOCK_TYPES = frozenset(BLOCKS) | {FORK_BLOCK}  # the registry's reach types and the lead-in to a fork
 BRANCH_KEYS = {"id", "parent", "side", "points", "widths", "blocks"}
 OBJECT_KEYS = {"id", "category", "pose", "size", "shape", "attributes", "parent", "branch", "s", "d", "geometry"}
 BLOCK_KEYS = {"type", "s_start", "s_end", "params"}
