@@ -111,6 +111,7 @@ def vessel_steady_states() -> Iterator[str]:
 def render(frames: int = 240) -> Iterator[str]:
     """Median fps of RGB + instance ids + grounding boxes, along the river of a typical world."""
     from rivervln.sensors import CameraModel, Renderer
+    from rivervln.sensors.camera import NETWORK_SIZE
     from rivervln.world import sample_world
 
     world = sample_world(3)
@@ -133,7 +134,7 @@ def render(frames: int = 240) -> Iterator[str]:
                 times.append(time.perf_counter() - start)
             fps = 1.0 / float(np.median(times))
             goal = ""
-            if camera.width == 512:
+            if (camera.width, camera.height) == NETWORK_SIZE:
                 verdict = "meets" if fps >= 150 else ("below goal" if fps >= 80 else "NOT DONE (<80)")
                 goal = f"; goal >= 150 fps: {verdict}"
             gl = renderer.device
@@ -165,10 +166,13 @@ def backbone_features(images: int = 64, batch: int = 8) -> Iterator[str]:
     the per-frame cost of the feature cache (batched) and of one closed-loop observation (batch 1)."""
     import torch
 
-    from rivervln.navigation.backbone import POLICY_BACKBONE, backbone_from_name
+    from rivervln.navigation.backbone import backbone_from_name
+    from rivervln.navigation.backbone_spec import POLICY_BACKBONE
+    from rivervln.sensors.camera import NETWORK_SIZE
 
     bb = backbone_from_name(POLICY_BACKBONE)
-    frames = np.random.default_rng(0).integers(0, 255, size=(batch, 288, 512, 3), dtype=np.uint8)
+    width, height = NETWORK_SIZE
+    frames = np.random.default_rng(0).integers(0, 255, size=(batch, height, width, 3), dtype=np.uint8)
     bb(frames[:2])
     start = time.perf_counter()
     for _ in range(images // batch):
@@ -201,7 +205,8 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     from rivervln.evaluation.demo import DEMO_SPEC
     from rivervln.language import decompose
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation.backbone import backbone_from_name, backbone_name_for
+    from rivervln.navigation.backbone import backbone_from_name
+    from rivervln.navigation.backbone_spec import backbone_name_for
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.policy_models import build_policy
     from rivervln.navigation.processor import IncrementStats
@@ -230,17 +235,17 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
             result = run_episode(scenario, agent, renderer, plan=decompose(scenario.instruction), times=times)
     finally:
         torch.set_num_threads(threads)
-    rec = result.record
-    rtf = rec["duration_s"] / rec["wall_s"]
+    rec = result.episode
+    rtf = rec.duration_s / rec.wall_s
     verdict = "meets" if rtf >= 50 else ("above the 20x floor" if rtf >= 20 else "BELOW the 20x floor")
-    yield (f"closed_loop_rtf: {rtf:.1f}x real time ({rec['duration_s']:.0f} s simulated in {rec['wall_s']:.1f} s, "
-           f"{len(rec['observations'])} observations, {len(rec['decisions'])} decisions; {source}; 1 thread, "
+    yield (f"closed_loop_rtf: {rtf:.1f}x real time ({rec.duration_s:.0f} s simulated in {rec.wall_s:.1f} s, "
+           f"{len(rec.observations)} observations, {len(rec.decisions)} decisions; {source}; 1 thread, "
            f"{os.cpu_count()} cores; goal >= 50x: {verdict})")
     t = times.seconds
     spent = {"render": t["render"], "backbone": t["backbone"], "phase manager and history":
              t["observe"] - t["backbone"], "policy": t["act"], "planner": t["planner"]}
-    other = rec["wall_s"] - sum(spent.values())
-    parts = ", ".join(f"{k} {v / rec['wall_s'] * 100:.0f}%" for k, v in {**spent, "rest": other}.items())
+    other = rec.wall_s - sum(spent.values())
+    parts = ", ".join(f"{k} {v / rec.wall_s * 100:.0f}%" for k, v in {**spent, "rest": other}.items())
     yield f"closed_loop_breakdown: {parts} of the episode's wall time"
 
 
@@ -259,7 +264,7 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
             cfg = PolicyConfig.for_method(method)
             model = build_policy(cfg, IncrementStats.nominal()).eval()
             x = PolicyInputs(torch.randn(1, cfg.history, cfg.visual_dim * cfg.visual_tokens),
-                             torch.randn(1, cfg.history, 4),
+                             torch.randn(1, cfg.history, cfg.motion_dim),
                              torch.ones(1, cfg.history, dtype=torch.bool), torch.randn(1, cfg.text_dim),
                              torch.zeros(1, dtype=torch.long), torch.randn(1, cfg.grounding_dim))
             with torch.inference_mode():
@@ -292,9 +297,9 @@ def train_throughput(steps: int = 20, batch: int = 32) -> Iterator[str]:
         model = build_policy(cfg, IncrementStats.nominal())
         opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
         x = PolicyInputs(torch.randn(batch, cfg.history, cfg.visual_dim * cfg.visual_tokens),
-                         torch.randn(batch, cfg.history, 4),
+                         torch.randn(batch, cfg.history, cfg.motion_dim),
                          torch.ones(batch, cfg.history, dtype=torch.bool), torch.randn(batch, cfg.text_dim),
-                         torch.randint(0, 7, (batch,)), torch.randn(batch, cfg.grounding_dim))
+                         torch.randint(0, cfg.phases, (batch,)), torch.randn(batch, cfg.grounding_dim))
         true, visible = torch.randn(batch, cfg.horizon, 3) * 0.1, torch.ones(batch)
         start = None
         for step in range(steps + 2):

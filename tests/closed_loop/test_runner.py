@@ -4,6 +4,7 @@ from closed_loop_helpers import PerceivingExpert
 
 from rivervln.closed_loop import ClosedLoopConfig, ClosedLoopSession, ExpertAgent, Scenario, StraightAgent, run_episode
 from rivervln.closed_loop.metrics import episode_metrics, ndtw
+from rivervln.closed_loop.record import Outcome
 from rivervln.evaluation.demo import DEMO_SPEC
 from rivervln.geometry import increments_from_waypoints
 from rivervln.language import decompose
@@ -92,8 +93,8 @@ def test_planner_keeps_a_bad_policy_off_the_bank(left_scenario, renderer):
         turn_left = increments_from_waypoints(np.column_stack([anchor[:2] + ahead, np.full(6, bank)]), anchor)
         sess.step(turn_left)
     rec = sess.record()
-    assert rec["outcome"]["reason"] in ("stopped", "time limit"), rec["outcome"]
-    assert any(d["goal_moved"] or not d["found"] for d in rec["decisions"])
+    assert rec.outcome.reason in (Outcome.STOPPED, Outcome.TIME_LIMIT), rec.outcome
+    assert any(d["goal_moved"] or not d["found"] for d in rec.decisions)
     assert not episode_metrics(rec)["success"]
     with pytest.raises(RuntimeError, match="over"):
         sess.step(turn_left)

@@ -11,7 +11,7 @@ from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
 from rivervln.evaluation.demo import run_demo
 from rivervln.navigation import checkpoint
-from rivervln.navigation.backbone import POLICY_BACKBONE
+from rivervln.navigation.backbone_spec import POLICY_BACKBONE
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import build_policy
 from rivervln.navigation.processor import IncrementStats

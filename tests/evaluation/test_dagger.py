@@ -53,7 +53,8 @@ def test_selection_set_is_fixed_and_not_the_reported_trials(tiny):
 
 
 def test_dagger_round_trains_on_its_rollouts_and_resumes(tiny, tmp_path):
-    from rivervln.navigation.backbone import POLICY_BACKBONE, backbone_from_name
+    from rivervln.navigation.backbone import backbone_from_name
+    from rivervln.navigation.backbone_spec import POLICY_BACKBONE
     from rivervln.navigation.feature_cache import cache_features
 
     cache_features(tiny, backbone_from_name(POLICY_BACKBONE), progress=False)

@@ -15,11 +15,12 @@ from rivervln.evaluation.instruction_swap import (
 )
 from rivervln.language import decompose
 from rivervln.navigation import checkpoint
-from rivervln.navigation.backbone import POLICY_BACKBONE
+from rivervln.navigation.backbone_spec import POLICY_BACKBONE
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import build_policy
 from rivervln.navigation.processor import IncrementStats
 from rivervln.navigation.training import TrainConfig
+from rivervln.tasks.progress import StageState
 
 
 def test_mirror_swaps_side_words_only():
@@ -40,11 +41,9 @@ def test_mirrored_val_instructions_decompose_to_the_other_opening():
 
 
 def test_passed_opening_and_pairs():
-    wrong = {"kind": "pass_opening", "status": "wrong", "detail": "opening right instead of left"}
-    rec = {"outcome": {"stages": [{"kind": "pass_gate", "status": "done", "detail": "between the posts"}, wrong]}}
-    assert passed_opening(rec) == "right"
-    pending = {"kind": "pass_opening", "status": "pending", "detail": ""}
-    assert passed_opening({"outcome": {"stages": [pending]}}) is None
+    wrong = StageState("pass_opening", "wrong", "opening right instead of left")
+    assert passed_opening([StageState("pass_gate", "done", "between the posts"), wrong]) == "right"
+    assert passed_opening([StageState("pass_opening")]) is None
     rows = [{"episode_id": "a", "task": "left", "mirrored": False, "opening": "left", "readable": True},
             {"episode_id": "a", "task": "left", "mirrored": True, "opening": "right", "readable": True},
             {"episode_id": "b", "task": "left", "mirrored": False, "opening": "left", "readable": True},

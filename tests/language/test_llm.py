@@ -170,6 +170,13 @@ def test_no_endpoint_configured_warns_and_uses_rules(monkeypatch):
     assert plan == decompose(TEXT)
 
 
+def test_a_config_passed_in_is_used_instead_of_the_environment(endpoint, monkeypatch):
+    FakeEndpoint.mode = "good"
+    monkeypatch.setenv("RIVERVLN_LLM_BASE_URL", "http://127.0.0.1:9/v1")  # nothing listens there
+    plan = decompose(TEXT, backend="llm", llm=LLMConfig(base_url=endpoint, timeout_s=0.5), retries=0)
+    assert plan.to_dict()["phases"] == GOOD["phases"] and len(FakeEndpoint.requests) == 1
+
+
 def test_config_from_environment(monkeypatch):
     monkeypatch.setenv("RIVERVLN_LLM_BASE_URL", "http://127.0.0.1:9/v1")
     monkeypatch.setenv("RIVERVLN_LLM_MODEL", "qwen2.5:7b")

@@ -60,11 +60,19 @@ def test_every_bad_checkpoint_is_a_named_error(tmp_path):
         "other-weights": (lambda d: torch.save(build_policy(PolicyConfig.for_method("gnm-style", dim=32), STATS)
                                                .state_dict(), d / "model.pt"), "another method"),
         "pickle": (lambda d: (d / "model.pt").write_bytes(_malicious_pickle()), "cannot be read"),
+        "pooled-policy-on-columns": (lambda d: _rewrite(d, backbone="efficientnet-lite0-256x144-cols4"),
+                                     "reads 8 visual token\\(s\\) of 1280 but its backbone .* gives 5120"),
+        "other-text-encoder": (lambda d: _rewrite(d, policy=_policy(d) | {"text_dim": 768}),
+                               "768-d instruction embeddings but the text encoder gives 384"),
     }
     for name, (edit, message) in cases.items():
         with pytest.raises(CheckpointError, match=message):
             checkpoint.load(variant(name, edit))
     assert not Path("pwned").exists(), "no pickle ran"
+
+
+def _policy(d) -> dict:
+    return json.loads((d / "config.json").read_text())["policy"]
 
 
 def _rewrite(d, **changes):

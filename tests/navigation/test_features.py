@@ -2,13 +2,8 @@ import numpy as np
 import pytest
 
 from rivervln.data import DatasetFormatError, RiverVLNDataset
-from rivervln.navigation.backbone import (
-    COLUMNS_BACKBONE,
-    DEFAULT_BACKBONE,
-    BackboneUnavailable,
-    EfficientNetLite0,
-    backbone_from_name,
-)
+from rivervln.navigation.backbone import EfficientNetLite0, backbone_from_name
+from rivervln.navigation.backbone_spec import COLUMNS_BACKBONE, DEFAULT_BACKBONE, BackboneUnavailable
 from rivervln.navigation.feature_cache import cache_features, feature_path, load_features
 
 

@@ -18,11 +18,13 @@ def decompose_cmd(instruction: str, backend: str) -> None:
     import warnings
 
     from rivervln.language import UnreadableInstruction, decompose
+    from rivervln.language.llm import LLMConfig
 
+    llm = LLMConfig.from_env() if backend == "llm" else None  # the environment, read once here
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            plan = decompose(instruction, backend=backend)
+            plan = decompose(instruction, backend=backend, llm=llm)
         except UnreadableInstruction as exc:
             raise click.ClickException(f"UnreadableInstruction: {exc}") from exc
     for w in caught:

@@ -22,7 +22,8 @@ _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 @friendly
 def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str | None) -> None:
     """Cache the frozen backbone's per-frame features of a dataset (resumable)."""
-    from rivervln.navigation.backbone import POLICY_BACKBONE, backbone_from_name
+    from rivervln.navigation.backbone import backbone_from_name
+    from rivervln.navigation.backbone_spec import POLICY_BACKBONE
     from rivervln.navigation.feature_cache import cache_features
 
     backbone = backbone_from_name(backbone_name or POLICY_BACKBONE)
@@ -56,7 +57,7 @@ def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str
     """Train a policy on cached features (run `rivervln features DIR` first); resumes from OUT."""
     from rivervln.evaluation.dagger import select_sr
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation.backbone import backbone_name_for
+    from rivervln.navigation.backbone_spec import backbone_name_for
     from rivervln.navigation.policy_config import FIX_GROUNDING_DIM, PolicyConfig
     from rivervln.navigation.training import TrainConfig, train
 

@@ -4,12 +4,14 @@ Gymnasium env."""
 from rivervln.closed_loop.agent import Agent, AgentReport, Observation, StraightAgent
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs, test_unseen_specs
 from rivervln.closed_loop.policy_agent import PolicyAgent
+from rivervln.closed_loop.record import EpisodeRecord, Outcome
 from rivervln.closed_loop.reference_agents import SCENARIO_AGENTS, AlwaysLeftAgent, ExpertAgent
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession, EpisodeResult, PartTimes, run_episode
 
 __all__ = ["SCENARIO_AGENTS", "Agent", "AgentReport", "AlwaysLeftAgent", "ClosedLoopConfig", "ClosedLoopSession",
-           "EpisodeResult", "EpisodeSpec", "ExpertAgent", "Observation", "PartTimes", "PolicyAgent", "RiverVLNEnv",
-           "Scenario", "StraightAgent", "episode_specs", "run_episode", "test_unseen_specs"]
+           "EpisodeRecord", "EpisodeResult", "EpisodeSpec", "ExpertAgent", "Observation", "Outcome", "PartTimes",
+           "PolicyAgent", "RiverVLNEnv", "Scenario", "StraightAgent", "episode_specs", "run_episode",
+           "test_unseen_specs"]
 
 
 def __getattr__(name: str):

@@ -21,6 +21,7 @@ import numpy as np
 
 from rivervln.closed_loop.agent import Agent, AgentReport, Observation
 from rivervln.closed_loop.episodes import Scenario
+from rivervln.closed_loop.record import EpisodeRecord
 from rivervln.closed_loop.runner import ClosedLoopConfig, run_episode
 from rivervln.data.episode import write_route
 from rivervln.sensors import Renderer
@@ -66,21 +67,21 @@ class Rollout:
     """The visited states (10 Hz, vessel.STATE_COLUMNS), the episode's end and the mixture's use."""
 
     trajectory: Trajectory
-    record: dict  # the evaluator's episode record (closed_loop.probe)
+    record: EpisodeRecord  # the evaluator's episode record
     expert_share: float
     kept_s: float  # s of the episode kept (up to MAX_OFFSET off the reference)
 
     @property
     def outcome(self) -> str | None:
-        return self.record["outcome"]["reason"]
+        return self.record.outcome.reason
 
 
 def rollout(scenario: Scenario, agent: MixtureAgent, renderer: Renderer,
             config: ClosedLoopConfig | None = None) -> Rollout:
     """Drive ``scenario`` with ``agent`` (the rule decomposer's plan, as in evaluation); the visited
     states are the record's 10 Hz trajectory."""
-    record = run_episode(scenario, agent, renderer, config).record
-    rows = np.asarray(record["trajectory"], float)  # x, y, yaw, u, v, r, t
+    record = run_episode(scenario, agent, renderer, config).episode
+    rows = record.trajectory  # x, y, yaw, u, v, r, t
     rows = rows[:_within_reach(rows[:, :2], scenario.reference_path)]
     states = np.column_stack([rows[:, :6], np.zeros((len(rows), 2)), rows[:, 6]])
     return Rollout(Trajectory(states), record, agent.expert_decisions / max(agent.decisions, 1),

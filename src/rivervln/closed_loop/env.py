@@ -27,6 +27,7 @@ imports and makes it in one call.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import string
 
@@ -35,7 +36,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
-from rivervln.closed_loop.metrics import CONTACT, Outcome, RunningNDTW, episode_metrics
+from rivervln.closed_loop.record import Outcome
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
 from rivervln.errors import ActionError
 from rivervln.tasks import TASK_FAMILIES
@@ -93,7 +94,6 @@ class RiverVLNEnv(gym.Env):
         plan, source = scenario.decomposed_plan()
         self.session = ClosedLoopSession(scenario, plan, self.renderer, self.config)
         self._last = self.session.reset()[-1]
-        self._ndtw = None  # the episode's running nDTW, made from its record's reference on first use
         self._progress = self._along()
         return self._obs(), self._info() | {"plan": plan.to_dict(), "plan_source": source}
 
@@ -119,7 +119,7 @@ class RiverVLNEnv(gym.Env):
         truncated = outcome == Outcome.TIME_LIMIT
         if outcome is not None:
             m = info["metrics"]
-            reward += SUCCESS_REWARD * m["success"] + CONTACT_PENALTY * (outcome in CONTACT)
+            reward += SUCCESS_REWARD * m["success"] + CONTACT_PENALTY * outcome.is_contact
         return self._obs(), float(reward), terminated, truncated, info
 
     def render(self):
@@ -148,18 +148,9 @@ class RiverVLNEnv(gym.Env):
 
     def _info(self) -> dict:
         sess = self.session
-        rec = sess.record()
-        if sess.outcome is None:
-            rec["outcome"]["reason"] = "running"
         return {"episode_id": sess.scenario.spec.episode_id, "task": sess.scenario.route.task,
-                "outcome": sess.outcome, "stages": rec["outcome"]["stages"],
-                "true_phase": rec["observations"][-1]["true_phase"],
-                "metrics": episode_metrics(rec, self._running(rec))}
-
-    def _running(self, rec: dict) -> RunningNDTW:
-        if self._ndtw is None:
-            self._ndtw = RunningNDTW(np.asarray(rec["reference_path"], float))
-        return self._ndtw
+                "outcome": sess.outcome, "stages": [dataclasses.asdict(st) for st in sess.probe.tracker.stages],
+                "true_phase": sess.probe.observations[-1].true_phase, "metrics": sess.metrics()}
 
 
 gym.register(id="RiverVLN-v0", entry_point="rivervln.closed_loop.env:RiverVLNEnv")

@@ -19,62 +19,68 @@
 from __future__ import annotations
 
 import math
-from enum import Enum
 
 import numpy as np
+
+from rivervln.closed_loop.record import CONTACT, EpisodeEnd, EpisodeRecord, ObservationEntry
 
 NDTW_THRESHOLD = 3.0  # m, VLN-CE's success distance
 
 
-class Outcome(str, Enum):
-    """How a closed-loop episode ended, the one home of these words (str-valued, as the record stores
-    them: ``Outcome.STOPPED == "stopped"``)."""
+class ObservationCounts:
+    """P-Acc's and G-Acc's counts over an episode's observations, added one report at a time.
 
-    STOPPED = "stopped"  # at rest for the rest time
-    TIME_LIMIT = "time limit"  # 3x the expert's duration
-    COLLISION = "collision"  # the hull touched an obstacle or the bank
-    LEFT_WATER = "left the water"
+    ``same_shape``: the agent's plan has as many phases as the true one, so phases are compared by
+    index (a plan of another shape is compared by name)."""
 
-    __str__ = str.__str__
-    __format__ = str.__format__
+    def __init__(self, same_shape: bool):
+        self.same_shape = same_shape
+        self.p_correct = self.p_total = self.g_correct = self.g_total = 0
 
-    @property
-    def is_contact(self) -> bool:
-        return self in (Outcome.COLLISION, Outcome.LEFT_WATER)
+    @classmethod
+    def of(cls, record: EpisodeRecord) -> ObservationCounts:
+        counts = cls(len(record.plan.phases) == len(record.true_plan.phases))
+        for o in record.observations:
+            counts.add(o)
+        return counts
+
+    def add(self, o: ObservationEntry) -> None:
+        if o.phase is not None:  # agents without a phase report none
+            self.p_total += 1
+            self.p_correct += (o.phase_index == o.true_phase_index) if self.same_shape else (o.phase == o.true_phase)
+        if o.grounded_box is not None:  # a false positive counts as wrong
+            self.g_total += 1
+            self.g_correct += o.grounding_correct
 
 
-CONTACT = tuple(o.value for o in Outcome if o.is_contact)  # episode outcomes that count as contact
+def episode_metrics(record: EpisodeRecord | dict) -> dict:
+    """The metrics of one episode record (an :class:`EpisodeRecord` or its JSON)."""
+    if isinstance(record, dict):
+        record = EpisodeRecord.from_dict(record)
+    return score(record.outcome, ObservationCounts.of(record), record.reference_length, record.executed_length,
+                 ndtw(record.trajectory[:, :2], record.reference_path))
 
 
-def episode_metrics(record: dict, running: RunningNDTW | None = None) -> dict:
-    """The metrics of one episode record. ``running`` (the episode's :class:`RunningNDTW`) gives its
-    nDTW without redoing the whole dynamic programme (the env scores every step)."""
-    out = record["outcome"]
-    stages = out["stages"]
-    done = sum(st["status"] == "done" for st in stages)
-    collided = out["reason"] in CONTACT
-    terminal = bool(out["terminal_satisfied"]) and not collided
+def score(end: EpisodeEnd, counts: ObservationCounts, reference_length: float, executed_length: float,
+          ndtw_value: float) -> dict:
+    """The metrics from their parts (the episode's end, its observation counts, the path lengths in m
+    and the nDTW), so a running episode is scored without writing its record."""
+    stages = end.stages
+    done = sum(st.status == "done" for st in stages)
+    collided = end.reason in CONTACT
+    terminal = bool(end.terminal_satisfied) and not collided
     success = (not collided) and done == len(stages) and terminal
-    ref, executed = float(record["reference_length"]), float(record["executed_length"])
-    obs = record["observations"]
-    same_shape = len(record["plan"]["phases"]) == len(record["true_plan"]["phases"])
-    reported = [o for o in obs if o["phase"] is not None]  # agents without a phase report none
-    phase_hits = [(o["phase_index"] == o["true_phase_index"]) if same_shape else (o["phase"] == o["true_phase"])
-                  for o in reported]
-    turns = [st for st in stages if st["kind"] == "turn"]
-    grounded = [o for o in obs if o["grounded_box"] is not None]  # a false positive counts as wrong
-    traj = np.asarray(record["trajectory"], float)[:, :2]
+    ref, executed = float(reference_length), float(executed_length)
+    turns = [st for st in stages if st.kind == "turn"]
     return {
         "success": bool(success), "scr": (done + terminal) / (len(stages) + 1),
         "plr": executed / max(ref, 1e-9), "collision": bool(collided),
-        "wrong_passage": any(st["status"] == "wrong" or st.get("wrong_entered", False) for st in stages),
-        "p_correct": int(sum(phase_hits)), "p_total": len(phase_hits),
-        "g_correct": int(sum(o["grounded"] is not None and o["grounded"] == o["true_target"] for o in grounded)),
-        "g_total": len(grounded),
-        "turn_done": sum(st["status"] == "done" for st in turns), "turn_total": len(turns),
+        "wrong_passage": any(st.status == "wrong" or st.wrong_entered for st in stages),
+        "p_correct": int(counts.p_correct), "p_total": counts.p_total,
+        "g_correct": int(counts.g_correct), "g_total": counts.g_total,
+        "turn_done": sum(st.status == "done" for st in turns), "turn_total": len(turns),
         "spl": float(success) * ref / max(executed, ref, 1e-9),
-        "ndtw": running.update(traj) if running is not None
-        else ndtw(traj, np.asarray(record["reference_path"], float)),
+        "ndtw": ndtw_value,
     }
 
 

@@ -19,13 +19,14 @@ import time
 from collections import defaultdict
 from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from rivervln.closed_loop.agent import Agent, Observation
 from rivervln.closed_loop.episodes import Scenario
-from rivervln.closed_loop.metrics import Outcome
 from rivervln.closed_loop.probe import EpisodeProbe
+from rivervln.closed_loop.record import TRACK_COLUMNS, EpisodeRecord, Outcome
 from rivervln.config import from_dict
 from rivervln.data.format import jpeg_roundtrip
 from rivervln.errors import ActionError
@@ -89,7 +90,7 @@ class ClosedLoopSession:
         self.state = VesselState.from_pose(s0[:3], u=float(s0[3]))
         ahead = compose(self.state.pose, (1.0, 0.0, 0.0))[:2]
         self.follower = PathFollower(self.vessel, [self.state.pose[:2], ahead], self.control, stop_at_end=True)
-        self.states: list[tuple] = []
+        self.states = StateLog()
         self.images: list[np.ndarray] = []
         self.outcome: Outcome | None = None
         self._rest_since: float | None = None
@@ -170,16 +171,46 @@ class ClosedLoopSession:
         self.last_pose = pose
         return Observation(rgb, pose, public, float(s.t), self.chart.fork_ahead(pose[:2]))
 
-    def record(self) -> dict:
-        return self.probe.record(self.states, self.state, self.outcome)
+    def record(self) -> EpisodeRecord:
+        return self.probe.record(self.states.rows, self.state, self.outcome)
+
+    def metrics(self) -> dict:
+        """The episode's metrics so far (equal to ``episode_metrics(self.record())``, kept as it runs)."""
+        return self.probe.running_metrics(self.states.rows, self.state, self.outcome)
+
+
+class StateLog:
+    """The 20 Hz track as it grows: ``rows`` (N, 7) of record.TRACK_COLUMNS, amortised appends."""
+
+    def __init__(self, capacity: int = 1024):
+        self._rows = np.empty((capacity, len(TRACK_COLUMNS)))
+        self._n = 0
+
+    def append(self, row: tuple) -> None:
+        if self._n == len(self._rows):
+            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        self._rows[self._n] = row
+        self._n += 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    @property
+    def rows(self) -> np.ndarray:
+        return self._rows[:self._n]
 
 
 @dataclass
 class EpisodeResult:
-    """``record`` (JSON-able trajectory, observations, decisions, outcome) and, if asked, the images."""
+    """``episode`` the typed record (trajectory, observations, decisions, outcome) and, if asked, the
+    images; ``record`` its JSON (``episode.to_dict()``)."""
 
-    record: dict
+    episode: EpisodeRecord
     images: list[np.ndarray]
+
+    @cached_property
+    def record(self) -> dict:
+        return self.episode.to_dict()
 
 
 def run_episode(scenario: Scenario, agent: Agent, renderer: Renderer, config: ClosedLoopConfig | None = None,

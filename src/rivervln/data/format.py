@@ -15,12 +15,13 @@ import json
 from pathlib import Path
 
 from rivervln.errors import RiverVLNError
+from rivervln.sensors.camera import NETWORK_SIZE
 
 FORMAT_NAME = "rivervln.dataset"
 EPISODE_FORMAT = "rivervln.episode"
 FORMAT_VERSION = 1
 JPEG_QUALITY = 92
-IMAGE_SIZE = (512, 288)
+IMAGE_SIZE = NETWORK_SIZE  # (width, height) px of the stored frames
 SPLITS = ("train", "val", "test-unseen")
 
 # column -> (pyarrow type name, description)

@@ -99,7 +99,8 @@ def worker_tools(learned: bool = True) -> dict:
 def checkpoint_backbone(checkpoint: str | Path, backbones: dict):
     """The frozen backbone a checkpoint was trained on (built once per name into ``backbones``)."""
     from rivervln.navigation import checkpoint as ck
-    from rivervln.navigation.backbone import BackboneUnavailable, backbone_from_name
+    from rivervln.navigation.backbone import backbone_from_name
+    from rivervln.navigation.backbone_spec import BackboneUnavailable
 
     name = ck.read_config(checkpoint).get("backbone")  # CheckpointError names a bad checkpoint
     if name not in backbones:
@@ -155,19 +156,19 @@ def run_job(job: Job) -> dict:
     plan, source = scenario.decomposed_plan()
     cfg = dataclasses.replace(job.config, record_images=True) if job.media else job.config
     result = run_episode(scenario, agent, tools["renderer"], cfg, plan)
-    record = result.record | {"method": job.method, "group": job.group, "plan_source": source}
-    record["metrics"] = episode_metrics(record)
-    row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record["task"],
-           "reason": record["outcome"]["reason"], "duration_s": record["duration_s"], "wall_s": record["wall_s"],
-           **record["metrics"]}
-    record["row"] = row
+    record = dataclasses.replace(result.episode, method=job.method, group=job.group, plan_source=source)
+    record.metrics = episode_metrics(record)
+    row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record.task,
+           "reason": record.outcome.reason, "duration_s": record.duration_s, "wall_s": record.wall_s,
+           **record.metrics}
+    record.row = row
     if job.media:
         from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 
         media = Path(job.out) / "media" / job.method
         save_episode_map(scenario.world, record, media / f"{job.spec.episode_id}.png")
         save_episode_gif(record, result.images, media / f"{job.spec.episode_id}.gif")
-    write_json_atomic(path, record)
+    write_json_atomic(path, record.to_dict())
     return row
 
 

@@ -115,7 +115,8 @@ def run_dagger(data: str | Path, out: str | Path, method: str, cfg: DaggerConfig
                progress: bool = True, echo=print) -> dict:
     """All rounds (resuming finished ones); returns the log."""
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation.backbone import backbone_from_name, backbone_name_for
+    from rivervln.navigation.backbone import backbone_from_name
+    from rivervln.navigation.backbone_spec import backbone_name_for
     from rivervln.navigation.feature_cache import cache_features
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.training import train

@@ -55,24 +55,25 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
     with Renderer() as renderer:
         cfg = dataclasses.replace(config or ClosedLoopConfig(), record_images=True)
         result = run_episode(scenario, agent, renderer, cfg, plan)
-    record = result.record | {"method": method_of(policy), "checkpoint": str(checkpoint), "plan_source": source}
-    record["metrics"] = metrics = episode_metrics(record)
+    record = dataclasses.replace(result.episode, method=method_of(policy), checkpoint=str(checkpoint),
+                                 plan_source=source)
+    record.metrics = metrics = episode_metrics(record)
     out.mkdir(parents=True, exist_ok=True)
     save_episode_gif(record, result.images, out / "episode.gif")
     save_episode_map(scenario.world, record, out / "map.png")
-    write_json_atomic(out / "episode.json", record)
-    summary = {"episode": spec.episode_id, "method": record["method"], "instruction": scenario.instruction,
-               "outcome": record["outcome"],
-               "metrics": metrics, "sim_s": record["duration_s"], "episode_wall_s": record["wall_s"],
-               "real_time_factor": record["duration_s"] / max(record["wall_s"], 1e-9),
+    write_json_atomic(out / "episode.json", record.to_dict())
+    summary = {"episode": spec.episode_id, "method": record.method, "instruction": scenario.instruction,
+               "outcome": record.outcome.to_dict(),
+               "metrics": metrics, "sim_s": record.duration_s, "episode_wall_s": record.wall_s,
+               "real_time_factor": record.duration_s / max(record.wall_s, 1e-9),
                "total_wall_s": time.perf_counter() - start}
     write_json_atomic(out / "metrics.json", summary)
-    stages = ", ".join(f"{s['kind']} {s['status']}" for s in record["outcome"]["stages"])
-    return (f"{record['method']} on: {scenario.instruction}\n"
-            f"outcome: {record['outcome']['reason']}; stages: {stages}; terminal "
-            f"{'met' if record['outcome']['terminal_satisfied'] else 'not met'}; success {metrics['success']}\n"
+    stages = ", ".join(f"{s.kind} {s.status}" for s in record.outcome.stages)
+    return (f"{record.method} on: {scenario.instruction}\n"
+            f"outcome: {record.outcome.reason}; stages: {stages}; terminal "
+            f"{'met' if record.outcome.terminal_satisfied else 'not met'}; success {metrics['success']}\n"
             f"SCR {metrics['scr']:.2f}  PLR {metrics['plr']:.2f}  P-Acc "
             f"{metrics['p_correct'] / max(metrics['p_total'], 1):.2f}  nDTW {metrics['ndtw']:.2f}\n"
-            f"{record['duration_s']:.0f} s simulated in {record['wall_s']:.1f} s "
+            f"{record.duration_s:.0f} s simulated in {record.wall_s:.1f} s "
             f"({summary['real_time_factor']:.0f}x real time); wrote {out}/episode.gif, map.png, metrics.json\n"
             + json.dumps({"checkpoint": str(checkpoint)}))

@@ -22,6 +22,7 @@ from tqdm import tqdm
 from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_episode
 from rivervln.evaluation.closed_loop_eval import learned_agent, map_jobs, worker_tools
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
+from rivervln.tasks.progress import StageState
 from rivervln.utils.atomic import write_json_atomic
 
 SWAPS = {"left": "right", "right": "left", "leftmost": "rightmost", "rightmost": "leftmost",
@@ -60,11 +61,12 @@ class SwapJob:
     config: ClosedLoopConfig
 
 
-def passed_opening(record: dict) -> str | None:
-    """The side of the bridge opening an episode's track went through (None: it passed none)."""
-    for stage in record["outcome"]["stages"]:
-        if stage["kind"] == "pass_opening" and stage["status"] in ("done", "wrong"):
-            return stage["detail"].split()[1]
+def passed_opening(stages: list[StageState]) -> str | None:
+    """The side of the bridge opening an episode's track went through, from its stages as the stage
+    tracker judged them (None: it passed none)."""
+    for stage in stages:
+        if stage.kind == "pass_opening" and stage.status in ("done", "wrong"):
+            return stage.detail.split()[1]
     return None
 
 
@@ -81,8 +83,8 @@ def run_swap_job(job: SwapJob) -> dict:
     except UnreadableInstruction:
         return row | {"readable": False}
     told = _ToldOtherwise(scenario, text) if job.mirrored else scenario
-    record = run_episode(told, learned_agent(job.checkpoint, tools), tools["renderer"], job.config, plan).record
-    return row | {"opening": passed_opening(record), "success": bool(episode_metrics(record)["success"])}
+    record = run_episode(told, learned_agent(job.checkpoint, tools), tools["renderer"], job.config, plan).episode
+    return row | {"opening": passed_opening(record.outcome.stages), "success": bool(episode_metrics(record)["success"])}
 
 
 def _pairs(rows: list[dict]) -> list[tuple[dict, dict]]:

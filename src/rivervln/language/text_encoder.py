@@ -19,8 +19,9 @@ import torch
 from torch import nn
 
 from rivervln.errors import RiverVLNError
+from rivervln.language.minilm_shape import MINILM_L6, BertShape
 
-MAX_TOKENS = 256  # the model's max_seq_length
+MAX_TOKENS = MINILM_L6.max_tokens
 
 
 class TextEncoderUnavailable(RiverVLNError):
@@ -103,14 +104,14 @@ class WordPiece:
 class MiniLM(nn.Module):
     """BERT encoder with the all-MiniLM-L6-v2 shape (post-LayerNorm, GELU)."""
 
-    def __init__(self, vocab: int = 30522, dim: int = 384, layers: int = 6, heads: int = 12, ff: int = 1536,
-                 positions: int = 512):
+    def __init__(self, shape: BertShape = MINILM_L6):
         super().__init__()
-        self.word = nn.Embedding(vocab, dim)
-        self.position = nn.Embedding(positions, dim)
+        dim = shape.dim
+        self.word = nn.Embedding(shape.vocab, dim)
+        self.position = nn.Embedding(shape.positions, dim)
         self.token_type = nn.Embedding(2, dim)
         self.norm = nn.LayerNorm(dim, eps=1e-12)
-        self.layers = nn.ModuleList(_Layer(dim, heads, ff) for _ in range(layers))
+        self.layers = nn.ModuleList(_Layer(dim, shape.heads, shape.ff) for _ in range(shape.layers))
 
     def forward(self, ids: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         pos = torch.arange(ids.shape[1], device=ids.device)[None]
@@ -163,7 +164,7 @@ class _Layer(nn.Module):
 class TextEncoder:
     """Frozen MiniLM sentence embeddings (384-d, unit length), cached per instruction."""
 
-    dim = 384
+    dim = MINILM_L6.dim
 
     def __init__(self, directory: Path | None = None):
         self.directory = directory or model_dir()

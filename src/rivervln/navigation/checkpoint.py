@@ -24,6 +24,8 @@ import torch
 from torch import nn
 
 from rivervln.errors import CheckpointError, ConfigError
+from rivervln.language.minilm_shape import TEXT_DIM
+from rivervln.navigation.backbone_spec import BackboneUnavailable, feature_dim
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import build_policy
 from rivervln.navigation.processor import IncrementStats
@@ -114,6 +116,7 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
     if backbone is not None and meta.get("backbone") != backbone:
         raise CheckpointError(f"{directory} was trained on {meta.get('backbone')!r} features but this run uses "
                               f"{backbone!r}; retrain on features of the current backbone")
+    _check_sizes(directory, policy, meta.get("backbone"))
     weights = Path(directory) / "model.pt"
     if not weights.is_file() or weights.stat().st_size == 0:
         raise CheckpointError(f"{weights} is missing or empty; copy the checkpoint again or retrain")
@@ -132,6 +135,22 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
         raise CheckpointError(f"{weights} does not fit a {method} model with this config ({str(e).splitlines()[0]}); "
                               f"it belongs to another method or size") from None
     return Checkpoint(model.eval(), policy, stats, method, meta)
+
+
+def _check_sizes(directory, policy: PolicyConfig, backbone: str | None) -> None:
+    """The policy's input sizes against their owners: the recorded backbone's features (a name this
+    rivervln parses; a stand-in backbone's width is the caller's) and the text encoder's embedding."""
+    try:
+        features = feature_dim(backbone)
+    except BackboneUnavailable:
+        features = None
+    if features is not None and policy.visual_dim * policy.visual_tokens != features:
+        raise CheckpointError(f"{directory}/config.json: its policy reads {policy.visual_tokens} visual token(s) of "
+                              f"{policy.visual_dim} but its backbone {backbone!r} gives {features} features per frame; "
+                              "fix the record or retrain")
+    if policy.text_dim != TEXT_DIM:
+        raise CheckpointError(f"{directory}/config.json: its policy reads {policy.text_dim}-d instruction embeddings "
+                              f"but the text encoder gives {TEXT_DIM}; retrain with this rivervln")
 
 
 def load_runs(runs: str | Path) -> dict[str, Checkpoint]:

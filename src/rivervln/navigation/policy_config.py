@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 from rivervln.config import from_dict
 from rivervln.errors import ConfigError
+from rivervln.language.minilm_shape import TEXT_DIM
+from rivervln.navigation.backbone_spec import CHANNELS, DEFAULT_COLUMNS
 from rivervln.navigation.grounding import GROUNDING_DIM
 from rivervln.navigation.target_fix import FIX_SIZE
 from rivervln.tasks.plan import PHASES
@@ -31,10 +33,9 @@ class PolicyConfig:
     layers: int = 3
     ff_mult: int = 4
     dropout: float = 0.1
-    visual_dim: int = 1280  # EfficientNet-Lite0 channels per visual token (backbone.CHANNELS)
-    visual_tokens: int = 8  # column tokens per frame (backbone ...-cols8); 1: one pooled vector per frame
-    text_dim: int = 384  # MiniLM sentence embedding (TextEncoder.dim). Neither is imported: this module, like
-    # the registry, imports no torch, so the CLI lists the methods cheaply
+    visual_dim: int = CHANNELS  # EfficientNet-Lite0 channels per visual token
+    visual_tokens: int = DEFAULT_COLUMNS  # column tokens per frame (backbone ...-cols8); 1: one pooled vector
+    text_dim: int = TEXT_DIM  # MiniLM sentence embedding (TextEncoder.dim)
     motion_dim: int = 4  # (dx, dy, dyaw, speed) per observation; 3 leaves the speed out
     motion_dropout: float = 0.3  # training only: share of samples whose whole motion history is hidden
     grounding_dim: int = BASE_GROUNDING_DIM  # rivervln.navigation.Grounding.vector(); + 3 with target_fix

@@ -35,12 +35,16 @@ class CameraMount:
     pitch: float = 0.0
 
 
+NETWORK_SIZE = (512, 288)  # (width, height) px: the images the dataset stores and the policies read
+NATIVE_SIZE = (1280, 720)  # (width, height) px: the paper's camera before resizing
+
+
 @dataclass(frozen=True)
 class CameraModel:
     """A pinhole camera with square pixels and the principal point at the image centre."""
 
-    width: int = 512
-    height: int = 288
+    width: int = NETWORK_SIZE[0]
+    height: int = NETWORK_SIZE[1]
     vfov_deg: float = 60.0
     mount: CameraMount = CameraMount()
     near: float = 0.25  # m, clip planes for rendering
@@ -55,12 +59,12 @@ class CameraModel:
     @classmethod
     def native(cls, mount: CameraMount | None = None) -> CameraModel:
         """The paper's 1280x720 camera."""
-        return cls(1280, 720, 60.0, mount or CameraMount())
+        return cls(*NATIVE_SIZE, 60.0, mount or CameraMount())
 
     @classmethod
     def network(cls, mount: CameraMount | None = None) -> CameraModel:
         """The network's 512x288 input, same field of view."""
-        return cls(512, 288, 60.0, mount or CameraMount())
+        return cls(*NETWORK_SIZE, 60.0, mount or CameraMount())
 
     @classmethod
     def from_size(cls, size: str, mount: CameraMount | None = None) -> CameraModel:

@@ -28,6 +28,7 @@ from typing import Protocol
 import numpy as np
 
 from rivervln.sensors.boxes import GroundingBox
+from rivervln.sensors.camera import NETWORK_SIZE
 
 CONFUSABLE: dict[str, tuple[str, ...]] = {
     "buoy": ("barrel",), "barrel": ("buoy", "rock"), "rock": ("barrel",), "building": ("house", "tower"),
@@ -133,7 +134,7 @@ class SimulatedDetector:
         if boxes is None:
             raise ValueError("SimulatedDetector needs the frame's ground-truth boxes (Frame.boxes)")
         c = self.config
-        h, w = (rgb.shape[:2] if rgb is not None else (288, 512))
+        h, w = (rgb.shape[:2] if rgb is not None else NETWORK_SIZE[::-1])
         rng = np.random.default_rng([self.seed, int(frame_index)])
         out: list[Detection] = []
         for box in boxes:

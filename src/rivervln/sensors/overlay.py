@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from rivervln.sensors.camera import NETWORK_SIZE
+
 CATEGORY_COLORS = {
     "bridge": (255, 170, 40), "bridge_opening": (255, 235, 0), "light_gate": (0, 255, 140),
     "direction_sign": (0, 220, 255), "buoy": (255, 90, 200),
@@ -20,7 +22,7 @@ def draw_boxes(rgb: np.ndarray, boxes, min_pixels: int = 20) -> Image.Image:
     """A copy of ``rgb`` (H, W, 3) with each box (GroundingBox or Detection) outlined and labelled."""
     img = Image.fromarray(np.ascontiguousarray(rgb))
     draw = ImageDraw.Draw(img)
-    scale = max(1, img.width // 512)
+    scale = max(1, img.width // NETWORK_SIZE[0])  # line widths and type grow with the image
     font = overlay_font(10 * scale)
     for b in sorted(boxes, key=lambda b: b.category == "bridge_opening"):
         if getattr(b, "pixels", min_pixels) < min_pixels:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rivervln.sensors import GroundingBox
+from rivervln.sensors.camera import NETWORK_SIZE
 from rivervln.tasks.plan import Phase, PhasePlan
 from rivervln.tasks.route import Route, RouteGeometry
 from rivervln.world import World
@@ -81,7 +82,8 @@ class PhaseOracle:
     def target_id(self) -> int | None:
         return self.zones[self.stage_of[self.index]].target_id
 
-    def update(self, xy, boxes: list[GroundingBox] | None = None, image_pixels: int = 512 * 288) -> int:
+    def update(self, xy, boxes: list[GroundingBox] | None = None,
+               image_pixels: int = NETWORK_SIZE[0] * NETWORK_SIZE[1]) -> int:
         """Advance with a new pose (world x, y) and the frame's grounding boxes; returns the phase index."""
         s = self.geo.along(xy)
         by_id = {b.object_id: b for b in boxes or []}
