@@ -1,9 +1,10 @@
 import math
+import os
 
 import pytest
 
 from rivervln.errors import ConfigError
-from rivervln.utils.parallel import map_jobs
+from rivervln.utils.parallel import map_jobs, worker_local
 
 
 def test_local_jobs_come_back_in_order_with_one_init_per_process():
@@ -19,3 +20,19 @@ def test_an_unknown_executor_is_refused_before_any_job_runs():
     with pytest.raises(ConfigError, match="unknown executor 'slurm'"):
         map_jobs(ran.append, [1, 2], executor="slurm")
     assert not ran
+
+
+def _state_of_this_worker(job: int) -> tuple[int, int, int]:
+    made = worker_local("test state", list)
+    made.append(job)
+    return os.getpid(), id(made), len(made)
+
+
+def test_worker_state_is_made_once_per_process_and_kept_between_its_jobs():
+    for workers in (1, 2):
+        rows = list(map_jobs(_state_of_this_worker, list(range(6)), workers=workers))
+        per_process = {}
+        for pid, ident, _ in rows:
+            per_process.setdefault(pid, set()).add(ident)
+        assert all(len(ids) == 1 for ids in per_process.values()), "one object per process"
+        assert max(n for *_, n in rows) > 1, "a process's later jobs see its earlier jobs' state"

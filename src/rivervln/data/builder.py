@@ -24,7 +24,7 @@ from rivervln.data.integrity import manifest_checksums
 from rivervln.errors import ConfigError
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.utils.atomic import write_json_atomic
-from rivervln.utils.parallel import map_jobs
+from rivervln.utils.parallel import map_jobs, worker_local
 
 SCALES: dict[str, dict[str, int]] = {
     "tiny": {"train": 3, "val": 1, "test-unseen": 1},
@@ -69,18 +69,13 @@ def long_turn_sides(tasks: list[str]) -> list[str]:
     return out
 
 
-_WORKER_RENDERER = None
-
-
 def _work(spec_root: tuple[RouteSpec, str]) -> dict:
-    """Build one route in a worker process (one renderer per process, created on first use)."""
-    global _WORKER_RENDERER
+    """Build one route in a worker process (one renderer per process, made on first use)."""
     from rivervln.sensors import CameraModel, Renderer
 
-    if _WORKER_RENDERER is None:
-        _WORKER_RENDERER = Renderer(CameraModel.network())
+    renderer = worker_local("dataset renderer", lambda: Renderer(CameraModel.network()))
     spec, root = spec_root
-    return build_route(spec, _WORKER_RENDERER, Path(root))
+    return build_route(spec, renderer, Path(root))
 
 
 BUILD_FOLDERS = ("routes", "worlds", ".partial")  # what a build makes under --out

@@ -74,9 +74,6 @@ def resolve_checkpoints(checkpoint: str | Path | None, methods: list[str]) -> di
     return out | found
 
 
-_WORKER: dict = {}
-
-
 def _init_worker(threads: int) -> None:
     import torch
 
@@ -85,15 +82,14 @@ def _init_worker(threads: int) -> None:
 
 def worker_tools(learned: bool = True) -> dict:
     """The worker's renderer and, once a learned method needs them, its backbone and text encoder."""
-    if not _WORKER:
-        from rivervln.sensors import Renderer
+    from rivervln.sensors import Renderer
 
-        _WORKER.update(renderer=Renderer(), models={})
-    if learned and "text" not in _WORKER:
+    tools = parallel.worker_local("closed-loop tools", lambda: {"renderer": Renderer(), "models": {}})
+    if learned and "text" not in tools:
         from rivervln.language.text_encoder import TextEncoder
 
-        _WORKER.update(backbones={}, text=TextEncoder())
-    return _WORKER
+        tools.update(backbones={}, text=TextEncoder())
+    return tools
 
 
 def checkpoint_backbone(checkpoint: str | Path, backbones: dict):

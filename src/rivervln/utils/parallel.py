@@ -3,9 +3,9 @@
 ``map_jobs(fn, jobs, workers, executor, init, init_args)`` calls ``fn(job)`` for every job. Locally the
 results come in job order; with Ray, as jobs finish. ``init(*init_args)`` runs once in each worker
 process before its first job (with one worker: once, in this process), so a worker can set itself up
-(torch's thread count, say); state a worker keeps between jobs (a renderer, loaded models) lives in
-``fn``'s module and is created on first use. Processes are spawned, never forked: an OpenGL context or
-torch's thread pool does not survive a fork.
+(torch's thread count, say); the state a worker keeps between jobs (a renderer, loaded models) is
+:func:`worker_local`'s, made on first use in each process. Processes are spawned, never forked: an
+OpenGL context or torch's thread pool does not survive a fork.
 """
 
 from __future__ import annotations
@@ -13,10 +13,21 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
+from typing import TypeVar
 
 from rivervln.errors import ConfigError
 
 EXECUTORS = ("local", "ray")
+T = TypeVar("T")
+_LOCAL: dict[str, object] = {}  # this process's worker state, by key
+
+
+def worker_local(key: str, make: Callable[[], T]) -> T:
+    """This process's object for ``key``, made by ``make()`` the first time a job asks for it and kept
+    for the process's later jobs (one renderer per worker, say)."""
+    if key not in _LOCAL:
+        _LOCAL[key] = make()
+    return _LOCAL[key]  # type: ignore[return-value]
 
 
 def map_jobs(fn: Callable, jobs: Sequence, workers: int = 1, executor: str = "local",
