@@ -1,7 +1,7 @@
 """Convert version-1 checkpoints (processor statistics inside the policy config, no method recorded)
 to the current format (rivervln.navigation.checkpoint), in place; the weights are untouched.
 
-    python scripts/convert_checkpoints.py checkpoints/*
+    python scripts/convert_checkpoints.py src/rivervln/checkpoints/*
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Copy trained runs into checkpoints/ (weights as float16) and write the model card.
+"""Copy trained runs into src/rivervln/checkpoints/ (the shipped checkpoints, package data; weights as float16) and write the model card.
 
     python scripts/ship_checkpoints.py --runs RUNS --table1 TABLE1.json [--closed-loop EVAL_INFO.json]
 
@@ -40,7 +40,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=Path, required=True)
     ap.add_argument("--table1", type=Path, required=True)
-    ap.add_argument("--out", type=Path, default=ROOT / "checkpoints")
+    ap.add_argument("--out", type=Path, default=ROOT / "src" / "rivervln" / "checkpoints")
     args = ap.parse_args()
     table = json.loads(args.table1.read_text())
     info = {m: ship(args.runs / m, args.out / m) for m in PAPER_TABLE_I if (args.runs / m / "config.json").exists()}

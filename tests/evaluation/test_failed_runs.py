@@ -6,8 +6,9 @@ import pytest
 from click.testing import CliRunner
 
 from rivervln.cli import main
+from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
 
-CHECKPOINT = "checkpoints/pgt-nav"
+CHECKPOINT = SHIPPED_CHECKPOINTS / "pgt-nav"
 
 
 @pytest.fixture()

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from rivervln.errors import CheckpointError
+from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
 from rivervln.navigation import checkpoint
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import build_policy
@@ -14,7 +15,7 @@ from rivervln.navigation.processor import IncrementStats
 from rivervln.navigation.registry import METHOD_NAMES
 from rivervln.navigation.training import TrainConfig
 
-SHIPPED = Path(__file__).resolve().parents[2] / "checkpoints"
+SHIPPED = SHIPPED_CHECKPOINTS
 STATS = IncrementStats((0.99, 0.001, -0.002), (0.05, 0.02, 0.03))
 
 

@@ -13,6 +13,7 @@ from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
 from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
+from rivervln.cli.setup_commands import SETUP_COMMANDS
 from rivervln.navigation.registry import METHOD_NAMES
 from rivervln.utils.atomic import atomic_write, write_json_atomic
 
@@ -40,7 +41,7 @@ def main() -> None:
     """RiverVLN: long-horizon vision-language navigation for unmanned surface vehicles on rivers."""
 
 
-for _command in LEARNING_COMMANDS + LANGUAGE_COMMANDS:
+for _command in LEARNING_COMMANDS + LANGUAGE_COMMANDS + SETUP_COMMANDS:
     main.add_command(_command)
 
 
@@ -260,7 +261,7 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
 @evaluate.command("sensitivity")
 @click.option("--data", "root", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
 @click.option("--runs", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True,
-              help="A folder with one checkpoint folder per method (e.g. the shipped checkpoints/).")
+              help="A folder with one checkpoint folder per method (e.g. the shipped ones, rivervln/checkpoints/).")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True, help="Seeds the shuffles and replacements.")
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -287,7 +288,8 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
 
 @evaluate.command("closed-loop")
 @click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
-              help="One checkpoint folder, or a folder of <method>/ checkpoints (default: the shipped checkpoints/).")
+              help="One checkpoint folder, or a folder of <method>/ checkpoints (default: the shipped ones, "
+                   "rivervln/checkpoints/).")
 @click.option("--methods", default="pgt-nav", show_default=True,
               help="Comma-separated: learned methods (" + ", ".join(METHOD_NAMES) + ") and checkpoint-free agents "
                    "(expert: the ceiling; straight, always-left: floors).")
@@ -329,7 +331,7 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
 
 @evaluate.command("instruction-swap")
 @click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
-              help="A learned policy's checkpoint folder (default: the shipped checkpoints/pgt-nav).")
+              help="A learned policy's checkpoint folder (default: the shipped rivervln/checkpoints/pgt-nav).")
 @click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True,
               help="Trials per task (left, right).")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
@@ -353,7 +355,7 @@ def eval_instruction_swap(checkpoint: Path | None, trials: int, split: str, seed
 
 @main.command("demo")
 @click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
-              help="PGT-NAV checkpoint folder (default: the shipped checkpoints/pgt-nav).")
+              help="PGT-NAV checkpoint folder (default: the shipped rivervln/checkpoints/pgt-nav).")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("demo"),
               show_default=True)
 @_friendly

@@ -18,6 +18,7 @@ depend on the number of workers.
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import json
 import time
 from dataclasses import dataclass
@@ -32,7 +33,9 @@ from rivervln.navigation.registry import METHODS
 from rivervln.utils import parallel
 from rivervln.utils.atomic import write_json_atomic
 
-SHIPPED_CHECKPOINTS = Path(__file__).resolve().parents[3] / "checkpoints"
+# The checkpoints shipped with rivervln, one <method>/ folder each: package data (src/rivervln/checkpoints/ in
+# the source tree), so an installed wheel finds them from any folder.
+SHIPPED_CHECKPOINTS = Path(str(importlib.resources.files("rivervln") / "checkpoints"))
 
 
 @dataclass(frozen=True)
