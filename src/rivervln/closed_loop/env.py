@@ -1,6 +1,8 @@
 """``RiverVLN-v0``: the closed loop as a Gymnasium environment; one step is one receding-horizon cycle.
 
-- Observation (a ``Dict``), exactly what a closed-loop :class:`~rivervln.closed_loop.agent.Agent` gets:
+- Observation (a ``Dict``; ``config={"observation": {"type": "numeric", ...}}`` gives arrays only
+  instead, see :mod:`rivervln.closed_loop.observations`), by default exactly what a closed-loop
+  :class:`~rivervln.closed_loop.agent.Agent` gets:
   ``image`` the newest camera frame (288, 512, 3) uint8 after the dataset's JPEG pipeline; ``pose``
   world (x m, y m, yaw rad); ``detections`` the simulated detector's output on that frame,
   (MAX_DETECTIONS, 6) rows of (category index into :data:`rivervln.world.categories.CATEGORIES`,
@@ -16,6 +18,7 @@
 - Reward: metres of progress along the route's centerline, +10 on success, -10 on contact.
 - ``terminated`` when the episode ends at rest or on contact, ``truncated`` at the time limit;
   ``info`` has the running metrics (SR, SCR, PLR, Coll, WPR, SPL, nDTW).
+- ``config``: a ClosedLoopConfig, or a dict of its keys plus ``"observation"`` (ObservationConfig's).
 - ``reset(seed=..., options={"episode": EpisodeSpec or its dict, "task": name})``: without an
   episode, one of the split's scenarios is drawn with the seed. ``dataset_seed`` picks the dataset
   seed the scenarios come from (0: the shipped models' training build, its Long routes since
@@ -29,26 +32,21 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import string
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
+from rivervln.closed_loop.observations import ObservationConfig, make_observer
 from rivervln.closed_loop.record import Outcome
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
 from rivervln.errors import ActionError
 from rivervln.tasks import TASK_FAMILIES
-from rivervln.world.categories import CATEGORIES
 
-INSTRUCTION_CHARS = string.ascii_letters + string.digits + " ,.;:'-!?()"
 ACTION_LOW = np.array([-1.0, -2.0, -math.pi / 2], np.float32)
 ACTION_HIGH = np.array([3.0, 2.0, math.pi / 2], np.float32)
 SUCCESS_REWARD, CONTACT_PENALTY = 10.0, -10.0
-POSE_BOUND = 1e5  # m (and rad: headings are unwrapped)
-FORK_HORIZON = 10_000.0  # m: the fork_ahead of a branch that ends without a fork
-MAX_DETECTIONS = 32  # rows of the detections array (a frame has far fewer)
 
 
 class RiverVLNEnv(gym.Env):
@@ -62,18 +60,12 @@ class RiverVLNEnv(gym.Env):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array'; got {render_mode!r}")
         self.render_mode = render_mode
-        self.config = ClosedLoopConfig.from_dict(config) if isinstance(config, dict) else config or ClosedLoopConfig()
+        self.config, observation = _configs(config)
         self.specs = {t: episode_specs(split, [t], 24, scale, dataset_seed) for t in tasks}
         self.renderer = renderer or Renderer()
         cam = self.renderer.camera
-        self.observation_space = spaces.Dict({
-            "image": spaces.Box(0, 255, (cam.height, cam.width, 3), np.uint8),
-            "pose": spaces.Box(-POSE_BOUND, POSE_BOUND, (3,), np.float64),
-            "instruction": spaces.Text(max_length=1000, min_length=1, charset=INSTRUCTION_CHARS),
-            "detections": spaces.Box(-1.0, float(len(CATEGORIES)), (MAX_DETECTIONS, 6), np.float32),
-            "time": spaces.Box(0.0, 1e6, (1,), np.float64),  # s
-            "fork_ahead": spaces.Box(0.0, FORK_HORIZON, (1,), np.float64),  # m
-        })
+        self.observer = make_observer(observation, (cam.height, cam.width, 3))
+        self.observation_space = self.observer.space
         self.action_space = spaces.Box(np.tile(ACTION_LOW, (6, 1)), np.tile(ACTION_HIGH, (6, 1)), (6, 3), np.float32)
         self.session: ClosedLoopSession | None = None
         self._last = None
@@ -93,7 +85,10 @@ class RiverVLNEnv(gym.Env):
         scenario = Scenario(spec)
         plan, source = scenario.decomposed_plan()
         self.session = ClosedLoopSession(scenario, plan, self.renderer, self.config)
-        self._last = self.session.reset()[-1]
+        self.observer.reset(scenario.instruction, plan)
+        new = self.session.reset()
+        self._observe(new)
+        self._last = new[-1]
         self._progress = self._along()
         return self._obs(), self._info() | {"plan": plan.to_dict(), "plan_source": source}
 
@@ -107,7 +102,8 @@ class RiverVLNEnv(gym.Env):
             raise ActionError(f"an action is (6, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "
                               f"{action.shape}")
         action = np.clip(action, ACTION_LOW, ACTION_HIGH)  # ±inf clips; a NaN stays and the session refuses it
-        new = self.session.step(action)
+        new = self.session.step(action, stop_phase=getattr(self.observer, "stop_phase", False))
+        self._observe(new)
         if new:
             self._last = new[-1]
         along = self._along()
@@ -136,21 +132,31 @@ class RiverVLNEnv(gym.Env):
         s = self.session.state
         return self.session.probe.geo.along((s.x, s.y))
 
+    def _observe(self, new: list) -> None:
+        for obs in new:
+            self.observer.observe(obs)
+            report = self.observer.report()
+            if report is not None:
+                self.session.probe.attach(report)
+
     def _obs(self) -> dict:
-        sess, last = self.session, self._last
-        text = "".join(c for c in sess.scenario.instruction if c in INSTRUCTION_CHARS)[:1000]
-        dets = np.full((MAX_DETECTIONS, 6), -1.0, np.float32)
-        for row, d in zip(dets, last.detections[:MAX_DETECTIONS], strict=False):
-            row[:] = (CATEGORIES.index(d.category), *d.box_norm, d.score)
-        return {"image": last.rgb.copy(), "pose": np.array(last.pose, np.float64), "detections": dets,
-                "time": np.array([last.t], np.float64), "instruction": text,
-                "fork_ahead": np.array([min(last.fork_ahead, FORK_HORIZON)], np.float64)}
+        return self.observer(self._last)
 
     def _info(self) -> dict:
         sess = self.session
         return {"episode_id": sess.scenario.spec.episode_id, "task": sess.scenario.route.task,
                 "outcome": sess.outcome, "stages": [dataclasses.asdict(st) for st in sess.probe.tracker.stages],
                 "true_phase": sess.probe.observations[-1].true_phase, "metrics": sess.metrics()}
+
+
+def _configs(config: ClosedLoopConfig | dict | None) -> tuple[ClosedLoopConfig, ObservationConfig]:
+    """The closed loop's config and the observation's: a dict holds ClosedLoopConfig's keys and, under
+    ``"observation"``, ObservationConfig's (strict about unknown keys in both)."""
+    if not isinstance(config, dict):
+        return config or ClosedLoopConfig(), ObservationConfig()
+    rest = dict(config)
+    observation = ObservationConfig.from_dict(rest.pop("observation", None) or {})
+    return ClosedLoopConfig.from_dict(rest), observation
 
 
 gym.register(id="RiverVLN-v0", entry_point="rivervln.closed_loop.env:RiverVLNEnv")
