@@ -11,6 +11,7 @@ import click
 from rivervln.cli.common import end_progress_bars
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
+from rivervln.cli.ecosystem import ECOSYSTEM_COMMANDS
 from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.cli.setup_commands import SETUP_COMMANDS
@@ -41,7 +42,7 @@ def main() -> None:
     """RiverVLN: long-horizon vision-language navigation for unmanned surface vehicles on rivers."""
 
 
-for _command in LEARNING_COMMANDS + LANGUAGE_COMMANDS + SETUP_COMMANDS:
+for _command in LEARNING_COMMANDS + LANGUAGE_COMMANDS + SETUP_COMMANDS + ECOSYSTEM_COMMANDS:
     main.add_command(_command)
 
 

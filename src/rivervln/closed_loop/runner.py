@@ -78,12 +78,8 @@ class ClosedLoopSession:
         cfg, sc = self.config, self.scenario
         spec, world = sc.spec, sc.world
         self.renderer.load_world(world)
-        other = [spec.route.seed] if spec.route.seed else []  # seed 0 keeps its streams
-        self.renderer.randomize(int(np.random.default_rng([spec.trial, spec.route.index, 11, *other])
-                                    .integers(2**31 - 1)))
-        self.detector = SimulatedDetector(DetectorConfig(noise=cfg.detector_noise),
-                                          seed=int(np.random.default_rng([spec.trial, spec.route.index, 13, *other])
-                                                   .integers(2**31)))
+        self.renderer.randomize(appearance_seed(spec))
+        self.detector = SimulatedDetector(DetectorConfig(noise=cfg.detector_noise), seed=detector_seed(spec))
         self.vessel = Catamaran(current=RiverCurrent(world, max_speed=sc.expert.current_speed))
         self.probe = EpisodeProbe(sc, self.plan)
         s0 = sc.start_state
@@ -177,6 +173,18 @@ class ClosedLoopSession:
     def metrics(self) -> dict:
         """The episode's metrics so far (equal to ``episode_metrics(self.record())``, kept as it runs)."""
         return self.probe.running_metrics(self.states.rows, self.state, self.outcome)
+
+
+def appearance_seed(spec) -> int:
+    """The trial's appearance (light, water, colours) seed; seed 0's streams are kept as they were."""
+    other = [spec.route.seed] if spec.route.seed else []
+    return int(np.random.default_rng([spec.trial, spec.route.index, 11, *other]).integers(2**31 - 1))
+
+
+def detector_seed(spec) -> int:
+    """The trial's detector-noise seed."""
+    other = [spec.route.seed] if spec.route.seed else []
+    return int(np.random.default_rng([spec.trial, spec.route.index, 13, *other]).integers(2**31))
 
 
 class StateLog:

@@ -6,7 +6,6 @@ always writes the same bytes.
 
 from __future__ import annotations
 
-import io
 import json
 import shutil
 from dataclasses import asdict, dataclass
@@ -15,9 +14,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-from PIL import Image
 
-from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, JPEG_QUALITY
+from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, jpeg_bytes
 from rivervln.data.integrity import folder_checksums, sha256_file
 from rivervln.geometry import increments_from_poses
 from rivervln.sensors import Renderer
@@ -157,9 +155,7 @@ def _frames(world: World, route, states: np.ndarray, plan, renderer: Renderer, i
         boxes = [b.to_dict() | ({"active": True} if b.object_id == target else {}) for b in frame.boxes]
         n_boxes += len(boxes)
         name = f"{k:05d}.jpg"
-        buf = io.BytesIO()
-        Image.fromarray(frame.rgb).save(buf, format="JPEG", quality=JPEG_QUALITY)
-        (image_dir / name).write_bytes(buf.getvalue())
+        (image_dir / name).write_bytes(jpeg_bytes(frame.rgb))
         row = {"frame": k, "t": float(state[8] - states[0, 8]), "travel": float(travel[k]),
                "x": float(state[0]), "y": float(state[1]), "yaw": float(state[2]), "u": float(state[3]),
                "v": float(state[4]), "r": float(state[5]), "dx": float(inc[k, 0]), "dy": float(inc[k, 1]),

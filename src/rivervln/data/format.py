@@ -64,6 +64,17 @@ def read_json(path: Path, what: str, data: bytes | None = None):
         raise DatasetFormatError(f"{path}: corrupt {what} ({exc})") from None
 
 
+def jpeg_bytes(rgb, quality: int = JPEG_QUALITY) -> bytes:
+    """``rgb`` (H, W, 3) uint8 encoded as the dataset stores its frames (JPEG at ``quality``)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, format="JPEG", quality=quality)
+    return buf.getvalue()
+
+
 def jpeg_roundtrip(rgb, quality: int = JPEG_QUALITY):
     """``rgb`` (H, W, 3) uint8 as the dataset stores it (JPEG at ``quality``) and reads it back: the
     closed loop feeds the backbone the same camera pipeline as training (the frozen backbone reacts to
@@ -73,10 +84,7 @@ def jpeg_roundtrip(rgb, quality: int = JPEG_QUALITY):
     import numpy as np
     from PIL import Image
 
-    buf = io.BytesIO()
-    Image.fromarray(rgb).save(buf, format="JPEG", quality=quality)
-    buf.seek(0)
-    return np.asarray(Image.open(buf).convert("RGB"))
+    return np.asarray(Image.open(io.BytesIO(jpeg_bytes(rgb, quality))).convert("RGB"))
 
 
 def inside(root: Path, relative, what: str) -> Path:
