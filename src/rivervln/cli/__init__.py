@@ -11,7 +11,7 @@ import click
 from rivervln.cli.common import end_progress_bars
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
-from rivervln.cli.ecosystem import ECOSYSTEM_COMMANDS
+from rivervln.cli.ecosystem import DATASET_COMMANDS, ECOSYSTEM_COMMANDS
 from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.cli.setup_commands import SETUP_COMMANDS
@@ -156,7 +156,11 @@ def render(world_file: Path, pose_text: str | None, out: Path, boxes: bool, size
 
 @main.group()
 def dataset() -> None:
-    """Build, summarise and look at RiverVLN datasets."""
+    """Build, summarise, look at and export RiverVLN datasets."""
+
+
+for _command in DATASET_COMMANDS:
+    dataset.add_command(_command)
 
 
 @dataset.command("build")

@@ -39,4 +39,28 @@ def export_mcap(source: Path, route_id: str | None, instruction: int, out: Path)
     click.echo(f"wrote {mcap} ({mcap.stat().st_size / 1e6:.1f} MB)")
 
 
+@click.command("export")
+@click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(["lerobot"]), required=True, help="The format to write.")
+@click.option("--out", type=click.Path(path_type=Path), required=True, help="The folder to write; must not exist.")
+@click.option("--split", "splits", multiple=True, type=click.Choice(["train", "val", "test-unseen"]),
+              help="Split(s) to export (default: all three, in LeRobot's info.json splits).")
+@click.option("--instructions", type=click.Choice(["all", "first"]), default="all", show_default=True,
+              help="One LeRobot episode per route and instruction, or per route with its first instruction.")
+@friendly
+def dataset_export(root: Path, fmt: str, out: Path, splits: tuple[str, ...], instructions: str) -> None:
+    """Write the dataset at ROOT in LeRobot's dataset format v3.0 (docs/ecosystem.md): parquet frames,
+    an AV1 video per episode, meta/info.json, stats, tasks and episodes."""
+    from tqdm import tqdm
+
+    from rivervln.data.format import SPLITS
+    from rivervln.data.lerobot_export import export_lerobot
+
+    info = export_lerobot(root, out, tuple(splits) or SPLITS, instructions,
+                          progress=lambda jobs: tqdm(jobs, unit="episode", desc="lerobot export"))
+    click.echo(f"wrote {out}: {info['total_episodes']} episodes, {info['total_frames']} frames, "
+               f"{info['total_tasks']} tasks (LeRobot {info['codebase_version']}, {info['fps']} fps)")
+
+
 ECOSYSTEM_COMMANDS = (export_mcap,)
+DATASET_COMMANDS = (dataset_export,)
