@@ -62,5 +62,32 @@ def dataset_export(root: Path, fmt: str, out: Path, splits: tuple[str, ...], ins
                f"{info['total_tasks']} tasks (LeRobot {info['codebase_version']}, {info['fps']} fps)")
 
 
-ECOSYSTEM_COMMANDS = (export_mcap,)
+@click.command("import-bag")
+@click.argument("bag", type=click.Path(exists=True, path_type=Path))
+@click.option("--image-topic", required=True, help="sensor_msgs/CompressedImage or sensor_msgs/Image topic.")
+@click.option("--odom-topic", required=True, help="nav_msgs/Odometry topic (pose in the world, body-frame twist).")
+@click.option("--instruction", required=True, help="The run's instruction (read by the rule decomposer).")
+@click.option("--phase-topic", default=None, help="Optional std_msgs/String topic of phase names labelling the run.")
+@click.option("--split", type=click.Choice(["train", "val", "test-unseen"]), default="test-unseen",
+              show_default=True, help="The split the route is listed in.")
+@click.option("--out", type=click.Path(path_type=Path), required=True,
+              help="The one-route dataset folder to write; must not exist.")
+@friendly
+def import_bag_cmd(bag: Path, image_topic: str, odom_topic: str, instruction: str, phase_topic: str | None,
+                   split: str, out: Path) -> None:
+    """A recorded USV run (ROS 2 bag folder, .mcap or ROS 1 .bag) as a one-route dataset: then
+    `rivervln features OUT` and `rivervln eval offline --data OUT --split SPLIT` score a policy on it."""
+    from rivervln.data.bag_import import import_bag
+    from rivervln.language import UnreadableInstruction, decompose
+
+    try:
+        plan = decompose(instruction)
+    except UnreadableInstruction as exc:
+        raise click.ClickException(f"UnreadableInstruction: {exc}") from exc
+    s = import_bag(bag, out, image_topic, odom_topic, plan, phase_topic, split)
+    click.echo(f"wrote {out}: route {s['route_id']} ({split}), {s['frames']} frames over {s['length_m']:.0f} m "
+               f"and {s['duration_s']:.0f} s; phases: {'from ' + phase_topic if phase_topic else 'unlabelled'}")
+
+
+ECOSYSTEM_COMMANDS = (export_mcap, import_bag_cmd)
 DATASET_COMMANDS = (dataset_export,)

@@ -1,0 +1,150 @@
+"""import-bag on bags the test writes itself: a rosbag2 folder (rosbags) with compressed images and a
+bare .mcap (mcap-ros2-support) with raw BGR images of another size; then eval offline scores on it."""
+
+import shutil
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image
+
+from rivervln.cli import main
+from rivervln.data import RiverVLNDataset
+from rivervln.data.bag_import import BagImportError, import_bag
+from rivervln.language import decompose
+
+ODOM, CAMERA, PHASE = "/wamv/odom", "/wamv/front_camera/image", "/wamv/phase"
+
+
+def _messages(ep, ts, raw_images: bool):
+    """A tiny route's run as (topic, msgtype, t ns, message): 20 Hz odometry, the frames, the phases."""
+    T = ts.types
+    states = np.asarray(ep.meta["expert"]["trajectory_20hz"])
+    stamp = lambda t: T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=int(round((t % 1) * 1e9)))  # noqa: E731
+    header = lambda t, f: T["std_msgs/msg/Header"](stamp=stamp(t), frame_id=f)  # noqa: E731
+    vec = lambda x, y, z: T["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=float(z))  # noqa: E731
+    t0 = 1_700_000_000.0  # a real run's clock
+    for k, (x, y, yaw, u, v, r) in enumerate(states):
+        t = t0 + k / 20
+        pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+                                           orientation=T["geometry_msgs/msg/Quaternion"](
+                                               x=0.0, y=0.0, z=np.sin(yaw / 2), w=np.cos(yaw / 2)))
+        yield ODOM, "nav_msgs/msg/Odometry", t, T["nav_msgs/msg/Odometry"](
+            header=header(t, "odom"), child_frame_id="wamv/base_link",
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+            twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                twist=T["geometry_msgs/msg/Twist"](linear=vec(u, v, 0), angular=vec(0, 0, r)), covariance=np.zeros(36)))
+    f = ep.frames
+    for k in range(ep.n_frames):
+        t = t0 + float(f["t"][k])
+        if raw_images:
+            bgr = np.asarray(Image.fromarray(ep.image(k)).resize((640, 360)))[..., ::-1]
+            yield CAMERA, "sensor_msgs/msg/Image", t, T["sensor_msgs/msg/Image"](
+                header=header(t, "camera"), height=360, width=640, encoding="bgr8", is_bigendian=0, step=640 * 3,
+                data=np.ascontiguousarray(bgr).reshape(-1))
+        else:
+            data = (ep.dir / "images" / str(f["image"][k])).read_bytes()
+            yield CAMERA, "sensor_msgs/msg/CompressedImage", t, T["sensor_msgs/msg/CompressedImage"](
+                header=header(t, "camera"), format="jpeg", data=np.frombuffer(data, np.uint8))
+        yield PHASE, "std_msgs/msg/String", t - 0.01, T["std_msgs/msg/String"](data=str(f["phase"][k]))
+
+
+def _rosbag2(ep, path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {}
+        for topic, kind, t, msg in sorted(_messages(ep, ts, False), key=lambda m: m[2]):
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, kind, typestore=ts)
+            w.write(conns[topic], int(t * 1e9), ts.serialize_cdr(msg, kind))
+    return path
+
+
+def _bare_mcap(ep, path):
+    from mcap_ros2.writer import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    with open(path, "wb") as f:
+        writer, schemas = Writer(f), {}
+        for topic, kind, t, msg in sorted(_messages(ep, ts, True), key=lambda m: m[2]):
+            if kind not in schemas:
+                name = kind.replace("/msg/", "/")
+                schemas[kind] = writer.register_msgdef(name, ts.generate_msgdef(kind, ros_version=2)[0])
+            ns = int(t * 1e9)
+            writer.write_message(topic, schemas[kind], _as_dict(msg), log_time=ns, publish_time=ns)
+        writer.finish()
+    return path
+
+
+def _as_dict(msg):
+    """A rosbags message as the plain dicts mcap-ros2-support encodes."""
+    if hasattr(msg, "__dataclass_fields__"):
+        return {k: _as_dict(getattr(msg, k)) for k in msg.__dataclass_fields__ if k != "__msgtype__"}
+    if isinstance(msg, np.ndarray):
+        return bytes(msg) if msg.dtype == np.uint8 else msg.tolist()
+    if isinstance(msg, list):
+        return [_as_dict(m) for m in msg]
+    return msg
+
+
+@pytest.fixture(scope="module")
+def run(tiny):
+    return RiverVLNDataset(tiny).episodes("val")[0]
+
+
+def test_a_rosbag2_run_becomes_a_route_of_its_frames_poses_and_phases(run, tmp_path):
+    bag = _rosbag2(run, tmp_path / "run_bag")
+    res = CliRunner().invoke(main, ["import-bag", str(bag), "--image-topic", CAMERA, "--odom-topic", ODOM,
+                                    "--phase-topic", PHASE, "--instruction", run.plans[0].instruction,
+                                    "--out", str(tmp_path / "imported")])
+    assert res.exit_code == 0, res.output
+    ds = RiverVLNDataset(tmp_path / "imported", verify=True)
+    (ep,) = ds.episodes("test-unseen")
+    assert abs(ep.n_frames - run.n_frames) <= 2, "one frame per metre, as the route's own"
+    n = min(ep.n_frames, run.n_frames)
+    assert np.abs(ep.poses[:n, :2] - run.poses[:n, :2]).max() < 0.05
+    assert list(ep.frames["phase"][:n]) == list(run.frames["phase"][:n]), "phases from the phase topic"
+    diff = np.abs(ep.image(3).astype(int) - run.image(3)).mean()
+    assert diff < 3, f"the frame, stored again as JPEG (mean difference {diff:.1f})"
+    assert ep.meta["world"] is None and ep.meta["source"]["phases"] == "topic"
+    assert ep.plans[0] == decompose(run.plans[0].instruction)
+    assert np.isfinite(ep.intent_targets).all() and ep.intent_targets[0, :, 0].sum() > 3, "targets: the run's own track"
+
+
+def test_a_bare_mcap_with_raw_images_imports_and_eval_offline_scores_on_it(run, tmp_path):
+    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
+
+    bag = _bare_mcap(run, tmp_path / "run.mcap")
+    res = CliRunner().invoke(main, ["import-bag", str(bag), "--image-topic", CAMERA, "--odom-topic", ODOM,
+                                    "--instruction", run.plans[1].instruction, "--out", str(tmp_path / "imported")])
+    assert res.exit_code == 0, res.output
+    (ep,) = RiverVLNDataset(tmp_path / "imported").episodes("test-unseen")
+    assert ep.image(0).shape == (288, 512, 3) and set(ep.frames["phase"]) == {ep.plans[0].phases[0].phase}
+    assert ep.meta["source"]["phases"] == "unlabelled"
+    runs = tmp_path / "runs"
+    shutil.copytree(SHIPPED_CHECKPOINTS / "pgt-nav", runs / "pgt-nav")
+    res = CliRunner().invoke(main, ["features", str(tmp_path / "imported")])
+    assert res.exit_code == 0, res.output
+    res = CliRunner().invoke(main, ["eval", "offline", "--data", str(tmp_path / "imported"), "--runs", str(runs),
+                                    "--split", "test-unseen"])
+    assert res.exit_code == 0 and "PGT-NAV" in res.output, res.output
+
+
+def test_bags_it_cannot_use_are_named_and_leave_nothing(run, tmp_path):
+    bag = _rosbag2(run, tmp_path / "run_bag")
+    plan = decompose(run.plans[0].instruction)
+    with pytest.raises(BagImportError, match="no topic /camera"):
+        import_bag(bag, tmp_path / "a", "/camera", ODOM, plan)
+    with pytest.raises(BagImportError, match="is nav_msgs/msg/Odometry, expected sensor_msgs"):
+        import_bag(bag, tmp_path / "b", ODOM, ODOM, plan)
+    (tmp_path / "junk.bag").write_bytes(b"not a bag at all")
+    with pytest.raises(BagImportError, match="cannot read"):
+        import_bag(tmp_path / "junk.bag", tmp_path / "c", CAMERA, ODOM, plan)
+    res = CliRunner().invoke(main, ["import-bag", str(bag), "--image-topic", CAMERA, "--odom-topic", ODOM,
+                                    "--instruction", "fly to the moon", "--out", str(tmp_path / "d")])
+    assert res.exit_code == 1 and "UnreadableInstruction" in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["junk.bag", "run_bag"], "nothing half-written"
