@@ -50,3 +50,29 @@ def removes_empty_out(fn):
             raise
 
     return wrapper
+
+
+def foxglove_option(fn):
+    """``--foxglove [HOST:]PORT`` and ``--foxglove-speed``: the command's episodes streamed to Foxglove
+    (docs/ecosystem.md); the command gets ``live``, the running LiveView or None."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, foxglove_at: str | None, foxglove_speed: float, **kwargs):
+        if foxglove_at is None:
+            return fn(*args, live=None, **kwargs)
+        from rivervln.evaluation.live_view import LiveView
+
+        host, _, port = foxglove_at.rpartition(":")
+        if not port.isdigit() or not 0 <= int(port) <= 65535:
+            raise click.BadParameter(f"expected [HOST:]PORT, e.g. 8765 or 127.0.0.1:8765; got {foxglove_at!r}",
+                                     param_hint="--foxglove")
+        with LiveView(host or "127.0.0.1", int(port), foxglove_speed) as view:
+            click.echo(f"Foxglove live view on ws://{host or '127.0.0.1'}:{view.port} (Foxglove: Open connection)",
+                       err=True)
+            return fn(*args, live=view, **kwargs)
+
+    wrapper = click.option("--foxglove-speed", type=click.FloatRange(min=0, min_open=True), default=5.0,
+                           show_default=True, help="With --foxglove: stream at this multiple of real time.")(wrapper)
+    return click.option("--foxglove", "foxglove_at", is_flag=False, flag_value="127.0.0.1:8765", default=None,
+                        metavar="[HOST:]PORT", help="Stream the episodes live to Foxglove over its WebSocket "
+                        "protocol (loopback port 8765 without a value).")(wrapper)

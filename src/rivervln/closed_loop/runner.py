@@ -20,6 +20,7 @@ from collections import defaultdict
 from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 
@@ -222,27 +223,54 @@ class EpisodeResult:
 
 
 def run_episode(scenario: Scenario, agent: Agent, renderer: Renderer, config: ClosedLoopConfig | None = None,
-                plan: PhasePlan | None = None, times: PartTimes | None = None) -> EpisodeResult:
+                plan: PhasePlan | None = None, times: PartTimes | None = None,
+                watch: EpisodeWatcher | None = None) -> EpisodeResult:
     """One closed-loop episode of ``agent`` given the instruction and ``plan`` (default: the rule
     decomposer's reading of the instruction, :meth:`Scenario.decomposed_plan`); ``times`` collects the
-    wall time of its parts (render, planner, the agent's observe and act)."""
+    wall time of its parts (render, planner, the agent's observe and act); ``watch`` is told of every
+    observation (with the agent's report on it) and decision as they happen (a live view)."""
     plan = plan if plan is not None else scenario.decomposed_plan()[0]
     session = ClosedLoopSession(scenario, plan, renderer, config, times)
     agent.reset(scenario.instruction, plan)
     new = session.reset()
-    while not session.done:
-        for obs in new:
+    if watch is not None:
+        watch.started(scenario, plan)
+
+    def observe(observations):
+        for obs in observations:
             with _part(times, "observe"):
                 agent.observe(obs)
-            session.probe.attach(agent.report())
+            report = agent.report()
+            session.probe.attach(report)
+            if watch is not None:
+                watch.observed(obs, report)
+
+    while not session.done:
+        observe(new)
         with _part(times, "act"):
             action = agent.act()
         new = session.step(action, stop_phase=agent.report().phase in TERMINAL_PHASES)
-    for obs in new:  # the last interval's observations, so every one has the agent's report
-        with _part(times, "observe"):
-            agent.observe(obs)
-        session.probe.attach(agent.report())
-    return EpisodeResult(session.record(), session.images)
+        if watch is not None:
+            watch.decided(session.probe.decisions[-1])
+    observe(new)  # the last interval's observations, so every one has the agent's report
+    result = EpisodeResult(session.record(), session.images)
+    if watch is not None:
+        watch.ended(result.episode)
+    return result
+
+
+class EpisodeWatcher(Protocol):
+    """What :func:`run_episode` tells a watcher, in order: ``started`` once, then ``observed`` per
+    observation (with the agent's report after it) and ``decided`` per decision (the record's decision
+    entry: time, anchor, W1..W6 in the world frame, the planned path), then ``ended``."""
+
+    def started(self, scenario: Scenario, plan: PhasePlan) -> None: ...
+
+    def observed(self, obs: Observation, report) -> None: ...
+
+    def decided(self, decision: dict) -> None: ...
+
+    def ended(self, record: EpisodeRecord) -> None: ...
 
 
 class PartTimes:

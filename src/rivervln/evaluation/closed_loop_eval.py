@@ -18,6 +18,7 @@ depend on the number of workers.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.resources
 import json
 import time
@@ -142,7 +143,7 @@ def learned_agent(checkpoint: str, tools: dict) -> PolicyAgent:
     return PolicyAgent(model, policy, backbone, tools["text"])
 
 
-def run_job(job: Job) -> dict:
+def run_job(job: Job, watch=None) -> dict:
     """One episode; writes its record (and media) and returns the metrics row."""
     path = Path(job.out) / "episodes" / job.method / f"{job.spec.episode_id}.json"
     if path.exists():
@@ -154,7 +155,7 @@ def run_job(job: Job) -> dict:
     agent = make_agent(job.method, scenario, tools, job.checkpoint)
     plan, source = scenario.decomposed_plan()
     cfg = dataclasses.replace(job.config, record_images=True) if job.media else job.config
-    result = run_episode(scenario, agent, tools["renderer"], cfg, plan)
+    result = run_episode(scenario, agent, tools["renderer"], cfg, plan, watch=watch)
     record = dataclasses.replace(result.episode, method=job.method, group=job.group, plan_source=source)
     record.metrics = episode_metrics(record)
     row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record.task,
@@ -173,14 +174,18 @@ def run_job(job: Job) -> dict:
 
 def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, list[EpisodeSpec]], out: str | Path,
                          workers: int = 1, executor: str = "local", videos: int = 0,
-                         config: ClosedLoopConfig | None = None, progress: bool = True) -> dict:
+                         config: ClosedLoopConfig | None = None, progress: bool = True, watch=None) -> dict:
+    """Every method on every group's episodes; ``watch`` (one worker only) is told of each episode."""
+    if watch is not None and (workers > 1 or executor != "local"):
+        raise ConfigError("a live view watches the episodes of one local worker: use --workers 1")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cfg = config or ClosedLoopConfig()
     jobs = [Job(m, None if ck is None else str(ck), g, spec, i < videos, str(out), cfg)
             for m, ck in checkpoints.items() for g, specs in groups.items() for i, spec in enumerate(specs)]
     start = time.perf_counter()
-    rows = list(tqdm(map_jobs(run_job, jobs, workers, executor), total=len(jobs), unit="episode", disable=not progress,
+    job_fn = functools.partial(run_job, watch=watch) if watch is not None else run_job
+    rows = list(tqdm(map_jobs(job_fn, jobs, workers, executor), total=len(jobs), unit="episode", disable=not progress,
                      desc="closed loop"))
     results = {m: {g: aggregate([r for r in rows if r["method"] == m and r["group"] == g]) for g in groups}
                for m in checkpoints}

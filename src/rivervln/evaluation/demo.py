@@ -32,17 +32,18 @@ DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "trai
 
 
 def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spec: EpisodeSpec = DEMO_SPEC,
-             threads: int = 1, config: ClosedLoopConfig | None = None) -> str:
+             threads: int = 1, config: ClosedLoopConfig | None = None, watch=None) -> str:
+    """The demo episode; ``watch`` (an EpisodeWatcher, e.g. a LiveView) is told of it as it runs."""
     start = time.perf_counter()
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        return _demo(out, checkpoint, spec, config, start)
+        return _demo(out, checkpoint, spec, config, start, watch)
     finally:
         torch.set_num_threads(previous_threads)
 
 
-def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, start: float) -> str:
+def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, start: float, watch) -> str:
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.sensors import Renderer
 
@@ -54,7 +55,7 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
     plan, source = scenario.decomposed_plan()
     with Renderer() as renderer:
         cfg = dataclasses.replace(config or ClosedLoopConfig(), record_images=True)
-        result = run_episode(scenario, agent, renderer, cfg, plan)
+        result = run_episode(scenario, agent, renderer, cfg, plan, watch=watch)
     record = dataclasses.replace(result.episode, method=method_of(policy), checkpoint=str(checkpoint),
                                  plan_source=source)
     record.metrics = metrics = episode_metrics(record)

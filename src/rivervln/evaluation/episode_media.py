@@ -64,6 +64,21 @@ def save_episode_map(world: World, record: EpisodeRecord, path: str | os.PathLik
     return path
 
 
+def world_map_png(world: World, reference_path: np.ndarray, size_px: int = 800) -> bytes:
+    """The world's top-down map with the expert's path, as PNG bytes (the live view's /map)."""
+    import io
+
+    fig, ax = plt.subplots(figsize=(size_px / 100, size_px / 100), dpi=100)
+    draw_world(world, ax, labels=False, centerlines=False)
+    ref = np.asarray(reference_path)
+    ax.plot(ref[:, 0], ref[:, 1], color="black", ls=":", lw=1.6)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
+
+
 def annotated_frame(rgb: np.ndarray, obs: ObservationEntry) -> Image.Image:
     img = Image.fromarray(rgb)
     draw = ImageDraw.Draw(img)

@@ -1,0 +1,145 @@
+"""A live Foxglove view of closed-loop episodes: ``rivervln demo --foxglove`` and
+``rivervln eval closed-loop --foxglove`` (one worker).
+
+A :class:`LiveView` is a Foxglove WebSocket server (``foxglove-sdk``, the Foxglove WebSocket
+protocol; foxglove-sdk 0.30 speaks its subprotocol ``foxglove.sdk.v1``) on loopback by default, and the
+:class:`~rivervln.closed_loop.runner.EpisodeWatcher` of the episodes it is given: open Foxglove,
+*Open connection* -> ``ws://127.0.0.1:8765``. Channels (Foxglove schemas; stamps are the episode's
+time, s):
+
+- ``/camera`` (foxglove.CompressedImage, JPEG) and ``/camera/grounding`` (foxglove.ImageAnnotations:
+  the agent's grounded box, none while it grounds nothing);
+- ``/map`` (foxglove.CompressedImage, PNG): the top-down map of the episode's world, once per episode;
+- ``/tf`` (foxglove.FrameTransforms: ``map`` -> ``base_link``), ``/path/executed`` and
+  ``/path/predicted`` (foxglove.PosesInFrame: the observations so far, each decision's W1..W6),
+  ``/path/reference`` (the expert's);
+- ``/phase`` (JSON: the agent's phase and its index), ``/instruction`` and ``/outcome`` (JSON).
+
+``speed`` paces the stream to that multiple of real time (None: as fast as the loop runs, 12-25x).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from rivervln.data.format import jpeg_bytes
+from rivervln.errors import ConfigError
+
+TOPICS = ("/camera", "/camera/grounding", "/map", "/tf", "/path/executed", "/path/predicted", "/path/reference",
+          "/phase", "/instruction", "/outcome")
+JSON_SCHEMAS = {
+    "/phase": {"type": "object", "properties": {"t": {"type": "number"}, "phase": {"type": ["string", "null"]},
+                                                "phase_index": {"type": ["integer", "null"]}}},
+    "/instruction": {"type": "object", "properties": {"episode": {"type": "string"}, "text": {"type": "string"}}},
+    "/outcome": {"type": "object", "properties": {"episode": {"type": "string"}, "reason": {"type": "string"},
+                                                  "stages": {"type": "array"}}},
+}
+
+
+class LiveView:
+    """A Foxglove WebSocket server streaming the episodes it watches; a context manager (stops on exit)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, speed: float | None = None):
+        try:
+            import foxglove
+            from foxglove import channels
+        except ImportError:
+            raise ConfigError("the live view needs foxglove-sdk: pip install 'rivervln[foxglove]'") from None
+        if speed is not None and not speed > 0:
+            raise ConfigError(f"the live view's speed is a positive multiple of real time; got {speed}")
+        self.speed = speed
+        self.context = foxglove.Context()
+        self.server = foxglove.start_server(name="rivervln", host=host, port=port, context=self.context)
+        c = self.context
+        self.camera = channels.CompressedImageChannel("/camera", context=c)
+        self.grounding = channels.ImageAnnotationsChannel("/camera/grounding", context=c)
+        self.map = channels.CompressedImageChannel("/map", context=c)
+        self.tf = channels.FrameTransformsChannel("/tf", context=c)
+        self.executed = channels.PosesInFrameChannel("/path/executed", context=c)
+        self.predicted = channels.PosesInFrameChannel("/path/predicted", context=c)
+        self.reference = channels.PosesInFrameChannel("/path/reference", context=c)
+        self.json = {topic: foxglove.Channel(topic, schema=schema, context=c) for topic, schema in JSON_SCHEMAS.items()}
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def __enter__(self) -> LiveView:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.server.stop()
+
+    # EpisodeWatcher
+    def started(self, scenario, plan) -> None:
+        from rivervln.evaluation.episode_media import world_map_png
+
+        self.episode, self.track = scenario.spec.episode_id, []
+        self.wall0 = time.perf_counter()
+        self.json["/instruction"].log({"episode": self.episode, "text": scenario.instruction})
+        self.map.log(self._m.CompressedImage(timestamp=_stamp(self._m, 0.0), frame_id="map", format="png",
+                                             data=world_map_png(scenario.world, scenario.reference_path)))
+        self.reference.log(self._poses(0.0, scenario.reference_path[:, :2]))
+
+    def observed(self, obs, report) -> None:
+        m, t = self._m, float(obs.t)
+        self._pace(t)
+        x, y, yaw = (float(v) for v in obs.pose)
+        self.track.append((x, y))
+        self.camera.log(m.CompressedImage(timestamp=_stamp(m, t), frame_id="camera", format="jpeg",
+                                          data=jpeg_bytes(obs.rgb)))
+        h, w = obs.rgb.shape[:2]
+        boxes = []
+        if report.grounded_box is not None:
+            x0, y0, x1, y1 = (float(v) for v in report.grounded_box)
+            corners = [m.Point2(x=x0 * w, y=y0 * h), m.Point2(x=x1 * w, y=y0 * h), m.Point2(x=x1 * w, y=y1 * h),
+                       m.Point2(x=x0 * w, y=y1 * h)]
+            boxes = [m.PointsAnnotation(timestamp=_stamp(m, t), type=m.PointsAnnotationType.LineLoop, points=corners,
+                                        outline_color=m.Color(r=0.0, g=1.0, b=0.4, a=1.0), thickness=3.0)]
+        self.grounding.log(m.ImageAnnotations(points=boxes))
+        self.tf.log(m.FrameTransforms(transforms=[m.FrameTransform(
+            timestamp=_stamp(m, t), parent_frame_id="map", child_frame_id="base_link",
+            translation=m.Vector3(x=x, y=y, z=0.0), rotation=_quaternion(m, yaw))]))
+        self.executed.log(self._poses(t, np.array(self.track)))
+        self.json["/phase"].log({"t": t, "phase": report.phase, "phase_index": report.phase_index})
+
+    def decided(self, decision: dict) -> None:
+        self.predicted.log(self._poses(float(decision["t"]), np.asarray(decision["waypoints"], float)[:, :2]))
+
+    def ended(self, record) -> None:
+        self.json["/outcome"].log({"episode": self.episode, "reason": str(record.outcome.reason),
+                                   "stages": [f"{s.kind} {s.status}" for s in record.outcome.stages]})
+
+    @property
+    def _m(self):
+        from foxglove import messages
+
+        return messages
+
+    def _poses(self, t: float, xy: np.ndarray):
+        m = self._m
+        heading = np.arctan2(*np.gradient(xy, axis=0)[:, ::-1].T) if len(xy) > 1 else np.zeros(len(xy))
+        return m.PosesInFrame(timestamp=_stamp(m, t), frame_id="map", poses=[
+            m.Pose(position=m.Vector3(x=float(x), y=float(y), z=0.0), orientation=_quaternion(m, float(a)))
+            for (x, y), a in zip(xy, heading, strict=True)])
+
+    def _pace(self, t: float) -> None:
+        if self.speed is not None:
+            ahead = t / self.speed - (time.perf_counter() - self.wall0)
+            if ahead > 0:
+                time.sleep(ahead)
+
+
+def _stamp(m, t: float):
+    sec = math.floor(t)
+    return m.Timestamp(sec=int(sec), nsec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+def _quaternion(m, yaw: float):
+    return m.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
