@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from PIL import Image
 
 from rivervln.cli import main
-from rivervln.data import RiverVLNDataset
+from rivervln.data import DatasetFormatError, RiverVLNDataset
 from rivervln.data.bag_import import BagImportError, import_bag
 from rivervln.language import decompose
 
@@ -111,6 +111,8 @@ def test_a_rosbag2_run_becomes_a_route_of_its_frames_poses_and_phases(run, tmp_p
     diff = np.abs(ep.image(3).astype(int) - run.image(3)).mean()
     assert diff < 3, f"the frame, stored again as JPEG (mean difference {diff:.1f})"
     assert ep.meta["world"] is None and ep.meta["source"]["phases"] == "topic"
+    with pytest.raises(DatasetFormatError, match="imported run .* has no world"):
+        _ = ep.world
     assert ep.plans[0] == decompose(run.plans[0].instruction)
     assert np.isfinite(ep.intent_targets).all() and ep.intent_targets[0, :, 0].sum() > 3, "targets: the run's own track"
 

@@ -72,6 +72,9 @@ class Episode:
 
     @cached_property
     def world(self) -> World:
+        if self.meta.get("world") is None and self.meta.get("source", {}).get("kind") == "bag":
+            raise DatasetFormatError(f"{self.dir}: an imported run (rivervln import-bag) has no world; what needs "
+                                     "one (dataset show, online phases, closed-loop scenarios) cannot use it")
         path = inside(self.root, self.meta.get("world"), f"{self.dir / EPISODE_FILE}: world")
         if self.verify:
             check_bytes(read_bytes(path, "world file"), self.meta.get("world_sha256"), path)
