@@ -6,6 +6,7 @@ docs/benchmarks.md.
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from collections.abc import Callable, Iterator
@@ -161,16 +162,18 @@ def dataset_build(scale: str = "small", workers: int = 2) -> Iterator[str]:
     yield f"dataset_build_paper_extrapolated: {wall * paper / routes / 60:.1f} min (goal <= 15 min; > 40 is not done)"
 
 
-def backbone_features(images: int = 64, batch: int = 8) -> Iterator[str]:
+def backbone_features(images: int = 64, batch: int = 8, runtime: str = "auto") -> Iterator[str]:
     """Frozen EfficientNet-Lite0 features of 512x288 frames (area-downsampled to the backbone's input):
-    the per-frame cost of the feature cache (batched) and of one closed-loop observation (batch 1)."""
+    the per-frame cost of the feature cache (batched) and of one closed-loop observation (batch 1), on
+    the backbone's ``runtime`` ("auto": ONNX Runtime where installed; "torch": eager)."""
     import torch
 
     from rivervln.navigation.backbone import backbone_from_name
     from rivervln.navigation.backbone_spec import POLICY_BACKBONE
     from rivervln.sensors.camera import NETWORK_SIZE
 
-    bb = backbone_from_name(POLICY_BACKBONE)
+    bb = backbone_from_name(POLICY_BACKBONE, runtime=runtime)
+    label = "" if runtime == "auto" else f"_{runtime}"
     width, height = NETWORK_SIZE
     frames = np.random.default_rng(0).integers(0, 255, size=(batch, height, width, 3), dtype=np.uint8)
     bb(frames[:2])
@@ -179,7 +182,7 @@ def backbone_features(images: int = 64, batch: int = 8) -> Iterator[str]:
         bb(frames)
     rate = images / (time.perf_counter() - start)
     paper_min = 35367 / rate / 60
-    yield (f"backbone_features: {rate:.1f} frames/s ({bb.name} from 512x288, batch {batch}, "
+    yield (f"backbone_features{label}: {rate:.1f} frames/s ({bb.name} from 512x288 on {bb.runtime}, batch {batch}, "
            f"{torch_threads()} torch threads, {os.cpu_count()} cores; paper scale 35k frames = {paper_min:.0f} min)")
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -191,13 +194,15 @@ def backbone_features(images: int = 64, batch: int = 8) -> Iterator[str]:
             times.append(time.perf_counter() - t0)
     finally:
         torch.set_num_threads(threads)
-    yield f"backbone_single_frame: {np.median(times) * 1e3:.1f} ms/frame (batch 1, 1 thread; closed loop)"
+    yield (f"backbone_single_frame{label}: {np.median(times) * 1e3:.1f} ms/frame (batch 1, 1 thread, {bb.runtime}; "
+           "closed loop)")
 
 
-def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
+def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterator[str]:
     """Real-time factor of one full closed-loop episode (render + detector + phase manager + backbone +
     policy + planner + 20 Hz control + dynamics) in one process on 1 torch thread, with a breakdown.
-    Uses the shipped PGT-NAV checkpoint if present, else an untrained full-size PGT-NAV (same cost)."""
+    Uses the shipped PGT-NAV checkpoint if present, else an untrained full-size PGT-NAV (same cost);
+    ``runtime`` is the backbone's ("auto": ONNX Runtime where installed; "torch": eager, the baseline)."""
     import torch
 
     from rivervln.closed_loop import PartTimes, PolicyAgent, Scenario, run_episode
@@ -223,11 +228,12 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     try:
         ck = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
         if (ck / "config.json").exists():
-            model, policy, backbone = load_learned(ck, {})
+            name = json.loads((ck / "config.json").read_text())["backbone"]
+            model, policy, backbone = load_learned(ck, {name: backbone_from_name(name, runtime=runtime)})
             source = str(ck)
         else:
             policy = PolicyConfig.for_method("pgt-nav")
-            backbone = backbone_from_name(backbone_name_for(policy.visual_tokens))
+            backbone = backbone_from_name(backbone_name_for(policy.visual_tokens), runtime=runtime)
             model, source = build_policy(policy, IncrementStats.nominal()).eval(), "untrained PGT-NAV"
         scenario = Scenario(DEMO_SPEC)
         agent = PolicyAgent(model, policy, timed_backbone, TextEncoder())
@@ -238,15 +244,16 @@ def closed_loop(checkpoint: str | None = None) -> Iterator[str]:
     rec = result.episode
     rtf = rec.duration_s / rec.wall_s
     verdict = "meets" if rtf >= 50 else ("above the 20x floor" if rtf >= 20 else "BELOW the 20x floor")
-    yield (f"closed_loop_rtf: {rtf:.1f}x real time ({rec.duration_s:.0f} s simulated in {rec.wall_s:.1f} s, "
-           f"{len(rec.observations)} observations, {len(rec.decisions)} decisions; {source}; 1 thread, "
-           f"{os.cpu_count()} cores; goal >= 50x: {verdict})")
+    label = "closed_loop" if runtime == "auto" else f"closed_loop_{runtime}"
+    yield (f"{label}_rtf: {rtf:.1f}x real time ({rec.duration_s:.0f} s simulated in {rec.wall_s:.1f} s, "
+           f"{len(rec.observations)} observations, {len(rec.decisions)} decisions; {source}; backbone on "
+           f"{backbone.runtime}; 1 thread, {os.cpu_count()} cores; goal >= 50x: {verdict})")
     t = times.seconds
     spent = {"render": t["render"], "backbone": t["backbone"], "phase manager and history":
              t["observe"] - t["backbone"], "policy": t["act"], "planner": t["planner"]}
     other = rec.wall_s - sum(spent.values())
     parts = ", ".join(f"{k} {v / rec.wall_s * 100:.0f}%" for k, v in {**spent, "rest": other}.items())
-    yield f"closed_loop_breakdown: {parts} of the episode's wall time"
+    yield f"{label}_breakdown: {parts} of the episode's wall time"
 
 
 def policy_latency(decisions: int = 100) -> Iterator[str]:

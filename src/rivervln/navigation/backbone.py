@@ -30,6 +30,7 @@ from rivervln.navigation.backbone_spec import (
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
+RUNTIMES = ("auto", "torch")
 
 
 class Backbone(Protocol):
@@ -75,17 +76,22 @@ def fold_for_inference(net: torch.nn.Module) -> torch.nn.Module:
     return net
 
 
-def backbone_from_name(name: str, device: str = "cpu") -> EfficientNetLite0:
+def backbone_from_name(name: str, device: str = "cpu", runtime: str = "auto") -> EfficientNetLite0:
     """The backbone a feature cache or checkpoint names (``efficientnet-lite0-WxH[-colsC]``)."""
     input_size, columns = parse_backbone_name(name)
-    return EfficientNetLite0(device, input_size, columns)
+    return EfficientNetLite0(device, input_size, columns, runtime)
 
 
 class EfficientNetLite0:
     """Frozen EfficientNet-Lite0 (ImageNet): pooled features (1280-d) or ``columns`` column tokens
-    (``columns * 1280``, left to right), CPU or GPU."""
+    (``columns * 1280``, left to right), CPU or GPU. ``runtime``: "auto" runs the trunk on ONNX Runtime
+    on a CPU where it is installed and matches (:mod:`rivervln.navigation.onnx_trunk`), else PyTorch;
+    "torch" always PyTorch; ``self.runtime`` says which runs."""
 
-    def __init__(self, device: str = "cpu", input_size: tuple[int, int] = DEFAULT_INPUT_SIZE, columns: int = 0):
+    def __init__(self, device: str = "cpu", input_size: tuple[int, int] = DEFAULT_INPUT_SIZE, columns: int = 0,
+                 runtime: str = "auto"):
+        if runtime not in RUNTIMES:
+            raise BackboneUnavailable(f"unknown backbone runtime {runtime!r}; choose one of {list(RUNTIMES)}")
         self.input_size = (int(input_size[0]), int(input_size[1]))
         self.columns = int(columns)
         if self.columns < 0:
@@ -107,18 +113,26 @@ class EfficientNetLite0:
         self.net = net.to(self.device, memory_format=torch.channels_last)
         self.mean = torch.tensor(IMAGENET_MEAN, device=self.device).view(1, 3, 1, 1)
         self.std = torch.tensor(IMAGENET_STD, device=self.device).view(1, 3, 1, 1)
+        self.trunk = None  # set below; preprocess() reads it
+        if runtime == "auto" and self.device.type == "cpu":
+            from rivervln.navigation.onnx_trunk import OnnxTrunk
+
+            self.trunk = OnnxTrunk.export(self.net, self.input_size)
+        self.runtime = "torch" if self.trunk is None else "onnxruntime"
 
     def preprocess(self, images: np.ndarray) -> torch.Tensor:
         x = torch.from_numpy(np.array(images, dtype=np.uint8)).to(self.device).permute(0, 3, 1, 2).float() / 255.0
         w, h = self.input_size
         if x.shape[-2:] != (h, w):
             x = torch.nn.functional.interpolate(x, size=(h, w), mode="area")
-        return ((x - self.mean) / self.std).contiguous(memory_format=torch.channels_last)
+        layout = torch.channels_last if self.trunk is None else torch.contiguous_format  # ONNX Runtime reads NCHW
+        return ((x - self.mean) / self.std).contiguous(memory_format=layout)
 
     @torch.inference_mode()
     def __call__(self, images: np.ndarray) -> np.ndarray:
         """(B, H, W, 3) uint8 RGB -> (B, dim) float32 features (column tokens flattened token-major)."""
-        fmap = self.net.extract_features(self.preprocess(images))
+        x = self.preprocess(images)
+        fmap = self.net.extract_features(x) if self.trunk is None else self.trunk(x)
         if not self.columns:
             return fmap.mean(dim=(2, 3)).float().cpu().numpy()
         cols = torch.nn.functional.adaptive_avg_pool1d(fmap.mean(dim=2), self.columns)  # (B, 1280, C)
