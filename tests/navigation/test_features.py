@@ -100,3 +100,32 @@ def test_imagenet_weights_on_a_real_photo():
     img = np.asarray(Image.open(photo).convert("RGB").resize((512, 288)))[None]
     top5 = np.argsort(-EfficientNetLite0().classify(img)[0])[:5]
     assert 652 in top5, "ImageNet class 652, military uniform"
+
+
+def test_the_named_cache_shares_routes_among_workers_with_the_threads_asked(tiny, tmp_path):
+    import shutil
+
+    import torch
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+    from rivervln.navigation.feature_cache import cache_features_of, free_cores
+
+    name = "efficientnet-lite0-256x144-cols2"
+    data = tmp_path / "d"
+    shutil.copytree(tiny, data, ignore=shutil.ignore_patterns("features"))
+    eps = RiverVLNDataset(data).episodes("val")
+    res = CliRunner().invoke(main, ["features", str(data), "--split", "val", "--backbone", name, "--workers", "2",
+                                    "--threads", "1"])
+    assert res.exit_code == 0 and f"cached {sum(e.n_frames for e in eps)} frames" in res.output, res.output
+    bb = backbone_from_name(name)
+    ep = eps[-1]
+    feats = load_features(data, name, ep.route_id, ep.n_frames)
+    want = bb(np.stack([ep.image(0), ep.image(ep.n_frames - 1)]))
+    assert np.allclose(feats[[0, -1]], want, rtol=1e-2, atol=1e-2), "float16 of the backbone's features"
+    before = torch.get_num_threads()
+    assert cache_features_of(data, name, split="val", workers=1, threads=1, progress=False) == 0, "all cached"
+    assert torch.get_num_threads() == before, "a run in this process gives its thread count back"
+    import os
+
+    assert 1 <= free_cores() <= os.cpu_count()

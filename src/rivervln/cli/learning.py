@@ -19,16 +19,21 @@ _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 @click.option("--batch", type=click.IntRange(min=1), default=4, show_default=True)
 @click.option("--backbone", "backbone_name", default=None,
               help="Backbone name, e.g. efficientnet-lite0-256x144-cols8 (default: the policies' backbone).")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Processes, one route at a time each (default: one per core not busy now).")
+@click.option("--threads", type=click.IntRange(min=1), default=None,
+              help="Threads per process (default: the cores not busy now, shared out among the workers).")
 @friendly
-def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str | None) -> None:
+def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str | None, workers: int | None,
+                 threads: int | None) -> None:
     """Cache the frozen backbone's per-frame features of a dataset (resumable)."""
-    from rivervln.navigation.backbone import backbone_from_name
-    from rivervln.navigation.backbone_spec import POLICY_BACKBONE
-    from rivervln.navigation.feature_cache import cache_features
+    from rivervln.navigation.backbone_spec import POLICY_BACKBONE, feature_dim
+    from rivervln.navigation.feature_cache import cache_features_of, free_cores
 
-    backbone = backbone_from_name(backbone_name or POLICY_BACKBONE)
-    n = cache_features(root, backbone, split=split, batch=batch)
-    click.echo(f"cached {n} frames of {root} with {backbone.name}")
+    name = backbone_name or POLICY_BACKBONE
+    feature_dim(name)  # a name this rivervln knows (BackboneUnavailable otherwise), before any worker starts
+    n = cache_features_of(root, name, split=split, batch=batch, workers=workers or free_cores(), threads=threads)
+    click.echo(f"cached {n} frames of {root} with {name}")
 
 
 @click.command("train")

@@ -18,6 +18,7 @@ from tqdm import tqdm
 from rivervln.data import DatasetFormatError, RiverVLNDataset
 from rivervln.navigation.backbone import Backbone
 from rivervln.utils.atomic import atomic_write
+from rivervln.utils.parallel import map_jobs, worker_local
 
 
 def feature_path(root: str | Path, backbone_name: str, route_id: str) -> Path:
@@ -40,6 +41,57 @@ def cache_features(root: str | Path, backbone: Backbone, split: str | None = Non
         _save_atomic(feature_path(root, backbone.name, ep.route_id), out)
     bar.close()
     return total
+
+
+def cache_features_of(root: str | Path, backbone_name: str, split: str | None = None, batch: int = 4,
+                      workers: int = 1, threads: int | None = None, progress: bool = True) -> int:
+    """:func:`cache_features` with the named backbone on ``workers`` processes (one route at a time
+    each), every one on ``threads`` torch (and ONNX Runtime) threads; ``threads`` None: the cores not
+    busy now, shared out (:func:`free_cores`). Returns the number of frames computed."""
+    ds = RiverVLNDataset(root)
+    todo = [ep for ep in ds.episodes(split) if not feature_path(root, backbone_name, ep.route_id).exists()]
+    threads = threads or max(1, free_cores() // max(workers, 1))
+    bar = tqdm(total=sum(ep.n_frames for ep in todo), unit="frame", disable=not progress,
+               desc=f"features ({backbone_name}, {workers} x {threads} threads)")
+    jobs = [(str(root), backbone_name, ep.route_id, batch) for ep in todo]
+    import torch
+
+    before = torch.get_num_threads()  # one worker runs here: give the caller its thread count back
+    try:
+        for n in map_jobs(_route_features, jobs, workers, init=_set_threads, init_args=(threads,)):
+            bar.update(n)
+    finally:
+        torch.set_num_threads(before)
+        bar.close()
+    return bar.n
+
+
+def free_cores() -> int:
+    """The cores not busy now: the ones this process may use, less the last minute's load (at least 1)."""
+    import os
+
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(1, usable - round(os.getloadavg()[0]))
+
+
+def _set_threads(threads: int) -> None:
+    import torch
+
+    torch.set_num_threads(threads)
+
+
+def _route_features(job: tuple[str, str, str, int]) -> int:
+    from rivervln.navigation.backbone import backbone_from_name
+
+    root, name, route_id, batch = job
+    backbone = worker_local(f"backbone {name}", lambda: backbone_from_name(name))
+    ep = RiverVLNDataset(root).episode(route_id)
+    out = np.empty((ep.n_frames, backbone.dim), np.float16)
+    for start in range(0, ep.n_frames, batch):
+        idx = range(start, min(start + batch, ep.n_frames))
+        out[start:start + len(idx)] = backbone(np.stack([ep.image(k) for k in idx])).astype(np.float16)
+    _save_atomic(feature_path(root, name, route_id), out)
+    return ep.n_frames
 
 
 def load_features(root: str | Path, backbone_name: str, route_id: str, n_frames: int | None = None) -> np.ndarray:
