@@ -154,6 +154,11 @@ def polyline_headings(points) -> np.ndarray:
     return np.arctan2(d[:, 1], d[:, 0])
 
 
+def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of the rotation by ``yaw`` rad about z (counter-clockwise, REP-103)."""
+    return 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
+
+
 def path_length(points) -> float:
     """Length (m) of a polyline given as ``(N, 2)`` or ``(N, 3)`` (the yaw column is ignored)."""
     pts = np.asarray(points, dtype=float)[:, :2]

@@ -109,7 +109,8 @@ def test_the_named_cache_shares_routes_among_workers_with_the_threads_asked(tiny
     from click.testing import CliRunner
 
     from rivervln.cli import main
-    from rivervln.navigation.feature_cache import cache_features_of, free_cores
+    from rivervln.navigation.feature_cache import cache_features_of
+    from rivervln.utils.parallel import free_cores
 
     name = "efficientnet-lite0-256x144-cols2"
     data = tmp_path / "d"

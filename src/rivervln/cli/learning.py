@@ -28,7 +28,8 @@ def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str |
                  threads: int | None) -> None:
     """Cache the frozen backbone's per-frame features of a dataset (resumable)."""
     from rivervln.navigation.backbone_spec import POLICY_BACKBONE, feature_dim
-    from rivervln.navigation.feature_cache import cache_features_of, free_cores
+    from rivervln.navigation.feature_cache import cache_features_of
+    from rivervln.utils.parallel import free_cores
 
     name = backbone_name or POLICY_BACKBONE
     feature_dim(name)  # a name this rivervln knows (BackboneUnavailable otherwise), before any worker starts

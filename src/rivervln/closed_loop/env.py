@@ -102,7 +102,7 @@ class RiverVLNEnv(gym.Env):
             raise ActionError(f"an action is (6, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "
                               f"{action.shape}")
         action = np.clip(action, ACTION_LOW, ACTION_HIGH)  # ±inf clips; a NaN stays and the session refuses it
-        new = self.session.step(action, stop_phase=getattr(self.observer, "stop_phase", False))
+        new = self.session.step(action, stop_phase=self.observer.stop_phase)
         self._observe(new)
         if new:
             self._last = new[-1]

@@ -69,6 +69,8 @@ def make_observer(config: ObservationConfig, image_shape: tuple[int, int, int]):
 class FullObservation:
     """The Agent's own observation (the default)."""
 
+    stop_phase = False  # no phase of its own: the executor's stop rule alone decides
+
     def __init__(self, image_shape: tuple[int, int, int]):
         self.space = spaces.Dict({
             "image": spaces.Box(0, 255, image_shape, np.uint8),

@@ -164,13 +164,14 @@ def _write(work: Path, odo: np.ndarray, images: list, phases: list, plan: PhaseP
     inc = np.vstack([np.zeros(3), increments_from_poses(states[:, :3])])
     names = [p.phase for p in plan.phases]
     cols: dict[str, list] = {name: [] for name in FRAME_COLUMNS}
-    index = 0
+    index, heard, said = 0, 0, None
     for k, ((t, s, rgb), state) in enumerate(zip(kept, states, strict=True)):
         name = f"{k:05d}.jpg"
         (route / "images" / name).write_bytes(jpeg_bytes(rgb))
-        said = [p for pt, p in phases if pt <= t]
-        if said and said[-1] in names[index:]:
-            index = names.index(said[-1], index)  # phases only move forward through the plan
+        while heard < len(phases) and phases[heard][0] <= t:  # the latest phase said by the frame's time
+            said, heard = phases[heard][1], heard + 1
+        if said in names[index:]:
+            index = names.index(said, index)  # phases only move forward through the plan
         row = {"frame": k, "t": t - t0, "travel": s, "x": state[0], "y": state[1], "yaw": state[2], "u": state[3],
                "v": state[4], "r": state[5], "dx": inc[k, 0], "dy": inc[k, 1], "dyaw": inc[k, 2],
                "phase_index": index, "phase": names[index], "target_id": -1, "boxes": "[]", "image": name}

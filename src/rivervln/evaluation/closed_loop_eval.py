@@ -78,12 +78,6 @@ def resolve_checkpoints(checkpoint: str | Path | None, methods: list[str]) -> di
     return out | found
 
 
-def _init_worker(threads: int) -> None:
-    import torch
-
-    torch.set_num_threads(threads)
-
-
 def worker_tools(learned: bool = True) -> dict:
     """The worker's renderer and, once a learned method needs them, its backbone and text encoder."""
     from rivervln.sensors import Renderer
@@ -214,7 +208,7 @@ def map_jobs(fn, jobs: list, workers: int, executor: str = "local", threads: int
     """``fn(job)`` for every job on ``workers`` processes (:func:`rivervln.utils.parallel.map_jobs`); each worker
     runs torch on ``threads`` threads (one by default: the workers share the cores) and keeps its tools
     (``worker_tools``) between jobs. Settings come in as arguments; nothing here reads the environment."""
-    return parallel.map_jobs(fn, jobs, workers, executor, init=_init_worker, init_args=(threads,))
+    return parallel.map_jobs(fn, jobs, workers, executor, init=parallel.set_torch_threads, init_args=(threads,))
 
 
 def write_tables(info: dict, out: str | Path) -> str:

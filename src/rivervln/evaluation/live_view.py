@@ -27,6 +27,7 @@ import numpy as np
 
 from rivervln.data.format import jpeg_bytes
 from rivervln.errors import ConfigError
+from rivervln.geometry import polyline_headings, yaw_quaternion
 
 TOPICS = ("/camera", "/camera/grounding", "/map", "/tf", "/path/executed", "/path/predicted", "/path/reference",
           "/phase", "/instruction", "/outcome")
@@ -45,12 +46,13 @@ class LiveView:
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, speed: float | None = None):
         try:
             import foxglove
-            from foxglove import channels
+            from foxglove import channels, messages
         except ImportError:
             raise ConfigError("the live view needs foxglove-sdk: pip install 'rivervln[foxglove]'") from None
         if speed is not None and not speed > 0:
             raise ConfigError(f"the live view's speed is a positive multiple of real time; got {speed}")
         self.speed = speed
+        self._m = messages  # the Foxglove schemas' message classes
         self.context = foxglove.Context()
         self.server = foxglove.start_server(name="rivervln", host=host, port=port, context=self.context)
         c = self.context
@@ -116,15 +118,9 @@ class LiveView:
         self.json["/outcome"].log({"episode": self.episode, "reason": str(record.outcome.reason),
                                    "stages": [f"{s.kind} {s.status}" for s in record.outcome.stages]})
 
-    @property
-    def _m(self):
-        from foxglove import messages
-
-        return messages
-
     def _poses(self, t: float, xy: np.ndarray):
         m = self._m
-        heading = np.arctan2(*np.gradient(xy, axis=0)[:, ::-1].T) if len(xy) > 1 else np.zeros(len(xy))
+        heading = polyline_headings(xy) if len(xy) > 1 else np.zeros(len(xy))
         return m.PosesInFrame(timestamp=_stamp(m, t), frame_id="map", poses=[
             m.Pose(position=m.Vector3(x=float(x), y=float(y), z=0.0), orientation=_quaternion(m, float(a)))
             for (x, y), a in zip(xy, heading, strict=True)])
@@ -142,4 +138,5 @@ def _stamp(m, t: float):
 
 
 def _quaternion(m, yaw: float):
-    return m.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+    x, y, z, w = yaw_quaternion(yaw)
+    return m.Quaternion(x=x, y=y, z=z, w=w)

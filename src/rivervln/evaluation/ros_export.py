@@ -34,6 +34,7 @@ from rivervln.closed_loop.record import EpisodeRecord
 from rivervln.closed_loop.runner import appearance_seed
 from rivervln.data.format import jpeg_bytes
 from rivervln.errors import RiverVLNError
+from rivervln.geometry import polyline_headings, yaw_quaternion
 
 TOPICS = {
     "/camera/image/compressed": "sensor_msgs/msg/CompressedImage", "/odom": "nav_msgs/msg/Odometry",
@@ -144,8 +145,8 @@ def _messages(log: RunLog, ts) -> Iterator[tuple[str, float, object]]:
                                            orientation=_quaternion(T, yaw))
 
     def path(t: float, xy: np.ndarray, yaws=None):
-        yaws = np.arctan2(*np.gradient(xy, axis=0)[:, ::-1].T) if yaws is None and len(xy) > 1 else \
-            (np.zeros(len(xy)) if yaws is None else yaws)
+        if yaws is None:
+            yaws = polyline_headings(xy) if len(xy) > 1 else np.zeros(len(xy))
         return T["nav_msgs/msg/Path"](header=header(t, MAP), poses=[
             T["geometry_msgs/msg/PoseStamped"](header=header(t, MAP), pose=pose(x, y, a))
             for (x, y), a in zip(xy, yaws, strict=True)])
@@ -187,7 +188,8 @@ def _messages(log: RunLog, ts) -> Iterator[tuple[str, float, object]]:
 
 
 def _quaternion(T, yaw: float):
-    return T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+    x, y, z, w = yaw_quaternion(yaw)
+    return T["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w)
 
 
 def _box_marker(T, header, box):

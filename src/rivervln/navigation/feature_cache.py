@@ -18,7 +18,7 @@ from tqdm import tqdm
 from rivervln.data import DatasetFormatError, RiverVLNDataset
 from rivervln.navigation.backbone import Backbone
 from rivervln.utils.atomic import atomic_write
-from rivervln.utils.parallel import map_jobs, worker_local
+from rivervln.utils.parallel import free_cores, map_jobs, set_torch_threads, worker_local
 
 
 def feature_path(root: str | Path, backbone_name: str, route_id: str) -> Path:
@@ -58,26 +58,12 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
 
     before = torch.get_num_threads()  # one worker runs here: give the caller its thread count back
     try:
-        for n in map_jobs(_route_features, jobs, workers, init=_set_threads, init_args=(threads,)):
+        for n in map_jobs(_route_features, jobs, workers, init=set_torch_threads, init_args=(threads,)):
             bar.update(n)
     finally:
         torch.set_num_threads(before)
         bar.close()
     return bar.n
-
-
-def free_cores() -> int:
-    """The cores not busy now: the ones this process may use, less the last minute's load (at least 1)."""
-    import os
-
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return max(1, usable - round(os.getloadavg()[0]))
-
-
-def _set_threads(threads: int) -> None:
-    import torch
-
-    torch.set_num_threads(threads)
 
 
 def _route_features(job: tuple[str, str, str, int]) -> int:

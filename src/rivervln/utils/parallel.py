@@ -10,6 +10,7 @@ OpenGL context or torch's thread pool does not survive a fork.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -68,3 +69,16 @@ def _ray_call(fn, init, init_args, job):
     if init is not None:
         init(*init_args)  # a Ray worker may run several jobs; init is cheap and idempotent
     return fn(job)
+
+
+def free_cores() -> int:
+    """The cores not busy now: the ones this process may use, less the last minute's load (at least 1)."""
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(1, usable - round(os.getloadavg()[0]))
+
+
+def set_torch_threads(threads: int) -> None:
+    """A worker's ``init``: torch (and the backbone's ONNX Runtime sessions) on ``threads`` threads."""
+    import torch
+
+    torch.set_num_threads(threads)
