@@ -1,5 +1,6 @@
-"""The backbone's trunk on ONNX Runtime: the same features as eager PyTorch, threads that follow torch's,
-and PyTorch when ONNX Runtime is missing or asked not to run."""
+"""The backbone on ONNX Runtime (frames to feature map, resize and normalisation included): the same
+features as eager PyTorch at the camera's and at other frame sizes, threads that follow torch's, and
+PyTorch when ONNX Runtime is missing or asked not to run."""
 
 import numpy as np
 import pytest
@@ -34,6 +35,10 @@ def test_onnx_runtime_gives_the_eager_features_under_the_same_name():
     cosine = (a * b).sum(1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
     assert cosine.min() >= 0.9999, cosine
     assert np.allclose(fast(frames[:1]), a[:1], atol=1e-5), "batch 1 as in the closed loop"
+    half = frames[:, ::2, ::2]  # frames already at the network's input size: a second model, made on first use
+    c, d = fast(half), slow(half)
+    assert np.allclose(c, d, atol=1e-4)
+    assert {size for size, _ in fast.trunk._sessions} == {(512, 288), (256, 144)}
 
 
 def test_its_sessions_follow_torchs_thread_count():
@@ -46,7 +51,7 @@ def test_its_sessions_follow_torchs_thread_count():
             fast(frame)
     finally:
         torch.set_num_threads(before)
-    assert {1, 2} <= set(fast.trunk._sessions)
+    assert {1, 2} <= {threads for _, threads in fast.trunk._sessions}
 
 
 def test_without_onnx_runtime_the_backbone_runs_on_pytorch(monkeypatch):

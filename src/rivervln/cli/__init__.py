@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import end_progress_bars, foxglove_option
+from rivervln.cli.common import end_progress_bars, executor_options, foxglove_option
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
 from rivervln.cli.ecosystem import DATASET_COMMANDS, ECOSYSTEM_COMMANDS
@@ -169,16 +169,16 @@ for _command in DATASET_COMMANDS:
 @click.option("--scale", type=click.Choice(["tiny", "small", "paper"]), default="tiny", show_default=True)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Parallel processes.")
-@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
+@executor_options
 @_friendly
-def dataset_build(out: Path, scale: str, seed: int, workers: int, executor: str) -> None:
+def dataset_build(out: Path, scale: str, seed: int, workers: int, executor: str, ray_address: str | None) -> None:
     """Build (or resume) a dataset; the result is byte-identical for the same seed."""
     import time
 
     from rivervln.data import build_dataset
 
     start = time.perf_counter()
-    manifest = build_dataset(out, scale, seed, workers, executor)
+    manifest = build_dataset(out, scale, seed, workers, executor, ray_address=ray_address)
     n = sum(len(v) for v in manifest["splits"].values())
     click.echo(f"dataset {scale} (seed {seed}): {n} routes in {time.perf_counter() - start:.0f} s -> {out}")
 
@@ -309,7 +309,7 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
                    "routes since rebalanced; any other "
                    "seed gives worlds no model was trained on).")
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
-@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
+@executor_options
 @click.option("--videos", type=click.IntRange(min=0), default=1, show_default=True,
               help="Episodes per task and method that get a map and a camera GIF.")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
@@ -317,8 +317,8 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
 @_friendly
 @_removes_empty_out
 def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: int, split: str,
-                     test_unseen: bool | None, seed: int, workers: int, executor: str, videos: int,
-                     out: Path, live) -> None:
+                     test_unseen: bool | None, seed: int, workers: int, executor: str, ray_address: str | None,
+                     videos: int, out: Path, live) -> None:
     """Closed-loop episodes; Table II (PGT-NAV per task) and Table III (methods on left/right)."""
     from rivervln.closed_loop import episode_specs, test_unseen_specs
     from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
@@ -330,7 +330,7 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
     if test_unseen if test_unseen is not None else (tasks == "all" and split == "val"):
         groups["test-unseen"] = test_unseen_specs(trials, seed=seed)
     info = evaluate_closed_loop(resolve_checkpoints(checkpoint, method_list), groups, out, workers=workers,
-                                executor=executor, videos=videos, watch=live)
+                                executor=executor, ray_address=ray_address, videos=videos, watch=live)
     click.echo(write_tables(info, out) or json.dumps(info["aggregated"], indent=1))
     click.echo(f"{len(info['per_episode'])} episodes in {info['eval_s']:.0f} s -> {out}")
 

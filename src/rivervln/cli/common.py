@@ -76,3 +76,18 @@ def foxglove_option(fn):
     return click.option("--foxglove", "foxglove_at", is_flag=False, flag_value="127.0.0.1:8765", default=None,
                         metavar="[HOST:]PORT", help="Stream the episodes live to Foxglove over its WebSocket "
                         "protocol (loopback port 8765 without a value).")(wrapper)
+
+
+def executor_options(fn):
+    """``--executor local|ray`` and ``--ray-address HOST:PORT`` (an existing Ray cluster, docs/scaling.md;
+    it implies ``--executor ray``); the command gets ``executor`` and ``ray_address``."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, executor: str, ray_address: str | None, **kwargs):
+        return fn(*args, executor="ray" if ray_address else executor, ray_address=ray_address, **kwargs)
+
+    wrapper = click.option("--ray-address", "ray_address", default=None, metavar="HOST:PORT",
+                           help="Run the jobs on this running Ray cluster (`ray start --head` prints it; "
+                                "'auto': the one this machine belongs to); implies --executor ray.")(wrapper)
+    return click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True,
+                        help="Local processes, or Ray (this machine, or the cluster of --ray-address).")(wrapper)

@@ -83,9 +83,10 @@ BUILD_FOLDERS = ("routes", "worlds", ".partial")  # what a build makes under --o
 
 def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: int = 1, executor: str = "local",
                   progress: bool = True, limit: int | None = None,
-                  on_route: Callable[[dict], None] | None = None) -> dict:
+                  on_route: Callable[[dict], None] | None = None, ray_address: str | None = None) -> dict:
     """Build (or resume) a dataset at ``out``; returns the manifest. ``limit`` stops after that many new
-    routes (for tests of resuming); ``on_route`` is called with each finished route's summary."""
+    routes (for tests of resuming); ``on_route`` is called with each finished route's summary;
+    ``ray_address``: build on that Ray cluster (``executor="ray"``; ``out`` on a filesystem every node sees)."""
     root = Path(out)
     specs = plan_routes(scale, seed)
     _check_same_build(root, specs, scale, seed)
@@ -98,7 +99,8 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
     if limit is not None:
         todo = todo[:limit]
     jobs = [(s, str(root)) for s in todo]
-    results = map_jobs(_work, jobs, workers, executor)  # refuses an unknown executor before the bar shows
+    # map_jobs refuses an unknown executor before the bar shows
+    results = map_jobs(_work, jobs, workers, executor, ray_address=ray_address)
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), unit="route", disable=not progress,
                desc=f"building {scale}")
     for summary in results:

@@ -154,7 +154,7 @@ def run_job(job: Job, watch=None) -> dict:
     record.metrics = episode_metrics(record)
     row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record.task,
            "reason": record.outcome.reason, "duration_s": record.duration_s, "wall_s": record.wall_s,
-           **record.metrics}
+           "backbone_runtime": agent.backbone.runtime if isinstance(agent, PolicyAgent) else None, **record.metrics}
     record.row = row
     if job.media:
         from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
@@ -168,7 +168,8 @@ def run_job(job: Job, watch=None) -> dict:
 
 def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, list[EpisodeSpec]], out: str | Path,
                          workers: int = 1, executor: str = "local", videos: int = 0,
-                         config: ClosedLoopConfig | None = None, progress: bool = True, watch=None) -> dict:
+                         config: ClosedLoopConfig | None = None, progress: bool = True, watch=None,
+                         ray_address: str | None = None) -> dict:
     """Every method on every group's episodes; ``watch`` (one worker only) is told of each episode."""
     if watch is not None and (workers > 1 or executor != "local"):
         raise ConfigError("a live view watches the episodes of one local worker: use --workers 1")
@@ -179,8 +180,8 @@ def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, 
             for m, ck in checkpoints.items() for g, specs in groups.items() for i, spec in enumerate(specs)]
     start = time.perf_counter()
     job_fn = functools.partial(run_job, watch=watch) if watch is not None else run_job
-    rows = list(tqdm(map_jobs(job_fn, jobs, workers, executor), total=len(jobs), unit="episode", disable=not progress,
-                     desc="closed loop"))
+    episodes = map_jobs(job_fn, jobs, workers, executor, ray_address=ray_address)
+    rows = list(tqdm(episodes, total=len(jobs), unit="episode", disable=not progress, desc="closed loop"))
     results = {m: {g: aggregate([r for r in rows if r["method"] == m and r["group"] == g]) for g in groups}
                for m in checkpoints}
     for m in checkpoints:
@@ -190,6 +191,8 @@ def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, 
             "eval_ep_s": (time.perf_counter() - start) / max(len(jobs), 1),
             "pc_success": {m: 100.0 * sum(r["success"] for r in rows if r["method"] == m)
                            / max(sum(r["method"] == m for r in rows), 1) for m in checkpoints},
+            "backbone_runtime": {m: ", ".join(sorted({r.get("backbone_runtime") for r in rows if r["method"] == m}
+                                                     - {None})) or None for m in checkpoints},
             "config": cfg.__dict__, "checkpoints": {m: None if p is None else str(p) for m, p in checkpoints.items()}}
     write_json_atomic(out / "eval_info.json", info)
     return info
@@ -204,11 +207,12 @@ def _mean_of_rows(aggs: list[dict]) -> dict:
     return out
 
 
-def map_jobs(fn, jobs: list, workers: int, executor: str = "local", threads: int = 1):
+def map_jobs(fn, jobs: list, workers: int, executor: str = "local", threads: int = 1, ray_address: str | None = None):
     """``fn(job)`` for every job on ``workers`` processes (:func:`rivervln.utils.parallel.map_jobs`); each worker
     runs torch on ``threads`` threads (one by default: the workers share the cores) and keeps its tools
     (``worker_tools``) between jobs. Settings come in as arguments; nothing here reads the environment."""
-    return parallel.map_jobs(fn, jobs, workers, executor, init=parallel.set_torch_threads, init_args=(threads,))
+    return parallel.map_jobs(fn, jobs, workers, executor, init=parallel.set_torch_threads, init_args=(threads,),
+                             ray_address=ray_address)
 
 
 def write_tables(info: dict, out: str | Path) -> str:

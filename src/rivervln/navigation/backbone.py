@@ -27,6 +27,7 @@ from rivervln.navigation.backbone_spec import (
     backbone_name,
     parse_backbone_name,
 )
+from rivervln.sensors.camera import NETWORK_SIZE
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -76,6 +77,28 @@ def fold_for_inference(net: torch.nn.Module) -> torch.nn.Module:
     return net
 
 
+class FramesToFeatureMap(torch.nn.Module):
+    """(B, H, W, 3) uint8 RGB frames -> the trunk's (B, 1280, h/32, w/32) feature map: area-resized to
+    ``input_size`` (width, height), ImageNet-normalised, through the frozen network. The one
+    definition of the backbone's function, run eagerly or exported whole to ONNX Runtime."""
+
+    def __init__(self, net: torch.nn.Module, input_size: tuple[int, int]):
+        super().__init__()
+        self.net, self.input_size = net, input_size
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1))
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1))
+
+    def preprocess(self, frames: torch.Tensor) -> torch.Tensor:
+        x = frames.permute(0, 3, 1, 2).float() / 255.0
+        w, h = self.input_size
+        if x.shape[-2:] != (h, w):
+            x = torch.nn.functional.interpolate(x, size=(h, w), mode="area")
+        return ((x - self.mean) / self.std).contiguous(memory_format=torch.channels_last)
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        return self.net.extract_features(self.preprocess(frames))
+
+
 def backbone_from_name(name: str, device: str = "cpu", runtime: str = "auto") -> EfficientNetLite0:
     """The backbone a feature cache or checkpoint names (``efficientnet-lite0-WxH[-colsC]``)."""
     input_size, columns = parse_backbone_name(name)
@@ -111,28 +134,26 @@ class EfficientNetLite0:
         self.device = torch.device(device)
         net = fold_for_inference(net.eval().requires_grad_(False))
         self.net = net.to(self.device, memory_format=torch.channels_last)
-        self.mean = torch.tensor(IMAGENET_MEAN, device=self.device).view(1, 3, 1, 1)
-        self.std = torch.tensor(IMAGENET_STD, device=self.device).view(1, 3, 1, 1)
-        self.trunk = None  # set below; preprocess() reads it
+        self.frames_to_map = FramesToFeatureMap(self.net, self.input_size).to(self.device)
+        self.trunk = None
         if runtime == "auto" and self.device.type == "cpu":
             from rivervln.navigation.onnx_trunk import OnnxTrunk
 
-            self.trunk = OnnxTrunk.export(self.net, self.input_size)
+            self.trunk = OnnxTrunk.export(self.frames_to_map, NETWORK_SIZE)
         self.runtime = "torch" if self.trunk is None else "onnxruntime"
 
     def preprocess(self, images: np.ndarray) -> torch.Tensor:
-        x = torch.from_numpy(np.array(images, dtype=np.uint8)).to(self.device).permute(0, 3, 1, 2).float() / 255.0
-        w, h = self.input_size
-        if x.shape[-2:] != (h, w):
-            x = torch.nn.functional.interpolate(x, size=(h, w), mode="area")
-        layout = torch.channels_last if self.trunk is None else torch.contiguous_format  # ONNX Runtime reads NCHW
-        return ((x - self.mean) / self.std).contiguous(memory_format=layout)
+        """(B, H, W, 3) uint8 RGB -> the network's (B, 3, h, w) normalised input (channels-last)."""
+        return self.frames_to_map.preprocess(torch.from_numpy(np.array(images, dtype=np.uint8)).to(self.device))
 
     @torch.inference_mode()
     def __call__(self, images: np.ndarray) -> np.ndarray:
         """(B, H, W, 3) uint8 RGB -> (B, dim) float32 features (column tokens flattened token-major)."""
-        x = self.preprocess(images)
-        fmap = self.net.extract_features(x) if self.trunk is None else self.trunk(x)
+        frames = np.ascontiguousarray(images, dtype=np.uint8)
+        if self.trunk is not None:
+            fmap = self.trunk(frames)
+        else:
+            fmap = self.frames_to_map(torch.from_numpy(frames).to(self.device))
         if not self.columns:
             return fmap.mean(dim=(2, 3)).float().cpu().numpy()
         cols = torch.nn.functional.adaptive_avg_pool1d(fmap.mean(dim=2), self.columns)  # (B, 1280, C)

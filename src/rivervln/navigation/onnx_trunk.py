@@ -1,13 +1,14 @@
-"""The frozen backbone's convolutional trunk on ONNX Runtime: the same function as eager PyTorch, about
-twice as fast on one CPU thread (docs/benchmarks.md, "Backbone runtimes").
+"""The frozen backbone on ONNX Runtime: the same function as eager PyTorch, two to three times as fast
+on one CPU thread (docs/benchmarks.md, "Backbone runtimes").
 
-The folded network (:func:`rivervln.navigation.backbone.fold_for_inference`) is exported to ONNX in
-memory when a backbone is made (about 1.4 s, 13 MB; nothing is written to disk) and run by an ONNX
-Runtime CPU session with as many intra-op threads as torch has when it is called (a session per
-thread count, so ``torch.set_num_threads`` keeps governing the backbone). Before it is used, its
-feature map is checked against the eager network's on two frames; below COSINE_MIN the backbone
-stays on PyTorch. The features are the same numbers (cosine 1.000000 measured), so the backbone's
-name, feature caches and checkpoints do not change.
+The whole function from uint8 frames to the feature map (the area resize, ImageNet normalisation and
+the folded network: :class:`rivervln.navigation.backbone.FramesToFeatureMap`) is exported to ONNX in
+memory when a backbone is made (about 1.5 s, 13 MB; nothing is written to disk), for the camera's
+frame size, and run by an ONNX Runtime CPU session with as many intra-op threads as torch has when it
+is called (a session per thread count, so ``torch.set_num_threads`` keeps governing the backbone).
+Before it is used, its feature map is checked against the eager module's on two random frames; below
+COSINE_MIN that frame size stays on PyTorch. The features are the same numbers (cosine 1.000000
+measured), so the backbone's name, feature caches and checkpoints do not change.
 """
 
 from __future__ import annotations
@@ -19,79 +20,85 @@ import numpy as np
 import torch
 
 COSINE_MIN = 0.9999  # per frame, feature map against the eager network's
-_EXPORTED: dict[tuple[int, int], bytes | None] = {}  # (width, height) -> the ONNX model, or None: stay on torch
-
-
-class _Trunk(torch.nn.Module):
-    def __init__(self, net: torch.nn.Module):
-        super().__init__()
-        self.net = net
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net.extract_features(x)
+_EXPORTED: dict[tuple, bytes | None] = {}  # (frame size, input size) -> the ONNX model, or None: stay on torch
 
 
 class OnnxTrunk:
-    """``trunk(x)``: (B, 3, H, W) normalised float32 -> (B, 1280, h, w) feature map, on ONNX Runtime."""
+    """``trunk(frames)``: (B, H, W, 3) uint8 RGB -> (B, 1280, h, w) feature map, the whole of
+    :class:`rivervln.navigation.backbone.FramesToFeatureMap` (resize, normalisation, network) on ONNX
+    Runtime: one model per frame size, exported on first use; a size that cannot be exported or does
+    not match runs eagerly."""
 
-    def __init__(self, model: bytes):
-        self.model = model
-        self._sessions: dict[int, object] = {}
+    def __init__(self, module: torch.nn.Module):
+        self.module = module
+        self._sessions: dict[tuple, object] = {}
 
     @classmethod
-    def export(cls, net: torch.nn.Module, input_size: tuple[int, int]) -> OnnxTrunk | None:
-        """The trunk of ``net`` (the frozen, folded EfficientNet-Lite0) at ``input_size`` (width,
-        height), or None where onnx or onnxruntime is not installed, the export fails or the result does
-        not match eager PyTorch. The exported model is kept per input size for the process (the network
-        and its weights are fixed), so later backbones of the same size skip the export."""
-        key = tuple(input_size)
+    def export(cls, module: torch.nn.Module, frame_size: tuple[int, int]) -> OnnxTrunk | None:
+        """The trunk for ``module`` (a ``FramesToFeatureMap``), its model for ``frame_size`` (width,
+        height) made now, or None where onnx or onnxruntime is not installed, the export fails or the
+        result does not match eager PyTorch. Exported models are kept per (frame size, input size) for
+        the process (the network and its weights are fixed), so later backbones skip the export."""
+        trunk = cls(module)
+        return None if trunk._model(tuple(frame_size)) is None else trunk
+
+    def _model(self, frame_size: tuple[int, int]) -> bytes | None:
+        key = (frame_size, tuple(self.module.input_size))
         if key not in _EXPORTED:
-            _EXPORTED[key] = cls._export(net, key)
-        model = _EXPORTED[key]
-        return None if model is None else cls(model)
+            _EXPORTED[key] = _export(self.module, frame_size)
+        return _EXPORTED[key]
 
-    @classmethod
-    def _export(cls, net: torch.nn.Module, input_size: tuple[int, int]) -> bytes | None:
-        try:
-            import onnx  # noqa: F401  (torch's exporter needs it)
-            import onnxruntime  # noqa: F401
-        except ImportError:
-            return None
-        w, h = input_size
-        buf = io.BytesIO()
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                torch.onnx.export(_Trunk(net).eval(), (torch.zeros(1, 3, h, w),), buf, input_names=["x"],
-                                  output_names=["fmap"], dynamic_axes={"x": {0: "batch"}, "fmap": {0: "batch"}},
-                                  opset_version=17, dynamo=False)
-        except Exception as exc:  # an exporter that cannot take this network: stay on PyTorch
-            warnings.warn(f"the backbone stays on PyTorch: ONNX export failed ({type(exc).__name__}: {exc})",
-                          stacklevel=2)
-            return None
-        trunk = cls(buf.getvalue())
-        x = torch.from_numpy(np.random.default_rng(0).normal(0.0, 1.0, (2, 3, h, w)).astype(np.float32))
-        with torch.inference_mode():
-            want = net.extract_features(x.contiguous(memory_format=torch.channels_last)).flatten(1).numpy()
-        got = trunk(x).flatten(1).numpy()
-        cosine = (want * got).sum(1) / (np.linalg.norm(want, axis=1) * np.linalg.norm(got, axis=1) + 1e-12)
-        if cosine.min() < COSINE_MIN:
-            warnings.warn(f"the backbone stays on PyTorch: ONNX Runtime's features differ (cosine {cosine.min():.6f})",
-                          stacklevel=2)
-            return None
-        return trunk.model
-
-    def _session(self):
+    def _session(self, frame_size: tuple[int, int]):
         import onnxruntime as ort
 
         threads = torch.get_num_threads()
-        if threads not in self._sessions:
+        key = (frame_size, threads)
+        if key not in self._sessions:
             options = ort.SessionOptions()
             options.intra_op_num_threads, options.inter_op_num_threads = threads, 1
             options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-            self._sessions[threads] = ort.InferenceSession(self.model, options, providers=["CPUExecutionProvider"])
-        return self._sessions[threads]
+            self._sessions[key] = ort.InferenceSession(self._model(frame_size), options,
+                                                       providers=["CPUExecutionProvider"])
+        return self._sessions[key]
 
-    def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        fmap = self._session().run(None, {"x": np.ascontiguousarray(x.numpy(), np.float32)})[0]
-        return torch.from_numpy(fmap)
+    def __call__(self, frames: np.ndarray) -> torch.Tensor:
+        frames = np.ascontiguousarray(frames, np.uint8)
+        size = (frames.shape[2], frames.shape[1])
+        if self._model(size) is None:
+            with torch.inference_mode():
+                return self.module(torch.from_numpy(frames))
+        return torch.from_numpy(self._session(size).run(None, {"frames": frames})[0])
+
+
+def _export(module: torch.nn.Module, frame_size: tuple[int, int]) -> bytes | None:
+    try:
+        import onnx  # noqa: F401  (torch's exporter needs it)
+        import onnxruntime  # noqa: F401
+    except ImportError:
+        return None
+    w, h = frame_size
+    buf = io.BytesIO()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(module.eval(), (torch.zeros(1, h, w, 3, dtype=torch.uint8),), buf,
+                              input_names=["frames"], output_names=["fmap"],
+                              dynamic_axes={"frames": {0: "batch"}, "fmap": {0: "batch"}}, opset_version=17,
+                              dynamo=False)
+    except Exception as exc:  # an exporter that cannot take this network or size: stay on PyTorch
+        warnings.warn(f"the backbone stays on PyTorch for {w}x{h} frames: ONNX export failed "
+                      f"({type(exc).__name__}: {exc})", stacklevel=3)
+        return None
+    model = buf.getvalue()
+    frames = np.random.default_rng(0).integers(0, 256, (2, h, w, 3), dtype=np.uint8)
+    with torch.inference_mode():
+        want = module(torch.from_numpy(frames)).flatten(1).numpy()
+    trunk = OnnxTrunk(module)
+    _EXPORTED[(frame_size, tuple(module.input_size))] = model
+    got = trunk(frames).flatten(1).numpy()
+    cosine = (want * got).sum(1) / (np.linalg.norm(want, axis=1) * np.linalg.norm(got, axis=1) + 1e-12)
+    if cosine.min() < COSINE_MIN:
+        warnings.warn(f"the backbone stays on PyTorch for {w}x{h} frames: ONNX Runtime's features differ "
+                      f"(cosine {cosine.min():.6f})", stacklevel=3)
+        return None
+    return model

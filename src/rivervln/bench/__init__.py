@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rivervln.bench.scaling import scaling
+
 
 def _cores() -> str:
     return f"{os.cpu_count()} cores on the machine, 1 used"
@@ -337,6 +339,7 @@ BENCHMARKS: dict[str, Callable[[], Iterator[str]]] = {
     "policy_latency": policy_latency,
     "train_throughput": train_throughput,
     "closed_loop": closed_loop,
+    "scaling": scaling,
 }
 
 
