@@ -13,6 +13,11 @@ def tree_bytes(root):
     return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
 
 
+def build_bytes(root):
+    """What a build writes (the shared ``tiny`` build may also hold caches other tests added: features)."""
+    return {k: v for k, v in tree_bytes(root).items() if k == "dataset.json" or k.startswith(("routes/", "worlds/"))}
+
+
 def test_kill_and_resume_is_byte_identical(tiny, tmp_path):
     other = tmp_path / "resumed"
     first = build_dataset(other, "tiny", seed=0, workers=1, progress=False, limit=2)
@@ -23,7 +28,7 @@ def test_kill_and_resume_is_byte_identical(tiny, tmp_path):
     (partial / "images" / "00000.jpg").write_bytes(b"half a jpeg")
     build_dataset(other, "tiny", seed=0, workers=2, progress=False)
     assert not (other / ".partial").exists()
-    assert tree_bytes(other) == tree_bytes(tiny)
+    assert tree_bytes(other) == build_bytes(tiny)
     mine = other / ".partial" / "notes.txt"  # not the builder's: a finished re-run leaves it alone
     mine.parent.mkdir()
     mine.write_text("keep me")
