@@ -79,3 +79,32 @@ def test_lineage_and_centerline():
         steps = np.hypot(*np.diff(line, axis=0).T)
         assert steps.max() <= 1.0 + 1e-9 and steps.min() > 0.0, "continuous, no repeated junction point"
         assert np.allclose(line[-1], w.branch(leaf).points[-1])
+
+
+def test_the_footprint_watch_answers_as_the_full_test_along_a_track(world):
+    from rivervln.world.queries import FootprintWatch
+
+    rng = np.random.default_rng(0)
+    trunk = world.branches[0]
+    s = np.linspace(5.0, trunk.length - 5.0, 700)
+    # weave across the channel and past both banks, a few cm a step as a 20 Hz hull moves
+    d = np.sin(np.linspace(0.0, 9.0 * np.pi, len(s))) * (trunk.width_at(s) / 2 + 1.5)
+    poses = np.column_stack([trunk.point_at(s, d), rng.uniform(-np.pi, np.pi, len(s))])
+    counting = _CountingMap(world.map)
+    watch = FootprintWatch(counting)
+    got = [watch.collides(p) for p in poses]
+    want = world.footprint_collides(poses).tolist()
+    assert got == want and 0 < sum(want) < len(want), "the same answers, collisions and free water both met"
+    assert counting.full_tests < len(poses) / 2, "most poses are answered without the full test"
+
+
+class _CountingMap:
+    def __init__(self, water_map):
+        self.water_map, self.full_tests = water_map, 0
+
+    def clearance(self, points):
+        return self.water_map.clearance(points)
+
+    def footprint_collides(self, *args):
+        self.full_tests += 1
+        return self.water_map.footprint_collides(*args)

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 EXECUTOR_ORDER = ("local", "ray")
 
 
-def scaling(episodes: int = 4, routes: int = 6, workers: tuple[int, ...] = (1, 2)) -> Iterator[str]:
+def scaling(episodes: int = 8, routes: int = 16, workers: tuple[int, ...] = (1, 2)) -> Iterator[str]:
     """One line per (job, executor, workers): its rate, and its speed-up over one local worker."""
     try:
         import ray  # noqa: F401

@@ -38,6 +38,7 @@ from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
 from rivervln.tasks.route import REST_SPEED
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, VesselState
 from rivervln.world.chart import ForkChart
+from rivervln.world.queries import FootprintWatch
 
 STOP_DECEL = 0.5  # m/s^2 planned deceleration into a stop (the Otter stops from 2 m/s within 1 m)
 TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s; crossings are interpolated)
@@ -83,6 +84,7 @@ class ClosedLoopSession:
         self.detector = SimulatedDetector(DetectorConfig(noise=cfg.detector_noise), seed=detector_seed(spec))
         self.vessel = Catamaran(current=RiverCurrent(world, max_speed=sc.expert.current_speed))
         self.probe = EpisodeProbe(sc, self.plan)
+        self._footprint = FootprintWatch(world.map)  # the hull's collision test, skipped in open water
         s0 = sc.start_state
         self.state = VesselState.from_pose(s0[:3], u=float(s0[3]))
         ahead = compose(self.state.pose, (1.0, 0.0, 0.0))[:2]
@@ -141,7 +143,7 @@ class ClosedLoopSession:
 
     def _check_end(self, s: VesselState) -> None:
         world, cfg = self.scenario.world, self.config
-        if world.footprint_collides(np.array([s.pose]))[0]:
+        if self._footprint.collides(s.pose):
             self.outcome = Outcome.LEFT_WATER if not world.in_water(np.array([[s.x, s.y]]))[0] else Outcome.COLLISION
         elif s.speed < REST_SPEED and abs(s.r) < 0.1:
             self._rest_since = s.t if self._rest_since is None else self._rest_since

@@ -118,3 +118,30 @@ class WaterMap:
             if idx.size:
                 hit[np.unique(idx[0])] = True
         return hit.reshape(poses.shape[:-1])
+
+
+class FootprintWatch:
+    """``collides(pose)`` for one hull moving continuously through a world: the answers of
+    :meth:`WaterMap.footprint_collides`, with far fewer geometry queries.
+
+    Where the hull's centre has clearance ``d`` (free water all round, up to the nearest bank or
+    obstacle) and the hull fits in a circle of radius ``R`` about it (half its diagonal), no pose whose
+    centre lies within ``d - R`` of that point can touch anything, whatever its heading. So after one
+    clearance query the next poses inside that disc need no query at all; only near a bank does every
+    pose get the exact footprint test."""
+
+    def __init__(self, water_map: WaterMap, length: float = HULL_LENGTH, beam: float = HULL_BEAM):
+        self.map, self.length, self.beam = water_map, length, beam
+        self.radius = float(np.hypot(length / 2.0, beam / 2.0))
+        self._centre = (0.0, 0.0)
+        self._safe = -1.0  # m around _centre where no pose collides; negative: nothing known
+
+    def collides(self, pose) -> bool:
+        x, y = float(pose[0]), float(pose[1])
+        if np.hypot(x - self._centre[0], y - self._centre[1]) < self._safe:
+            return False
+        margin = float(self.map.clearance(np.array([[x, y]]))[0]) - self.radius
+        if margin > 1e-6:  # the whole circle about this centre is free water
+            self._centre, self._safe = (x, y), margin - 1e-6
+            return False
+        return bool(self.map.footprint_collides(np.array([pose], float), self.length, self.beam)[0])
