@@ -93,6 +93,8 @@ def grounding_boxes(world: World, camera: CameraModel, pose_world, ids: np.ndarr
     h, w = ids.shape
     out: list[GroundingBox] = []
     for image in (ids, apertures):
+        if not image.any():  # nothing of this kind in view (no bridge ahead: no opening drawn)
+            continue
         boxes, counts = id_boxes(image, n_ids)
         visible = np.nonzero(counts[1:] >= min_pixels)[0] + 1
         if len(visible) == 0:
