@@ -45,8 +45,8 @@ def test_closed_loop_eval_writes_records_tables_and_media(runs, tmp_path):
     info = evaluate_closed_loop(ck, groups, tmp_path, workers=1, videos=1, config=SHORT, progress=False)
     assert len(info["per_episode"]) == 4 and set(info["aggregated"]) == {"pgt-nav", "gnm-style"}
     runtime = "onnxruntime" if importlib.util.find_spec("onnxruntime") else "torch"
-    assert info["backbone_runtime"] == {"pgt-nav": runtime, "gnm-style": runtime}
-    assert {r["backbone_runtime"] for r in info["per_episode"]} == {runtime}
+    assert info["backbone_runtime"] == info["policy_runtime"] == {"pgt-nav": runtime, "gnm-style": runtime}
+    assert {(r["backbone_runtime"], r["policy_runtime"]) for r in info["per_episode"]} == {(runtime, runtime)}
     for m in ("pgt-nav", "gnm-style"):
         for g in ("left", "right"):
             agg = info["aggregated"][m][g]
@@ -71,7 +71,8 @@ def test_checkpoint_free_agents_share_the_command_and_the_tables(tmp_path):
     info = json.loads((tmp_path / "eval_info.json").read_text())
     assert set(info["aggregated"]) == {"expert", "straight", "always-left"}
     assert info["aggregated"]["expert"]["average"]["sr"] == 1.0
-    assert set(info["backbone_runtime"].values()) == {None}, "no backbone runs for a checkpoint-free agent"
+    assert set(info["backbone_runtime"].values()) == set(info["policy_runtime"].values()) == {None}, \
+        "no network runs for a checkpoint-free agent"
     assert info["aggregated"]["expert"]["left"]["p_acc"] is None, "the expert has no phase to score"
     assert all(r["episode_id"].startswith(("s1_val_", "s1_test")) for r in info["per_episode"])
     assert json.loads(next((tmp_path / "episodes" / "expert").glob("*.json")).read_text())["spec"]["route"]["seed"] == 1

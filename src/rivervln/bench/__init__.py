@@ -214,6 +214,7 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation.backbone import backbone_from_name
     from rivervln.navigation.backbone_spec import backbone_name_for
+    from rivervln.navigation.onnx_policy import OnnxPolicy
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.policy_models import build_policy
     from rivervln.navigation.processor import IncrementStats
@@ -231,12 +232,14 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
         ck = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
         if (ck / "config.json").exists():
             name = json.loads((ck / "config.json").read_text())["backbone"]
-            model, policy, backbone = load_learned(ck, {name: backbone_from_name(name, runtime=runtime)})
+            model, policy, backbone = load_learned(ck, {name: backbone_from_name(name, runtime=runtime)}, runtime)
             source = str(ck)
         else:
             policy = PolicyConfig.for_method("pgt-nav")
             backbone = backbone_from_name(backbone_name_for(policy.visual_tokens), runtime=runtime)
             model, source = build_policy(policy, IncrementStats.nominal()).eval(), "untrained PGT-NAV"
+            if runtime == "auto":
+                model = OnnxPolicy.export(model, policy) or model
         scenario = Scenario(DEMO_SPEC)
         agent = PolicyAgent(model, policy, timed_backbone, TextEncoder())
         with Renderer() as renderer:
@@ -249,7 +252,8 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
     label = "closed_loop" if runtime == "auto" else f"closed_loop_{runtime}"
     yield (f"{label}_rtf: {rtf:.1f}x real time ({rec.duration_s:.0f} s simulated in {rec.wall_s:.1f} s, "
            f"{len(rec.observations)} observations, {len(rec.decisions)} decisions; {source}; backbone on "
-           f"{backbone.runtime}; 1 thread, {os.cpu_count()} cores; goal >= 50x: {verdict})")
+           f"{backbone.runtime}, policy on {getattr(model, 'runtime', 'torch')}; 1 thread, {os.cpu_count()} cores; "
+           f"goal >= 50x: {verdict})")
     t = times.seconds
     spent = {"render": t["render"], "backbone": t["backbone"], "phase manager and history":
              t["observe"] - t["backbone"], "policy": t["act"], "planner": t["planner"]}

@@ -30,6 +30,7 @@ from tqdm import tqdm
 from rivervln.closed_loop import SCENARIO_AGENTS, ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_metrics import aggregate, episode_metrics
+from rivervln.navigation.onnx_policy import OnnxPolicy
 from rivervln.navigation.registry import METHODS
 from rivervln.utils import parallel
 from rivervln.utils.atomic import write_json_atomic
@@ -122,11 +123,22 @@ def make_agent(method: str, scenario: Scenario, tools: dict, checkpoint: str | N
     return learned_agent(checkpoint, tools)
 
 
-def load_learned(checkpoint: str | Path, backbones: dict):
+def load_learned(checkpoint: str | Path, backbones: dict, runtime: str = "auto"):
     """(model, PolicyConfig, backbone) of a learned policy's checkpoint, its backbone built once per name
-    into ``backbones``."""
+    into ``backbones``. ``runtime`` "auto": the model's decisions on ONNX Runtime where it is installed
+    and matches (:class:`~rivervln.navigation.onnx_policy.OnnxPolicy`); "torch": eager PyTorch."""
     backbone = checkpoint_backbone(checkpoint, backbones)
-    return (*load_method(checkpoint, backbone.name), backbone)
+    model, policy = load_method(checkpoint, backbone.name)
+    if runtime == "auto":
+        model = OnnxPolicy.export(model, policy) or model
+    return model, policy, backbone
+
+
+def policy_runtime(agent) -> str | None:
+    """What runs a learned agent's decisions ("onnxruntime" or "torch"); None for the others."""
+    if not isinstance(agent, PolicyAgent):
+        return None
+    return agent.model.runtime if isinstance(agent.model, OnnxPolicy) else "torch"
 
 
 def learned_agent(checkpoint: str, tools: dict) -> PolicyAgent:
@@ -154,7 +166,8 @@ def run_job(job: Job, watch=None) -> dict:
     record.metrics = episode_metrics(record)
     row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record.task,
            "reason": record.outcome.reason, "duration_s": record.duration_s, "wall_s": record.wall_s,
-           "backbone_runtime": agent.backbone.runtime if isinstance(agent, PolicyAgent) else None, **record.metrics}
+           "backbone_runtime": agent.backbone.runtime if isinstance(agent, PolicyAgent) else None,
+           "policy_runtime": policy_runtime(agent), **record.metrics}
     record.row = row
     if job.media:
         from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
@@ -191,8 +204,9 @@ def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, 
             "eval_ep_s": (time.perf_counter() - start) / max(len(jobs), 1),
             "pc_success": {m: 100.0 * sum(r["success"] for r in rows if r["method"] == m)
                            / max(sum(r["method"] == m for r in rows), 1) for m in checkpoints},
-            "backbone_runtime": {m: ", ".join(sorted({r.get("backbone_runtime") for r in rows if r["method"] == m}
-                                                     - {None})) or None for m in checkpoints},
+            **{f"{part}_runtime": {m: ", ".join(sorted({r.get(f"{part}_runtime") for r in rows if r["method"] == m}
+                                                       - {None})) or None for m in checkpoints}
+               for part in ("backbone", "policy")},
             "config": cfg.__dict__, "checkpoints": {m: None if p is None else str(p) for m, p in checkpoints.items()}}
     write_json_atomic(out / "eval_info.json", info)
     return info
