@@ -266,6 +266,7 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
     """One policy decision with the history's features already cached (batch 1, 1 thread)."""
     import torch
 
+    from rivervln.navigation.onnx_policy import OnnxPolicy
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.policy_models import PolicyInputs, build_policy
     from rivervln.navigation.processor import IncrementStats
@@ -280,17 +281,21 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
                              torch.randn(1, cfg.history, cfg.motion_dim),
                              torch.ones(1, cfg.history, dtype=torch.bool), torch.randn(1, cfg.text_dim),
                              torch.zeros(1, dtype=torch.long), torch.randn(1, cfg.grounding_dim))
-            with torch.inference_mode():
-                for _ in range(5):
-                    model(x)
-                times = []
-                for _ in range(decisions):
-                    start = time.perf_counter()
-                    model(x)
-                    times.append(time.perf_counter() - start)
-            ms = float(np.median(times)) * 1e3
-            goal = f"; goal <= 5 ms: {'meets' if ms <= 5 else 'above'}" if method == "pgt-nav" else ""
-            yield f"policy_latency_{method}: {ms:.2f} ms/decision (median of {decisions}, batch 1, 1 thread{goal})"
+            fast = OnnxPolicy.export(model, cfg)
+            for runner in (model, fast) if fast is not None else (model,):
+                with torch.inference_mode():
+                    for _ in range(5):
+                        runner(x)
+                    times = []
+                    for _ in range(decisions):
+                        start = time.perf_counter()
+                        runner(x)
+                        times.append(time.perf_counter() - start)
+                ms = float(np.median(times)) * 1e3
+                goal = f"; goal <= 5 ms: {'meets' if ms <= 5 else 'above'}" if method == "pgt-nav" else ""
+                label = "" if runner is model else "_onnxruntime"
+                yield (f"policy_latency_{method}{label}: {ms:.2f} ms/decision (median of {decisions}, batch 1, "
+                       f"1 thread, {'torch' if runner is model else 'onnxruntime'}{goal})")
     finally:
         torch.set_num_threads(threads)
 

@@ -61,6 +61,7 @@ class OnnxPolicy:
         samples = [_random_inputs(cfg, valid, rng) for valid in (1, 5, cfg.history)]
         buf = io.BytesIO()
         free = {name: {0: "batch"} for name in INPUTS} | {n: {0: "batch", 1: "history"} for n in INPUTS[:3]}
+        free["motion"][2] = "motion"  # a model reads its motion_dim first columns of however many come
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
