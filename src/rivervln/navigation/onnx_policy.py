@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 import torch
 
+from rivervln.navigation.onnx_session import cpu_session, torch_threads
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import PolicyInputs
 
@@ -40,11 +41,9 @@ class OnnxPolicy:
     runtime = "onnxruntime"
 
     def __init__(self, model: torch.nn.Module, onnx_model: bytes):
-        import onnxruntime as ort
-
         self.model = model
         self._model_bytes = onnx_model
-        self._sessions: dict[int, ort.InferenceSession] = {}
+        self._sessions: dict[int, object] = {}  # torch thread count -> onnxruntime.InferenceSession
         self._names: tuple[str, ...] = ()
 
     @classmethod
@@ -86,14 +85,9 @@ class OnnxPolicy:
         return policy
 
     def _session(self):
-        import onnxruntime as ort
-
-        threads = torch.get_num_threads()
+        threads = torch_threads()
         if threads not in self._sessions:
-            options = ort.SessionOptions()
-            options.intra_op_num_threads, options.inter_op_num_threads = threads, 1
-            options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-            session = ort.InferenceSession(self._model_bytes, options, providers=["CPUExecutionProvider"])
+            session = cpu_session(self._model_bytes)
             self._names = tuple(i.name for i in session.get_inputs())  # an input the model never reads is dropped
             self._sessions[threads] = session
         return self._sessions[threads]

@@ -19,6 +19,8 @@ import warnings
 import numpy as np
 import torch
 
+from rivervln.navigation.onnx_session import cpu_session, torch_threads
+
 COSINE_MIN = 0.9999  # per frame, feature map against the eager network's
 _EXPORTED: dict[tuple, bytes | None] = {}  # (frame size, input size) -> the ONNX model, or None: stay on torch
 
@@ -49,16 +51,9 @@ class OnnxTrunk:
         return _EXPORTED[key]
 
     def _session(self, frame_size: tuple[int, int]):
-        import onnxruntime as ort
-
-        threads = torch.get_num_threads()
-        key = (frame_size, threads)
+        key = (frame_size, torch_threads())
         if key not in self._sessions:
-            options = ort.SessionOptions()
-            options.intra_op_num_threads, options.inter_op_num_threads = threads, 1
-            options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-            self._sessions[key] = ort.InferenceSession(self._model(frame_size), options,
-                                                       providers=["CPUExecutionProvider"])
+            self._sessions[key] = cpu_session(self._model(frame_size))
         return self._sessions[key]
 
     def __call__(self, frames: np.ndarray) -> torch.Tensor:
