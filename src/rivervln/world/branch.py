@@ -103,9 +103,7 @@ class Branch:
         """Channel coordinates (s, d) of world points ``(..., 2)``: the nearest centerline point."""
         pts = np.asarray(points, dtype=float)
         flat = pts.reshape(-1, 2)
-        a, b = self.points[:-1], self.points[1:]
-        ab = b - a
-        len2 = np.maximum(np.sum(ab * ab, 1), 1e-12)
+        a, ab, len2 = self._segments
         s_out = np.empty(len(flat))
         d_out = np.empty(len(flat))
         for start in range(0, len(flat), 256):
@@ -121,6 +119,12 @@ class Branch:
             cross = ab[k, 0] * rel[:, 1] - ab[k, 1] * rel[:, 0]
             d_out[start:start + 256] = np.sign(cross) * np.sqrt(dist2[rows, k])
         return s_out.reshape(pts.shape[:-1]), d_out.reshape(pts.shape[:-1])
+
+    @cached_property
+    def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The centerline's segments, made once: starts (N-1, 2), vectors (N-1, 2), squared lengths (N-1,)."""
+        a, ab = self.points[:-1], np.diff(self.points, axis=0)
+        return a, ab, np.maximum(np.sum(ab * ab, 1), 1e-12)
 
     def edges(self) -> tuple[np.ndarray, np.ndarray]:
         """Left and right bank lines (N, 2), downstream order."""
