@@ -118,3 +118,15 @@ def test_an_address_where_no_cluster_listens_is_a_named_error_at_once():
     assert time.monotonic() - start < 10
     with pytest.raises(ConfigError, match="needs the ray executor"):
         map_jobs(abs, [1], executor="local", ray_address="127.0.0.1:1")
+
+
+def test_eval_closed_loop_takes_the_address_and_names_a_missing_cluster(tmp_path):
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+
+    out, port = tmp_path / "eval", _free_port()
+    result = CliRunner().invoke(main, ["eval", "closed-loop", "--methods", "straight", "--tasks", "left",
+                                       "--trials", "1", "--ray-address", f"127.0.0.1:{port}", "--out", str(out)])
+    assert result.exit_code == 1 and f"no Ray cluster answers at 127.0.0.1:{port}" in result.output
+    assert not out.exists(), "the failed command leaves no empty folder"

@@ -45,7 +45,7 @@ class StageTracker:
                 child = min(offsets, key=lambda b: abs(offsets[b] - g.s))
                 parent = world.branch(child).parent
                 siblings = [b.id for b in world.branches if b.parent == parent and b.id != child]
-                self._forks[i] = (child, siblings)
+                self._forks[i] = (child, siblings, _channel_box([world.branch(b) for b in [child, *siblings]]))
 
     @property
     def completed(self) -> int:
@@ -95,7 +95,9 @@ class StageTracker:
         """The branch is decided where the track is ``TURN_DEPTH`` m down one child and outside every
         sibling's channel (past the overlap of the children's corridors at the junction); a later such
         sample down another child re-decides it, so the status says where the track ended up."""
-        child, siblings = self._forks[i]
+        child, siblings, box = self._forks[i]
+        if not (box[0] <= xy[0] <= box[2] and box[1] <= xy[1] <= box[3]):
+            return  # outside every one of the fork's channels: nothing to decide
         family = [child, *siblings]
         inside = {b: _in_channel(self.world.branch(b), xy) for b in family}
         for bid in family:
@@ -113,3 +115,12 @@ def _in_channel(branch, xy: np.ndarray) -> tuple[float, bool]:
     s, d = branch.project(xy.reshape(1, 2))
     s0, d0 = float(s[0]), float(d[0])
     return s0, 0.0 < s0 < branch.length and abs(d0) <= float(branch.width_at(s0)) / 2
+
+
+def _channel_box(branches) -> tuple[float, float, float, float]:
+    """(xmin, ymin, xmax, ymax) holding every point inside any of ``branches``' channels: a point within
+    half a width of its nearest centerline point lies within the widest half-width of the points' box."""
+    pts = np.concatenate([b.points for b in branches])
+    pad = max(float(b.widths.max()) for b in branches) / 2
+    (x0, y0), (x1, y1) = pts.min(0) - pad, pts.max(0) + pad
+    return float(x0), float(y0), float(x1), float(y1)
