@@ -149,10 +149,7 @@ class EfficientNetLite0:
     @torch.inference_mode()
     def __call__(self, images: np.ndarray) -> np.ndarray:
         """(B, H, W, 3) uint8 RGB -> (B, dim) float32 features (column tokens flattened token-major)."""
-        if self.trunk is not None:
-            fmap = self.trunk(images)
-        else:
-            fmap = self.frames_to_map(torch.from_numpy(np.array(images, dtype=np.uint8)).to(self.device))
+        fmap = self.trunk(images) if self.trunk is not None else self.net.extract_features(self.preprocess(images))
         if not self.columns:
             return fmap.mean(dim=(2, 3)).float().cpu().numpy()
         cols = torch.nn.functional.adaptive_avg_pool1d(fmap.mean(dim=2), self.columns)  # (B, 1280, C)

@@ -10,6 +10,7 @@ the backbone.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -33,12 +34,7 @@ def cache_features(root: str | Path, backbone: Backbone, split: str | None = Non
     total = sum(ep.n_frames for ep in episodes)
     bar = tqdm(total=total, unit="frame", disable=not progress, desc=f"features ({backbone.name})")
     for ep in episodes:
-        out = np.empty((ep.n_frames, backbone.dim), np.float16)
-        for start in range(0, ep.n_frames, batch):
-            idx = range(start, min(start + batch, ep.n_frames))
-            out[start:start + len(idx)] = backbone(np.stack([ep.image(k) for k in idx])).astype(np.float16)
-            bar.update(len(idx))
-        _save_atomic(feature_path(root, backbone.name, ep.route_id), out)
+        _save_atomic(feature_path(root, backbone.name, ep.route_id), _episode_features(ep, backbone, batch, bar.update))
     bar.close()
     return total
 
@@ -72,12 +68,19 @@ def _route_features(job: tuple[str, str, str, int]) -> int:
     root, name, route_id, batch = job
     backbone = worker_local(f"backbone {name}", lambda: backbone_from_name(name))
     ep = RiverVLNDataset(root).episode(route_id)
+    _save_atomic(feature_path(root, name, route_id), _episode_features(ep, backbone, batch))
+    return ep.n_frames
+
+
+def _episode_features(ep, backbone: Backbone, batch: int, done: Callable[[int], object] | None = None) -> np.ndarray:
+    """(n_frames, dim) float16 features of an episode's frames, ``batch`` at a time; ``done(n)`` after each."""
     out = np.empty((ep.n_frames, backbone.dim), np.float16)
     for start in range(0, ep.n_frames, batch):
         idx = range(start, min(start + batch, ep.n_frames))
         out[start:start + len(idx)] = backbone(np.stack([ep.image(k) for k in idx])).astype(np.float16)
-    _save_atomic(feature_path(root, name, route_id), out)
-    return ep.n_frames
+        if done is not None:
+            done(len(idx))
+    return out
 
 
 def load_features(root: str | Path, backbone_name: str, route_id: str, n_frames: int | None = None) -> np.ndarray:

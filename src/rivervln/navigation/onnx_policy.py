@@ -10,13 +10,12 @@ for the closed loop's one decision at a time, where PyTorch's per-operator overh
 
 from __future__ import annotations
 
-import io
 import warnings
 
 import numpy as np
 import torch
 
-from rivervln.navigation.onnx_session import cpu_session, torch_threads
+from rivervln.navigation.onnx_session import cpu_session, export_in_memory, torch_threads
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import PolicyInputs
 
@@ -50,31 +49,17 @@ class OnnxPolicy:
     def export(cls, model: torch.nn.Module, cfg: PolicyConfig) -> OnnxPolicy | None:
         """``model`` (eval mode) on ONNX Runtime, or None where onnx or onnxruntime is missing, the export
         fails or the result differs from eager PyTorch by more than MAX_DIFF."""
-        try:
-            import onnx  # noqa: F401  (torch's exporter needs it)
-            import onnxruntime  # noqa: F401
-        except ImportError:
-            return None
         model = model.eval()
         rng = np.random.default_rng(0)
         samples = [_random_inputs(cfg, valid, rng) for valid in (1, 5, cfg.history)]
-        buf = io.BytesIO()
         free = {name: {0: "batch"} for name in INPUTS} | {n: {0: "batch", 1: "history"} for n in INPUTS[:3]}
         free["motion"][2] = "motion"  # a model reads its motion_dim first columns of however many come
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                # the wrapper in eval mode: the exporter puts the wrapper (and so the model) back in the
-                # mode it found it in
-                torch.onnx.export(_Forward(model).eval(), samples[1], buf, input_names=list(INPUTS),
-                                  output_names=["increments"], dynamic_axes=free | {"increments": {0: "batch"}},
-                                  opset_version=17, dynamo=False)
-        except Exception as exc:  # an exporter that cannot take this model: stay on PyTorch
-            model.eval()
-            warnings.warn(f"the policy stays on PyTorch: ONNX export failed ({type(exc).__name__}: {exc})",
-                          stacklevel=2)
+        # traced on the 5-frame sample, so that the history mask has padding in it
+        onnx_model = export_in_memory(_Forward(model), samples[1], list(INPUTS), ["increments"],
+                                      free | {"increments": {0: "batch"}}, "the policy")
+        if onnx_model is None:
             return None
-        policy = cls(model, buf.getvalue())
+        policy = cls(model, onnx_model)
         with torch.inference_mode():
             for x in samples:
                 want, got = model(PolicyInputs(*x)).numpy(), policy(PolicyInputs(*x)).numpy()

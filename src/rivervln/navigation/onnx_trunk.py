@@ -13,13 +13,12 @@ measured), so the backbone's name, feature caches and checkpoints do not change.
 
 from __future__ import annotations
 
-import io
 import warnings
 
 import numpy as np
 import torch
 
-from rivervln.navigation.onnx_session import cpu_session, torch_threads
+from rivervln.navigation.onnx_session import cpu_session, export_in_memory, torch_threads
 
 COSINE_MIN = 0.9999  # per frame, feature map against the eager network's
 _EXPORTED: dict[tuple, bytes | None] = {}  # (frame size, input size) -> the ONNX model, or None: stay on torch
@@ -66,31 +65,15 @@ class OnnxTrunk:
 
 
 def _export(module: torch.nn.Module, frame_size: tuple[int, int]) -> bytes | None:
-    try:
-        import onnx  # noqa: F401  (torch's exporter needs it)
-        import onnxruntime  # noqa: F401
-    except ImportError:
-        return None
     w, h = frame_size
-    buf = io.BytesIO()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            torch.onnx.export(module.eval(), (torch.zeros(1, h, w, 3, dtype=torch.uint8),), buf,
-                              input_names=["frames"], output_names=["fmap"],
-                              dynamic_axes={"frames": {0: "batch"}, "fmap": {0: "batch"}}, opset_version=17,
-                              dynamo=False)
-    except Exception as exc:  # an exporter that cannot take this network or size: stay on PyTorch
-        warnings.warn(f"the backbone stays on PyTorch for {w}x{h} frames: ONNX export failed "
-                      f"({type(exc).__name__}: {exc})", stacklevel=3)
+    model = export_in_memory(module, (torch.zeros(1, h, w, 3, dtype=torch.uint8),), ["frames"], ["fmap"],
+                             {"frames": {0: "batch"}, "fmap": {0: "batch"}}, f"the backbone for {w}x{h} frames")
+    if model is None:
         return None
-    model = buf.getvalue()
     frames = np.random.default_rng(0).integers(0, 256, (2, h, w, 3), dtype=np.uint8)
     with torch.inference_mode():
         want = module(torch.from_numpy(frames)).flatten(1).numpy()
-    trunk = OnnxTrunk(module)
-    _EXPORTED[(frame_size, tuple(module.input_size))] = model
-    got = trunk(frames).flatten(1).numpy()
+    got = cpu_session(model).run(None, {"frames": frames})[0].reshape(len(frames), -1)
     cosine = (want * got).sum(1) / (np.linalg.norm(want, axis=1) * np.linalg.norm(got, axis=1) + 1e-12)
     if cosine.min() < COSINE_MIN:
         warnings.warn(f"the backbone stays on PyTorch for {w}x{h} frames: ONNX Runtime's features differ "

@@ -5,11 +5,11 @@ Locally the results come in job order; with Ray, as jobs finish. Ray runs on thi
 instance of ``workers`` CPUs) or, given ``ray_address``, on an existing cluster of any number of nodes
 (``ray start --head`` on one, ``ray start --address HEAD:PORT`` on the others; docs/scaling.md): each
 job then runs on whichever node has a free CPU, so every node needs the same rivervln installed and
-the same view of the files a job reads and writes (a shared filesystem). ``init(*init_args)`` runs once in each worker
-process before its first job (with one worker: once, in this process), so a worker can set itself up
-(torch's thread count, say); the state a worker keeps between jobs (a renderer, loaded models) is
-:func:`worker_local`'s, made on first use in each process. Processes are spawned, never forked: an
-OpenGL context or torch's thread pool does not survive a fork.
+the same view of the files a job reads and writes (a shared filesystem). ``init(*init_args)`` runs
+once in each worker process before its first job (with one worker: once, in this process), so a
+worker can set itself up (torch's thread count, say); the state a worker keeps between jobs (a
+renderer, loaded models) is :func:`worker_local`'s, made on first use in each process. Processes
+are spawned, never forked: an OpenGL context or torch's thread pool does not survive a fork.
 """
 
 from __future__ import annotations

@@ -6,6 +6,7 @@ shapely's prepared geometries and an STRtree over the obstacle parts.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,13 +133,13 @@ class FootprintWatch:
 
     def __init__(self, water_map: WaterMap, length: float = HULL_LENGTH, beam: float = HULL_BEAM):
         self.map, self.length, self.beam = water_map, length, beam
-        self.radius = float(np.hypot(length / 2.0, beam / 2.0))
+        self.radius = math.hypot(length / 2.0, beam / 2.0)
         self._centre = (0.0, 0.0)
         self._safe = -1.0  # m around _centre where no pose collides; negative: nothing known
 
     def collides(self, pose) -> bool:
         x, y = float(pose[0]), float(pose[1])
-        if np.hypot(x - self._centre[0], y - self._centre[1]) < self._safe:
+        if math.hypot(x - self._centre[0], y - self._centre[1]) < self._safe:
             return False
         margin = float(self.map.clearance(np.array([[x, y]]))[0]) - self.radius
         if margin > 1e-6:  # the whole circle about this centre is free water
