@@ -102,6 +102,24 @@ def test_domain_randomisation_changes_the_look_not_the_ids(renderer):
     assert np.array_equal(base.ids, varied.ids)
 
 
+def test_the_water_and_the_land_each_follow_their_own_look(renderer):
+    # the water surface has its own program: its colour and waves change the water, not the objects
+    world = sample_world(3)
+    renderer.load_world(world)
+    renderer.set_appearance(Appearance())
+    base = renderer.render(world.start_pose)
+    renderer.set_appearance(Appearance(water_color=(0.4, 0.1, 0.1), wave_phase=1.0))
+    red = renderer.render(world.start_pose)
+    renderer.set_appearance(Appearance())
+    h = base.rgb.shape[0]
+    changed = np.abs(base.rgb.astype(int) - red.rgb.astype(int)).sum(-1) > 0
+    objects = base.ids > 0
+    assert objects.any() and not changed[objects].any()
+    lower_background = ~objects & (np.arange(h)[:, None] > h // 2)
+    assert changed[lower_background].mean() > 0.3
+    assert red.rgb[lower_background][:, 0].mean() > base.rgb[lower_background][:, 0].mean() + 10
+
+
 def test_frames_look_like_a_river(renderer):
     world = sample_world(3)
     renderer.load_world(world)

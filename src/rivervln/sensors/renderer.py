@@ -2,7 +2,8 @@
 
 One ``Renderer`` per process, no global state: ``load_world`` uploads a world's static geometry
 once (one vertex buffer for ground, water and every object; one for the bridge-opening apertures),
-``render(pose)`` costs a sky pass, one world draw call, one aperture draw call and the readbacks.
+``render(pose)`` costs the world's draw calls (objects, ground, hills, then the water with its own
+program), a sky pass, an aperture draw call where an opening is in view, and the readbacks.
 Outputs per frame: RGB (H, W, 3) uint8, pixel ids (H, W) int32 (object index + 1, 0 = none), the
 aperture ids of bridge openings, and the grounding boxes of everything visible.
 """
@@ -22,9 +23,10 @@ from rivervln.sensors.models import aperture_quads, build_object
 from rivervln.sensors.shaders import (
     APERTURE_FRAGMENT,
     APERTURE_VERTEX,
+    LAND_FRAGMENT,
     SKY_FRAGMENT,
     SKY_VERTEX,
-    WORLD_FRAGMENT,
+    WATER_FRAGMENT,
     WORLD_VERTEX,
 )
 from rivervln.sensors.terrain import Terrain
@@ -70,7 +72,8 @@ class Renderer:
         self._own_ctx = ctx is None
         c = self.ctx
         size = (self.camera.width, self.camera.height)
-        self.world_prog = c.program(vertex_shader=WORLD_VERTEX, fragment_shader=WORLD_FRAGMENT)
+        self.world_prog = c.program(vertex_shader=WORLD_VERTEX, fragment_shader=LAND_FRAGMENT)
+        self.water_prog = c.program(vertex_shader=WORLD_VERTEX, fragment_shader=WATER_FRAGMENT)
         self.sky_prog = c.program(vertex_shader=SKY_VERTEX, fragment_shader=SKY_FRAGMENT)
         self.aperture_prog = c.program(vertex_shader=APERTURE_VERTEX, fragment_shader=APERTURE_FRAGMENT)
         self.color_tex = c.texture(size, 4, dtype="f1")
@@ -85,6 +88,7 @@ class Renderer:
         self._vao = None
         self._ground_vao = None
         self._far_vao = None
+        self._water_vao = None
         self._aperture_vao = None
         self._buffers: list = []
         self._jitter_tex = None
@@ -106,9 +110,11 @@ class Renderer:
         mb = MeshBuilder()
         for index, obj in enumerate(world.objects):
             build_object(mb, obj, index + 1, self.terrain.height_at, rng)
-        far = MeshBuilder()
-        self.terrain.build(far)  # hills and the water plane, drawn last so near surfaces hide them early
+        far, water = MeshBuilder(), MeshBuilder()
+        self.terrain.build_hills(far)  # the hills and the water plane are drawn last: near surfaces hide them early
+        self.terrain.build_water(water)
         far_floats, far_ids = far.arrays()
+        water_floats, water_ids = water.arrays()
         verts, ids, tris = mb.indexed_arrays()
         txy = verts[:, :2][tris]
         order, keys = tile_order(txy.mean(1))
@@ -120,7 +126,7 @@ class Renderer:
         order, keys = tile_order(gxy.mean(1))
         gtri, gxy = gtri[order], gxy[order]
         self._ground_tiles = TileSet(keys, gxy.min(1), gxy.max(1))
-        self.triangle_count = len(tris) + len(gtri) + len(far_floats) // 3
+        self.triangle_count = len(tris) + len(gtri) + (len(far_floats) + len(water_floats)) // 3
         c = self.ctx
         fmt = ("3f 3f 3f 1f", "in_pos", "in_normal", "in_color", "in_material")
         vbo, ibo = c.buffer(verts.tobytes()), c.buffer(ids.astype(np.int32).tobytes())
@@ -133,6 +139,9 @@ class Renderer:
                                           index_buffer=gidx, index_element_size=4)
         fvbo, fids = c.buffer(far_floats.tobytes()), c.buffer(far_ids.astype(np.int32).tobytes())
         self._far_vao = c.vertex_array(self.world_prog, [(fvbo, *fmt), (fids, "1i", "in_id")])
+        wvbo, wids = c.buffer(water_floats.tobytes()), c.buffer(water_ids.astype(np.int32).tobytes())
+        # the water program reads only the position of the vertex layout (normal, colour, material skipped)
+        self._water_vao = c.vertex_array(self.water_prog, [(wvbo, "3f 28x", "in_pos"), (wids, "1i", "in_id")])
         self._indirect = c.buffer(reserve=max(1, len(self._tiles)) * 20)
         self._ground_indirect = c.buffer(reserve=max(1, len(self._ground_tiles)) * 20)
         quads, quad_ids = [], []
@@ -143,7 +152,8 @@ class Renderer:
                 quad_ids.append(np.full(6, index + 1, np.int32))
         self._aperture_circles = np.array([[q[:, 0].mean(), q[:, 1].mean(), np.ptp(q[:, :2], 0).max()]
                                            for q in quads]).reshape(-1, 3)
-        self._buffers = [vbo, ibo, oidx, gvbo, gids, gidx, fvbo, fids, self._indirect, self._ground_indirect]
+        self._buffers = [vbo, ibo, oidx, gvbo, gids, gidx, fvbo, fids, wvbo, wids, self._indirect,
+                         self._ground_indirect]
         if quads:
             avbo = c.buffer(np.concatenate(quads).astype(np.float32).tobytes())
             aibo = c.buffer(np.concatenate(quad_ids).tobytes())
@@ -164,16 +174,17 @@ class Renderer:
         table = appearance.jitter_table(len(self.world.objects) + 1, np.random.default_rng([seed, 31]))
         self._jitter_tex.write(table.tobytes())
         a = appearance
-        for prog in (self.world_prog, self.sky_prog):
+        for prog in (self.world_prog, self.water_prog, self.sky_prog):
             _set(prog, "u_sun_dir", tuple(a.sun_direction.tolist()))
             _set(prog, "u_sun_color", a.sun_color)
             _set(prog, "u_sky_zenith", a.sky_zenith)
             _set(prog, "u_sky_horizon", a.sky_horizon)
             _set(prog, "u_exposure", a.exposure)
-        _set(self.world_prog, "u_water_color", a.water_color)
-        _set(self.world_prog, "u_fog", a.fog_density)
-        _set(self.world_prog, "u_wave_phase", a.wave_phase)
-        _set(self.world_prog, "u_wave_amp", a.wave_amplitude)
+        for prog in (self.world_prog, self.water_prog):
+            _set(prog, "u_water_color", a.water_color)
+            _set(prog, "u_fog", a.fog_density)
+            _set(prog, "u_wave_phase", a.wave_phase)
+            _set(prog, "u_wave_amp", a.wave_amplitude)
 
     def randomize(self, seed: int) -> Appearance:
         """Draw and set a random appearance for an episode (domain randomisation)."""
@@ -202,10 +213,12 @@ class Renderer:
         c.enable(c.DEPTH_TEST)
         c.depth_func = "<"
         self._jitter_tex.use(0)
-        self.world_prog["u_viewproj"].write(viewproj.T.astype(np.float32).tobytes())
-        self.world_prog["u_cam"].value = tuple(pos.tolist())
+        for prog in (self.world_prog, self.water_prog):
+            prog["u_viewproj"].write(viewproj.T.astype(np.float32).tobytes())
+            prog["u_cam"].value = tuple(pos.tolist())
         self._draw_visible(pos[:2], float(np.asarray(pose_world, float).reshape(3)[2]))
         self._far_vao.render()
+        self._water_vao.render()
         c.depth_func = "<="
         self.sky_prog["u_inv_viewproj"].write(np.linalg.inv(viewproj).T.astype(np.float32).tobytes())
         self.sky_prog["u_cam"].value = tuple(pos.tolist())
@@ -252,10 +265,11 @@ class Renderer:
 
     # --- lifetime -------------------------------------------------------------------------
     def _release_world(self) -> None:
-        for obj in [self._vao, self._ground_vao, self._far_vao, self._aperture_vao, self._jitter_tex, *self._buffers]:
+        for obj in [self._vao, self._ground_vao, self._far_vao, self._water_vao, self._aperture_vao, self._jitter_tex,
+                    *self._buffers]:
             if obj is not None:
                 obj.release()
-        self._vao = self._ground_vao = self._far_vao = self._aperture_vao = self._jitter_tex = None
+        self._vao = self._ground_vao = self._far_vao = self._water_vao = self._aperture_vao = self._jitter_tex = None
         self._buffers = []
         self.world = None
 
@@ -278,7 +292,7 @@ class Renderer:
         with self.ctx:
             self._release_world()
             for obj in (self.sky_vao, self.fbo, self.aperture_fbo, self.color_tex, self.id_tex, self.aperture_tex,
-                        self.depth, self.world_prog, self.sky_prog, self.aperture_prog):
+                        self.depth, self.world_prog, self.water_prog, self.sky_prog, self.aperture_prog):
                 obj.release()
         if self._own_ctx:
             self.ctx.release()

@@ -48,7 +48,7 @@ void main() {
 }
 """
 
-WORLD_FRAGMENT = """
+_WORLD_FRAGMENT_HEAD = """
 #version 330
 uniform vec3 u_cam;
 uniform vec3 u_water_color;
@@ -68,46 +68,59 @@ void main() {
     float dist = length(to_cam);
     vec3 V = to_cam / dist;
     vec3 col;
-    if (v_material > 1.5 && v_material < 2.5) {
-        // water: a few travelling waves in the normal, Fresnel mix of body colour and reflected sky
-        vec2 p = v_pos.xy;
-        vec2 g = vec2(0.0);
-        g += 0.6 * vec2(0.8, 0.6) * cos(dot(p, vec2(0.8, 0.6)) * 1.3 + u_wave_phase);
-        g += 0.4 * vec2(-0.5, 0.85) * cos(dot(p, vec2(-0.5, 0.85)) * 2.7 + 1.7 * u_wave_phase);
-        float fade = 1.0 / (1.0 + dist * 0.02);
-        vec3 N = normalize(vec3(-g * u_wave_amp * fade, 1.0));
+"""
+
+_WATER_SHADE = """
+    // water: a few travelling waves in the normal, Fresnel mix of body colour and reflected sky
+    vec2 p = v_pos.xy;
+    vec2 g = vec2(0.0);
+    g += 0.6 * vec2(0.8, 0.6) * cos(dot(p, vec2(0.8, 0.6)) * 1.3 + u_wave_phase);
+    g += 0.4 * vec2(-0.5, 0.85) * cos(dot(p, vec2(-0.5, 0.85)) * 2.7 + 1.7 * u_wave_phase);
+    float fade = 1.0 / (1.0 + dist * 0.02);
+    vec3 N = normalize(vec3(-g * u_wave_amp * fade, 1.0));
+    vec3 R = reflect(-V, N);
+    R.z = abs(R.z);
+    float m = 1.0 - max(dot(N, V), 0.0);
+    float m2 = m * m;
+    float fres = 0.02 + 0.98 * m2 * m2 * m;
+    col = mix(u_water_color, sky_dome(R), fres);
+    float glint = max(dot(R, u_sun_dir), 0.0);
+    glint *= glint; glint *= glint; glint *= glint; glint *= glint; glint *= glint;
+    glint *= glint; glint *= glint; glint *= glint; glint *= glint;  // ^512
+    col += u_sun_color * glint * 0.4;
+    float k = dist * u_fog;
+    float fog = k / (1.0 + k);  // a cheap stand-in for 1 - exp(-k)
+"""
+
+_LAND_SHADE = """
+    // objects carry no normals: flat face normals from screen-space derivatives; ground is smooth
+    vec3 N = dot(v_normal, v_normal) > 0.25 ? normalize(v_normal) : normalize(cross(dFdx(v_pos), dFdy(v_pos)));
+    if (dot(N, V) < 0.0) N = -N;
+    float diffuse = max(dot(N, u_sun_dir), 0.0);
+    vec3 ambient = mix(vec3(0.32, 0.30, 0.26), u_sky_zenith * 0.9 + vec3(0.08), N.z * 0.5 + 0.5);
+    col = v_color * (ambient * 0.75 + u_sun_color * diffuse * 0.85);
+    if (v_material > 0.5 && v_material < 1.5) {
+        col = v_color * 1.6 + vec3(0.15);
+    } else if (v_material > 2.5) {
         vec3 R = reflect(-V, N);
-        R.z = abs(R.z);
-        float m = 1.0 - max(dot(N, V), 0.0);
-        float m2 = m * m;
-        float fres = 0.02 + 0.98 * m2 * m2 * m;
-        col = mix(u_water_color, sky_dome(R), fres);
-        float glint = max(dot(R, u_sun_dir), 0.0);
-        glint *= glint; glint *= glint; glint *= glint; glint *= glint; glint *= glint;
-        glint *= glint; glint *= glint; glint *= glint; glint *= glint;  // ^512
-        col += u_sun_color * glint * 0.4;
-    } else {
-        // objects carry no normals: flat face normals from screen-space derivatives; ground is smooth
-        vec3 N = dot(v_normal, v_normal) > 0.25 ? normalize(v_normal) : normalize(cross(dFdx(v_pos), dFdy(v_pos)));
-        if (dot(N, V) < 0.0) N = -N;
-        float diffuse = max(dot(N, u_sun_dir), 0.0);
-        vec3 ambient = mix(vec3(0.32, 0.30, 0.26), u_sky_zenith * 0.9 + vec3(0.08), N.z * 0.5 + 0.5);
-        col = v_color * (ambient * 0.75 + u_sun_color * diffuse * 0.85);
-        if (v_material > 0.5 && v_material < 1.5) {
-            col = v_color * 1.6 + vec3(0.15);
-        } else if (v_material > 2.5) {
-            vec3 R = reflect(-V, N);
-            col = v_color + sky_dome(R) * 0.35;
-        }
+        col = v_color + sky_dome(R) * 0.35;
     }
     float k = dist * u_fog;
     float fog = k / (1.0 + k);  // a cheap stand-in for 1 - exp(-k)
     if (v_material > 0.5 && v_material < 1.5) fog *= 0.5;
+"""
+
+_WORLD_FRAGMENT_TAIL = """
     col = mix(col, u_sky_horizon, fog);
     f_color = vec4(tone(col), 1.0);
     f_id = v_id;
 }
 """
+
+# One program per surface kind instead of one with a branch on the material: llvmpipe shades a
+# block of pixels through both sides of a branch, so the water's waves cost every land pixel too.
+LAND_FRAGMENT = _WORLD_FRAGMENT_HEAD + _LAND_SHADE + _WORLD_FRAGMENT_TAIL  # lit, emissive and glass
+WATER_FRAGMENT = _WORLD_FRAGMENT_HEAD + _WATER_SHADE + _WORLD_FRAGMENT_TAIL  # the water surface
 
 SKY_VERTEX = """
 #version 330

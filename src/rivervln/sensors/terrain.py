@@ -73,9 +73,7 @@ class Terrain:
         """The ground as an indexed, smooth-shaded mesh: vertices (N, 10) float32 (the MeshBuilder
         layout) and triangle indices (M,) uint32. Cells wholly under water are left out."""
         ny, nx = self.shape
-        xs = self.x0 + np.arange(nx) * self.res
-        ys = self.y0 + np.arange(ny) * self.res
-        gx, gy = np.meshgrid(xs, ys)
+        gx, gy = np.meshgrid(*self._axes())
         h = self.heights
         dzdx = np.gradient(h, self.res, axis=1)
         dzdy = np.gradient(h, self.res, axis=0)
@@ -118,19 +116,26 @@ class Terrain:
         h[r + 1, cl + 2] = (h[r, cl + 2] + h[r + 2, cl + 2]) / 2
         return coarse
 
-    def build(self, mb: MeshBuilder) -> None:
-        """Add the distant hills and the water plane (object id 0) to ``mb``."""
+    def build_hills(self, mb: MeshBuilder) -> None:
+        """Add the distant hills (object id 0) to ``mb``."""
         mb.object_id = 0
-        ny, nx = self.shape
-        xs = self.x0 + np.arange(nx) * self.res
-        ys = self.y0 + np.arange(ny) * self.res
+        xs, ys = self._axes()
         inland = np.array(GROUND_COLORS.get(self.world.family, GROUND_COLORS["rural"])[2])
         self._skirt(mb, xs, ys, inland)
+
+    def build_water(self, mb: MeshBuilder) -> None:
+        """Add the water plane (z = 0, object id 0, out to past the hills) to ``mb``."""
+        mb.object_id = 0
+        xs, ys = self._axes()
         big = SKIRT * 1.2
         cx, cy = (xs[0] + xs[-1]) / 2, (ys[0] + ys[-1]) / 2
         water = np.array([[[cx - big, cy - big, 0.0], [cx + big, cy - big, 0.0], [cx + big, cy + big, 0.0],
                            [cx - big, cy + big, 0.0]]])
         mb.quads(water, (0.2, 0.3, 0.35), MATERIAL_WATER)
+
+    def _axes(self) -> tuple[np.ndarray, np.ndarray]:
+        ny, nx = self.shape
+        return self.x0 + np.arange(nx) * self.res, self.y0 + np.arange(ny) * self.res
 
     def _skirt(self, mb: MeshBuilder, xs: np.ndarray, ys: np.ndarray, color: np.ndarray) -> None:
         """Hills from the grid's edge out to the horizon, so no sky shows below it."""
