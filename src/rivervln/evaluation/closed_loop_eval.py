@@ -138,7 +138,7 @@ def policy_runtime(agent) -> str | None:
     """What runs a learned agent's decisions ("onnxruntime" or "torch"); None for the others."""
     if not isinstance(agent, PolicyAgent):
         return None
-    return agent.model.runtime if isinstance(agent.model, OnnxPolicy) else "torch"
+    return getattr(agent.model, "runtime", "torch")  # an OnnxPolicy says so; an eager network has none
 
 
 def learned_agent(checkpoint: str, tools: dict) -> PolicyAgent:

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
 from rivervln.data import DatasetFormatError, RiverVLNDataset
@@ -50,8 +51,6 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
     bar = tqdm(total=sum(ep.n_frames for ep in todo), unit="frame", disable=not progress,
                desc=f"features ({backbone_name}, {workers} x {threads} threads)")
     jobs = [(str(root), backbone_name, ep.route_id, batch) for ep in todo]
-    import torch
-
     before = torch.get_num_threads()  # one worker runs here: give the caller its thread count back
     try:
         for n in map_jobs(_route_features, jobs, workers, init=set_torch_threads, init_args=(threads,)):

@@ -206,7 +206,10 @@ class Renderer:
         proj = cam.projection_matrix()
         proj[1] *= -1.0  # render upside down so GL's bottom-up rows read back top-down, with no copy
         viewproj = proj @ view
+        viewproj_bytes = viewproj.T.astype(np.float32).tobytes()
         pos, _ = cam.camera_pose(pose_world)
+        cam_pos = tuple(pos.tolist())
+        pose = tuple(float(v) for v in np.asarray(pose_world, float).reshape(3))
         c = self.ctx
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
@@ -214,14 +217,14 @@ class Renderer:
         c.depth_func = "<"
         self._jitter_tex.use(0)
         for prog in (self.world_prog, self.water_prog):
-            prog["u_viewproj"].write(viewproj.T.astype(np.float32).tobytes())
-            prog["u_cam"].value = tuple(pos.tolist())
-        self._draw_visible(pos[:2], float(np.asarray(pose_world, float).reshape(3)[2]))
+            prog["u_viewproj"].write(viewproj_bytes)
+            prog["u_cam"].value = cam_pos
+        self._draw_visible(pos[:2], pose[2])
         self._far_vao.render()
         self._water_vao.render()
         c.depth_func = "<="
         self.sky_prog["u_inv_viewproj"].write(np.linalg.inv(viewproj).T.astype(np.float32).tobytes())
-        self.sky_prog["u_cam"].value = tuple(pos.tolist())
+        self.sky_prog["u_cam"].value = cam_pos
         self.sky_vao.render()
         c.depth_func = "<"
         w, h = cam.width, cam.height
@@ -229,18 +232,17 @@ class Renderer:
         ids = np.empty((h, w), np.int32)
         self.fbo.read_into(rgb, components=3, attachment=0)
         self.fbo.read_into(ids, components=1, attachment=1, dtype="i4")
-        if self._apertures_in_view(pos[:2], float(np.asarray(pose_world, float).reshape(3)[2])):
+        if self._apertures_in_view(pos[:2], pose[2]):
             self.aperture_fbo.use()
             self.aperture_fbo.clear(0.0, 0.0, 0.0, 0.0)
             self.aperture_fbo.depth_mask = False
-            self.aperture_prog["u_viewproj"].write(viewproj.T.astype(np.float32).tobytes())
+            self.aperture_prog["u_viewproj"].write(viewproj_bytes)
             self._aperture_vao.render()
             self.aperture_fbo.depth_mask = True
             aps = np.empty((h, w), np.int32)
             self.aperture_fbo.read_into(aps, components=1, attachment=0, dtype="i4")
         else:
             aps = np.zeros((h, w), np.int32)
-        pose = tuple(float(v) for v in np.asarray(pose_world, float).reshape(3))
         found = grounding_boxes(self.world, cam, pose, ids, aps) if boxes else []
         return Frame(rgb, ids, aps, found, pose)
 
