@@ -30,7 +30,7 @@ def test_reference_intent_succeeds_in_closed_loop(which, left_scenario, renderer
     assert np.all(spacing[:-1] < 1.2), "one observation per metre of travel"
     assert len(rec["decisions"]) == pytest.approx(rec["duration_s"] / 2.0, abs=1.5), "a decision every 2 s"
     if which == "demo":
-        assert [s["kind"] for s in rec["outcome"]["stages"]] == ["pass_opening", "pass_gate", "turn"]
+        assert [s["kind"] for s in rec["outcome"]["stages"]] == ["pass_bridge", "pass_gate", "turn"]
         return
     again = run_episode(sc, PerceivingExpert(sc.reference_path), renderer).record
     assert again["trajectory"] == rec["trajectory"], "same seed, same episode"
@@ -128,3 +128,53 @@ def test_env_metrics_use_the_running_ndtw_and_match_the_record(renderer):
     for _ in range(4):
         _, _, _, _, info = env.step(np.tile([[1.5, 0.0, 0.0]], (6, 1)))
     assert info["metrics"]["ndtw"] == episode_metrics(env.session.record())["ndtw"]
+
+
+def test_a_terminal_stop_is_final_and_holds_against_the_current(left_scenario, renderer):
+    """Once the vessel comes to rest in a terminal stop it keeps station there: in the strongest current
+    the benchmark draws (0.5 m/s downstream), the expert's stop moves it no more than 1 m until the
+    episode ends, and later decisions are recorded but not executed."""
+    from rivervln.closed_loop.agent import terminal_intent
+    from rivervln.vessel import RiverCurrent
+    from rivervln.vessel.current import MAX_CURRENT
+
+    sc = left_scenario
+    session = ClosedLoopSession(sc, decompose(sc.instruction), renderer)
+    agent = ExpertAgent.for_scenario(sc)
+    agent.reset(sc.instruction, session.plan)
+    new = session.reset()
+    session.vessel.current = RiverCurrent(sc.world, max_speed=MAX_CURRENT)
+    while not session.done:
+        for obs in new:
+            agent.observe(obs)
+        new = session.step(agent.act(), terminal=terminal_intent(agent.report()))
+    assert session.final_stop is not None and session.outcome == Outcome.STOPPED
+    rows = session.states.rows
+    after = rows[rows[:, 6] >= session.final_stop_t]
+    assert len(after) * session.control.dt >= session.config.rest_time, "it rested there until the end"
+    assert np.hypot(*(after[:, :2] - session.final_stop).T).max() <= 1.0
+    finals = [d for d in session.probe.decisions if d.get("final")]
+    assert all(d["hold"] == np.round(session.final_stop, 3).tolist() for d in finals)
+    assert episode_metrics(session.record())["success"]
+
+
+def test_an_unreadable_instruction_ends_the_episode_as_a_failure(left_scenario, renderer, monkeypatch):
+    """No agent is handed the true plan: an instruction the decomposer cannot read ends its episode before
+    the start, with its own outcome, and scores a failure."""
+    from rivervln.closed_loop.record import EpisodeRecord
+
+    sc = Scenario(left_scenario.spec)
+    monkeypatch.setattr(type(sc), "instruction", property(lambda self: "Glide past the heron and moor by the willow."))
+    plan, source = sc.decomposed_plan()
+    assert plan is None and source.startswith("unreadable")
+
+    class Untouchable(StraightAgent):
+        def reset(self, instruction, plan):
+            raise AssertionError("the agent must not run")
+
+    rec = run_episode(sc, Untouchable(), renderer)
+    assert rec.episode.outcome.reason == Outcome.UNREADABLE and rec.episode.plan is None
+    m = episode_metrics(rec.record)
+    assert not m["success"] and m["scr"] == 0.0
+    again = EpisodeRecord.from_dict(rec.record)
+    assert again.plan is None and again.outcome.reason == "unreadable instruction"

@@ -105,3 +105,48 @@ def test_demo_writes_video_map_and_metrics(runs, tmp_path):
         assert json.loads((tmp_path / "demo_gnm" / name).read_text())["method"] == "gnm-style", \
             "the demo records the checkpoint's true method"
 
+
+
+def test_runtime_and_the_learned_stop_variant(runs, tmp_path):
+    """``--runtime torch`` runs the backbone and the decisions on eager PyTorch; ``pgt-nav-learned-stop``
+    runs PGT-NAV's checkpoint with the terminal goal off and gets its own Table II."""
+    ck = resolve_checkpoints(runs, ["pgt-nav", "pgt-nav-learned-stop"])
+    assert ck["pgt-nav-learned-stop"] == ck["pgt-nav"] == runs / "pgt-nav"
+    groups = {"left": episode_specs("val", ["left"], 1)}
+    info = evaluate_closed_loop(ck, groups, tmp_path, workers=1, config=SHORT, progress=False, runtime="torch")
+    assert info["backbone_runtime"] == info["policy_runtime"] == {"pgt-nav": "torch", "pgt-nav-learned-stop": "torch"}
+    text = write_tables(info, tmp_path)
+    assert "PGT-NAV, learned stop" in text and (tmp_path / "table2_learned_stop.md").exists()
+    with pytest.raises(ConfigError, match="unknown runtime"):
+        evaluate_closed_loop(ck, groups, tmp_path / "x", workers=1, config=SHORT, progress=False, runtime="tpu")
+
+
+def test_learned_stop_reports_no_terminal_goal(runs):
+    import numpy as np
+
+    from rivervln.closed_loop import Scenario
+    from rivervln.closed_loop.agent import Observation, terminal_intent
+    from rivervln.evaluation.closed_loop_eval import learned_agent, worker_tools
+    from rivervln.navigation.target_fix import TargetFix
+
+    scenario = Scenario(episode_specs("val", ["left"], 1)[0])
+    tools = worker_tools()
+    system = learned_agent(str(runs / "pgt-nav"), tools, "torch")
+    learned = learned_agent(str(runs / "pgt-nav"), tools, "torch", terminal_goal=False)
+    gnm = learned_agent(str(runs / "gnm-style"), tools, "torch")
+    assert system.terminal_goal and not learned.terminal_goal and not gnm.terminal_goal, \
+        "a policy that tracks no phase gets no terminal goal"
+    for agent in (system, learned):
+        agent.reset(scenario.instruction, scenario.plan)
+        agent.observe(Observation(np.zeros((288, 512, 3), np.uint8), np.array(scenario.start_state[:3]), [], 0.0))
+        agent.manager.index = len(scenario.plan.phases) - 1  # in the stop phase, with a fix of its target
+        agent.manager.fix = TargetFix(10.0, 5.0, 0.3, 12, (1.0, 2.0))
+    assert terminal_intent(system.report()).target_xy == (1.0, 2.0)
+    intent = terminal_intent(learned.report())
+    assert intent.stopping and intent.phase_aware and intent.target_xy is None and intent.stop_in is None
+
+
+def test_the_demo_is_the_first_val_long_route_first_trial():
+    from rivervln.evaluation.demo import DEMO_SPEC
+
+    assert DEMO_SPEC == episode_specs("val", ["long"], 1, seed=1)[0]

@@ -226,3 +226,55 @@ def test_the_charted_fork_begins_the_maneuver_and_ends_a_hidden_signs_search():
     off = PhaseManagerConfig(**{**cfg.__dict__, "chart_forks": False})
     pm = PhaseManager(sign_plan(), off)
     assert set(pm.update([], 1.0, 0.0, None, f) for f in forks) == {0}, "chart_forks=False ignores the chart"
+
+
+def test_a_bare_stop_after_a_fork_is_expected_a_fixed_distance_past_the_junction():
+    """The chart's next fork jumps away once the vessel is past the junction: the bare stop that follows
+    the turn is expected ``bare_stop_after_fork`` m of travel after it."""
+    cfg = PhaseManagerConfig.per_metre()
+    steps = steps_for_goal("maneuver", "direction_sign", {"direction": "left"}) + [PlanStep("stop", None, {})]
+    pm = PhaseManager(Plan("Turn left at the sign, then stop.", tuple(steps)), cfg)
+    assert pm.stop_in() is None
+    forks = [30.5 - k for k in range(31)] + [math.inf] * 90  # the junction 30.5 m ahead of the first observation
+    yaw = [0.0] * 31 + [min(math.radians(60), 0.02 * k) for k in range(90)]  # the bend left after it
+    travelled = 0.0
+    for f, y in zip(forks, yaw, strict=True):
+        pm.update([], 1.0, y, None, f, 0.0)
+        travelled += 1.0
+        if pm.phase == "stop":
+            break
+    assert pm.phase == "stop" and pm.stop_anchor is not None
+    junction = 1.0 + 30.5  # odometer m: the first observation comes after 1 m of travel
+    assert pm.stop_anchor[0] == pytest.approx(junction) and pm.stop_anchor[1] == cfg.bare_stop_after_fork
+    assert pm.stop_in() == pytest.approx(cfg.bare_stop_after_fork - (travelled - junction))
+
+
+def test_a_bare_stop_after_a_pass_is_placed_from_the_planes_range_and_the_offset():
+    """Ranged from the gate's waterline at each sighting, the plane is where the vessel arrives; the stop is
+    expected ``bare_stop_after_pass`` + ``bare_stop_per_offset`` x |offset| m after it."""
+    cfg = PhaseManagerConfig.per_metre()
+    pm = PhaseManager(gate_plan(), cfg)
+    for d in gate_frames():
+        pm.update(d, 1.0, 0.0, None, math.inf, 2.0)
+        if pm.stop_anchor is not None:
+            break
+    assert pm.stop_anchor is not None
+    assert pm.stop_anchor[1] == pytest.approx(cfg.bare_stop_after_pass + 2.0 * cfg.bare_stop_per_offset)
+    off = PhaseManager(gate_plan(), PhaseManagerConfig(**{**cfg.__dict__, "bare_stop_after_pass": 0.0}))
+    for d in gate_frames():
+        off.update(d, 1.0, 0.0, None, math.inf, 2.0)
+    assert off.phase == "stop" and off.stop_in() is None, "0 turns the estimate off"
+
+
+def test_a_gate_passed_off_its_centre_still_begins_its_pass():
+    """Seen close but never centred ahead (the vessel passes it near one post), then out of view: its pass
+    begins ``pass_missed`` m later instead of the approach waiting for ever."""
+    cfg = PhaseManagerConfig.per_metre()
+    pm = PhaseManager(gate_plan(), cfg)
+    frames = [[det("light_gate", (0.70, 0.45, 0.98, 0.50 + 0.012 * k), "green")] for k in range(16)] + [[]] * 12
+    seq = [pm.update(d, 1.0, 0.0) for d in frames]
+    assert 1 in seq and seq[15] == 1, "approach while the gate is seen, never centred"
+    lost = seq.index(2)
+    assert 16 + cfg.pass_missed - 1 <= lost <= 16 + cfg.pass_missed + cfg.min_age, "the pass begins once it is behind"
+    off = PhaseManager(gate_plan(), PhaseManagerConfig(**{**cfg.__dict__, "pass_missed": 0.0}))
+    assert 2 not in [off.update(d, 1.0, 0.0) for d in frames], "0 turns the rule off"

@@ -296,8 +296,37 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
                 label = "" if runner is model else "_onnxruntime"
                 yield (f"policy_latency_{method}{label}: {ms:.2f} ms/decision (median of {decisions}, batch 1, "
                        f"1 thread, {'torch' if runner is model else 'onnxruntime'}{goal})")
+        yield from terminal_goal_latency(decisions)
     finally:
         torch.set_num_threads(threads)
+
+
+def terminal_goal_latency(decisions: int = 100) -> Iterator[str]:
+    """The executor's terminal goal per stop-phase decision (``planning.terminal.StopGoal`` from a fix of a
+    bank landmark, and the safety planner's path there), on a world of seed 3."""
+    from rivervln.planning import Executor, SafetyPlanner
+    from rivervln.planning.terminal import TerminalIntent
+    from rivervln.tasks.plan import Phase
+    from rivervln.world import sample_world
+    from rivervln.world.chart import ForkChart
+
+    world = sample_world(3, family="urban")
+    planner, chart = SafetyPlanner(world), ForkChart(world)
+    branch = world.branch(0)
+    pose = branch.pose_at(20.0)
+    landmark = tuple(branch.point_at(30.0, branch.width_at(30.0) / 2 + 6.0))
+    straight = np.tile([1.0, 0.0, 0.0], (6, 1))
+    intent = TerminalIntent(Phase.STOP_NEAR, landmark, phase_aware=True)
+    times, plain = [], []
+    for _ in range(decisions):
+        for out, terminal in ((times, intent), (plain, TerminalIntent(phase_aware=True))):
+            ex = Executor(planner, decel=0.5, chart=chart)
+            start = time.perf_counter()
+            ex.execute(pose[:2], float(pose[2]), pose, straight, terminal, 30.0, 1.0)
+            out.append(time.perf_counter() - start)
+    goal, base = float(np.median(times)) * 1e3, float(np.median(plain)) * 1e3
+    yield (f"terminal_goal_latency: {goal:.2f} ms/decision (median of {decisions}: the executor with a stop-near "
+           f"fix goal, against {base:.2f} ms without; +{goal - base:.2f} ms; 1 thread)")
 
 
 def train_throughput(steps: int = 20, batch: int = 32) -> Iterator[str]:

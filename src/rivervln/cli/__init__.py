@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import end_progress_bars, executor_options, foxglove_option
+from rivervln.cli.common import end_progress_bars, executor_options, foxglove_option, runtime_option
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
 from rivervln.cli.ecosystem import DATASET_COMMANDS, ECOSYSTEM_COMMANDS
@@ -296,8 +296,9 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
               help="One checkpoint folder, or a folder of <method>/ checkpoints (default: the shipped ones, "
                    "rivervln/checkpoints/).")
 @click.option("--methods", default="pgt-nav", show_default=True,
-              help="Comma-separated: learned methods (" + ", ".join(METHOD_NAMES) + ") and checkpoint-free agents "
-                   "(expert: the ceiling; straight, always-left: floors).")
+              help="Comma-separated: learned methods (" + ", ".join(METHOD_NAMES) + "), pgt-nav-learned-stop "
+                   "(PGT-NAV with the terminal goal off) and checkpoint-free agents (expert: the ceiling; "
+                   "straight, always-left: floors).")
 @click.option("--tasks", default="all", show_default=True,
               help="Comma-separated task families (long, bridge, left, right, l-turn, r-turn) or 'all'.")
 @click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True, help="Trials per task.")
@@ -313,12 +314,13 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
 @click.option("--videos", type=click.IntRange(min=0), default=1, show_default=True,
               help="Episodes per task and method that get a map and a camera GIF.")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@runtime_option
 @foxglove_option
 @_friendly
 @_removes_empty_out
 def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: int, split: str,
                      test_unseen: bool | None, seed: int, workers: int, executor: str, ray_address: str | None,
-                     videos: int, out: Path, live) -> None:
+                     videos: int, out: Path, runtime: str | None, live) -> None:
     """Closed-loop episodes; Table II (PGT-NAV per task) and Table III (methods on left/right)."""
     from rivervln.closed_loop import episode_specs, test_unseen_specs
     from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
@@ -330,7 +332,8 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
     if test_unseen if test_unseen is not None else (tasks == "all" and split == "val"):
         groups["test-unseen"] = test_unseen_specs(trials, seed=seed)
     info = evaluate_closed_loop(resolve_checkpoints(checkpoint, method_list), groups, out, workers=workers,
-                                executor=executor, ray_address=ray_address, videos=videos, watch=live)
+                                executor=executor, ray_address=ray_address, videos=videos, watch=live,
+                                runtime=runtime or "auto")
     click.echo(write_tables(info, out) or json.dumps(info["aggregated"], indent=1))
     click.echo(f"{len(info['per_episode'])} episodes in {info['eval_s']:.0f} s -> {out}")
 
@@ -364,15 +367,16 @@ def eval_instruction_swap(checkpoint: Path | None, trials: int, split: str, seed
               help="PGT-NAV checkpoint folder (default: the shipped rivervln/checkpoints/pgt-nav).")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("demo"),
               show_default=True)
+@runtime_option
 @foxglove_option
 @_friendly
 @_removes_empty_out
-def demo(checkpoint: Path | None, out: Path, live) -> None:
-    """The main job: one closed-loop PGT-NAV episode (a three-opening bridge, a gate, a turn and a stop),
+def demo(checkpoint: Path | None, out: Path, runtime: str | None, live) -> None:
+    """The main job: one closed-loop PGT-NAV episode (the first trial of the first Val Long route),
     writing OUT/episode.gif, OUT/map.png and OUT/metrics.json."""
     from rivervln.evaluation.demo import run_demo
 
-    summary = run_demo(out, checkpoint, watch=live)
+    summary = run_demo(out, checkpoint, watch=live, runtime=runtime or "auto")
     click.echo(summary)
 
 

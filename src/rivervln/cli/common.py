@@ -91,3 +91,9 @@ def executor_options(fn):
                                 "'auto': the one this machine belongs to); implies --executor ray.")(wrapper)
     return click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True,
                         help="Local processes, or Ray (this machine, or the cluster of --ray-address).")(wrapper)
+
+
+runtime_option = click.option(
+    "--runtime", type=click.Choice(["onnx", "torch"]), default=None,
+    help="What runs the learned policies' backbone and decisions: ONNX Runtime (an error where it is not "
+         "installed) or eager PyTorch (default: ONNX Runtime where installed, else PyTorch).")

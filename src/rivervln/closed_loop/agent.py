@@ -18,8 +18,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from rivervln.navigation.target_fix import TargetFix
+from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import Detection
-from rivervln.tasks.plan import PhasePlan
+from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
 
 
 @dataclass
@@ -27,7 +29,8 @@ class Observation:
     """One observation, taken every ``frame_spacing`` m of travel: ``rgb`` (H, W, 3) uint8 after the
     dataset's JPEG pipeline, ``pose`` world (x m, y m, yaw rad), ``detections`` of the simulated
     detector on that frame, ``t`` the episode time (s), ``fork_ahead`` the chart's distance (m along
-    the channel) to the next fork downstream (inf: none; None: no chart), from
+    the channel) to the next fork downstream (inf: none; None: no chart) and ``channel_offset`` the
+    signed lateral offset (m, + left) from the nearest channel centreline (None: no chart), both from
     :class:`rivervln.world.chart.ForkChart`."""
 
     rgb: np.ndarray
@@ -35,20 +38,35 @@ class Observation:
     detections: list[Detection] = field(default_factory=list)
     t: float = 0.0
     fork_ahead: float | None = None
+    channel_offset: float | None = None
 
 
 @dataclass(frozen=True)
 class AgentReport:
-    """What an agent believes after its latest observation: its phase (name and index in its plan)
-    and the detection it grounded the phase's target in (None where it has no such notion)."""
+    """What an agent believes after its latest observation: its phase (name and index in its plan),
+    the detection it grounded the phase's target in, its fix of that target (bearings + odometry;
+    :class:`~rivervln.navigation.target_fix.TargetFix`, with the world point) and, in a bare stop, the
+    metres of travel it expects are left to the stop point. None where it has no such notion; the
+    executor takes a stop phase's stop point from the fix or the distance (DESIGN.md §8)."""
 
     phase: str | None = None
     phase_index: int | None = None
     grounded: Detection | None = None
+    fix: TargetFix | None = None
+    stop_in: float | None = None
 
     @property
     def grounded_box(self) -> list[float] | None:
         return None if self.grounded is None else [round(v, 4) for v in self.grounded.box_norm]
+
+
+def terminal_intent(report: AgentReport) -> TerminalIntent:
+    """The executor's view of an agent's report: its stop phase (none outside one), its fix of the
+    stop's target (world) and a bare stop's expected distance, where it reports them."""
+    if report.phase not in TERMINAL_PHASES:
+        return NO_STOP if report.phase is None else TerminalIntent(phase_aware=True)
+    fix = report.fix
+    return TerminalIntent(report.phase, None if fix is None else fix.world, report.stop_in, phase_aware=True)
 
 
 @runtime_checkable

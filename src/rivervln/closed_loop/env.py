@@ -41,7 +41,7 @@ from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
 from rivervln.closed_loop.observations import ObservationConfig, make_observer
 from rivervln.closed_loop.record import Outcome
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
-from rivervln.errors import ActionError
+from rivervln.errors import ActionError, ConfigError
 from rivervln.tasks import TASK_FAMILIES
 
 ACTION_LOW = np.array([-1.0, -2.0, -math.pi / 2], np.float32)
@@ -84,6 +84,9 @@ class RiverVLNEnv(gym.Env):
             spec = pool[int(self.np_random.integers(len(pool)))]
         scenario = Scenario(spec)
         plan, source = scenario.decomposed_plan()
+        if plan is None:
+            raise ConfigError(f"episode {spec.episode_id}: the instruction {scenario.instruction!r} is {source}; "
+                              f"the environment hands no agent the true plan, so it cannot run this episode")
         self.session = ClosedLoopSession(scenario, plan, self.renderer, self.config)
         self.observer.reset(scenario.instruction, plan)
         new = self.session.reset()
@@ -102,7 +105,7 @@ class RiverVLNEnv(gym.Env):
             raise ActionError(f"an action is (6, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "
                               f"{action.shape}")
         action = np.clip(action, ACTION_LOW, ACTION_HIGH)  # ±inf clips; a NaN stays and the session refuses it
-        new = self.session.step(action, stop_phase=self.observer.stop_phase)
+        new = self.session.step(action, terminal=self.observer.terminal)
         self._observe(new)
         if new:
             self._last = new[-1]

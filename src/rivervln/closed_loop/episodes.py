@@ -68,15 +68,16 @@ class Scenario:
     def instruction(self) -> str:
         return self.plan.instruction
 
-    def decomposed_plan(self) -> tuple[PhasePlan, str]:
-        """The plan the online phase manager follows: the rule decomposer's reading of the instruction
-        (the true plan only if the instruction is unreadable), and where it came from."""
+    def decomposed_plan(self) -> tuple[PhasePlan | None, str]:
+        """The plan the online phase manager follows: the rule decomposer's reading of the instruction,
+        and where it came from. None where the instruction is unreadable: the episode then ends at once
+        as a failure (no agent is ever handed the true plan)."""
         from rivervln.language import UnreadableInstruction, decompose
 
         try:
             return decompose(self.instruction), "rules"
-        except UnreadableInstruction:
-            return self.plan, "ground truth (the instruction was unreadable)"
+        except UnreadableInstruction as e:
+            return None, f"unreadable ({e})"
 
     @property
     def reference_path(self) -> np.ndarray:

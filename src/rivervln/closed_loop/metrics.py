@@ -39,7 +39,7 @@ class ObservationCounts:
 
     @classmethod
     def of(cls, record: EpisodeRecord) -> ObservationCounts:
-        counts = cls(len(record.plan.phases) == len(record.true_plan.phases))
+        counts = cls(record.plan is not None and len(record.plan.phases) == len(record.true_plan.phases))
         for o in record.observations:
             counts.add(o)
         return counts

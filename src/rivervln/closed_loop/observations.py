@@ -25,14 +25,15 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
-from rivervln.closed_loop.agent import AgentReport, Observation
+from rivervln.closed_loop.agent import AgentReport, Observation, terminal_intent
 from rivervln.config import from_dict
 from rivervln.errors import ConfigError
 from rivervln.language.minilm_shape import TEXT_DIM
 from rivervln.navigation.backbone_spec import DEFAULT_BACKBONE, feature_dim
 from rivervln.navigation.grounding import GROUNDING_DIM
 from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
-from rivervln.tasks.plan import PHASES, TERMINAL_PHASES, PhasePlan
+from rivervln.planning.terminal import NO_STOP, TerminalIntent
+from rivervln.tasks.plan import PHASES, PhasePlan
 from rivervln.world.categories import CATEGORIES
 
 INSTRUCTION_CHARS = string.ascii_letters + string.digits + " ,.;:'-!?()"
@@ -69,7 +70,7 @@ def make_observer(config: ObservationConfig, image_shape: tuple[int, int, int]):
 class FullObservation:
     """The Agent's own observation (the default)."""
 
-    stop_phase = False  # no phase of its own: the executor's stop rule alone decides
+    terminal = NO_STOP  # no phase of its own: the executor's stop rule alone decides
 
     def __init__(self, image_shape: tuple[int, int, int]):
         self.space = spaces.Dict({
@@ -138,16 +139,18 @@ class NumericObservation:
         step = 0.0 if self.last is None else float(np.hypot(*(pose[:2] - np.asarray(self.last.pose)[:2])))
         if self.last is not None and obs.t > self.last.t:
             self.speed = step / (obs.t - self.last.t)
-        self.manager.update(obs.detections, step, float(pose[2]), pose[:2], obs.fork_ahead)
+        self.manager.update(obs.detections, step, float(pose[2]), pose[:2], obs.fork_ahead, obs.channel_offset)
         self.last = obs
 
     def report(self) -> AgentReport:
-        g = self.manager.grounding
-        return AgentReport(self.manager.phase, self.manager.index, g.detection if g.visible else None)
+        m = self.manager
+        g = m.grounding
+        return AgentReport(m.phase, m.index, g.detection if g.visible else None, m.stop_fix(), m.stop_in())
 
     @property
-    def stop_phase(self) -> bool:
-        return self.manager.phase in TERMINAL_PHASES
+    def terminal(self) -> TerminalIntent:
+        """The executor's view of the manager's stop (its phase, fix and a bare stop's distance)."""
+        return terminal_intent(self.report())
 
     def __call__(self, last: Observation) -> dict:
         phase = np.zeros(len(PHASES), np.float32)

@@ -27,11 +27,15 @@ from rivervln.tasks.plan import PhasePlan
 
 class PolicyAgent:
     """A trained ``model`` (eval mode) with its ``policy`` config, the frozen ``backbone`` (frames ->
-    features) and ``text_encoder`` (``encode(list[str]) -> (N, D)``)."""
+    features) and ``text_encoder`` (``encode(list[str]) -> (N, D)``). ``terminal_goal``: its report
+    carries the stop target's fix and a bare stop's expected distance, so the executor brings the vessel
+    to rest there (a policy that tracks no phase never does); False leaves the stop to the predictions
+    (the "learned stop" row)."""
 
     def __init__(self, model: torch.nn.Module, policy: PolicyConfig, backbone, text_encoder,
-                 manager: PhaseManagerConfig | None = None):
+                 manager: PhaseManagerConfig | None = None, terminal_goal: bool = True):
         self.model, self.policy, self.backbone, self.text_encoder = model, policy, backbone, text_encoder
+        self.terminal_goal = terminal_goal and policy.use_phase
         self.manager_config = manager or PhaseManagerConfig.per_metre()
         self._texts: dict[str, np.ndarray] = {}
         self.manager: PhaseManager | None = None
@@ -56,7 +60,7 @@ class PolicyAgent:
         self.features.append(self.backbone(obs.rgb[None])[0].astype(np.float32))
         self.motion.append(inc.astype(np.float32))
         self.dt.append(0.0 if self.last_pose is None else float(obs.t) - self.last_t)
-        self.manager.update(obs.detections, step, float(pose[2]), pose[:2], obs.fork_ahead)
+        self.manager.update(obs.detections, step, float(pose[2]), pose[:2], obs.fork_ahead, obs.channel_offset)
         self.last_pose, self.last_t = pose, float(obs.t)
 
     def inputs(self) -> PolicyInputs:
@@ -77,5 +81,8 @@ class PolicyAgent:
     def report(self) -> AgentReport:
         if self.manager is None:
             return AgentReport()
-        g = self.manager.grounding
-        return AgentReport(self.manager.phase, self.manager.index, g.detection if g.visible else None)
+        m = self.manager
+        g = m.grounding
+        if not self.terminal_goal:
+            return AgentReport(m.phase, m.index, g.detection if g.visible else None)
+        return AgentReport(m.phase, m.index, g.detection if g.visible else None, m.stop_fix(), m.stop_in())

@@ -26,14 +26,14 @@ from rivervln.tasks.route import RouteGeometry
 
 
 class EpisodeProbe:
-    def __init__(self, scenario: Scenario, plan: PhasePlan):
+    def __init__(self, scenario: Scenario, plan: PhasePlan | None):
         self.scenario, self.plan = scenario, plan
         self.geo = RouteGeometry(scenario.world, scenario.route)
         self.oracle = PhaseOracle(scenario.world, scenario.route, scenario.plan)
         self.tracker = StageTracker(scenario.world, scenario.route)
         self.observations: list[ObservationEntry] = []
         self.decisions: list[dict] = []
-        self.counts = ObservationCounts(len(plan.phases) == len(scenario.plan.phases))
+        self.counts = ObservationCounts(plan is not None and len(plan.phases) == len(scenario.plan.phases))
         self.reference_path = np.round(scenario.reference_path, 3)  # as the record keeps it
         self._ndtw: RunningNDTW | None = None  # made on the first running score
         self._reported = 0
@@ -87,7 +87,8 @@ class EpisodeProbe:
                           terminal_satisfied=bool(self.geo.terminal_satisfied(final.x, final.y, final.speed)),
                           stages=[dataclasses.replace(st) for st in self.tracker.stages],
                           final_phase=reported[-1].phase if reported else None,
-                          plan_complete=bool(reported) and reported[-1].phase_index == len(self.plan.phases) - 1)
+                          plan_complete=bool(reported) and self.plan is not None
+                          and reported[-1].phase_index == len(self.plan.phases) - 1)
 
     def running_metrics(self, states: np.ndarray, final, outcome: str | None) -> dict:
         """The metrics so far, from the counts kept as the agent reported and the running nDTW: equal

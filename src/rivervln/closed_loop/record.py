@@ -37,6 +37,7 @@ class Outcome(str, Enum):
     TIME_LIMIT = "time limit"  # 3x the expert's duration
     COLLISION = "collision"  # the hull touched an obstacle or the bank
     LEFT_WATER = "left the water"
+    UNREADABLE = "unreadable instruction"  # the decomposer could not read it: a failure before the start
 
     __str__ = str.__str__
     __format__ = str.__format__
@@ -112,7 +113,7 @@ class EpisodeRecord:
     spec: EpisodeSpec
     task: str
     instruction: str
-    plan: PhasePlan  # the plan the agent followed
+    plan: PhasePlan | None  # the plan the agent followed (None: the instruction was unreadable)
     true_plan: PhasePlan  # the route's plan of this instruction (the oracle's)
     world_seed: int
     family: str
@@ -139,7 +140,8 @@ class EpisodeRecord:
 
     def to_dict(self) -> dict:
         out = {"episode_id": self.episode_id, "spec": self.spec.to_dict(), "task": self.task,
-               "instruction": self.instruction, "plan": self.plan.to_dict(), "true_plan": self.true_plan.to_dict(),
+               "instruction": self.instruction, "plan": None if self.plan is None else self.plan.to_dict(),
+               "true_plan": self.true_plan.to_dict(),
                "world_seed": self.world_seed, "family": self.family, "outcome": self.outcome.to_dict(),
                "reference_path": self.reference_path.tolist(), "reference_length": self.reference_length,
                "executed_length": self.executed_length, "duration_s": self.duration_s, "wall_s": self.wall_s,
@@ -159,7 +161,8 @@ class EpisodeRecord:
                                     + (f"lacks {missing}" if missing else f"has unknown key(s) {unknown}"))
         try:
             return cls(**{k: data[k] for k in names if k in data} | {
-                "spec": EpisodeSpec.from_dict(data["spec"]), "plan": PhasePlan.from_dict(data["plan"]),
+                "spec": EpisodeSpec.from_dict(data["spec"]),
+                "plan": None if data["plan"] is None else PhasePlan.from_dict(data["plan"]),
                 "true_plan": PhasePlan.from_dict(data["true_plan"]), "outcome": EpisodeEnd.from_dict(data["outcome"]),
                 "reference_path": np.asarray(data["reference_path"], float).reshape(-1, 2),
                 "trajectory": np.asarray(data["trajectory"], float).reshape(-1, len(TRACK_COLUMNS)),

@@ -24,7 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
-from rivervln.closed_loop.agent import Agent, Observation
+from rivervln.closed_loop.agent import Agent, Observation, terminal_intent
 from rivervln.closed_loop.episodes import Scenario
 from rivervln.closed_loop.probe import EpisodeProbe
 from rivervln.closed_loop.record import TRACK_COLUMNS, EpisodeRecord, Outcome
@@ -33,8 +33,9 @@ from rivervln.data.format import jpeg_roundtrip
 from rivervln.errors import ActionError
 from rivervln.geometry import compose
 from rivervln.planning import Executor, SafetyPlanner
+from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector, public_detections
-from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
+from rivervln.tasks.plan import Phase, PhasePlan
 from rivervln.tasks.route import REST_SPEED
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, VesselState
 from rivervln.world.chart import ForkChart
@@ -65,14 +66,16 @@ class ClosedLoopSession:
     """One episode: ``reset()`` gives the first observation, each ``step(increments)`` the new ones.
     ``plan`` is the plan the agent follows (kept in the record beside the true one)."""
 
-    def __init__(self, scenario: Scenario, plan: PhasePlan, renderer: Renderer, config: ClosedLoopConfig | None = None,
+    def __init__(self, scenario: Scenario, plan: PhasePlan | None, renderer: Renderer,
+                 config: ClosedLoopConfig | None = None,
                  times: PartTimes | None = None):
         self.scenario, self.plan, self.renderer = scenario, plan, renderer
         self.times = times
         self.config = config or ClosedLoopConfig()
         world = scenario.world
-        self.executor = Executor(SafetyPlanner(world), self.config.stop_length, self.config.stop_after)
-        self.chart = ForkChart(world)  # the map's forks, as the safety planner has the map
+        self.chart = ForkChart(world)  # the map's forks and channels, as the safety planner has the map
+        self.executor = Executor(SafetyPlanner(world), self.config.stop_length, self.config.stop_after,
+                                 decel=STOP_DECEL, chart=self.chart)
         self.control = ControllerConfig(max_speed=self.config.max_speed, decel=STOP_DECEL)
         self.limit = self.config.time_limit_factor * scenario.reference_duration
 
@@ -97,6 +100,9 @@ class ClosedLoopSession:
         self._ticks = 0
         self._frames = 0
         self._odometer = 0.0  # m travelled in the episode
+        self._terminal = False  # the current decision is a terminal stop (a stop phase's, or the prediction's own)
+        self.final_stop: np.ndarray | None = None  # where the vessel came to rest in a terminal stop: held for good
+        self.final_stop_t: float | None = None  # s, when it did
         self.last_pose = np.array(self.state.pose)
         return [self._observe()]
 
@@ -104,10 +110,13 @@ class ClosedLoopSession:
     def done(self) -> bool:
         return self.outcome is not None
 
-    def step(self, increments: np.ndarray, stop_phase: bool = False) -> list[Observation]:
-        """One decision: ``increments`` (K >= 3, 3) body-frame from :attr:`last_pose`; ``stop_phase``
-        when the agent is in a stop phase. Runs one decision interval (or until the episode ends) and
-        returns the observations taken meanwhile."""
+    def step(self, increments: np.ndarray, stop_phase: bool = False,
+             terminal: TerminalIntent | None = None) -> list[Observation]:
+        """One decision: ``increments`` (K >= 3, 3) body-frame from :attr:`last_pose`; ``terminal`` the
+        agent's stop phase, its target's fix and a bare stop's expected distance (``stop_phase`` True
+        alone: a bare stop phase with neither). Runs one decision interval (or until the episode ends)
+        and returns the observations taken meanwhile. Once the vessel has come to rest in a terminal
+        stop it holds there: later decisions are recorded but not executed."""
         if self.done:
             raise RuntimeError("the episode is over; reset() first")
         increments = np.asarray(increments, float)
@@ -116,11 +125,18 @@ class ClosedLoopSession:
                               f"{increments.shape}")
         if not np.isfinite(increments).all():
             raise ActionError("the action has non-finite increments (NaN or inf)")
+        if terminal is None:
+            terminal = TerminalIntent(Phase.STOP, phase_aware=True) if stop_phase else NO_STOP
         s = self.state
-        with _part(self.times, "planner"):
-            ex = self.executor.execute((s.x, s.y), s.yaw, self.last_pose, increments, stop_phase, self._odometer)
-        self.follower.retarget(ex.path, stop_at_end=ex.stop)
-        self.probe.decision(s.t, ex.record)
+        if self.final_stop is not None:
+            self.probe.decision(s.t, self.executor.held(self.last_pose, increments, self.final_stop))
+        else:
+            with _part(self.times, "planner"):
+                ex = self.executor.execute((s.x, s.y), s.yaw, self.last_pose, increments, terminal, self._odometer,
+                                           s.speed)
+            self.follower.retarget(ex.path, stop_at_end=ex.stop)
+            self._terminal = ex.terminal
+            self.probe.decision(s.t, ex.record)
         new: list[Observation] = []
         ticks = int(round(self.config.decision_interval / self.control.dt))
         for _ in range(ticks):
@@ -131,6 +147,8 @@ class ClosedLoopSession:
             self._travel += step
             self._odometer += step
             self._ticks += 1
+            if self._terminal and self.final_stop is None and s.speed < REST_SPEED and self.follower.holding:
+                self._hold_here(s)
             self._check_end(s)
             if self._ticks % TRACK_EVERY == 0 or self.done:
                 self.probe.track((s.x, s.y))
@@ -140,6 +158,12 @@ class ClosedLoopSession:
                 new.append(self._observe())
                 self._travel = 0.0
         return new
+
+    def _hold_here(self, s: VesselState) -> None:
+        """The terminal stop is final: keep station where the vessel came to rest, on its heading."""
+        self.final_stop, self.final_stop_t = np.array([s.x, s.y]), float(s.t)
+        ahead = self.final_stop + 0.05 * np.array([math.cos(s.yaw), math.sin(s.yaw)])
+        self.follower.retarget(np.vstack([self.final_stop, ahead]), stop_at_end=True)
 
     def _check_end(self, s: VesselState) -> None:
         world, cfg = self.scenario.world, self.config
@@ -168,7 +192,8 @@ class ClosedLoopSession:
         if self.config.record_images:
             self.images.append(rgb)
         self.last_pose = pose
-        return Observation(rgb, pose, public, float(s.t), self.chart.fork_ahead(pose[:2]))
+        ahead, offset = self.chart.locate(pose[:2])
+        return Observation(rgb, pose, public, float(s.t), ahead, offset)
 
     def record(self) -> EpisodeRecord:
         return self.probe.record(self.states.rows, self.state, self.outcome)
@@ -226,13 +251,20 @@ class EpisodeResult:
 
 def run_episode(scenario: Scenario, agent: Agent, renderer: Renderer, config: ClosedLoopConfig | None = None,
                 plan: PhasePlan | None = None, times: PartTimes | None = None,
-                watch: EpisodeWatcher | None = None) -> EpisodeResult:
-    """One closed-loop episode of ``agent`` given the instruction and ``plan`` (default: the rule
-    decomposer's reading of the instruction, :meth:`Scenario.decomposed_plan`); ``times`` collects the
-    wall time of its parts (render, planner, the agent's observe and act); ``watch`` is told of every
-    observation (with the agent's report on it) and decision as they happen (a live view)."""
-    plan = plan if plan is not None else scenario.decomposed_plan()[0]
+                watch: EpisodeWatcher | None = None, decompose: bool = True) -> EpisodeResult:
+    """One closed-loop episode of ``agent`` given the instruction and ``plan`` (default, with
+    ``decompose``: the rule decomposer's reading of the instruction, :meth:`Scenario.decomposed_plan`);
+    ``times`` collects the wall time of its parts (render, planner, the agent's observe and act);
+    ``watch`` is told of every observation (with the agent's report on it) and decision as they happen
+    (a live view). Without a plan (the instruction is unreadable) the episode ends before the start
+    as a failure (:attr:`Outcome.UNREADABLE`); the agent is never run."""
+    if plan is None and decompose:
+        plan = scenario.decomposed_plan()[0]
     session = ClosedLoopSession(scenario, plan, renderer, config, times)
+    if plan is None:
+        session.reset()
+        session.outcome = Outcome.UNREADABLE
+        return EpisodeResult(session.record(), session.images)
     agent.reset(scenario.instruction, plan)
     new = session.reset()
     if watch is not None:
@@ -251,7 +283,7 @@ def run_episode(scenario: Scenario, agent: Agent, renderer: Renderer, config: Cl
         observe(new)
         with _part(times, "act"):
             action = agent.act()
-        new = session.step(action, stop_phase=agent.report().phase in TERMINAL_PHASES)
+        new = session.step(action, terminal=terminal_intent(agent.report()))
         if watch is not None:
             watch.decided(session.probe.decisions[-1])
     observe(new)  # the last interval's observations, so every one has the agent's report

@@ -30,6 +30,7 @@ from tqdm import tqdm
 from rivervln.closed_loop import SCENARIO_AGENTS, ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_metrics import aggregate, episode_metrics
+from rivervln.evaluation.variants import VARIANTS
 from rivervln.navigation.onnx_policy import OnnxPolicy
 from rivervln.navigation.registry import METHODS
 from rivervln.utils import parallel
@@ -49,10 +50,11 @@ class Job:
     media: bool
     out: str
     config: ClosedLoopConfig
+    runtime: str = "auto"  # load_learned's
 
 
 def known_methods() -> list[str]:
-    return [*SCENARIO_AGENTS, *METHODS]
+    return [*SCENARIO_AGENTS, *METHODS, *VARIANTS]
 
 
 def resolve_checkpoints(checkpoint: str | Path | None, methods: list[str]) -> dict[str, Path | None]:
@@ -62,16 +64,17 @@ def resolve_checkpoints(checkpoint: str | Path | None, methods: list[str]) -> di
     unknown = [m for m in methods if m not in known_methods()]
     if unknown:
         raise ConfigError(f"unknown method(s) {unknown}; choose from {known_methods()}")
-    learned = [m for m in methods if m in METHODS]
+    base = {m: VARIANTS[m].base if m in VARIANTS else m for m in methods}
+    learned = [m for m in methods if base[m] in METHODS]
     root = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS
     out: dict[str, Path | None] = {m: None for m in methods}
     if not learned:
         return out
     if (root / "config.json").exists():
-        if len(learned) != 1:
+        if len({base[m] for m in learned}) != 1:
             raise ConfigError(f"{root} is one checkpoint; pass a folder of <method>/ checkpoints for {learned}")
-        return out | {learned[0]: root}
-    found = {m: root / m for m in learned}
+        return out | {m: root for m in learned}
+    found = {m: root / base[m] for m in learned}
     missing = [m for m, p in found.items() if not (p / "config.json").exists()]
     if missing:
         raise ConfigError(f"no checkpoint for {missing} under {root}; train them (rivervln train --method M "
@@ -91,8 +94,13 @@ def worker_tools(learned: bool = True) -> dict:
     return tools
 
 
-def checkpoint_backbone(checkpoint: str | Path, backbones: dict):
-    """The frozen backbone a checkpoint was trained on (built once per name into ``backbones``)."""
+RUNTIMES = ("auto", "onnx", "torch")  # what runs the backbone and the decisions: ONNX Runtime where installed,
+# ONNX Runtime or an error, eager PyTorch
+
+
+def checkpoint_backbone(checkpoint: str | Path, backbones: dict, runtime: str = "auto"):
+    """The frozen backbone a checkpoint was trained on (built once per name into ``backbones``, on
+    ``runtime``: "torch" eager PyTorch, else ONNX Runtime where it is installed)."""
     from rivervln.navigation import checkpoint as ck
     from rivervln.navigation.backbone import backbone_from_name
     from rivervln.navigation.backbone_spec import BackboneUnavailable
@@ -100,7 +108,7 @@ def checkpoint_backbone(checkpoint: str | Path, backbones: dict):
     name = ck.read_config(checkpoint).get("backbone")  # CheckpointError names a bad checkpoint
     if name not in backbones:
         try:
-            backbones[name] = backbone_from_name(name)
+            backbones[name] = backbone_from_name(name, runtime="torch" if runtime == "torch" else "auto")
         except BackboneUnavailable as e:
             raise CheckpointError(f"{checkpoint} was trained on features this rivervln cannot compute ({e}); "
                                   f"retrain it on features of a known backbone") from None
@@ -116,21 +124,28 @@ def load_method(checkpoint: str | Path, backbone_name: str):
     return loaded.model, loaded.policy
 
 
-def make_agent(method: str, scenario: Scenario, tools: dict, checkpoint: str | None):
+def make_agent(method: str, scenario: Scenario, tools: dict, checkpoint: str | None, runtime: str = "auto"):
     """The agent of ``method`` for ``scenario``: a checkpoint-free agent, or the learned policy."""
     if method in SCENARIO_AGENTS:
         return SCENARIO_AGENTS[method](scenario)
-    return learned_agent(checkpoint, tools)
+    return learned_agent(checkpoint, tools, runtime,
+                         **(VARIANTS[method].agent_options if method in VARIANTS else {}))
 
 
 def load_learned(checkpoint: str | Path, backbones: dict, runtime: str = "auto"):
     """(model, PolicyConfig, backbone) of a learned policy's checkpoint, its backbone built once per name
-    into ``backbones``. ``runtime`` "auto": the model's decisions on ONNX Runtime where it is installed
-    and matches (:class:`~rivervln.navigation.onnx_policy.OnnxPolicy`); "torch": eager PyTorch."""
-    backbone = checkpoint_backbone(checkpoint, backbones)
+    into ``backbones``. ``runtime`` "auto": the backbone and the model's decisions on ONNX Runtime where
+    it is installed and matches (:class:`~rivervln.navigation.onnx_policy.OnnxPolicy`); "onnx": the
+    same, and a :class:`ConfigError` where it cannot; "torch": eager PyTorch for both."""
+    if runtime not in RUNTIMES:
+        raise ConfigError(f"unknown runtime {runtime!r}; choose one of {list(RUNTIMES)}")
+    backbone = checkpoint_backbone(checkpoint, backbones, runtime)
     model, policy = load_method(checkpoint, backbone.name)
-    if runtime == "auto":
+    if runtime != "torch":
         model = OnnxPolicy.export(model, policy) or model
+    if runtime == "onnx" and (backbone.runtime != "onnxruntime" or getattr(model, "runtime", "torch") != "onnxruntime"):
+        raise ConfigError("--runtime onnx needs ONNX Runtime for the backbone and the policy (pip install "
+                          "'rivervln[fast]'); or run with --runtime torch")
     return model, policy, backbone
 
 
@@ -141,12 +156,14 @@ def policy_runtime(agent) -> str | None:
     return getattr(agent.model, "runtime", "torch")  # an OnnxPolicy says so; an eager network has none
 
 
-def learned_agent(checkpoint: str, tools: dict) -> PolicyAgent:
-    """A fresh ``PolicyAgent`` of ``checkpoint``; its model and backbone are loaded once per worker."""
-    if checkpoint not in tools["models"]:
-        tools["models"][checkpoint] = load_learned(checkpoint, tools["backbones"])
-    model, policy, backbone = tools["models"][checkpoint]
-    return PolicyAgent(model, policy, backbone, tools["text"])
+def learned_agent(checkpoint: str, tools: dict, runtime: str = "auto", **options) -> PolicyAgent:
+    """A fresh ``PolicyAgent`` of ``checkpoint`` (``options``: PolicyAgent's keyword arguments); its model
+    and backbone are loaded once per worker and runtime."""
+    key = (checkpoint, runtime)
+    if key not in tools["models"]:
+        tools["models"][key] = load_learned(checkpoint, tools["backbones"].setdefault(runtime, {}), runtime)
+    model, policy, backbone = tools["models"][key]
+    return PolicyAgent(model, policy, backbone, tools["text"], **options)
 
 
 def run_job(job: Job, watch=None) -> dict:
@@ -158,10 +175,10 @@ def run_job(job: Job, watch=None) -> dict:
             return saved["row"]
     tools = worker_tools(learned=job.checkpoint is not None)
     scenario = Scenario(job.spec)
-    agent = make_agent(job.method, scenario, tools, job.checkpoint)
+    agent = make_agent(job.method, scenario, tools, job.checkpoint, job.runtime)
     plan, source = scenario.decomposed_plan()
     cfg = dataclasses.replace(job.config, record_images=True) if job.media else job.config
-    result = run_episode(scenario, agent, tools["renderer"], cfg, plan, watch=watch)
+    result = run_episode(scenario, agent, tools["renderer"], cfg, plan, watch=watch, decompose=False)
     record = dataclasses.replace(result.episode, method=job.method, group=job.group, plan_source=source)
     record.metrics = episode_metrics(record)
     row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record.task,
@@ -182,14 +199,17 @@ def run_job(job: Job, watch=None) -> dict:
 def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, list[EpisodeSpec]], out: str | Path,
                          workers: int = 1, executor: str = "local", videos: int = 0,
                          config: ClosedLoopConfig | None = None, progress: bool = True, watch=None,
-                         ray_address: str | None = None) -> dict:
-    """Every method on every group's episodes; ``watch`` (one worker only) is told of each episode."""
+                         ray_address: str | None = None, runtime: str = "auto") -> dict:
+    """Every method on every group's episodes; ``watch`` (one worker only) is told of each episode;
+    ``runtime`` what runs the learned agents' backbone and decisions (:func:`load_learned`)."""
+    if runtime not in RUNTIMES:
+        raise ConfigError(f"unknown runtime {runtime!r}; choose one of {list(RUNTIMES)}")
     if watch is not None and (workers > 1 or executor != "local"):
         raise ConfigError("a live view watches the episodes of one local worker: use --workers 1")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cfg = config or ClosedLoopConfig()
-    jobs = [Job(m, None if ck is None else str(ck), g, spec, i < videos, str(out), cfg)
+    jobs = [Job(m, None if ck is None else str(ck), g, spec, i < videos, str(out), cfg, runtime)
             for m, ck in checkpoints.items() for g, specs in groups.items() for i, spec in enumerate(specs)]
     start = time.perf_counter()
     job_fn = functools.partial(run_job, watch=watch) if watch is not None else run_job
@@ -245,11 +265,14 @@ def write_tables(info: dict, out: str | Path) -> str:
     out = Path(out)
     text = []
     agg = info["aggregated"]
-    if "pgt-nav" in agg and any(g not in ("average", "test-unseen") for g in agg["pgt-nav"]):
-        md = table2_markdown(agg["pgt-nav"])
-        (out / "table2.md").write_text(md + "\n")
-        (out / "table2.csv").write_text(rows_csv(table2_rows(agg["pgt-nav"])))
-        text.append("Table II: closed-loop performance (PGT-NAV)\n\n" + md)
+    for method, suffix in (("pgt-nav", ""), *((v, "_" + v.removeprefix("pgt-nav-").replace("-", "_"))
+                                               for v in VARIANTS if VARIANTS[v].base == "pgt-nav")):
+        if method in agg and any(g not in ("average", "test-unseen") for g in agg[method]):
+            md = table2_markdown(agg[method])
+            (out / f"table2{suffix}.md").write_text(md + "\n")
+            (out / f"table2{suffix}.csv").write_text(rows_csv(table2_rows(agg[method])))
+            label = VARIANTS[method].label if method in VARIANTS else "PGT-NAV"
+            text.append(f"Table II: closed-loop performance ({label})\n\n" + md)
     if len(agg) > 1 and any(g not in ("average", "test-unseen") for a in agg.values() for g in a):
         md = task_sr_markdown(agg)
         (out / "task_sr.md").write_text(md + "\n")

@@ -6,13 +6,16 @@ import csv
 import io
 
 from rivervln.closed_loop.reference_agents import SCENARIO_AGENT_LABELS
+from rivervln.evaluation.variants import VARIANTS
 from rivervln.navigation.registry import METHODS
 
 TASK_LABELS = {"long": "Long", "bridge": "Bridge", "left": "Left", "right": "Right", "l-turn": "L-Turn",
                "r-turn": "R-Turn", "average": "Avg.", "test-unseen": "Test-Unseen"}
 _FLOORS = {k: v for k, v in SCENARIO_AGENT_LABELS.items() if k != "expert"}
-METHOD_LABELS = {**_FLOORS, **{m.name: m.label for m in METHODS.values()}, "expert": SCENARIO_AGENT_LABELS["expert"]}
-PHASE_AWARE = tuple(m.name for m in METHODS.values() if m.phase_aware)  # explicit phase-state tracking
+METHOD_LABELS = {**_FLOORS, **{m.name: m.label for m in METHODS.values()},
+                 **{v.name: v.label for v in VARIANTS.values()}, "expert": SCENARIO_AGENT_LABELS["expert"]}
+PHASE_AWARE = (*(m.name for m in METHODS.values() if m.phase_aware),  # explicit phase-state tracking
+               *(v.name for v in VARIANTS.values() if METHODS[v.base].phase_aware))
 
 # Table "Unity-ROS closed-loop performance": SR, SCR, PLR, Coll, WPR, G-Acc, P-Acc
 PAPER_TABLE2 = {

@@ -1,9 +1,10 @@
 """``rivervln demo``: one closed-loop PGT-NAV episode on a fixed world and instruction.
 
-The scenario is a Long route (dataset seed 1, not part of the shipped models' paper-scale build, which
-uses seed 0): a three-opening bridge taken through a named opening, a light gate, a turn at a fork
-and a stop. Writes OUT/episode.gif (camera view with the grounded box and phases), OUT/map.png
-(top-down), OUT/metrics.json and OUT/episode.json.
+The scenario is the first trial of the first Val Long route of dataset seed 1 (worlds not part of the
+shipped models' paper-scale build, which uses seed 0) with its first instruction: a three-opening
+bridge taken through a named opening, a light gate, a turn at a fork and a stop. Writes
+OUT/episode.gif (camera view with the grounded box and phases), OUT/map.png (top-down),
+OUT/metrics.json and OUT/episode.json.
 """
 
 from __future__ import annotations
@@ -23,39 +24,37 @@ from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 from rivervln.navigation.registry import method_of
 from rivervln.utils.atomic import write_json_atomic
 
-# Trial 1 of the route since 2026-12-15 (it was trial 0). With the phase manager's corrected timing
-# the shipped policy stops short of the stop point from trial 0's start after every one of the route's
-# three instructions, and reaches it from trial 1's after all three (one torch thread); before, its
-# stop phase began 12 s too early, which hid this. One episode is a picture, not a measure: the
-# closed-loop tables are (docs/results.md).
-DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "train"), instruction=1, trial=1)
+DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "train", turn_side="left"),
+                        instruction=0, trial=0)  # episode_specs("val", ["long"], 1, seed=1)[0], tested
 
 
 def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spec: EpisodeSpec = DEMO_SPEC,
-             threads: int = 1, config: ClosedLoopConfig | None = None, watch=None) -> str:
-    """The demo episode; ``watch`` (an EpisodeWatcher, e.g. a LiveView) is told of it as it runs."""
+             threads: int = 1, config: ClosedLoopConfig | None = None, watch=None, runtime: str = "auto") -> str:
+    """The demo episode; ``watch`` (an EpisodeWatcher, e.g. a LiveView) is told of it as it runs;
+    ``runtime`` what runs the backbone and the decisions (:func:`load_learned`: auto, onnx, torch)."""
     start = time.perf_counter()
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        return _demo(out, checkpoint, spec, config, start, watch)
+        return _demo(out, checkpoint, spec, config, start, watch, runtime)
     finally:
         torch.set_num_threads(previous_threads)
 
 
-def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, start: float, watch) -> str:
+def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, start: float, watch,
+          runtime: str = "auto") -> str:
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.sensors import Renderer
 
     out = Path(out)
     checkpoint = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
-    model, policy, backbone = load_learned(checkpoint, {})
+    model, policy, backbone = load_learned(checkpoint, {}, runtime)
     scenario = Scenario(spec)
     agent = PolicyAgent(model, policy, backbone, TextEncoder())
     plan, source = scenario.decomposed_plan()
     with Renderer() as renderer:
         cfg = dataclasses.replace(config or ClosedLoopConfig(), record_images=True)
-        result = run_episode(scenario, agent, renderer, cfg, plan, watch=watch)
+        result = run_episode(scenario, agent, renderer, cfg, plan, watch=watch, decompose=False)
     record = dataclasses.replace(result.episode, method=method_of(policy), checkpoint=str(checkpoint),
                                  plan_source=source)
     record.metrics = metrics = episode_metrics(record)

@@ -17,11 +17,16 @@ from dataclasses import dataclass
 
 from rivervln.geometry import wrap_angle
 from rivervln.navigation.grounding import Grounding, TargetGrounder, box_area, box_inside
+from rivervln.navigation.ranging import estimated_range, stands_in_water, target_range, uncut, waterline_range
 from rivervln.navigation.target_fix import TargetFix, TargetLocator
-from rivervln.sensors import CameraModel, Detection
+from rivervln.sensors import Detection
 from rivervln.tasks.oracle import HIDDEN_FALLBACK, MANEUVER_BEFORE, SIDE_EXIT_RANGE, STOP_ZONE
-from rivervln.tasks.plan import Phase, PhasePlan
-from rivervln.world.categories import IN_WATER_CATEGORIES
+from rivervln.tasks.plan import TERMINAL_PHASES, Phase, PhasePlan
+
+GOAL_BEARING = math.radians(30.0)  # rad off the camera's axis within which a sighting places the stop's goal
+BARE_STOP_AFTER_PASS = 28.4
+BARE_STOP_PER_OFFSET = 2.4
+BARE_STOP_AFTER_FORK = 60.0
 
 
 @dataclass(frozen=True)
@@ -43,6 +48,7 @@ class PhaseManagerConfig:
     pass_distance: float = 18.0  # m travelled in a pass under a bridge before it can complete
     gate_pass_distance: float = 14.0  # m, the same between a gate's posts (no deck: the oracle's zone is shorter)
     pass_clear: float = 4.0  # m travelled since the target was last seen, to complete a pass
+    pass_missed: float = 4.0  # m out of view after an opening or gate seen within 2 x pass_waterline: passing (0: off)
     sign_behind: float = 9.0  # m the triangulated sign is behind the vessel when the maneuver begins (0: off)
     sign_lost: float = 25.0  # m since a seen sign went out of view: the vessel is near the fork
     maneuver_heading: float = math.radians(30)  # rad turned the instructed way over the last turn_window m
@@ -73,6 +79,13 @@ class PhaseManagerConfig:
     chart_forks: bool = True  # False: the fork only from the sign and the turn, as without a chart
     fork_maneuver: float = MANEUVER_BEFORE  # m before the fork where the maneuver begins (the oracle's zone)
     fork_search: float = MANEUVER_BEFORE + HIDDEN_FALLBACK  # m before it where a sign's search ends (its reach)
+    # where a bare stop ends, in m of travel from the last stage's anchor (the plane of the structure just
+    # passed, from its fix; the fork's junction, from the chart), plus per m of lateral offset from the
+    # channel's centreline at that anchor (the way back to mid-channel): fitted on the Train split
+    # (docs/closed_loop.md, "Bare stops"); 0 turns the estimate off (the stop is the prediction's)
+    bare_stop_after_pass: float = BARE_STOP_AFTER_PASS
+    bare_stop_per_offset: float = BARE_STOP_PER_OFFSET
+    bare_stop_after_fork: float = BARE_STOP_AFTER_FORK
 
     @classmethod
     def per_metre(cls) -> PhaseManagerConfig:
@@ -91,6 +104,7 @@ class PhaseManager:
         self.config = config or PhaseManagerConfig()
         self.grounder = TargetGrounder()
         self.locator = TargetLocator()
+        self.goal_locator = TargetLocator(max_bearing=GOAL_BEARING)  # the terminal goal's fix: near-axis rays
         self.reset()
 
     def reset(self) -> None:
@@ -110,8 +124,13 @@ class PhaseManager:
         self._yaw_total = 0.0
         self.grounder.reset()
         self.locator.reset()
+        self.goal_locator.reset()
         self.grounding = Grounding(False)
         self.fix: TargetFix | None = None  # the active target triangulated from its bearings (needs poses)
+        self.goal_fix: TargetFix | None = None  # the same from the rays near the camera's axis (the stop's goal)
+        self._offset: float | None = None  # m, the chart's lateral offset from the centreline, where given
+        self.stop_anchor: tuple[float, float] | None = None  # (odometer m, m after it) of a bare stop's point
+        self._plane_odometer: float | None = None  # odometer m at which the passed structure's plane is expected
 
     @property
     def step(self):
@@ -122,16 +141,19 @@ class PhaseManager:
         return self.step.phase
 
     def update(self, detections: list[Detection], distance: float, yaw: float, xy=None,
-               fork_ahead: float | None = None) -> int:
+               fork_ahead: float | None = None, channel_offset: float | None = None) -> int:
         """One observation: this frame's detections, the distance (m) travelled since the last
         observation, the vessel's yaw (rad) and, if known, its world position ``xy`` (m; it lets the
         manager triangulate the target, :mod:`rivervln.navigation.target_fix`) and the chart's
         distance (m, along the channel) to the next fork ahead (:class:`rivervln.world.chart.ForkChart`;
-        inf: none). Returns the active phase index."""
+        inf: none) and the lateral offset (m) from its nearest centreline. Returns the active phase index."""
+        before = self._fork_ahead
         self._fork_ahead = fork_ahead if self.config.chart_forks else None
+        self._offset = channel_offset
         self._motion(distance, yaw)
         self._count_bridges(detections)
         self._observe(detections, yaw, xy)
+        self._anchor_bare_stop(before, distance)
         c = self.config
         aged = self.age >= c.min_age or (self.phase == Phase.SEARCH and not c.search_min_age)
         need = c.min_positive
@@ -143,6 +165,49 @@ class PhaseManager:
                 self._observe(detections, yaw, xy)
         return self.index
 
+    def stop_fix(self) -> TargetFix | None:
+        """The fix the terminal goal is taken from: the near-axis rays' where they have one, else the fix."""
+        return self.goal_fix if self.goal_fix is not None else self.fix
+
+    def stop_in(self) -> float | None:
+        """In a bare stop phase: the metres of travel left to where the stop is expected (from the last
+        stage's anchor); None in any other phase or without an anchor."""
+        if self.phase != Phase.STOP or self.stop_anchor is None:
+            return None
+        odometer, after = self.stop_anchor
+        return after - (self._odometer - odometer)
+
+    def _anchor_bare_stop(self, fork_before: float | None, distance: float) -> None:
+        """Where the stage before a final bare stop ends, in odometer metres: the fork's junction, when
+        the chart's next fork jumps away (the vessel is past it); the plane of the structure being
+        passed, once the vessel reaches it (ranged from its waterline at each sighting; its fix coming
+        abeam where no sighting ranged it)."""
+        c = self.config
+        if self.plan.phases[-1].phase != Phase.STOP or self.index < len(self.plan.phases) - 3 \
+                or self.stop_anchor is not None:
+            return
+        goal = next((p for p in reversed(self.plan.phases[:-1]) if p.phase in (Phase.PASS, Phase.MANEUVER)), None)
+        if goal is None:
+            return
+        if goal.phase == Phase.MANEUVER:
+            if c.bare_stop_after_fork > 0 and fork_before is not None and self._fork_ahead is not None \
+                    and fork_before <= 2.0 * MANEUVER_BEFORE and self._fork_ahead > fork_before + 5.0:
+                self.stop_anchor = (self._odometer - distance + fork_before, c.bare_stop_after_fork)
+            return
+        if c.bare_stop_after_pass <= 0:
+            return
+        g = self.grounding
+        if self.step.phase != Phase.STOP and g.visible:
+            r = target_range(g)
+            if PLANE_RANGE[0] <= r <= PLANE_RANGE[1]:
+                self._plane_odometer = self._odometer + r
+        elif self._plane_odometer is None and self.fix is not None and self.fix.forward <= 0.0:
+            self._plane_odometer = self._odometer + self.fix.forward
+        reached = self._plane_odometer is not None and self._odometer >= self._plane_odometer
+        if reached or (self._plane_odometer is not None and self.step.phase == Phase.STOP):
+            offset = abs(self._offset) if self._offset is not None else 0.0
+            self.stop_anchor = (self._plane_odometer, c.bare_stop_after_pass + c.bare_stop_per_offset * offset)
+
     def _observe(self, detections: list[Detection], yaw: float, xy) -> None:
         """Ground the active step's target in this frame, update its fix, and vote on its predicate."""
         g = self.grounder.ground(self.step, detections, self.bridges_passed)
@@ -153,7 +218,9 @@ class PhaseManager:
             pose = (float(xy[0]), float(xy[1]), float(yaw))
             if g.visible:
                 self.locator.add(pose, g.box)
+                self.goal_locator.add(pose, g.box)
             self.fix = self.locator.fix(pose)
+            self.goal_fix = self.goal_locator.fix(pose) if self.step.phase in TERMINAL_PHASES else None
         self.votes.append(self._predicate(g, detections))
         self.age += 1
 
@@ -198,7 +265,8 @@ class PhaseManager:
             self.seen = False
             self.grounder.reset()
             self.locator.reset()
-            self.fix = None
+            self.goal_locator.reset()
+            self.fix = self.goal_fix = None
 
     def _within_reach(self, g: Grounding) -> bool:
         """A search for the final stop's target, ranged (its fix, else its waterline) within the oracle's
@@ -212,7 +280,7 @@ class PhaseManager:
         reach = c.search_reach_stop + (c.stop_before_offset if last.phase == Phase.STOP_BEFORE else 0.0)
         if self.fix is not None and _agrees(self.fix, g, c.range_agreement):
             return 0.0 < self.fix.forward <= reach
-        return _in_water(g) and target_range(g) <= reach
+        return stands_in_water(g) and target_range(g) <= reach
 
     def _fork_within(self, metres: float) -> bool:
         """A search whose stage ends in a maneuver (a sign's), with the chart's fork within ``metres``."""
@@ -247,6 +315,10 @@ class PhaseManager:
                 or self._within_reach(g) or self._fork_within(c.fork_search)
         if phase == Phase.APPROACH:
             if nxt == Phase.PASS:
+                if g.visible and step.target != "bridge":
+                    self._last_range = waterline_range(g)
+                elif 0 < c.pass_missed <= self.since_seen and self._last_range <= 2 * c.pass_waterline:
+                    return True  # seen close, then out of view for a while: being passed (off its centre)
                 x0, y0, x1, y1 = g.box
                 if step.target == "bridge":
                     below = _openings_under(g, detections)  # the pass is through one of them
@@ -272,8 +344,8 @@ class PhaseManager:
                     return self.fix.forward <= c.stop_near_ahead  # triangulated: within the oracle's zone
                 if g.visible:
                     rng = target_range(g)
-                    limit = c.stop_near_waterline if _in_water(g) else c.stop_near_range
-                    near = (_uncut(g) or _in_water(g)) and rng <= limit
+                    limit = c.stop_near_waterline if stands_in_water(g) else c.stop_near_range
+                    near = (uncut(g) or stands_in_water(g)) and rng <= limit
                     self._near_sightings += rng <= 2 * limit
                     return near
                 return self._near_sightings >= 2 and self.since_seen >= c.stop_lost  # one could be a look-alike
@@ -292,12 +364,8 @@ class PhaseManager:
         return False  # stop phases are terminal
 
 
-EDGE_CUT = 0.01  # a box within this of an image edge is cut by it
+PLANE_RANGE = (2.0, 30.0)  # m: a pass target's waterline range trusted to place its plane ahead
 SIDE_EDGE = 0.02  # a detected box within this of a side edge touches it (the detector's jitter)
-# Typical heights (m) above the water or bank of what a stop can name, for a range from box height.
-TYPICAL_HEIGHT = {"building": 14.0, "house": 7.0, "tower": 25.0, "lighthouse": 18.0, "crane": 24.0, "dock": 1.0,
-                  "moored_boat": 1.8, "buoy": 1.3, "bridge": 5.5, "light_gate": 3.2, "bridge_opening": 4.0}
-FY_PER_HEIGHT = 0.5 / math.tan(math.radians(30))  # focal length in image heights (60° vertical FOV)
 # Typical fraction of a box that the object's pixels fill (a bridge box is mostly sky under the deck,
 # a gate box mostly the gap between its posts), to compare box areas with visible-pixel counts: the
 # median over the paper-scale build's Train boxes whose object fills 0.3-0.6 % of the image (about the
@@ -305,34 +373,6 @@ FY_PER_HEIGHT = 0.5 / math.tan(math.radians(30))  # focal length in image height
 BOX_FILL = {"bridge": 0.46, "bridge_opening": 0.99, "light_gate": 0.12, "direction_sign": 0.42, "building": 0.70,
             "house": 0.74, "tower": 0.72, "lighthouse": 0.79, "crane": 0.15, "dock": 0.46, "moored_boat": 0.69,
             "buoy": 0.91, "tree": 0.53, "lamp_post": 0.39, "barrel": 0.93, "rock": 0.72}
-
-
-def estimated_range(g: Grounding) -> float:
-    """Range (m) to the grounded target from its box height and its category's typical height
-    (over-estimated when the box is cut by the image's top edge, close by: see :func:`_uncut`)."""
-    if not g.visible or g.detection is None:
-        return math.inf
-    height = max(g.box[3] - g.box[1], 1e-6)
-    return TYPICAL_HEIGHT.get(g.detection.category, 5.0) * FY_PER_HEIGHT / height
-
-
-CAMERA = CameraModel.network()
-
-
-def waterline_range(g: Grounding, camera: CameraModel = CAMERA) -> float:
-    """Range (m) to where the grounded target meets the water, from its box's bottom edge below the horizon
-    on a flat water plane (camera height and focal length; level camera). A box cut by the image's
-    bottom edge is nearer than the nearest water in view; no box, or a bottom above the horizon, is inf."""
-    if not g.visible:
-        return math.inf
-    below = g.box[3] - 0.5 - camera.mount.pitch * camera.fy / camera.height
-    if g.box[3] >= 0.99:
-        below = 0.5
-    if below <= 0:
-        return math.inf
-    return camera.mount.z * (camera.fy / camera.height) / below
-
-
 def _openings_under(g: Grounding, detections: list[Detection]) -> list[Grounding]:
     """The openings detected within the grounded bridge's box, as groundings (for their waterlines)."""
     # inside the bridge's box: a nearer bridge's openings overlap a far one's box (not openings_of: its
@@ -341,29 +381,10 @@ def _openings_under(g: Grounding, detections: list[Detection]) -> list[Grounding
             if d.category == "bridge_opening" and box_inside(d.box_norm, g.box)]
 
 
-# what stands in the water and meets it at its box's bottom (a bridge's box bottom is its banks' or piers')
-IN_WATER = (IN_WATER_CATEGORIES - {"bridge"}) | {"bridge_opening"}
-
-
-def _in_water(g: Grounding) -> bool:
-    return g.detection is not None and g.detection.category in IN_WATER
-
-
-def target_range(g: Grounding) -> float:
-    """Range (m) to the grounded target: from its waterline for what stands in the water (no typical
-    height needed), else from its box height."""
-    return waterline_range(g) if _in_water(g) else estimated_range(g)
-
-
-def _uncut(g: Grounding) -> bool:
-    """The box is clear of the image's top and side edges, so its height is the object's."""
-    return g.visible and g.box[1] > EDGE_CUT and g.box[0] > EDGE_CUT and g.box[2] < 1.0 - EDGE_CUT
-
-
 def _agrees(fix: TargetFix, g: Grounding, factor: float) -> bool:
     """A fix whose range and the box height's range (while the whole target is in view) agree within
     ``factor``: a fix from a few rays at long range can be far off while its covariance still looks small."""
-    if not (_uncut(g) or _in_water(g)):
+    if not (uncut(g) or stands_in_water(g)):
         return True
     est = target_range(g)
     dist = math.hypot(fix.forward, fix.left)

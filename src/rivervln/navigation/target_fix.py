@@ -7,7 +7,10 @@ its track intersect: the least-squares point of those rays (each weighted by its
 the target's position, as a robot localises a landmark from bearings and odometry. The fix is
 trusted once the rays span at least ``min_spread`` rad of bearing and its standard deviation along
 the line of sight is under ``rel_std`` of the range (+1 m), so it is well conditioned; boxes
-cut by the image's left or right edge are skipped (their centre is not the object's).
+cut by the image's left or right edge are skipped (their centre is not the object's), and so are
+rays more than ``max_bearing`` off the camera's axis where one is given (a large building seen that
+far to the side shows its box centre well off its own: on the Train split of seed 0, 30° took the
+stop-near goals inside the 5 m zone from 84 % to 98 % of the routes with a fix).
 
 Frames: world REP-103 (x, y m; yaw rad counter-clockwise); a fix is reported in the body frame of a
 given vessel pose (forward m, left m). The camera model is :class:`rivervln.sensors.CameraModel`
@@ -32,12 +35,14 @@ MAX_RAYS = 60  # newest rays kept (one per observation, ~60 m of track)
 @dataclass(frozen=True)
 class TargetFix:
     """The target's estimated position in a vessel pose's body frame (``forward``, ``left`` m), the
-    bearing ``spread`` (rad) of the rays it rests on and their count ``rays``."""
+    bearing ``spread`` (rad) of the rays it rests on, their count ``rays``, and the same position in
+    the world frame (``world`` x, y m)."""
 
     forward: float
     left: float
     spread: float
     rays: int
+    world: tuple[float, float] | None = None
 
     def vector(self, scale: float = 30.0) -> np.ndarray:
         """(forward, left) / ``scale`` clipped to ±4, and 1 (a fix): the policy's three numbers."""
@@ -61,9 +66,10 @@ class TargetLocator:
     """Collects one bearing ray per observation of the grounded target; :meth:`fix` intersects them."""
 
     def __init__(self, camera: CameraModel | None = None, min_spread: float = math.radians(3.0),
-                 max_range: float = 250.0, rel_std: float = 0.15):
+                 max_range: float = 250.0, rel_std: float = 0.15, max_bearing: float | None = None):
         self.camera = camera or CameraModel.network()
         self.min_spread, self.max_range, self.rel_std = float(min_spread), float(max_range), float(rel_std)
+        self._max_offset = math.inf if max_bearing is None else math.tan(max_bearing)
         self._tan_per_x = self.camera.width / self.camera.fx  # tan(bearing) per unit of normalised x
         self.reset()
 
@@ -84,6 +90,8 @@ class TargetLocator:
         origin = body_to_world_points(pose, np.array([[m.x, m.y]]))[0]
         yaw = float(pose[2])
         offset = (0.5 - (x0 + x1) / 2) * self._tan_per_x
+        if abs(offset) > self._max_offset:
+            return
         self._origins.append(origin)
         self._bearings.append(yaw + math.atan(offset))
         # centre noise ~ a few % of the box width (detector jitter, the object's shape), in rad
@@ -102,7 +110,7 @@ class TargetLocator:
             return None
         point, spread = self._solved
         fwd, left = world_to_body_points(np.asarray(pose, float)[:3], point[None])[0]
-        return TargetFix(float(fwd), float(left), spread, len(self._bearings))
+        return TargetFix(float(fwd), float(left), spread, len(self._bearings), (float(point[0]), float(point[1])))
 
     def _solve(self) -> tuple[np.ndarray, float] | None:
         """The rays' weighted least-squares meeting point (world, m) and their bearing spread (rad)."""

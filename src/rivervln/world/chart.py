@@ -24,17 +24,43 @@ class ForkChart:
         forking = {b.parent for b in world.branches if b.parent is not None}
         self._branches = [(b, b.id in forking) for b in world.branches]
 
-    def fork_ahead(self, xy) -> float:
-        """Metres along the channel from ``xy`` (world x, y) to the next fork downstream: the rest of the
-        branch whose centreline is nearest, if another branch forks from its end; ``inf`` on a branch
-        that ends without a fork. Negative never: past a junction the nearest centreline is a child's."""
+    def heading_at(self, xy) -> float:
+        """The downstream heading (rad, world frame, counter-clockwise from +x) of the channel whose
+        centreline is nearest ``xy`` (world x, y m), at the point of it nearest ``xy``."""
+        p = np.asarray(xy, float)[:2]
+        branch = min((b for b, _ in self._branches), key=lambda b: abs(float(b.project(p)[1])))
+        s = float(branch.project(p)[0])
+        return float(branch.pose_at(s)[2])
+
+    def bank_point(self, xy) -> np.ndarray | None:
+        """The bank point beside a landmark at ``xy`` (world x, y m): on the channel whose bank is
+        nearest it, the landmark projected onto the centreline and out to the bank on its side; None
+        for a point inside a channel (a target in the water)."""
+        p = np.asarray(xy, float)[:2]
+        best_gap, best = math.inf, None
+        for branch, _ in self._branches:
+            s, d = (float(v) for v in branch.project(p))
+            half = float(branch.width_at(s)) / 2
+            if abs(d) - half < best_gap:
+                best_gap, best = abs(d) - half, branch.point_at(s, math.copysign(half, d))
+        return None if best_gap <= 0 else best
+
+    def locate(self, xy) -> tuple[float, float]:
+        """(:meth:`fork_ahead`, the signed lateral offset m, + left, from the nearest centreline) at ``xy``."""
         p = np.asarray(xy, float)[:2]
         if not np.all(np.isfinite(p)):
             raise ValueError(f"fork_ahead needs a finite position, got {tuple(p)}")
-        best, ahead = math.inf, math.inf
+        best, ahead, offset = math.inf, math.inf, 0.0
         for branch, forks in self._branches:
             s, d = branch.project(p)
             off = abs(float(d))
             if off < best:
-                best, ahead = off, (max(0.0, branch.length - float(s)) if forks else math.inf)
-        return ahead
+                best, offset = off, float(d)
+                ahead = max(0.0, branch.length - float(s)) if forks else math.inf
+        return ahead, offset
+
+    def fork_ahead(self, xy) -> float:
+        """Metres along the channel from ``xy`` (world x, y) to the next fork downstream: the rest of the
+        branch whose centreline is nearest, if another branch forks from its end; ``inf`` on a branch
+        that ends without a fork. Negative never: past a junction the nearest centreline is a child's."""
+        return self.locate(xy)[0]

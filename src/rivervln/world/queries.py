@@ -105,6 +105,8 @@ class WaterMap:
         if inflate > 0:
             free_dist = ndimage.distance_transform_edt(~occupied) * resolution
             occupied = free_dist <= inflate
+            if self.obstacles:  # exact for obstacles: a post thinner than a cell can miss every cell centre
+                occupied |= shapely.contains_xy(self.obstacle_union.buffer(inflate), gx, gy)
         return OccupancyGrid((xmin, ymin), resolution, occupied)
 
     def footprint_collides(self, poses_world, length: float = HULL_LENGTH, beam: float = HULL_BEAM) -> np.ndarray:

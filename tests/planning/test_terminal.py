@@ -1,0 +1,108 @@
+"""The terminal maneuver's stop point: from a target's fix on the chart, from a bare stop's expected
+distance, from the prediction; a point not from a fix only moves nearer."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rivervln.planning import SafetyPlanner
+from rivervln.planning.executor import Executor
+from rivervln.planning.terminal import NO_STOP, StopGoal, TerminalIntent
+from rivervln.tasks.plan import Phase
+from rivervln.tasks.route import STOP_NEAR_RADIUS
+from rivervln.world import sample_world
+from rivervln.world.chart import ForkChart
+
+
+@pytest.fixture(scope="module")
+def world():
+    return sample_world(3, family="urban")
+
+
+@pytest.fixture(scope="module")
+def planner(world):
+    return SafetyPlanner(world)
+
+
+def _pose(branch, s, d=0.0):
+    return branch.pose_at(s) + np.array([*(branch.point_at(s, d) - branch.point_at(s, 0.0)), 0.0])
+
+
+def _straight(pose, length, step=1.0):
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.array([pose[:2] + k * step * np.array([c, s]) for k in range(int(length / step) + 1)])
+
+
+def test_a_bank_landmark_fix_gives_the_stoppable_point_beside_it(world, planner):
+    branch = world.branch(0)
+    pose = _pose(branch, 20.0)
+    half = branch.width_at(45.0) / 2
+    bank = branch.point_at(45.0, half)  # the zone's anchor: the bank point beside a landmark on the left
+    landmark = branch.point_at(45.0, half + 8.0)  # the fix: the landmark itself, on land
+    goal = StopGoal(planner, 0.5).update(TerminalIntent(Phase.STOP_NEAR, tuple(landmark)), pose, 1.5,
+                                         _straight(pose, 6.0), resting=False)
+    assert goal is not None and planner.can_stop_at(goal[None])[0]
+    assert math.dist(goal, bank) <= STOP_NEAR_RADIUS - 1.5, "well inside the 5 m zone"
+    assert math.dist(goal, bank) >= planner.inflation, "not on the bank"
+
+
+def test_a_fix_goal_stays_ahead_of_the_braking_distance(world, planner):
+    branch = world.branch(0)
+    pose = _pose(branch, 30.0)
+    behind = branch.point_at(26.0, branch.width_at(26.0) / 2 + 5.0)
+    goal = StopGoal(planner, 0.5).update(TerminalIntent(Phase.STOP_NEAR, tuple(behind)), pose, 1.5,
+                                         _straight(pose, 6.0), resting=False)
+    forward = (goal - pose[:2]) @ np.array([math.cos(pose[2]), math.sin(pose[2])])
+    assert forward >= 1.5 ** 2 / (2 * 0.5), "no goal the vessel would have to turn back for"
+
+
+def test_stop_before_target_stops_short_of_its_plane(world, planner):
+    branch = world.branch(0)
+    chart = ForkChart(world)
+    pose = _pose(branch, 20.0, 1.0)
+    target = branch.point_at(50.0, 0.0)
+    goal = StopGoal(planner, 0.5, chart.heading_at).update(TerminalIntent(Phase.STOP_BEFORE, tuple(target)), pose,
+                                                           1.0, _straight(pose, 6.0), resting=False)
+    s, _ = branch.project(goal[None])
+    assert 3.0 <= 50.0 - float(s[0]) <= 10.0, "inside the stop-before zone"
+
+
+def test_a_bare_stop_waits_until_its_distance_is_within_reach(world, planner):
+    branch = world.branch(0)
+    pose = _pose(branch, 20.0)
+    path = _straight(pose, 6.0)
+    goal = StopGoal(planner, 0.5)
+    assert goal.update(TerminalIntent(Phase.STOP, stop_in=15.0), pose, 1.5, path, resting=True) is None
+    point = goal.update(TerminalIntent(Phase.STOP, stop_in=4.0), pose, 1.5, path, resting=False)
+    assert point is not None and math.dist(point, pose[:2]) == pytest.approx(4.0, abs=1e-6)
+    assert goal.source == "distance"
+
+
+def test_a_prediction_stop_point_only_moves_nearer(world, planner):
+    branch = world.branch(0)
+    pose = _pose(branch, 20.0)
+    goal = StopGoal(planner, 0.5)
+    intent = TerminalIntent(Phase.STOP)
+    assert goal.update(intent, pose, 1.5, _straight(pose, 6.0), resting=False) is None, "not yet at rest"
+    first = goal.update(intent, pose, 1.0, _straight(pose, 3.0), resting=True)
+    assert math.dist(first, pose[:2]) == pytest.approx(3.0)
+    later = goal.update(intent, pose, 1.0, _straight(pose, 6.0), resting=True)
+    assert np.allclose(later, first), "a longer prediction does not run the stop point ahead"
+    nearer = goal.update(intent, pose, 1.0, _straight(pose, 2.0), resting=True)
+    assert math.dist(nearer, pose[:2]) == pytest.approx(2.0)
+
+
+def test_executor_brings_a_fix_goal_into_its_path(world, planner):
+    branch = world.branch(0)
+    pose = _pose(branch, 20.0)
+    half = branch.width_at(28.0) / 2
+    landmark = branch.point_at(28.0, half + 6.0)
+    ex = Executor(planner, decel=0.5, chart=ForkChart(world))
+    straight = np.tile([1.0, 0.0, 0.0], (6, 1))
+    out = ex.execute(pose[:2], pose[2], pose, straight, TerminalIntent(Phase.STOP_NEAR, tuple(landmark)), 30.0, 1.0)
+    assert out.stop and out.terminal and out.record["terminal"]["source"] == "fix"
+    assert np.allclose(out.path[-1], out.record["terminal"]["goal"], atol=1e-3)
+    assert math.dist(out.path[-1], branch.point_at(28.0, half)) <= STOP_NEAR_RADIUS
+    plain = Executor(planner).execute(pose[:2], pose[2], pose, straight, NO_STOP, 30.0, 1.0)
+    assert not plain.stop and not plain.terminal and "terminal" not in plain.record
