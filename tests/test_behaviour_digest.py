@@ -18,7 +18,7 @@ from rivervln.language import decompose
 from rivervln.sensors import Renderer
 
 TINY_BUILD = "1f9b4d9d2020ac26"  # 2026-12-17, after the dataset checksums
-EXPERT_EPISODES = "e9489a2a4f4f673d"  # 2026-12-20: the terminal stop is final (issue 30), obstacles inflated exactly
+EXPERT_EPISODES = "d3cfea19b24bdf29"  # 2026-12-20: the terminal stop is final (issue 30), obstacles inflated exactly
 EPISODES = [EpisodeSpec(RouteSpec(0, "val", 2, "left", ("urban", "rural"), "train"), 0, 0),
             EpisodeSpec(RouteSpec(0, "val", 5, "r-turn", ("urban", "rural"), "train"), 1, 1)]
 

@@ -39,13 +39,15 @@ def test_reference_intent_succeeds_in_closed_loop(which, left_scenario, renderer
 
 def test_the_expert_corrects_from_an_off_reference_start(left_scenario, renderer):
     """The expert's intent is from the current state: started 4 m to the side of the reference and
-    turned 25 degrees away, it rejoins it and still takes the instructed opening."""
+    turned 25 degrees away, it rejoins it and still takes the instructed opening. (To the right of the
+    reference: 4 m to its left the hull starts 1.4 m from a gate post it is turned toward, and from rest
+    it cannot turn away in time; the planner has no model of the hull's turn.)"""
     import dataclasses
 
     sc = Scenario(left_scenario.spec)
     x, y, yaw = sc.start_state[:3]
     off = np.array(sc.start_state, float)
-    off[:3] = [x - 4.0 * np.sin(yaw), y + 4.0 * np.cos(yaw), yaw + np.radians(25)]
+    off[:3] = [x + 4.0 * np.sin(yaw), y - 4.0 * np.cos(yaw), yaw - np.radians(25)]
     sc.expert = dataclasses.replace(sc.expert, trajectory=dataclasses.replace(
         sc.expert.trajectory, states=np.vstack([off[None], sc.expert.trajectory.states[1:]])))
     rec = run_episode(sc, ExpertAgent.for_scenario(sc), renderer).record

@@ -106,3 +106,13 @@ def test_executor_brings_a_fix_goal_into_its_path(world, planner):
     assert math.dist(out.path[-1], branch.point_at(28.0, half)) <= STOP_NEAR_RADIUS
     plain = Executor(planner).execute(pose[:2], pose[2], pose, straight, NO_STOP, 30.0, 1.0)
     assert not plain.stop and not plain.terminal and "terminal" not in plain.record
+
+
+def test_the_nearest_point_of_a_one_point_path_is_that_point():
+    """A stop-shortened path can shrink to a single point (no room to stop ahead)."""
+    from rivervln.planning.executor import _nearest_on
+
+    point, s = _nearest_on(np.array([[1.0, 2.0]]), np.array([0.0, 0.0]))
+    assert np.allclose(point, [1.0, 2.0]) and s == 0.0
+    point, s = _nearest_on(np.array([[0.0, 0.0], [4.0, 0.0]]), np.array([1.0, 3.0]))
+    assert np.allclose(point, [1.0, 0.0]) and s == pytest.approx(1.0)

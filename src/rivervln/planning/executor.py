@@ -154,7 +154,7 @@ class Executor:
 
 def _nearest_on(path: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
     """The point of polyline ``path`` nearest ``p`` and its arc length along the path (m)."""
-    best, best_s, s0 = None, 0.0, 0.0
+    best, best_s, s0 = np.asarray(path[0], float), 0.0, 0.0
     best_d = math.inf
     for a, b in zip(path[:-1], path[1:], strict=True):
         ab = b - a

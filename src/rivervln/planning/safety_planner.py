@@ -27,11 +27,11 @@ SQRT2 = math.sqrt(2.0)
 @dataclass(frozen=True)
 class PlannerConfig:
     resolution: float = 0.5  # m per grid cell
-    margin: float = 1.2  # m of inflation beyond the half-beam (the bow is 1 m ahead of the path)
+    margin: float = 0.8  # m of inflation beyond the half-beam (the bow is 1 m ahead of the path)
     corridor_weight: float = 1.5  # extra cost per metre of a step, per metre away from the corridor
     corridor_cap: float = 4.0  # m beyond which the corridor penalty stops growing
     corridor_band: float = 3.0  # m from the corridor a blocked W3 may be moved to
-    stop_clearance: float = 0.4  # m beyond the inflation a point where the vessel stops must keep (its bow)
+    stop_clearance: float = 0.8  # m beyond the inflation a point where the vessel stops must keep (its bow)
     window: float = 14.0  # m of search box around the start and goal
     max_expansions: int = 20_000
 
