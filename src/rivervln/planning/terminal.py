@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rivervln.geometry import world_to_body_points
+from rivervln.geometry import path_length, world_to_body_points
 from rivervln.planning.safety_planner import SafetyPlanner
 from rivervln.tasks.plan import Phase
 from rivervln.tasks.route import STOP_BEFORE_RANGE
@@ -103,7 +103,7 @@ class StopGoal:
         if self.source == "fix":
             return self.point  # the fix's goal stands until a better fix moves it
         if intent.phase == Phase.STOP and intent.stop_in is not None:
-            length = _length(predicted)
+            length = path_length(predicted)
             if max(intent.stop_in, ahead) > length and self.point is None:
                 return None  # not within reach yet: keep going on the prediction
             candidate, source = _along(predicted, max(intent.stop_in, min(ahead, length))), "distance"
@@ -145,10 +145,6 @@ class StopGoal:
         if not len(pts):
             return None
         return pts[np.argmin(np.linalg.norm(pts - target, axis=1))]
-
-
-def _length(path: np.ndarray) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(np.asarray(path, float), axis=0), axis=1)))
 
 
 def _along(path: np.ndarray, s: float) -> np.ndarray:
