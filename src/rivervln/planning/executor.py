@@ -62,8 +62,7 @@ class Executor:
         vessel now (m, rad, m/s); ``terminal`` the agent's stop phase; ``odometer`` m travelled in the
         episode."""
         planner = self.planner
-        waypoints = accumulate_increments(np.asarray(increments, float)[None], np)[0]  # (K, 3), anchor frame
-        world_wp = body_to_world_points(anchor_pose, waypoints[:, :2])
+        waypoints, world_wp = _waypoints(anchor_pose, increments)
         here = np.asarray(here_xy, float)
         stub = np.vstack([here, here + 0.05 * np.array([math.cos(yaw), math.sin(yaw)])])
         inc = np.asarray(increments, float)
@@ -103,10 +102,9 @@ class Executor:
     def held(anchor_pose, increments: np.ndarray, hold_xy) -> dict:
         """The record of a decision after the terminal stop, in the executed decisions' shape: the
         prediction is kept, nothing of it is executed and the vessel holds ``hold_xy``."""
-        waypoints = accumulate_increments(np.asarray(increments, float)[None], np)[0]
         hold = np.round(np.asarray(hold_xy, float), 3).tolist()
         return {"anchor": np.round(anchor_pose, 4).tolist(),
-                "waypoints": np.round(body_to_world_points(anchor_pose, waypoints[:, :2]), 3).tolist(),
+                "waypoints": np.round(_waypoints(anchor_pose, increments)[1], 3).tolist(),
                 "path": [hold, hold], "stop": True, "goal_moved": False, "found": True, "final": True, "hold": hold}
 
     def _look_ahead(self, path: np.ndarray, world_wp: np.ndarray, goal_moved: bool) -> tuple[np.ndarray, bool]:
@@ -150,6 +148,12 @@ class Executor:
         if not planned.found:
             return np.vstack([here, here]), True
         return planned.points, False
+
+
+def _waypoints(anchor_pose, increments) -> tuple[np.ndarray, np.ndarray]:
+    """The increments' accumulated waypoints (K, 3) in the anchor's frame and their (K, 2) world points."""
+    waypoints = accumulate_increments(np.asarray(increments, float)[None], np)[0]
+    return waypoints, body_to_world_points(anchor_pose, waypoints[:, :2])
 
 
 def _nearest_on(path: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:

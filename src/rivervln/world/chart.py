@@ -27,9 +27,7 @@ class ForkChart:
     def heading_at(self, xy) -> float:
         """The downstream heading (rad, world frame, counter-clockwise from +x) of the channel whose
         centreline is nearest ``xy`` (world x, y m), at the point of it nearest ``xy``."""
-        p = np.asarray(xy, float)[:2]
-        branch = min((b for b, _ in self._branches), key=lambda b: abs(float(b.project(p)[1])))
-        s = float(branch.project(p)[0])
+        branch, _, s, _ = self._nearest(xy)
         return float(branch.pose_at(s)[2])
 
     def bank_point(self, xy) -> np.ndarray | None:
@@ -47,17 +45,20 @@ class ForkChart:
 
     def locate(self, xy) -> tuple[float, float]:
         """(:meth:`fork_ahead`, the signed lateral offset m, + left, from the nearest centreline) at ``xy``."""
+        branch, forks, s, d = self._nearest(xy)
+        return (max(0.0, branch.length - s) if forks else math.inf), d
+
+    def _nearest(self, xy):
+        """(branch, whether it forks, s m, d m) of the centreline nearest the world point ``xy``."""
         p = np.asarray(xy, float)[:2]
         if not np.all(np.isfinite(p)):
             raise ValueError(f"fork_ahead needs a finite position, got {tuple(p)}")
-        best, ahead, offset = math.inf, math.inf, 0.0
+        best = None
         for branch, forks in self._branches:
-            s, d = branch.project(p)
-            off = abs(float(d))
-            if off < best:
-                best, offset = off, float(d)
-                ahead = max(0.0, branch.length - float(s)) if forks else math.inf
-        return ahead, offset
+            s, d = (float(v) for v in branch.project(p))
+            if best is None or abs(d) < abs(best[3]):
+                best = (branch, forks, s, d)
+        return best
 
     def fork_ahead(self, xy) -> float:
         """Metres along the channel from ``xy`` (world x, y) to the next fork downstream: the rest of the
