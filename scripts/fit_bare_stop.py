@@ -1,16 +1,17 @@
 """Fit the phase manager's bare-stop distance on a split's routes (default: Train of dataset seed 0).
 
-Every route of the split whose instruction ends in a bare stop ("... then stop") is driven once by the
-expert through the closed loop, with an online phase manager beside it (it reports nothing, so the
-drive is the expert's). For each, the manager's anchor of the last stage (the passed structure's
-plane, ranged from its waterline; the fork's junction, from the chart) is compared with where the
-reference stops (odometer metres). It prints, per kind of last stage, how far after the anchor the
-reference stops, and for passes a least-squares fit against the chart's lateral offset at the plane
-(the way back to mid-channel), then the share of routes a few candidate constants put inside the
-benchmark's stop window (route.STOP_AFTER_TOLERANCE). The constants in
-``rivervln.navigation.phase_manager`` (BARE_STOP_*) came from this command:
+Every route of the split whose instruction ends in a bare stop ("... then stop") is driven once through
+the closed loop: by the expert, with an online phase manager beside it (it reports nothing, so the
+drive is the expert's), or with ``--driver pgt-nav`` by the shipped policy itself (its own manager).
+For each, the manager's anchor of the last stage (the passed structure's plane, ranged from its
+waterline; the fork's junction, from the chart) is compared with where the reference stops, in the
+chart's channel metres (a route's along-route s is the channel coordinate of its lineage). It prints,
+per kind of last stage, how far after the anchor the reference stops, and for passes a least-squares
+fit against the chart's lateral offset at the plane (the way back to mid-channel), then the share of
+routes a few candidate constants put inside the benchmark's stop window (route.STOP_AFTER_TOLERANCE).
+The constants in ``rivervln.navigation.bare_stop`` (BARE_STOP_*) came from this command:
 
-    python scripts/fit_bare_stop.py --split train --seed 0
+    python scripts/fit_bare_stop.py --split train --seed 0 --driver pgt-nav
 """
 
 from __future__ import annotations
@@ -22,14 +23,14 @@ import multiprocessing as mp
 import numpy as np
 
 
-def _measure(spec_dict: dict) -> dict | None:
+def _measure(job: tuple[dict, str]) -> dict | None:
     from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_episode
     from rivervln.closed_loop.agent import AgentReport
     from rivervln.closed_loop.reference_agents import ExpertAgent
     from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
-    from rivervln.tasks.route import RouteGeometry
     from rivervln.utils import parallel
 
+    spec_dict, driver = job
     renderer = parallel.worker_local("fit renderer", _renderer)
     scenario = Scenario(EpisodeSpec.from_dict(spec_dict))
     if scenario.route.terminal.kind != "stop":
@@ -45,24 +46,44 @@ def _measure(spec_dict: dict) -> dict | None:
             step = 0.0 if self.last is None else float(np.hypot(*(obs.pose[:2] - self.last[:2])))
             had = self.manager.stop_anchor
             self.manager.update(obs.detections, step, float(obs.pose[2]), obs.pose[:2], obs.fork_ahead,
-                                obs.channel_offset)
+                                obs.channel_offset, obs.channel_s)
             if had is None and self.manager.stop_anchor is not None:
-                self.anchor = (self.manager.stop_anchor[0], abs(obs.channel_offset or 0.0))
+                self.anchor = (self.manager.stop_anchor.channel, abs(obs.channel_offset or 0.0))
             self.last = np.asarray(obs.pose)
 
         def report(self):
             return AgentReport()
 
-    agent = WatchedExpert(scenario.reference_path)
+    class WatchedPolicy:
+        def __init__(self, policy):
+            self.policy, self.anchor = policy, None
+
+        def reset(self, instruction, plan):
+            self.policy.reset(instruction, plan)
+
+        def observe(self, obs):
+            had = self.policy.manager.stop_anchor
+            self.policy.observe(obs)
+            if had is None and self.policy.manager.stop_anchor is not None:
+                self.anchor = (self.policy.manager.stop_anchor.channel, abs(obs.channel_offset or 0.0))
+
+        def act(self):
+            return self.policy.act()
+
+        def report(self):
+            return self.policy.report()
+
+    if driver == "expert":
+        agent = WatchedExpert(scenario.reference_path)
+    else:
+        from rivervln.evaluation.closed_loop_eval import make_agent, resolve_checkpoints, worker_tools
+
+        checkpoint = str(resolve_checkpoints(None, [driver])[driver])
+        agent = WatchedPolicy(make_agent(driver, scenario, worker_tools(True), checkpoint))
     record = run_episode(scenario, agent, renderer, ClosedLoopConfig()).episode
-    geo = RouteGeometry(scenario.world, scenario.route)
-    poses = np.array([o.pose for o in record.observations])
-    odometer = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
-    along = np.maximum.accumulate([geo.along(p[:2]) for p in poses])
-    stop_odometer = float(np.interp(scenario.route.terminal.s, along, odometer))
     last = [p for p in scenario.plan.phases if p.phase in ("pass", "maneuver")][-1]
     return {"episode": record.episode_id, "last": last.phase,
-            "after": None if agent.anchor is None else stop_odometer - agent.anchor[0],
+            "after": None if agent.anchor is None else scenario.route.terminal.s - agent.anchor[0],
             "offset": None if agent.anchor is None else agent.anchor[1]}
 
 
@@ -81,9 +102,11 @@ def main() -> None:
     ap.add_argument("--split", default="train")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--driver", default="expert", help="who drives: the expert, or a shipped policy (pgt-nav)")
     ap.add_argument("--out", default=None, help="write the per-route measurements as JSON")
     args = ap.parse_args()
-    specs = [EpisodeSpec(r, 0, 0).to_dict() for r in plan_routes("paper", args.seed) if r.split == args.split]
+    specs = [(EpisodeSpec(r, 0, 0).to_dict(), args.driver) for r in plan_routes("paper", args.seed)
+             if r.split == args.split]
     with mp.get_context("spawn").Pool(args.workers) as pool:
         rows = [r for r in pool.imap_unordered(_measure, specs, chunksize=2) if r is not None]
     if args.out:
@@ -101,7 +124,9 @@ def main() -> None:
         d = np.array([r["after"] for r in passed])
         off = np.array([r["offset"] for r in passed])
         coef = np.linalg.lstsq(np.stack([np.ones_like(off), off], 1), d, rcond=None)[0]
-        print(f"after a pass ({len(d)}): least squares {coef[0]:.1f} m + {coef[1]:.2f} x |offset|")
+        inside = np.mean(np.abs(d - coef[0] - coef[1] * off) <= STOP_AFTER_TOLERANCE)
+        print(f"after a pass ({len(d)}): least squares {coef[0]:.1f} m + {coef[1]:.2f} x |offset|: {inside:.3f}"
+              " inside the window")
         for b in (coef[1], 2.0, 2.2, 2.4, 2.6):
             a = float(np.median(d - b * off))
             print(f"  {a:.1f} m + {b:.2f} x |offset|: {np.mean(np.abs(d - a - b * off) <= STOP_AFTER_TOLERANCE):.3f}"

@@ -98,3 +98,38 @@ def test_verify_does_not_follow_a_world_path_out_of_the_dataset(copy, tmp_path):
     episode.write_text(json.dumps({**data, "world": "../../elsewhere.json"}))
     problems = verify_dataset(RiverVLNDataset(copy)).problems
     assert any("leaves the dataset folder" in p for p in problems), problems
+
+
+def _rewrite_records(root, rid, drop_images=(), frames=None):
+    """Record a route as a racing second writer left it: images gone and their checksums with them,
+    the manifest re-signed, so every remaining checksum matches."""
+    from rivervln.data.integrity import folder_checksums
+
+    folder = root / "routes" / rid
+    for name in drop_images:
+        (folder / "images" / name).unlink()
+    episode = folder / "episode.json"
+    data = json.loads(episode.read_text())
+    data["files"] = folder_checksums(folder)
+    if frames is not None:
+        data["summary"]["frames"] = frames
+    episode.write_text(json.dumps(data))
+    manifest = json.loads((root / "dataset.json").read_text())
+    manifest["episode_sha256"][rid] = sha256_file(episode)
+    (root / "dataset.json").write_text(json.dumps(manifest))
+
+
+def test_verify_proves_completeness_not_only_unchanged_checksums(copy):
+    ds = RiverVLNDataset(copy)
+    a, b = ds.route_ids()[:2]
+    _rewrite_records(copy, a, drop_images=("00004.jpg", "00005.jpg"))
+    n = ds.episode(b).n_frames
+    _rewrite_records(copy, b, frames=n + 3)
+    report = verify_dataset(RiverVLNDataset(copy))
+    assert not report.ok
+    assert any(a in p and "2 of the frame table's" in p and "00004.jpg" in p for p in report.problems), report.problems
+    assert any(b in p and f"{n} frames, the episode records {n + 3}" in p for p in report.problems), report.problems
+    frames = copy / "routes" / a / "frames.parquet"
+    frames.unlink()
+    _rewrite_records(copy, a)
+    assert any(a in p and "frames.parquet: not recorded" in p for p in verify_dataset(RiverVLNDataset(copy)).problems)

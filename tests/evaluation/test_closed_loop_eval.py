@@ -150,3 +150,36 @@ def test_the_demo_is_the_first_val_long_route_first_trial():
     from rivervln.evaluation.demo import DEMO_SPEC
 
     assert DEMO_SPEC == episode_specs("val", ["long"], 1, seed=1)[0]
+
+
+def test_records_of_another_checkpoint_or_configuration_are_never_reused(runs, tmp_path):
+    from rivervln.evaluation.episode_inputs import EvaluationInputsError
+    from rivervln.utils.folder_lock import FolderBusyError, exclusive_folder
+
+    groups = {"left": episode_specs("val", ["left"], 1)}
+    first = evaluate_closed_loop({"pgt-nav": runs / "pgt-nav"}, groups, tmp_path, workers=1, config=SHORT,
+                                 progress=False)
+    other = _checkpoint(tmp_path / "b", "pgt-nav")  # same method and path shape, other weights
+    state = torch.load(other / "model.pt")
+    first_key = next(k for k, v in state.items() if v.is_floating_point())
+    state[first_key] = state[first_key] + 1.0
+    torch.save(state, other / "model.pt")
+    with pytest.raises(EvaluationInputsError, match="another checkpoint"):
+        evaluate_closed_loop({"pgt-nav": other}, groups, tmp_path, workers=1, config=SHORT, progress=False)
+    with pytest.raises(EvaluationInputsError, match="another config"):
+        evaluate_closed_loop({"pgt-nav": runs / "pgt-nav"}, groups, tmp_path, workers=1,
+                             config=ClosedLoopConfig(time_limit_factor=0.2), progress=False)
+    (tmp_path / "episodes" / "pgt-nav.inputs.json").unlink()
+    with pytest.raises(EvaluationInputsError, match="no readable"):
+        evaluate_closed_loop({"pgt-nav": runs / "pgt-nav"}, groups, tmp_path, workers=1, config=SHORT, progress=False)
+    fresh = tmp_path / "fresh"
+    again = evaluate_closed_loop({"pgt-nav": runs / "pgt-nav"}, groups, fresh, workers=1, config=SHORT,
+                                 progress=False)
+    def timeless(rows):
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+    assert timeless(again["per_episode"]) == timeless(first["per_episode"]), "the same inputs, the same results"
+    with exclusive_folder(fresh, "eval closed-loop"):
+        with pytest.raises(FolderBusyError):
+            evaluate_closed_loop({"pgt-nav": runs / "pgt-nav"}, groups, fresh, workers=1, config=SHORT,
+                                 progress=False)

@@ -112,3 +112,35 @@ def test_stop_near_begins_abreast_with_a_fix(positions):
         assert pm.fix is not None
     else:
         assert pm.fix is None
+
+
+def test_the_box_edges_place_a_long_building_where_its_box_centre_does_not():
+    """A 20 m x 8 m building beside a track: its box centre's rays meet upstream of it (the face toward
+    the vessel widens the box on that side); the two edges' rays meet at two corners whose midpoint is
+    the centre."""
+    from rivervln.navigation.target_fix import EdgeLocator
+
+    centre = np.array([70.0, 16.0])
+    corners = np.array([[centre[0] + dx, centre[1] + dy, z] for dx in (-10.0, 10.0) for dy in (-4.0, 4.0)
+                        for z in (0.0, 10.0)])
+
+    def box(pose):
+        px, depth = CAMERA.project(np.asarray(pose, float), corners)
+        x0, y0 = px.min(0) / (CAMERA.width, CAMERA.height)
+        x1, y1 = px.max(0) / (CAMERA.width, CAMERA.height)
+        return (x0, max(y0, 0.0), x1, min(y1, 1.0)) if (depth > CAMERA.near).all() and 0.0 < x0 and x1 < 1.0 else None
+
+    centres, edges = TargetLocator(max_bearing=math.radians(30)), EdgeLocator(max_bearing=math.radians(30))
+    poses = track(45)
+    for pose in poses:
+        b = box(pose)
+        if b is not None:
+            centres.add(pose, b)
+            edges.add(pose, b)
+    by_centre, by_edges = centres.fix(poses[-1]), edges.fix(poses[-1])
+    assert by_centre is not None and by_edges is not None
+    along_centre, along_edges = by_centre.world[0] - centre[0], by_edges.world[0] - centre[0]
+    assert along_centre < -3.0, "the box centre's fix lies upstream"
+    assert abs(along_edges) < 1.5 and abs(by_edges.world[1] - centre[1]) < 2.0, (by_edges.world, centre)
+    edges.reset()
+    assert edges.fix(poses[-1]) is None

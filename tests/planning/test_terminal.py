@@ -62,8 +62,8 @@ def test_stop_before_target_stops_short_of_its_plane(world, planner):
     chart = ForkChart(world)
     pose = _pose(branch, 20.0, 1.0)
     target = branch.point_at(50.0, 0.0)
-    goal = StopGoal(planner, 0.5, chart.heading_at).update(TerminalIntent(Phase.STOP_BEFORE, tuple(target)), pose,
-                                                           1.0, _straight(pose, 6.0), resting=False)
+    goal = StopGoal(planner, 0.5, chart).update(TerminalIntent(Phase.STOP_BEFORE, tuple(target)), pose,
+                                                1.0, _straight(pose, 6.0), resting=False)
     s, _ = branch.project(goal[None])
     assert 3.0 <= 50.0 - float(s[0]) <= 10.0, "inside the stop-before zone"
 
@@ -77,6 +77,20 @@ def test_a_bare_stop_waits_until_its_distance_is_within_reach(world, planner):
     point = goal.update(TerminalIntent(Phase.STOP, stop_in=4.0), pose, 1.5, path, resting=False)
     assert point is not None and math.dist(point, pose[:2]) == pytest.approx(4.0, abs=1e-6)
     assert goal.source == "distance"
+
+
+def test_a_bare_stop_on_a_chart_is_its_distance_down_the_channel_from_the_start(world, planner):
+    branch = world.branch(0)
+    pose = _pose(branch, 35.0, 3.0)  # past this world's bridge (s = 46 m): open water at s = 60 m
+    goal = StopGoal(planner, 0.5, ForkChart(world))
+    point = goal.update(TerminalIntent(Phase.STOP, stop_in=25.0), pose, 1.5, _straight(pose, 6.0), resting=False)
+    assert goal.source == "channel" and point is not None, "far beyond the prediction's reach: set at once"
+    s, d = branch.project(point[None])
+    assert float(s[0]) == pytest.approx(60.0, abs=1.0) and float(d[0]) == pytest.approx(3.0, abs=1.0), \
+        "on the vessel's own line"
+    later = _pose(branch, 50.0, 3.0)
+    again = goal.update(TerminalIntent(Phase.STOP, stop_in=10.0), later, 1.5, _straight(later, 6.0), resting=True)
+    assert math.dist(again, point) <= 1.5, "the same point as the estimate runs down"
 
 
 def test_a_prediction_stop_point_only_moves_nearer(world, planner):

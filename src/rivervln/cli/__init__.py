@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import end_progress_bars, executor_options, foxglove_option, runtime_option
+from rivervln.cli.common import OutPath, end_progress_bars, executor_options, foxglove_option, runtime_option
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
 from rivervln.cli.ecosystem import DATASET_COMMANDS, ECOSYSTEM_COMMANDS
@@ -57,7 +57,7 @@ def world() -> None:
               help="World family (landmark mix and bridge styles); default: drawn from the seed.")
 @click.option("--forks", type=click.IntRange(0, 2), default=1, show_default=True, help="Number of forks.")
 @click.option("--length", type=float, default=None, help="Target channel length in metres (150-350).")
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+@click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), required=True,
               help="Where to write the world JSON.")
 @_friendly
 def world_sample(seed: int, family: str | None, forks: int, length: float | None, out: Path) -> None:
@@ -79,7 +79,7 @@ def world_sample(seed: int, family: str | None, forks: int, length: float | None
 
 @world.command("show")
 @click.argument("world_file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+@click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), required=True,
               help="Where to write the PNG map.")
 @_friendly
 def world_show(world_file: Path, out: Path) -> None:
@@ -121,7 +121,7 @@ def _parse_pose(text: str) -> tuple[float, float, float]:
 @click.argument("world_file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--pose", "pose_text", default=None, metavar="X,Y,YAW",
               help="Vessel pose in the world frame (m, m, rad); default: the world's start pose.")
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+@click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), required=True,
               help="Where to write the PNG frame.")
 @click.option("--boxes", is_flag=True, help="Draw the grounding boxes with their labels.")
 @click.option("--size", default="512x288", show_default=True, help="Image size WIDTHxHEIGHT (e.g. 1280x720).")
@@ -164,7 +164,7 @@ for _command in DATASET_COMMANDS:
 
 
 @dataset.command("build")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+@click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), required=True,
               help="Dataset directory (created, or resumed if a build was interrupted).")
 @click.option("--scale", type=click.Choice(["tiny", "small", "paper"]), default="tiny", show_default=True)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
@@ -215,7 +215,7 @@ def dataset_verify(root: Path) -> None:
 @dataset.command("show")
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.argument("route_id")
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True)
+@click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), required=True)
 @_friendly
 def dataset_show(root: Path, route_id: str, out: Path) -> None:
     """Draw a route: the map with the trajectory coloured by phase, and a strip of frames."""
@@ -245,7 +245,7 @@ for _command in EVAL_LANGUAGE_COMMANDS:
 @click.option("--runs", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True,
               help="A folder with one checkpoint folder per method (pgt-nav/, gnm-style/, no-phase/, ...).")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+@click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), default=None,
               help="Also write the results as JSON here.")
 @_friendly
 def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
@@ -269,7 +269,7 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
               help="A folder with one checkpoint folder per method (e.g. the shipped ones, rivervln/checkpoints/).")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True, help="Seeds the shuffles and replacements.")
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+@click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), default=None,
               help="Also write the results as JSON here.")
 @_friendly
 def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | None) -> None:
@@ -313,7 +313,7 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
 @executor_options
 @click.option("--videos", type=click.IntRange(min=0), default=1, show_default=True,
               help="Episodes per task and method that get a map and a camera GIF.")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), required=True)
 @runtime_option
 @foxglove_option
 @_friendly
@@ -346,7 +346,7 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True, help="Dataset seed the scenarios are drawn from.")
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), default=None,
               help="Write OUT/instruction_swap.json.")
 @_friendly
 def eval_instruction_swap(checkpoint: Path | None, trials: int, split: str, seed: int, workers: int,
@@ -365,7 +365,7 @@ def eval_instruction_swap(checkpoint: Path | None, trials: int, split: str, seed
 @main.command("demo")
 @click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
               help="PGT-NAV checkpoint folder (default: the shipped rivervln/checkpoints/pgt-nav).")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("demo"),
+@click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), default=Path("demo"),
               show_default=True)
 @runtime_option
 @foxglove_option

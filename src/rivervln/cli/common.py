@@ -11,6 +11,16 @@ import click
 from rivervln.errors import RiverVLNError
 
 
+class OutPath(click.Path):
+    """An output path: as ``click.Path``, but never empty (``--out ""`` would write into the current
+    folder, which no command means)."""
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, str) and not value.strip():
+            self.fail("is empty; name the output path (use '.' for the current folder)", param, ctx)
+        return super().convert(value, param, ctx)
+
+
 def friendly(fn):
     """Turn rivervln's named errors into a clean one-line CLI error (exit code 1)."""
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import friendly
+from rivervln.cli.common import OutPath, friendly
 
 
 @click.command("export-mcap")
@@ -14,7 +14,7 @@ from rivervln.cli.common import friendly
 @click.option("--route", "route_id", default=None, help="With a dataset folder as SOURCE: the route to export.")
 @click.option("--instruction", type=click.IntRange(min=0), default=0, show_default=True,
               help="With --route: which of the route's instructions the bag carries.")
-@click.option("--out", type=click.Path(path_type=Path), required=True,
+@click.option("--out", type=OutPath(path_type=Path), required=True,
               help="The rosbag2 folder to write (metadata.yaml + one .mcap file); must not exist.")
 @friendly
 def export_mcap(source: Path, route_id: str | None, instruction: int, out: Path) -> None:
@@ -42,7 +42,7 @@ def export_mcap(source: Path, route_id: str | None, instruction: int, out: Path)
 @click.command("export")
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--format", "fmt", type=click.Choice(["lerobot"]), required=True, help="The format to write.")
-@click.option("--out", type=click.Path(path_type=Path), required=True, help="The folder to write; must not exist.")
+@click.option("--out", type=OutPath(path_type=Path), required=True, help="The folder to write; must not exist.")
 @click.option("--split", "splits", multiple=True, type=click.Choice(["train", "val", "test-unseen"]),
               help="Split(s) to export (default: all three, in LeRobot's info.json splits).")
 @click.option("--instructions", type=click.Choice(["all", "first"]), default="all", show_default=True,
@@ -70,7 +70,7 @@ def dataset_export(root: Path, fmt: str, out: Path, splits: tuple[str, ...], ins
 @click.option("--phase-topic", default=None, help="Optional std_msgs/String topic of phase names labelling the run.")
 @click.option("--split", type=click.Choice(["train", "val", "test-unseen"]), default="test-unseen",
               show_default=True, help="The split the route is listed in.")
-@click.option("--out", type=click.Path(path_type=Path), required=True,
+@click.option("--out", type=OutPath(path_type=Path), required=True,
               help="The one-route dataset folder to write; must not exist.")
 @friendly
 def import_bag_cmd(bag: Path, image_topic: str, odom_topic: str, instruction: str, phase_topic: str | None,

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import friendly, removes_empty_out
+from rivervln.cli.common import OutPath, friendly, removes_empty_out
 from rivervln.navigation.registry import METHOD_NAMES
 
 _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
@@ -54,7 +54,7 @@ def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str |
               help="Train on the true phases or on the online phase manager's (default: the config's).")
 @click.option("--target-fix", is_flag=True,
               help="G_t also carries the target triangulated from its bearings (PGT-NAV; docs/models.md).")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), required=True)
 @friendly
 @removes_empty_out
 def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str, epochs: int | None, seed: int,
@@ -81,7 +81,7 @@ def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str
 @click.command("dagger")
 @click.option("--data", "root", type=_DIR, required=True, help="The dataset (with cached features).")
 @click.option("--method", type=click.Choice(list(METHOD_NAMES)), default="pgt-nav", show_default=True)
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--out", type=OutPath(file_okay=False, path_type=Path), required=True)
 @click.option("--rounds", type=click.IntRange(min=0), default=3, show_default=True)
 @click.option("--betas", default="0.5,0.25,0", show_default=True,
               help="Per round, the share of the expert's decisions in the rollouts (the last repeats).")

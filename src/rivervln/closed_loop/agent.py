@@ -30,8 +30,9 @@ class Observation:
     dataset's JPEG pipeline, ``pose`` world (x m, y m, yaw rad), ``detections`` of the simulated
     detector on that frame, ``t`` the episode time (s), ``fork_ahead`` the chart's distance (m along
     the channel) to the next fork downstream (inf: none; None: no chart) and ``channel_offset`` the
-    signed lateral offset (m, + left) from the nearest channel centreline (None: no chart), both from
-    :class:`rivervln.world.chart.ForkChart`."""
+    signed lateral offset (m, + left) from the nearest channel centreline and ``channel_s`` the
+    channel coordinate there (m along the centrelines from the network's source, downstream), all
+    from :class:`rivervln.world.chart.ForkChart` (None: no chart)."""
 
     rgb: np.ndarray
     pose: np.ndarray
@@ -39,6 +40,7 @@ class Observation:
     t: float = 0.0
     fork_ahead: float | None = None
     channel_offset: float | None = None
+    channel_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -46,7 +48,8 @@ class AgentReport:
     """What an agent believes after its latest observation: its phase (name and index in its plan),
     the detection it grounded the phase's target in, its fix of that target (bearings + odometry;
     :class:`~rivervln.navigation.target_fix.TargetFix`, with the world point) and, in a bare stop, the
-    metres of travel it expects are left to the stop point. None where it has no such notion; the
+    metres down the channel it expects are left to the stop point (the chart's channel metres where
+    its observations carry them, else metres of travel). None where it has no such notion; the
     executor takes a stop phase's stop point from the fix or the distance (DESIGN.md §8)."""
 
     phase: str | None = None

@@ -139,7 +139,8 @@ class NumericObservation:
         step = 0.0 if self.last is None else float(np.hypot(*(pose[:2] - np.asarray(self.last.pose)[:2])))
         if self.last is not None and obs.t > self.last.t:
             self.speed = step / (obs.t - self.last.t)
-        self.manager.update(obs.detections, step, float(pose[2]), pose[:2], obs.fork_ahead, obs.channel_offset)
+        self.manager.update(obs.detections, step, float(pose[2]), pose[:2], obs.fork_ahead, obs.channel_offset,
+                            obs.channel_s)
         self.last = obs
 
     def report(self) -> AgentReport:

@@ -60,7 +60,8 @@ class PolicyAgent:
         self.features.append(self.backbone(obs.rgb[None])[0].astype(np.float32))
         self.motion.append(inc.astype(np.float32))
         self.dt.append(0.0 if self.last_pose is None else float(obs.t) - self.last_t)
-        self.manager.update(obs.detections, step, float(pose[2]), pose[:2], obs.fork_ahead, obs.channel_offset)
+        self.manager.update(obs.detections, step, float(pose[2]), pose[:2], obs.fork_ahead, obs.channel_offset,
+                            obs.channel_s)
         self.last_pose, self.last_t = pose, float(obs.t)
 
     def inputs(self) -> PolicyInputs:

@@ -192,8 +192,8 @@ class ClosedLoopSession:
         if self.config.record_images:
             self.images.append(rgb)
         self.last_pose = pose
-        ahead, offset = self.chart.locate(pose[:2])
-        return Observation(rgb, pose, public, float(s.t), ahead, offset)
+        ahead, offset, along = self.chart.locate(pose[:2])
+        return Observation(rgb, pose, public, float(s.t), ahead, offset, along)
 
     def record(self) -> EpisodeRecord:
         return self.probe.record(self.states.rows, self.state, self.outcome)

@@ -24,6 +24,7 @@ from rivervln.data.integrity import manifest_checksums
 from rivervln.errors import ConfigError
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.parallel import map_jobs, worker_local
 
 SCALES: dict[str, dict[str, int]] = {
@@ -88,13 +89,20 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
     routes (for tests of resuming); ``on_route`` is called with each finished route's summary;
     ``ray_address``: build on that Ray cluster (``executor="ray"``; ``out`` on a filesystem every node sees)."""
     root = Path(out)
-    specs = plan_routes(scale, seed)
-    _check_same_build(root, specs, scale, seed)
     for name in BUILD_FOLDERS:
         if (root / name).exists() and not (root / name).is_dir():
             raise ConfigError(f"{root / name} is a file, but the build keeps its {name} there; move it away "
                               "or choose another --out")
-    root.mkdir(parents=True, exist_ok=True)
+    if root.exists() and not root.is_dir():
+        raise ConfigError(f"{root} is a file; --out must be a folder (new, or a build of the same scale and seed)")
+    with exclusive_folder(root, "dataset build"):
+        return _build(root, scale, seed, workers, executor, progress, limit, on_route, ray_address)
+
+
+def _build(root: Path, scale: str, seed: int, workers: int, executor: str, progress: bool, limit: int | None,
+           on_route, ray_address: str | None) -> dict:
+    specs = plan_routes(scale, seed)
+    _check_same_build(root, specs, scale, seed)
     todo = [s for s in specs if not (root / "routes" / s.route_id / "episode.json").exists()]
     if limit is not None:
         todo = todo[:limit]
@@ -143,7 +151,10 @@ def _check_same_build(root: Path, specs: list[RouteSpec], scale: str, seed: int)
             saved = json.loads(manifest.read_text())
         except (OSError, ValueError):
             saved = None
-        if isinstance(saved, dict) and (saved.get("scale"), saved.get("seed")) != (scale, seed):
+        if not isinstance(saved, dict) or saved.get("format") != FORMAT_NAME:
+            raise ConfigError(f"{manifest} is not a rivervln dataset manifest (a build would overwrite it); "
+                              f"move it away, or {redo}")
+        if (saved.get("scale"), saved.get("seed")) != (scale, seed):
             raise ConfigError(f"{root} holds a {saved.get('scale')!r} build of seed {saved.get('seed')}, not "
                               f"{scale!r} of seed {seed}; {redo}")
     planned = {s.route_id: json.loads(json.dumps(asdict(s))) for s in specs}

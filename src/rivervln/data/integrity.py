@@ -17,6 +17,7 @@ from pathlib import Path
 from rivervln.data.format import DatasetFormatError, inside
 
 EPISODE_FILE = "episode.json"
+FRAMES_FILE = "frames.parquet"
 MAX_SHOWN = 20  # problems quoted in an error message
 
 
@@ -108,6 +109,7 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
             report.problems.append(f"{episode_path}: no file checksums recorded (built before checksums)")
             continue
         on_disk = set(route_files(folder))
+        report.problems.extend(_completeness(folder, meta, files))
         for name in sorted(on_disk - set(files)):
             report.problems.append(f"{folder / name}: not written by the build (no checksum recorded)")
         for name, expected in sorted(files.items()):
@@ -131,6 +133,29 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
                 report.problems.append(f"{path}: differs from the checksum in {episode_path}")
     report.worlds = len(worlds)
     return report
+
+
+def _completeness(folder: Path, meta: dict, files: dict) -> list[str]:
+    """What a route folder lacks of what its own records say it has: the frame table, a row per frame
+    of the episode's summary, and every image the frame table names among the recorded files (the
+    checksums alone only vouch for the files that were there when they were taken)."""
+    if FRAMES_FILE not in files:
+        return [f"{folder / FRAMES_FILE}: not recorded (the route is incomplete); rebuild this route"]
+    try:
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(folder / FRAMES_FILE, columns=["image"])
+    except Exception as exc:  # noqa: BLE001 - any unreadable table is a problem to report, not to raise
+        return [f"{folder / FRAMES_FILE}: unreadable ({type(exc).__name__}); rebuild this route"]
+    problems = []
+    summary = meta.get("summary") if isinstance(meta.get("summary"), dict) else {}
+    if isinstance(summary.get("frames"), int) and summary["frames"] != table.num_rows:
+        problems.append(f"{folder / FRAMES_FILE}: {table.num_rows} frames, the episode records {summary['frames']}")
+    absent = [name for name in table.column("image").to_pylist() if f"images/{name}" not in files]
+    if absent:
+        problems.append(f"{folder / 'images'}: {len(absent)} of the frame table's {table.num_rows} images were not "
+                        f"recorded by the build (first: {absent[0]}); the route is incomplete, rebuild it")
+    return problems
 
 
 def manifest_checksums(root: Path, route_ids: Iterable[str]) -> dict[str, str]:

@@ -3,6 +3,9 @@ paper's Tables II and III.
 
     OUT/episodes/<method>/<episode_id>.json   the record (trajectory, observations, decisions, outcome)
                                               and its metrics; an existing file is reused (resumable)
+                                              where its spec and the method's inputs match
+    OUT/episodes/<method>.inputs.json         what the method's episodes were computed from (checkpoint
+                                              content, runtime, configuration, version: episode_inputs)
     OUT/media/<method>/<episode_id>.png|.gif  top-down map and camera GIF for the first ``videos``
                                               episodes of each group
     OUT/eval_info.json                        LeRobot's shape: per_episode and aggregated
@@ -30,11 +33,13 @@ from tqdm import tqdm
 from rivervln.closed_loop import SCENARIO_AGENTS, ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_metrics import aggregate, episode_metrics
+from rivervln.evaluation.episode_inputs import claim_method_folder, method_inputs, release_unused
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.navigation.onnx_policy import OnnxPolicy
 from rivervln.navigation.registry import METHODS
 from rivervln.utils import parallel
 from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.folder_lock import exclusive_folder
 
 # The checkpoints shipped with rivervln, one <method>/ folder each: package data (src/rivervln/checkpoints/ in
 # the source tree), so an installed wheel finds them from any folder.
@@ -207,8 +212,23 @@ def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, 
     if watch is not None and (workers > 1 or executor != "local"):
         raise ConfigError("a live view watches the episodes of one local worker: use --workers 1")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out} is a file; --out must be a folder")
     cfg = config or ClosedLoopConfig()
+    with exclusive_folder(out, "eval closed-loop"):
+        made = [out / "episodes" / m for m, ck in checkpoints.items()
+                if claim_method_folder(out / "episodes" / m, method_inputs(m, ck, runtime, cfg.__dict__))]
+        try:
+            return _evaluate(checkpoints, groups, out, workers, executor, videos, cfg, progress, watch,
+                             ray_address, runtime)
+        except BaseException:
+            for folder in made:
+                release_unused(folder)
+            raise
+
+
+def _evaluate(checkpoints, groups, out: Path, workers, executor, videos, cfg: ClosedLoopConfig, progress, watch,
+              ray_address, runtime) -> dict:
     jobs = [Job(m, None if ck is None else str(ck), g, spec, i < videos, str(out), cfg, runtime)
             for m, ck in checkpoints.items() for g, specs in groups.items() for i, spec in enumerate(specs)]
     start = time.perf_counter()

@@ -20,6 +20,7 @@ from tqdm import tqdm
 from rivervln.data import DatasetFormatError, RiverVLNDataset
 from rivervln.navigation.backbone import Backbone
 from rivervln.utils.atomic import atomic_write
+from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.parallel import free_cores, map_jobs, set_torch_threads, worker_local
 
 
@@ -44,8 +45,15 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
                       workers: int = 1, threads: int | None = None, progress: bool = True) -> int:
     """:func:`cache_features` with the named backbone on ``workers`` processes (one route at a time
     each), every one on ``threads`` torch (and ONNX Runtime) threads; ``threads`` None: the cores not
-    busy now, shared out (:func:`free_cores`). Returns the number of frames computed."""
+    busy now, shared out (:func:`free_cores`). Returns the number of frames computed. One writer at a
+    time holds the backbone's feature folder."""
     ds = RiverVLNDataset(root)
+    with exclusive_folder(Path(root) / "features" / backbone_name, "features"):
+        return _cache(root, ds, backbone_name, split, batch, workers, threads, progress)
+
+
+def _cache(root, ds, backbone_name: str, split: str | None, batch: int, workers: int, threads: int | None,
+           progress: bool) -> int:
     todo = [ep for ep in ds.episodes(split) if not feature_path(root, backbone_name, ep.route_id).exists()]
     threads = threads or max(1, free_cores() // max(workers, 1))
     bar = tqdm(total=sum(ep.n_frames for ep in todo), unit="frame", disable=not progress,

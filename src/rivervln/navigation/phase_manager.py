@@ -16,17 +16,16 @@ from collections import deque
 from dataclasses import dataclass
 
 from rivervln.geometry import wrap_angle
+from rivervln.navigation import bare_stop as bare
+from rivervln.navigation.bare_stop import BareStopAnchor, StopAnchor
 from rivervln.navigation.grounding import Grounding, TargetGrounder, box_area, box_inside
 from rivervln.navigation.ranging import estimated_range, stands_in_water, target_range, uncut, waterline_range
-from rivervln.navigation.target_fix import TargetFix, TargetLocator
+from rivervln.navigation.target_fix import EdgeLocator, TargetFix, TargetLocator
 from rivervln.sensors import Detection
 from rivervln.tasks.oracle import HIDDEN_FALLBACK, MANEUVER_BEFORE, SIDE_EXIT_RANGE, STOP_ZONE
 from rivervln.tasks.plan import TERMINAL_PHASES, Phase, PhasePlan
 
 GOAL_BEARING = math.radians(30.0)  # rad off the camera's axis within which a sighting places the stop's goal
-BARE_STOP_AFTER_PASS = 28.4
-BARE_STOP_PER_OFFSET = 2.4
-BARE_STOP_AFTER_FORK = 60.0
 
 
 @dataclass(frozen=True)
@@ -79,13 +78,13 @@ class PhaseManagerConfig:
     chart_forks: bool = True  # False: the fork only from the sign and the turn, as without a chart
     fork_maneuver: float = MANEUVER_BEFORE  # m before the fork where the maneuver begins (the oracle's zone)
     fork_search: float = MANEUVER_BEFORE + HIDDEN_FALLBACK  # m before it where a sign's search ends (its reach)
-    # where a bare stop ends, in m of travel from the last stage's anchor (the plane of the structure just
-    # passed, from its fix; the fork's junction, from the chart), plus per m of lateral offset from the
-    # channel's centreline at that anchor (the way back to mid-channel): fitted on the Train split
-    # (docs/closed_loop.md, "Bare stops"); 0 turns the estimate off (the stop is the prediction's)
-    bare_stop_after_pass: float = BARE_STOP_AFTER_PASS
-    bare_stop_per_offset: float = BARE_STOP_PER_OFFSET
-    bare_stop_after_fork: float = BARE_STOP_AFTER_FORK
+    # where a bare stop ends, in m down the channel from the last stage's anchor (the plane of the structure
+    # just passed; the fork's junction, from the chart), plus per m of lateral offset from the channel's
+    # centreline at that anchor (the way back to mid-channel): fitted on the Train split
+    # (rivervln.navigation.bare_stop); 0 turns the estimate off (the stop is the prediction's)
+    bare_stop_after_pass: float = bare.BARE_STOP_AFTER_PASS
+    bare_stop_per_offset: float = bare.BARE_STOP_PER_OFFSET
+    bare_stop_after_fork: float = bare.BARE_STOP_AFTER_FORK
 
     @classmethod
     def per_metre(cls) -> PhaseManagerConfig:
@@ -105,6 +104,8 @@ class PhaseManager:
         self.grounder = TargetGrounder()
         self.locator = TargetLocator()
         self.goal_locator = TargetLocator(max_bearing=GOAL_BEARING)  # the terminal goal's fix: near-axis rays
+        self.edge_locator = EdgeLocator(max_bearing=GOAL_BEARING)  # the same from the box's side edges
+        self.bare_stop = BareStopAnchor(self.config)
         self.reset()
 
     def reset(self) -> None:
@@ -118,19 +119,20 @@ class PhaseManager:
         self._big_bridge = 0  # observations since a bridge filled the view
         self._near_sightings = 0  # sightings of a stop-near target within twice its stop range
         self._last_range = math.inf  # m, the search target's range at its latest sighting
-        self._fork_ahead: float | None = None  # m to the chart's next fork, where the caller gives it
+        self.fork_ahead: float | None = None  # m to the chart's next fork, where the caller gives it
         self._trail: deque = deque(maxlen=400)  # (odometer m, unwrapped yaw rad, yaw rad)
-        self._odometer = 0.0
+        self.odometer = 0.0
         self._yaw_total = 0.0
         self.grounder.reset()
         self.locator.reset()
         self.goal_locator.reset()
+        self.edge_locator.reset()
         self.grounding = Grounding(False)
         self.fix: TargetFix | None = None  # the active target triangulated from its bearings (needs poses)
         self.goal_fix: TargetFix | None = None  # the same from the rays near the camera's axis (the stop's goal)
-        self._offset: float | None = None  # m, the chart's lateral offset from the centreline, where given
-        self.stop_anchor: tuple[float, float] | None = None  # (odometer m, m after it) of a bare stop's point
-        self._plane_odometer: float | None = None  # odometer m at which the passed structure's plane is expected
+        self.offset: float | None = None  # m, the chart's lateral offset from the centreline, where given
+        self.channel: float | None = None  # the chart's channel metres, where given
+        self.bare_stop.reset()
 
     @property
     def step(self):
@@ -140,20 +142,27 @@ class PhaseManager:
     def phase(self) -> str:
         return self.step.phase
 
+    @property
+    def stop_anchor(self) -> StopAnchor | None:
+        """Where the stage before a final bare stop ended, once known."""
+        return self.bare_stop.anchor
+
     def update(self, detections: list[Detection], distance: float, yaw: float, xy=None,
-               fork_ahead: float | None = None, channel_offset: float | None = None) -> int:
+               fork_ahead: float | None = None, channel_offset: float | None = None,
+               channel_s: float | None = None) -> int:
         """One observation: this frame's detections, the distance (m) travelled since the last
         observation, the vessel's yaw (rad) and, if known, its world position ``xy`` (m; it lets the
         manager triangulate the target, :mod:`rivervln.navigation.target_fix`) and the chart's
         distance (m, along the channel) to the next fork ahead (:class:`rivervln.world.chart.ForkChart`;
-        inf: none) and the lateral offset (m) from its nearest centreline. Returns the active phase index."""
-        before = self._fork_ahead
-        self._fork_ahead = fork_ahead if self.config.chart_forks else None
-        self._offset = channel_offset
+        inf: none), the lateral offset (m) from its nearest centreline and the channel metres there.
+        Returns the active phase index."""
+        before, channel_before = self.fork_ahead, self.channel
+        self.fork_ahead = fork_ahead if self.config.chart_forks else None
+        self.offset, self.channel = channel_offset, channel_s
         self._motion(distance, yaw)
         self._count_bridges(detections)
         self._observe(detections, yaw, xy)
-        self._anchor_bare_stop(before, distance)
+        self.bare_stop.observe(self, before, distance, channel_before)
         c = self.config
         aged = self.age >= c.min_age or (self.phase == Phase.SEARCH and not c.search_min_age)
         need = c.min_positive
@@ -166,47 +175,16 @@ class PhaseManager:
         return self.index
 
     def stop_fix(self) -> TargetFix | None:
-        """The fix the terminal goal is taken from: the near-axis rays' where they have one, else the fix."""
+        """The fix the terminal goal is taken from: the near-axis rays' (their box edges', else their box
+        centres') where they have one, else the fix."""
         return self.goal_fix if self.goal_fix is not None else self.fix
 
     def stop_in(self) -> float | None:
-        """In a bare stop phase: the metres of travel left to where the stop is expected (from the last
-        stage's anchor); None in any other phase or without an anchor."""
-        if self.phase != Phase.STOP or self.stop_anchor is None:
+        """In a bare stop phase: the metres down the channel (of travel, without a chart) left to where the
+        stop is expected (:mod:`rivervln.navigation.bare_stop`); None in any other phase or unanchored."""
+        if self.phase != Phase.STOP:
             return None
-        odometer, after = self.stop_anchor
-        return after - (self._odometer - odometer)
-
-    def _anchor_bare_stop(self, fork_before: float | None, distance: float) -> None:
-        """Where the stage before a final bare stop ends, in odometer metres: the fork's junction, when
-        the chart's next fork jumps away (the vessel is past it); the plane of the structure being
-        passed, once the vessel reaches it (ranged from its waterline at each sighting; its fix coming
-        abeam where no sighting ranged it)."""
-        c = self.config
-        if self.plan.phases[-1].phase != Phase.STOP or self.index < len(self.plan.phases) - 3 \
-                or self.stop_anchor is not None:
-            return
-        goal = next((p for p in reversed(self.plan.phases[:-1]) if p.phase in (Phase.PASS, Phase.MANEUVER)), None)
-        if goal is None:
-            return
-        if goal.phase == Phase.MANEUVER:
-            if c.bare_stop_after_fork > 0 and fork_before is not None and self._fork_ahead is not None \
-                    and fork_before <= 2.0 * MANEUVER_BEFORE and self._fork_ahead > fork_before + 5.0:
-                self.stop_anchor = (self._odometer - distance + fork_before, c.bare_stop_after_fork)
-            return
-        if c.bare_stop_after_pass <= 0:
-            return
-        g = self.grounding
-        if self.step.phase != Phase.STOP and g.visible:
-            r = target_range(g)
-            if PLANE_RANGE[0] <= r <= PLANE_RANGE[1]:
-                self._plane_odometer = self._odometer + r
-        elif self._plane_odometer is None and self.fix is not None and self.fix.forward <= 0.0:
-            self._plane_odometer = self._odometer + self.fix.forward
-        reached = self._plane_odometer is not None and self._odometer >= self._plane_odometer
-        if reached or (self._plane_odometer is not None and self.step.phase == Phase.STOP):
-            offset = abs(self._offset) if self._offset is not None else 0.0
-            self.stop_anchor = (self._plane_odometer, c.bare_stop_after_pass + c.bare_stop_per_offset * offset)
+        return self.bare_stop.stop_in(self.odometer, self.channel)
 
     def _observe(self, detections: list[Detection], yaw: float, xy) -> None:
         """Ground the active step's target in this frame, update its fix, and vote on its predicate."""
@@ -219,17 +197,21 @@ class PhaseManager:
             if g.visible:
                 self.locator.add(pose, g.box)
                 self.goal_locator.add(pose, g.box)
+                self.edge_locator.add(pose, g.box)
             self.fix = self.locator.fix(pose)
-            self.goal_fix = self.goal_locator.fix(pose) if self.step.phase in TERMINAL_PHASES else None
+            if self.step.phase in TERMINAL_PHASES:
+                self.goal_fix = self.edge_locator.fix(pose) or self.goal_locator.fix(pose)
+            else:
+                self.goal_fix = None
         self.votes.append(self._predicate(g, detections))
         self.age += 1
 
     def _motion(self, distance: float, yaw: float) -> None:
         self.distance += distance
         self.since_seen += distance
-        self._odometer += distance
+        self.odometer += distance
         self._yaw_total += wrap_angle(yaw - self._trail[-1][2]) if self._trail else 0.0
-        self._trail.append((self._odometer, self._yaw_total, yaw))
+        self._trail.append((self.odometer, self._yaw_total, yaw))
 
     def turned_over(self, metres: float) -> float:
         """Heading change (rad, + counter-clockwise) over the last ``metres`` of track."""
@@ -266,6 +248,7 @@ class PhaseManager:
             self.grounder.reset()
             self.locator.reset()
             self.goal_locator.reset()
+            self.edge_locator.reset()
             self.fix = self.goal_fix = None
 
     def _within_reach(self, g: Grounding) -> bool:
@@ -284,9 +267,9 @@ class PhaseManager:
 
     def _fork_within(self, metres: float) -> bool:
         """A search whose stage ends in a maneuver (a sign's), with the chart's fork within ``metres``."""
-        if self._fork_ahead is None or self.index + 2 >= len(self.plan.phases):
+        if self.fork_ahead is None or self.index + 2 >= len(self.plan.phases):
             return False
-        return self.plan.phases[self.index + 2].phase == Phase.MANEUVER and self._fork_ahead <= metres
+        return self.plan.phases[self.index + 2].phase == Phase.MANEUVER and self.fork_ahead <= metres
 
     def _visible_fraction(self, g: Grounding) -> float:
         """The grounded target's visible pixels as a fraction of the image: its mask's area, or for a
@@ -333,8 +316,8 @@ class PhaseManager:
                 return close and g.visible and abs(_cx(g) - 0.5) <= c.pass_center
             if nxt == Phase.MANEUVER:
                 sign = 1.0 if self.plan.phases[self.index + 1].attributes.get("direction") == "left" else -1.0
-                if self._fork_ahead is not None:
-                    return self._fork_ahead <= c.fork_maneuver  # charted: the oracle's zone itself
+                if self.fork_ahead is not None:
+                    return self.fork_ahead <= c.fork_maneuver  # charted: the oracle's zone itself
                 turning = sign * self.turned_over(c.turning_window) >= c.turning
                 if self.fix is not None and c.sign_behind > 0:  # the sign stands 12-22 m before the junction
                     return turning or self.fix.forward <= -c.sign_behind
@@ -364,7 +347,6 @@ class PhaseManager:
         return False  # stop phases are terminal
 
 
-PLANE_RANGE = (2.0, 30.0)  # m: a pass target's waterline range trusted to place its plane ahead
 SIDE_EDGE = 0.02  # a detected box within this of a side edge touches it (the detector's jitter)
 # Typical fraction of a box that the object's pixels fill (a bridge box is mostly sky under the deck,
 # a gate box mostly the gap between its posts), to compare box areas with visible-pixel counts: the

@@ -158,3 +158,40 @@ def _intersect(p: np.ndarray, u: np.ndarray, w: np.ndarray) -> tuple[np.ndarray,
     if np.linalg.cond(a) > 1e6:
         return None
     return np.linalg.solve(a, rhs), np.linalg.inv(a)
+
+
+class EdgeLocator:
+    """The target's centre as the midpoint of its box's two side edges, each triangulated on its own.
+
+    A box's centre is not the object's: a house or building seen from upstream shows its river-side
+    facade and the face toward the vessel, so the box centre sits toward the vessel and the rays meet
+    upstream of the building's centre. Its two side edges are two corners of the footprint that stay
+    the same corners while the vessel approaches (the river-side downstream corner and the landward
+    upstream one): each triangulates cleanly, and for a rectangle the two are diagonal, so their midpoint
+    is the centre. Measured on the closed-loop stop-near episodes of seeds 0-2 (92 fixes of bank
+    landmarks): the goal within 4 m of the zone's anchor for 0.61 of building fixes against 0.39 from
+    the box centre, 0.70 against 0.65 over all. ``max_bearing`` as :class:`TargetLocator`'s."""
+
+    def __init__(self, camera: CameraModel | None = None, max_bearing: float | None = None):
+        self.left = TargetLocator(camera, max_bearing=max_bearing)
+        self.right = TargetLocator(camera, max_bearing=max_bearing)
+
+    def reset(self) -> None:
+        self.left.reset()
+        self.right.reset()
+
+    def add(self, pose, box_norm) -> None:
+        x0, y0, x1, y1 = box_norm
+        if x0 <= EDGE or x1 >= 1.0 - EDGE or x1 <= x0:
+            return  # a cut box: one of its edges is the image's
+        half = 0.01 * (x1 - x0)  # a sliver around each edge: its centre is the edge, its noise the edge's
+        self.left.add(pose, (x0 - half, y0, x0 + half, y1))
+        self.right.add(pose, (x1 - half, y0, x1 + half, y1))
+
+    def fix(self, pose) -> TargetFix | None:
+        a, b = self.left.fix(pose), self.right.fix(pose)
+        if a is None or b is None:
+            return None
+        world = ((a.world[0] + b.world[0]) / 2, (a.world[1] + b.world[1]) / 2)
+        return TargetFix((a.forward + b.forward) / 2, (a.left + b.left) / 2, min(a.spread, b.spread),
+                         min(a.rays, b.rays), world)

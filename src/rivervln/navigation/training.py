@@ -30,6 +30,7 @@ from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import PolicyInputs, build_policy
 from rivervln.navigation.registry import method_of
 from rivervln.utils.atomic import atomic_write
+from rivervln.utils.folder_lock import exclusive_folder
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,14 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
     ``init``: a checkpoint of the same method to start from (its weights and processor statistics).
     ``selector``: the model selection. Called after each epoch with a candidate checkpoint directory
     and the epoch, it returns a score, higher better (closed-loop Val SR); the best score (ties: the
-    lower val loss) is kept. Without it the lowest val loss is kept."""
+    lower val loss) is kept. Without it the lowest val loss is kept. One writer at a time holds OUT
+    (:func:`~rivervln.utils.folder_lock.exclusive_folder`)."""
+    with exclusive_folder(out, "train"):
+        return _train(root, Path(out), policy, cfg, backbone, text_encoder, progress, init, selector)
+
+
+def _train(root, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: str, text_encoder, progress: bool,
+           init, selector) -> dict:
     if cfg.phases not in PHASE_SOURCES:
         raise ConfigError(f"train config phases must be one of {list(PHASE_SOURCES)}; got {cfg.phases!r}")
     if policy.grounding_memory and cfg.phases != "online":
@@ -182,8 +190,16 @@ def _log(path: Path, row: dict) -> None:
 
 
 def _check_resumable(out: Path, policy: PolicyConfig) -> None:
-    """Refuse, before any data is loaded, an OUT whose saved run trained another policy configuration."""
-    if not (out / "last.pt").exists() or not (out / "config.json").exists():
+    """Refuse, before any data is loaded, an OUT whose saved run trained another policy configuration, or
+    that holds a checkpoint no resumable run wrote (a finished or shipped one: no ``last.pt`` beside it),
+    which this run would overwrite."""
+    if not (out / "last.pt").exists():
+        theirs = [n for n in ("model.pt", "config.json") if (out / n).exists()]
+        if theirs:
+            raise ConfigError(f"{out} holds {' and '.join(theirs)} of a checkpoint this run did not write (no "
+                              "last.pt to resume from); train into a new OUT, or move the checkpoint away")
+        return
+    if not (out / "config.json").exists():
         return
     try:
         saved = json.loads((out / "config.json").read_text()).get("policy")

@@ -7,7 +7,7 @@ look-ahead point reached only around an obstacle's inflation is reached by a sho
 The vessel slows into a stop point and keeps station there (a *stop*):
 - in a stop phase (the agent's :class:`~rivervln.planning.terminal.TerminalIntent`): at the point its
   :class:`~rivervln.planning.terminal.StopGoal` keeps (from the target's fix, a bare stop's expected
-  distance, or the prediction; a point not from a fix only moves nearer);
+  distance down the channel, or the prediction; a point from the prediction only moves nearer);
 - for an agent that tracks no phase, once the vessel has travelled ``stop_after`` m (it starts at rest,
   like the data), where the predicted six-waypoint path is shorter than ``stop_length`` m or comes to
   rest within the horizon (its last increment under ``REST_STEP`` m); an agent that tracks its phase
@@ -49,12 +49,12 @@ class Executor:
     """One episode's executor on ``planner``'s map (it keeps the stop phase's stop point between
     decisions). ``decel`` m/s² the path follower's planned deceleration; ``chart`` the map's channels
     (:class:`~rivervln.world.chart.ForkChart`: headings for stop-before-target, bank points for
-    stop-near-target; None: neither)."""
+    stop-near-target, points down the channel for a bare stop; None: none of them)."""
 
     def __init__(self, planner: SafetyPlanner, stop_length: float = 1.5, stop_after: float = 10.0,
                  decel: float = 0.5, chart=None):
         self.planner, self.stop_length, self.stop_after = planner, float(stop_length), float(stop_after)
-        self.goal = StopGoal(planner, decel, chart.heading_at if chart else None, chart.bank_point if chart else None)
+        self.goal = StopGoal(planner, decel, chart)
 
     def execute(self, here_xy, yaw: float, anchor_pose, increments: np.ndarray,
                 terminal: TerminalIntent = NO_STOP, odometer: float = 0.0, speed: float = 0.0) -> Execution:
@@ -127,9 +127,9 @@ class Executor:
         """``path`` continued down the channel (the chart's heading at its end) to ``length`` m, as far as
         the extension stays free and the vessel may stop at its end."""
         missing = length - path_length(path)
-        if missing <= 0.05 or self.goal.heading_at is None:
+        if missing <= 0.05 or self.goal.chart is None:
             return path
-        h = self.goal.heading_at(path[-1])
+        h = self.goal.chart.heading_at(path[-1])
         end = path[-1] + missing * np.array([math.cos(h), math.sin(h)])
         if not self.planner.segment_free(path[-1], end):
             return path
@@ -138,7 +138,7 @@ class Executor:
     def _to_goal(self, here: np.ndarray, path: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, bool]:
         """The path to the stop point: the predicted path cut there when the point lies on it, else a
         safety-planner path (blocked: none found, stop where the vessel is)."""
-        if self.goal.source != "fix":
+        if self.goal.source in ("distance", "prediction"):
             on_path, s = _nearest_on(path, goal)
             if math.dist(on_path, goal) < 0.05:
                 arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])

@@ -9,18 +9,23 @@ on the chart the safety planner already reads:
 - stop-near-target with a fix: the point nearest the target where the vessel may come to rest (free
   of the inflated obstacles with the stop clearance to spare) that is still ahead of the bow by the
   braking distance; for a landmark on land the target is the chart's bank point beside it (the fix
-  projected onto the channel whose bank is nearest, out to that bank), for a target in the water the fix itself, so
-  the goal lies beside it at the hull's clearance. It follows the fix as new sightings refine it.
+  projected onto the channel whose bank is nearest, out to that bank), for a
+  target in the water the fix itself, so the goal lies beside it at the hull's clearance. It follows
+  the fix as new sightings refine it.
 - stop-before-target with a fix: the point ``STOP_BEFORE_MARGIN`` m short of the target along the
   channel's downstream heading, on the vessel's own line, snapped to the nearest point it may stop at.
-- a bare stop with an expected distance: the point that far along the predicted path, once it lies
-  within the path's reach (earlier the vessel keeps going on the prediction).
+- a bare stop with an expected distance: on a chart, the point that far down the channel on the
+  vessel's own line (its lateral offset; no turn into the stop, whose sway the hull could not stop),
+  snapped like the others, from the first decision of the phase; without one, the point that far
+  along the predicted path, once it lies within the path's reach (earlier the vessel keeps going on
+  the prediction).
 - otherwise: the end of the stop-shortened predicted path, once the prediction itself comes to rest
   (shorter than ``RESTING_LENGTH`` m, or its last step under the executor's rest step); until then the
   vessel brakes into the end of each new prediction, as a stop phase always did.
 
-A stop point that does not come from a fix only ever moves nearer (the prediction of each new
-decision must not run the stop point ahead of the boat).
+A stop point from the prediction or the distance along it only ever moves nearer (the prediction of
+each new decision must not run the stop point ahead of the boat); one from the chart follows the
+agent's estimate, which is fixed to the chart once the stage before the stop is placed.
 
 Frames: world REP-103 (x, y m; yaw rad counter-clockwise).
 """
@@ -49,8 +54,8 @@ class TerminalIntent:
 
     ``phase``: the stop phase the agent is in (``stop``, ``stop-before-target``, ``stop-near-target``),
     None outside one. ``target_xy``: its fix of the stop's target (world x, y m), None without one.
-    ``stop_in``: for a bare stop, the metres of travel it expects are left to the stop point (None: no
-    estimate). ``phase_aware``: the agent tracks its phase at all, so only its stop phase stops the
+    ``stop_in``: for a bare stop, the metres down the channel it expects are left to the stop point
+    (None: no estimate). ``phase_aware``: the agent tracks its phase at all, so only its stop phase stops the
     vessel (a prediction that comes to rest elsewhere is not a stop); an agent without a phase stops
     where its prediction comes to rest."""
 
@@ -77,15 +82,15 @@ class StopGoal:
     """The stop point of one episode's stop phase on ``planner``'s map, kept between decisions.
 
     ``decel`` (m/s²) is the deceleration the path follower plans with (the braking distance is
-    u² / (2 decel)); ``heading_at(xy)`` gives the chart's downstream channel heading (rad) at a world
-    point, for stop-before-target (None: the vessel's own heading is used); ``bank_point(xy)`` the
-    chart's bank point beside a landmark (None for a point in a channel), for stop-near-target (None:
-    the point nearest the fix itself)."""
+    u² / (2 decel)); ``chart`` the map's channels (:class:`~rivervln.world.chart.ForkChart`): their
+    downstream heading for stop-before-target, the bank point beside a landmark for stop-near-target
+    and the point down the channel for a bare stop (None: the vessel's own heading, the point nearest
+    the fix itself, the predicted path)."""
 
-    def __init__(self, planner: SafetyPlanner, decel: float, heading_at=None, bank_point=None):
-        self.planner, self.decel, self.heading_at, self.bank_point = planner, float(decel), heading_at, bank_point
+    def __init__(self, planner: SafetyPlanner, decel: float, chart=None):
+        self.planner, self.decel, self.chart = planner, float(decel), chart
         self.point: np.ndarray | None = None
-        self.source: str | None = None  # "fix", "distance" or "prediction": where the point came from
+        self.source: str | None = None  # "fix", "channel", "distance" or "prediction": where it came from
 
     def update(self, intent: TerminalIntent, pose, speed: float, predicted: np.ndarray,
                resting: bool) -> np.ndarray | None:
@@ -102,6 +107,11 @@ class StopGoal:
                 return self.point
         if self.source == "fix":
             return self.point  # the fix's goal stands until a better fix moves it
+        if intent.phase == Phase.STOP and intent.stop_in is not None and self.chart is not None:
+            goal = self._nearest_stop(self.chart.down_channel(pose[:2], intent.stop_in), pose, ahead)
+            if goal is not None:
+                self.point, self.source = goal, "channel"
+                return self.point
         if intent.phase == Phase.STOP and intent.stop_in is not None:
             length = path_length(predicted)
             if max(intent.stop_in, ahead) > length and self.point is None:
@@ -118,12 +128,12 @@ class StopGoal:
     def _fix_goal(self, intent: TerminalIntent, pose: np.ndarray, ahead: float) -> np.ndarray | None:
         target = np.asarray(intent.target_xy, float)
         if intent.phase == Phase.STOP_BEFORE:
-            h = self.heading_at(target) if self.heading_at is not None else float(pose[2])
+            h = self.chart.heading_at(target) if self.chart is not None else float(pose[2])
             t = np.array([math.cos(h), math.sin(h)])
             n = np.array([-t[1], t[0]])
             target = target - STOP_BEFORE_MARGIN * t + float((pose[:2] - target) @ n) * n
-        elif self.bank_point is not None:
-            bank = self.bank_point(target)
+        elif self.chart is not None:
+            bank = self.chart.bank_point(target)
             target = target if bank is None else np.asarray(bank, float)
         return self._nearest_stop(target, pose, ahead)
 

@@ -1,0 +1,89 @@
+"""What an evaluation's episodes were computed from, so that a resumed run never reports one thing as another.
+
+``eval closed-loop`` reuses the episode records already in ``OUT/episodes/<method>/`` (a run that was
+interrupted resumes). A record is only this run's result if every input of its episode is this run's:
+its spec (compared per record) and, for the whole method folder, the method, the content of its
+checkpoint (SHA-256 over every file of the folder, not its path), the runtime, the closed-loop
+configuration and the rivervln version. Those are kept beside the folder, in
+``OUT/episodes/<method>.inputs.json``; a folder holding records of other inputs (or records without
+that file) is refused with
+:class:`EvaluationInputsError` before any episode runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from importlib import metadata
+from pathlib import Path
+
+from rivervln.errors import RiverVLNError
+from rivervln.utils.atomic import write_json_atomic
+
+INPUTS_SUFFIX = ".inputs.json"
+
+
+class EvaluationInputsError(RiverVLNError, ValueError):
+    """An output folder holds episode records computed from other inputs than this run's."""
+
+
+def checkpoint_sha256(checkpoint: str | Path | None) -> str | None:
+    """SHA-256 over a checkpoint folder's files (their names and bytes), or of a checkpoint file; None for none."""
+    if checkpoint is None:
+        return None
+    root = Path(checkpoint)
+    files = sorted(p for p in root.rglob("*") if p.is_file()) if root.is_dir() else [root]
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.relative_to(root).as_posix().encode() if root.is_dir() else b"")
+        digest.update(b"\0" + hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()
+
+
+def method_inputs(method: str, checkpoint: str | Path | None, runtime: str, config: dict) -> dict:
+    """The inputs every episode of ``method`` in one run shares (JSON-ready)."""
+    try:
+        version = metadata.version("rivervln")
+    except metadata.PackageNotFoundError:  # pragma: no cover - run from a bare source tree
+        version = "unknown"
+    return {"method": method, "checkpoint_sha256": checkpoint_sha256(checkpoint), "runtime": runtime,
+            "config": json.loads(json.dumps(config)), "rivervln": version}
+
+
+def inputs_path(folder: Path) -> Path:
+    """Where the inputs of the episodes in ``folder`` (``OUT/episodes/<method>``) are kept."""
+    return Path(folder).parent / f"{Path(folder).name}{INPUTS_SUFFIX}"
+
+
+def claim_method_folder(folder: Path, inputs: dict) -> bool:
+    """Make ``folder`` (``OUT/episodes/<method>``) this run's: record ``inputs`` where it holds no episodes
+    yet, check them where it does; :class:`EvaluationInputsError` names what differs otherwise. Returns
+    whether the record of the inputs is new (a failed run removes it again: :func:`release_unused`)."""
+    folder = Path(folder)
+    saved_path = inputs_path(folder)
+    records = list(folder.glob("*.json")) if folder.is_dir() else []
+    saved = None
+    if saved_path.is_file():
+        try:
+            saved = json.loads(saved_path.read_text())
+        except (OSError, ValueError):
+            saved = None
+    if records and saved != inputs:
+        if not isinstance(saved, dict):
+            what = f"no readable {saved_path.name} (they may be of another checkpoint or configuration)"
+        else:
+            what = "another " + ", ".join(k.replace("_sha256", "") for k in inputs if saved.get(k) != inputs[k])
+        raise EvaluationInputsError(
+            f"{folder} holds {len(records)} episode records of {what}; this run's results would be mixed with "
+            f"them. Choose a new --out, or delete {folder} to run {inputs['method']} again")
+    new = not saved_path.exists()
+    write_json_atomic(saved_path, inputs)
+    return new
+
+
+def release_unused(folder: Path) -> None:
+    """Remove the record of ``folder``'s inputs where no episode was written under it (a run that failed
+    before its first episode leaves nothing behind)."""
+    folder = Path(folder)
+    if not (folder.is_dir() and any(folder.glob("*.json"))):
+        inputs_path(folder).unlink(missing_ok=True)

@@ -1,0 +1,83 @@
+"""One writer per output folder: a command holds the folder's lock while it writes there.
+
+``exclusive_folder(root, command)`` creates ``root`` if needed and takes an exclusive, non-blocking
+lock on ``root/.rivervln.lock`` (``fcntl.flock``: the kernel drops it when the process ends, so a
+killed command never leaves a stale lock). A second writer is refused at once with
+:class:`FolderBusyError`, which names the command and process that hold the folder. The lock file
+says who holds it and is removed on release (after checking it is still the file that was locked, so
+a writer that raced for it retries on the new one instead of sharing it).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+from rivervln.errors import RiverVLNError
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX: fall back to an exclusive create
+    fcntl = None
+
+LOCK_NAME = ".rivervln.lock"
+
+
+class FolderBusyError(RiverVLNError, RuntimeError):
+    """Another command is writing into the same output folder."""
+
+
+@contextlib.contextmanager
+def exclusive_folder(root: str | os.PathLike, command: str) -> Iterator[Path]:
+    """Hold ``root``'s writer lock while the ``with`` body writes there (``command`` names the holder in
+    the message a second writer gets); yields ``root`` as a Path."""
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    path = root / LOCK_NAME
+    fd = _acquire(path, command)
+    try:
+        yield root
+    finally:
+        with contextlib.suppress(OSError):
+            if os.fstat(fd).st_ino == os.stat(path).st_ino:
+                path.unlink()
+        os.close(fd)
+
+
+def _acquire(path: Path, command: str) -> int:
+    while True:
+        if fcntl is None:  # pragma: no cover
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+            except FileExistsError:
+                raise FolderBusyError(_busy(path)) from None
+        else:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise FolderBusyError(_busy(path)) from None
+            try:
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:  # the holder released and removed it between our open and our lock: retry
+                os.close(fd)
+                continue
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()} {command}\n".encode())
+        return fd
+
+
+def _busy(path: Path) -> str:
+    try:
+        holder = path.read_text(encoding="utf-8", errors="replace").strip() or "another process"
+    except OSError:
+        holder = "another process"
+    pid, _, command = holder.partition(" ")
+    who = f"`rivervln {command}` (process {pid})" if command else holder
+    return (f"{path.parent} is being written by {who}; wait for it to finish, or choose another output "
+            "folder (two writers into one folder would mix their files)")

@@ -1,0 +1,30 @@
+"""Every command's output path: never empty (it would write into the current folder)."""
+import click
+import pytest
+from click.testing import CliRunner
+
+from rivervln.cli import main
+from rivervln.cli.common import OutPath
+
+
+def _commands(group, prefix=()):
+    for name, cmd in group.commands.items():
+        if isinstance(cmd, click.Group):
+            yield from _commands(cmd, (*prefix, name))
+        else:
+            yield (*prefix, name), cmd
+
+
+def test_every_out_option_is_an_output_path():
+    outs = [(path, p) for path, cmd in _commands(main) for p in cmd.params if "--out" in getattr(p, "opts", [])]
+    assert len(outs) >= 12, "the commands that write"
+    assert all(isinstance(p.type, OutPath) for _, p in outs), [" ".join(path) for path, p in outs
+                                                                if not isinstance(p.type, OutPath)]
+
+
+@pytest.mark.parametrize("args", [["dataset", "build"], ["eval", "closed-loop"], ["demo"], ["train", "--data", "."]])
+def test_an_empty_out_is_refused_before_anything_runs(args, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, [*args, "--out", ""])
+    assert result.exit_code == 2 and "is empty" in result.output, result.output
+    assert not any(tmp_path.iterdir()), "nothing written into the current folder"
