@@ -28,3 +28,12 @@ def test_an_empty_out_is_refused_before_anything_runs(args, tmp_path, monkeypatc
     result = CliRunner().invoke(main, [*args, "--out", ""])
     assert result.exit_code == 2 and "is empty" in result.output, result.output
     assert not any(tmp_path.iterdir()), "nothing written into the current folder"
+
+
+@pytest.mark.parametrize("option", [["--methods", ","], ["--methods", " "], ["--tasks", ","], ["--tasks", " , "]])
+def test_an_empty_list_of_methods_or_tasks_is_refused_not_run_as_nothing(option, tmp_path):
+    out = tmp_path / "out"
+    result = CliRunner().invoke(main, ["eval", "closed-loop", *option, "--trials", "1", "--out", str(out)])
+    assert result.exit_code == 1 and "ConfigError" in result.output and "name at least one" in result.output, \
+        result.output
+    assert not out.exists(), "nothing written"

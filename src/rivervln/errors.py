@@ -33,3 +33,7 @@ class CheckpointError(RiverVLNError, ValueError):
 
 class ActionError(RiverVLNError, ValueError):
     """An agent's action is malformed: not (K >= 3, 3) body-frame increments, or not finite."""
+
+
+class TrainingDiverged(RiverVLNError, FloatingPointError):
+    """A training loss became NaN or infinite (NaN inputs, or a learning rate too high); nothing is kept."""

@@ -124,3 +124,14 @@ def test_bad_sources_and_outputs_are_named_and_leave_nothing(episode, tiny, tmp_
         with pytest.raises(RuntimeError, match="disk full"):
             write_bag(log, tmp_path / "b4")
     assert not (tmp_path / "b4").exists(), "a failed write leaves no half-written bag"
+
+
+def test_a_record_with_nan_poses_is_refused_before_a_bag_is_written(episode, tmp_path):
+    result, _ = episode
+    record = json.loads(json.dumps(result.record))
+    record["trajectory"][3][0] = float("nan")
+    bad = tmp_path / "nan.json"
+    bad.write_text(json.dumps(record))
+    res = CliRunner().invoke(main, ["export-mcap", str(bad), "--out", str(tmp_path / "b")])
+    assert res.exit_code == 1 and "NaN or infinite" in res.output and "row 3" in res.output, res.output
+    assert not (tmp_path / "b").exists()

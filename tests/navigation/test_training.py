@@ -89,3 +89,39 @@ def test_one_instruction_per_frame(cached, text):
     assert picked == data.one_instruction_per_frame(3)
     other = data.one_instruction_per_frame(4)
     assert picked != other and {data.index[i][2] for i in picked} == {0, 1, 2, 3}
+
+
+def test_nan_features_stop_training_with_a_named_error_and_keep_no_checkpoint(cached, text, tmp_path):
+    import shutil
+
+    import numpy as np
+
+    from rivervln.data import RiverVLNDataset
+    from rivervln.errors import TrainingDiverged
+    from rivervln.navigation.feature_cache import feature_path
+
+    data = tmp_path / "data"
+    shutil.copytree(cached, data)
+    for rid in RiverVLNDataset(data).route_ids("train"):
+        path = feature_path(data, MeanColour.name, rid)
+        np.save(path, np.full_like(np.load(path), np.nan))
+    out = tmp_path / "run"
+    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    with pytest.raises(TrainingDiverged, match="epoch 1"):
+        train(data, out, policy, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
+    assert not (out / "model.pt").exists() and not (out / "last.pt").exists(), "no NaN model kept as the best"
+
+
+def test_nan_weights_do_not_load(cached, text, tmp_path):
+    from rivervln.errors import CheckpointError
+    from rivervln.navigation import checkpoint
+
+    out = tmp_path / "run"
+    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    train(cached, out, policy, TrainConfig.named("cpu", epochs=1, batch=16), MeanColour.name, text, progress=False)
+    state = torch.load(out / "model.pt", weights_only=True)
+    key = next(k for k, v in state.items() if v.is_floating_point())
+    state[key] = state[key] * float("nan")
+    torch.save(state, out / "model.pt")
+    with pytest.raises(CheckpointError, match="NaN or infinite weights"):
+        checkpoint.load(out, backbone=MeanColour.name)

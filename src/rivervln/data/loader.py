@@ -125,8 +125,14 @@ class Episode:
                     out[k] = (*b["box_norm"], 1.0)
         return out
 
+    def image_path(self, k: int) -> Path:
+        """The file of frame ``k``'s image: a name under the route's images/ that stays there (an
+        absolute path, a ``..`` or a symlink out of it is a :class:`DatasetFormatError`)."""
+        where = f"{self.dir / 'frames.parquet'}: frame {k}'s image"
+        return inside(self.dir / "images", str(self.frames["image"][k]), where)
+
     def image(self, k: int) -> np.ndarray:
-        path = self.dir / "images" / str(self.frames["image"][k])
+        path = self.image_path(k)
         source = io.BytesIO(self._checked(path)) if self.verify else path
         try:
             with Image.open(source) as im:

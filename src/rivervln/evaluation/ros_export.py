@@ -57,6 +57,12 @@ class RunLog:
 
     def __init__(self, instruction: str, odometry: np.ndarray, reference: np.ndarray, frames: Iterator,
                  decisions: list, image_size: tuple[int, int]):
+        odometry, reference = np.asarray(odometry, float), np.asarray(reference, float)
+        for name, values in (("odometry", odometry), ("reference path", reference)):
+            if values.size and not np.isfinite(values).all():
+                row = int(np.flatnonzero(~np.isfinite(values).all(axis=-1))[0]) if values.ndim == 2 else 0
+                raise ExportError(f"the run's {name} holds NaN or infinite values (first at row {row}); a bag of "
+                                  "it would place the vessel nowhere. Rebuild or re-run the episode")
         self.instruction, self.odometry, self.reference = instruction, odometry, reference
         self.frames, self.decisions, self.image_size = frames, decisions, image_size
 
@@ -92,12 +98,12 @@ def route_log(episode, instruction: int = 0) -> RunLog:
 
     def frames():
         for k in range(episode.n_frames):
-            data = (episode.dir / "images" / str(f["image"][k])).read_bytes()
+            data = episode.image_path(k).read_bytes()
             active = [b for b in episode.boxes(k) if b.get("active")]
             box = np.asarray(active[0]["box"], float) if active else None
             yield float(f["t"][k]), data, str(f["phase"][k]), str(f["phase"][k]), box
 
-    with Image.open(episode.dir / "images" / str(f["image"][0])) as im:
+    with Image.open(episode.image_path(0)) as im:
         size = im.size
     return RunLog(plans[instruction].instruction, odometry, np.asarray(episode.meta["expert"]["reference_path"]),
                   frames(), [], size)

@@ -128,6 +128,11 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
     model = build_policy(policy, stats)
     if not isinstance(state, dict):
         raise CheckpointError(f"{weights} holds a {type(state).__name__}, not a state dict")
+    broken = [k for k, v in state.items()
+              if torch.is_tensor(v) and v.is_floating_point() and not bool(v.isfinite().all())]
+    if broken:
+        raise CheckpointError(f"{weights} holds NaN or infinite weights ({len(broken)} tensors, first {broken[0]!r}): "
+                              "the run that wrote it diverged; retrain")
     try:
         model.load_state_dict({k: v.float() if torch.is_tensor(v) and v.is_floating_point() else v
                                for k, v in state.items()})

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
@@ -21,7 +22,7 @@ from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
 from rivervln.config import from_dict
-from rivervln.errors import ConfigError
+from rivervln.errors import ConfigError, TrainingDiverged
 from rivervln.geometry import accumulate_increments
 from rivervln.navigation import checkpoint
 from rivervln.navigation.feature_samples import PHASE_SOURCES, FeatureSamples, collate
@@ -140,6 +141,10 @@ def _train(root, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: st
             total, n = total + loss.item() * len(b["phase"]), n + len(b["phase"])
         val = evaluate_teacher(model, data["val"], cfg.batch)
         row = {"epoch": epoch, "train_loss": total / max(n, 1), **val, "seconds": time.perf_counter() - began}
+        if not all(math.isfinite(row[k]) for k in ("train_loss", "val_loss")):
+            raise TrainingDiverged(f"epoch {epoch}: train loss {row['train_loss']}, val loss {row['val_loss']}; no "
+                                   "checkpoint of it is kept. Check the features for NaN (`rivervln features` "
+                                   "again) or lower the learning rate")
         save = {"method": method, "policy": policy, "stats": stats, "train": asdict(cfg),
                 "data": [str(r) for r in roots] if len(roots) > 1 else str(roots[0]), "backbone": backbone}
         if selector is not None:

@@ -1,0 +1,51 @@
+"""Paths read from a frame table stay inside the route's images/: no absolute path, no `..`, no symlink out."""
+import shutil
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from click.testing import CliRunner
+
+from rivervln.cli import main
+from rivervln.data import RiverVLNDataset
+from rivervln.data.format import DatasetFormatError
+
+
+@pytest.fixture()
+def copy(tiny, tmp_path):
+    root = tmp_path / "d"
+    shutil.copytree(tiny, root)
+    return root
+
+
+def _set_image(root, rid, k, name):
+    path = root / "routes" / rid / "frames.parquet"
+    table = pq.read_table(path)
+    images = table.column("image").to_pylist()
+    images[k] = name
+    pq.write_table(table.set_column(table.schema.get_field_index("image"), "image", pa.array(images)), path)
+
+
+@pytest.mark.parametrize("name", ["../../../../etc/hostname", "/etc/hostname", "../episode.json", "a/../../x.jpg"])
+def test_an_image_name_that_leaves_the_route_is_refused(copy, name):
+    rid = RiverVLNDataset(copy).route_ids()[0]
+    _set_image(copy, rid, 0, name)
+    ep = RiverVLNDataset(copy).episode(rid)
+    with pytest.raises(DatasetFormatError, match="leaves the dataset folder"):
+        ep.image(0)
+    assert ep.image(1).shape[2] == 3, "the other frames still read"
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy / "show.png")])
+    assert res.exit_code == 1 and "DatasetFormatError" in res.output and "leaves" in res.output, res.output
+    res = CliRunner().invoke(main, ["export-mcap", str(copy), "--route", rid, "--out", str(copy / "r.mcap")])
+    assert res.exit_code == 1 and "leaves" in res.output and not (copy / "r.mcap").exists(), res.output
+
+
+def test_an_image_that_is_a_symlink_out_of_the_dataset_is_refused(copy, tmp_path):
+    rid = RiverVLNDataset(copy).route_ids()[0]
+    image = copy / "routes" / rid / "images" / "00000.jpg"
+    outside = tmp_path / "elsewhere.jpg"
+    shutil.copy(image, outside)
+    image.unlink()
+    image.symlink_to(outside)
+    with pytest.raises(DatasetFormatError, match="leaves the dataset folder"):
+        RiverVLNDataset(copy).episode(rid).image(0)
