@@ -48,3 +48,43 @@ def test_a_killed_holder_leaves_no_stale_lock(tmp_path):
     deadline = time.monotonic() + 5
     with exclusive_folder(out, "train"):  # the kernel dropped the dead process's lock
         assert time.monotonic() < deadline
+
+
+def test_an_output_built_aside_appears_whole_or_not_at_all(tmp_path):
+    from rivervln.utils.folder_lock import PARTIAL_MARK, build_then_rename
+
+    out = tmp_path / "export"
+    with build_then_rename(out, "dataset export") as work:
+        assert work == tmp_path / "export.partial" and (work / PARTIAL_MARK).exists()
+        (work / "data.txt").write_text("done")
+    assert sorted(p.name for p in out.iterdir()) == ["data.txt"] and not work.exists()
+    failed = tmp_path / "failed"
+    with pytest.raises(RuntimeError, match="disk full"):
+        with build_then_rename(failed, "import-bag") as work:
+            (work / "half.txt").write_text("half")
+            raise RuntimeError("disk full")
+    assert not failed.exists() and not work.exists(), "nothing half-written is left"
+
+
+def test_a_partial_folder_that_is_not_ours_is_never_deleted(tmp_path):
+    from rivervln.utils.folder_lock import PARTIAL_MARK, build_then_rename
+
+    out = tmp_path / "export"
+    theirs = tmp_path / "export.partial"
+    theirs.mkdir()
+    (theirs / "notes.txt").write_text("mine")
+    with pytest.raises(FolderBusyError, match="not made by rivervln"):
+        with build_then_rename(out, "dataset export"):
+            pass
+    assert (theirs / "notes.txt").read_text() == "mine" and not out.exists()
+    (theirs / "notes.txt").unlink()
+    (theirs / PARTIAL_MARK).write_text("1 dataset export\n")  # an interrupted run of ours: cleared and rebuilt
+    (theirs / "stale.bin").write_bytes(b"x")
+    with build_then_rename(out, "dataset export") as work:
+        assert sorted(p.name for p in work.iterdir() if p.name != LOCK_NAME) == [PARTIAL_MARK]
+    with exclusive_folder(tmp_path / "other.partial", "import-bag"):
+        (tmp_path / "other.partial" / PARTIAL_MARK).write_text("2 import-bag\n")
+        with pytest.raises(FolderBusyError, match="import-bag"):
+            with build_then_rename(tmp_path / "other", "import-bag"):
+                pass
+        assert (tmp_path / "other.partial" / PARTIAL_MARK).exists(), "the running writer's folder is untouched"

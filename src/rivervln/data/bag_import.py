@@ -22,7 +22,6 @@ own track). Read with ``rosbags``' AnyReader: a rosbag2 folder (sqlite3 or MCAP 
 from __future__ import annotations
 
 import io
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +42,7 @@ from rivervln.data.integrity import folder_checksums, manifest_checksums
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks.plan import PhasePlan
 from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.folder_lock import build_then_rename
 
 FRAME_SPACING = 1.0  # m of travel between frames, as the dataset's
 ROUTE_ID = "bag_0000"
@@ -62,16 +62,10 @@ def import_bag(bag: str | Path, out: str | Path, image_topic: str, odom_topic: s
     if out.exists():
         raise BagImportError(f"{out} exists; import into a new folder")
     odometry, images, phases = _read(Path(bag), image_topic, odom_topic, phase_topic)
-    work = out.with_name(out.name + ".partial")
-    shutil.rmtree(work, ignore_errors=True)
-    try:
+    with build_then_rename(out, "import-bag") as work:
         summary = _write(work, odometry, images, phases, plan, split, {
             "kind": "bag", "bag": Path(bag).name, "image_topic": image_topic, "odom_topic": odom_topic,
             "phase_topic": phase_topic, "phases": "topic" if phase_topic else "unlabelled"})
-        work.rename(out)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
     return summary
 
 

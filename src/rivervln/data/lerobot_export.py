@@ -27,7 +27,6 @@ intent, body-frame dx, dy, dyaw per step, flattened).
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +37,7 @@ from rivervln.data.format import SPLITS, DatasetFormatError
 from rivervln.data.loader import RiverVLNDataset
 from rivervln.tasks.plan import PHASES
 from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.folder_lock import build_then_rename
 
 CODEBASE_VERSION = "v3.0"
 FPS = 2
@@ -95,14 +95,8 @@ def export_lerobot(root: str | Path, out: str | Path, splits: tuple[str, ...] = 
     ds = RiverVLNDataset(root)
     jobs = [(ep, k) for split in SPLITS if split in splits for ep in ds.episodes(split)
             for k in range(1 if instructions == "first" else len(ep.plans))]
-    work = out.with_name(out.name + ".partial")
-    shutil.rmtree(work, ignore_errors=True)
-    try:
+    with build_then_rename(out, "dataset export") as work:
         info = _write(work, jobs, progress or (lambda x: x))
-        work.rename(out)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
     return info
 
 

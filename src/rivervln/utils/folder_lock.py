@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -81,3 +82,34 @@ def _busy(path: Path) -> str:
     who = f"`rivervln {command}` (process {pid})" if command else holder
     return (f"{path.parent} is being written by {who}; wait for it to finish, or choose another output "
             "folder (two writers into one folder would mix their files)")
+
+
+PARTIAL_MARK = ".rivervln-partial"  # inside OUT.partial: a folder a rivervln command is building
+
+
+@contextlib.contextmanager
+def build_then_rename(out: str | os.PathLike, command: str) -> Iterator[Path]:
+    """Build ``out`` under ``out.partial`` (yielded) and rename it to ``out`` when the ``with`` body
+    succeeds; on failure remove it. One writer at a time holds ``out.partial`` (:func:`exclusive_folder`);
+    an ``out.partial`` that no rivervln command made (no mark in it) is never deleted: it is refused
+    with :class:`FolderBusyError`. A mark left by an interrupted run of ours is cleared and rebuilt."""
+    out = Path(out)
+    work = out.with_name(out.name + ".partial")
+    if work.exists() and (not work.is_dir() or not (work / PARTIAL_MARK).exists()) \
+            and not (work.is_dir() and not any(work.iterdir())):
+        raise FolderBusyError(f"{work} exists and was not made by rivervln (no {PARTIAL_MARK} in it); move it "
+                              f"away or choose another output path: `rivervln {command}` builds its output there")
+    try:
+        with exclusive_folder(work, command):
+            for p in work.iterdir():  # an interrupted run's leftovers (never the lock we hold)
+                if p.name != LOCK_NAME:
+                    shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+            (work / PARTIAL_MARK).write_text(f"{os.getpid()} {command}\n", encoding="utf-8")
+            yield work
+            (work / PARTIAL_MARK).unlink()
+        work.rename(out)
+    except FolderBusyError:
+        raise  # another writer's folder: not ours to remove
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
