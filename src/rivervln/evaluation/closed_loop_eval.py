@@ -209,12 +209,12 @@ def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, 
     ``runtime`` what runs the learned agents' backbone and decisions (:func:`load_learned`)."""
     if runtime not in RUNTIMES:
         raise ConfigError(f"unknown runtime {runtime!r}; choose one of {list(RUNTIMES)}")
+    if watch is not None and (workers > 1 or executor != "local"):
+        raise ConfigError("a live view watches the episodes of one local worker: use --workers 1")
     if not checkpoints:
         raise ConfigError("no method to evaluate: name at least one (--methods, comma-separated, e.g. pgt-nav,expert)")
     if not any(groups.values()):
         raise ConfigError("no episode to run: name at least one task family (--tasks, comma-separated, or 'all')")
-    if watch is not None and (workers > 1 or executor != "local"):
-        raise ConfigError("a live view watches the episodes of one local worker: use --workers 1")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{out} is a file; --out must be a folder")
