@@ -37,3 +37,24 @@ def test_an_empty_list_of_methods_or_tasks_is_refused_not_run_as_nothing(option,
     assert result.exit_code == 1 and "ConfigError" in result.output and "name at least one" in result.output, \
         result.output
     assert not out.exists(), "nothing written"
+
+
+def _seeded():
+    return [(path, p) for path, cmd in _commands(main) for p in cmd.params if "--seed" in getattr(p, "opts", [])]
+
+
+def test_every_seed_option_is_bounded_to_what_the_generators_take():
+    seeded = _seeded()
+    assert len(seeded) >= 7
+    loose = [" ".join(path) for path, p in seeded if not isinstance(p.type, click.IntRange) or p.type.min != 0]
+    assert not loose, loose
+
+
+@pytest.mark.parametrize("seed", ["-1", str(2**40)])
+@pytest.mark.parametrize("args", [["eval", "closed-loop", "--out", "o"], ["train", "--data", ".", "--out", "o"],
+                                  ["eval", "language", "."]])
+def test_a_negative_or_huge_seed_is_a_usage_error_not_a_traceback(args, seed, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, [*args, "--seed", seed])
+    assert result.exit_code == 2 and "--seed" in result.output and "Traceback" not in result.output, result.output
+    assert not any(tmp_path.iterdir())

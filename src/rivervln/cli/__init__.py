@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import OutPath, end_progress_bars, executor_options, foxglove_option, runtime_option
+from rivervln.cli.common import SEED, OutPath, end_progress_bars, executor_options, foxglove_option, runtime_option
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
 from rivervln.cli.ecosystem import DATASET_COMMANDS, ECOSYSTEM_COMMANDS
@@ -268,7 +268,7 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
 @click.option("--runs", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True,
               help="A folder with one checkpoint folder per method (e.g. the shipped ones, rivervln/checkpoints/).")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True, help="Seeds the shuffles and replacements.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seeds the shuffles and replacements.")
 @click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), default=None,
               help="Also write the results as JSON here.")
 @_friendly
@@ -305,7 +305,7 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
 @click.option("--test-unseen/--no-test-unseen", default=None,
               help="Add Table II's Test-Unseen row (--trials held-out left/right trials); default: with --tasks all.")
-@click.option("--seed", type=int, default=0, show_default=True,
+@click.option("--seed", type=SEED, default=0, show_default=True,
               help="Dataset seed the scenarios are drawn from (0: the shipped models' training build, its Long "
                    "routes since rebalanced; any other "
                    "seed gives worlds no model was trained on).")
@@ -344,7 +344,7 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
 @click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True,
               help="Trials per task (left, right).")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True, help="Dataset seed the scenarios are drawn from.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Dataset seed the scenarios are drawn from.")
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
 @click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), default=None,
               help="Write OUT/instruction_swap.json.")

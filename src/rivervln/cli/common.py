@@ -10,6 +10,8 @@ import click
 
 from rivervln.errors import RiverVLNError
 
+SEED = click.IntRange(0, 2**32 - 1)  # a seed every generator takes (numpy, torch, the dataset's planner)
+
 
 class OutPath(click.Path):
     """An output path: as ``click.Path``, but never empty (``--out ""`` would write into the current

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import friendly
+from rivervln.cli.common import SEED, friendly
 
 
 @click.command("decompose")
@@ -37,7 +37,7 @@ def decompose_cmd(instruction: str, backend: str) -> None:
 @click.option("--split", "splits", multiple=True, type=click.Choice(["train", "val", "test-unseen"]),
               default=("val", "test-unseen"), show_default=True, help="Split(s) to evaluate.")
 @click.option("--noise", type=float, default=1.0, show_default=True, help="Simulated detector noise scale.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=SEED, default=0, show_default=True)
 @click.option("--diagnostics/--no-diagnostics", default=False, show_default=True,
               help="Also print, per split, the confusion of true and managed phases and each transition's lag.")
 @friendly

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import OutPath, friendly, removes_empty_out
+from rivervln.cli.common import SEED, OutPath, friendly, removes_empty_out
 from rivervln.navigation.registry import METHOD_NAMES
 
 _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
@@ -44,7 +44,7 @@ def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str |
 @click.option("--method", type=click.Choice(list(METHOD_NAMES)), default="pgt-nav", show_default=True)
 @click.option("--config", "config_name", type=click.Choice(["paper", "cpu"]), default="cpu", show_default=True)
 @click.option("--epochs", type=click.IntRange(min=1), default=None, help="Override the config's epochs.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=SEED, default=0, show_default=True)
 @click.option("--init", type=_DIR, default=None, help="Start from this checkpoint (same method).")
 @click.option("--select-sr", "select_trials", type=click.IntRange(min=0), default=0, show_default=True,
               help="Select the epoch by closed-loop Val SR over this many episodes per task (0: by val loss).")
@@ -94,7 +94,7 @@ def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str
 @click.option("--init", type=_DIR, default=None, help="Round 0's checkpoint (skips training round 0).")
 @click.option("--config", "config_name", type=click.Choice(["paper", "cpu"]), default="cpu", show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=SEED, default=0, show_default=True)
 @friendly
 @removes_empty_out
 def dagger_cmd(root: Path, method: str, out: Path, rounds: int, betas: str, routes: int, init_epochs: int,
