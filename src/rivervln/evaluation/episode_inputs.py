@@ -17,6 +17,7 @@ import json
 from importlib import metadata
 from pathlib import Path
 
+from rivervln.data.integrity import sha256_file
 from rivervln.errors import RiverVLNError
 from rivervln.utils.atomic import write_json_atomic
 
@@ -36,7 +37,7 @@ def checkpoint_sha256(checkpoint: str | Path | None) -> str | None:
     digest = hashlib.sha256()
     for path in files:
         digest.update(path.relative_to(root).as_posix().encode() if root.is_dir() else b"")
-        digest.update(b"\0" + hashlib.sha256(path.read_bytes()).digest())
+        digest.update(b"\0" + sha256_file(path).encode())
     return digest.hexdigest()
 
 

@@ -95,8 +95,8 @@ def build_then_rename(out: str | os.PathLike, command: str) -> Iterator[Path]:
     with :class:`FolderBusyError`. A mark left by an interrupted run of ours is cleared and rebuilt."""
     out = Path(out)
     work = out.with_name(out.name + ".partial")
-    if work.exists() and (not work.is_dir() or not (work / PARTIAL_MARK).exists()) \
-            and not (work.is_dir() and not any(work.iterdir())):
+    ours = work.is_dir() and ((work / PARTIAL_MARK).exists() or not any(work.iterdir()))  # ours, or empty
+    if work.exists() and not ours:
         raise FolderBusyError(f"{work} exists and was not made by rivervln (no {PARTIAL_MARK} in it); move it "
                               f"away or choose another output path: `rivervln {command}` builds its output there")
     try:
