@@ -4,7 +4,7 @@ A bare stop names no target, so the phase manager expects it a learned distance 
 before it ended: the plane of the structure just passed (ranged from its waterline at each sighting,
 or its fix coming abeam where no sighting ranged it) or the junction of the fork just taken (from
 the chart's fork distance). The distance is measured down the channel, in the chart's channel
-metres (:meth:`rivervln.world.chart.ForkChart.channel_s`) where the observations carry them, else in
+metres (the third value of :meth:`rivervln.world.chart.ForkChart.locate`) where the observations carry them, else in
 metres of travel; after a pass it grows with the lateral offset from the centreline at the plane
 (the way back to mid-channel). The constants are fitted on the Train split of dataset seed 0 with the
 shipped policy driving, ``python scripts/fit_bare_stop.py --split train --seed 0 --driver pgt-nav``

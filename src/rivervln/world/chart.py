@@ -27,14 +27,9 @@ class ForkChart:
     def __init__(self, world: World):
         forking = {b.parent for b in world.branches if b.parent is not None}
         self._branches = [(b, b.id in forking) for b in world.branches]
-        by_id = {b.id: b for b in world.branches}
-        self._start: dict[int, float] = {}  # channel metres at each branch's start
-        for b in world.branches:
-            start, parent = 0.0, b.parent
-            while parent is not None:
-                start += by_id[parent].length
-                parent = by_id[parent].parent
-            self._start[b.id] = start
+        # channel metres at each branch's start: the lengths of the branches above it
+        self._start = {b.id: sum((world.branch(i).length for i in world.lineage(b.id)[:-1]), 0.0)
+                       for b in world.branches}
 
     def heading_at(self, xy) -> float:
         """The downstream heading (rad, world frame, counter-clockwise from +x) of the channel whose
@@ -59,12 +54,6 @@ class ForkChart:
                 best_gap, best = abs(d) - half, branch.point_at(s, math.copysign(half, d))
         return None if best_gap <= 0 else best
 
-    def channel_s(self, xy) -> float:
-        """The channel coordinate (m along the centrelines from the network's source, downstream) of the
-        world point ``xy``, on the centreline nearest it."""
-        branch, _, s, _ = self._nearest(xy)
-        return self._start[branch.id] + s
-
     def down_channel(self, xy, metres: float, end_margin: float = 12.0) -> np.ndarray:
         """The point ``metres`` further down the channel from ``xy`` (world x, y m; upstream for negative
         ``metres``), at ``xy``'s own lateral offset from the nearest centreline (within the channel's
@@ -77,8 +66,8 @@ class ForkChart:
         return np.asarray(branch.point_at(s_to, float(np.clip(d, -room, room))), float)
 
     def locate(self, xy) -> tuple[float, float, float]:
-        """(:meth:`fork_ahead`, the signed lateral offset m, + left, from the nearest centreline, and
-        :meth:`channel_s`) at ``xy``."""
+        """(:meth:`fork_ahead`, the signed lateral offset m, + left, from the nearest centreline, and the
+        channel coordinate there: m along the centrelines from the network's source, downstream) at ``xy``."""
         branch, forks, s, d = self._nearest(xy)
         return (max(0.0, branch.length - s) if forks else math.inf), d, self._start[branch.id] + s
 
