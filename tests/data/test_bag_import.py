@@ -49,14 +49,18 @@ def _messages(ep, ts, raw_images: bool):
         yield PHASE, "std_msgs/msg/String", t - 0.01, T["std_msgs/msg/String"](data=str(f["phase"][k]))
 
 
-def _rosbag2(ep, path):
+def _rosbag2(ep, path, edit=None, raw_images: bool = False):
+    """The run as a rosbag2 folder; ``edit(messages, typestore)`` may change the message list first."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
+    messages = list(_messages(ep, ts, raw_images))
+    if edit is not None:
+        messages = edit(messages, ts)
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         conns = {}
-        for topic, kind, t, msg in sorted(_messages(ep, ts, False), key=lambda m: m[2]):
+        for topic, kind, t, msg in sorted(messages, key=lambda m: m[2]):
             if topic not in conns:
                 conns[topic] = w.add_connection(topic, kind, typestore=ts)
             w.write(conns[topic], int(t * 1e9), ts.serialize_cdr(msg, kind))
@@ -150,3 +154,65 @@ def test_bags_it_cannot_use_are_named_and_leave_nothing(run, tmp_path):
                                     "--instruction", "fly to the moon", "--out", str(tmp_path / "d")])
     assert res.exit_code == 1 and "UnreadableInstruction" in res.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["junk.bag", "run_bag"], "nothing half-written"
+
+
+def _odometry_edit(k: int, dx: float = 0.0, dt: float = 0.0, nan: bool = False):
+    """An edit moving odometry message ``k`` by ``dx`` m in x and ``dt`` s in time (or making x NaN)."""
+    import dataclasses
+
+    def edit(messages, ts):
+        odom = [i for i, m in enumerate(messages) if m[0] == ODOM]
+        i = odom[k]
+        topic, kind, t, msg = messages[i]
+        pose = msg.pose.pose
+        x = float("nan") if nan else pose.position.x + dx
+        point = dataclasses.replace(pose.position, x=x)
+        msg = dataclasses.replace(msg, pose=dataclasses.replace(
+            msg.pose, pose=dataclasses.replace(pose, position=point)))
+        messages[i] = (topic, kind, t + dt, msg)
+        return messages
+    return edit
+
+
+def _image_edit(k: int, kind: str):
+    """An edit breaking image message ``k``: ``"empty"`` (a 0x0 raw image), ``"short"`` (fewer bytes than
+    its size says) or ``"corrupt"`` (compressed bytes that are no JPEG)."""
+    def edit(messages, ts):
+        T = ts.types
+        i = [i for i, m in enumerate(messages) if m[0] == CAMERA][k]
+        topic, msgtype, t, msg = messages[i]
+        if kind == "corrupt":
+            msg = T["sensor_msgs/msg/CompressedImage"](header=msg.header, format="jpeg",
+                                                        data=np.frombuffer(b"\xff\xd8 not really a jpeg", np.uint8))
+        else:
+            h, w = (0, 0) if kind == "empty" else (360, 640)
+            data = np.zeros(0 if kind == "empty" else 1000, np.uint8)
+            msg = T["sensor_msgs/msg/Image"](header=msg.header, height=h, width=w, encoding="bgr8",
+                                             is_bigendian=0, step=w * 3, data=data)
+        messages[i] = (topic, msgtype, t, msg)
+        return messages
+    return edit
+
+
+@pytest.mark.parametrize("name, edit, match", [
+    ("glitch", _odometry_edit(30, dx=1e7), "position glitch"),
+    ("small glitch", _odometry_edit(30, dx=40.0), "position glitch"),
+    ("clock jump", _odometry_edit(-1, dt=1e5), "clock jump"),
+    ("nan", _odometry_edit(12, nan=True), "non-finite"),
+])
+def test_odometry_no_vessel_can_produce_is_refused_before_anything_is_written(run, tmp_path, name, edit, match):
+    bag = _rosbag2(run, tmp_path / "bag", edit=edit)
+    with pytest.raises(BagImportError, match=match):
+        import_bag(bag, tmp_path / "out", CAMERA, ODOM, decompose(run.plans[0].instruction))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
+
+
+@pytest.mark.parametrize("kind, raw, match", [("empty", True, "0x0"), ("short", True, "bytes"),
+                                               ("corrupt", False, "does not decode")])
+def test_images_that_are_empty_or_broken_are_named(run, tmp_path, kind, raw, match):
+    bag = _rosbag2(run, tmp_path / "bag", edit=_image_edit(3, kind), raw_images=raw)
+    res = CliRunner().invoke(main, ["import-bag", str(bag), "--image-topic", CAMERA, "--odom-topic", ODOM,
+                                    "--instruction", run.plans[0].instruction, "--out", str(tmp_path / "out")])
+    assert res.exit_code == 1 and "BagImportError" in res.output and match in res.output, res.output
+    assert "Traceback" not in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]

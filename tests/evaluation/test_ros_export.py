@@ -135,3 +135,27 @@ def test_a_record_with_nan_poses_is_refused_before_a_bag_is_written(episode, tmp
     res = CliRunner().invoke(main, ["export-mcap", str(bad), "--out", str(tmp_path / "b")])
     assert res.exit_code == 1 and "NaN or infinite" in res.output and "row 3" in res.output, res.output
     assert not (tmp_path / "b").exists()
+
+
+def test_a_bag_is_built_aside_and_a_killed_exports_leftovers_do_not_block_the_next(episode, tmp_path):
+    from rivervln.utils.folder_lock import PARTIAL_MARK, FolderBusyError, exclusive_folder
+
+    result, root = episode
+    with Renderer() as renderer:
+        log = episode_log(result.episode, renderer)
+        log.frames = _failing()
+        with pytest.raises(RuntimeError, match="disk full"):
+            write_bag(log, tmp_path / "bag")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [], "neither the bag nor its .partial is left"
+    killed = tmp_path / "bag.partial"  # what a killed export leaves: its mark and a half-written bag
+    (killed / "bag").mkdir(parents=True)
+    (killed / PARTIAL_MARK).write_text("12345 export-mcap\n")
+    (killed / "bag" / "bag_0.mcap").write_bytes(b"\x89MCAP0\r\n half")
+    res = CliRunner().invoke(main, ["export-mcap", str(root / "episode.json"), "--out", str(tmp_path / "bag")])
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
+    assert sorted(p.name for p in (tmp_path / "bag").iterdir()) == ["bag.mcap", "metadata.yaml"]
+    assert _read(tmp_path / "bag" / "bag.mcap")["/camera/image/compressed"], "the re-run's bag is whole"
+    with exclusive_folder(tmp_path / "other.partial", "export-mcap"):  # a second writer at work
+        res = CliRunner().invoke(main, ["export-mcap", str(root / "episode.json"), "--out", str(tmp_path / "other")])
+    assert res.exit_code == 1 and "FolderBusyError" in res.output and not (tmp_path / "other").exists()

@@ -17,6 +17,10 @@ own track). Read with ``rosbags``' AnyReader: a rosbag2 folder (sqlite3 or MCAP 
   it every frame carries the plan's first phase and the route's source says ``"phases": "unlabelled"``.
 - There is no world: ``"world"`` is null, no grounding boxes (``target_id`` -1), and the reference
   path the training targets are measured against is the run's own track.
+- A run a surface vessel cannot have made is refused, before anything is written: odometry that is
+  not finite, that moves faster than ``MAX_SPEED`` between two messages (a position glitch), or that
+  has a gap over ``MAX_GAP`` (a clock jump); images that are empty or do not decode. So the time and
+  memory an import takes are bounded by the bag's own size, not by the distance it claims.
 """
 
 from __future__ import annotations
@@ -46,6 +50,8 @@ from rivervln.utils.folder_lock import build_then_rename
 
 FRAME_SPACING = 1.0  # m of travel between frames, as the dataset's
 ROUTE_ID = "bag_0000"
+MAX_SPEED = 30.0  # m/s between two odometry messages: faster than any surface vessel, so a glitch
+MAX_GAP = 10.0  # s between two odometry messages: longer is a clock jump or a paused recording
 
 
 class BagImportError(DatasetFormatError):
@@ -106,8 +112,28 @@ def _read(bag: Path, image_topic: str, odom_topic: str, phase_topic: str | None)
     if len(odometry) < 2 or not images:
         raise BagImportError(f"{bag}: too little of the run ({len(odometry)} odometry messages, {len(images)} images)")
     odo = np.array(sorted(odometry))
+    _check_motion(bag, odo)
     odo[:, 3] = np.unwrap(odo[:, 3])
     return odo, sorted(images, key=lambda x: x[0]), sorted(phases)
+
+
+def _check_motion(bag: Path, odo: np.ndarray) -> None:
+    """Refuse odometry no surface vessel produces (rows t, x, y, yaw, u, v, r; sorted by t)."""
+    bad = ~np.isfinite(odo).all(axis=1)
+    if bad.any():
+        raise BagImportError(f"{bag}: odometry message {int(np.flatnonzero(bad)[0])} has a non-finite value")
+    dt = np.diff(odo[:, 0])
+    step = np.hypot(*np.diff(odo[:, 1:3], axis=0).T)
+    if (dt > MAX_GAP).any():
+        k = int(np.argmax(dt))
+        raise BagImportError(f"{bag}: the odometry has a gap of {dt[k]:.6g} s after t = {odo[k, 0] - odo[0, 0]:.2f} s "
+                             f"(more than {MAX_GAP:g} s: a clock jump or a paused recording); import the "
+                             "run in parts")
+    fast = step > MAX_SPEED * np.maximum(dt, 1e-3)
+    if fast.any():
+        k = int(np.flatnonzero(fast)[0])
+        raise BagImportError(f"{bag}: the odometry jumps {step[k]:.6g} m in {dt[k]:.3g} s at t = "
+                             f"{odo[k, 0] - odo[0, 0]:.2f} s (faster than {MAX_SPEED:g} m/s: a position glitch)")
 
 
 def _ros2_name(msgtype: str) -> str:
@@ -121,17 +147,26 @@ def _image(msg, msgtype: str) -> np.ndarray:
     from PIL import Image
 
     if msgtype.endswith("CompressedImage"):
-        img = Image.open(io.BytesIO(bytes(msg.data))).convert("RGB")
+        try:
+            img = Image.open(io.BytesIO(bytes(msg.data))).convert("RGB")
+        except (OSError, ValueError, Image.DecompressionBombError) as exc:
+            raise BagImportError(f"a compressed image does not decode ({type(exc).__name__}: {exc})") from None
     else:
         channels = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
         if msg.encoding not in channels:
             raise BagImportError(f"image encoding {msg.encoding!r} is not one of {sorted(channels)}")
         c = channels[msg.encoding]
-        a = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.step)[:, :msg.width * c]
-        a = a.reshape(msg.height, msg.width, c)
+        h, w, step = int(msg.height), int(msg.width), int(msg.step)
+        if h < 1 or w < 1 or step < w * c or len(msg.data) != h * step:
+            raise BagImportError(f"a raw image of {w}x{h} ({msg.encoding}, step {step}) has {len(msg.data)} "
+                                 f"bytes; it needs height x step = {h * step} with step >= {w * c}")
+        a = np.frombuffer(bytes(msg.data), np.uint8).reshape(h, step)[:, :w * c]
+        a = a.reshape(h, w, c)
         a = a[..., [2, 1, 0]] if msg.encoding.startswith("bgr") else a[..., :3] if c > 1 else np.repeat(a, 3, -1)
         img = Image.fromarray(np.ascontiguousarray(a))
     w, h = img.size
+    if w < 16 or h < 9:
+        raise BagImportError(f"an image of {w}x{h} pixels is too small for a 16:9 frame")
     tw, th = IMAGE_SIZE
     cw, ch = (w, round(w * th / tw)) if w * th <= h * tw else (round(h * tw / th), h)
     left, top = (w - cw) // 2, (h - ch) // 2
@@ -145,8 +180,10 @@ def _write(work: Path, odo: np.ndarray, images: list, phases: list, plan: PhaseP
     inside = [(t, at(t, travel), rgb) for t, rgb in images if odo[0, 0] <= t <= odo[-1, 0]]
     s_images = np.array([s for _, s, _ in inside])
     kept, last = [], -1
-    for mark in np.arange(0.0, travel[-1] + 1e-9, FRAME_SPACING):  # the image nearest each metre of travel
-        i = int(np.argmin(np.abs(s_images - mark))) if len(inside) else -1
+    near = np.concatenate([np.ceil(s_images / FRAME_SPACING - 0.5), np.floor(s_images / FRAME_SPACING + 0.5)])
+    marks = np.unique(near) * FRAME_SPACING
+    for mark in marks[marks <= travel[-1] + 1e-9]:  # the image nearest each metre mark with one within half a metre
+        i = int(np.argmin(np.abs(s_images - mark)))
         if i > last and abs(s_images[i] - mark) <= FRAME_SPACING / 2:
             kept.append(inside[i])
             last = i

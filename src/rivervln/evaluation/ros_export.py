@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -35,6 +34,7 @@ from rivervln.closed_loop.runner import appearance_seed
 from rivervln.data.format import jpeg_bytes
 from rivervln.errors import RiverVLNError
 from rivervln.geometry import polyline_headings, yaw_quaternion
+from rivervln.utils.folder_lock import build_then_rename
 
 TOPICS = {
     "/camera/image/compressed": "sensor_msgs/msg/CompressedImage", "/odom": "nav_msgs/msg/Odometry",
@@ -111,7 +111,9 @@ def route_log(episode, instruction: int = 0) -> RunLog:
 
 def write_bag(log: RunLog, out: str | Path) -> Path:
     """Write ``log`` as a rosbag2 folder ``out`` (MCAP storage); returns the .mcap file. ``out`` must not
-    exist (rosbag2 refuses to write into a bag); nothing is left there if writing fails."""
+    exist (rosbag2 refuses to write into a bag). The bag is written under ``out.partial`` by one writer
+    and renamed to ``out`` only when whole, so a failed or killed export leaves no ``out`` (and a re-run
+    clears what it left)."""
     try:
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import Stores, get_typestore
@@ -122,14 +124,15 @@ def write_bag(log: RunLog, out: str | Path) -> Path:
     if out.exists():
         raise ExportError(f"{out} exists; a bag is written into a new folder")
     ts = get_typestore(Stores.ROS2_HUMBLE)
-    try:
-        with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+    with build_then_rename(out, "export-mcap") as work:
+        bag = work / out.name  # rosbag2 writes only into a folder of its own, named as the bag will be
+        with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
             conns = {topic: writer.add_connection(topic, kind, typestore=ts) for topic, kind in TOPICS.items()}
             for topic, t, msg in _messages(log, ts):
                 writer.write(conns[topic], int(round(t * 1e9)), ts.serialize_cdr(msg, TOPICS[topic]))
-    except BaseException:
-        shutil.rmtree(out, ignore_errors=True)
-        raise
+        for f in bag.iterdir():
+            f.rename(work / f.name)
+        bag.rmdir()
     return next(out.glob("*.mcap"))
 
 
