@@ -36,6 +36,9 @@ BAD_MANIFESTS = [
     (lambda m: {**m, "splits": {**m["splits"], "train": ["/etc"]}}, "not a plain folder name"),
     (lambda m: {**m, "splits": {**m["splits"], "train": ["../../outside"]}}, "not a plain folder name"),
     (lambda m: {**m, "splits": {**m["splits"], "train": [7]}}, "not a plain folder name"),
+    (lambda m: {**m, "splits": {**m["splits"], "train": m["splits"]["train"] * 2}}, "twice in split train"),
+    (lambda m: {**m, "splits": {**m["splits"], "val": m["splits"]["val"] + m["splits"]["train"][:1]}},
+     "in splits train and val"),
 ]
 
 

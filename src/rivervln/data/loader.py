@@ -204,12 +204,18 @@ class RiverVLNDataset:
         if unknown:
             raise DatasetFormatError(f"{self.root / 'dataset.json'}: unknown split(s) {unknown}; "
                                      f"splits are {list(SPLITS)}")
+        seen: dict[str, str] = {}
         for split in SPLITS:
             for rid in splits.get(split, []):
                 if not isinstance(rid, str) or not ROUTE_ID.fullmatch(rid) or ".." in rid:
                     shown = repr(rid)[:60]
                     raise DatasetFormatError(f"{self.root / 'dataset.json'}: route id {shown} of split {split} is "
                                              "not a plain folder name (letters, digits, _ . -)")
+                if rid in seen:
+                    where = f"twice in split {split}" if seen[rid] == split else f"in splits {seen[rid]} and {split}"
+                    raise DatasetFormatError(f"{self.root / 'dataset.json'}: route {rid} is listed {where}; a route "
+                                             "belongs to one split once (statistics and training would count it twice)")
+                seen[rid] = split
                 if not (self.root / "routes" / rid / "episode.json").exists():
                     raise DatasetFormatError(f"{self.root}: route {rid} of split {split} is missing")
 
