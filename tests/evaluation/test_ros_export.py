@@ -138,7 +138,7 @@ def test_a_record_with_nan_poses_is_refused_before_a_bag_is_written(episode, tmp
 
 
 def test_a_bag_is_built_aside_and_a_killed_exports_leftovers_do_not_block_the_next(episode, tmp_path):
-    from rivervln.utils.folder_lock import PARTIAL_MARK, FolderBusyError, exclusive_folder
+    from rivervln.utils.folder_lock import PARTIAL_MARK, exclusive_folder
 
     result, root = episode
     with Renderer() as renderer:

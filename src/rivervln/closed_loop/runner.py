@@ -32,7 +32,7 @@ from rivervln.config import from_dict
 from rivervln.data.format import jpeg_roundtrip
 from rivervln.errors import ActionError
 from rivervln.geometry import compose
-from rivervln.planning import Executor, SafetyPlanner
+from rivervln.planning import Executor, SafetyPlanner, Shield
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector, public_detections
 from rivervln.tasks.plan import Phase, PhasePlan
@@ -76,6 +76,7 @@ class ClosedLoopSession:
         self.chart = ForkChart(world)  # the map's forks and channels, as the safety planner has the map
         self.executor = Executor(SafetyPlanner(world), self.config.stop_length, self.config.stop_after,
                                  decel=STOP_DECEL, chart=self.chart)
+        self.shield = Shield(world)  # every decision's motion simulated before it runs
         self.control = ControllerConfig(max_speed=self.config.max_speed, decel=STOP_DECEL)
         self.limit = self.config.time_limit_factor * scenario.reference_duration
 
@@ -134,9 +135,11 @@ class ClosedLoopSession:
             with _part(self.times, "planner"):
                 ex = self.executor.execute((s.x, s.y), s.yaw, self.last_pose, increments, terminal, self._odometer,
                                            s.speed)
-            self.follower.retarget(ex.path, stop_at_end=ex.stop)
-            self._terminal = ex.terminal
-            self.probe.decision(s.t, ex.record)
+            with _part(self.times, "shield"):
+                go = self.shield.guard(self.follower, self.vessel, s, ex.path, ex.stop, self.config.decision_interval)
+            self.follower.retarget(go.path, stop_at_end=go.stop, speed=go.speed)
+            self._terminal = ex.terminal and go.on_plan
+            self.probe.decision(s.t, ex.record if go.record is None else {**ex.record, "shield": go.record})
         new: list[Observation] = []
         ticks = int(round(self.config.decision_interval / self.control.dt))
         for _ in range(ticks):

@@ -8,6 +8,7 @@ decelerates with reverse thrust into the path's end and then holds station there
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -27,13 +28,22 @@ class PathFollower:
                  speed: float | None = None, stop_at_end: bool = True):
         self.config = config or ControllerConfig()
         self.loops = SpeedYawController(vessel, self.config)
-        self.speed = min(self.config.max_speed, speed if speed is not None else self.config.max_speed)
+        self.cruise = min(self.config.max_speed, speed if speed is not None else self.config.max_speed)
+        self.speed = self.cruise
         self._u_ref = 0.0
         self.retarget(path_world, stop_at_end)
 
-    def retarget(self, path_world, stop_at_end: bool = True) -> None:
+    def copy(self) -> PathFollower:
+        """An independent follower in the same state (its path, speed reference and integrators), on
+        the same vessel model: for simulating ahead without touching this one."""
+        twin = copy.copy(self)
+        twin.loops = copy.copy(self.loops)
+        return twin
+
+    def retarget(self, path_world, stop_at_end: bool = True, speed: float | None = None) -> None:
         """Follow a new path from here on, keeping the speed reference and the loops' integrators
-        (the receding-horizon loop hands over a new path every decision)."""
+        (the receding-horizon loop hands over a new path every decision); ``speed`` m/s caps this
+        path (None: the follower's cruise speed)."""
         pts = np.asarray(path_world, float)
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
             raise ValueError(f"a path needs at least two (x, y) points; got shape {pts.shape}")
@@ -41,6 +51,7 @@ class PathFollower:
         pts = pts[keep]
         if len(pts) < 2:
             raise ValueError("a path needs two distinct points")
+        self.speed = self.cruise if speed is None else min(self.cruise, float(speed))
         self.points = pts.tolist()
         self.s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]).tolist()
         self.length = self.s[-1]
