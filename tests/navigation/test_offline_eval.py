@@ -85,3 +85,41 @@ def test_eval_offline_command(tiny, val_data, tmp_path):
     assert "| PGT-NAV |" in res.output and json.loads(out.read_text())["pgt-nav"]["rec_ade"] > 0
     res = CliRunner().invoke(main, ["eval", "offline", "--data", str(tiny), "--runs", str(tmp_path)])
     assert res.exit_code != 0 and "no checkpoints" in res.output
+
+
+class Broken(Oracle):
+    """The oracle, with one sample's prediction NaN (what non-finite inputs make of any network)."""
+
+    def forward(self, x):
+        out = super().forward(x).clone()
+        if self.calls >= 3 > self.calls - len(x.phase):
+            out[3 - (self.calls - len(x.phase))] = float("nan")
+        return out
+
+
+def test_a_nan_prediction_is_named_not_tabled(val_data):
+    from rivervln.data import DatasetFormatError
+
+    with pytest.raises(DatasetFormatError, match="frame .* the prediction is not finite"):
+        evaluate_offline(Broken(val_data), val_data, batch=2)
+
+
+def test_nan_features_are_refused_where_they_are_read(tiny, tmp_path):
+    import shutil
+
+    from rivervln.data import DatasetFormatError
+    from rivervln.navigation.feature_cache import feature_path, load_features
+
+    root = tmp_path / "d"
+    shutil.copytree(tiny, root)
+    cache_features(root, MeanColour(), progress=False)
+    route = sorted(p.name for p in (root / "routes").iterdir())[0]
+    path = feature_path(root, MeanColour.name, route)
+    feats = np.load(path)
+    feats[2, 0] = np.nan
+    np.save(path, feats)
+    with pytest.raises(DatasetFormatError, match="not finite"):
+        load_features(root, MeanColour.name, route)
+    with pytest.raises(DatasetFormatError, match="not finite"):
+        FeatureSamples(root, "train" if route.startswith("train") else route.split("_")[0], MeanColour.name,
+                       TextEncoder())

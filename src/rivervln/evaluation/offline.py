@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from rivervln.data.format import DatasetFormatError
 from rivervln.geometry import accumulate_increments, compose, wrap_angle
 from rivervln.navigation.feature_samples import FeatureSamples, collate
 from rivervln.navigation.policy_models import PolicyInputs
@@ -43,11 +44,25 @@ def evaluate_offline(model, data: FeatureSamples, batch: int = 64) -> dict:
         preds.append(model(PolicyInputs.from_batch(b)))
         trues.append(b["targets"])
     pred, true = torch.cat(preds), torch.cat(trues)
+    _check_finite(pred, true, data)
     wp_p, wp_t = accumulate_increments(pred, torch), accumulate_increments(true, torch)
     teacher = torch.linalg.norm(wp_p[..., :2] - wp_t[..., :2], dim=-1).mean().item()
     yaw = wrap_angle(wp_p[:, EXEC_INDEX, 2].numpy() - wp_t[:, EXEC_INDEX, 2].numpy())
     rec = _recursive(pred.numpy(), data)
     return {"teacher_ade": teacher, "anchor_yaw_err": float(np.degrees(np.abs(yaw)).mean()), **rec}
+
+
+def _check_finite(pred: torch.Tensor, true: torch.Tensor, data: FeatureSamples) -> None:
+    """A table of NaN is no result: name the first sample whose prediction or target is not finite."""
+    for name, values in (("target", true), ("prediction", pred)):
+        bad = ~torch.isfinite(values.reshape(len(values), -1)).all(dim=1)
+        if bad.any():
+            e, k, j = data.index[int(torch.nonzero(bad)[0])]
+            route = data.episodes[e].route_id
+            hint = ("its frame table's poses" if name == "target" else
+                    "its cached features, frame table or the checkpoint's weights")
+            raise DatasetFormatError(f"route {route}, frame {k}, instruction {j}: the {name} is not finite (NaN or "
+                                     f"inf); {int(bad.sum())} of {len(values)} samples are so. Check {hint}.")
 
 
 def _recursive(pred: np.ndarray, data: FeatureSamples) -> dict:

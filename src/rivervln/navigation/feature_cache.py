@@ -100,6 +100,9 @@ def load_features(root: str | Path, backbone_name: str, route_id: str, n_frames:
         raise DatasetFormatError(f"{path}: corrupt feature file ({exc})") from None
     if n_frames is not None and len(feats) != n_frames:
         raise DatasetFormatError(f"{path}: {len(feats)} feature rows for {n_frames} frames; delete it and recache")
+    if not np.issubdtype(feats.dtype, np.floating) or not np.isfinite(feats).all():
+        raise DatasetFormatError(f"{path}: the cached features are not finite floats (NaN, inf or another type); "
+                                 "delete the file and run the feature cache again")
     return feats
 
 
