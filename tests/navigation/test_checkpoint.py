@@ -65,6 +65,14 @@ def test_every_bad_checkpoint_is_a_named_error(tmp_path):
                                      "reads 8 visual token\\(s\\) of 1280 but its backbone .* gives 5120"),
         "other-text-encoder": (lambda d: _rewrite(d, policy=_policy(d) | {"text_dim": 768}),
                                "768-d instruction embeddings but the text encoder gives 384"),
+        "huge-layers": (lambda d: _rewrite(d, policy=_policy(d) | {"layers": 10**6}), "layers must be in"),
+        "huge-model": (lambda d: _rewrite(d, policy=_policy(d) | {"dim": 4096, "layers": 48}), "parameters"),
+        "huge-history": (lambda d: _rewrite(d, policy=_policy(d) | {"history": 10**9}), "history must be in"),
+        "string-layers": (lambda d: _rewrite(d, policy=_policy(d) | {"layers": "3"}), "layers must be of type int"),
+        "float-dim": (lambda d: _rewrite(d, policy=_policy(d) | {"dim": 32.5}), "dim must be of type int"),
+        "int-flag": (lambda d: _rewrite(d, policy=_policy(d) | {"use_phase": 1}), "use_phase must be of type bool"),
+        "negative-dropout": (lambda d: _rewrite(d, policy=_policy(d) | {"dropout": -0.1}), "dropout must be in"),
+        "nan-dropout": (lambda d: _rewrite(d, policy=_policy(d) | {"dropout": float("nan")}), "dropout must be"),
     }
     for name, (edit, message) in cases.items():
         with pytest.raises(CheckpointError, match=message):

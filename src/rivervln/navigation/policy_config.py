@@ -23,6 +23,22 @@ BASE_GROUNDING_DIM = GROUNDING_DIM  # Grounding.vector(): box 4, visible, confid
 FIX_GROUNDING_DIM = BASE_GROUNDING_DIM + FIX_SIZE  # G_t with the target fix (target_fix)
 
 
+SIZE_LIMITS = {"history": (1, 256), "horizon": (3, 32), "dim": (8, 4096), "heads": (1, 64), "layers": (1, 48),
+               "ff_mult": (1, 16), "visual_dim": (1, 8192), "visual_tokens": (1, 256), "text_dim": (1, 4096)}
+MAX_PARAMETERS = 5e8  # a config asking for more is not one of ours (a hostile one reached 12 GB)
+
+
+def _of_type(value, kind: type) -> bool:
+    """JSON's reading of a field's type: an int is no bool, a float may be written as an int."""
+    if kind is bool:
+        return isinstance(value, bool)
+    if kind is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if kind is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and value == value
+    return isinstance(value, kind)
+
+
 @dataclass(frozen=True)
 class PolicyConfig:
     kind: str = "pgt-nav"
@@ -50,6 +66,16 @@ class PolicyConfig:
     # rivervln.navigation.target_fix); grounding_dim is then 3 larger
 
     def validate(self) -> None:
+        for name, (lo, hi) in SIZE_LIMITS.items():
+            value = getattr(self, name)
+            if not lo <= value <= hi:
+                raise ConfigError(f"policy config: {name} must be in [{lo}, {hi}]; got {value!r}")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ConfigError(f"policy config: dropout must be in [0, 1); got {self.dropout!r}")
+        if self.parameter_estimate() > MAX_PARAMETERS:
+            raise ConfigError(f"policy config: about {self.parameter_estimate():.3g} parameters (dim {self.dim}, "
+                              f"layers {self.layers}, ff_mult {self.ff_mult}); at most {MAX_PARAMETERS:.0e} are "
+                              "built (the shipped models have about 3e6)")
         if self.kind not in MODEL_KINDS:
             raise ConfigError(f"unknown policy kind {self.kind!r}; choose one of {MODEL_KINDS}")
         if self.history < 1 or self.horizon < 3:
@@ -72,12 +98,24 @@ class PolicyConfig:
         if self.kind != "pgt-nav" and (self.use_phase or self.use_grounding):
             raise ConfigError(f"{self.kind} gets neither the phase nor grounding (paper §IV-B)")
 
+    def parameter_estimate(self) -> float:
+        """Roughly how many weights the model has: its Transformer layers and its input projections."""
+        d = float(self.dim)
+        return self.layers * (4 + 2 * self.ff_mult) * d * d + (self.visual_dim + self.text_dim + 64) * d
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict) -> PolicyConfig:
-        cfg = from_dict(cls, dict(data), where="policy config")
+        """A config from JSON (a checkpoint's): unknown keys, values of the wrong type and sizes out of
+        range are a :class:`ConfigError` before any weight is allocated."""
+        data = dict(data)
+        for f in dataclasses.fields(cls):
+            if f.name in data and not _of_type(data[f.name], type(f.default)):
+                raise ConfigError(f"policy config: {f.name} must be of type {type(f.default).__name__}; got "
+                                  f"{data[f.name]!r:.60}")
+        cfg = from_dict(cls, data, where="policy config")
         cfg.validate()
         return cfg
 
