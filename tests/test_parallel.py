@@ -36,3 +36,18 @@ def test_worker_state_is_made_once_per_process_and_kept_between_its_jobs():
             per_process.setdefault(pid, set()).add(ident)
         assert all(len(ids) == 1 for ids in per_process.values()), "one object per process"
         assert max(n for *_, n in rows) > 1, "a process's later jobs see its earlier jobs' state"
+
+
+def _pid(_job) -> int:
+    return os.getpid()
+
+
+def test_workers_never_outnumber_the_jobs_or_the_cores(monkeypatch):
+    import rivervln.utils.parallel as parallel
+
+    assert {os.getpid()} == set(map_jobs(_pid, [1], workers=10 ** 6)), "one job: run here, no pool of a million"
+    monkeypatch.setattr(parallel, "usable_cores", lambda: 1)
+    assert set(map_jobs(_pid, list(range(5)), workers=64)) == {os.getpid()}, "one core: no pool at all"
+    monkeypatch.setattr(parallel, "usable_cores", lambda: 2)
+    pids = set(map_jobs(_pid, list(range(8)), workers=64))
+    assert 1 <= len(pids) <= 2 and os.getpid() not in pids

@@ -38,7 +38,8 @@ def worker_local(key: str, make: Callable[[], T]) -> T:
 
 def map_jobs(fn: Callable, jobs: Sequence, workers: int = 1, executor: str = "local",
              init: Callable | None = None, init_args: tuple = (), ray_address: str | None = None) -> Iterator:
-    """``fn(job)`` for each of ``jobs`` on ``workers`` processes of ``executor`` ("local" or "ray").
+    """``fn(job)`` for each of ``jobs`` on ``workers`` processes of ``executor`` ("local" or "ray"; locally
+    never more processes than jobs or usable cores).
     ``ray_address`` (``HOST:PORT`` of a running cluster's head, or "auto") means Ray on that cluster;
     there ``workers`` caps the jobs in flight, and 1 means one per CPU of the cluster."""
     if executor not in EXECUTORS:
@@ -51,6 +52,7 @@ def map_jobs(fn: Callable, jobs: Sequence, workers: int = 1, executor: str = "lo
 
 
 def _local(fn, jobs, workers, init, init_args) -> Iterator:
+    workers = min(workers, len(jobs), usable_cores())  # never more processes than jobs or cores
     if workers <= 1:
         if init is not None:
             init(*init_args)
@@ -114,10 +116,14 @@ def _ray_call(fn, init, init_args, job):
     return fn(job)
 
 
+def usable_cores() -> int:
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def free_cores() -> int:
     """The cores not busy now: the ones this process may use, less the last minute's load (at least 1)."""
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return max(1, usable - round(os.getloadavg()[0]))
+    return max(1, usable_cores() - round(os.getloadavg()[0]))
 
 
 def set_torch_threads(threads: int) -> None:
