@@ -37,3 +37,7 @@ class ActionError(RiverVLNError, ValueError):
 
 class TrainingDiverged(RiverVLNError, FloatingPointError):
     """A training loss became NaN or infinite (NaN inputs, or a learning rate too high); nothing is kept."""
+
+
+class OutputError(RiverVLNError, OSError):
+    """An output could not be written: its folder is read-only, the disk is full, or the path is not a folder."""

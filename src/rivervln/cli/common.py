@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import errno
 import functools
 import shutil
 from pathlib import Path
 
 import click
 
-from rivervln.errors import RiverVLNError
+from rivervln.errors import OutputError, RiverVLNError
 
 SEED = click.IntRange(0, 2**32 - 1)  # a seed every generator takes (numpy, torch, the dataset's planner)
 
@@ -23,8 +24,14 @@ class OutPath(click.Path):
         return super().convert(value, param, ctx)
 
 
+WRITE_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.ENOTDIR, errno.EISDIR,
+                errno.EFBIG}
+
+
 def friendly(fn):
-    """Turn rivervln's named errors into a clean one-line CLI error (exit code 1)."""
+    """Turn rivervln's named errors into a clean one-line CLI error (exit code 1); so too the failures
+    no command can prevent: a file it may not write or that does not fit on the disk
+    (:class:`~rivervln.errors.OutputError`) and input nested too deeply to parse."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -32,6 +39,15 @@ def friendly(fn):
             return fn(*args, **kwargs)
         except RiverVLNError as exc:
             raise click.ClickException(f"{type(exc).__name__}: {exc}") from exc
+        except RecursionError:
+            raise click.ClickException("InputTooDeep: an input is nested too deeply to read (a JSON file of "
+                                       "hundreds of levels is not one rivervln wrote)") from None
+        except OSError as exc:
+            if exc.errno not in WRITE_ERRNOS:
+                raise
+            where = exc.filename or "an output file"
+            raise click.ClickException(f"{OutputError.__name__}: {where}: {exc.strerror or exc}; write into a "
+                                       "folder you may write to, with room to spare") from None
 
     return wrapper
 

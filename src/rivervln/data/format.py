@@ -62,6 +62,8 @@ def read_json(path: Path, what: str, data: bytes | None = None):
         return json.loads(raw.decode("utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetFormatError(f"{path}: corrupt {what} ({exc})") from None
+    except RecursionError:
+        raise DatasetFormatError(f"{path}: the {what} is nested too deeply to be one rivervln wrote") from None
 
 
 def jpeg_bytes(rgb, quality: int = JPEG_QUALITY) -> bytes:

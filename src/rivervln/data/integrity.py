@@ -96,13 +96,17 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
         report.routes += 1
         folder = dataset.root / "routes" / rid
         episode_path = folder / EPISODE_FILE
-        raw = episode_path.read_bytes()
+        try:
+            raw = episode_path.read_bytes()
+        except OSError as exc:
+            report.problems.append(f"{episode_path}: cannot be read ({exc.strerror or exc})")
+            continue
         if rid in recorded and sha256_bytes(raw) != recorded[rid]:
             report.problems.append(f"{episode_path}: differs from the checksum in dataset.json")
         try:
             meta = json.loads(raw)
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            report.problems.append(f"{episode_path}: not valid JSON")
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
+            report.problems.append(f"{episode_path}: not valid JSON (or nested too deeply)")
             continue
         files = meta.get("files") if isinstance(meta, dict) else None
         if not isinstance(files, dict):

@@ -28,6 +28,7 @@ from rivervln.data.format import (
 from rivervln.data.integrity import EPISODE_FILE, check_bytes
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks import PhasePlan, Route
+from rivervln.tasks.plan import PHASES
 from rivervln.tasks.intent import ReferenceIntent
 from rivervln.world import World, load_world
 
@@ -44,6 +45,24 @@ def future_increments(poses: np.ndarray, i: int, k: int = HORIZON) -> np.ndarray
     poses = np.asarray(poses, float)
     idx = np.minimum(np.arange(i, i + k + 1), len(poses) - 1)
     return increments_from_poses(poses[idx])
+
+
+EPISODE_KEYS = {"spec": dict, "instructions": list, "expert": dict, "summary": dict, "files": dict}  # and their types
+NUMERIC_COLUMNS = ("t", "travel", "x", "y", "yaw", "u", "v", "r", "dx", "dy", "dyaw")
+
+
+def _check_frames(path: Path, cols: dict[str, np.ndarray]) -> None:
+    """A frame table the loader can use: rows, finite numbers, known phases."""
+    if not len(cols["frame"]):
+        raise DatasetFormatError(f"{path}: the frame table has no rows; rebuild the route")
+    for name in NUMERIC_COLUMNS:
+        bad = ~np.isfinite(np.asarray(cols[name], float))
+        if bad.any():
+            raise DatasetFormatError(f"{path}: column {name!r} is not finite (NaN or inf) at frame "
+                                     f"{int(np.flatnonzero(bad)[0])}")
+    unknown = sorted(set(map(str, cols["phase"])) - set(PHASES))
+    if unknown:
+        raise DatasetFormatError(f"{path}: unknown phase name(s) {unknown[:5]}; the phases are {list(PHASES)}")
 
 
 @dataclass(frozen=True)
@@ -68,6 +87,11 @@ class Episode:
         data = read_json(path, "episode file", check_bytes(raw, self.episode_sha256, path) if self.verify else raw)
         if not isinstance(data, dict) or data.get("format") != EPISODE_FORMAT or data.get("version") != FORMAT_VERSION:
             raise DatasetFormatError(f"{self.dir / 'episode.json'}: not a {EPISODE_FORMAT} v{FORMAT_VERSION} file")
+        wrong = [k for k, kind in EPISODE_KEYS.items() if not isinstance(data.get(k), kind)]
+        if wrong or not data["instructions"]:
+            what = ", ".join(f"{k!r} ({EPISODE_KEYS[k].__name__})" for k in wrong) or "'instructions' (none)"
+            raise DatasetFormatError(f"{path}: missing or malformed {what}; rebuild the route with "
+                                     "`rivervln dataset build`")
         return data
 
     @cached_property
@@ -101,7 +125,9 @@ class Episode:
         missing = sorted(set(FRAME_COLUMNS) - set(table.column_names))
         if missing:
             raise DatasetFormatError(f"{path}: missing column(s) {missing}")
-        return {name: table.column(name).to_numpy(zero_copy_only=False) for name in FRAME_COLUMNS}
+        cols = {name: table.column(name).to_numpy(zero_copy_only=False) for name in FRAME_COLUMNS}
+        _check_frames(path, cols)
+        return cols
 
     @property
     def n_frames(self) -> int:
@@ -113,7 +139,14 @@ class Episode:
         return np.stack([f["x"], f["y"], f["yaw"]], -1)
 
     def boxes(self, k: int) -> list[dict]:
-        return json.loads(self.frames["boxes"][k])
+        try:
+            boxes = json.loads(self.frames["boxes"][k])
+        except (json.JSONDecodeError, TypeError, RecursionError) as exc:
+            raise DatasetFormatError(f"{self.dir / 'frames.parquet'}: frame {k}'s boxes are not JSON "
+                                     f"({type(exc).__name__})") from None
+        if not isinstance(boxes, list) or not all(isinstance(b, dict) for b in boxes):
+            raise DatasetFormatError(f"{self.dir / 'frames.parquet'}: frame {k}'s boxes are not a list of objects")
+        return boxes
 
     @cached_property
     def active_boxes(self) -> np.ndarray:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 
 from rivervln.data.format import SPLITS
@@ -31,8 +30,8 @@ def dataset_stats(ds: RiverVLNDataset) -> dict:
             phase_instances += s["phases"] * s["instructions"]
             phase_counts.update(s["phase_names"] * s["instructions"])
             boxes += s["boxes"]
-            for frame_boxes in ep.frames["boxes"]:
-                categories.update(b["category"] for b in json.loads(frame_boxes))
+            for k in range(ep.n_frames):
+                categories.update(str(b.get("category")) for b in ep.boxes(k))
         rows[split] = r
         for k in total:
             total[k] += r[k]
