@@ -91,13 +91,12 @@ def test_one_instruction_per_frame(cached, text):
     assert picked != other and {data.index[i][2] for i in picked} == {0, 1, 2, 3}
 
 
-def test_nan_features_stop_training_with_a_named_error_and_keep_no_checkpoint(cached, text, tmp_path):
+def test_nan_features_are_refused_before_training_and_keep_no_checkpoint(cached, text, tmp_path):
     import shutil
 
     import numpy as np
 
-    from rivervln.data import RiverVLNDataset
-    from rivervln.errors import TrainingDiverged
+    from rivervln.data import DatasetFormatError, RiverVLNDataset
     from rivervln.navigation.feature_cache import feature_path
 
     data = tmp_path / "data"
@@ -107,8 +106,19 @@ def test_nan_features_stop_training_with_a_named_error_and_keep_no_checkpoint(ca
         np.save(path, np.full_like(np.load(path), np.nan))
     out = tmp_path / "run"
     policy = PolicyConfig.for_method("pgt-nav", **SMALL)
-    with pytest.raises(TrainingDiverged, match="epoch 1"):
+    with pytest.raises(DatasetFormatError, match="not finite"):
         train(data, out, policy, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
+    assert not (out / "model.pt").exists() and not (out / "last.pt").exists(), "no NaN model kept as the best"
+
+
+def test_a_diverging_run_stops_with_a_named_error_and_keeps_no_checkpoint(cached, text, tmp_path):
+    from rivervln.errors import TrainingDiverged
+
+    out = tmp_path / "run"
+    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    with pytest.raises(TrainingDiverged, match="epoch"):
+        train(cached, out, policy, TrainConfig.named("cpu", epochs=3, batch=16, lr=1e35), MeanColour.name, text,
+              progress=False)
     assert not (out / "model.pt").exists() and not (out / "last.pt").exists(), "no NaN model kept as the best"
 
 

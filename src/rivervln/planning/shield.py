@@ -15,7 +15,7 @@ filters). Candidates, in order; the first that passes is executed:
 3. ``crawl``: the same path at ``crawl_speed`` (the hull turns nearly in place);
 4. ``back off``: hold a point ``back_off`` m astern (the follower backs up to it on its heading), which
    makes room for the next decision's try (a vessel that only stops there sees the same view again);
-5. ``stop``: stop and hold here.
+5. ``halt``: stop and hold here.
 
 If none passes, the one whose first contact comes latest is executed. Far from everything (more
 clearance than the vessel can cover in the simulated time) nothing is simulated.
@@ -34,7 +34,7 @@ from rivervln.vessel import Catamaran, PathFollower, UniformCurrent, VesselState
 from rivervln.world import World
 from rivervln.world.queries import HULL_BEAM, HULL_LENGTH, FootprintWatch
 
-CANDIDATES = ("as planned", "slow", "crawl", "back off", "stop")
+CANDIDATES = ("as planned", "slow", "crawl", "back off", "halt")
 ON_PLAN = CANDIDATES[:3]  # the executor's own path, at some speed: its stop stays the agent's stop
 
 
