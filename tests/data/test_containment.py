@@ -49,3 +49,23 @@ def test_an_image_that_is_a_symlink_out_of_the_dataset_is_refused(copy, tmp_path
     image.symlink_to(outside)
     with pytest.raises(DatasetFormatError, match="leaves the dataset folder"):
         RiverVLNDataset(copy).episode(rid).image(0)
+
+
+@pytest.mark.parametrize("what", ["route folder", "frames.parquet", "episode.json"])
+def test_a_route_folder_or_its_tables_as_symlinks_out_of_the_dataset_are_refused(copy, tmp_path, what):
+    rid = RiverVLNDataset(copy).route_ids()[-1]
+    route = copy / "routes" / rid
+    link = route if what == "route folder" else route / what
+    outside = tmp_path / "elsewhere" / link.name
+    outside.parent.mkdir()
+    shutil.move(link, outside)
+    link.symlink_to(outside, target_is_directory=outside.is_dir())
+    with pytest.raises(DatasetFormatError, match="leaves the dataset folder"):
+        RiverVLNDataset(copy)
+    for args in (["dataset", "stats", str(copy)], ["dataset", "verify", str(copy)],
+                 ["export-mcap", str(copy), "--route", rid, "--out", str(copy / "r.mcap")]):
+        res = CliRunner().invoke(main, args)
+        assert res.exit_code == 1 and "DatasetFormatError" in res.output and "leaves" in res.output, (args, res.output)
+    link.unlink()
+    shutil.move(outside, link)
+    assert rid in RiverVLNDataset(copy).route_ids(), "moved back, the route loads again"

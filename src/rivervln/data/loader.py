@@ -249,7 +249,10 @@ class RiverVLNDataset:
                     raise DatasetFormatError(f"{self.root / 'dataset.json'}: route {rid} is listed {where}; a route "
                                              "belongs to one split once (statistics and training would count it twice)")
                 seen[rid] = split
-                if not (self.root / "routes" / rid / "episode.json").exists():
+                folder = inside(self.root / "routes", rid, f"{self.root / 'dataset.json'}: route folder")
+                for name in (EPISODE_FILE, "frames.parquet"):  # neither may be a link out of the route
+                    inside(folder, name, f"{folder}: {name}")
+                if not (folder / EPISODE_FILE).exists():
                     raise DatasetFormatError(f"{self.root}: route {rid} of split {split} is missing")
 
     def route_ids(self, split: str | None = None) -> list[str]:
