@@ -78,7 +78,8 @@ def test_straight_floor_runs_and_is_scored(left_scenario, renderer):
     rec = run_episode(left_scenario, StraightAgent(), renderer, times=times).record
     assert len(rec["decisions"]) > 3 and all(o["phase"] is None for o in rec["observations"])
     assert not episode_metrics(rec)["success"]
-    assert set(times.seconds) == {"render", "planner", "shield", "observe", "act"} and all(v > 0 for v in times.seconds.values())
+    assert set(times.seconds) == {"render", "planner", "shield", "observe", "act"}
+    assert all(v > 0 for v in times.seconds.values())
     assert sum(times.seconds.values()) < rec["wall_s"], "the parts are timed inside the episode's wall time"
 
 

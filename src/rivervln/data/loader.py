@@ -28,8 +28,8 @@ from rivervln.data.format import (
 from rivervln.data.integrity import EPISODE_FILE, check_bytes
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks import PhasePlan, Route
-from rivervln.tasks.plan import PHASES
 from rivervln.tasks.intent import ReferenceIntent
+from rivervln.tasks.plan import PHASES
 from rivervln.world import World, load_world
 
 HORIZON = 6  # future increments per sample (the policy's output)
