@@ -51,3 +51,54 @@ def test_workers_never_outnumber_the_jobs_or_the_cores(monkeypatch):
     monkeypatch.setattr(parallel, "usable_cores", lambda: 2)
     pids = set(map_jobs(_pid, list(range(8)), workers=64))
     assert 1 <= len(pids) <= 2 and os.getpid() not in pids
+
+
+def _children(pid: int) -> set[int]:
+    """The live processes whose parent is ``pid`` (Linux /proc)."""
+    out = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.add(int(entry))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads /proc")
+def test_sigterm_stops_the_command_and_its_workers_at_once(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "data"
+    proc = subprocess.Popen([sys.executable, "-m", "rivervln.cli", "dataset", "build", "--scale", "tiny", "--workers", "2",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    workers: set[int] = set()
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:  # until both workers are at work
+        workers |= {c for c in _children(proc.pid) if "spawn_main" in open(f"/proc/{c}/cmdline").read()}
+        if len(workers) >= 2 and any((out / ".partial").glob("*/images/*.jpg")):
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None and len(workers) >= 2, "the build had started its two workers"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143 and "Terminated." in err and "Traceback" not in err, err
+    time.sleep(1.0)
+    assert not [w for w in workers if _alive(w)], "no worker outlives the command"
+    before = sorted(p for p in out.rglob("*"))
+    time.sleep(2.0)
+    assert sorted(p for p in out.rglob("*")) == before, "nothing writes into --out any more"

@@ -8,7 +8,14 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import SEED, OutPath, end_progress_bars, executor_options, foxglove_option, runtime_option
+from rivervln.cli.common import (
+    SEED,
+    InterruptibleGroup,
+    OutPath,
+    executor_options,
+    foxglove_option,
+    runtime_option,
+)
 from rivervln.cli.common import friendly as _friendly
 from rivervln.cli.common import removes_empty_out as _removes_empty_out
 from rivervln.cli.ecosystem import DATASET_COMMANDS, ECOSYSTEM_COMMANDS
@@ -18,25 +25,8 @@ from rivervln.cli.setup_commands import SETUP_COMMANDS
 from rivervln.navigation.registry import METHOD_NAMES
 from rivervln.utils.atomic import atomic_write, write_json_atomic
 
-INTERRUPTED = 130  # the shell's exit status for a run stopped by SIGINT (128 + 2)
 
-
-class _InterruptibleGroup(click.Group):
-    """Ctrl-C ends any command with status 130 and one line, instead of click's "Aborted!" and 1."""
-
-    def invoke(self, ctx: click.Context):
-        try:
-            return super().invoke(ctx)
-        except KeyboardInterrupt:
-            end_progress_bars()
-            click.echo("Interrupted.", err=True)
-            ctx.exit(INTERRUPTED)
-        except Exception:
-            end_progress_bars()
-            raise
-
-
-@click.group(cls=_InterruptibleGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=InterruptibleGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="rivervln")
 def main() -> None:
     """RiverVLN: long-horizon vision-language navigation for unmanned surface vehicles on rivers."""

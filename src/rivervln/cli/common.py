@@ -5,11 +5,14 @@ from __future__ import annotations
 import errno
 import functools
 import shutil
+import signal
+import threading
 from pathlib import Path
 
 import click
 
 from rivervln.errors import OutputError, RiverVLNError
+from rivervln.utils.parallel import Terminated, terminate_on_sigterm
 
 SEED = click.IntRange(0, 2**32 - 1)  # a seed every generator takes (numpy, torch, the dataset's planner)
 
@@ -125,3 +128,31 @@ runtime_option = click.option(
     "--runtime", type=click.Choice(["onnx", "torch"]), default=None,
     help="What runs the learned policies' backbone and decisions: ONNX Runtime (an error where it is not "
          "installed) or eager PyTorch (default: ONNX Runtime where installed, else PyTorch).")
+
+
+INTERRUPTED = 130  # the shell's exit status for a run stopped by SIGINT (128 + 2)
+TERMINATED = 143  # ... and by SIGTERM (128 + 15)
+
+
+class InterruptibleGroup(click.Group):
+    """Ctrl-C ends any command with status 130 and one line, instead of click's "Aborted!" and 1; SIGTERM
+    unwinds the same way (workers stopped, partial output cleaned) and ends it with 143."""
+
+    def invoke(self, ctx: click.Context):
+        before = terminate_on_sigterm() if threading.current_thread() is threading.main_thread() else None
+        try:
+            return super().invoke(ctx)
+        except Terminated:
+            end_progress_bars()
+            click.echo("Terminated.", err=True)
+            ctx.exit(TERMINATED)
+        except KeyboardInterrupt:
+            end_progress_bars()
+            click.echo("Interrupted.", err=True)
+            ctx.exit(INTERRUPTED)
+        except Exception:
+            end_progress_bars()
+            raise
+        finally:
+            if before is not None:
+                signal.signal(signal.SIGTERM, before)

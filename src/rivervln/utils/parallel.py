@@ -10,11 +10,16 @@ once in each worker process before its first job (with one worker: once, in this
 worker can set itself up (torch's thread count, say); the state a worker keeps between jobs (a
 renderer, loaded models) is :func:`worker_local`'s, made on first use in each process. Processes
 are spawned, never forked: an OpenGL context or torch's thread pool does not survive a fork.
+Local workers never outlive the command: when it ends by an error, Ctrl-C or SIGTERM
+(:func:`terminate_on_sigterm`) they are terminated at once instead of finishing their jobs into the
+output, and on Linux each asks the kernel for SIGTERM should its parent die without a word (SIGKILL).
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
 import socket
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -58,9 +63,41 @@ def _local(fn, jobs, workers, init, init_args) -> Iterator:
             init(*init_args)
         yield from map(fn, jobs)
         return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=init,
-                             initargs=init_args) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_worker_start,
+                               initargs=(init, init_args))
+    try:
         yield from pool.map(fn, jobs, chunksize=1)
+    except BaseException:
+        for proc in list(getattr(pool, "_processes", {}).values()):  # stop them now, mid-job
+            proc.terminate()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+class Terminated(KeyboardInterrupt):
+    """The process was sent SIGTERM (raised in its main thread, so every ``with`` and ``finally`` runs)."""
+
+
+def terminate_on_sigterm():
+    """From now on SIGTERM raises :class:`Terminated` in the main thread (the CLI installs it while a
+    command runs); returns the handler it replaced."""
+    def raise_terminated(signum, frame):
+        raise Terminated()
+
+    return signal.signal(signal.SIGTERM, raise_terminated)
+
+
+def _worker_start(init: Callable | None, init_args: tuple) -> None:
+    """A local worker's first act: die with its parent (Linux), ignore Ctrl-C (the parent handles it and
+    terminates it), then the caller's ``init``."""
+    try:
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        pass
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if init is not None:
+        init(*init_args)
 
 
 def _ray(fn, jobs: Sequence, workers: int, init, init_args, address: str | None) -> Iterator:
