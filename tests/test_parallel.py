@@ -84,7 +84,8 @@ def test_sigterm_stops_the_command_and_its_workers_at_once(tmp_path):
     import time
 
     out = tmp_path / "data"
-    command = [sys.executable, "-m", "rivervln.cli", "dataset", "build", "--scale", "tiny", "--workers", "2", "--out", str(out)]
+    command = [sys.executable, "-m", "rivervln.cli", "dataset", "build", "--scale", "tiny", "--workers", "2",
+               "--out", str(out)]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     workers: set[int] = set()
     deadline = time.monotonic() + 120
