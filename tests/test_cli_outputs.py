@@ -58,3 +58,39 @@ def test_a_negative_or_huge_seed_is_a_usage_error_not_a_traceback(args, seed, tm
     result = CliRunner().invoke(main, [*args, "--seed", seed])
     assert result.exit_code == 2 and "--seed" in result.output and "Traceback" not in result.output, result.output
     assert not any(tmp_path.iterdir())
+
+
+def _numeric():
+    """(command path, option) of every numeric option: ints and floats, plain or ranged."""
+    kinds = (click.types.IntParamType, click.types.FloatParamType)
+    return [(path, p) for path, cmd in _commands(main) for p in cmd.params
+            if isinstance(p, click.Option) and isinstance(p.type, kinds)]
+
+
+def test_every_numeric_option_is_bounded_on_both_sides():
+    from rivervln.cli.common import FiniteRange
+
+    numeric = _numeric()
+    assert len(numeric) >= 25, "the commands' counts, seeds, speeds and scales"
+    loose = [f"{' '.join(path)} {p.opts[0]}" for path, p in numeric
+             if not isinstance(p.type, (click.IntRange, click.FloatRange)) or p.type.min is None
+             or (p.type.max is None and p.opts[0] != "--seed" and path != ("world", "sample"))]
+    assert not loose, loose
+    floats = [f"{' '.join(path)} {p.opts[0]}" for path, p in numeric
+              if isinstance(p.type, click.FloatRange) and not isinstance(p.type, FiniteRange)]
+    assert not floats, f"a float range passes NaN: {floats}"
+
+
+@pytest.mark.parametrize("args", [["render", "W", "--appearance-seed", "-1", "--out", "o.png"],
+                                  ["eval", "language", ".", "--noise", "nan"],
+                                  ["eval", "language", ".", "--noise", "inf"],
+                                  ["eval", "language", ".", "--noise", "-5"],
+                                  ["eval", "closed-loop", "--trials", str(10 ** 9), "--out", "o"],
+                                  ["features", ".", "--batch", str(10 ** 9)],
+                                  ["demo", "--foxglove-speed", "nan", "--out", "o"]])
+def test_out_of_range_numbers_are_usage_errors_before_anything_runs(args, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "W").write_text("{}")
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2 and "Traceback" not in result.output, result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["W"], "nothing written"

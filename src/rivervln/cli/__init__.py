@@ -9,7 +9,10 @@ from pathlib import Path
 import click
 
 from rivervln.cli.common import (
+    COUNT,
     SEED,
+    SMALL_COUNT,
+    FiniteRange,
     InterruptibleGroup,
     OutPath,
     executor_options,
@@ -46,7 +49,7 @@ def world() -> None:
 @click.option("--family", type=click.Choice(["urban", "rural", "industrial"]), default=None,
               help="World family (landmark mix and bridge styles); default: drawn from the seed.")
 @click.option("--forks", type=click.IntRange(0, 2), default=1, show_default=True, help="Number of forks.")
-@click.option("--length", type=float, default=None, help="Target channel length in metres (150-350).")
+@click.option("--length", type=FiniteRange(150.0, 350.0), default=None, help="Target channel length in metres.")
 @click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), required=True,
               help="Where to write the world JSON.")
 @_friendly
@@ -115,7 +118,7 @@ def _parse_pose(text: str) -> tuple[float, float, float]:
               help="Where to write the PNG frame.")
 @click.option("--boxes", is_flag=True, help="Draw the grounding boxes with their labels.")
 @click.option("--size", default="512x288", show_default=True, help="Image size WIDTHxHEIGHT (e.g. 1280x720).")
-@click.option("--appearance-seed", type=int, default=None,
+@click.option("--appearance-seed", type=SEED, default=None,
               help="Randomise sun, sky, water, fog and exposure with this seed (default: the neutral look).")
 @click.option("--json", "json_out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the grounding boxes as JSON here.")
@@ -158,7 +161,7 @@ for _command in DATASET_COMMANDS:
               help="Dataset directory (created, or resumed if a build was interrupted).")
 @click.option("--scale", type=click.Choice(["tiny", "small", "paper"]), default="tiny", show_default=True)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
-@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Parallel processes.")
+@click.option("--workers", type=SMALL_COUNT, default=1, show_default=True, help="Parallel processes.")
 @executor_options
 @_friendly
 def dataset_build(out: Path, scale: str, seed: int, workers: int, executor: str, ray_address: str | None) -> None:
@@ -291,7 +294,7 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
                    "straight, always-left: floors).")
 @click.option("--tasks", default="all", show_default=True,
               help="Comma-separated task families (long, bridge, left, right, l-turn, r-turn) or 'all'.")
-@click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True, help="Trials per task.")
+@click.option("--trials", type=COUNT, default=20, show_default=True, help="Trials per task.")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
 @click.option("--test-unseen/--no-test-unseen", default=None,
               help="Add Table II's Test-Unseen row (--trials held-out left/right trials); default: with --tasks all.")
@@ -299,9 +302,9 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
               help="Dataset seed the scenarios are drawn from (0: the shipped models' training build, its Long "
                    "routes since rebalanced; any other "
                    "seed gives worlds no model was trained on).")
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--workers", type=SMALL_COUNT, default=2, show_default=True)
 @executor_options
-@click.option("--videos", type=click.IntRange(min=0), default=1, show_default=True,
+@click.option("--videos", type=click.IntRange(0, 100_000), default=1, show_default=True,
               help="Episodes per task and method that get a map and a camera GIF.")
 @click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), required=True)
 @runtime_option
@@ -331,11 +334,11 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
 @evaluate.command("instruction-swap")
 @click.option("--checkpoint", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
               help="A learned policy's checkpoint folder (default: the shipped rivervln/checkpoints/pgt-nav).")
-@click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True,
+@click.option("--trials", type=COUNT, default=20, show_default=True,
               help="Trials per task (left, right).")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Dataset seed the scenarios are drawn from.")
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--workers", type=SMALL_COUNT, default=2, show_default=True)
 @click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), default=None,
               help="Write OUT/instruction_swap.json.")
 @_friendly

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import functools
+import math
 import shutil
 import signal
 import threading
@@ -15,6 +16,22 @@ from rivervln.errors import OutputError, RiverVLNError
 from rivervln.utils.parallel import Terminated, terminate_on_sigterm
 
 SEED = click.IntRange(0, 2**32 - 1)  # a seed every generator takes (numpy, torch, the dataset's planner)
+
+
+class FiniteRange(click.FloatRange):
+    """A ``click.FloatRange`` that also refuses NaN and infinities (a range test passes NaN)."""
+
+    name = "finite float range"
+
+    def convert(self, value, param, ctx):
+        rv = super().convert(value, param, ctx)
+        if not math.isfinite(rv):
+            self.fail(f"{rv} is not a finite number", param, ctx)
+        return rv
+
+
+COUNT = click.IntRange(1, 100_000)  # trials, epochs, rounds: at least one, not a run that never ends
+SMALL_COUNT = click.IntRange(1, 1024)  # workers, threads, batch sizes
 
 
 class OutPath(click.Path):
@@ -102,7 +119,7 @@ def foxglove_option(fn):
                        err=True)
             return fn(*args, live=view, **kwargs)
 
-    wrapper = click.option("--foxglove-speed", type=click.FloatRange(min=0, min_open=True), default=5.0,
+    wrapper = click.option("--foxglove-speed", type=FiniteRange(min=0, max=1000, min_open=True), default=5.0,
                            show_default=True, help="With --foxglove: stream at this multiple of real time.")(wrapper)
     return click.option("--foxglove", "foxglove_at", is_flag=False, flag_value="127.0.0.1:8765", default=None,
                         metavar="[HOST:]PORT", help="Stream the episodes live to Foxglove over its WebSocket "

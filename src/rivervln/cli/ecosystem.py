@@ -12,7 +12,7 @@ from rivervln.cli.common import OutPath, friendly
 @click.command("export-mcap")
 @click.argument("source", type=click.Path(exists=True, path_type=Path))
 @click.option("--route", "route_id", default=None, help="With a dataset folder as SOURCE: the route to export.")
-@click.option("--instruction", type=click.IntRange(min=0), default=0, show_default=True,
+@click.option("--instruction", type=click.IntRange(0, 1000), default=0, show_default=True,
               help="With --route: which of the route's instructions the bag carries.")
 @click.option("--out", type=OutPath(path_type=Path), required=True,
               help="The rosbag2 folder to write (metadata.yaml + one .mcap file); must not exist.")

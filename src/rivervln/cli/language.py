@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import SEED, friendly
+from rivervln.cli.common import SEED, FiniteRange, friendly
 
 
 @click.command("decompose")
@@ -36,7 +36,8 @@ def decompose_cmd(instruction: str, backend: str) -> None:
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--split", "splits", multiple=True, type=click.Choice(["train", "val", "test-unseen"]),
               default=("val", "test-unseen"), show_default=True, help="Split(s) to evaluate.")
-@click.option("--noise", type=float, default=1.0, show_default=True, help="Simulated detector noise scale.")
+@click.option("--noise", type=FiniteRange(0.0, 10.0), default=1.0, show_default=True,
+              help="Simulated detector noise scale.")
 @click.option("--seed", type=SEED, default=0, show_default=True)
 @click.option("--diagnostics/--no-diagnostics", default=False, show_default=True,
               help="Also print, per split, the confusion of true and managed phases and each transition's lag.")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import SEED, OutPath, friendly, removes_empty_out
+from rivervln.cli.common import COUNT, SEED, SMALL_COUNT, OutPath, friendly, removes_empty_out
 from rivervln.navigation.registry import METHOD_NAMES
 
 _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
@@ -16,12 +16,12 @@ _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 @click.argument("root", type=_DIR)
 @click.option("--split", type=click.Choice(["train", "val", "test-unseen"]), default=None,
               help="Only this split (default: all).")
-@click.option("--batch", type=click.IntRange(min=1), default=4, show_default=True)
+@click.option("--batch", type=SMALL_COUNT, default=4, show_default=True)
 @click.option("--backbone", "backbone_name", default=None,
               help="Backbone name, e.g. efficientnet-lite0-256x144-cols8 (default: the policies' backbone).")
-@click.option("--workers", type=click.IntRange(min=1), default=None,
+@click.option("--workers", type=SMALL_COUNT, default=None,
               help="Processes, one route at a time each (default: one per core not busy now).")
-@click.option("--threads", type=click.IntRange(min=1), default=None,
+@click.option("--threads", type=SMALL_COUNT, default=None,
               help="Threads per process (default: the cores not busy now, shared out among the workers).")
 @friendly
 def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str | None, workers: int | None,
@@ -43,12 +43,12 @@ def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str |
               help="More datasets whose train split joins DIR's (e.g. DAgger rounds: OUT/rollouts/r1).")
 @click.option("--method", type=click.Choice(list(METHOD_NAMES)), default="pgt-nav", show_default=True)
 @click.option("--config", "config_name", type=click.Choice(["paper", "cpu"]), default="cpu", show_default=True)
-@click.option("--epochs", type=click.IntRange(min=1), default=None, help="Override the config's epochs.")
+@click.option("--epochs", type=COUNT, default=None, help="Override the config's epochs.")
 @click.option("--seed", type=SEED, default=0, show_default=True)
 @click.option("--init", type=_DIR, default=None, help="Start from this checkpoint (same method).")
-@click.option("--select-sr", "select_trials", type=click.IntRange(min=0), default=0, show_default=True,
+@click.option("--select-sr", "select_trials", type=click.IntRange(0, 100_000), default=0, show_default=True,
               help="Select the epoch by closed-loop Val SR over this many episodes per task (0: by val loss).")
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
+@click.option("--workers", type=SMALL_COUNT, default=2, show_default=True,
               help="Processes for the selection episodes.")
 @click.option("--phases", type=click.Choice(["oracle", "online"]), default=None,
               help="Train on the true phases or on the online phase manager's (default: the config's).")
@@ -82,18 +82,18 @@ def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str
 @click.option("--data", "root", type=_DIR, required=True, help="The dataset (with cached features).")
 @click.option("--method", type=click.Choice(list(METHOD_NAMES)), default="pgt-nav", show_default=True)
 @click.option("--out", type=OutPath(file_okay=False, path_type=Path), required=True)
-@click.option("--rounds", type=click.IntRange(min=0), default=3, show_default=True)
+@click.option("--rounds", type=click.IntRange(0, 100_000), default=3, show_default=True)
 @click.option("--betas", default="0.5,0.25,0", show_default=True,
               help="Per round, the share of the expert's decisions in the rollouts (the last repeats).")
-@click.option("--routes", type=click.IntRange(min=0), default=0, show_default=True,
+@click.option("--routes", type=click.IntRange(0, 100_000), default=0, show_default=True,
               help="Train routes rolled out per round (0: all).")
-@click.option("--init-epochs", type=click.IntRange(min=1), default=4, show_default=True)
-@click.option("--round-epochs", type=click.IntRange(min=1), default=2, show_default=True)
-@click.option("--selection-trials", type=click.IntRange(min=1), default=3, show_default=True,
+@click.option("--init-epochs", type=COUNT, default=4, show_default=True)
+@click.option("--round-epochs", type=COUNT, default=2, show_default=True)
+@click.option("--selection-trials", type=COUNT, default=3, show_default=True,
               help="Val episodes per task for the closed-loop model selection.")
 @click.option("--init", type=_DIR, default=None, help="Round 0's checkpoint (skips training round 0).")
 @click.option("--config", "config_name", type=click.Choice(["paper", "cpu"]), default="cpu", show_default=True)
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--workers", type=SMALL_COUNT, default=2, show_default=True)
 @click.option("--seed", type=SEED, default=0, show_default=True)
 @friendly
 @removes_empty_out
