@@ -240,3 +240,44 @@ def test_endpoint_keeps_the_query_and_the_key_is_checked():
     assert LLMConfig(base_url="http://h:1/v1").endpoint() == "http://h:1/v1/chat/completions"
     with pytest.raises(ValueError, match="control characters"):
         LLMConfig(base_url="http://h:1/v1", api_key="abc\r\nX-Evil: 1")
+
+
+def _stage(target, attributes, end="pass"):
+    return [{"phase": p, "target": target, "attributes": attributes} for p in ("search", "approach", end)]
+
+
+STOP = [{"phase": "stop", "target": None, "attributes": {}}]
+LONG_TEXT = ", then ".join(["pass under the bridge"] * 40) + ", then stop."
+STRUCTURE_CASES = {
+    "a thousand stages for one bridge": ("Pass under the bridge, then stop.", _stage("bridge", {}) * 1000 + STOP,
+                                         "stages where the text names 1"),
+    "an ordinal never said": ("Pass under the bridge, then stop.", _stage("bridge", {"ordinal": 2}) + STOP,
+                              "ordinal 2"),
+    "a side never said": ("Pass under the bridge, then stop.", _stage("bridge_opening", {"side": "left"}) + STOP,
+                          "side 'left'"),
+    "the other turn": ("At the sign, turn left, then stop.",
+                       _stage("direction_sign", {"direction": "right"}, "maneuver") + STOP, "direction 'right'"),
+    "a count never said": ("Pass under the bridge, then stop.", _stage("bridge", {"count": 3}) + STOP, "count 3"),
+    "four phases for forty stages": (LONG_TEXT, _stage("bridge", {}) + STOP, "differ from the rules' reading"),
+    "a bare stop read as a stop near": ("Pass under the bridge, then stop.",
+                                        _stage("bridge", {}) + _stage("bridge", {}, "stop-near-target"),
+                                        "differ from the rules' reading"),
+}
+
+
+@pytest.mark.parametrize("name", STRUCTURE_CASES)
+def test_a_plan_whose_structure_the_text_does_not_support_is_refused(name):
+    from rivervln.language.plan_check import plan_disagreements
+    from rivervln.tasks.plan import PhasePlan
+
+    text, phases, says = STRUCTURE_CASES[name]
+    problems = plan_disagreements(PhasePlan.from_dict({"instruction": text, "phases": phases}), text)
+    assert any(says in p for p in problems), problems
+
+
+def test_the_rules_own_plans_pass_the_check():
+    from rivervln.language.plan_check import plan_disagreements
+
+    for text in (TEXT, LONG_TEXT, "At the sign, turn left, then stop.",
+                 "Pass under the second bridge through its left opening, then stop near the red lighthouse."):
+        assert plan_disagreements(decompose(text), text) == []

@@ -3,17 +3,24 @@
 A plan may only name landmarks and colours the text names, and must name every landmark and colour
 the text names. The text's mentions come from the rule decomposer's own tagger, so the boat itself
 ("steer the boat") is not a landmark and a bridge named only to locate its opening is covered by the
-plan's ``bridge_opening``. Words the tagger cannot place are not checked (the rules may not read the
-text at all; the model may).
+plan's ``bridge_opening``. Its structure is held to what the text supports, as strictly as the rules:
+- every side, direction, ordinal and count it gives a stage is one the text says;
+- it has no more stages (passes, maneuvers, stops) than the text names landmarks, plus one stop;
+- where the rules read the text themselves, its stages are theirs (the same targets, attributes and
+  terminal, in the same order): a plan that looks valid but differs from a reading the rules can
+  make is the silently wrong plan the check exists to refuse.
+Words the tagger cannot place are not checked (the rules may not read the text at all; the model may).
 """
 
 from __future__ import annotations
 
-from rivervln.language.tagging import mentions
+from rivervln.language.tagging import mentions, split_clauses, tag
 from rivervln.tasks.plan import PhasePlan
 
 # a plan's target also covers the text's mention of these (an opening is named through its bridge)
 COVERS = {"bridge_opening": {"bridge"}}
+ATTRIBUTE_TOKENS = {"side": "side", "direction": "side", "ordinal": "ord", "count": "count"}  # key -> tag kind
+LEAD_IN = ("search", "approach")  # the phases that lead into a stage; the rest end one
 
 
 def plan_disagreements(plan: PhasePlan, text: str) -> list[str]:
@@ -33,4 +40,33 @@ def plan_disagreements(plan: PhasePlan, text: str) -> list[str]:
         problems.append(f"names colour(s) {sorted(plan_colors - colors)} that the text does not")
     if colors - plan_colors:
         problems.append(f"drops colour(s) {sorted(colors - plan_colors)} that the text names")
+    clauses = [tag(c) for c in split_clauses(text)]
+    said = {kind: {v for c in clauses for v in c.values(kind)} for kind in set(ATTRIBUTE_TOKENS.values())}
+    unsaid = sorted({f"{k} {v!r}" for s in plan.phases for k, v in s.attributes.items()
+                     if k in ATTRIBUTE_TOKENS and str(v) not in said[ATTRIBUTE_TOKENS[k]]})
+    if unsaid:
+        problems.append(f"gives {', '.join(unsaid)} that the text does not say")
+    stages = [s for s in plan.phases if s.phase not in LEAD_IN]
+    named = sum(len(c.values("cat")) for c in clauses)
+    if len(stages) > named + 1:
+        problems.append(f"has {len(stages)} stages where the text names {named} landmark(s)")
+    if not problems:
+        problems += _against_the_rules(plan, text)
     return problems
+
+
+def _against_the_rules(plan: PhasePlan, text: str) -> list[str]:
+    """Where the rules read ``text``, how ``plan``'s stages differ from theirs (empty: they agree)."""
+    from rivervln.language.rules import UnreadableInstruction, read_plan
+
+    try:
+        rules = read_plan(text)
+    except UnreadableInstruction:
+        return []
+    ours = [(s.phase, s.target, dict(s.attributes)) for s in plan.phases]
+    theirs = [(s.phase, s.target, dict(s.attributes)) for s in rules.phases]
+    if ours == theirs:
+        return []
+    first = next((i for i, (a, b) in enumerate(zip(ours, theirs, strict=False)) if a != b), min(len(ours), len(theirs)))
+    return [f"its {len(ours)} phases differ from the rules' reading of the text ({len(theirs)} phases) from phase "
+            f"{first} on"]
