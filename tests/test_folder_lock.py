@@ -88,3 +88,19 @@ def test_a_partial_folder_that_is_not_ours_is_never_deleted(tmp_path):
             with build_then_rename(tmp_path / "other", "import-bag"):
                 pass
         assert (tmp_path / "other.partial" / PARTIAL_MARK).exists(), "the running writer's folder is untouched"
+
+
+def test_a_demo_into_a_folder_another_demo_writes_is_refused_before_it_runs(tmp_path):
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+
+    out = tmp_path / "demo"
+    (out).mkdir()
+    (out / "map.png").write_bytes(b"the first demo's")
+    with exclusive_folder(out, "demo"):
+        started = time.perf_counter()
+        res = CliRunner().invoke(main, ["demo", "--out", str(out)])
+        assert time.perf_counter() - started < 30, "refused at once, not after an episode"
+    assert res.exit_code == 1 and "FolderBusyError" in res.output and "`rivervln demo`" in res.output, res.output
+    assert (out / "map.png").read_bytes() == b"the first demo's", "the first demo's files untouched"

@@ -23,6 +23,7 @@ from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 from rivervln.navigation.registry import method_of
 from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.folder_lock import exclusive_folder
 
 DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "train", turn_side="left"),
                         instruction=0, trial=0)  # episode_specs("val", ["long"], 1, seed=1)[0], tested
@@ -31,12 +32,15 @@ DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "trai
 def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spec: EpisodeSpec = DEMO_SPEC,
              threads: int = 1, config: ClosedLoopConfig | None = None, watch=None, runtime: str = "auto") -> str:
     """The demo episode; ``watch`` (an EpisodeWatcher, e.g. a LiveView) is told of it as it runs;
-    ``runtime`` what runs the backbone and the decisions (:func:`load_learned`: auto, onnx, torch)."""
+    ``runtime`` what runs the backbone and the decisions (:func:`load_learned`: auto, onnx, torch).
+    It holds ``out``'s writer lock while it runs: a second demo into the same folder is refused at once
+    (:class:`~rivervln.utils.folder_lock.FolderBusyError`)."""
     start = time.perf_counter()
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        return _demo(out, checkpoint, spec, config, start, watch, runtime)
+        with exclusive_folder(out, "demo"):  # one demo at a time writes into ``out``
+            return _demo(out, checkpoint, spec, config, start, watch, runtime)
     finally:
         torch.set_num_threads(previous_threads)
 
