@@ -135,3 +135,30 @@ def test_nan_weights_do_not_load(cached, text, tmp_path):
     torch.save(state, out / "model.pt")
     with pytest.raises(CheckpointError, match="NaN or infinite weights"):
         checkpoint.load(out, backbone=MeanColour.name)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "garbage", "not a dict", "no epoch", "negative epoch", "best not json"])
+def test_damaged_resume_state_is_a_named_error_not_a_traceback(cached, text, tmp_path, damage):
+    from rivervln.errors import CheckpointError
+
+    out = tmp_path / "run"
+    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    cfg = TrainConfig.named("cpu", epochs=1, batch=16)
+    train(cached, out, policy, cfg, MeanColour.name, text, progress=False)
+    last = out / "last.pt"
+    saved = torch.load(last, weights_only=True)
+    if damage == "truncated":
+        last.write_bytes(last.read_bytes()[:200])
+    elif damage == "garbage":
+        last.write_bytes(b"\x00not a torch file" * 10)
+    elif damage == "not a dict":
+        torch.save([1, 2, 3], last)
+    elif damage == "no epoch":
+        torch.save({k: v for k, v in saved.items() if k != "epoch"}, last)
+    elif damage == "negative epoch":
+        torch.save(saved | {"epoch": -3}, last)
+    else:
+        torch.save(saved | {"best": "{not json"}, last)
+    with pytest.raises(CheckpointError, match="damaged resume state"):
+        train(cached, out, policy, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text,
+              progress=False)

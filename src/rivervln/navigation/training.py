@@ -22,7 +22,7 @@ from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
 from rivervln.config import from_dict
-from rivervln.errors import ConfigError, TrainingDiverged
+from rivervln.errors import CheckpointError, ConfigError, TrainingDiverged
 from rivervln.geometry import accumulate_increments
 from rivervln.navigation import checkpoint
 from rivervln.navigation.feature_samples import PHASE_SOURCES, FeatureSamples, collate
@@ -112,14 +112,18 @@ def _train(root, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: st
     state = {"epoch": 0, "best": None}
     key = (lambda row: (-row["val_sr"], row["val_loss"])) if selector else (lambda row: (row["val_loss"],))
     if (out / "last.pt").exists():
-        saved = torch.load(out / "last.pt", weights_only=True)
+        saved = _resume_state(out / "last.pt")
         try:
             model.load_state_dict(saved["model"])
         except RuntimeError:
             raise ConfigError(f"{out / 'last.pt'} holds another model's weights, so this run cannot resume it; "
                               f"train into a new OUT or delete {out}") from None
-        opt.load_state_dict(saved["optim"])
-        state = {"epoch": int(saved["epoch"]), "best": json.loads(saved["best"]) if saved["best"] else None}
+        try:
+            opt.load_state_dict(saved["optim"])
+        except (ValueError, KeyError, TypeError, RuntimeError) as exc:
+            raise CheckpointError(f"{out / 'last.pt'}: its optimiser state does not fit this model "
+                                  f"({type(exc).__name__}); delete it to start over, or train into a new OUT") from None
+        state = {"epoch": saved["epoch"], "best": saved["best"]}
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         began = time.perf_counter()
         torch.manual_seed(cfg.seed * 7919 + epoch)  # dropout draws per epoch: a resumed run matches an unbroken one
@@ -214,3 +218,21 @@ def _check_resumable(out: Path, policy: PolicyConfig) -> None:
         differ = sorted(k for k in set(saved) | set(policy.to_dict()) if saved.get(k) != policy.to_dict().get(k))
         raise ConfigError(f"{out} holds a run of another policy configuration (differs in {', '.join(differ)}); "
                           f"train into a new OUT or delete it to start over")
+
+
+def _resume_state(path: Path) -> dict:
+    """``last.pt`` as {"model", "optim", "epoch" (int >= 0), "best" (dict or None)}; a file that is not one
+    (truncated, another kind, missing keys, a negative epoch) is a :class:`CheckpointError`."""
+    try:
+        saved = torch.load(path, weights_only=True)
+        epoch, best = saved["epoch"], saved["best"]
+        state = {"model": saved["model"], "optim": saved["optim"], "epoch": int(epoch),
+                 "best": json.loads(best) if best else None}
+    except Exception as exc:  # torch.load raises many kinds for a damaged file
+        raise CheckpointError(f"{path}: damaged resume state ({type(exc).__name__}); delete it to start over, "
+                              "or train into a new OUT") from None
+    if state["epoch"] < 0 or not isinstance(state["model"], dict) or not isinstance(state["optim"], dict) \
+            or not (state["best"] is None or isinstance(state["best"], dict)):
+        raise CheckpointError(f"{path}: damaged resume state (epoch {state['epoch']}, or parts of the wrong kind); "
+                              "delete it to start over, or train into a new OUT")
+    return state
