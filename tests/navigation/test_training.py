@@ -137,7 +137,8 @@ def test_nan_weights_do_not_load(cached, text, tmp_path):
         checkpoint.load(out, backbone=MeanColour.name)
 
 
-@pytest.mark.parametrize("damage", ["truncated", "garbage", "not a dict", "no epoch", "negative epoch", "best not json"])
+@pytest.mark.parametrize("damage", ["truncated", "garbage", "not a dict", "no epoch", "negative epoch",
+                                    "best not json"])
 def test_damaged_resume_state_is_a_named_error_not_a_traceback(cached, text, tmp_path, damage):
     from rivervln.errors import CheckpointError
 
