@@ -15,12 +15,12 @@ Words the tagger cannot place are not checked (the rules may not read the text a
 from __future__ import annotations
 
 from rivervln.language.tagging import mentions, split_clauses, tag
-from rivervln.tasks.plan import PhasePlan
+from rivervln.tasks.plan import Phase, PhasePlan
 
 # a plan's target also covers the text's mention of these (an opening is named through its bridge)
 COVERS = {"bridge_opening": {"bridge"}}
 ATTRIBUTE_TOKENS = {"side": "side", "direction": "side", "ordinal": "ord", "count": "count"}  # key -> tag kind
-LEAD_IN = ("search", "approach")  # the phases that lead into a stage; the rest end one
+LEAD_IN = (Phase.SEARCH, Phase.APPROACH)  # the phases that lead into a stage; the rest end one
 
 
 def plan_disagreements(plan: PhasePlan, text: str) -> list[str]:
