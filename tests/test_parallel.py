@@ -103,3 +103,16 @@ def test_sigterm_stops_the_command_and_its_workers_at_once(tmp_path):
     before = sorted(p for p in out.rglob("*"))
     time.sleep(2.0)
     assert sorted(p for p in out.rglob("*")) == before, "nothing writes into --out any more"
+
+
+def test_torch_threads_never_outnumber_the_cores():
+    import torch
+
+    from rivervln.utils.parallel import set_torch_threads, usable_cores
+
+    before = torch.get_num_threads()
+    try:
+        set_torch_threads(1024)
+        assert torch.get_num_threads() <= usable_cores()
+    finally:
+        torch.set_num_threads(before)

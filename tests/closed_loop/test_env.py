@@ -56,5 +56,14 @@ def test_env_refuses_bad_actions_and_use_after_close(renderer):
     own = RiverVLNEnv(tasks=("left",))
     own.reset(seed=2)
     own.close()
-    with pytest.raises(RuntimeError, match="closed"):
+    with pytest.raises(ActionError, match="closed"):
         own.step(ok)
+
+
+def test_calls_after_close_are_named_errors():
+    env = gym.make("RiverVLN-v0").unwrapped
+    env.close()
+    with pytest.raises(ActionError, match="closed"):
+        env.reset(seed=1)
+    with pytest.raises(ActionError, match="closed"):
+        env.step(np.zeros((6, 3)))

@@ -216,3 +216,11 @@ def test_images_that_are_empty_or_broken_are_named(run, tmp_path, kind, raw, mat
     assert res.exit_code == 1 and "BagImportError" in res.output and match in res.output, res.output
     assert "Traceback" not in res.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
+
+
+def test_a_phase_topic_with_names_that_are_no_phase_is_refused(run, tmp_path):
+    bag = _rosbag2(run, tmp_path / "bag", edit=lambda ms, ts: [
+        (t, k, s, ts.types["std_msgs/msg/String"](data="flying")) if t == PHASE else (t, k, s, m) for t, k, s, m in ms])
+    with pytest.raises(BagImportError, match="flying"):
+        import_bag(bag, tmp_path / "out", CAMERA, ODOM, decompose(run.plans[0].instruction), phase_topic=PHASE)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]

@@ -51,7 +51,7 @@ def test_an_image_that_is_a_symlink_out_of_the_dataset_is_refused(copy, tmp_path
         RiverVLNDataset(copy).episode(rid).image(0)
 
 
-@pytest.mark.parametrize("what", ["route folder", "frames.parquet", "episode.json"])
+@pytest.mark.parametrize("what", ["route folder", "frames.parquet", "episode.json", "images"])
 def test_a_route_folder_or_its_tables_as_symlinks_out_of_the_dataset_are_refused(copy, tmp_path, what):
     rid = RiverVLNDataset(copy).route_ids()[-1]
     route = copy / "routes" / rid
@@ -69,3 +69,22 @@ def test_a_route_folder_or_its_tables_as_symlinks_out_of_the_dataset_are_refused
     link.unlink()
     shutil.move(outside, link)
     assert rid in RiverVLNDataset(copy).route_ids(), "moved back, the route loads again"
+
+
+def test_a_routes_folder_that_is_a_symlink_out_of_the_dataset_is_refused(copy, tmp_path):
+    outside = tmp_path / "routes_elsewhere"
+    shutil.move(copy / "routes", outside)
+    (copy / "routes").symlink_to(outside, target_is_directory=True)
+    with pytest.raises(DatasetFormatError, match="leaves the dataset folder"):
+        RiverVLNDataset(copy)
+
+
+def test_an_unknown_route_is_named_not_a_traceback(copy):
+    from rivervln.data.loader import UnknownRoute
+
+    with pytest.raises(UnknownRoute, match="no route 'nope'") as info:
+        RiverVLNDataset(copy).episode("nope")
+    assert isinstance(info.value, KeyError), "still a KeyError for callers that catch one"
+    res = CliRunner().invoke(main, ["export-mcap", str(copy), "--route", "nope", "--out", str(copy / "m")])
+    assert res.exit_code == 1 and "UnknownRoute" in res.output and "Traceback" not in res.output, res.output
+    assert not (copy / "m").exists()

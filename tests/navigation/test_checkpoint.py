@@ -73,6 +73,9 @@ def test_every_bad_checkpoint_is_a_named_error(tmp_path):
         "int-flag": (lambda d: _rewrite(d, policy=_policy(d) | {"use_phase": 1}), "use_phase must be of type bool"),
         "negative-dropout": (lambda d: _rewrite(d, policy=_policy(d) | {"dropout": -0.1}), "dropout must be in"),
         "nan-dropout": (lambda d: _rewrite(d, policy=_policy(d) | {"dropout": float("nan")}), "dropout must be"),
+        "policy-a-list": (lambda d: _rewrite(d, policy=[1, 2]), "'policy' must be an object"),
+        "policy-null": (lambda d: _rewrite(d, policy=None), "'policy' must be an object"),
+        "processor-a-number": (lambda d: _rewrite(d, processor=5), "'processor' must be an object"),
     }
     for name, (edit, message) in cases.items():
         with pytest.raises(CheckpointError, match=message):

@@ -27,6 +27,7 @@ def _set(path, value):
 
 
 CASES = [
+    (_set(["seed"], -1), "seed"),
     (_set(["branches", 0, "points", 3], [1e300, 0.0]), "branches[0].points[3][0]"),
     (_set(["branches", 0, "points", 3], [math.nan, 0.0]), "branches[0].points[3][0]"),
     (_set(["start_pose", 0], math.inf), "start_pose[0]"),

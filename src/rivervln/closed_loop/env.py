@@ -71,6 +71,8 @@ class RiverVLNEnv(gym.Env):
         self._last = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if self.renderer is None:
+            raise ActionError("this environment is closed; make a new one")
         super().reset(seed=seed)
         options = options or {}
         spec = options.get("episode")
@@ -97,9 +99,9 @@ class RiverVLNEnv(gym.Env):
 
     def step(self, action):
         if self.renderer is None:
-            raise RuntimeError("this environment is closed; make a new one")
+            raise ActionError("this environment is closed; make a new one")
         if self.session is None:
-            raise RuntimeError("call reset() before step()")
+            raise ActionError("call reset() before step()")
         action = np.asarray(action, np.float64)
         if action.shape != (6, 3):
             raise ActionError(f"an action is (6, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "

@@ -44,7 +44,7 @@ from rivervln.data.format import (
 )
 from rivervln.data.integrity import folder_checksums, manifest_checksums
 from rivervln.geometry import increments_from_poses
-from rivervln.tasks.plan import PhasePlan
+from rivervln.tasks.plan import PHASES, PhasePlan
 from rivervln.utils.atomic import write_json_atomic
 from rivervln.utils.folder_lock import build_then_rename
 
@@ -113,6 +113,10 @@ def _read(bag: Path, image_topic: str, odom_topic: str, phase_topic: str | None)
         raise BagImportError(f"{bag}: too little of the run ({len(odometry)} odometry messages, {len(images)} images)")
     odo = np.array(sorted(odometry))
     _check_motion(bag, odo)
+    unknown = sorted({name for _, name in phases} - set(PHASES))
+    if unknown:
+        raise BagImportError(f"{bag}: {phase_topic} says phase name(s) {unknown[:5]} that are none of "
+                             f"{list(PHASES)}")
     odo[:, 3] = np.unwrap(odo[:, 3])
     return odo, sorted(images, key=lambda x: x[0]), sorted(phases)
 

@@ -47,6 +47,13 @@ def future_increments(poses: np.ndarray, i: int, k: int = HORIZON) -> np.ndarray
     return increments_from_poses(poses[idx])
 
 
+class UnknownRoute(DatasetFormatError, KeyError):
+    """The dataset has no route of that id."""
+
+    def __str__(self) -> str:  # a KeyError's str() would quote the message
+        return str(self.args[0])
+
+
 EPISODE_KEYS = {"spec": dict, "instructions": list, "expert": dict, "summary": dict, "files": dict}  # and their types
 NUMERIC_COLUMNS = ("t", "travel", "x", "y", "yaw", "u", "v", "r", "dx", "dy", "dyaw")
 
@@ -160,9 +167,12 @@ class Episode:
 
     def image_path(self, k: int) -> Path:
         """The file of frame ``k``'s image: a name under the route's images/ that stays there (an
-        absolute path, a ``..`` or a symlink out of it is a :class:`DatasetFormatError`)."""
+        absolute path, a ``..`` or a symlink out of it, or out of the dataset, is a
+        :class:`DatasetFormatError`)."""
         where = f"{self.dir / 'frames.parquet'}: frame {k}'s image"
-        return inside(self.dir / "images", str(self.frames["image"][k]), where)
+        name = str(self.frames["image"][k])
+        inside(self.root, f"routes/{self.route_id}/images/{name}", where)
+        return inside(self.dir / "images", name, where)
 
     def image(self, k: int) -> np.ndarray:
         path = self.image_path(k)
@@ -250,7 +260,8 @@ class RiverVLNDataset:
                                              "belongs to one split once (statistics and training would count it twice)")
                 seen[rid] = split
                 folder = inside(self.root / "routes", rid, f"{self.root / 'dataset.json'}: route folder")
-                for name in (EPISODE_FILE, "frames.parquet"):  # neither may be a link out of the route
+                inside(self.root, f"routes/{rid}", f"{self.root / 'dataset.json'}: route folder")
+                for name in (EPISODE_FILE, "frames.parquet", "images"):  # none may be a link out of the dataset
                     inside(folder, name, f"{folder}: {name}")
                 if not (folder / EPISODE_FILE).exists():
                     raise DatasetFormatError(f"{self.root}: route {rid} of split {split} is missing")
@@ -265,7 +276,8 @@ class RiverVLNDataset:
 
     def episode(self, route_id: str) -> Episode:
         if route_id not in self.route_ids():
-            raise KeyError(f"no route {route_id!r} in {self.root}")
+            raise UnknownRoute(f"no route {route_id!r} in {self.root}; its routes are listed by "
+                               f"`rivervln dataset stats {self.root}` (e.g. {self.route_ids()[:3]})")
         return self._episode(route_id)
 
     def episodes(self, split: str | None = None) -> list[Episode]:

@@ -98,6 +98,10 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
     """The checkpoint at ``directory``, validated; ``backbone`` (a feature extractor's name) must match
     the one it was trained on when given."""
     meta = read_config(directory)
+    for key in ("policy", "processor"):
+        if key in meta and not isinstance(meta[key], dict):
+            raise CheckpointError(f"{directory}/config.json: {key!r} must be an object; got "
+                                  f"{type(meta[key]).__name__}")
     try:
         policy = PolicyConfig.from_dict(LEGACY_POLICY_FIELDS | meta["policy"])
         stats = IncrementStats.from_dict(meta["processor"])
@@ -105,6 +109,8 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
         raise CheckpointError(f"{directory}/config.json lacks {e}") from None
     except ConfigError as e:
         raise CheckpointError(f"{directory}/config.json: {e}") from None
+    except (TypeError, ValueError) as e:
+        raise CheckpointError(f"{directory}/config.json: malformed processor statistics ({e})") from None
     method = meta.get("method")
     built = method_of(policy)
     if built is None:

@@ -40,7 +40,8 @@ def validate_world_dict(data: dict, source: str) -> None:
     family = data["family"]
     if family not in FAMILIES:
         _fail(source, "family", f"must be one of {list(FAMILIES)}", family)
-    _integer(source, "seed", data["seed"])
+    if _integer(source, "seed", data["seed"]) < 0:
+        _fail(source, "seed", "must be a non-negative integer (a world's seed)", data["seed"])
     if not isinstance(data["options"], dict):
         _fail(source, "options", "must be an object", data["options"])
     _pose(source, "start_pose", data["start_pose"])
