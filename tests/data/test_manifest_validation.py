@@ -116,3 +116,15 @@ def test_any_mutated_manifest_loads_or_is_named(copy, data):
     finally:
         (copy / "dataset.json").write_text(json.dumps(pristine))
     assert sorted(p.name for p in copy.parent.iterdir()) == ["d"], "nothing written beside the dataset"
+
+
+def test_a_link_left_in_the_partial_folder_is_removed_never_followed(tmp_path):
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "keep.txt").write_text("mine")
+    out = tmp_path / "d"
+    (out / ".partial").mkdir(parents=True)
+    (out / ".partial" / "train_0001").symlink_to(victim, target_is_directory=True)
+    build_dataset(out, "tiny", progress=False)
+    assert (victim / "keep.txt").read_text() == "mine" and sorted(p.name for p in victim.iterdir()) == ["keep.txt"]
+    assert RiverVLNDataset(out).episode("train_0001").n_frames > 0

@@ -110,7 +110,9 @@ def write_route(root: Path, route_id: str, spec: dict, world: World, route, plan
     if not world_file.exists():
         save_world(world, world_file)
     work = root / ".partial" / route_id
-    if work.exists():
+    if work.is_symlink() or work.is_file():  # a link or a file where an interrupted build's folder would be:
+        work.unlink()  # remove it, never what it points to
+    elif work.exists():
         shutil.rmtree(work)
     (work / "images").mkdir(parents=True)
     renderer.load_world(world)
