@@ -41,3 +41,7 @@ class TrainingDiverged(RiverVLNError, FloatingPointError):
 
 class OutputError(RiverVLNError, OSError):
     """An output could not be written: its folder is read-only, the disk is full, or the path is not a folder."""
+
+
+class InputTooDeep(RiverVLNError, ValueError):
+    """An input is nested too deeply to parse (JSON hundreds of levels deep is no file rivervln wrote)."""

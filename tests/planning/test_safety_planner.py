@@ -2,15 +2,6 @@ import numpy as np
 import pytest
 
 from rivervln.planning import PlannerConfig, SafetyPlanner
-from rivervln.world import sample_world
-
-
-@pytest.fixture(scope="module")
-def bridge_world():
-    world = sample_world(3, family="urban")
-    bridges = world.objects_of("bridge")
-    assert bridges, "seed 3 has a bridge"
-    return world, bridges[0]
 
 
 def _free_path(planner, pts):

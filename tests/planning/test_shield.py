@@ -5,15 +5,6 @@ import pytest
 
 from rivervln.planning import Shield, ShieldConfig
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, UniformCurrent, VesselState
-from rivervln.world import sample_world
-
-
-@pytest.fixture(scope="module")
-def bridge_world():
-    world = sample_world(3, family="urban")
-    bridges = world.objects_of("bridge")
-    assert bridges, "seed 3 has a bridge"
-    return world, bridges[0]
 
 
 def _state_before_pier(world, bridge, gap: float, speed: float) -> VesselState:

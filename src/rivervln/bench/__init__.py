@@ -256,7 +256,7 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
            f"goal >= 50x: {verdict})")
     t = times.seconds
     spent = {"render": t["render"], "backbone": t["backbone"], "phase manager and history":
-             t["observe"] - t["backbone"], "policy": t["act"], "planner": t["planner"], "shield": t.get("shield", 0.0)}
+             t["observe"] - t["backbone"], "policy": t["act"], "planner": t["planner"], "shield": t["shield"]}
     other = rec.wall_s - sum(spent.values())
     parts = ", ".join(f"{k} {v / rec.wall_s * 100:.0f}%" for k, v in {**spent, "rest": other}.items())
     yield f"{label}_breakdown: {parts} of the episode's wall time"

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.errors import OutputError, RiverVLNError
+from rivervln.errors import InputTooDeep, OutputError, RiverVLNError
 from rivervln.utils.parallel import Terminated, terminate_on_sigterm
 
 SEED = click.IntRange(0, 2**32 - 1)  # a seed every generator takes (numpy, torch, the dataset's planner)
@@ -56,18 +56,18 @@ def friendly(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
-            return fn(*args, **kwargs)
+            try:
+                return fn(*args, **kwargs)
+            except RecursionError:
+                raise InputTooDeep("an input is nested too deeply to read (a JSON file of hundreds of levels is "
+                                   "not one rivervln wrote)") from None
+            except OSError as exc:
+                if exc.errno not in WRITE_ERRNOS or isinstance(exc, RiverVLNError):
+                    raise
+                raise OutputError(f"{exc.filename or 'an output file'}: {exc.strerror or exc}; write into a folder "
+                                  "you may write to, with room to spare") from None
         except RiverVLNError as exc:
             raise click.ClickException(f"{type(exc).__name__}: {exc}") from exc
-        except RecursionError:
-            raise click.ClickException("InputTooDeep: an input is nested too deeply to read (a JSON file of "
-                                       "hundreds of levels is not one rivervln wrote)") from None
-        except OSError as exc:
-            if exc.errno not in WRITE_ERRNOS:
-                raise
-            where = exc.filename or "an output file"
-            raise click.ClickException(f"{OutputError.__name__}: {where}: {exc.strerror or exc}; write into a "
-                                       "folder you may write to, with room to spare") from None
 
     return wrapper
 

@@ -33,6 +33,7 @@ from rivervln.data.format import jpeg_roundtrip
 from rivervln.errors import ActionError
 from rivervln.geometry import compose
 from rivervln.planning import Executor, SafetyPlanner, Shield
+from rivervln.planning.executor import hold_path
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector, public_detections
 from rivervln.tasks.plan import Phase, PhasePlan
@@ -165,8 +166,7 @@ class ClosedLoopSession:
     def _hold_here(self, s: VesselState) -> None:
         """The terminal stop is final: keep station where the vessel came to rest, on its heading."""
         self.final_stop, self.final_stop_t = np.array([s.x, s.y]), float(s.t)
-        ahead = self.final_stop + 0.05 * np.array([math.cos(s.yaw), math.sin(s.yaw)])
-        self.follower.retarget(np.vstack([self.final_stop, ahead]), stop_at_end=True)
+        self.follower.retarget(hold_path(self.final_stop, s.yaw), stop_at_end=True)
 
     def _check_end(self, s: VesselState) -> None:
         world, cfg = self.scenario.world, self.config

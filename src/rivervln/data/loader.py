@@ -170,9 +170,7 @@ class Episode:
         absolute path, a ``..`` or a symlink out of it, or out of the dataset, is a
         :class:`DatasetFormatError`)."""
         where = f"{self.dir / 'frames.parquet'}: frame {k}'s image"
-        name = str(self.frames["image"][k])
-        inside(self.root, f"routes/{self.route_id}/images/{name}", where)
-        return inside(self.dir / "images", name, where)
+        return inside(self.dir / "images", str(self.frames["image"][k]), where)  # images/ itself: checked on load
 
     def image(self, k: int) -> np.ndarray:
         path = self.image_path(k)
@@ -247,6 +245,7 @@ class RiverVLNDataset:
         if unknown:
             raise DatasetFormatError(f"{self.root / 'dataset.json'}: unknown split(s) {unknown}; "
                                      f"splits are {list(SPLITS)}")
+        inside(self.root, "routes", f"{self.root}: the routes folder")  # no link out of the dataset
         seen: dict[str, str] = {}
         for split in SPLITS:
             for rid in splits.get(split, []):
@@ -260,7 +259,6 @@ class RiverVLNDataset:
                                              "belongs to one split once (statistics and training would count it twice)")
                 seen[rid] = split
                 folder = inside(self.root / "routes", rid, f"{self.root / 'dataset.json'}: route folder")
-                inside(self.root, f"routes/{rid}", f"{self.root / 'dataset.json'}: route folder")
                 for name in (EPISODE_FILE, "frames.parquet", "images"):  # none may be a link out of the dataset
                     inside(folder, name, f"{folder}: {name}")
                 if not (folder / EPISODE_FILE).exists():

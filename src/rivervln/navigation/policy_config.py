@@ -25,6 +25,7 @@ FIX_GROUNDING_DIM = BASE_GROUNDING_DIM + FIX_SIZE  # G_t with the target fix (ta
 
 SIZE_LIMITS = {"history": (1, 256), "horizon": (3, 32), "dim": (8, 4096), "heads": (1, 64), "layers": (1, 48),
                "ff_mult": (1, 16), "visual_dim": (1, 8192), "visual_tokens": (1, 256), "text_dim": (1, 4096)}
+# horizon >= 3: W3 is the execution anchor
 MAX_PARAMETERS = 5e8  # a config asking for more is not one of ours (a hostile one reached 12 GB)
 
 
@@ -72,16 +73,14 @@ class PolicyConfig:
                 raise ConfigError(f"policy config: {name} must be in [{lo}, {hi}]; got {value!r}")
         if not 0.0 <= self.dropout < 1.0:
             raise ConfigError(f"policy config: dropout must be in [0, 1); got {self.dropout!r}")
-        if self.parameter_estimate() > MAX_PARAMETERS:
-            raise ConfigError(f"policy config: about {self.parameter_estimate():.3g} parameters (dim {self.dim}, "
+        if (weights := self.parameter_estimate()) > MAX_PARAMETERS:
+            raise ConfigError(f"policy config: about {weights:.3g} parameters (dim {self.dim}, "
                               f"layers {self.layers}, ff_mult {self.ff_mult}); at most {MAX_PARAMETERS:.0e} are "
                               "built (the shipped models have about 3e6)")
         if self.kind not in MODEL_KINDS:
             raise ConfigError(f"unknown policy kind {self.kind!r}; choose one of {MODEL_KINDS}")
-        if self.history < 1 or self.horizon < 3:
-            raise ConfigError("history must be >= 1 and horizon >= 3 (W3 is the execution anchor)")
-        if self.visual_tokens < 1 or self.motion_dim not in (3, 4) or not 0.0 <= self.motion_dropout < 1.0:
-            raise ConfigError("visual_tokens must be >= 1, motion_dim 3 or 4 and motion_dropout in [0, 1)")
+        if self.motion_dim not in (3, 4) or not 0.0 <= self.motion_dropout < 1.0:
+            raise ConfigError("motion_dim must be 3 or 4 and motion_dropout in [0, 1)")
         if self.dim % self.heads:
             raise ConfigError(f"dim {self.dim} must be divisible by heads {self.heads}")
         if self.target_fix and not self.use_grounding:

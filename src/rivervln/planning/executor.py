@@ -64,7 +64,7 @@ class Executor:
         planner = self.planner
         waypoints, world_wp = _waypoints(anchor_pose, increments)
         here = np.asarray(here_xy, float)
-        stub = np.vstack([here, here + 0.05 * np.array([math.cos(yaw), math.sin(yaw)])])
+        stub = hold_path(here, yaw)
         inc = np.asarray(increments, float)
         length = path_length(np.vstack([[0.0, 0.0], waypoints[:, :2]]))
         resting = float(np.hypot(*inc[-1, :2])) < REST_STEP
@@ -148,6 +148,13 @@ class Executor:
         if not planned.found:
             return np.vstack([here, here]), True
         return planned.points, False
+
+
+def hold_path(xy, yaw: float) -> np.ndarray:
+    """A 5 cm path at world point ``xy`` along heading ``yaw`` (rad): for the follower, stop and hold
+    there on that heading (the loop's blocked and final stops, the shield's holds)."""
+    xy = np.asarray(xy, float)
+    return np.vstack([xy, xy + 0.05 * np.array([math.cos(yaw), math.sin(yaw)])])
 
 
 def _waypoints(anchor_pose, increments) -> tuple[np.ndarray, np.ndarray]:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rivervln.config import from_dict
+from rivervln.planning.executor import hold_path
 from rivervln.vessel import Catamaran, PathFollower, UniformCurrent, VesselState
 from rivervln.world import World
 from rivervln.world.queries import HULL_BEAM, HULL_LENGTH, FootprintWatch
@@ -92,9 +93,9 @@ class Shield:
             return Guarded(path, stop, None, CANDIDATES[0], None, None)
         model = Catamaran(vessel.params, UniformCurrent(*current), internal_rate_hz=1.0 / vessel.internal_dt)
         here = np.array([state.x, state.y])
-        heading = np.array([math.cos(state.yaw), math.sin(state.yaw)])
+        astern = here - c.back_off * np.array([math.cos(state.yaw), math.sin(state.yaw)])
         options = [(path, stop, None), (path, stop, c.slow_speed), (path, stop, c.crawl_speed),
-                   (_stub(here - c.back_off * heading, heading), True, None), (_stub(here, heading), True, None)]
+                   (hold_path(astern, state.yaw), True, None), (hold_path(here, state.yaw), True, None)]
         usable = [True, follower.cruise > c.slow_speed, follower.cruise > c.crawl_speed, True, True]
         contacts: list[float] = []
         for name, (p, s, v), use in zip(CANDIDATES, options, usable, strict=True):
@@ -123,20 +124,14 @@ class Shield:
         then stopping and holding ``horizon`` s where that left it."""
         twin = follower.copy()
         twin.retarget(path, stop_at_end=stop, speed=speed)
-        dt = twin.config.dt
         s, t = state, 0.0
-        for _ in range(int(round(interval / dt))):
-            s = model.step(s, twin.command(s), dt)
-            t += dt
-            if self.watch.collides(s.pose):
-                return t
-        here = np.array([s.x, s.y])
-        twin.retarget(_stub(here, np.array([math.cos(s.yaw), math.sin(s.yaw)])), stop_at_end=True)
-        for _ in range(int(round(self.config.horizon / dt))):
-            s = model.step(s, twin.command(s), dt)
-            t += dt
-            if self.watch.collides(s.pose):
-                return t
+        for seconds in (interval, self.config.horizon):
+            for _ in range(int(round(seconds / twin.config.dt))):
+                s = model.step(s, twin.command(s), twin.config.dt)
+                t += twin.config.dt
+                if self.watch.collides(s.pose):
+                    return t
+            twin.retarget(hold_path((s.x, s.y), s.yaw), stop_at_end=True)  # then stop and hold where it got
         return None
 
 
@@ -144,7 +139,3 @@ def _rounded(contacts: list[float]) -> list[float | None]:
     """The record's contact times (s; None: a candidate not tried)."""
     return [None if t < 0 else round(t, 2) for t in contacts]
 
-
-def _stub(point: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    """A 5 cm path at ``point`` along ``heading``: stop and hold there on that heading."""
-    return np.vstack([point, point + 0.05 * heading])
