@@ -130,3 +130,14 @@ def test_the_nearest_point_of_a_one_point_path_is_that_point():
     assert np.allclose(point, [1.0, 2.0]) and s == 0.0
     point, s = _nearest_on(np.array([[0.0, 0.0], [4.0, 0.0]]), np.array([1.0, 3.0]))
     assert np.allclose(point, [1.0, 0.0]) and s == pytest.approx(1.0)
+
+
+def test_a_target_in_the_water_gets_a_goal_abreast_of_it_not_in_line_with_it(world, planner):
+    branch = world.branch(0)
+    pose = _pose(branch, 20.0)
+    target = branch.point_at(45.0, 0.0)  # a moored boat dead ahead: the current would set the hull onto it
+    goal = StopGoal(planner, 0.5, ForkChart(world)).update(TerminalIntent(Phase.STOP_NEAR, tuple(target)), pose,
+                                                           1.5, _straight(pose, 6.0), resting=False)
+    s, d = (float(v) for v in branch.project(goal))
+    assert abs(s - 45.0) < 1.5 and abs(d) > 2.5, "beside it, at its station"
+    assert math.dist(goal, target) < STOP_NEAR_RADIUS

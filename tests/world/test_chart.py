@@ -56,3 +56,9 @@ def test_a_bank_point_is_on_the_bank_nearest_the_landmark(world):
     point = chart.bank_point(landmark)
     assert math.dist(point, b.point_at(s, b.width_at(s) / 2)) < 1.0, "b's bank, beside the landmark"
     assert chart.bank_point(b.point_at(s, 0.0)) is None, "a point in the water has none"
+def test_the_point_beside_a_target_in_the_water_is_abreast_of_it_toward_the_centreline(world):
+    chart = ForkChart(world)
+    trunk = world.branch(world.lineage(world.leaves()[0])[0])
+    for target_d, want in ((4.0, 0.5), (-6.0, -2.5), (1.0, -2.5)):
+        s, d = (float(v) for v in trunk.project(chart.beside(trunk.point_at(60.0, target_d), 3.5)))
+        assert s == pytest.approx(60.0, abs=0.6) and d == pytest.approx(want, abs=0.3)

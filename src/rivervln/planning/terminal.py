@@ -10,8 +10,9 @@ on the chart the safety planner already reads:
   of the inflated obstacles with the stop clearance to spare) that is still ahead of the bow by the
   braking distance; for a landmark on land the target is the chart's bank point beside it (the fix
   projected onto the channel whose bank is nearest, out to that bank), for a
-  target in the water the fix itself, so the goal lies beside it at the hull's clearance. It follows
-  the fix as new sightings refine it.
+  target in the water the point ``BESIDE`` m across the channel from the fix toward the centreline, so
+  the goal lies abreast of it on its open side, not in line with it (where the current would set the
+  hull onto it) nor between it and the bank. It follows the fix as new sightings refine it.
 - stop-before-target with a fix: the point ``STOP_BEFORE_MARGIN`` m short of the target along the
   channel's downstream heading, on the vessel's own line, snapped to the nearest point it may stop at.
 - a bare stop with an expected distance: on a chart, the point that far down the channel on the
@@ -45,6 +46,8 @@ from rivervln.tasks.route import STOP_BEFORE_RANGE
 STOP_BEFORE_MARGIN = sum(STOP_BEFORE_RANGE) / 2  # m short of the target's plane: the middle of the zone
 GOAL_SEARCH = 12.0  # m around the target searched for a point to stop at
 BRAKE_MARGIN = 0.5  # m added to the braking distance a goal must lie ahead of the bow
+BESIDE = 3.5  # m across the channel from a target in the water to the point beside it (the expert's 2.5 m
+# off the edge of a moored boat's 2.2 m beam); a goal in line with it lies where the current sets the hull onto it
 RESTING_LENGTH = 4.0  # m; a six-waypoint prediction shorter than this decelerates: it says where to stop
 
 
@@ -134,7 +137,7 @@ class StopGoal:
             target = target - STOP_BEFORE_MARGIN * t + float((pose[:2] - target) @ n) * n
         elif self.chart is not None:
             bank = self.chart.bank_point(target)
-            target = target if bank is None else np.asarray(bank, float)
+            target = self.chart.beside(target, BESIDE) if bank is None else np.asarray(bank, float)
         return self._nearest_stop(target, pose, ahead)
 
     def _nearest_stop(self, target: np.ndarray, pose: np.ndarray, ahead: float) -> np.ndarray | None:

@@ -54,6 +54,15 @@ class ForkChart:
                 best_gap, best = abs(d) - half, branch.point_at(s, math.copysign(half, d))
         return None if best_gap <= 0 else best
 
+    def beside(self, xy, metres: float) -> np.ndarray:
+        """The point ``metres`` across the channel from a target in the water at ``xy`` (world x, y m),
+        toward the centreline nearest it (past it where the target is nearer it than that): at the
+        target's station, so a vessel stopping there lies abreast of the target on its open side (a
+        moored boat's channel side, where the expert stops), not in line with it nor between it and
+        the bank."""
+        branch, _, s, d = self._nearest(xy)
+        return np.asarray(branch.point_at(s, d - math.copysign(metres, d)), float)
+
     def down_channel(self, xy, metres: float, end_margin: float = 12.0) -> np.ndarray:
         """The point ``metres`` further down the channel from ``xy`` (world x, y m; upstream for negative
         ``metres``), at ``xy``'s own lateral offset from the nearest centreline (within the channel's
