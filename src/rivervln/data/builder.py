@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from rivervln.data.episode import RouteSpec, build_route
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, SPLITS
-from rivervln.data.integrity import manifest_checksums
+from rivervln.data.integrity import check_finished_routes, manifest_checksums, recorded_checksums
 from rivervln.errors import ConfigError
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.utils.atomic import write_json_atomic
@@ -103,6 +103,7 @@ def _build(root: Path, scale: str, seed: int, workers: int, executor: str, progr
            on_route, ray_address: str | None) -> dict:
     specs = plan_routes(scale, seed)
     _check_same_build(root, specs, scale, seed)
+    check_finished_routes(root, [s.route_id for s in specs], recorded_checksums(root / "dataset.json"))
     todo = [s for s in specs if not (root / "routes" / s.route_id / "episode.json").exists()]
     if limit is not None:
         todo = todo[:limit]

@@ -16,7 +16,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, jpeg_bytes
-from rivervln.data.integrity import folder_checksums, sha256_file
+from rivervln.data.integrity import DatasetIntegrityError, folder_checksums, sha256_file
 from rivervln.geometry import increments_from_poses
 from rivervln.sensors import Renderer
 from rivervln.tasks import RouteRejected, drive_expert, sample_route
@@ -25,6 +25,7 @@ from rivervln.tasks.oracle import PhaseOracle
 from rivervln.utils.atomic import write_json_atomic
 from rivervln.vessel import Trajectory
 from rivervln.world import World, sample_world, save_world
+from rivervln.world.io import world_bytes
 
 SAMPLE_SPACING = 1.0  # m of travel between frames
 INSTRUCTIONS_PER_ROUTE = 4
@@ -107,8 +108,7 @@ def write_route(root: Path, route_id: str, spec: dict, world: World, route, plan
     the expert, a gust-disturbed expert, or a DAgger rollout). Built under ``root/.partial``, then renamed."""
     final = root / "routes" / route_id
     world_file = root / "worlds" / f"world_{world.seed}.json"
-    if not world_file.exists():
-        save_world(world, world_file)
+    _keep_world(world, world_file)
     work = root / ".partial" / route_id
     if work.is_symlink() or work.is_file():  # a link or a file where an interrupted build's folder would be:
         work.unlink()  # remove it, never what it points to
@@ -138,6 +138,23 @@ def write_route(root: Path, route_id: str, spec: dict, world: World, route, plan
     final.parent.mkdir(parents=True, exist_ok=True)
     work.rename(final)
     return summary
+
+
+def _keep_world(world: World, path: Path) -> None:
+    """Write ``world`` at ``path``, or keep the file there where it holds this very world (an earlier
+    route's); a file of other content is no world this build made: :class:`DatasetIntegrityError`, and
+    the route is not built on it."""
+    if not (path.exists() or path.is_symlink()):
+        save_world(world, path)
+        return
+    try:
+        same = not path.is_symlink() and path.read_bytes() == world_bytes(world)
+    except OSError:
+        same = False
+    if not same:
+        raise DatasetIntegrityError(f"{path} is not world {world.seed} as the generator makes it (a build names "
+                                    "its worlds so); a build neither overwrites it nor builds routes on it: delete "
+                                    "or move it, or build into a new --out")
 
 
 def _frames(world: World, route, states: np.ndarray, plan, renderer: Renderer, image_dir: Path) -> tuple[pa.Table, int]:

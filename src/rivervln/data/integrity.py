@@ -94,49 +94,96 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
     worlds: dict[str, str | None] = {}
     for rid in progress if progress is not None else dataset.route_ids():
         report.routes += 1
-        folder = dataset.root / "routes" / rid
-        episode_path = folder / EPISODE_FILE
-        try:
-            raw = episode_path.read_bytes()
-        except OSError as exc:
-            report.problems.append(f"{episode_path}: cannot be read ({exc.strerror or exc})")
-            continue
-        if rid in recorded and sha256_bytes(raw) != recorded[rid]:
-            report.problems.append(f"{episode_path}: differs from the checksum in dataset.json")
-        try:
-            meta = json.loads(raw)
-        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
-            report.problems.append(f"{episode_path}: not valid JSON (or nested too deeply)")
-            continue
-        files = meta.get("files") if isinstance(meta, dict) else None
-        if not isinstance(files, dict):
-            report.problems.append(f"{episode_path}: no file checksums recorded (built before checksums)")
-            continue
-        on_disk = set(route_files(folder))
-        report.problems.extend(_completeness(folder, meta, files))
-        for name in sorted(on_disk - set(files)):
-            report.problems.append(f"{folder / name}: not written by the build (no checksum recorded)")
-        for name, expected in sorted(files.items()):
-            report.files += 1
-            path = folder / name
-            if name not in on_disk:
-                report.problems.append(f"{path}: missing")
-            elif sha256_file(path) != expected:
-                report.problems.append(f"{path}: contents differ from the recorded checksum")
-        world = meta.get("world")
-        if isinstance(world, str) and world not in worlds:
-            worlds[world] = meta.get("world_sha256")
-            try:
-                path = inside(dataset.root, world, f"{episode_path}: world")
-            except DatasetFormatError as exc:
-                report.problems.append(str(exc))
-                continue
-            if not path.is_file():
-                report.problems.append(f"{path}: missing world file")
-            elif worlds[world] is None or sha256_file(path) != worlds[world]:
-                report.problems.append(f"{path}: differs from the checksum in {episode_path}")
+        problems, files = route_problems(dataset.root, rid, recorded.get(rid), worlds)
+        report.problems.extend(problems)
+        report.files += files
     report.worlds = len(worlds)
     return report
+
+
+def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
+                   worlds: dict[str, str | None] | None = None) -> tuple[list[str], int]:
+    """What is wrong with route ``rid`` of the dataset at ``root``, one line per problem, and how many of
+    its recorded files were checked: its episode.json against ``episode_sha256`` (the manifest's, where
+    there is one), its files and its world against episode.json's checksums, no file it did not
+    record, and whole (:func:`_completeness`). ``worlds`` (world path -> checksum) keeps the worlds
+    already checked, so that each is read once."""
+    worlds = {} if worlds is None else worlds
+    folder = Path(root) / "routes" / rid
+    episode_path = folder / EPISODE_FILE
+    try:
+        raw = episode_path.read_bytes()
+    except OSError as exc:
+        return [f"{episode_path}: cannot be read ({exc.strerror or exc})"], 0
+    problems = []
+    if episode_sha256 is not None and sha256_bytes(raw) != episode_sha256:
+        problems.append(f"{episode_path}: differs from the checksum in dataset.json")
+    try:
+        meta = json.loads(raw)
+    except (ValueError, RecursionError):  # ValueError: JSONDecodeError, bad UTF-8, a 5,000-digit number
+        return [*problems, f"{episode_path}: not valid JSON (or nested too deeply)"], 0
+    files = meta.get("files") if isinstance(meta, dict) else None
+    if not isinstance(files, dict):
+        return [*problems, f"{episode_path}: no file checksums recorded (built before checksums)"], 0
+    on_disk = set(route_files(folder))
+    problems.extend(_completeness(folder, meta, files))
+    for name in sorted(on_disk - set(files)):
+        problems.append(f"{folder / name}: not written by the build (no checksum recorded)")
+    for name, expected in sorted(files.items()):
+        path = folder / str(name)
+        if name not in on_disk:
+            problems.append(f"{path}: missing")
+        elif sha256_file(path) != expected:
+            problems.append(f"{path}: contents differ from the recorded checksum")
+    world = meta.get("world")
+    if isinstance(world, str) and world not in worlds:
+        worlds[world] = meta.get("world_sha256")
+        try:
+            path = inside(Path(root), world, f"{episode_path}: world")
+        except DatasetFormatError as exc:
+            return [*problems, str(exc)], len(files)
+        if not path.is_file():
+            problems.append(f"{path}: missing world file")
+        elif worlds[world] is None or sha256_file(path) != worlds[world]:
+            problems.append(f"{path}: differs from the checksum in {episode_path}")
+    return problems, len(files)
+
+
+def check_finished_routes(root: Path, route_ids: Iterable[str], recorded: dict | None = None) -> None:
+    """Refuse (:class:`DatasetIntegrityError`) to resume into ``root`` when a route folder a resume would
+    skip (or build over) is not one a build finished, unchanged since: a folder without its
+    episode.json, a link, a file, or a folder whose files, world or episode.json differ from the
+    checksums the build recorded in it (and in ``recorded``, the manifest's, where there is one). A
+    resume that took such a folder as finished would list, with fresh checksums, a route no build
+    made; and a build never overwrites it."""
+    recorded = recorded or {}
+    worlds: dict[str, str | None] = {}
+    for rid in route_ids:
+        folder = Path(root) / "routes" / rid
+        if not (folder.exists() or folder.is_symlink()):
+            continue
+        if folder.is_symlink() or not folder.is_dir():
+            problems = [f"{folder} is a {'link' if folder.is_symlink() else 'file'}, not a folder a build made"]
+        elif (folder / EPISODE_FILE).is_symlink() or not (folder / EPISODE_FILE).is_file():
+            problems = [f"{folder / EPISODE_FILE}: missing (a build's route folder appears whole, with it)"]
+        else:
+            problems = route_problems(root, rid, recorded.get(rid), worlds)[0]
+        if problems:
+            more = f" (and {len(problems) - 1} more problem(s))" if len(problems) > 1 else ""
+            raise DatasetIntegrityError(
+                f"{folder} is not a route this build finished, or was changed since: {problems[0]}{more}. A build "
+                f"neither takes it as finished nor overwrites it: delete {folder} to have it built again, move it "
+                "away, or build into a new --out")
+
+
+def recorded_checksums(manifest: Path) -> dict:
+    """The manifest's ``episode_sha256`` (route id -> SHA-256 of its episode.json); {} where there is none
+    yet (a build writes its manifest last) or it cannot be read (the build names that itself)."""
+    try:
+        recorded = json.loads(Path(manifest).read_text()).get("episode_sha256")
+    except (OSError, ValueError, AttributeError):
+        return {}
+    return recorded if isinstance(recorded, dict) else {}
 
 
 def _completeness(folder: Path, meta: dict, files: dict) -> list[str]:

@@ -32,7 +32,7 @@ from rivervln.closed_loop import EpisodeSpec, episode_specs
 from rivervln.data import RiverVLNDataset, RouteSpec, plan_routes
 from rivervln.data.episode import INSTRUCTIONS_PER_ROUTE
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION
-from rivervln.data.integrity import manifest_checksums
+from rivervln.data.integrity import check_finished_routes, manifest_checksums, recorded_checksums
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
 from rivervln.tasks import TASK_FAMILIES
@@ -177,6 +177,7 @@ def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConf
     jobs = [RolloutJob(str(learner), EpisodeSpec(s, (k + s.index) % INSTRUCTIONS_PER_ROUTE,
                                                  2000 + 100 * k + s.index % 100),
                        f"r{k}_{s.route_id}", cfg.beta(k), k, str(root)) for s in specs]
+    check_finished_routes(root, [j.route_id for j in jobs], recorded_checksums(root / "dataset.json"))
     summaries = list(tqdm(run_rollouts(jobs, cfg.workers), total=len(jobs), unit="rollout", disable=not progress,
                           desc=f"DAgger round {k} (beta {cfg.beta(k):.2f})"))
     written = [s for s in summaries if s is not None]

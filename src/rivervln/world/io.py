@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 
 from rivervln.errors import WorldFormatError
-from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.atomic import atomic_write
 from rivervln.world.branch import Branch
 from rivervln.world.categories import CATEGORIES
 from rivervln.world.model import SCHEMA_NAME, SCHEMA_VERSION, World, WorldObject
@@ -19,9 +19,15 @@ from rivervln.world.validation import validate_world_dict
 _TOP_KEYS = {"schema", "version", "seed", "family", "options", "start_pose", "branches", "objects"}
 
 
+def world_bytes(world: World) -> bytes:
+    """The bytes of ``world``'s file (the same world, the same bytes)."""
+    return json.dumps(world.to_dict()).encode("utf-8")
+
+
 def save_world(world: World, path: str | os.PathLike) -> Path:
     """Write ``world`` as JSON to ``path`` (via a temporary file and a rename)."""
-    return write_json_atomic(path, world.to_dict(), indent=None, sort_keys=False)
+    data = world_bytes(world)
+    return atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
 
 
 def load_world(path: str | os.PathLike) -> World:
