@@ -35,6 +35,17 @@ def _episode(edit):
     return change
 
 
+def _first_box(edit):
+    """Every frame's first grounding box changed by ``edit`` (frames without boxes kept)."""
+    def change(boxes):
+        listed = json.loads(boxes)
+        if listed:
+            edit(listed[0])
+        return json.dumps(listed)
+    return _frames(lambda t: t.set_column(t.schema.get_field_index("boxes"), "boxes",
+                                          pa.array([change(b) for b in t.column("boxes").to_pylist()])))
+
+
 def _replace_with_folder(route):
     (route / "episode.json").unlink()
     (route / "episode.json").mkdir()
@@ -47,6 +58,11 @@ CASES = {
     "unknown phase": (_column("phase", lambda n: ["flying"] * n), "unknown phase"),
     "boxes not json": (_column("boxes", lambda n: ["{not json"] * n), "boxes are not JSON"),
     "boxes not a list": (_column("boxes", lambda n: ['{"a": 1}'] * n), "not a list of objects"),
+    "nan bearing": (_first_box(lambda b: b.update(bearing=float("nan"))), "box 0: 'bearing' must be a finite"),
+    "inf range": (_first_box(lambda b: b.update(range_m=float("inf"))), "'range_m' must be a finite number"),
+    "nan box_norm": (_first_box(lambda b: b["box_norm"].__setitem__(2, float("nan"))),
+                     "'box_norm' must be a list of 4 finite numbers"),
+    "box without a bearing": (_first_box(lambda b: b.pop("bearing")), "lacks \\['bearing'\\]"),
     "no summary": (_episode(lambda e: {k: v for k, v in e.items() if k != "summary"}), "'summary'"),
     "no expert": (_episode(lambda e: {k: v for k, v in e.items() if k != "expert"}), "'expert'"),
     "instructions not a list": (_episode(lambda e: e | {"instructions": "go"}), "'instructions'"),

@@ -4,6 +4,7 @@ import dataclasses
 import io
 import json
 import math
+import re
 from collections import defaultdict
 
 import numpy as np
@@ -159,3 +160,44 @@ def test_a_bag_is_built_aside_and_a_killed_exports_leftovers_do_not_block_the_ne
     with exclusive_folder(tmp_path / "other.partial", "export-mcap"):  # a second writer at work
         res = CliRunner().invoke(main, ["export-mcap", str(root / "episode.json"), "--out", str(tmp_path / "other")])
     assert res.exit_code == 1 and "FolderBusyError" in res.output and not (tmp_path / "other").exists()
+
+
+def _set(record, path, value):
+    """``record`` with the leaf at ``path`` (keys and indices) set to ``value``."""
+    here = record
+    for key in path[:-1]:
+        here = here[key]
+    here[path[-1]] = value
+    return record
+
+
+@pytest.mark.parametrize("path, named", [
+    (("observations", 3, "t"), "observations\\[3\\]\\.t"),
+    (("observations", 2, "pose", 1), "observations\\[2\\]\\.pose"),
+    (("decisions", 1, "waypoints", 2, 0), "decisions\\[1\\]\\.waypoints"),
+    (("decisions", 0, "t"), "decisions\\[0\\]\\.t"),
+    (("reference_path", 5, 1), "reference_path"),
+    (("duration_s",), "duration_s"),
+], ids=["observation time", "observation pose", "decision waypoints", "decision time", "reference path", "duration"])
+@pytest.mark.parametrize("value", [float("nan"), float("inf")], ids=["nan", "inf"])
+def test_non_finite_numbers_anywhere_a_bag_reads_them_are_refused_naming_file_and_field(episode, tmp_path, path,
+                                                                                       named, value):
+    result, _ = episode
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(_set(json.loads(json.dumps(result.record)), path, value)))
+    res = CliRunner().invoke(main, ["export-mcap", str(bad), "--out", str(tmp_path / "b")])
+    assert res.exit_code == 1 and "Traceback" not in res.output, res.output
+    assert res.output.startswith(f"Error: RecordFormatError: {bad}: ") and "NaN or infinite" in res.output, res.output
+    assert re.search(named, res.output), res.output
+    assert not (tmp_path / "b").exists() and not (tmp_path / "b.partial").exists()
+
+
+def test_a_run_log_with_a_non_finite_frame_time_writes_no_bag(episode, tmp_path):
+    result, _ = episode
+    with Renderer() as renderer:
+        log = episode_log(dataclasses.replace(result.episode, observations=result.episode.observations[:3]), renderer)
+        frames = list(log.frames)
+        log.frames = iter([frames[0], (float("nan"), *frames[1][1:]), frames[2]])
+        with pytest.raises(ExportError, match="frame 1 holds NaN"):
+            write_bag(log, tmp_path / "b")
+    assert not (tmp_path / "b").exists() and not (tmp_path / "b.partial").exists()

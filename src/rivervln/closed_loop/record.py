@@ -159,6 +159,7 @@ class EpisodeRecord:
         if missing or unknown:
             raise RecordFormatError(f"the episode record {data.get('episode_id', '?')!r} "
                                     + (f"lacks {missing}" if missing else f"has unknown key(s) {unknown}"))
+        _check_numbers(data)
         try:
             return cls(**{k: data[k] for k in names if k in data} | {
                 "spec": EpisodeSpec.from_dict(data["spec"]),
@@ -171,6 +172,42 @@ class EpisodeRecord:
             if isinstance(exc, RecordFormatError):
                 raise
             raise RecordFormatError(f"the episode record {data.get('episode_id', '?')!r} is malformed ({exc})") from exc
+
+
+DECISION_NUMBERS = ("t", "anchor", "waypoints", "path")  # what the metrics, the bags and the media read of a decision
+
+
+def _check_numbers(data: dict) -> None:
+    """Refuse NaN and infinities wherever a record's numbers are read (the metrics, the media, the bags
+    of ``export-mcap``): the track, the reference, the lengths and times, each observation's time, pose
+    and grounded box, each decision's time, anchor, waypoints and path. :class:`RecordFormatError`
+    names the field."""
+    rid = data.get("episode_id", "?")
+    fields = [(k, data[k]) for k in ("trajectory", "reference_path", "reference_length", "executed_length",
+                                     "duration_s", "wall_s")]
+    observations, decisions = data["observations"], data["decisions"]
+    if not isinstance(observations, list) or not all(isinstance(o, dict) for o in observations):
+        raise RecordFormatError(f"the episode record {rid!r}: 'observations' must be a list of objects")
+    if not isinstance(decisions, list) or not all(isinstance(d, dict) for d in decisions):
+        raise RecordFormatError(f"the episode record {rid!r}: 'decisions' must be a list of objects")
+    for i, o in enumerate(observations):
+        fields += [(f"observations[{i}].{k}", o.get(k)) for k in ("t", "pose", "grounded_box")
+                   if k != "grounded_box" or o.get(k) is not None]
+    for i, d in enumerate(decisions):
+        fields += [(f"decisions[{i}].{k}", d.get(k)) for k in DECISION_NUMBERS if k in d or k == "t"]
+    for where, value in fields:
+        try:
+            numbers = np.asarray(value, float) if value is not None and not isinstance(value, (str, bool)) else None
+        except (TypeError, ValueError):
+            numbers = None
+        if numbers is None:
+            raise RecordFormatError(f"the episode record {rid!r}: {where} must be a number or a list of numbers; "
+                                    f"got {value!r:.60}")
+        bad = ~np.isfinite(numbers)
+        if bad.any():
+            at = f" (first at row {int(np.argwhere(bad)[0][0])})" if numbers.ndim else ""
+            raise RecordFormatError(f"the episode record {rid!r}: {where} holds NaN or infinite values{at}; a record "
+                                    "rivervln wrote never does. Run the episode again")
 
 
 def _exact(data, cls, what: str) -> dict:

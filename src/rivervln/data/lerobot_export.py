@@ -159,6 +159,11 @@ def _frames(ep) -> tuple[dict, np.ndarray]:
         "observation.time": np.asarray(f["t"], np.float32)[:, None], "observation.phase": phase,
         "observation.grounding": ep.active_boxes.astype(np.float32),
         "action": ep.intent_targets.reshape(n, -1).astype(np.float32)}
+    for name, values in columns.items():  # the loader refuses non-finite inputs; nothing non-finite is written
+        bad = ~np.isfinite(values).all(axis=1)
+        if bad.any():
+            raise LeRobotExportError(f"{ep.dir}: {name} is not finite (NaN or inf) at frame "
+                                     f"{int(np.flatnonzero(bad)[0])}; rebuild the route")
     return columns, np.stack([ep.image(k) for k in range(n)])
 
 

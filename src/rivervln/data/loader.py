@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import re
 from dataclasses import dataclass
 from functools import cached_property
@@ -72,6 +73,47 @@ def _check_frames(path: Path, cols: dict[str, np.ndarray]) -> None:
         raise DatasetFormatError(f"{path}: unknown phase name(s) {unknown[:5]}; the phases are {list(PHASES)}")
 
 
+BOX_NUMBERS = {"box": 4, "box_norm": 4, "pixels": 0, "range_m": 0, "bearing": 0}  # numeric box fields, their lengths
+BOX_KEYS = {"object_id": int, "category": str, "attributes": dict, "truncated": bool}
+
+
+def _check_box(box: dict, where: str) -> None:
+    """A grounding box of the frame table: every key of ``GroundingBox.to_dict()``, its numbers finite
+    (NaN in a bearing or a box would flow into the features, the exports and the bags)."""
+    missing = sorted((set(BOX_NUMBERS) | set(BOX_KEYS)) - set(box))
+    if missing:
+        raise DatasetFormatError(f"{where} lacks {missing}; rebuild the route")
+    for key, kind in BOX_KEYS.items():
+        if not isinstance(box[key], kind) or (kind is int and isinstance(box[key], bool)):
+            raise DatasetFormatError(f"{where}: {key!r} must be of type {kind.__name__}; got {box[key]!r:.40}")
+    for key, n in BOX_NUMBERS.items():
+        value = box[key]
+        values = value if n and isinstance(value, list) and len(value) == n else [value] if not n else None
+        if values is None or not all(_finite_number(v) for v in values):
+            shape = f"a list of {n} finite numbers" if n else "a finite number"
+            raise DatasetFormatError(f"{where}: {key!r} must be {shape}; got {value!r:.60}")
+
+
+def _finite_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _finite_rows(value, width: int, where: str) -> np.ndarray:
+    """``value`` as a (N >= 1, width) float array of finite numbers; :class:`DatasetFormatError` naming
+    ``where`` and the first bad row otherwise."""
+    try:
+        rows = np.asarray(value, float)
+    except (TypeError, ValueError):
+        rows = None
+    if rows is None or rows.ndim != 2 or rows.shape[1] != width or not len(rows):
+        raise DatasetFormatError(f"{where} must be a list of rows of {width} numbers; rebuild the route")
+    bad = ~np.isfinite(rows).all(axis=1)
+    if bad.any():
+        raise DatasetFormatError(f"{where} is not finite (NaN or inf) at row {int(np.flatnonzero(bad)[0])}; "
+                                 "rebuild the route")
+    return rows
+
+
 @dataclass(frozen=True)
 class Episode:
     """One route of a dataset. With ``verify``, every file is checked against the checksum recorded at
@@ -112,6 +154,19 @@ class Episode:
         return load_world(path)
 
     @cached_property
+    def reference_path(self) -> np.ndarray:
+        """(N, 2) world m: the expert's reference path, the training targets' measure (finite)."""
+        return _finite_rows(self.meta["expert"].get("reference_path"), 2,
+                            f"{self.dir / EPISODE_FILE}: expert.reference_path")
+
+    @cached_property
+    def expert_states(self) -> np.ndarray:
+        """(N, 6) the recorded run's states (x m, y m, yaw rad, u m/s, v m/s, r rad/s; 20 Hz for a build's
+        expert, the recording's rate otherwise), finite."""
+        return _finite_rows(self.meta["expert"].get("trajectory_20hz"), 6,
+                            f"{self.dir / EPISODE_FILE}: expert.trajectory_20hz")
+
+    @cached_property
     def route(self) -> Route:
         return Route.from_dict(self.meta["route"])
 
@@ -146,13 +201,17 @@ class Episode:
         return np.stack([f["x"], f["y"], f["yaw"]], -1)
 
     def boxes(self, k: int) -> list[dict]:
+        """Frame ``k``'s grounding boxes (``GroundingBox.to_dict()``'s), each with every key and its numbers
+        finite (:func:`_check_box`)."""
+        where = f"{self.dir / 'frames.parquet'}: frame {k}'s boxes"
         try:
             boxes = json.loads(self.frames["boxes"][k])
-        except (json.JSONDecodeError, TypeError, RecursionError) as exc:
-            raise DatasetFormatError(f"{self.dir / 'frames.parquet'}: frame {k}'s boxes are not JSON "
-                                     f"({type(exc).__name__})") from None
+        except (ValueError, TypeError, RecursionError) as exc:  # ValueError: JSONDecodeError, a 5,000-digit number
+            raise DatasetFormatError(f"{where} are not JSON ({type(exc).__name__})") from None
         if not isinstance(boxes, list) or not all(isinstance(b, dict) for b in boxes):
-            raise DatasetFormatError(f"{self.dir / 'frames.parquet'}: frame {k}'s boxes are not a list of objects")
+            raise DatasetFormatError(f"{where} are not a list of objects")
+        for i, b in enumerate(boxes):
+            _check_box(b, f"{where}: box {i}")
         return boxes
 
     @cached_property
@@ -212,7 +271,10 @@ class Episode:
     def intent_targets(self) -> np.ndarray:
         """(n_frames, 6, 3) float32: :meth:`targets` of every frame, the progress along the reference
         carried from frame to frame so a reference that passes near itself is never confused."""
-        intent = ReferenceIntent(self.meta["expert"]["reference_path"], horizon=HORIZON)
+        try:
+            intent = ReferenceIntent(self.reference_path, horizon=HORIZON)
+        except ValueError as exc:  # fewer than two distinct points
+            raise DatasetFormatError(f"{self.dir / EPISODE_FILE}: expert.reference_path: {exc}") from None
         out = np.empty((self.n_frames, HORIZON, 3), np.float32)
         u, v = self.frames["u"], self.frames["v"]
         drift = np.where(u > DRIFT_MIN_SPEED, np.arctan2(v, np.maximum(u, 1e-9)), 0.0)

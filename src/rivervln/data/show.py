@@ -43,7 +43,7 @@ def save_route_figure(ep: Episode, path: str | os.PathLike, strip: int = 5) -> P
     x, y, phases = f["x"], f["y"], f["phase"]
     for i in range(len(x) - 1):
         ax.plot(x[i:i + 2], y[i:i + 2], color=PHASE_COLORS[str(phases[i])], lw=3.0, solid_capstyle="round")
-    ref = np.asarray(ep.meta["expert"]["reference_path"])
+    ref = ep.reference_path
     ax.plot(ref[:, 0], ref[:, 1], color="k", lw=0.8, ls=":", label="reference path")
     pad = 35.0
     ax.set_xlim(min(x.min(), ref[:, 0].min()) - pad, max(x.max(), ref[:, 0].max()) + pad)

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from rivervln.closed_loop.episodes import Scenario
-from rivervln.closed_loop.record import EpisodeRecord
+from rivervln.closed_loop.record import EpisodeRecord, RecordFormatError
 from rivervln.closed_loop.runner import appearance_seed
 from rivervln.data.format import jpeg_bytes
 from rivervln.errors import RiverVLNError
@@ -63,6 +63,10 @@ class RunLog:
                 row = int(np.flatnonzero(~np.isfinite(values).all(axis=-1))[0]) if values.ndim == 2 else 0
                 raise ExportError(f"the run's {name} holds NaN or infinite values (first at row {row}); a bag of "
                                   "it would place the vessel nowhere. Rebuild or re-run the episode")
+        for i, (t, waypoints) in enumerate(decisions):
+            if not (math.isfinite(t) and np.isfinite(waypoints).all()):
+                raise ExportError(f"the run's decision {i} holds NaN or infinite values (its time or waypoints); "
+                                  "re-run the episode")
         self.instruction, self.odometry, self.reference = instruction, odometry, reference
         self.frames, self.decisions, self.image_size = frames, decisions, image_size
 
@@ -92,7 +96,7 @@ def route_log(episode, instruction: int = 0) -> RunLog:
     if not 0 <= instruction < len(plans):
         raise ExportError(f"route {episode.route_id} has instructions 0..{len(plans) - 1}; got {instruction}")
     f = episode.frames
-    states = np.asarray(episode.meta["expert"]["trajectory_20hz"], float)  # x, y, yaw, u, v, r at 20 Hz
+    states = episode.expert_states  # x, y, yaw, u, v, r at 20 Hz
     odometry = np.column_stack([np.arange(len(states)) / 20.0, states])
     from PIL import Image
 
@@ -105,8 +109,7 @@ def route_log(episode, instruction: int = 0) -> RunLog:
 
     with Image.open(episode.image_path(0)) as im:
         size = im.size
-    return RunLog(plans[instruction].instruction, odometry, np.asarray(episode.meta["expert"]["reference_path"]),
-                  frames(), [], size)
+    return RunLog(plans[instruction].instruction, odometry, episode.reference_path, frames(), [], size)
 
 
 def write_bag(log: RunLog, out: str | Path) -> Path:
@@ -185,7 +188,9 @@ def _messages(log: RunLog, ts) -> Iterator[tuple[str, float, object]]:
     for t, waypoints in log.decisions:
         add(t, "/path/predicted", path(t, waypoints))
     w, h = log.image_size
-    for t, jpeg, phase, true_phase, box in log.frames:
+    for k, (t, jpeg, phase, true_phase, box) in enumerate(log.frames):
+        if not (math.isfinite(t) and (box is None or np.isfinite(box).all())):
+            raise ExportError(f"the run's frame {k} holds NaN or infinite values (its time or box); nothing is written")
         add(t, "/camera/image/compressed", T["sensor_msgs/msg/CompressedImage"](
             header=header(t, CAMERA), format="jpeg", data=np.frombuffer(jpeg, np.uint8)))
         add(t, "/phase", string(data=str(phase)))
@@ -222,6 +227,12 @@ def read_record(path: str | Path) -> EpisodeRecord:
     """An episode record written by ``eval closed-loop`` or ``demo`` (named error otherwise)."""
     path = Path(path)
     try:
-        return EpisodeRecord.from_dict(json.loads(path.read_text(encoding="utf-8")))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:  # ValueError: bad UTF-8, not JSON, a 5,000-digit number
         raise ExportError(f"{path}: cannot read an episode record ({exc})") from None
+    except RecursionError:
+        raise ExportError(f"{path}: nested too deeply to be an episode record rivervln wrote") from None
+    try:
+        return EpisodeRecord.from_dict(data)
+    except RecordFormatError as exc:
+        raise RecordFormatError(f"{path}: {exc}") from None
