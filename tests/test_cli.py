@@ -105,6 +105,24 @@ def test_render_frame_with_boxes(tmp_path):
         assert not fresh.exists(), "nothing written"
 
 
+def test_render_writes_its_frame_and_boxes_both_or_neither(tmp_path, monkeypatch):
+    runner = CliRunner()
+    world = tmp_path / "w.json"
+    assert runner.invoke(main, ["world", "sample", "--seed", "3", "--out", str(world)]).exit_code == 0
+    (tmp_path / "a-file").write_text("mine")
+    old = tmp_path / "old.png"
+    old.write_bytes(b"an earlier frame")
+    boxes = tmp_path / "a-file" / "b.json"  # under a file: no folder can be made there
+    for out in (tmp_path / "new" / "deeper" / "f.png", old):  # a frame in folders not there yet; over an old one
+        res = runner.invoke(main, ["render", str(world), "--out", str(out), "--json", str(boxes)])
+        assert res.exit_code == 1 and f"Error: OutputError: {boxes}: " in res.output, res.output
+        assert "Traceback" not in res.output
+    assert old.read_bytes() == b"an earlier frame", "the old frame is kept"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file", "old.png", "w.json"], "no frame, no folder made"
+    res = runner.invoke(main, ["world", "sample", "--seed", "3", "--out", str(tmp_path / "a-file" / "w.json")])
+    assert res.exit_code == 1 and "Error: OutputError: " in res.output, "a file where a folder goes: one line"
+
+
 def test_a_world_with_a_bad_number_is_refused_by_every_world_command(tmp_path):
     world = tmp_path / "w.json"
     assert CliRunner().invoke(main, ["world", "sample", "--seed", "3", "--out", str(world)]).exit_code == 0

@@ -123,3 +123,43 @@ def test_nan_features_are_refused_where_they_are_read(tiny, tmp_path):
     with pytest.raises(DatasetFormatError, match="not finite"):
         FeatureSamples(root, "train" if route.startswith("train") else route.split("_")[0], MeanColour.name,
                        TextEncoder())
+
+
+def _features_of_width(root, backbone, width):
+    """Every route's cached ``backbone`` features replaced by finite ones of another ``width``."""
+    from rivervln.data import RiverVLNDataset
+    from rivervln.navigation.feature_cache import feature_path
+
+    for ep in RiverVLNDataset(root).episodes():
+        path = feature_path(root, backbone, ep.route_id)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.save(path, np.zeros((ep.n_frames, width), np.float16))
+
+
+def test_features_of_another_width_name_the_backbone_the_checkpoint_needs(tiny, tmp_path):
+    """Through eval offline: a stand-in backbone's features (the command checks them against the checkpoint) and
+    a real one's (the feature loader checks them against the backbone), never the model's shape error."""
+    import shutil
+
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
+    from rivervln.navigation.backbone_spec import POLICY_BACKBONE
+    from rivervln.navigation.training import TrainConfig, train
+
+    root = tmp_path / "d"
+    shutil.copytree(tiny, root, ignore=shutil.ignore_patterns("features"))
+    cache_features(root, MeanColour(), progress=False)
+    train(root, tmp_path / "runs" / "pgt-nav", PolicyConfig.for_method("pgt-nav", **SMALL),
+          TrainConfig.named("cpu", epochs=1, batch=64), MeanColour.name, TextEncoder(), progress=False)
+    _features_of_width(root, MeanColour.name, 7)
+    shutil.copytree(SHIPPED_CHECKPOINTS / "pgt-nav", tmp_path / "shipped" / "pgt-nav")
+    _features_of_width(root, POLICY_BACKBONE, 1280)  # the pooled backbone's width, not the columns'
+    for runs, says in ((tmp_path / "runs", f"reads 10: it needs features of backbone {MeanColour.name}"),
+                       (tmp_path / "shipped", f"but backbone {POLICY_BACKBONE} gives 10240 numbers per frame")):
+        res = CliRunner().invoke(main, ["eval", "offline", "--data", str(root), "--runs", str(runs),
+                                        "--out", str(tmp_path / "t.json")])
+        assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output and says in res.output, res.output
+        assert f"rivervln features {root} --backbone" in res.output and "Traceback" not in res.output
+        assert not (tmp_path / "t.json").exists()

@@ -44,6 +44,18 @@ CASES = [
     (_set(["branches", 1, "parent"], 77), "branches[1].parent"),
     (_set(["branches", 0, "widths"], [5.0]), "branches[0].widths"),
     (_set(["family"], "lunar"), "family"),
+    (_set(["options", "length"], math.nan), "options.length"),
+    (_set(["options", "length"], 1e9), "options.length"),
+    (_set(["options", "forks"], -7), "options.forks"),
+    (_set(["options", "forks"], 1.5), "options.forks"),
+    (_set(["options", "family"], 123), "options.family"),
+    (_set(["options", "require_bridge"], "yes"), "options.require_bridge"),
+    (_set(["options", "colour"], "red"), "options"),
+    (_set(["options"], [1, 2]), "options"),
+    (_set(["objects", 0, "attributes", "count"], 10**30), "objects[0].attributes.count"),
+    (_set(["objects", 0, "attributes", "count"], -2), "objects[0].attributes.count"),
+    (_set(["objects", 0, "attributes", "color"], "x" * 10_000), "objects[0].attributes.color"),
+    (_set(["objects", 0, "attributes"], {f"k{i}": i for i in range(100_000)}), "objects[0].attributes"),
 ]
 
 
@@ -64,6 +76,19 @@ def test_a_good_world_loads_and_a_missing_bridge_span_is_named(world_dict):
     del bad["objects"][0]["geometry"]["span"]
     with pytest.raises(WorldFormatError, match=r"objects\[0\]\.geometry\.span is required for a bridge"):
         world_from_dict(bad)
+
+
+def test_a_world_of_hand_made_options_loads_where_they_are_sane(world_dict):
+    """A world built by hand records no options, or some; the generator's own are all in range."""
+    for options in ({}, {"forks": 0}, {"family": None, "length": None}, world_dict["options"]):
+        assert world_from_dict(copy.deepcopy(world_dict) | {"options": options}).options == options
+
+
+def test_a_number_of_thousands_of_digits_is_named_not_a_traceback(world_dict, tmp_path):
+    path = tmp_path / "w.json"
+    path.write_text(json.dumps(world_dict).replace('"seed": 0', '"seed": ' + "9" * 5000, 1))
+    with pytest.raises(WorldFormatError, match="not valid JSON"):
+        load_world(path)
 
 
 def test_binary_and_unreadable_files(tmp_path):

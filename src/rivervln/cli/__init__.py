@@ -26,7 +26,7 @@ from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.cli.setup_commands import SETUP_COMMANDS
 from rivervln.navigation.registry import METHOD_NAMES
-from rivervln.utils.atomic import atomic_write, write_json_atomic
+from rivervln.utils.atomic import atomic_write_all, json_writer, write_json_atomic
 
 
 @click.group(cls=InterruptibleGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -139,10 +139,10 @@ def render(world_file: Path, pose_text: str | None, out: Path, boxes: bool, size
             renderer.randomize(appearance_seed)
         frame = renderer.render(pose)
     image = draw_boxes(frame.rgb, frame.boxes) if boxes else draw_boxes(frame.rgb, [])
-    atomic_write(out, lambda tmp: image.save(tmp, format="PNG"))
-    if json_out is not None:
-        write_json_atomic(json_out, {"pose": list(pose), "size": [camera.width, camera.height],
-                                     "boxes": [b.to_dict() for b in frame.boxes]})
+    boxes_json = json_writer({"pose": list(pose), "size": [camera.width, camera.height],
+                              "boxes": [b.to_dict() for b in frame.boxes]})
+    png = (out, lambda tmp: image.save(tmp, format="PNG"))
+    atomic_write_all([png, (json_out, boxes_json)] if json_out else [png])  # both or neither
     click.echo(f"frame {camera.width}x{camera.height} at pose {tuple(round(v, 2) for v in pose)}: "
                f"{len(frame.boxes)} visible objects -> {out}")
 
@@ -243,13 +243,12 @@ for _command in EVAL_LANGUAGE_COMMANDS:
 @_friendly
 def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
     """The paper's Table I (teacher-forced and recursive rollout) for every method found in RUNS."""
-    from rivervln.evaluation.offline import evaluate_offline, table_markdown
+    from rivervln.evaluation.offline import checkpoint_samples, evaluate_offline, table_markdown
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation import checkpoint
-    from rivervln.navigation.feature_samples import FeatureSamples
 
     text = TextEncoder()
-    results = {m: evaluate_offline(ck.model, FeatureSamples(root, split, ck.meta["backbone"], text, ck.policy.history))
+    results = {m: evaluate_offline(ck.model, checkpoint_samples(root, split, ck, runs / m, text))
                for m, ck in checkpoint.load_runs(runs).items()}
     click.echo(table_markdown(results))
     if out is not None:
@@ -267,6 +266,7 @@ def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
 @_friendly
 def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | None) -> None:
     """Teacher ADE and lateral W6 error of every method in RUNS with each input replaced in turn."""
+    from rivervln.evaluation.offline import check_feature_width
     from rivervln.evaluation.sensitivity import evaluate_sensitivity, sensitivity_markdown
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation import checkpoint
@@ -278,6 +278,8 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
         raise click.ClickException(f"the checkpoints in {runs} use different backbones {sorted(backbones)}")
     history = max(ck.policy.history for ck in loaded.values())
     data = FeatureSamples(root, split, backbones.pop(), TextEncoder(), history)
+    for m, ck in loaded.items():
+        check_feature_width(data, ck, runs / m, root)
     results = evaluate_sensitivity({m: ck.model for m, ck in loaded.items()}, data, seed=seed)
     click.echo(sensitivity_markdown(results))
     if out is not None:

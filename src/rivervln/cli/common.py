@@ -45,7 +45,7 @@ class OutPath(click.Path):
 
 
 WRITE_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.ENOTDIR, errno.EISDIR,
-                errno.EFBIG}
+                errno.EFBIG, errno.EEXIST}  # EEXIST: a file where an output's folder should be made
 
 
 def friendly(fn):

@@ -60,7 +60,7 @@ def read_json(path: Path, what: str, data: bytes | None = None):
     raw = read_bytes(path, what) if data is None else data
     try:
         return json.loads(raw.decode("utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except ValueError as exc:  # JSONDecodeError, bad UTF-8, a number of thousands of digits
         raise DatasetFormatError(f"{path}: corrupt {what} ({exc})") from None
     except RecursionError:
         raise DatasetFormatError(f"{path}: the {what} is nested too deeply to be one rivervln wrote") from None

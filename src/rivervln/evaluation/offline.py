@@ -36,6 +36,30 @@ NAMES = {m.name: m.label for m in METHODS.values()}
 
 
 
+def checkpoint_samples(root, split: str, checkpoint, directory, text_encoder, history: int | None = None):
+    """The samples of ``split`` of the dataset ``root`` that the loaded ``checkpoint`` (from ``directory``)
+    reads: its backbone's cached features, its history (or ``history``) and its G_t (with the target fix
+    where it was trained with one); a :class:`DatasetFormatError` saying which backbone it needs where the
+    cached features are not of the width its model takes."""
+    data = FeatureSamples(root, split, checkpoint.meta["backbone"], text_encoder, history or checkpoint.policy.history,
+                          fix=bool(checkpoint.policy.target_fix))
+    check_feature_width(data, checkpoint, directory, root)
+    return data
+
+
+def check_feature_width(data: FeatureSamples, checkpoint, directory, root) -> None:
+    """The cached features of ``data`` are as wide as ``checkpoint``'s model reads (visual_dim x
+    visual_tokens); :class:`DatasetFormatError` naming the backbone it needs otherwise (its model would
+    fail on them with a shape error)."""
+    policy, backbone = checkpoint.policy, checkpoint.meta["backbone"]
+    width, expected = int(data.features.shape[1]), policy.visual_dim * policy.visual_tokens
+    if width != expected:
+        raise DatasetFormatError(f"{root}: the cached features are {width} wide per frame, but {directory} "
+                                 f"({checkpoint.method}) reads {expected}: it needs features of backbone {backbone}; "
+                                 f"run `rivervln features {root} --backbone {backbone}` (delete "
+                                 f"{root}/features/{backbone} first if it holds another backbone's)")
+
+
 @torch.no_grad()
 def evaluate_offline(model, data: FeatureSamples, batch: int = 64) -> dict:
     model.eval()

@@ -79,7 +79,7 @@ def read_config(directory: str | Path) -> dict:
                               f"`rivervln train --method M --out DIR` or pass --checkpoint")
     try:
         meta = json.loads(path.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+    except ValueError as e:  # JSONDecodeError, bad UTF-8, a number of thousands of digits
         raise CheckpointError(f"{path} is not valid JSON ({e}); re-save or retrain the checkpoint") from None
     if not isinstance(meta, dict):
         raise CheckpointError(f"{path} must hold a JSON object")

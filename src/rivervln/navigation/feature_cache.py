@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from rivervln.data import DatasetFormatError, RiverVLNDataset
 from rivervln.navigation.backbone import Backbone
+from rivervln.navigation.backbone_spec import BackboneUnavailable, feature_dim
 from rivervln.utils.atomic import atomic_write
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.parallel import free_cores, map_jobs, set_torch_threads, worker_local
@@ -100,10 +101,24 @@ def load_features(root: str | Path, backbone_name: str, route_id: str, n_frames:
         raise DatasetFormatError(f"{path}: corrupt feature file ({exc})") from None
     if n_frames is not None and len(feats) != n_frames:
         raise DatasetFormatError(f"{path}: {len(feats)} feature rows for {n_frames} frames; delete it and recache")
+    width = _backbone_width(backbone_name)
+    if feats.ndim != 2 or (width is not None and feats.shape[1] != width):
+        raise DatasetFormatError(f"{path}: features of shape {feats.shape}, but backbone {backbone_name} gives "
+                                 f"{width} numbers per frame (another backbone's, or damaged); delete {path.parent} "
+                                 f"and run `rivervln features {root} --backbone {backbone_name}`")
     if not np.issubdtype(feats.dtype, np.floating) or not np.isfinite(feats).all():
         raise DatasetFormatError(f"{path}: the cached features are not finite floats (NaN, inf or another type); "
                                  "delete the file and run the feature cache again")
     return feats
+
+
+def _backbone_width(name: str) -> int | None:
+    """The width of the named backbone's features; None for a name this rivervln does not parse (a
+    stand-in backbone's width is its caller's to check)."""
+    try:
+        return feature_dim(name)
+    except BackboneUnavailable:
+        return None
 
 
 def _save_atomic(path: Path, array: np.ndarray) -> None:

@@ -16,6 +16,7 @@ from rivervln.world.placer import Placer
 from rivervln.world.scatter import scatter_bank_landmarks, scatter_clutter, scatter_moorings
 
 MIN_CHANNEL, MAX_CHANNEL = 150.0, 400.0
+MAX_FORKS = 2
 MAX_LAYOUT_ATTEMPTS = 30
 
 
@@ -38,8 +39,8 @@ class WorldOptions:
     def validate(self) -> None:
         if self.family is not None and self.family not in FAMILIES:
             raise ConfigError(f"unknown world family {self.family!r}; choose one of {list(FAMILIES)}")
-        if self.forks not in (0, 1, 2):
-            raise ConfigError(f"forks must be 0, 1 or 2; got {self.forks!r}")
+        if self.forks not in range(MAX_FORKS + 1):
+            raise ConfigError(f"forks must be 0 to {MAX_FORKS}; got {self.forks!r}")
         if self.length is not None and not (MIN_CHANNEL <= self.length <= MAX_CHANNEL - 50):
             raise ConfigError(f"length must be in [{MIN_CHANNEL:.0f}, {MAX_CHANNEL - 50:.0f}] m; "
                               f"got {self.length}")

@@ -44,7 +44,7 @@ def load_world(path: str | os.PathLike) -> World:
         raise WorldFormatError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     try:
         data = json.loads(text)
-    except json.JSONDecodeError as exc:
+    except ValueError as exc:  # JSONDecodeError, or a number of thousands of digits
         raise WorldFormatError(f"{path}: not valid JSON ({exc}); was it written by `rivervln world sample`?") \
             from None
     return world_from_dict(data, source=str(path))

@@ -10,11 +10,13 @@ later computation bounded: coordinates within 100 km of the origin, widths and o
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from rivervln.errors import WorldFormatError
 from rivervln.world.blocks import BLOCKS, FORK_BLOCK
 from rivervln.world.categories import CATEGORIES, FAMILIES
+from rivervln.world.generator import MAX_CHANNEL, MAX_FORKS, MIN_CHANNEL, WorldOptions
 
 COORD_LIMIT = 100_000.0  # m from the world origin
 LENGTH_LIMIT = 1_000.0  # m: a channel's width, an object's side, a bridge's span
@@ -24,6 +26,10 @@ BLOCK_TYPES = frozenset(BLOCKS) | {FORK_BLOCK}  # the registry's reach types and
 BRANCH_KEYS = {"id", "parent", "side", "points", "widths", "blocks"}
 OBJECT_KEYS = {"id", "category", "pose", "size", "shape", "attributes", "parent", "branch", "s", "d", "geometry"}
 BLOCK_KEYS = {"type", "s_start", "s_end", "params"}
+OPTION_KEYS = tuple(f.name for f in dataclasses.fields(WorldOptions))
+MAX_ATTRIBUTES = 32  # per object; the generator gives at most three
+MAX_ATTRIBUTE_INT = 1_000  # an opening's index, a bridge's count of openings
+MAX_ATTRIBUTE_TEXT = 100  # characters of a name or a value (a colour, a side)
 # Shape parameters the renderer and the footprints read, per category: (kind, required).
 GEOMETRY: dict[str, dict[str, tuple[str, bool]]] = {
     "bridge": {"clearance": ("length", True), "span": ("length", True), "piers": ("piers", True)},
@@ -42,8 +48,7 @@ def validate_world_dict(data: dict, source: str) -> None:
         _fail(source, "family", f"must be one of {list(FAMILIES)}", family)
     if _integer(source, "seed", data["seed"]) < 0:
         _fail(source, "seed", "must be a non-negative integer (a world's seed)", data["seed"])
-    if not isinstance(data["options"], dict):
-        _fail(source, "options", "must be an object", data["options"])
+    _options(source, data["options"])
     _pose(source, "start_pose", data["start_pose"])
     branches = data["branches"]
     if not isinstance(branches, list) or not branches:
@@ -61,6 +66,35 @@ def validate_world_dict(data: dict, source: str) -> None:
     for i, o in enumerate(objects):
         if o.get("parent") is not None and o["parent"] not in object_ids:
             _fail(source, f"objects[{i}].parent", "must be the id of another object or null", o["parent"])
+
+
+def _options(source: str, options) -> None:
+    """The options the world was generated with (:class:`~rivervln.world.generator.WorldOptions`, as the
+    generator records them: the family drawn, the target length reached): each known, of its type and
+    in its range; any may be absent (a world built by hand records none)."""
+    _keys(source, "options", options, set(OPTION_KEYS), set())
+    if "family" in options and options["family"] is not None and options["family"] not in FAMILIES:
+        _fail(source, "options.family", f"must be one of {list(FAMILIES)} or null", options["family"])
+    if "forks" in options and _integer(source, "options.forks", options["forks"]) not in range(MAX_FORKS + 1):
+        _fail(source, "options.forks", f"must be 0 to {MAX_FORKS}", options["forks"])
+    if options.get("length") is not None:
+        _number(source, "options.length", options["length"], MIN_CHANNEL, MAX_CHANNEL)
+    if "require_bridge" in options and not isinstance(options["require_bridge"], bool):
+        _fail(source, "options.require_bridge", "must be true or false", options["require_bridge"])
+
+
+def _attributes(source: str, where: str, attributes) -> None:
+    """An object's attributes: at most MAX_ATTRIBUTES, each a short string or a small non-negative
+    integer (a colour, a side, an opening's index, a bridge's count of openings)."""
+    if not isinstance(attributes, dict) or len(attributes) > MAX_ATTRIBUTES:
+        _fail(source, where, f"must be an object of at most {MAX_ATTRIBUTES} strings and integers", attributes)
+    for key, value in attributes.items():
+        at = f"{where}.{key}"
+        if isinstance(value, str):
+            if len(key) > MAX_ATTRIBUTE_TEXT or len(value) > MAX_ATTRIBUTE_TEXT:
+                _fail(source, at, f"must be a string of at most {MAX_ATTRIBUTE_TEXT} characters", value)
+        elif _integer(source, at, value) < 0 or value > MAX_ATTRIBUTE_INT:
+            _fail(source, at, f"must be an integer in [0, {MAX_ATTRIBUTE_INT}]", value)
 
 
 def _branch(source: str, where: str, b) -> int:
@@ -113,9 +147,7 @@ def _object(source: str, where: str, o, branch_ids: list[int]) -> int:
         _number(source, f"{where}.size[{j}]", v, 0.0, LENGTH_LIMIT, open_low=True)
     if not isinstance(o.get("shape", "default"), str):
         _fail(source, f"{where}.shape", "must be a string", o["shape"])
-    attributes = o.get("attributes", {})
-    if not isinstance(attributes, dict) or not all(isinstance(v, (str, int)) for v in attributes.values()):
-        _fail(source, f"{where}.attributes", "must be an object of strings and integers", attributes)
+    _attributes(source, f"{where}.attributes", o.get("attributes", {}))
     if o.get("parent") is not None:
         _integer(source, f"{where}.parent", o["parent"])
     if "branch" in o and _integer(source, f"{where}.branch", o["branch"]) not in branch_ids:
