@@ -4,6 +4,7 @@ sees the channels advertised, subscribes and receives an episode's messages as i
 import json
 import struct
 import threading
+import time
 
 import pytest
 
@@ -74,3 +75,76 @@ def test_a_live_view_needs_one_local_worker_and_a_positive_speed(tmp_path):
         LiveView(port=0, speed=0)
     with LiveView(port=0) as view, pytest.raises(ConfigError, match="--workers 1"):
         evaluate_closed_loop({"straight": None}, {"left": []}, tmp_path, workers=2, watch=view)
+
+
+def _stalled_client(port: int):
+    """A Foxglove client that connects, subscribes to every channel and then never reads again (a small
+    receive buffer, so the server's writes to it stall at once)."""
+    import base64
+    import os
+    import socket
+
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    sock.settimeout(10)
+    sock.connect(("127.0.0.1", port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                 f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                 "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n".encode())
+    buf = b""
+    while b"\r\n\r\n" not in buf:
+        buf += sock.recv(4096)
+    assert buf.startswith(b"HTTP/1.1 101"), buf[:80]
+    buf = buf.split(b"\r\n\r\n", 1)[1]
+
+    def frame() -> bytes:
+        nonlocal buf
+        while True:
+            if len(buf) >= 2:
+                n, head = buf[1] & 0x7F, 2
+                if n == 126:
+                    n, head = struct.unpack_from(">H", buf, 2)[0], 4
+                elif n == 127:
+                    n, head = struct.unpack_from(">Q", buf, 2)[0], 10
+                if len(buf) >= head + n:
+                    payload, buf = buf[head:head + n], buf[head + n:]
+                    return payload
+            buf += sock.recv(65536)
+
+    channels = {}
+    while len(channels) < len(TOPICS):
+        try:
+            msg = json.loads(frame())
+        except ValueError:
+            continue
+        if msg.get("op") == "advertise":
+            channels |= {c["topic"]: c["id"] for c in msg["channels"]}
+    payload = json.dumps({"op": "subscribe", "subscriptions": [
+        {"id": i, "channelId": c} for i, c in enumerate(channels.values())]}).encode()
+    mask = os.urandom(4)
+    sock.sendall(bytes([0x81, 0x80 | 126]) + struct.pack(">H", len(payload)) + mask
+                 + bytes(b ^ mask[i % 4] for i, b in enumerate(payload)))
+    return sock
+
+
+def test_a_client_that_never_reads_cannot_keep_the_live_view_from_closing():
+    import os
+
+    view = LiveView(port=0)
+    client = _stalled_client(view.port)
+    try:
+        time.sleep(0.3)  # the server has the subscription
+        m, frame = view._m, os.urandom(200_000)
+        began = time.perf_counter()
+        for _ in range(300):  # 60 MB for a client that reads none of it
+            view.camera.log(m.CompressedImage(frame_id="camera", format="jpeg", data=frame))
+        assert time.perf_counter() - began < 5, "sends never wait for a client"
+        closer = threading.Thread(target=view.close, daemon=True)
+        began = time.perf_counter()
+        closer.start()
+        closer.join(20)
+        assert not closer.is_alive(), "close() waited on a client that does not read"
+        assert time.perf_counter() - began < 10
+    finally:
+        client.close()

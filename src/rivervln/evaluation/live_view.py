@@ -16,11 +16,20 @@ time, s):
 - ``/phase`` (JSON: the agent's phase and its index), ``/instruction`` and ``/outcome`` (JSON).
 
 ``speed`` paces the stream to that multiple of real time (None: as fast as the loop runs, 12-25x).
+
+Sends never block the episode: the server queues at most ``BACKLOG`` messages per client and drops the
+oldest data of one that falls behind. Closing never waits long on a client that connects and never
+reads (its unread bytes would hold the server's shutdown forever): after ``STOP_WAIT_S`` the view
+shuts down its clients' connections and waits as long again, then returns.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import socket
+import sys
+import threading
 import time
 
 import numpy as np
@@ -31,6 +40,8 @@ from rivervln.geometry import polyline_headings, yaw_quaternion
 
 TOPICS = ("/camera", "/camera/grounding", "/map", "/tf", "/path/executed", "/path/predicted", "/path/reference",
           "/phase", "/instruction", "/outcome")
+BACKLOG = 1024  # messages queued per client (foxglove-sdk drops the oldest data of a client that lags further)
+STOP_WAIT_S = 2.0  # how long closing waits for the server to stop, before and after dropping its clients
 JSON_SCHEMAS = {
     "/phase": {"type": "object", "properties": {"t": {"type": "number"}, "phase": {"type": ["string", "null"]},
                                                 "phase_index": {"type": ["integer", "null"]}}},
@@ -54,7 +65,9 @@ class LiveView:
         self.speed = speed
         self._m = messages  # the Foxglove schemas' message classes
         self.context = foxglove.Context()
-        self.server = foxglove.start_server(name="rivervln", host=host, port=port, context=self.context)
+        self.server = foxglove.start_server(name="rivervln", host=host, port=port, context=self.context,
+                                            message_backlog_size=BACKLOG)
+        self._port, self._closed = self.server.port, False  # the server cannot say its port while it stops
         c = self.context
         self.camera = channels.CompressedImageChannel("/camera", context=c)
         self.grounding = channels.ImageAnnotationsChannel("/camera/grounding", context=c)
@@ -67,7 +80,7 @@ class LiveView:
 
     @property
     def port(self) -> int:
-        return self.server.port
+        return self._port
 
     def __enter__(self) -> LiveView:
         return self
@@ -76,7 +89,20 @@ class LiveView:
         self.close()
 
     def close(self) -> None:
-        self.server.stop()
+        """Stop the server, waiting at most about 2 x STOP_WAIT_S: a client that does not read holds the
+        server's stop until its connection is shut down (then dropped)."""
+        if self._closed:
+            return
+        self._closed = True
+        stopper = threading.Thread(target=self.server.stop, name="foxglove server stop", daemon=True)
+        stopper.start()
+        stopper.join(STOP_WAIT_S)
+        if stopper.is_alive():
+            _drop_clients(self._port)
+            stopper.join(STOP_WAIT_S)
+        if stopper.is_alive():
+            print(f"warning: the live view's server on port {self._port} did not stop; leaving it to the end of "
+                  "the process", file=sys.stderr)
 
     # EpisodeWatcher
     def started(self, scenario, plan) -> None:
@@ -130,6 +156,38 @@ class LiveView:
             ahead = t / self.speed - (time.perf_counter() - self.wall0)
             if ahead > 0:
                 time.sleep(ahead)
+
+
+def _drop_clients(port: int) -> int:
+    """Shut down this process's connections accepted on ``port`` (the server's side of each client's
+    socket; never the listening one, never this process's own connections to it); returns how many.
+    Linux (``/proc/self/fd``); elsewhere none, and closing just stops waiting."""
+    try:
+        fds = [int(name) for name in os.listdir("/proc/self/fd")]
+    except OSError:
+        return 0
+    dropped = 0
+    for fd in fds:
+        try:
+            dup = os.dup(fd)
+        except OSError:
+            continue  # closed meanwhile
+        try:
+            sock = socket.socket(fileno=dup)
+        except OSError:
+            os.close(dup)  # not a socket
+            continue
+        try:
+            if sock.family in (socket.AF_INET, socket.AF_INET6) and sock.type == socket.SOCK_STREAM \
+                    and sock.getsockname()[1] == port:
+                sock.getpeername()  # a connection, not the listening socket (OSError there)
+                sock.shutdown(socket.SHUT_RDWR)
+                dropped += 1
+        except OSError:
+            pass
+        finally:
+            sock.close()  # the duplicate only
+    return dropped
 
 
 def _stamp(m, t: float):
