@@ -24,7 +24,7 @@ def test_a_build_never_overwrites_a_dataset_json_it_did_not_write(tmp_path, cont
     assert sorted(p.name for p in out.iterdir()) == ["dataset.json"], "nothing else written"
 
 
-@pytest.mark.parametrize("present", [("model.pt", "config.json"), ("model.pt",), ("config.json",)])
+@pytest.mark.parametrize("present", [("model.pt", "config.json"), ("model.pt",), ("config.json",), ("metrics.csv",)])
 def test_train_never_overwrites_a_checkpoint_it_did_not_write(tmp_path, present):
     out = tmp_path / "ck"
     out.mkdir()
@@ -111,3 +111,133 @@ def test_a_dagger_round_never_takes_a_rollout_no_round_wrote_as_finished(tiny, t
     with pytest.raises(DatasetIntegrityError, match="r1_train_0000 is not a route this build finished"):
         collect_round(tiny, root, tmp_path / "no-learner", 1, DaggerConfig(rounds=1, workers=1), progress=False)
     assert _tree(root) == before
+
+
+# A command may replace what it wrote into OUT itself (a re-run, a resume), never a same-named file it did not.
+
+EVAL = ["eval", "closed-loop", "--methods", "straight,always-left", "--tasks", "left", "--trials", "1", "--seed", "1",
+        "--workers", "1", "--videos", "0"]
+
+
+def _files(root):
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _eval(out, *extra):
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+
+    return CliRunner().invoke(main, [*EVAL, *extra, "--out", str(out)])
+
+
+@pytest.mark.parametrize("name", ["eval_info.json", "table3.md", "task_sr.csv", "table2.md",
+                                  "media/straight/s1_val_0002_i0_t000.gif"])
+def test_eval_closed_loop_never_overwrites_a_same_named_file_it_did_not_write(tmp_path, name):
+    out = tmp_path / "out"
+    (out / name).parent.mkdir(parents=True)
+    (out / name).write_text("my own notes")
+    res = _eval(out, "--videos", "1")
+    assert res.exit_code == 1, res.output
+    assert res.output.startswith(f"Error: ForeignOutputError: {out / name} was not written by `rivervln eval "
+                                 "closed-loop`") and "choose another output folder" in res.output, res.output
+    assert _files(out) == {name: b"my own notes"}, "refused before any episode ran: nothing written"
+
+
+def test_eval_closed_loop_replaces_its_own_outputs_but_not_one_changed_since(tmp_path):
+    from rivervln.closed_loop import episode_specs
+
+    assert episode_specs("val", ["left"], 1, seed=1)[0].episode_id == "s1_val_0002_i0_t000"  # the media name above
+    out = tmp_path / "out"
+    assert _eval(out).exit_code == 0
+    first = _files(out)
+    assert {"eval_info.json", "table3.md", "task_sr.csv", ".rivervln-outputs.json"} <= set(first)
+    res = _eval(out)  # a re-run: episodes reused, its own info and tables written again
+    assert res.exit_code == 0, res.output
+    assert {k: v for k, v in _files(out).items() if k not in ("eval_info.json", ".rivervln-outputs.json")} == \
+        {k: v for k, v in first.items() if k not in ("eval_info.json", ".rivervln-outputs.json")}
+    (out / "table3.md").write_text("edited by hand")
+    res = _eval(out)
+    assert res.exit_code == 1 and "ForeignOutputError" in res.output and "table3.md" in res.output, res.output
+    assert (out / "table3.md").read_text() == "edited by hand"
+    (out / "table3.md").unlink()
+    assert _eval(out).exit_code == 0 and (out / "table3.md").read_bytes() == first["table3.md"]
+    (out / ".rivervln-outputs.json").unlink()  # an evaluation written before the ledger keeps resuming
+    assert _eval(out).exit_code == 0 and (out / ".rivervln-outputs.json").exists()
+
+
+@pytest.mark.parametrize("name", ["episode.gif", "map.png", "episode.json", "metrics.json"])
+def test_demo_never_overwrites_a_same_named_file_it_did_not_write(tmp_path, name):
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / name).write_bytes(b"mine")
+    res = CliRunner().invoke(main, ["demo", "--out", str(out)])
+    assert res.exit_code == 1 and res.output.startswith(f"Error: ForeignOutputError: {out / name} was not written "
+                                                        "by `rivervln demo`"), res.output
+    assert _files(out) == {name: b"mine"}, "refused before the episode ran"
+
+
+def test_instruction_swap_never_overwrites_a_file_it_did_not_write(tmp_path):
+    from rivervln.evaluation.instruction_swap import evaluate_instruction_swap
+    from rivervln.utils.owned_outputs import ForeignOutputError
+
+    out = tmp_path / "swap"
+    out.mkdir()
+    (out / "instruction_swap.json").write_text('{"mine": 1}')
+    with pytest.raises(ForeignOutputError, match="instruction_swap.json was not written"):
+        evaluate_instruction_swap("no-checkpoint", [], out, progress=False)
+    assert (out / "instruction_swap.json").read_text() == '{"mine": 1}'
+    (out / "instruction_swap.json").unlink()
+    for _ in range(2):  # its own file, written and replaced
+        evaluate_instruction_swap("no-checkpoint", [], out, progress=False)
+        assert json.loads((out / "instruction_swap.json").read_text())["rows"] == []
+
+
+@pytest.mark.parametrize("name", ["dagger.json", "best/model.pt", "rollouts/r1/dataset.json"])
+def test_dagger_never_overwrites_a_same_named_file_it_did_not_write(tiny, tmp_path, name):
+    from rivervln.evaluation.dagger import DaggerConfig, run_dagger
+    from rivervln.navigation.training import TrainConfig
+    from rivervln.utils.owned_outputs import ForeignOutputError
+
+    out = tmp_path / "dagger"
+    (out / name).parent.mkdir(parents=True)
+    (out / name).write_text("mine")
+    with pytest.raises(ForeignOutputError, match=f"{name} was not written by `rivervln dagger`"):
+        run_dagger(tiny, out, "pgt-nav", DaggerConfig(rounds=1, workers=1), TrainConfig.named("cpu"), None,
+                   progress=False)
+    assert _files(out) == {name: b"mine"}, "refused before round 0 trained"
+
+
+def test_the_ledger_vouches_for_a_file_through_a_kill_between_its_record_and_its_rename(tmp_path):
+    import os
+
+    from rivervln.utils.owned_outputs import LEDGER, ForeignOutputError, OwnedOutputs
+
+    owned = OwnedOutputs(tmp_path, "demo")
+    owned.write_text("metrics.json", "one")
+    real_replace = os.replace
+
+    def killed(src, dst):
+        if str(dst).endswith("metrics.json"):
+            raise KeyboardInterrupt  # after the ledger records "two", before the rename
+        real_replace(src, dst)
+
+    os.replace = killed
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            OwnedOutputs(tmp_path, "demo").write_text("metrics.json", "two")
+    finally:
+        os.replace = real_replace
+    assert (tmp_path / "metrics.json").read_text() == "one" and sorted(p.name for p in tmp_path.iterdir()) == \
+        [LEDGER, "metrics.json"], "no temporary file left"
+    OwnedOutputs(tmp_path, "demo").write_text("metrics.json", "three")  # still its own
+    (tmp_path / "notes.txt").symlink_to(tmp_path / "metrics.json")
+    with pytest.raises(ForeignOutputError):
+        OwnedOutputs(tmp_path, "demo").check(["notes.txt"])
+    (tmp_path / LEDGER).write_text("not a ledger")
+    with pytest.raises(ForeignOutputError, match="not the ledger"):
+        OwnedOutputs(tmp_path, "demo")

@@ -104,6 +104,8 @@ def test_demo_writes_video_map_and_metrics(runs, tmp_path):
     for name in ("metrics.json", "episode.json"):
         assert json.loads((tmp_path / "demo_gnm" / name).read_text())["method"] == "gnm-style", \
             "the demo records the checkpoint's true method"
+    run_demo(tmp_path / "demo", runs / "gnm-style", config=SHORT)  # a re-run replaces what the demo wrote
+    assert json.loads((tmp_path / "demo" / "metrics.json").read_text())["method"] == "gnm-style"
 
 
 

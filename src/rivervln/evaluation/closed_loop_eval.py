@@ -33,6 +33,7 @@ from tqdm import tqdm
 from rivervln.closed_loop import SCENARIO_AGENTS, ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_metrics import aggregate, episode_metrics
+from rivervln.evaluation.closed_loop_outputs import INFO_FILE, own_outputs, saved_record, table2_suffix
 from rivervln.evaluation.episode_inputs import claim_method_folder, method_inputs, release_unused
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.navigation.onnx_policy import OnnxPolicy
@@ -40,6 +41,7 @@ from rivervln.navigation.registry import METHODS
 from rivervln.utils import parallel
 from rivervln.utils.atomic import write_json_atomic
 from rivervln.utils.folder_lock import exclusive_folder
+from rivervln.utils.owned_outputs import OwnedOutputs
 
 # The checkpoints shipped with rivervln, one <method>/ folder each: package data (src/rivervln/checkpoints/ in
 # the source tree), so an installed wheel finds them from any folder.
@@ -175,7 +177,7 @@ def run_job(job: Job, watch=None) -> dict:
     """One episode; writes its record (and media) and returns the metrics row."""
     path = Path(job.out) / "episodes" / job.method / f"{job.spec.episode_id}.json"
     if path.exists():
-        saved = json.loads(path.read_text())
+        saved = saved_record(path)
         if saved.get("spec") == json.loads(json.dumps(job.spec.to_dict())):  # as JSON keeps it (lists)
             return saved["row"]
     tools = worker_tools(learned=job.checkpoint is not None)
@@ -220,19 +222,25 @@ def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, 
         raise ConfigError(f"{out} is a file; --out must be a folder")
     cfg = config or ClosedLoopConfig()
     with exclusive_folder(out, "eval closed-loop"):
-        made = [out / "episodes" / m for m, ck in checkpoints.items()
-                if claim_method_folder(out / "episodes" / m, method_inputs(m, ck, runtime, cfg.__dict__))]
+        owned = own_outputs(out, checkpoints, groups, videos)
+        try:
+            made = [out / "episodes" / m for m, ck in checkpoints.items()
+                    if claim_method_folder(out / "episodes" / m, method_inputs(m, ck, runtime, cfg.__dict__))]
+        except BaseException:
+            owned.release_if_unused()
+            raise
         try:
             return _evaluate(checkpoints, groups, out, workers, executor, videos, cfg, progress, watch,
-                             ray_address, runtime)
+                             ray_address, runtime, owned)
         except BaseException:
             for folder in made:
                 release_unused(folder)
+            owned.release_if_unused()
             raise
 
 
 def _evaluate(checkpoints, groups, out: Path, workers, executor, videos, cfg: ClosedLoopConfig, progress, watch,
-              ray_address, runtime) -> dict:
+              ray_address, runtime, owned: OwnedOutputs) -> dict:
     jobs = [Job(m, None if ck is None else str(ck), g, spec, i < videos, str(out), cfg, runtime)
             for m, ck in checkpoints.items() for g, specs in groups.items() for i, spec in enumerate(specs)]
     start = time.perf_counter()
@@ -252,7 +260,7 @@ def _evaluate(checkpoints, groups, out: Path, workers, executor, videos, cfg: Cl
                                                        - {None})) or None for m in checkpoints}
                for part in ("backbone", "policy")},
             "config": cfg.__dict__, "checkpoints": {m: None if p is None else str(p) for m, p in checkpoints.items()}}
-    write_json_atomic(out / "eval_info.json", info)
+    owned.write_json(INFO_FILE, info)
     return info
 
 
@@ -287,27 +295,28 @@ def write_tables(info: dict, out: str | Path) -> str:
     )
 
     out = Path(out)
-    text = []
+    text, files = [], {}
     agg = info["aggregated"]
-    for method, suffix in (("pgt-nav", ""), *((v, "_" + v.removeprefix("pgt-nav-").replace("-", "_"))
-                                               for v in VARIANTS if VARIANTS[v].base == "pgt-nav")):
+    for method in ("pgt-nav", *(v for v in VARIANTS if VARIANTS[v].base == "pgt-nav")):
         if method in agg and any(g not in ("average", "test-unseen") for g in agg[method]):
-            md = table2_markdown(agg[method])
-            (out / f"table2{suffix}.md").write_text(md + "\n")
-            (out / f"table2{suffix}.csv").write_text(rows_csv(table2_rows(agg[method])))
+            md, suffix = table2_markdown(agg[method]), table2_suffix(method)
+            files |= {f"table2{suffix}.md": md + "\n", f"table2{suffix}.csv": rows_csv(table2_rows(agg[method]))}
             label = VARIANTS[method].label if method in VARIANTS else "PGT-NAV"
             text.append(f"Table II: closed-loop performance ({label})\n\n" + md)
     if len(agg) > 1 and any(g not in ("average", "test-unseen") for a in agg.values() for g in a):
         md = task_sr_markdown(agg)
-        (out / "task_sr.md").write_text(md + "\n")
-        (out / "task_sr.csv").write_text(rows_csv(task_sr_rows(agg)))
+        files |= {"task_sr.md": md + "\n", "task_sr.csv": rows_csv(task_sr_rows(agg))}
         text.append("SR per task, every method (floors and ceiling included)\n\n" + md)
     pooled = {m: aggregate([r for r in info["per_episode"] if r["method"] == m and r["group"] in ("left", "right")])
               for m in agg}
     pooled = {m: a for m, a in pooled.items() if a["trials"]}
     if len(pooled) > 1:
         md = table3_markdown(pooled)
-        (out / "table3.md").write_text(md + "\n")
-        (out / "table3.csv").write_text(rows_csv(table3_rows(pooled)))
+        files |= {"table3.md": md + "\n", "table3.csv": rows_csv(table3_rows(pooled))}
         text.append("Table III: closed-loop comparison and ablation on left/right bridge-opening tasks\n\n" + md)
+    with exclusive_folder(out, "eval closed-loop"):  # the ledger has one writer
+        owned = OwnedOutputs(out, "eval closed-loop")
+        owned.check(files)  # all, before any is written
+        for name, content in files.items():
+            owned.write_text(name, content)
     return "\n\n".join(text)

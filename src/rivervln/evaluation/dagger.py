@@ -36,7 +36,8 @@ from rivervln.data.integrity import check_finished_routes, manifest_checksums, r
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
 from rivervln.tasks import TASK_FAMILIES
-from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.folder_lock import exclusive_folder
+from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
 
 SELECTION_TRIAL_BASE = 1000  # selection episodes use trial seeds from here (the reported ones are 0..N-1)
 
@@ -94,26 +95,69 @@ def train_routes(data: str | Path, count: int, seed: int, k: int) -> list[RouteS
     return specs
 
 
+LOG_FILE = "dagger.json"
+
+
 @dataclass
 class DaggerLog:
-    path: Path
+    owned: OwnedOutputs  # OUT's ledger: the log is written through it
     rounds: list[dict] = field(default_factory=list)
 
     @classmethod
-    def open(cls, path: Path) -> DaggerLog:
-        return cls(path, json.loads(path.read_text())["rounds"] if path.exists() else [])
+    def open(cls, owned: OwnedOutputs) -> DaggerLog:
+        path = owned.root / LOG_FILE
+        try:
+            rounds = json.loads(path.read_text(encoding="utf-8"))["rounds"] if path.exists() else []
+        except (OSError, ValueError, RecursionError, KeyError, TypeError):
+            rounds = None
+        if not isinstance(rounds, list) or not all(isinstance(r, dict) and "round" in r for r in rounds):
+            raise ConfigError(f"{path} is not the log of a DAgger run (unreadable, or no list of rounds); move it "
+                              "away, or run into a new --out")
+        return cls(owned, rounds)
 
     def done(self, k: int) -> dict | None:
         return next((r for r in self.rounds if r["round"] == k), None)
 
     def add(self, entry: dict) -> None:
         self.rounds = [r for r in self.rounds if r["round"] != entry["round"]] + [entry]
-        write_json_atomic(self.path, {"rounds": self.rounds})
+        self.owned.write_json(LOG_FILE, {"rounds": self.rounds})
+
+
+def _own_outputs(out: Path, cfg: DaggerConfig, init) -> tuple[OwnedOutputs, DaggerLog]:
+    """OUT's ledger and the run's log, every file of a fixed name this run writes checked first: the log,
+    each round's rollouts manifest, ``best/`` and (from ``--init``, while round 0 is not done) ``round_0/``,
+    which it fills by copying; those folders are then the run's. A DAgger folder from before the ledger
+    (its log) keeps its outputs."""
+    owned = OwnedOutputs(out, "dagger")
+    copied = ["best", *(["round_0"] if init is not None else [])]
+    if owned.new and json_with_keys(out / LOG_FILE, ("rounds",)):
+        owned.adopt([LOG_FILE, *(f"rollouts/r{k}/dataset.json" for k in range(1, cfg.rounds + 1))], copied)
+    owned.check([LOG_FILE])
+    log = DaggerLog.open(owned)
+    if log.done(0) is not None:
+        copied = copied[:1]
+    owned.check([*(f"rollouts/r{k}/dataset.json" for k in range(1, cfg.rounds + 1)),
+                 *(p.relative_to(out).as_posix() for folder in copied if (out / folder).is_dir()
+                   for p in sorted((out / folder).rglob("*")) if not p.is_dir())])
+    owned.claim(copied)
+    return owned, log
 
 
 def run_dagger(data: str | Path, out: str | Path, method: str, cfg: DaggerConfig, train_cfg, init: str | Path | None,
                progress: bool = True, echo=print) -> dict:
-    """All rounds (resuming finished ones); returns the log."""
+    """All rounds (resuming finished ones); returns the log. One writer at a time holds OUT; a file there
+    of a name this run writes that no DAgger run wrote is refused before anything runs
+    (:class:`~rivervln.utils.owned_outputs.ForeignOutputError`)."""
+    cfg.validate()
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out} is a file; --out must be a folder")
+    with exclusive_folder(out, "dagger"):
+        return _run_dagger(Path(data), out, method, cfg, train_cfg, init, progress, echo)
+
+
+def _run_dagger(data: Path, out: Path, method: str, cfg: DaggerConfig, train_cfg, init, progress: bool,
+                echo) -> dict:
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation.backbone import backbone_from_name
     from rivervln.navigation.backbone_spec import backbone_name_for
@@ -121,10 +165,7 @@ def run_dagger(data: str | Path, out: str | Path, method: str, cfg: DaggerConfig
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.training import train
 
-    cfg.validate()
-    data, out = Path(data), Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    log = DaggerLog.open(out / "dagger.json")
+    owned, log = _own_outputs(out, cfg, init)
     policy = PolicyConfig.for_method(method)
     backbone_name = backbone_name_for(policy.visual_tokens)
     text = TextEncoder()
@@ -140,7 +181,7 @@ def run_dagger(data: str | Path, out: str | Path, method: str, cfg: DaggerConfig
             continue
         rollout_info = {}
         if k > 0:
-            rollout_info = collect_round(data, roots[-1], previous, k, cfg, progress)
+            rollout_info = collect_round(data, roots[-1], previous, k, cfg, progress, owned)
             cache_features(roots[-1], backbone_from_name(backbone_name), progress=progress)
         ckpt = out / f"round_{k}"
         if k == 0 and init is not None:
@@ -169,8 +210,10 @@ def run_dagger(data: str | Path, out: str | Path, method: str, cfg: DaggerConfig
     return {"rounds": log.rounds, "best_round": best["round"]}
 
 
-def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConfig, progress: bool) -> dict:
-    """Roll round ``k``'s learner out on train routes into the dataset at ``root`` (resumable)."""
+def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConfig, progress: bool,
+                  owned: OwnedOutputs | None = None) -> dict:
+    """Roll round ``k``'s learner out on train routes into the dataset at ``root`` (resumable); its manifest
+    is written through ``owned`` (the run's ledger; the root's when none is given)."""
     from rivervln.evaluation.dagger_jobs import RolloutJob, run_rollouts
 
     specs = train_routes(data, cfg.routes, cfg.seed, k)
@@ -186,6 +229,7 @@ def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConf
                 "specs": [], "complete": True, "source": {"kind": "dagger", "round": k, "beta": cfg.beta(k),
                                                           "learner": str(learner), "data": str(data)},
                 "episode_sha256": manifest_checksums(root, [s["route_id"] for s in written])}
-    write_json_atomic(root / "dataset.json", manifest)
+    owned = owned or OwnedOutputs(root, "dagger")
+    owned.write_json((root / "dataset.json").relative_to(owned.root).as_posix(), manifest)
     return {"routes": len(written), "frames": int(sum(s["frames"] for s in written)),
             "success": float(np.mean([s["success"] for s in written])) if written else 0.0}

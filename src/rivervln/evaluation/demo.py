@@ -4,7 +4,8 @@ The scenario is the first trial of the first Val Long route of dataset seed 1 (w
 shipped models' paper-scale build, which uses seed 0) with its first instruction: a three-opening
 bridge taken through a named opening, a light gate, a turn at a fork and a stop. Writes
 OUT/episode.gif (camera view with the grounded box and phases), OUT/map.png (top-down),
-OUT/metrics.json and OUT/episode.json.
+OUT/metrics.json and OUT/episode.json; a file of one of these names that no demo wrote there is refused
+(:class:`~rivervln.utils.owned_outputs.ForeignOutputError`) before the episode runs.
 """
 
 from __future__ import annotations
@@ -22,11 +23,15 @@ from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learn
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 from rivervln.navigation.registry import method_of
-from rivervln.utils.atomic import write_json_atomic
 from rivervln.utils.folder_lock import exclusive_folder
+from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
 
 DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "train", turn_side="left"),
                         instruction=0, trial=0)  # episode_specs("val", ["long"], 1, seed=1)[0], tested
+
+
+DEMO_FILES = ("episode.gif", "map.png", "episode.json", "metrics.json")  # what a demo writes into OUT
+DEMO_SUMMARY_KEYS = ("episode", "method", "instruction", "outcome", "metrics")  # what its metrics.json always has
 
 
 def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spec: EpisodeSpec = DEMO_SPEC,
@@ -51,6 +56,10 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
     from rivervln.sensors import Renderer
 
     out = Path(out)
+    owned = OwnedOutputs(out, "demo")
+    if owned.new and json_with_keys(out / "metrics.json", DEMO_SUMMARY_KEYS):  # a demo's, from before the ledger
+        owned.adopt(DEMO_FILES)
+    owned.check(DEMO_FILES)  # before the episode runs
     checkpoint = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
     model, policy, backbone = load_learned(checkpoint, {}, runtime)
     scenario = Scenario(spec)
@@ -62,16 +71,15 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
     record = dataclasses.replace(result.episode, method=method_of(policy), checkpoint=str(checkpoint),
                                  plan_source=source)
     record.metrics = metrics = episode_metrics(record)
-    out.mkdir(parents=True, exist_ok=True)
-    save_episode_gif(record, result.images, out / "episode.gif")
-    save_episode_map(scenario.world, record, out / "map.png")
-    write_json_atomic(out / "episode.json", record.to_dict())
+    owned.write("episode.gif", lambda tmp: save_episode_gif(record, result.images, tmp))
+    owned.write("map.png", lambda tmp: save_episode_map(scenario.world, record, tmp))
+    owned.write_json("episode.json", record.to_dict())
     summary = {"episode": spec.episode_id, "method": record.method, "instruction": scenario.instruction,
                "outcome": record.outcome.to_dict(),
                "metrics": metrics, "sim_s": record.duration_s, "episode_wall_s": record.wall_s,
                "real_time_factor": record.duration_s / max(record.wall_s, 1e-9),
                "total_wall_s": time.perf_counter() - start}
-    write_json_atomic(out / "metrics.json", summary)
+    owned.write_json("metrics.json", summary)
     stages = ", ".join(f"{s.kind} {s.status}" for s in record.outcome.stages)
     return (f"{record.method} on: {scenario.instruction}\n"
             f"outcome: {record.outcome.reason}; stages: {stages}; terminal "

@@ -58,10 +58,10 @@ def save_episode_map(world: World, record: EpisodeRecord, path: str | os.PathLik
                  fontsize=10)
     ax.legend(loc="lower right", fontsize=7)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
+    finally:
+        plt.close(fig)
 
 
 def world_map_png(world: World, reference_path: np.ndarray, size_px: int = 800) -> bytes:

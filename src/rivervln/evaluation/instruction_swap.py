@@ -23,7 +23,8 @@ from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_ep
 from rivervln.evaluation.closed_loop_eval import learned_agent, map_jobs, worker_tools
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.tasks.progress import StageState
-from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.folder_lock import exclusive_folder
+from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
 
 SWAPS = {"left": "right", "right": "left", "leftmost": "rightmost", "rightmost": "leftmost",
          "port": "starboard", "starboard": "port"}
@@ -109,16 +110,31 @@ def summarise(rows: list[dict]) -> dict:
 def evaluate_instruction_swap(checkpoint: str | Path, specs: list[EpisodeSpec], out: str | Path | None = None,
                               workers: int = 1, config: ClosedLoopConfig | None = None,
                               progress: bool = True) -> dict:
-    """Both runs of every spec (left/right tasks); writes OUT/instruction_swap.json when ``out`` is given."""
+    """Both runs of every spec (left/right tasks); writes OUT/instruction_swap.json when ``out`` is given (an
+    instruction_swap.json there that no such run wrote is refused before any episode runs:
+    :class:`~rivervln.utils.owned_outputs.ForeignOutputError`)."""
     cfg = config or ClosedLoopConfig()
+    if out is not None:
+        _owned(Path(out)).check([SWAP_FILE])
     jobs = [SwapJob(str(checkpoint), s, m, cfg) for s in specs for m in (False, True)]
     rows = list(tqdm(map_jobs(run_swap_job, jobs, workers), total=len(jobs), unit="episode",
                      disable=not progress, desc="instruction swap"))
     info = {"checkpoint": str(checkpoint), "rows": rows, "summary": summarise(rows)}
     if out is not None:
-        Path(out).mkdir(parents=True, exist_ok=True)
-        write_json_atomic(Path(out) / "instruction_swap.json", info)
+        with exclusive_folder(out, "eval instruction-swap"):
+            _owned(Path(out)).write_json(SWAP_FILE, info)
     return info
+
+
+SWAP_FILE = "instruction_swap.json"
+
+
+def _owned(out: Path) -> OwnedOutputs:
+    """``out``'s ledger; a folder of this command from before the ledger keeps its file."""
+    owned = OwnedOutputs(out, "eval instruction-swap")
+    if owned.new and json_with_keys(out / SWAP_FILE, ("checkpoint", "rows", "summary")):
+        owned.adopt([SWAP_FILE])
+    return owned
 
 
 def swap_markdown(info: dict) -> str:

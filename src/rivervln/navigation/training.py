@@ -198,15 +198,18 @@ def _log(path: Path, row: dict) -> None:
         w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
 
 
+TRAIN_OUTPUTS = ("model.pt", "config.json", "metrics.csv", "candidate")  # what a run writes into OUT, but last.pt
+
+
 def _check_resumable(out: Path, policy: PolicyConfig) -> None:
     """Refuse, before any data is loaded, an OUT whose saved run trained another policy configuration, or
-    that holds a checkpoint no resumable run wrote (a finished or shipped one: no ``last.pt`` beside it),
-    which this run would overwrite."""
+    that holds a checkpoint, a metrics log or a candidate no resumable run wrote (a finished or shipped
+    one, or someone's file: no ``last.pt`` beside it), which this run would overwrite or add to."""
     if not (out / "last.pt").exists():
-        theirs = [n for n in ("model.pt", "config.json") if (out / n).exists()]
+        theirs = [n for n in TRAIN_OUTPUTS if (out / n).exists() or (out / n).is_symlink()]
         if theirs:
-            raise ConfigError(f"{out} holds {' and '.join(theirs)} of a checkpoint this run did not write (no "
-                              "last.pt to resume from); train into a new OUT, or move the checkpoint away")
+            raise ConfigError(f"{out} holds {', '.join(theirs)} that this run did not write (no last.pt of a run "
+                              "to resume); train into a new OUT, or move them away")
         return
     if not (out / "config.json").exists():
         return

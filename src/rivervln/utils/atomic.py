@@ -19,7 +19,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Path], object]) -> Pa
     """Write ``path`` atomically: ``write(tmp)`` writes the whole file at ``tmp``; returns ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temp_beside(path)
+    tmp = temp_beside(path)
     try:
         write(tmp)
         os.chmod(tmp, 0o644)  # mkstemp creates 0600; these are ordinary data files
@@ -56,7 +56,7 @@ def atomic_write_all(writes: Sequence[tuple[str | os.PathLike, Callable[[Path], 
         for path, write in writes:
             path = Path(path)
             _make_parents(path.parent, folders)
-            tmp = _temp_beside(path)
+            tmp = temp_beside(path)
             temps.append((path, tmp))
             write(tmp)
             os.chmod(tmp, 0o644)
@@ -88,7 +88,7 @@ def _make_parents(folder: Path, made: list[Path]) -> None:
         made.append(f)
 
 
-def _temp_beside(path: Path) -> Path:
+def temp_beside(path: Path) -> Path:
     """A new empty temporary file in ``path``'s folder (a hidden name); an error names ``path``."""
     try:
         fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
