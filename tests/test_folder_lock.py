@@ -104,3 +104,18 @@ def test_a_demo_into_a_folder_another_demo_writes_is_refused_before_it_runs(tmp_
         assert time.perf_counter() - started < 30, "refused at once, not after an episode"
     assert res.exit_code == 1 and "FolderBusyError" in res.output and "`rivervln demo`" in res.output, res.output
     assert (out / "map.png").read_bytes() == b"the first demo's", "the first demo's files untouched"
+
+
+def test_dagger_and_instruction_swap_hold_their_folder(tiny, tmp_path):
+    from rivervln.evaluation.dagger import DaggerConfig, run_dagger
+    from rivervln.evaluation.instruction_swap import evaluate_instruction_swap
+    from rivervln.navigation.training import TrainConfig
+
+    out = tmp_path / "out"
+    with exclusive_folder(out, "dagger"):
+        with pytest.raises(FolderBusyError, match="`rivervln dagger`"):
+            run_dagger(tiny, out, "pgt-nav", DaggerConfig(rounds=1, workers=1), TrainConfig.named("cpu"), None,
+                       progress=False)
+        with pytest.raises(FolderBusyError, match="`rivervln dagger`"):
+            evaluate_instruction_swap("no-checkpoint", [], out, progress=False)
+    assert sorted(p.name for p in out.iterdir()) == [], "neither wrote anything"
