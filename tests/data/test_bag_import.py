@@ -10,7 +10,7 @@ from PIL import Image
 
 from rivervln.cli import main
 from rivervln.data import DatasetFormatError, RiverVLNDataset
-from rivervln.data.bag_import import BagImportError, import_bag
+from rivervln.data.bag_import import BagImportError, frame_picks, import_bag
 from rivervln.language import decompose
 
 ODOM, CAMERA, PHASE = "/wamv/odom", "/wamv/front_camera/image", "/wamv/phase"
@@ -108,8 +108,10 @@ def test_a_rosbag2_run_becomes_a_route_of_its_frames_poses_and_phases(run, tmp_p
     assert res.exit_code == 0, res.output
     ds = RiverVLNDataset(tmp_path / "imported", verify=True)
     (ep,) = ds.episodes("test-unseen")
-    assert abs(ep.n_frames - run.n_frames) <= 2, "one frame per metre, as the route's own"
-    n = min(ep.n_frames, run.n_frames)
+    assert ep.n_frames == run.n_frames, "the route's own frames, a metre apart, every one kept"
+    n = ep.n_frames
+    assert np.asarray(ep.frames["t"]) == pytest.approx(np.asarray(run.frames["t"]), abs=1e-6), \
+        "times from the first odometry message of a run on a 2023 clock"
     assert np.abs(ep.poses[:n, :2] - run.poses[:n, :2]).max() < 0.05
     assert list(ep.frames["phase"][:n]) == list(run.frames["phase"][:n]), "phases from the phase topic"
     diff = np.abs(ep.image(3).astype(int) - run.image(3)).mean()
@@ -224,3 +226,24 @@ def test_a_phase_topic_with_names_that_are_no_phase_is_refused(run, tmp_path):
     with pytest.raises(BagImportError, match="flying"):
         import_bag(bag, tmp_path / "out", CAMERA, ODOM, decompose(run.plans[0].instruction), phase_topic=PHASE)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
+
+
+def test_a_fast_camera_is_thinned_to_a_frame_about_each_metre_with_the_last_kept():
+    travel = np.arange(0.0, 50.0, 0.15)  # a 10 Hz camera at 1.5 m/s
+    kept = frame_picks(travel)
+    gaps = np.diff(travel[kept])
+    assert kept[0] == 0 and kept[-1] == len(travel) - 1, "the first image and the run's last"
+    assert np.all((gaps[:-1] > 0.9) & (gaps[:-1] < 1.1)), "each the image nearest a metre on"
+    assert abs(len(kept) - 50) <= 2
+
+
+@pytest.mark.parametrize("travel, kept", [
+    ([0.0, 0.93, 2.0, 3.08, 4.0, 4.2], [0, 1, 2, 3, 4, 5]),  # about a metre apart, then a rest frame: all kept
+    ([0.0, 0.93, 2.0, 3.08, 3.9, 4.0], [0, 1, 2, 3, 5]),  # of two, the one nearer a metre on
+    ([0.0, 1.0, 2.0, 6.0, 7.0], [0, 1, 2, 3, 4]),  # a gap in the images: the first beyond it, then on from there
+    ([0.0, 0.0, 0.0, 1.0, 1.0, 1.0], [0, 3, 5]),  # at rest: one image of each stop, and the last
+    ([0.0, 0.2, 0.4], [0, 2]),  # less than a metre in all: the first and the last
+    ([0.0], [0]),
+])
+def test_frame_picks_keep_frames_that_are_already_a_metre_apart(travel, kept):
+    assert frame_picks(np.asarray(travel)) == kept

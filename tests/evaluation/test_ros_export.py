@@ -35,6 +35,14 @@ def _read(mcap_path) -> dict:
     return out
 
 
+def _channels(mcap_path) -> dict:
+    """The channels the file declares: topic -> its metadata."""
+    from mcap.reader import make_reader
+
+    with open(mcap_path, "rb") as f:
+        return {c.topic: dict(c.metadata) for c in make_reader(f).get_summary().channels.values()}
+
+
 def _failing():
     raise RuntimeError("disk full")
     yield
@@ -71,12 +79,16 @@ def test_an_episode_bag_holds_its_run_in_standard_messages(episode):
         assert diff.mean() < 0.3 and (diff == 0).mean() > 0.9, "rendered again: the frame the agent saw, up to " \
             "the record's pose rounding"
     odom = got["/odom"]
-    assert len(odom) == len(rec.trajectory) == len(got["/tf"])
-    for (t, msg), row in zip(odom[::25], rec.trajectory[::25], strict=True):
+    assert len(odom) == len(rec.trajectory) + 1 == len(got["/tf"]), "the track, and the start state at t = 0"
+    t, start = odom[0]
+    assert t == 0.0 and (start.pose.pose.position.x, start.pose.pose.position.y) == pytest.approx(
+        tuple(rec.observations[0].pose[:2]), abs=1e-4), "odometry at the first frame's time and pose"
+    for (t, msg), row in zip(odom[1::25], rec.trajectory[::25], strict=True):
         p = msg.pose.pose
         assert (p.position.x, p.position.y, t) == pytest.approx((row[0], row[1], row[6]), abs=1e-6)
         assert _yaw(p.orientation) == pytest.approx(math.remainder(row[2], 2 * math.pi), abs=1e-6)
         assert msg.twist.twist.linear.x == pytest.approx(row[3]) and msg.child_frame_id == "base_link"
+        assert msg.header.frame_id == "odom"
     predicted = got["/path/predicted"]
     assert len(predicted) == len(rec.decisions) and len(predicted[0][1].poses) == 6
     first = np.asarray(rec.decisions[0]["waypoints"])[:, :2]
@@ -93,6 +105,9 @@ def test_a_dataset_route_bag_carries_the_stored_frames_and_the_oracle(tiny, tmp_
                                     "--out", str(tmp_path / "bag")])
     assert res.exit_code == 0, res.output
     got = _read(next((tmp_path / "bag").glob("*.mcap")))
+    assert set(got) == set(TOPICS) - {"/path/predicted"}, "a route has no predictions"
+    assert "/path/predicted" not in _channels(next((tmp_path / "bag").glob("*.mcap"))), "no channel without messages"
+    assert "/path/predicted" not in (tmp_path / "bag" / "metadata.yaml").read_text()
     images = got["/camera/image/compressed"]
     assert len(images) == ep.n_frames
     stored = (ep.dir / "images" / str(ep.frames["image"][3])).read_bytes()
@@ -159,3 +174,107 @@ def test_a_bag_is_built_aside_and_a_killed_exports_leftovers_do_not_block_the_ne
     with exclusive_folder(tmp_path / "other.partial", "export-mcap"):  # a second writer at work
         res = CliRunner().invoke(main, ["export-mcap", str(root / "episode.json"), "--out", str(tmp_path / "other")])
     assert res.exit_code == 1 and "FolderBusyError" in res.output and not (tmp_path / "other").exists()
+
+
+def _matrix(transform) -> np.ndarray:
+    """The 4x4 homogeneous matrix of a geometry_msgs/Transform."""
+    q, p = transform.rotation, transform.translation
+    x, y, z, w = q.x, q.y, q.z, q.w
+    m = np.eye(4)
+    m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    m[:3, 3] = p.x, p.y, p.z
+    return m
+
+
+def _stamp_ns(header) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def _raw(mcap_path) -> list:
+    """(topic, log time ns, message) of every message."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(mcap_path, "rb") as f:
+        return [(c.topic, m.log_time, ros) for _, c, m, ros in
+                make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+
+
+@pytest.fixture(scope="module")
+def route_bags(tiny, tmp_path_factory):
+    """A dataset route exported on each time base: (its Episode, {base: .mcap}, (before, after) ns of the wall one)."""
+    import time
+
+    ep = RiverVLNDataset(tiny).episodes()[0]
+    root, bags = tmp_path_factory.mktemp("route_bags"), {}
+    for base in ("episode", "wall"):
+        before = time.time_ns()
+        res = CliRunner().invoke(main, ["export-mcap", str(tiny), "--route", ep.route_id, "--time-base", base,
+                                        "--out", str(root / base)])
+        assert res.exit_code == 0, res.output
+        bags[base], wall = next((root / base).glob("*.mcap")), (before, time.time_ns())
+    return ep, bags, wall
+
+
+def test_a_route_bag_places_the_camera_in_the_scene_with_its_calibration(route_bags):
+    from rivervln.sensors.camera import CameraModel
+
+    ep, bags, _ = route_bags
+    got = _read(bags["episode"])
+    ((_, static),) = got["/tf_static"]
+    fixed = {(x.header.frame_id, x.child_frame_id): _matrix(x.transform) for x in static.transforms}
+    assert set(fixed) == {("map", "odom"), ("base_link", "camera"), ("camera", "camera_optical")}
+    assert np.allclose(fixed[("map", "odom")], np.eye(4))
+    cam = CameraModel.network()
+    assert np.allclose(fixed[("base_link", "camera")][:3, 3], (cam.mount.x, cam.mount.y, cam.mount.z))
+    optical = fixed[("camera", "camera_optical")][:3, :3]
+    assert np.allclose(optical.T @ [1, 0, 0], [0, 0, 1]) and np.allclose(optical.T @ [0, 1, 0], [-1, 0, 0]) \
+        and np.allclose(optical.T @ [0, 0, 1], [0, -1, 0]), "optical: z forward, x right, y down"
+    qos = _channels(bags["episode"])["/tf_static"]["offered_qos_profiles"]
+    assert "transient_local" in qos and "reliable" in qos, "latched, as tf2's static broadcaster offers it"
+
+    infos, images = got["/camera/camera_info"], got["/camera/image/compressed"]
+    assert len(infos) == len(images) == ep.n_frames
+    tf = {int(round(t * 1e9)): msg.transforms[0] for t, msg in got["/tf"]}
+    for k in (0, ep.n_frames // 2, ep.n_frames - 1):
+        (t, info), (t_image, image) = infos[k], images[k]
+        assert t == t_image and info.header.frame_id == image.header.frame_id == "camera_optical"
+        assert (info.width, info.height, info.distortion_model) == (512, 288, "plumb_bob") and not np.any(info.d)
+        K = np.asarray(info.k).reshape(3, 3)
+        assert K[0, 0] == pytest.approx(256 / math.tan(math.radians(cam.hfov_deg) / 2)) == K[1, 1]
+        assert cam.hfov_deg == pytest.approx(91.5, abs=0.1), "the paper's camera"
+        assert np.allclose(np.asarray(info.p).reshape(3, 4)[:, :3], K) and np.allclose(info.r, np.eye(3).ravel())
+        moving = tf[int(round(t * 1e9))]
+        assert (moving.header.frame_id, moving.child_frame_id) == ("odom", "base_link")
+        world_to_optical = np.linalg.inv(fixed[("map", "odom")] @ _matrix(moving.transform)
+                                         @ fixed[("base_link", "camera")] @ fixed[("camera", "camera_optical")])
+        pose = np.array([ep.frames[c][k] for c in ("x", "y", "yaw")], float)
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        for ahead, left, up in ((20.0, 3.0, 0.5), (8.0, -2.0, -1.0), (40.0, 0.0, 4.0)):
+            point = np.array([pose[0] + c * ahead - s * left, pose[1] + s * ahead + c * left, up])
+            xyz = (world_to_optical @ [*point, 1.0])[:3]
+            assert xyz[2] > 0, "the optical axis looks ahead"
+            uv = (K @ xyz)[:2] / xyz[2]
+            expected, depth = cam.project(pose, point)
+            assert depth > 0 and uv == pytest.approx(expected - 0.5, abs=0.01), \
+                "the bag's tf and CameraInfo put a point where the renderer's camera sees it"
+
+
+def test_every_stamp_is_on_one_time_base_episode_or_wall(route_bags):
+    ep, bags, (before, after) = route_bags
+    stamps = {}
+    for base, path in bags.items():
+        messages = _raw(path)
+        for topic, log_ns, msg in messages:
+            headers = [x.header for x in msg.transforms] if topic.startswith("/tf") else \
+                [msg.header] + [p.header for p in getattr(msg, "poses", [])] if hasattr(msg, "header") else []
+            assert all(_stamp_ns(h) == log_ns for h in headers), f"{topic}: a header stamp is not its log time"
+        stamps[base] = [(topic, log_ns) for topic, log_ns, _ in messages]
+    start = stamps["wall"][0][1]
+    assert stamps["episode"][0][1] == 0, "episode: the run's own time, from 0"
+    assert before // 10**9 * 10**9 <= start <= after and start % 10**9 == 0, "wall: the export's wall-clock second"
+    assert [(topic, ns + start) for topic, ns in stamps["episode"]] == stamps["wall"]
+    frame_t = [ns for topic, ns in stamps["episode"] if topic == "/camera/image/compressed"]
+    assert frame_t == [int(round(float(t) * 1e9)) for t in ep.frames["t"]]

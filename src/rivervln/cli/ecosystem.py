@@ -16,26 +16,39 @@ from rivervln.cli.common import OutPath, friendly
               help="With --route: which of the route's instructions the bag carries.")
 @click.option("--out", type=OutPath(path_type=Path), required=True,
               help="The rosbag2 folder to write (metadata.yaml + one .mcap file); must not exist.")
+@click.option("--time-base", type=click.Choice(["episode", "wall"]), default="episode", show_default=True,
+              help="Stamps as the run's own seconds from 0 (the same run gives the same bag; tools show "
+                   "1970-01-01) or with the run's start at the export's wall-clock time.")
 @friendly
-def export_mcap(source: Path, route_id: str | None, instruction: int, out: Path) -> None:
+def export_mcap(source: Path, route_id: str | None, instruction: int, out: Path, time_base: str) -> None:
     """A closed-loop episode record (OUT/episodes/<method>/<id>.json, demo/episode.json) or, with --route,
-    a dataset route as a ROS 2 bag in MCAP storage: camera, odometry, tf, paths, instruction, phase and
-    the grounding box in standard ROS 2 messages (docs/ecosystem.md), for Foxglove, RViz or ros2 bag."""
-    from rivervln.evaluation.ros_export import ExportError, episode_log, read_record, route_log, write_bag
+    a dataset route as a ROS 2 bag in MCAP storage: camera with its CameraInfo, odometry, tf and
+    tf_static (map -> odom -> base_link -> camera -> camera_optical), paths, instruction, phase and the
+    grounding box in standard ROS 2 messages (docs/ecosystem.md), for Foxglove, RViz or ros2 bag."""
+    from rivervln.evaluation.ros_export import (
+        ExportError,
+        episode_log,
+        read_record,
+        route_log,
+        time_base_start,
+        write_bag,
+    )
+
+    start = time_base_start(time_base)
 
     if source.is_dir():
         if route_id is None:
             raise click.UsageError("SOURCE is a dataset folder: name the route with --route")
         from rivervln.data import RiverVLNDataset
 
-        mcap = write_bag(route_log(RiverVLNDataset(source).episode(route_id), instruction), out)
+        mcap = write_bag(route_log(RiverVLNDataset(source).episode(route_id), instruction), out, start)
     else:
         if route_id is not None:
             raise ExportError("--route is for a dataset folder; SOURCE is an episode record")
         from rivervln.sensors import Renderer
 
         with Renderer() as renderer:
-            mcap = write_bag(episode_log(read_record(source), renderer), out)
+            mcap = write_bag(episode_log(read_record(source), renderer), out, start)
     click.echo(f"wrote {mcap} ({mcap.stat().st_size / 1e6:.1f} MB)")
 
 

@@ -10,8 +10,14 @@ own track). Read with ``rosbags``' AnyReader: a rosbag2 folder (sqlite3 or MCAP 
 - ``--image-topic``: ``sensor_msgs/msg/CompressedImage`` (JPEG or PNG) or ``sensor_msgs/msg/Image``
   (rgb8, bgr8, rgba8, bgra8, mono8). Frames are centre-cropped to 16:9 and resized to the network's
   512x288, then stored as the dataset's JPEG q92.
-- One frame per metre of travel, as the dataset's: the image nearest each metre mark of the track
-  (within half a metre), at the odometry interpolated to the image's stamp.
+- One frame per metre of travel, as the dataset's: the first image, then after each kept image the
+  one nearest a metre further along the track (among those half a metre to 1.5 m further; after a gap
+  with none, the first beyond it), and the run's last image (as the dataset keeps its route's final
+  state), each at the odometry interpolated to the image's stamp. A bag whose images are already about
+  a metre apart (``rivervln export-mcap``'s) keeps every one.
+- Times are the messages' log times, counted in whole nanoseconds from the first odometry message
+  (so a run stamped in wall-clock time keeps its nanoseconds); images before it or after the last
+  odometry message are left out.
 - The instruction is decomposed by the rule decomposer into the route's plan. ``--phase-topic``
   (``std_msgs/msg/String``, phase names) labels each frame with the latest phase at its time; without
   it every frame carries the plan's first phase and the route's source says ``"phases": "unlabelled"``.
@@ -98,27 +104,32 @@ def _read(bag: Path, image_topic: str, odom_topic: str, phase_topic: str | None)
             conns = [c for c in reader.connections if c.topic in wanted]
             for conn, stamp, raw in reader.messages(connections=conns):
                 kind = _ros2_name(conn.msgtype)
-                msg, t = reader.deserialize(raw, kind), stamp / 1e9
+                msg = reader.deserialize(raw, kind)
                 if conn.topic == odom_topic:
                     p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
                     yaw = np.arctan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y ** 2 + q.z ** 2))
-                    odometry.append((t, p.x, p.y, yaw, tw.linear.x, tw.linear.y, tw.angular.z))
+                    odometry.append((int(stamp), (p.x, p.y, yaw, tw.linear.x, tw.linear.y, tw.angular.z)))
                 elif conn.topic == image_topic:
-                    images.append((t, _image(msg, kind)))
+                    images.append((int(stamp), _image(msg, kind)))
                 else:
-                    phases.append((t, str(msg.data)))
+                    phases.append((int(stamp), str(msg.data)))
     except AnyReaderError as exc:
         raise BagImportError(f"{bag}: cannot read it as a ROS 1 or ROS 2 bag or an MCAP file ({exc})") from None
     if len(odometry) < 2 or not images:
         raise BagImportError(f"{bag}: too little of the run ({len(odometry)} odometry messages, {len(images)} images)")
-    odo = np.array(sorted(odometry))
+    odometry.sort(key=lambda m: m[0])
+    t0 = odometry[0][0]  # ns: times count from the first odometry message, in whole ns (exact for any clock)
+    seconds = lambda ns: (ns - t0) / 1e9  # noqa: E731
+    odo = np.array([(seconds(ns), *state) for ns, state in odometry], float)
+    images = [(seconds(ns), rgb) for ns, rgb in sorted(images, key=lambda m: m[0])]
+    phases = sorted((seconds(ns), name) for ns, name in phases)
     _check_motion(bag, odo)
     unknown = sorted({name for _, name in phases} - set(PHASES))
     if unknown:
         raise BagImportError(f"{bag}: {phase_topic} says phase name(s) {unknown[:5]} that are none of "
                              f"{list(PHASES)}")
     odo[:, 3] = np.unwrap(odo[:, 3])
-    return odo, sorted(images, key=lambda x: x[0]), sorted(phases)
+    return odo, images, phases
 
 
 def _check_motion(bag: Path, odo: np.ndarray) -> None:
@@ -177,20 +188,31 @@ def _image(msg, msgtype: str) -> np.ndarray:
     return np.asarray(img.crop((left, top, left + cw, top + ch)).resize((tw, th), Image.BILINEAR))
 
 
+def frame_picks(travel: np.ndarray) -> list[int]:
+    """Which images to keep, from their travel (m, non-decreasing in time order): the first; after
+    each kept one, the one nearest ``FRAME_SPACING`` further among those 0.5 to 1.5 spacings further
+    (the first beyond, after a gap with none); and the last."""
+    if not len(travel):
+        return []
+    kept = [0]
+    while True:
+        base = travel[kept[-1]]
+        lo = max(int(np.searchsorted(travel, base + FRAME_SPACING / 2)), kept[-1] + 1)
+        if lo >= len(travel):
+            break
+        hi = int(np.searchsorted(travel, base + 1.5 * FRAME_SPACING, side="right"))
+        kept.append(lo + int(np.argmin(np.abs(travel[lo:hi] - base - FRAME_SPACING))) if hi > lo else lo)
+    if kept[-1] != len(travel) - 1:
+        kept.append(len(travel) - 1)
+    return kept
+
+
 def _write(work: Path, odo: np.ndarray, images: list, phases: list, plan: PhasePlan, split: str, source: dict) -> dict:
     t0 = odo[0, 0]
     travel = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(odo[:, 1:3], axis=0).T))])
     at = lambda t, col: float(np.interp(t, odo[:, 0], col))  # noqa: E731
     inside = [(t, at(t, travel), rgb) for t, rgb in images if odo[0, 0] <= t <= odo[-1, 0]]
-    s_images = np.array([s for _, s, _ in inside])
-    kept, last = [], -1
-    near = np.concatenate([np.ceil(s_images / FRAME_SPACING - 0.5), np.floor(s_images / FRAME_SPACING + 0.5)])
-    marks = np.unique(near) * FRAME_SPACING
-    for mark in marks[marks <= travel[-1] + 1e-9]:  # the image nearest each metre mark with one within half a metre
-        i = int(np.argmin(np.abs(s_images - mark)))
-        if i > last and abs(s_images[i] - mark) <= FRAME_SPACING / 2:
-            kept.append(inside[i])
-            last = i
+    kept = [inside[i] for i in frame_picks(np.array([s for _, s, _ in inside]))] if inside else []
     if len(kept) < 2:
         raise BagImportError(f"only {len(kept)} frame(s) a metre apart within the odometry's time span")
     route = work / "routes" / ROUTE_ID
@@ -214,7 +236,8 @@ def _write(work: Path, odo: np.ndarray, images: list, phases: list, plan: PhaseP
             cols[key].append(value)
     schema = pa.schema([(name, getattr(pa, kind)()) for name, (kind, _) in FRAME_COLUMNS.items()])
     pq.write_table(pa.table(cols, schema=schema), route / "frames.parquet", compression="zstd")
-    grid = np.arange(odo[0, 0], odo[-1, 0], 0.05)  # the odometry at 20 Hz, as the dataset keeps trajectories
+    steps = max(1, int(np.ceil((odo[-1, 0] - t0) / 0.05 - 1e-9)))  # the odometry evenly at about 20 Hz, as the
+    grid = np.linspace(t0, odo[-1, 0], steps + 1)  # dataset keeps trajectories, from the first to the last state
     trajectory = np.column_stack([np.interp(grid, odo[:, 0], odo[:, c]) for c in range(1, 7)])
     summary = {"route_id": ROUTE_ID, "split": split, "task": "imported", "world_seed": None, "family": None,
                "frames": len(kept), "instructions": 1, "length_m": float(travel[-1]), "phases": len(names),

@@ -2,17 +2,26 @@
 
 The bag is written with ``rosbags`` (its ROS 2 Humble type store gives the standard message
 definitions and the CDR encoding) as a rosbag2 folder: ``metadata.yaml`` and one ``.mcap`` file,
-which ``ros2 bag play`` replays and Foxglove or RViz open. Frames: ``map`` is the world (x east-ish,
-y north-ish, as the world's coordinates), ``base_link`` the vessel (REP-103: x forward, y left, z up),
-``camera`` its forward camera. Stamps are the run's time (s from its start).
+which ``ros2 bag play`` replays and Foxglove or RViz open. Frames (``ros_messages``): ``map`` ->
+``odom`` -> ``base_link`` -> ``camera`` -> ``camera_optical``, as REP-105 chains them and REP-103
+orients them.
 
-Topics: ``/camera/image/compressed`` (sensor_msgs/CompressedImage, the JPEG frames),
-``/odom`` (nav_msgs/Odometry, body-frame twist) and ``/tf`` (map -> base_link), ``/path/reference``
-(the expert's path), ``/path/executed`` (the track so far, once a second), ``/path/predicted``
-(W1..W6 of each decision, episodes only), ``/instruction`` and ``/phase`` (std_msgs/String: the
-agent's online phase, or the oracle's for a dataset route or an agent without one; ``/phase/true``
-the oracle's), ``/camera/grounding`` (visualization_msgs/ImageMarker: the grounded or active target's
-box in pixels, removed while there is none).
+Topics: ``/camera/image/compressed`` (sensor_msgs/CompressedImage, the JPEG frames, in
+``camera_optical``) with ``/camera/camera_info`` (sensor_msgs/CameraInfo of the camera model, one per
+frame), ``/odom`` (nav_msgs/Odometry in ``odom``, body-frame twist), ``/tf`` (odom -> base_link) and
+``/tf_static`` (map -> odom, base_link -> camera, camera -> camera_optical; offered transient-local, as
+tf2's static broadcaster offers it, so ``ros2 bag play`` serves it to late subscribers),
+``/path/reference`` (the expert's path), ``/path/executed`` (the track so far, once a second),
+``/path/predicted`` (W1..W6 of each decision; episodes only), ``/instruction`` and ``/phase``
+(std_msgs/String: the agent's online phase, or the oracle's for a dataset route or an agent without
+one; ``/phase/true`` the oracle's), ``/camera/grounding`` (visualization_msgs/ImageMarker: the grounded
+or active target's box in pixels, removed while there is none). A topic is declared only if it has
+messages.
+
+Time: every stamp (each header's and each message's log time) is ``start_ns`` plus the run's time, one
+time base: ``--time-base episode`` (``start_ns`` 0: the stamps are the run's own seconds, so tools that
+show dates show 1970-01-01; the same run always gives the same bag) or ``wall`` (the run's start at the
+export's wall-clock second). The run's t = 0 is its first frame; it carries odometry there too.
 
 An episode's frames are rendered again at its observations' poses with its trial's appearance (the
 renderer is deterministic, so they are the frames the agent saw up to the record's pose rounding,
@@ -23,6 +32,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -33,16 +43,19 @@ from rivervln.closed_loop.record import EpisodeRecord
 from rivervln.closed_loop.runner import appearance_seed
 from rivervln.data.format import jpeg_bytes
 from rivervln.errors import RiverVLNError
-from rivervln.geometry import polyline_headings, yaw_quaternion
+from rivervln.evaluation.ros_messages import BASE, CAMERA, MAP, ODOM, OPTICAL, Messages
+from rivervln.sensors.camera import CameraModel
 from rivervln.utils.folder_lock import build_then_rename
 
 TOPICS = {
-    "/camera/image/compressed": "sensor_msgs/msg/CompressedImage", "/odom": "nav_msgs/msg/Odometry",
-    "/tf": "tf2_msgs/msg/TFMessage", "/path/reference": "nav_msgs/msg/Path", "/path/executed": "nav_msgs/msg/Path",
+    "/camera/image/compressed": "sensor_msgs/msg/CompressedImage", "/camera/camera_info": "sensor_msgs/msg/CameraInfo",
+    "/odom": "nav_msgs/msg/Odometry", "/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage",
+    "/path/reference": "nav_msgs/msg/Path", "/path/executed": "nav_msgs/msg/Path",
     "/path/predicted": "nav_msgs/msg/Path", "/instruction": "std_msgs/msg/String", "/phase": "std_msgs/msg/String",
     "/phase/true": "std_msgs/msg/String", "/camera/grounding": "visualization_msgs/msg/ImageMarker",
 }
-MAP, BASE, CAMERA = "map", "base_link", "camera"
+FRAMES = (MAP, ODOM, BASE, CAMERA, OPTICAL)
+TIME_BASES = ("episode", "wall")
 PATH_EVERY = 5  # odometry samples per pose of /path/executed (0.5 s of an episode's 10 Hz track)
 
 
@@ -53,28 +66,44 @@ class ExportError(RiverVLNError, ValueError):
 class RunLog:
     """A run as timed samples, the one input of the bag writer: ``odometry`` (N, 7) rows (t s, x m, y m,
     yaw rad, u m/s, v m/s, r rad/s), ``frames`` [(t, jpeg bytes, phase, true phase, box px | None)],
-    ``decisions`` [(t, (6, 2) world waypoints)], the reference path (M, 2) and the instruction."""
+    ``decisions`` [(t, (6, 2) world waypoints)], the reference path (M, 2), the instruction and the
+    camera (``camera``: its model, for /tf_static and CameraInfo; by default the network's camera at
+    ``image_size``)."""
 
     def __init__(self, instruction: str, odometry: np.ndarray, reference: np.ndarray, frames: Iterator,
-                 decisions: list, image_size: tuple[int, int]):
+                 decisions: list, image_size: tuple[int, int], camera: CameraModel | None = None):
         odometry, reference = np.asarray(odometry, float), np.asarray(reference, float)
-        for name, values in (("odometry", odometry), ("reference path", reference)):
-            if values.size and not np.isfinite(values).all():
-                row = int(np.flatnonzero(~np.isfinite(values).all(axis=-1))[0]) if values.ndim == 2 else 0
-                raise ExportError(f"the run's {name} holds NaN or infinite values (first at row {row}); a bag of "
-                                  "it would place the vessel nowhere. Rebuild or re-run the episode")
+        _check_finite("odometry", odometry)
+        _check_finite("reference path", reference)
+        camera = camera or CameraModel(*image_size)
+        if (camera.width, camera.height) != tuple(image_size):
+            raise ExportError(f"the frames are {image_size[0]}x{image_size[1]} but the camera model is "
+                              f"{camera.width}x{camera.height}")
         self.instruction, self.odometry, self.reference = instruction, odometry, reference
-        self.frames, self.decisions, self.image_size = frames, decisions, image_size
+        self.frames, self.decisions, self.image_size, self.camera = frames, decisions, image_size, camera
+
+
+def _check_finite(name: str, values: np.ndarray) -> None:
+    if values.size and not np.isfinite(values).all():
+        row = int(np.flatnonzero(~np.isfinite(values).all(axis=-1))[0]) if values.ndim == 2 else 0
+        raise ExportError(f"the run's {name} holds NaN or infinite values (first at row {row}); a bag of "
+                          "it would place the vessel nowhere. Rebuild or re-run the episode")
 
 
 def episode_log(record: EpisodeRecord, renderer) -> RunLog:
-    """The run of a closed-loop episode record, its frames rendered again at its observations."""
+    """The run of a closed-loop episode record, its frames rendered again at its observations. The
+    record's 10 Hz track starts one control tick after t = 0; the scenario's start state is its row at
+    t = 0 (the first frame's time), so odometry covers every frame."""
     scenario = Scenario(record.spec)
     renderer.load_world(scenario.world)
     renderer.randomize(appearance_seed(record.spec))
     w, h = renderer.camera.width, renderer.camera.height
     traj = record.trajectory
+    _check_finite("trajectory", traj)
     odometry = np.column_stack([traj[:, 6], traj[:, :6]])
+    if not len(odometry) or odometry[0, 0] > 0:
+        x, y, yaw, u = np.asarray(scenario.start_state, float)[:4]
+        odometry = np.vstack([np.round([[0.0, x, y, yaw, u, 0.0, 0.0]], 4), odometry.reshape(-1, 7)])
 
     def frames():
         for o in record.observations:
@@ -82,18 +111,20 @@ def episode_log(record: EpisodeRecord, renderer) -> RunLog:
             yield o.t, jpeg_bytes(renderer.render(np.asarray(o.pose)).rgb), o.phase or o.true_phase, o.true_phase, box
 
     decisions = [(d["t"], np.asarray(d["waypoints"], float)[:, :2]) for d in record.decisions]
-    return RunLog(record.instruction, odometry, record.reference_path, frames(), decisions, (w, h))
+    return RunLog(record.instruction, odometry, record.reference_path, frames(), decisions, (w, h), renderer.camera)
 
 
 def route_log(episode, instruction: int = 0) -> RunLog:
     """The run of a dataset route (a loader ``Episode``): its frames as stored, the oracle's phases and
-    the active target's box, with the expert's 20 Hz trajectory."""
+    the active target's box, with the expert's trajectory (its states evenly spaced over the route's
+    ``duration_s``: 20 Hz for the expert, 10 Hz for a rollout; its last state is the last frame's)."""
     plans = episode.plans
     if not 0 <= instruction < len(plans):
         raise ExportError(f"route {episode.route_id} has instructions 0..{len(plans) - 1}; got {instruction}")
     f = episode.frames
-    states = np.asarray(episode.meta["expert"]["trajectory_20hz"], float)  # x, y, yaw, u, v, r at 20 Hz
-    odometry = np.column_stack([np.arange(len(states)) / 20.0, states])
+    states = np.asarray(episode.meta["expert"]["trajectory_20hz"], float)  # x, y, yaw, u, v, r
+    duration = float(episode.meta.get("summary", {}).get("duration_s", (len(states) - 1) / 20.0))
+    odometry = np.column_stack([np.linspace(0.0, duration, len(states)), states])
     from PIL import Image
 
     def frames():
@@ -109,11 +140,20 @@ def route_log(episode, instruction: int = 0) -> RunLog:
                   frames(), [], size)
 
 
-def write_bag(log: RunLog, out: str | Path) -> Path:
-    """Write ``log`` as a rosbag2 folder ``out`` (MCAP storage); returns the .mcap file. ``out`` must not
-    exist (rosbag2 refuses to write into a bag). The bag is written under ``out.partial`` by one writer
-    and renamed to ``out`` only when whole, so a failed or killed export leaves no ``out`` (and a re-run
-    clears what it left)."""
+def time_base_start(time_base: str) -> int:
+    """The ns stamp of a run's t = 0 under ``time_base`` (``TIME_BASES``)."""
+    if time_base == "episode":
+        return 0
+    if time_base == "wall":
+        return time.time_ns() // 1_000_000_000 * 1_000_000_000  # the export's wall-clock second
+    raise ExportError(f"time base {time_base!r} is not one of {list(TIME_BASES)}")
+
+
+def write_bag(log: RunLog, out: str | Path, start_ns: int = 0) -> Path:
+    """Write ``log`` as a rosbag2 folder ``out`` (MCAP storage), its t = 0 stamped ``start_ns``; returns
+    the .mcap file. ``out`` must not exist (rosbag2 refuses to write into a bag). The bag is written
+    under ``out.partial`` by one writer and renamed to ``out`` only when whole, so a failed or killed
+    export leaves no ``out`` (and a re-run clears what it left)."""
     try:
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import Stores, get_typestore
@@ -123,99 +163,72 @@ def write_bag(log: RunLog, out: str | Path) -> Path:
     out = Path(out)
     if out.exists():
         raise ExportError(f"{out} exists; a bag is written into a new folder")
+    if isinstance(start_ns, bool) or not isinstance(start_ns, int) or not 0 <= start_ns < 2**62:
+        raise ExportError(f"the start stamp is a whole number of ns from 0 to 2**62; got {start_ns!r}")
     ts = get_typestore(Stores.ROS2_HUMBLE)
     with build_then_rename(out, "export-mcap") as work:
         bag = work / out.name  # rosbag2 writes only into a folder of its own, named as the bag will be
         with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-            conns = {topic: writer.add_connection(topic, kind, typestore=ts) for topic, kind in TOPICS.items()}
-            for topic, t, msg in _messages(log, ts):
-                writer.write(conns[topic], int(round(t * 1e9)), ts.serialize_cdr(msg, TOPICS[topic]))
+            conns: dict = {}
+            for topic, ns, msg in _messages(log, Messages(ts), start_ns):
+                if topic not in conns:  # a topic is declared with its first message, so none is empty
+                    conns[topic] = writer.add_connection(topic, TOPICS[topic], typestore=ts,
+                                                         offered_qos_profiles=_qos(topic))
+                writer.write(conns[topic], ns, ts.serialize_cdr(msg, TOPICS[topic]))
         for f in bag.iterdir():
             f.rename(work / f.name)
         bag.rmdir()
     return next(out.glob("*.mcap"))
 
 
-def _messages(log: RunLog, ts) -> Iterator[tuple[str, float, object]]:
-    """(topic, t s, message) in time order."""
-    T = ts.types
-    events: list[tuple[float, int, str, object]] = []
+def _qos(topic: str) -> list:
+    """/tf_static as tf2's static broadcaster offers it (keep last 1, reliable, transient local); the
+    recorder's defaults otherwise."""
+    if topic != "/tf_static":
+        return []
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
-    def add(t: float, topic: str, msg) -> None:
-        events.append((float(t), len(events), topic, msg))
+    never = QosTime(0, 0)
+    return [Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, never, never,
+                QosLiveliness.AUTOMATIC, never, False)]
 
-    def header(t: float, frame: str):
-        sec = math.floor(t)
-        return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=int(sec), nanosec=int(
-            round((t - sec) * 1e9)) % 1_000_000_000), frame_id=frame)
 
-    def pose(x: float, y: float, yaw: float):
-        return T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0),
-                                           orientation=_quaternion(T, yaw))
+def _messages(log: RunLog, m: Messages, start_ns: int) -> Iterator[tuple[str, int, object]]:
+    """(topic, stamp ns, message) in time order; each header's stamp is its message's."""
+    events: list[tuple[int, int, str, object]] = []
 
-    def path(t: float, xy: np.ndarray, yaws=None):
-        if yaws is None:
-            yaws = polyline_headings(xy) if len(xy) > 1 else np.zeros(len(xy))
-        return T["nav_msgs/msg/Path"](header=header(t, MAP), poses=[
-            T["geometry_msgs/msg/PoseStamped"](header=header(t, MAP), pose=pose(x, y, a))
-            for (x, y), a in zip(xy, yaws, strict=True)])
+    def stamp(t: float) -> int:
+        return start_ns + int(round(float(t) * 1e9))
 
-    string = T["std_msgs/msg/String"]
-    t0 = 0.0  # a run starts at t = 0 (its first frame; the first odometry sample is one tick later)
-    add(t0, "/instruction", string(data=log.instruction))
-    add(t0, "/path/reference", path(t0, np.asarray(log.reference, float)[:, :2]))
-    cov = np.zeros(36)
+    def add(ns: int, topic: str, msg) -> None:
+        events.append((ns, len(events), topic, msg))
+
+    t0 = stamp(0.0)  # a run starts at t = 0, its first frame
+    add(t0, "/tf_static", m.tf_static(t0, log.camera))
+    add(t0, "/instruction", m.string(log.instruction))
+    add(t0, "/path/reference", m.path(t0, np.asarray(log.reference, float)[:, :2]))
     last_path = -math.inf
     for k, (t, x, y, yaw, u, v, r) in enumerate(log.odometry):
-        odom = T["nav_msgs/msg/Odometry"](
-            header=header(t, MAP), child_frame_id=BASE,
-            pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose(x, y, yaw), covariance=cov),
-            twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=T["geometry_msgs/msg/Twist"](
-                linear=T["geometry_msgs/msg/Vector3"](x=float(u), y=float(v), z=0.0),
-                angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=float(r))), covariance=cov))
-        add(t, "/odom", odom)
-        add(t, "/tf", T["tf2_msgs/msg/TFMessage"](transforms=[T["geometry_msgs/msg/TransformStamped"](
-            header=header(t, MAP), child_frame_id=BASE, transform=T["geometry_msgs/msg/Transform"](
-                translation=T["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=0.0),
-                rotation=_quaternion(T, yaw)))]))
+        ns = stamp(t)
+        add(ns, "/odom", m.odometry(ns, x, y, yaw, u, v, r))
+        add(ns, "/tf", m.tf(ns, x, y, yaw))
         if t - last_path >= 1.0 or k == len(log.odometry) - 1:
             track = log.odometry[:k + 1][::-1][::PATH_EVERY][::-1]  # every PATH_EVERY-th sample, the newest kept
-            add(t, "/path/executed", path(t, track[:, 1:3], track[:, 3]))
+            add(ns, "/path/executed", m.path(ns, track[:, 1:3], track[:, 3]))
             last_path = t
     for t, waypoints in log.decisions:
-        add(t, "/path/predicted", path(t, waypoints))
-    w, h = log.image_size
+        ns = stamp(t)
+        add(ns, "/path/predicted", m.path(ns, waypoints))
     for t, jpeg, phase, true_phase, box in log.frames:
-        add(t, "/camera/image/compressed", T["sensor_msgs/msg/CompressedImage"](
-            header=header(t, CAMERA), format="jpeg", data=np.frombuffer(jpeg, np.uint8)))
-        add(t, "/phase", string(data=str(phase)))
-        add(t, "/phase/true", string(data=str(true_phase)))
-        add(t, "/camera/grounding", _box_marker(T, header(t, CAMERA), box))
+        ns = stamp(t)
+        add(ns, "/camera/image/compressed", m.image(ns, jpeg))
+        add(ns, "/camera/camera_info", m.camera_info(ns, log.camera))
+        add(ns, "/phase", m.string(phase))
+        add(ns, "/phase/true", m.string(true_phase))
+        add(ns, "/camera/grounding", m.box_marker(ns, box))
     events.sort(key=lambda e: (e[0], e[1]))
-    for t, _, topic, msg in events:
-        yield topic, t, msg
-
-
-def _quaternion(T, yaw: float):
-    x, y, z, w = yaw_quaternion(yaw)
-    return T["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w)
-
-
-def _box_marker(T, header, box):
-    """The target's box as an image polygon (pixels), or a removal while there is none."""
-    marker = T["visualization_msgs/msg/ImageMarker"]
-    point, color = T["geometry_msgs/msg/Point"], T["std_msgs/msg/ColorRGBA"]
-    green = color(r=0.0, g=1.0, b=0.4, a=1.0)
-    none = T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0)
-    if box is None:
-        return marker(header=header, ns="grounding", id=0, type=marker.POLYGON, action=marker.REMOVE,
-                      position=point(x=0.0, y=0.0, z=0.0), scale=2.0, outline_color=green, filled=0,
-                      fill_color=color(r=0.0, g=0.0, b=0.0, a=0.0), lifetime=none, points=[], outline_colors=[])
-    x0, y0, x1, y1 = (float(v) for v in box)
-    corners = [point(x=x0, y=y0, z=0.0), point(x=x1, y=y0, z=0.0), point(x=x1, y=y1, z=0.0), point(x=x0, y=y1, z=0.0)]
-    return marker(header=header, ns="grounding", id=0, type=marker.POLYGON, action=marker.ADD,
-                  position=point(x=(x0 + x1) / 2, y=(y0 + y1) / 2, z=0.0), scale=2.0, outline_color=green, filled=0,
-                  fill_color=color(r=0.0, g=0.0, b=0.0, a=0.0), lifetime=none, points=corners, outline_colors=[])
+    for ns, _, topic, msg in events:
+        yield topic, ns, msg
 
 
 def read_record(path: str | Path) -> EpisodeRecord:
