@@ -10,6 +10,7 @@ import click
 
 from rivervln.cli.common import (
     COUNT,
+    MAIN_EPILOG,
     SEED,
     SMALL_COUNT,
     FiniteRange,
@@ -29,7 +30,7 @@ from rivervln.navigation.registry import METHOD_NAMES
 from rivervln.utils.atomic import atomic_write, write_json_atomic
 
 
-@click.group(cls=InterruptibleGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=InterruptibleGroup, context_settings={"help_option_names": ["-h", "--help"]}, epilog=MAIN_EPILOG)
 @click.version_option(package_name="rivervln")
 def main() -> None:
     """RiverVLN: long-horizon vision-language navigation for unmanned surface vehicles on rivers."""

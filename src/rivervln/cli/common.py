@@ -30,6 +30,21 @@ class FiniteRange(click.FloatRange):
         return rv
 
 
+MAIN_EPILOG = """\b
+Examples:
+  rivervln demo --out demo                       one closed-loop PGT-NAV episode: GIF, map, metrics
+  rivervln dataset build --out DATA --scale tiny
+  rivervln features DATA                         cache the frozen backbone's features
+  rivervln eval offline --data DATA --runs RUNS  Table I for every method in RUNS
+  rivervln eval closed-loop --tasks left --trials 3 --out OUT
+  rivervln export-mcap demo/episode.json --out bags/demo   a ROS 2 bag for Foxglove, RViz
+  rivervln import-bag run.mcap --image-topic /camera/image/compressed \\
+      --odom-topic /odom --instruction "Pass under the bridge, then stop." --out mine
+  rivervln dataset export DATA --format lerobot --out DATA-lerobot
+
+\b
+Each command has --help. Also: python -m rivervln. Docs: README.md, docs/."""  # rivervln --help's epilog
+
 COUNT = click.IntRange(1, 100_000)  # trials, epochs, rounds: at least one, not a run that never ends
 SMALL_COUNT = click.IntRange(1, 1024)  # workers, threads, batch sizes
 
