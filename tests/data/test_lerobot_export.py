@@ -116,3 +116,37 @@ def test_bad_exports_are_named_and_leave_nothing(tiny, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         export_lerobot(tiny, tmp_path / "b", instructions="first", progress=interrupted)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"], "nothing half-written"
+
+
+
+def test_the_export_keeps_the_encoders_banner_off_the_terminal(tiny, tmp_path):
+    """SVT-AV1 writes some 40 "Svt[info]" lines to the process's stderr per video, past ffmpeg's log level
+    (so a subprocess, to see the real file descriptor)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "rivervln", "dataset", "export", str(tiny), "--format", "lerobot",
+                           "--split", "test-unseen", "--out", str(tmp_path / "out")],  # 4 videos
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "Svt[info]" not in proc.stderr and "Svt[" not in proc.stdout, proc.stderr[:2000]
+    warnings = [line for line in proc.stderr.splitlines() if line.startswith("Svt[warn]")]
+    assert len(warnings) == len(set(warnings)) <= 5, "each of the encoder's warnings once"
+    assert "wrote" in proc.stdout and len(list((tmp_path / "out" / "videos").rglob("*.mp4"))) == 4, "it still encodes"
+
+
+def test_the_encoders_info_lines_are_dropped_and_its_warnings_shown_once(capfd):
+    import os
+    import sys
+
+    from rivervln.data.lerobot_export import _encoder_log_quieted
+
+    warned: set[str] = set()
+    for _ in range(3):  # three videos
+        with _encoder_log_quieted(warned):
+            os.write(2, b"Svt[info]: SVT [version]: banner\nSvt[warn]: the preset's\nSvt[error]: broken\n")
+            print("python's own stderr", file=sys.stderr)
+    os.write(2, b"after\n")
+    err = capfd.readouterr().err.splitlines()
+    assert sorted(err) == ["Svt[error]: broken"] * 3 + ["Svt[warn]: the preset's", "after"] + \
+        ["python's own stderr"] * 3, err

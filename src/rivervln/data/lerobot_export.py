@@ -12,7 +12,11 @@ source: ``datasets/utils.py`` / ``feature_utils.py`` ``create_empty_dataset_info
   (one row per episode: its data and video location, index range and ``stats/<feature>/<stat>``);
 - ``data/chunk-000/file-000.parquet``: one row per frame, a column per non-video feature;
 - ``videos/observation.images.front/chunk-CCC/file-FFF.mp4``: one AV1 file (libsvtav1, yuv420p, g 2,
-  crf 30: LeRobot's encoder defaults) per episode.
+  crf 30: LeRobot's encoder defaults) per episode. SVT-AV1 prints its banner and settings (some 40
+  "Svt[info]" lines) and the same three warnings straight to the process's stderr at every encoder's
+  start, past ffmpeg's and PyAV's log levels, so while an episode encodes, stderr (file descriptor 2)
+  goes to a temporary file; afterwards its lines are passed on, less the ``Svt[info]`` ones and each
+  ``Svt[warn]`` line after its first in the export (errors and anything else pass).
 
 An episode is one route with one of its instructions (the task). LeRobot needs a constant frame rate;
 the dataset's frames are one per metre of travel (about 0.5-0.7 s apart at the expert's speed), so
@@ -27,6 +31,11 @@ intent, body-frame dx, dy, dyaw per step, flattened).
 from __future__ import annotations
 
 import json
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -100,12 +109,45 @@ def export_lerobot(root: str | Path, out: str | Path, splits: tuple[str, ...] = 
     return info
 
 
+@contextmanager
+def _encoder_log_quieted(warned: set[str]) -> Iterator[None]:
+    """While the block runs, stderr (fd 2, where SVT-AV1 prints) goes to a temporary file; afterwards
+    its lines are passed on to stderr, less SVT-AV1's ``Svt[info]`` ones and its ``Svt[warn]`` ones
+    already in ``warned`` (to which the others are added)."""
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr to guard
+        yield
+        return
+    with tempfile.TemporaryFile() as log:
+        os.dup2(log.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            log.seek(0)
+            kept = []
+            for line in log.read().decode("utf-8", "replace").splitlines(keepends=True):
+                if line.startswith("Svt[warn]") and line not in warned:
+                    warned.add(line)
+                elif line.startswith(("Svt[info]", "Svt[warn]")):
+                    continue
+                kept.append(line)
+            if kept:
+                sys.stderr.write("".join(kept))
+                sys.stderr.flush()
+
+
 def _write(work: Path, jobs: list, progress) -> dict:
     tasks: dict[str, int] = {}
     rows: dict[str, list] = {}
     episodes: list[dict] = []
     splits: dict[str, list[int]] = {}
     height = width = None
+    warned: set[str] = set()  # the encoder's warnings shown so far
     for e, (ep, k) in enumerate(progress(jobs)):
         task = ep.plans[k].instruction
         tasks.setdefault(task, len(tasks))
@@ -119,7 +161,8 @@ def _write(work: Path, jobs: list, progress) -> dict:
             rows.setdefault(name, []).append(values)
         chunk, file = divmod(e, CHUNKS_SIZE)
         video = work / VIDEO_PATH.format(video_key=CAMERA, chunk_index=chunk, file_index=file)
-        _encode(images, video)
+        with _encoder_log_quieted(warned):
+            _encode(images, video)
         stats = {name: _stats(np.asarray(v, float).reshape(n, -1)) for name, v in columns.items()}
         stats[CAMERA] = _image_stats(images)
         episodes.append({"episode_index": e, "tasks": [task], "length": n, "data/chunk_index": 0, "data/file_index": 0,
