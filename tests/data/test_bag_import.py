@@ -247,3 +247,17 @@ def test_a_fast_camera_is_thinned_to_a_frame_about_each_metre_with_the_last_kept
 ])
 def test_frame_picks_keep_frames_that_are_already_a_metre_apart(travel, kept):
     assert frame_picks(np.asarray(travel)) == kept
+
+
+def test_a_run_that_hardly_moves_is_refused(run, tmp_path):
+    def still(messages, ts):  # every odometry message at the first one's place: the vessel never moves
+        import dataclasses
+
+        first = next(m for m in messages if m[0] == ODOM)[3].pose
+        return [(t, k, s, dataclasses.replace(m, pose=first)) if t == ODOM else (t, k, s, m)
+                for t, k, s, m in messages]
+
+    bag = _rosbag2(run, tmp_path / "bag", edit=still)
+    with pytest.raises(BagImportError, match="a route needs two a metre apart"):
+        import_bag(bag, tmp_path / "out", CAMERA, ODOM, decompose(run.plans[0].instruction))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]

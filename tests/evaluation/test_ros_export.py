@@ -278,3 +278,14 @@ def test_every_stamp_is_on_one_time_base_episode_or_wall(route_bags):
     assert [(topic, ns + start) for topic, ns in stamps["episode"]] == stamps["wall"]
     frame_t = [ns for topic, ns in stamps["episode"] if topic == "/camera/image/compressed"]
     assert frame_t == [int(round(float(t) * 1e9)) for t in ep.frames["t"]]
+
+
+@pytest.mark.parametrize("duration", ["long", float("nan"), 0.0, -3.0, None, True])
+def test_a_route_whose_duration_is_not_a_time_is_refused(tiny, duration):
+    from rivervln.evaluation.ros_export import route_log
+
+    ep = RiverVLNDataset(tiny).episodes()[0]
+    ep.meta["summary"]["duration_s"] = duration
+    assert ep.meta["summary"]["duration_s"] is duration, "the loaded episode's meta, as route_log reads it"
+    with pytest.raises(ExportError, match="duration_s"):
+        route_log(ep)

@@ -213,8 +213,9 @@ def _write(work: Path, odo: np.ndarray, images: list, phases: list, plan: PhaseP
     at = lambda t, col: float(np.interp(t, odo[:, 0], col))  # noqa: E731
     inside = [(t, at(t, travel), rgb) for t, rgb in images if odo[0, 0] <= t <= odo[-1, 0]]
     kept = [inside[i] for i in frame_picks(np.array([s for _, s, _ in inside]))] if inside else []
-    if len(kept) < 2:
-        raise BagImportError(f"only {len(kept)} frame(s) a metre apart within the odometry's time span")
+    if len(kept) < 2 or kept[-1][1] - kept[0][1] < FRAME_SPACING / 2:
+        raise BagImportError(f"only {len(kept)} frame(s) over {kept[-1][1] - kept[0][1] if kept else 0:.2f} m "
+                             "within the odometry's time span: a route needs two a metre apart")
     route = work / "routes" / ROUTE_ID
     (route / "images").mkdir(parents=True)
     states = np.array([[at(t, odo[:, c]) for c in range(1, 7)] for t, _, _ in kept])

@@ -123,8 +123,11 @@ def route_log(episode, instruction: int = 0) -> RunLog:
         raise ExportError(f"route {episode.route_id} has instructions 0..{len(plans) - 1}; got {instruction}")
     f = episode.frames
     states = np.asarray(episode.meta["expert"]["trajectory_20hz"], float)  # x, y, yaw, u, v, r
-    duration = float(episode.meta.get("summary", {}).get("duration_s", (len(states) - 1) / 20.0))
-    odometry = np.column_stack([np.linspace(0.0, duration, len(states)), states])
+    duration = episode.meta["summary"].get("duration_s")
+    if isinstance(duration, bool) or not isinstance(duration, int | float) or not 0 < duration < math.inf:
+        raise ExportError(f"route {episode.route_id}: its summary's duration_s is {duration!r}, not a positive "
+                          "number of seconds; rebuild the route")
+    odometry = np.column_stack([np.linspace(0.0, float(duration), len(states)), states])
     from PIL import Image
 
     def frames():
