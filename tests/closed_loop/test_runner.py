@@ -181,3 +181,15 @@ def test_an_unreadable_instruction_ends_the_episode_as_a_failure(left_scenario, 
     assert not m["success"] and m["scr"] == 0.0
     again = EpisodeRecord.from_dict(rec.record)
     assert again.plan is None and again.outcome.reason == "unreadable instruction"
+
+
+def test_the_executor_hears_whether_the_plans_stop_target_stands_in_the_water():
+    from rivervln.closed_loop.agent import AgentReport, terminal_intent
+    from rivervln.navigation.target_fix import TargetFix
+    from rivervln.tasks.plan import Phase
+
+    fix = TargetFix(10.0, 5.0, 0.3, 12, (1.0, 2.0))
+    for target, in_water in (("moored_boat", True), ("buoy", True), ("building", False), (None, False)):
+        intent = terminal_intent(AgentReport(Phase.STOP_NEAR, 3, None, fix, None, target))
+        assert intent.in_water is in_water and intent.target_xy == (1.0, 2.0)
+        assert intent.to_dict()["in_water"] is in_water

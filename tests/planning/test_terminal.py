@@ -136,8 +136,18 @@ def test_a_target_in_the_water_gets_a_goal_abreast_of_it_not_in_line_with_it(wor
     branch = world.branch(0)
     pose = _pose(branch, 20.0)
     target = branch.point_at(45.0, 0.0)  # a moored boat dead ahead: the current would set the hull onto it
-    goal = StopGoal(planner, 0.5, ForkChart(world)).update(TerminalIntent(Phase.STOP_NEAR, tuple(target)), pose,
-                                                           1.5, _straight(pose, 6.0), resting=False)
+    goal = StopGoal(planner, 0.5, ForkChart(world)).update(
+        TerminalIntent(Phase.STOP_NEAR, tuple(target), in_water=True), pose, 1.5, _straight(pose, 6.0), resting=False)
     s, d = (float(v) for v in branch.project(goal))
     assert abs(s - 45.0) < 1.5 and abs(d) > 2.5, "beside it, at its station"
     assert math.dist(goal, target) < STOP_NEAR_RADIUS
+
+
+def test_a_bank_landmarks_fix_that_fell_in_the_water_is_not_moved_across_the_channel(world, planner):
+    branch = world.branch(0)
+    pose = _pose(branch, 20.0)
+    half = branch.width_at(45.0) / 2
+    fix = branch.point_at(45.0, half - 2.0)  # a building's fix, erring 2 m into the water
+    goal = StopGoal(planner, 0.5, ForkChart(world)).update(
+        TerminalIntent(Phase.STOP_NEAR, tuple(fix)), pose, 1.5, _straight(pose, 6.0), resting=False)
+    assert math.dist(goal, fix) < 1.5, "the point nearest the fix, by the bank"

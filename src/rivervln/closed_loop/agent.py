@@ -22,6 +22,7 @@ from rivervln.navigation.target_fix import TargetFix
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import Detection
 from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
+from rivervln.world.categories import IN_WATER_CATEGORIES
 
 
 @dataclass
@@ -49,14 +50,16 @@ class AgentReport:
     the detection it grounded the phase's target in, its fix of that target (bearings + odometry;
     :class:`~rivervln.navigation.target_fix.TargetFix`, with the world point) and, in a bare stop, the
     metres down the channel it expects are left to the stop point (the chart's channel metres where
-    its observations carry them, else metres of travel). None where it has no such notion; the
-    executor takes a stop phase's stop point from the fix or the distance (DESIGN.md §8)."""
+    its observations carry them, else metres of travel), and the category its plan gives the phase's
+    target (``target``, e.g. ``"moored_boat"``). None where it has no such notion; the executor takes a
+    stop phase's stop point from the fix or the distance (DESIGN.md §8)."""
 
     phase: str | None = None
     phase_index: int | None = None
     grounded: Detection | None = None
     fix: TargetFix | None = None
     stop_in: float | None = None
+    target: str | None = None
 
     @property
     def grounded_box(self) -> list[float] | None:
@@ -69,7 +72,8 @@ def terminal_intent(report: AgentReport) -> TerminalIntent:
     if report.phase not in TERMINAL_PHASES:
         return NO_STOP if report.phase is None else TerminalIntent(phase_aware=True)
     fix = report.fix
-    return TerminalIntent(report.phase, None if fix is None else fix.world, report.stop_in, phase_aware=True)
+    return TerminalIntent(report.phase, None if fix is None else fix.world, report.stop_in, phase_aware=True,
+                          in_water=report.target in IN_WATER_CATEGORIES)
 
 
 @runtime_checkable

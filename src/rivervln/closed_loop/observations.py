@@ -146,7 +146,8 @@ class NumericObservation:
     def report(self) -> AgentReport:
         m = self.manager
         g = m.grounding
-        return AgentReport(m.phase, m.index, g.detection if g.visible else None, m.stop_fix(), m.stop_in())
+        return AgentReport(m.phase, m.index, g.detection if g.visible else None, m.stop_fix(), m.stop_in(),
+                           m.step.target)
 
     @property
     def terminal(self) -> TerminalIntent:

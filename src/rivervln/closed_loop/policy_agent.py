@@ -86,4 +86,5 @@ class PolicyAgent:
         g = m.grounding
         if not self.terminal_goal:
             return AgentReport(m.phase, m.index, g.detection if g.visible else None)
-        return AgentReport(m.phase, m.index, g.detection if g.visible else None, m.stop_fix(), m.stop_in())
+        return AgentReport(m.phase, m.index, g.detection if g.visible else None, m.stop_fix(), m.stop_in(),
+                           m.step.target)

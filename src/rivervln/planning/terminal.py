@@ -9,10 +9,11 @@ on the chart the safety planner already reads:
 - stop-near-target with a fix: the point nearest the target where the vessel may come to rest (free
   of the inflated obstacles with the stop clearance to spare) that is still ahead of the bow by the
   braking distance; for a landmark on land the target is the chart's bank point beside it (the fix
-  projected onto the channel whose bank is nearest, out to that bank), for a
-  target in the water the point ``BESIDE`` m across the channel from the fix toward the centreline, so
-  the goal lies abreast of it on its open side, not in line with it (where the current would set the
-  hull onto it) nor between it and the bank. It follows the fix as new sightings refine it.
+  projected onto the channel whose bank is nearest, out to that bank; a fix inside the channel, the fix
+  itself), for a target the agent's plan says stands in the water the point ``BESIDE`` m across the
+  channel from the fix toward the centreline, so the goal lies abreast of it on its open side, not in
+  line with it (where the current would set the hull onto it) nor between it and the bank. It follows
+  the fix as new sightings refine it.
 - stop-before-target with a fix: the point ``STOP_BEFORE_MARGIN`` m short of the target along the
   channel's downstream heading, on the vessel's own line, snapped to the nearest point it may stop at.
 - a bare stop with an expected distance: on a chart, the point that far down the channel on the
@@ -60,12 +61,14 @@ class TerminalIntent:
     ``stop_in``: for a bare stop, the metres down the channel it expects are left to the stop point
     (None: no estimate). ``phase_aware``: the agent tracks its phase at all, so only its stop phase stops the
     vessel (a prediction that comes to rest elsewhere is not a stop); an agent without a phase stops
-    where its prediction comes to rest."""
+    where its prediction comes to rest. ``in_water``: its plan names a target that stands in the water
+    (a moored boat, a buoy, a dock), so the stop lies abreast of it, not at a bank."""
 
     phase: str | None = None
     target_xy: tuple[float, float] | None = None
     stop_in: float | None = None
     phase_aware: bool = False
+    in_water: bool = False
 
     @property
     def stopping(self) -> bool:
@@ -75,7 +78,7 @@ class TerminalIntent:
         return {"phase": self.phase,
                 "target_xy": None if self.target_xy is None else [round(float(v), 3) for v in self.target_xy],
                 "stop_in": None if self.stop_in is None else round(float(self.stop_in), 3),
-                "phase_aware": self.phase_aware}
+                "phase_aware": self.phase_aware, "in_water": self.in_water}
 
 
 NO_STOP = TerminalIntent()
@@ -136,8 +139,11 @@ class StopGoal:
             n = np.array([-t[1], t[0]])
             target = target - STOP_BEFORE_MARGIN * t + float((pose[:2] - target) @ n) * n
         elif self.chart is not None:
-            bank = self.chart.bank_point(target)
-            target = self.chart.beside(target, BESIDE) if bank is None else np.asarray(bank, float)
+            bank = None if intent.in_water else self.chart.bank_point(target)
+            if intent.in_water:
+                target = self.chart.beside(target, BESIDE)
+            elif bank is not None:
+                target = np.asarray(bank, float)
         return self._nearest_stop(target, pose, ahead)
 
     def _nearest_stop(self, target: np.ndarray, pose: np.ndarray, ahead: float) -> np.ndarray | None:
