@@ -128,3 +128,28 @@ def test_a_link_left_in_the_partial_folder_is_removed_never_followed(tmp_path):
     build_dataset(out, "tiny", progress=False)
     assert (victim / "keep.txt").read_text() == "mine" and sorted(p.name for p in victim.iterdir()) == ["keep.txt"]
     assert RiverVLNDataset(out).episode("train_0001").n_frames > 0
+
+
+@pytest.mark.parametrize("folder", ["routes", "worlds", ".partial"])
+def test_a_build_folder_that_is_a_link_out_of_the_dataset_is_refused_never_followed(tmp_path, folder):
+    victim = tmp_path / "victim"
+    (victim / "train_0000").mkdir(parents=True)
+    (victim / "train_0000" / "precious.txt").write_text("mine")
+    out = tmp_path / "d"
+    out.mkdir()
+    (out / folder).symlink_to(victim, target_is_directory=True)
+    with pytest.raises(ConfigError, match="is a link"):
+        build_dataset(out, "tiny", progress=False)
+    assert sorted(p.name for p in victim.rglob("*")) == ["precious.txt", "train_0000"], "untouched"
+
+
+def test_a_feature_cache_linked_out_of_the_dataset_is_refused(copy, tmp_path):
+    from rivervln.navigation.feature_cache import cache_features_of
+
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    shutil.rmtree(copy / "features", ignore_errors=True)
+    (copy / "features").symlink_to(outside, target_is_directory=True)
+    with pytest.raises(DatasetFormatError, match="link out of the dataset"):
+        cache_features_of(copy, "efficientnet-lite0-256x144", progress=False)
+    assert not any(outside.iterdir())

@@ -90,6 +90,9 @@ def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: 
     ``ray_address``: build on that Ray cluster (``executor="ray"``; ``out`` on a filesystem every node sees)."""
     root = Path(out)
     for name in BUILD_FOLDERS:
+        if (root / name).is_symlink():  # followed, a build would write (and clear .partial) outside --out
+            raise ConfigError(f"{root / name} is a link, but the build keeps its {name} there and never writes "
+                              "outside --out; remove the link or choose another --out")
         if (root / name).exists() and not (root / name).is_dir():
             raise ConfigError(f"{root / name} is a file, but the build keeps its {name} there; move it away "
                               "or choose another --out")

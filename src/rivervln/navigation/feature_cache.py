@@ -49,6 +49,10 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
     busy now, shared out (:func:`free_cores`). Returns the number of frames computed. One writer at a
     time holds the backbone's feature folder."""
     ds = RiverVLNDataset(root)
+    for folder in (Path(root) / "features", Path(root) / "features" / backbone_name):
+        if folder.is_symlink():  # the cache lives in the dataset, as its routes do
+            raise DatasetFormatError(f"{folder} is a link out of the dataset's folder; the feature cache is "
+                                     "written inside the dataset: remove the link and run `rivervln features` again")
     with exclusive_folder(Path(root) / "features" / backbone_name, "features"):
         return _cache(root, ds, backbone_name, split, batch, workers, threads, progress)
 
