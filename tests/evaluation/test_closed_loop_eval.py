@@ -92,8 +92,10 @@ def test_checkpoint_errors_are_named(runs, tmp_path):
     assert result.exit_code == 1 and "no checkpoint for ['no-phase']" in result.output
 
 
-def test_demo_writes_video_map_and_metrics(runs, tmp_path):
-    text = run_demo(tmp_path / "demo", runs / "pgt-nav", config=SHORT)
+def test_demo_writes_video_map_and_metrics(runs, tmp_path, capsys):
+    text = run_demo(tmp_path / "demo", runs / "pgt-nav", config=SHORT, progress=True)
+    shown = capsys.readouterr().err
+    assert "demo episode" in shown and "decisions" in shown, "the demo shows its progress while it runs"
     assert "three" in text or "bridge" in text
     for name in ("episode.gif", "map.png", "metrics.json", "episode.json"):
         assert (tmp_path / "demo" / name).stat().st_size > 0

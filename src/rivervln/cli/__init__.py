@@ -372,7 +372,7 @@ def demo(checkpoint: Path | None, out: Path, runtime: str | None, live) -> None:
     writing OUT/episode.gif, OUT/map.png and OUT/metrics.json."""
     from rivervln.evaluation.demo import run_demo
 
-    summary = run_demo(out, checkpoint, watch=live, runtime=runtime or "auto")
+    summary = run_demo(out, checkpoint, watch=live, runtime=runtime or "auto", progress=True)
     click.echo(summary)
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -35,7 +36,8 @@ DEMO_SUMMARY_KEYS = ("episode", "method", "instruction", "outcome", "metrics")  
 
 
 def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spec: EpisodeSpec = DEMO_SPEC,
-             threads: int = 1, config: ClosedLoopConfig | None = None, watch=None, runtime: str = "auto") -> str:
+             threads: int = 1, config: ClosedLoopConfig | None = None, watch=None, runtime: str = "auto",
+             progress: bool = False) -> str:
     """The demo episode; ``watch`` (an EpisodeWatcher, e.g. a LiveView) is told of it as it runs;
     ``runtime`` what runs the backbone and the decisions (:func:`load_learned`: auto, onnx, torch).
     It holds ``out``'s writer lock while it runs: a second demo into the same folder is refused at once
@@ -45,7 +47,7 @@ def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spe
     torch.set_num_threads(threads)
     try:
         with exclusive_folder(out, "demo"):  # one demo at a time writes into ``out``
-            return _demo(out, checkpoint, spec, config, start, watch, runtime)
+            return _demo(out, checkpoint, spec, config, start, DemoProgress(watch) if progress else watch, runtime)
     finally:
         torch.set_num_threads(previous_threads)
 
@@ -89,3 +91,33 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
             f"{record.duration_s:.0f} s simulated in {record.wall_s:.1f} s "
             f"({summary['real_time_factor']:.0f}x real time); wrote {out}/episode.gif, map.png, metrics.json\n"
             + json.dumps({"checkpoint": str(checkpoint)}))
+
+
+class DemoProgress:
+    """An EpisodeWatcher that shows the episode's progress on stderr (decisions so far, the simulated
+    time and the agent's phase) and passes everything on to ``inner`` (another watcher, or None)."""
+
+    def __init__(self, inner=None):
+        self.inner, self.bar = inner, None
+
+    def started(self, scenario, plan) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(unit=" decisions", desc="demo episode", file=sys.stderr, mininterval=0.5)
+        if self.inner is not None:
+            self.inner.started(scenario, plan)
+
+    def observed(self, obs, report) -> None:
+        self.bar.set_postfix_str(f"t {float(obs.t):.0f} s, {report.phase or 'no phase'}", refresh=False)
+        if self.inner is not None:
+            self.inner.observed(obs, report)
+
+    def decided(self, decision: dict) -> None:
+        self.bar.update(1)
+        if self.inner is not None:
+            self.inner.decided(decision)
+
+    def ended(self, record) -> None:
+        self.bar.close()
+        if self.inner is not None:
+            self.inner.ended(record)
