@@ -148,3 +148,48 @@ def test_a_client_that_never_reads_cannot_keep_the_live_view_from_closing():
         assert time.perf_counter() - began < 10
     finally:
         client.close()
+
+
+class _JoinLate:
+    """A watcher that starts the client only after the episode has sent its once-per-episode messages."""
+
+    def __init__(self, view, got, ready, done):
+        self.view, self.args = view, (got, ready, done)
+        self.thread = None
+
+    def started(self, scenario, plan):
+        self.view.started(scenario, plan)
+        self.thread = threading.Thread(target=_client, args=(self.view.port, *self.args), daemon=True)
+        self.thread.start()
+        assert self.args[1].wait(20), "the late client connected and subscribed"
+        time.sleep(0.3)  # the server has taken the subscriptions
+
+    def observed(self, obs, report):
+        self.view.observed(obs, report)
+
+    def decided(self, decision):
+        self.view.decided(decision)
+
+    def ended(self, record):
+        self.view.ended(record)
+
+
+def test_a_client_that_joins_after_the_episode_began_still_gets_the_map_instruction_and_reference():
+    got, ready, done = {}, threading.Event(), threading.Event()
+    with LiveView(port=0) as view:
+        late = _JoinLate(view, got, ready, done)
+        with Renderer() as renderer:
+            rec = run_episode(Scenario(SPEC), StraightAgent(), renderer, ClosedLoopConfig(time_limit_factor=0.05),
+                              watch=late).episode
+        done.set()
+        late.thread.join(20)
+    topics = [t for t, _ in got["messages"]]
+    for topic in ("/map", "/instruction", "/path/reference"):
+        assert topics.count(topic) == 1, f"{topic} sent again for the client that joined late"
+    instruction = json.loads(next(p for t, p in got["messages"] if t == "/instruction"))
+    assert instruction == {"episode": SPEC.episode_id, "text": rec.instruction}
+
+
+def test_a_busy_port_is_a_named_error_that_says_what_to_do():
+    with LiveView(port=0) as view, pytest.raises(ConfigError, match="cannot serve.*free port"):
+        LiveView(port=view.port)

@@ -17,6 +17,10 @@ time, s):
 
 ``speed`` paces the stream to that multiple of real time (None: as fast as the loop runs, 12-25x).
 
+A client that joins late still gets what is sent once per episode: when a client subscribes to
+``/map``, ``/instruction`` or ``/path/reference`` (``LATCHED``), the episode's message there is sent
+again with the next observation (from the episode's thread, never the server's callback).
+
 Sends never block the episode: the server queues at most ``BACKLOG`` messages per client and drops the
 oldest data of one that falls behind. Closing never waits long on a client that connects and never
 reads (its unread bytes would hold the server's shutdown forever): after ``STOP_WAIT_S`` the view
@@ -40,6 +44,7 @@ from rivervln.geometry import polyline_headings, yaw_quaternion
 
 TOPICS = ("/camera", "/camera/grounding", "/map", "/tf", "/path/executed", "/path/predicted", "/path/reference",
           "/phase", "/instruction", "/outcome")
+LATCHED = ("/map", "/instruction", "/path/reference")  # sent once per episode; again for a client that joins late
 BACKLOG = 1024  # messages queued per client (foxglove-sdk drops the oldest data of a client that lags further)
 STOP_WAIT_S = 2.0  # how long closing waits for the server to stop, before and after dropping its clients
 JSON_SCHEMAS = {
@@ -65,8 +70,14 @@ class LiveView:
         self.speed = speed
         self._m = messages  # the Foxglove schemas' message classes
         self.context = foxglove.Context()
-        self.server = foxglove.start_server(name="rivervln", host=host, port=port, context=self.context,
-                                            message_backlog_size=BACKLOG)
+        self._latched: dict[str, tuple] = {}  # topic -> (channel, message) of the episode under way
+        self._resend: set[str] = set()  # latched topics a client subscribed to since the last observation
+        try:
+            self.server = foxglove.start_server(name="rivervln", host=host, port=port, context=self.context,
+                                                message_backlog_size=BACKLOG, server_listener=_Subscriptions(self))
+        except RuntimeError as exc:  # foxglove-sdk: "FoxgloveError: Failed to bind port ..."
+            raise ConfigError(f"the live view cannot serve on {host}:{port} ({exc}); is another live view or "
+                              "program using that port? Pass --foxglove HOST:PORT with a free port") from None
         self._port, self._closed = self.server.port, False  # the server cannot say its port while it stops
         c = self.context
         self.camera = channels.CompressedImageChannel("/camera", context=c)
@@ -110,14 +121,23 @@ class LiveView:
 
         self.episode, self.track = scenario.spec.episode_id, []
         self.wall0 = time.perf_counter()
-        self.json["/instruction"].log({"episode": self.episode, "text": scenario.instruction})
-        self.map.log(self._m.CompressedImage(timestamp=_stamp(self._m, 0.0), frame_id="map", format="png",
-                                             data=world_map_png(scenario.world, scenario.reference_path)))
-        self.reference.log(self._poses(0.0, scenario.reference_path[:, :2]))
+        self._latched = {
+            "/instruction": (self.json["/instruction"], {"episode": self.episode, "text": scenario.instruction}),
+            "/map": (self.map, self._m.CompressedImage(timestamp=_stamp(self._m, 0.0), frame_id="map", format="png",
+                                                       data=world_map_png(scenario.world, scenario.reference_path))),
+            "/path/reference": (self.reference, self._poses(0.0, scenario.reference_path[:, :2]))}
+        self._resend.clear()
+        for channel, message in self._latched.values():
+            channel.log(message)
 
     def observed(self, obs, report) -> None:
         m, t = self._m, float(obs.t)
         self._pace(t)
+        while self._resend:
+            topic = self._resend.pop()
+            if topic in self._latched:
+                channel, message = self._latched[topic]
+                channel.log(message)
         x, y, yaw = (float(v) for v in obs.pose)
         self.track.append((x, y))
         self.camera.log(m.CompressedImage(timestamp=_stamp(m, t), frame_id="camera", format="jpeg",
@@ -156,6 +176,17 @@ class LiveView:
             ahead = t / self.speed - (time.perf_counter() - self.wall0)
             if ahead > 0:
                 time.sleep(ahead)
+
+
+class _Subscriptions:
+    """The server's listener: notes a subscription to a latched topic, for the episode's thread to serve."""
+
+    def __init__(self, view: LiveView):
+        self.view = view
+
+    def on_subscribe(self, client, channel) -> None:
+        if channel.topic in LATCHED:
+            self.view._resend.add(channel.topic)
 
 
 def _drop_clients(port: int) -> int:
