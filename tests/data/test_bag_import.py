@@ -1,7 +1,6 @@
 """import-bag on bags the test writes itself: a rosbag2 folder (rosbags) with compressed images and a
 bare .mcap (mcap-ros2-support) with raw BGR images of another size; then eval offline scores on it."""
 
-import shutil
 
 import numpy as np
 import pytest
@@ -123,8 +122,9 @@ def test_a_rosbag2_run_becomes_a_route_of_its_frames_poses_and_phases(run, tmp_p
     assert np.isfinite(ep.intent_targets).all() and ep.intent_targets[0, :, 0].sum() > 3, "targets: the run's own track"
 
 
-def test_a_bare_mcap_with_raw_images_imports_and_eval_offline_scores_on_it(run, tmp_path):
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
+def test_a_bare_mcap_with_raw_images_imports_and_eval_offline_scores_every_shipped_method_on_it(run, tmp_path):
+    """The bring-your-own-bag flow exactly as docs/ecosystem.md gives it: import-bag, features, eval offline."""
+    from rivervln.evaluation.offline import NAMES
 
     bag = _bare_mcap(run, tmp_path / "run.mcap")
     res = CliRunner().invoke(main, ["import-bag", str(bag), "--image-topic", CAMERA, "--odom-topic", ODOM,
@@ -133,13 +133,12 @@ def test_a_bare_mcap_with_raw_images_imports_and_eval_offline_scores_on_it(run, 
     (ep,) = RiverVLNDataset(tmp_path / "imported").episodes("test-unseen")
     assert ep.image(0).shape == (288, 512, 3) and set(ep.frames["phase"]) == {ep.plans[0].phases[0].phase}
     assert ep.meta["source"]["phases"] == "unlabelled"
-    runs = tmp_path / "runs"
-    shutil.copytree(SHIPPED_CHECKPOINTS / "pgt-nav", runs / "pgt-nav")
     res = CliRunner().invoke(main, ["features", str(tmp_path / "imported")])
     assert res.exit_code == 0, res.output
-    res = CliRunner().invoke(main, ["eval", "offline", "--data", str(tmp_path / "imported"), "--runs", str(runs),
-                                    "--split", "test-unseen"])
-    assert res.exit_code == 0 and "PGT-NAV" in res.output, res.output
+    res = CliRunner().invoke(main, ["eval", "offline", "--data", str(tmp_path / "imported"), "--split", "test-unseen"])
+    assert res.exit_code == 0, res.output
+    rows = [line for line in res.output.splitlines() if line.startswith("| ") and "---" not in line]
+    assert all(any(f"| {label} |" in row for row in rows) for label in NAMES.values()), res.output
 
 
 def test_bags_it_cannot_use_are_named_and_leave_nothing(run, tmp_path):

@@ -236,21 +236,19 @@ for _command in EVAL_LANGUAGE_COMMANDS:
 
 @evaluate.command("offline")
 @click.option("--data", "root", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
-@click.option("--runs", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True,
-              help="A folder with one checkpoint folder per method (pgt-nav/, gnm-style/, no-phase/, ...).")
+@click.option("--runs", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+              help="A folder with one checkpoint folder per method (pgt-nav/, gnm-style/, no-phase/, ...; "
+                   "default: the shipped checkpoints).")
 @click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
 @click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), default=None,
               help="Also write the results as JSON here.")
 @_friendly
-def eval_offline(root: Path, runs: Path, split: str, out: Path | None) -> None:
-    """The paper's Table I (teacher-forced and recursive rollout) for every method found in RUNS."""
-    from rivervln.evaluation.offline import checkpoint_samples, evaluate_offline, table_markdown
-    from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation import checkpoint
+def eval_offline(root: Path, runs: Path | None, split: str, out: Path | None) -> None:
+    """The paper's Table I (teacher-forced and recursive rollout) for every method found in RUNS; the
+    features of a backbone a checkpoint reads are cached first where DATA lacks them."""
+    from rivervln.evaluation.offline import score_runs, table_markdown
 
-    text = TextEncoder()
-    results = {m: evaluate_offline(ck.model, checkpoint_samples(root, split, ck, runs / m, text))
-               for m, ck in checkpoint.load_runs(runs).items()}
+    results = score_runs(root, split, runs, echo=lambda line: click.echo(line, err=True))
     click.echo(table_markdown(results))
     if out is not None:
         write_json_atomic(out, results)

@@ -60,6 +60,31 @@ def check_feature_width(data: FeatureSamples, checkpoint, directory, root) -> No
                                  f"{root}/features/{backbone} first if it holds another backbone's)")
 
 
+def score_runs(root, split: str, runs=None, echo=print) -> dict:
+    """Table I's rows (:func:`evaluate_offline`) of every method's checkpoint in ``runs`` (default: the
+    shipped ones) on ``split`` of the dataset ``root``, caching first the features of each backbone a
+    checkpoint reads where ``root`` lacks them (``echo`` says so: a bring-your-own run's dataset has
+    only what ``rivervln features`` made)."""
+    from pathlib import Path
+
+    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
+    from rivervln.language.text_encoder import TextEncoder
+    from rivervln.navigation import checkpoint
+    from rivervln.navigation.feature_cache import cache_features_of
+    from rivervln.utils.parallel import free_cores
+
+    runs = Path(runs) if runs is not None else SHIPPED_CHECKPOINTS
+    loaded = checkpoint.load_runs(runs)
+    for backbone in dict.fromkeys(ck.meta["backbone"] for ck in loaded.values()):
+        n = cache_features_of(root, backbone, split=split, workers=free_cores())
+        if n:
+            echo(f"cached {n} frames of {root} with {backbone}, the backbone of "
+                 f"{', '.join(m for m, ck in loaded.items() if ck.meta['backbone'] == backbone)}")
+    text = TextEncoder()
+    return {m: evaluate_offline(ck.model, checkpoint_samples(root, split, ck, runs / m, text))
+            for m, ck in loaded.items()}
+
+
 @torch.no_grad()
 def evaluate_offline(model, data: FeatureSamples, batch: int = 64) -> dict:
     model.eval()
