@@ -136,16 +136,19 @@ def test_a_client_that_never_reads_cannot_keep_the_live_view_from_closing():
     try:
         time.sleep(0.3)  # the server has the subscription
         m, frame = view._m, os.urandom(200_000)
-        began = time.perf_counter()
-        for _ in range(300):  # 60 MB for a client that reads none of it
-            view.camera.log(m.CompressedImage(frame_id="camera", format="jpeg", data=frame))
-        assert time.perf_counter() - began < 5, "sends never wait for a client"
+
+        def send():  # 60 MB for a client that reads none of it: a blocking send would hang here for good
+            for _ in range(300):
+                view.camera.log(m.CompressedImage(frame_id="camera", format="jpeg", data=frame))
+
+        sender = threading.Thread(target=send, daemon=True)
+        sender.start()
+        sender.join(60)  # a liveness bound, generous for a loaded machine (a quiet one takes well under 1 s)
+        assert not sender.is_alive(), "sends never wait for a client"
         closer = threading.Thread(target=view.close, daemon=True)
-        began = time.perf_counter()
         closer.start()
-        closer.join(20)
+        closer.join(30)
         assert not closer.is_alive(), "close() waited on a client that does not read"
-        assert time.perf_counter() - began < 10
     finally:
         client.close()
 
