@@ -151,3 +151,12 @@ def test_a_bank_landmarks_fix_that_fell_in_the_water_is_not_moved_across_the_cha
     goal = StopGoal(planner, 0.5, ForkChart(world)).update(
         TerminalIntent(Phase.STOP_NEAR, tuple(fix)), pose, 1.5, _straight(pose, 6.0), resting=False)
     assert math.dist(goal, fix) < 1.5, "the point nearest the fix, by the bank"
+
+
+def test_a_final_stop_across_the_channel_is_held_on_the_channels_heading():
+    from rivervln.planning.executor import HOLD_ACROSS, final_hold_yaw
+
+    channel = -1.11
+    assert final_hold_yaw(channel + 0.5 * HOLD_ACROSS, channel) == pytest.approx(channel + 0.5 * HOLD_ACROSS)
+    assert final_hold_yaw(-1.8, channel) == pytest.approx(channel), "40° across the current: turn onto the channel"
+    assert final_hold_yaw(math.pi - 0.05, -math.pi + 0.05) == pytest.approx(math.pi - 0.05), "6° off, across ±pi"

@@ -31,9 +31,9 @@ from rivervln.closed_loop.record import TRACK_COLUMNS, EpisodeRecord, Outcome
 from rivervln.config import from_dict
 from rivervln.data.format import jpeg_roundtrip
 from rivervln.errors import ActionError
-from rivervln.geometry import compose, wrap_angle
+from rivervln.geometry import compose
 from rivervln.planning import Executor, SafetyPlanner, Shield
-from rivervln.planning.executor import hold_path
+from rivervln.planning.executor import final_hold_yaw, hold_path
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector, public_detections
 from rivervln.tasks.plan import Phase, PhasePlan
@@ -44,7 +44,6 @@ from rivervln.world.queries import FootprintWatch
 
 STOP_DECEL = 0.5  # m/s^2 planned deceleration into a stop (the Otter stops from 2 m/s within 1 m)
 TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s; crossings are interpolated)
-HOLD_ACROSS = math.radians(10)  # rad off the channel heading beyond which a final stop is held on the channel heading
 
 
 @dataclass(frozen=True)
@@ -166,13 +165,10 @@ class ClosedLoopSession:
 
     def _hold_here(self, s: VesselState) -> None:
         """The terminal stop is final: keep station where the vessel came to rest, on its heading, or on
-        the channel's downstream heading where it came to rest more than ``HOLD_ACROSS`` off it (the
+        the channel's downstream heading where it came to rest more than ``planning.executor.HOLD_ACROSS`` off it (the
         hull cannot push sideways, so a current across its heading would carry it off the point)."""
         self.final_stop, self.final_stop_t = np.array([s.x, s.y]), float(s.t)
-        yaw = s.yaw
-        channel = self.chart.heading_at(self.final_stop)
-        if abs(wrap_angle(yaw - channel)) > HOLD_ACROSS:
-            yaw = channel
+        yaw = final_hold_yaw(s.yaw, self.chart.heading_at(self.final_stop))
         self.follower.retarget(hold_path(self.final_stop, yaw), stop_at_end=True)
 
     def _check_end(self, s: VesselState) -> None:
