@@ -160,3 +160,7 @@ def test_a_final_stop_across_the_channel_is_held_on_the_channels_heading():
     assert final_hold_yaw(channel + 0.5 * HOLD_ACROSS, channel) == pytest.approx(channel + 0.5 * HOLD_ACROSS)
     assert final_hold_yaw(-1.8, channel) == pytest.approx(channel), "40° across the current: turn onto the channel"
     assert final_hold_yaw(math.pi - 0.05, -math.pi + 0.05) == pytest.approx(math.pi - 0.05), "6° off, across ±pi"
+    upstream = channel + math.pi
+    assert final_hold_yaw(2.49, -0.24) == pytest.approx(math.remainder(-0.24 + math.pi, 2 * math.pi)), \
+        "bow upstream, 24° off the axis: onto the upstream heading, not a 157° turn"
+    assert final_hold_yaw(upstream - 0.05, channel) == pytest.approx(upstream - 0.05), "along the axis, bow upstream"

@@ -165,7 +165,7 @@ class ClosedLoopSession:
 
     def _hold_here(self, s: VesselState) -> None:
         """The terminal stop is final: keep station where the vessel came to rest, on its heading, or on
-        the channel's downstream heading where it came to rest more than ``planning.executor.HOLD_ACROSS`` off it (the
+        the channel's axis where it came to rest more than ``planning.executor.HOLD_ACROSS`` off it (the
         hull cannot push sideways, so a current across its heading would carry it off the point)."""
         self.final_stop, self.final_stop_t = np.array([s.x, s.y]), float(s.t)
         yaw = final_hold_yaw(s.yaw, self.chart.heading_at(self.final_stop))
