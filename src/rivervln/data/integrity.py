@@ -8,13 +8,13 @@ checks all of them; ``RiverVLNDataset(DIR, verify=True)`` checks each file as it
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from rivervln.data.format import DatasetFormatError, inside
+from rivervln.utils.checksums import sha256_bytes, sha256_file
 
 EPISODE_FILE = "episode.json"
 FRAMES_FILE = "frames.parquet"
@@ -23,18 +23,6 @@ MAX_SHOWN = 20  # problems quoted in an error message
 
 class DatasetIntegrityError(DatasetFormatError):
     """A dataset file differs from the checksum recorded when it was built (or none was recorded)."""
-
-
-def sha256_bytes(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def route_files(folder: Path) -> list[str]:

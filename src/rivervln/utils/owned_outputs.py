@@ -16,7 +16,6 @@ and its files adopted once (:meth:`OwnedOutputs.adopt`). Call it while holding t
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections.abc import Callable, Iterable
@@ -24,6 +23,7 @@ from pathlib import Path
 
 from rivervln.errors import OutputError
 from rivervln.utils.atomic import atomic_write, json_writer, temp_beside
+from rivervln.utils.checksums import sha256_file
 
 LEDGER = ".rivervln-outputs.json"
 LEDGER_FORMAT = "rivervln.outputs"
@@ -32,14 +32,6 @@ LEDGER_FORMAT = "rivervln.outputs"
 class ForeignOutputError(OutputError):
     """A file where a command writes one of its outputs was not written there by that command (or was
     changed since); it is not overwritten."""
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def json_with_keys(path: Path, keys: Iterable[str]) -> bool:
@@ -89,7 +81,7 @@ class OwnedOutputs:
         if any(Path(name).is_relative_to(folder) for folder in self.folders):
             return True
         entry = self.files.get(name)
-        return entry is not None and _sha256(path) in (entry.get("sha256"), entry.get("previous"))
+        return entry is not None and sha256_file(path) in (entry.get("sha256"), entry.get("previous"))
 
     def check(self, names: Iterable[str]) -> None:
         """Refuse (:class:`ForeignOutputError`, naming the first) when any of ``names`` holds something
@@ -110,7 +102,7 @@ class OwnedOutputs:
         for name in names:
             path = self.root / name
             if path.is_file() and not path.is_symlink():
-                self.files[name] = {"sha256": _sha256(path), "previous": None, "command": self.command}
+                self.files[name] = {"sha256": sha256_file(path), "previous": None, "command": self.command}
         self.folders.update({folder: self.command for folder in folders})
         self._save()
 
@@ -132,8 +124,8 @@ class OwnedOutputs:
         try:
             write(tmp)
             os.chmod(tmp, 0o644)
-            before = _sha256(path) if path.is_file() else None  # what it replaces: recorded, or its previous
-            self.files[name] = {"sha256": _sha256(tmp), "previous": before, "command": self.command}
+            before = sha256_file(path) if path.is_file() else None  # what it replaces: recorded, or its previous
+            self.files[name] = {"sha256": sha256_file(tmp), "previous": before, "command": self.command}
             self._save()
             os.replace(tmp, path)
         except BaseException:
