@@ -1,0 +1,216 @@
+"""Reading a recorded run for ``rivervln import-bag``: two passes over the bag, each bounded by its size.
+
+The first pass (:func:`scan_bag`) reads the odometry and the phases and only the stamps of the images;
+the odometry is checked against what a surface vessel can do (:func:`check_motion`). The importer then
+picks its frames from the images' stamps, and the second pass (:func:`picked_images`) decodes only
+those, one at a time, for the importer to write as each comes: memory follows one frame, not the
+images the bag holds (every image decoded before the pick took 1.6 GB for a 2.8 MB bag of 3,000 tiny
+images). An image is refused by its header, before it is decoded, when it has more than
+``MAX_IMAGE_PIXELS``. Anything the bag's reader raises on a bag that is truncated, damaged or of no
+known kind (rosbags' reader errors, a decompressor's, a message that does not deserialize) is a
+:class:`BagImportError` naming the bag.
+
+Odometry no surface vessel produces is refused (rows t, x, y, yaw, u, v, r):
+- a value that is not finite, a position over ``MAX_POSITION`` from its frame's origin, a twist over
+  ``MAX_SPEED`` (u, v) or ``MAX_YAW_RATE`` (r);
+- a step faster than ``MAX_SPEED`` between two messages (a position glitch; over at least
+  ``MIN_STEP_S``), and more than ``MAX_SPEED`` x ``SPEED_WINDOW`` of travel within any
+  ``SPEED_WINDOW``: a burst of messages 1 ns apart, or at one stamp, that teleports a step at a time;
+- a gap over ``MAX_GAP`` between two messages (a clock jump).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from pathlib import Path
+
+import numpy as np
+
+from rivervln.data.format import IMAGE_SIZE, DatasetFormatError
+from rivervln.errors import RiverVLNError
+from rivervln.tasks.plan import PHASES
+
+MAX_SPEED = 30.0  # m/s: faster than any surface vessel, so a glitch (over a step, or over a window)
+SPEED_WINDOW = 0.1  # s: speed is judged over at least this much time, so a burst of tiny steps adds up
+MIN_STEP_S = 1e-3  # s: one step's speed is judged over at least this (two messages at one stamp)
+MAX_GAP = 10.0  # s between two odometry messages: longer is a clock jump or a paused recording
+MAX_YAW_RATE = 2 * np.pi  # rad/s: a full turn a second, beyond any surface vessel
+MAX_POSITION = 1e7  # m from the odometry frame's origin: any Earth-fixed frame (UTM, ECEF) is within it
+MAX_IMAGE_PIXELS = 4096 * 3072  # a 12.6-megapixel camera (4K, 4000x3000); larger is refused undecoded
+MIN_IMAGE = (16, 9)  # px: a 16:9 frame needs at least this
+
+
+class BagImportError(DatasetFormatError):
+    """The bag cannot be read, lacks a topic, has one of another type, or has too little of the run."""
+
+
+@contextlib.contextmanager
+def _reading(bag: Path):
+    """Whatever the bag's reader (or a decompressor, or a deserialiser under it) raises, as a
+    :class:`BagImportError` naming the bag; rivervln's own errors pass as they are."""
+    try:
+        yield
+    except RiverVLNError:
+        raise
+    except Exception as exc:  # a foreign file's reader: any of its failures is the bag's
+        raise BagImportError(f"{bag}: cannot read it as a ROS 1 or ROS 2 bag or an MCAP file, or it is damaged or "
+                             f"truncated ({type(exc).__name__}: {str(exc)[:200]})") from None
+
+
+def _open(bag: Path):
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise BagImportError("reading bags needs rosbags: pip install 'rivervln[ros]'") from None
+    return AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+
+
+def ros2_name(msgtype: str) -> str:
+    """``pkg/msg/Type`` for ``pkg/Type`` too (ROS 1 and some MCAP writers name schemas so)."""
+    pkg, _, rest = msgtype.partition("/")
+    return msgtype if rest.startswith("msg/") else f"{pkg}/msg/{rest}"
+
+
+def scan_bag(bag: Path, image_topic: str, odom_topic: str, phase_topic: str | None):
+    """The first pass: (odometry (N, 7) rows t s, x, y, yaw (unwrapped), u, v, r, checked; images'
+    times (s, sorted) and their ordinals in the bag's image order; phases [(t s, name)]). Times count
+    from the first odometry message, in whole nanoseconds."""
+    wanted = {odom_topic: ("nav_msgs/msg/Odometry",), image_topic: ("sensor_msgs/msg/CompressedImage",
+                                                                  "sensor_msgs/msg/Image")}
+    if phase_topic:
+        wanted[phase_topic] = ("std_msgs/msg/String",)
+    odometry, stamps, phases = [], [], []
+    with _reading(bag), _open(bag) as reader:
+        found = {c.topic: ros2_name(c.msgtype) for c in reader.connections}
+        for topic, kinds in wanted.items():
+            if topic not in found:
+                raise BagImportError(f"{bag} has no topic {topic}; it has {sorted(found)[:50]}")
+            if found[topic] not in kinds:
+                raise BagImportError(f"{bag}: {topic} is {found[topic]}, expected {' or '.join(kinds)}")
+        conns = [c for c in reader.connections if c.topic in (odom_topic, phase_topic)]
+        for conn, stamp, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, ros2_name(conn.msgtype))
+            if conn.topic == odom_topic:
+                p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+                yaw = np.arctan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y ** 2 + q.z ** 2))
+                odometry.append((int(stamp), *(float(v) for v in (p.x, p.y, yaw, tw.linear.x, tw.linear.y,
+                                                                  tw.angular.z))))
+            else:
+                phases.append((int(stamp), str(msg.data)))
+        stamps = [int(stamp) for _, stamp, _ in reader.messages(connections=_image_connections(reader, image_topic))]
+    if len(odometry) < 2 or not stamps:
+        raise BagImportError(f"{bag}: too little of the run ({len(odometry)} odometry messages, {len(stamps)} images)")
+    odometry.sort(key=lambda m: m[0])
+    t0 = odometry[0][0]  # ns: times count from the first odometry message, in whole ns (exact for any clock)
+    odo = np.array([((ns - t0) / 1e9, *state) for ns, *state in odometry], float)
+    order = sorted(range(len(stamps)), key=lambda n: stamps[n])  # stable: the bag's order among equal stamps
+    image_times = np.array([(stamps[n] - t0) / 1e9 for n in order], float)
+    phases = sorted(((ns - t0) / 1e9, name) for ns, name in phases)
+    check_motion(bag, odo)
+    unknown = sorted({name for _, name in phases} - set(PHASES))
+    if unknown:
+        raise BagImportError(f"{bag}: {phase_topic} says phase name(s) {[n[:40] for n in unknown[:5]]} that are none "
+                             f"of {list(PHASES)}")
+    odo[:, 3] = np.unwrap(odo[:, 3])
+    return odo, image_times, np.array(order, int), phases
+
+
+def _image_connections(reader, image_topic: str) -> list:
+    return [c for c in reader.connections if c.topic == image_topic]
+
+
+def picked_images(bag: Path, image_topic: str, picks: dict[int, int]):
+    """The second pass: ``(k, (288, 512, 3) uint8 RGB)`` for each image whose ordinal (in the bag's image
+    order, as :func:`scan_bag` counted it) ``picks`` maps to frame ``k``, decoded one at a time."""
+    done = 0
+    with _reading(bag), _open(bag) as reader:
+        for n, (conn, _, raw) in enumerate(reader.messages(connections=_image_connections(reader, image_topic))):
+            if n in picks:
+                kind = ros2_name(conn.msgtype)
+                yield picks[n], decode_image(reader.deserialize(raw, kind), kind)
+                done += 1
+    if done != len(picks):
+        raise BagImportError(f"{bag}: {done} of the {len(picks)} images picked could be read again; was the bag "
+                             "changed while it was imported?")
+
+
+def check_motion(bag: Path, odo: np.ndarray) -> None:
+    """Refuse odometry no surface vessel produces (rows t, x, y, yaw, u, v, r; sorted by t)."""
+    bad = ~np.isfinite(odo).all(axis=1)
+    if bad.any():
+        raise BagImportError(f"{bag}: odometry message {int(np.flatnonzero(bad)[0])} has a non-finite value")
+    for cols, limit, what in (((1, 2), MAX_POSITION, "a position over {:g} m from its frame's origin"),
+                              ((4, 5), MAX_SPEED, "a twist (linear x or y) over {:g} m/s"),
+                              ((6,), MAX_YAW_RATE, "a twist (yaw rate) over {:.3g} rad/s")):
+        over = (np.abs(odo[:, cols]) > limit).any(axis=1)
+        if over.any():
+            k = int(np.flatnonzero(over)[0])
+            raise BagImportError(f"{bag}: odometry message {k} (t = {odo[k, 0]:.2f} s) has {what.format(limit)} "
+                                 f"({', '.join(f'{v:.6g}' for v in odo[k, 1:])}): no surface vessel's")
+    t = odo[:, 0]
+    dt = np.diff(t)
+    if (dt > MAX_GAP).any():
+        k = int(np.argmax(dt))
+        raise BagImportError(f"{bag}: the odometry has a gap of {dt[k]:.6g} s after t = {t[k]:.2f} s (more than "
+                             f"{MAX_GAP:g} s: a clock jump or a paused recording); import the run in parts")
+    step = np.hypot(*np.diff(odo[:, 1:3], axis=0).T)
+    fast = step > MAX_SPEED * np.maximum(dt, MIN_STEP_S)
+    if fast.any():
+        k = int(np.flatnonzero(fast)[0])
+        raise BagImportError(f"{bag}: the odometry jumps {step[k]:.6g} m in {dt[k]:.3g} s at t = {t[k]:.2f} s "
+                             f"(faster than {MAX_SPEED:g} m/s: a position glitch)")
+    travel = np.concatenate([[0.0], np.cumsum(step)])
+    last = np.searchsorted(t, t + SPEED_WINDOW, side="right") - 1  # the last message within the window from each
+    moved = travel[last] - travel
+    burst = moved > MAX_SPEED * SPEED_WINDOW * (1 + 1e-9)
+    if burst.any():
+        k = int(np.flatnonzero(burst)[0])
+        raise BagImportError(f"{bag}: the odometry travels {moved[k]:.6g} m within {SPEED_WINDOW:g} s from t = "
+                             f"{t[k]:.2f} s, over {last[k] - k} messages (faster than {MAX_SPEED:g} m/s: a position "
+                             "glitch, a burst of steps each too small to see)")
+
+
+def decode_image(msg, msgtype: str) -> np.ndarray:
+    """The message's picture as RGB, centre-cropped to 16:9 and resized to the network's size; one of more
+    than ``MAX_IMAGE_PIXELS`` is refused by its header, before it is decoded."""
+    from PIL import Image
+
+    if msgtype.endswith("CompressedImage"):
+        try:
+            img = Image.open(io.BytesIO(bytes(msg.data)))  # reads the header only
+        except (OSError, ValueError, Image.DecompressionBombError) as exc:
+            raise BagImportError(f"a compressed image does not decode ({type(exc).__name__}: {exc})") from None
+        _check_size(*img.size)
+        try:
+            img = img.convert("RGB")
+        except (OSError, ValueError, Image.DecompressionBombError) as exc:
+            raise BagImportError(f"a compressed image does not decode ({type(exc).__name__}: {exc})") from None
+    else:
+        channels = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
+        if msg.encoding not in channels:
+            raise BagImportError(f"image encoding {str(msg.encoding)[:40]!r} is not one of {sorted(channels)}")
+        c = channels[msg.encoding]
+        h, w, step = int(msg.height), int(msg.width), int(msg.step)
+        if h < 1 or w < 1 or step < w * c or len(msg.data) != h * step:
+            raise BagImportError(f"a raw image of {w}x{h} ({msg.encoding}, step {step}) has {len(msg.data)} "
+                                 f"bytes; it needs height x step = {h * step} with step >= {w * c}")
+        _check_size(w, h)
+        a = np.frombuffer(bytes(msg.data), np.uint8).reshape(h, step)[:, :w * c]
+        a = a.reshape(h, w, c)
+        a = a[..., [2, 1, 0]] if msg.encoding.startswith("bgr") else a[..., :3] if c > 1 else np.repeat(a, 3, -1)
+        img = Image.fromarray(np.ascontiguousarray(a))
+    w, h = img.size
+    if w < MIN_IMAGE[0] or h < MIN_IMAGE[1]:
+        raise BagImportError(f"an image of {w}x{h} pixels is too small for a 16:9 frame")
+    tw, th = IMAGE_SIZE
+    cw, ch = (w, round(w * th / tw)) if w * th <= h * tw else (round(h * tw / th), h)
+    left, top = (w - cw) // 2, (h - ch) // 2
+    return np.asarray(img.crop((left, top, left + cw, top + ch)).resize((tw, th), Image.BILINEAR))
+
+
+def _check_size(w: int, h: int) -> None:
+    if w * h > MAX_IMAGE_PIXELS:
+        raise BagImportError(f"an image of {w}x{h} has {w * h:,} pixels; import-bag takes images of at most "
+                             f"{MAX_IMAGE_PIXELS:,} pixels (4096x3072): republish the camera at a smaller size")
