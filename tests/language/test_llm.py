@@ -5,7 +5,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
-from rivervln.language import decompose
+from rivervln.language import UnreadableInstruction, decompose
 from rivervln.language.llm import LLMConfig, LLMDecomposer, LLMUnavailable
 
 TEXT = "Pass through the left opening of the bridge, then stop beside the red building."
@@ -281,3 +281,77 @@ def test_the_rules_own_plans_pass_the_check():
     for text in (TEXT, LONG_TEXT, "At the sign, turn left, then stop.",
                  "Pass under the second bridge through its left opening, then stop near the red lighthouse."):
         assert plan_disagreements(decompose(text), text) == []
+
+
+UNREADABLE = "Pass under the bridge, then fly to the moon."  # the rules cannot place 'fly' and 'moon'
+BRIDGE_LEAD_IN = [{"phase": p, "target": "bridge", "attributes": {}} for p in ("search", "approach")]
+UNSTAGED_CASES = {  # plans for UNREADABLE: within its one landmark and one stop, but not stages the text supports
+    "a thousand lead-ins before one pass": BRIDGE_LEAD_IN * 500 + _stage("bridge", {})[2:] + STOP,
+    "a search with no approach": BRIDGE_LEAD_IN[:1] + _stage("bridge", {})[2:] + STOP,
+    "a pass with no search and approach": _stage("bridge", {})[2:] + STOP,
+    "a lead-in into a bare stop": BRIDGE_LEAD_IN + STOP,
+    "a lead-in of another target": [dict(s, target="building") for s in BRIDGE_LEAD_IN] + _stage("bridge", {})[2:]
+    + STOP,
+}
+
+
+@pytest.mark.parametrize("name", UNSTAGED_CASES)
+def test_a_plan_for_a_text_the_rules_cannot_read_is_still_bounded_by_the_text(name):
+    """Where the rules refuse the text there is no reading to compare with; the plan must still be stages
+    (search, approach, then the stage's end, of one target and its attributes; a bare stop alone), so its
+    phases are at most three per landmark the text names, plus the stop."""
+    from rivervln.language import UnreadableInstruction
+    from rivervln.language.plan_check import plan_disagreements
+    from rivervln.tasks.plan import PhasePlan
+
+    with pytest.raises(UnreadableInstruction):
+        decompose(UNREADABLE)
+    plan = PhasePlan.from_dict({"instruction": UNREADABLE, "phases": UNSTAGED_CASES[name]})
+    assert any("stage" in p for p in plan_disagreements(plan, UNREADABLE)), name
+    fine = PhasePlan.from_dict({"instruction": UNREADABLE, "phases": _stage("bridge", {}) + STOP})
+    assert plan_disagreements(fine, UNREADABLE) == [], "the plan the text supports still passes"
+
+
+def test_a_thousand_phase_answer_for_an_unreadable_text_is_not_used(endpoint):
+    FakeEndpoint.mode = "thousand"
+    with pytest.warns(UserWarning, match="rule decomposer"), pytest.raises(UnreadableInstruction):
+        decomposer(endpoint, retries=0).decompose(UNREADABLE)
+
+
+def _thousand(h):
+    content = json.dumps({"phases": UNSTAGED_CASES["a thousand lead-ins before one pass"]})
+    payload = json.dumps({"choices": [{"message": {"content": content}}]}).encode()
+    _headers(h, len(payload))
+    h.wfile.write(payload)
+
+
+BROKEN["thousand"] = _thousand
+
+
+@pytest.mark.parametrize("options, says", [({"api_key": "abc\ndef"}, "api_key"), ({"timeout_s": "soon"}, "timeout_s"),
+                                           ({"temperature": float("nan")}, "temperature"),
+                                           ({"model": ""}, "model"), ({"base_url": 8000}, "base_url"),
+                                           ({"retries": True}, "retries"), ({"colour": "red"}, "colour")])
+def test_a_bad_llm_setting_is_a_config_error_from_the_python_api(options, says):
+    from rivervln.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=says):
+        decompose(TEXT, backend="llm", llm=LLMConfig(base_url="http://127.0.0.1:9/v1"), **options)
+    with pytest.raises(ConfigError, match="backend"):
+        decompose(TEXT, backend="gpt")
+
+
+@pytest.mark.parametrize("env", [{"RIVERVLN_LLM_API_KEY": "sk-SECRET\nX"}, {"RIVERVLN_LLM_API_KEY": "sk-SECRET\tX"},
+                                 {"RIVERVLN_LLM_MODEL": ""}])
+def test_a_bad_llm_setting_in_the_environment_is_one_line_at_the_command_line(monkeypatch, env):
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+
+    monkeypatch.setenv("RIVERVLN_LLM_BASE_URL", "http://127.0.0.1:9/v1")
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    res = CliRunner().invoke(main, ["decompose", TEXT, "--backend", "llm"])
+    assert res.exit_code == 1 and isinstance(res.exception, SystemExit), res.output
+    assert res.output.startswith("Error: ConfigError: ") and len(res.output.strip().splitlines()) == 1, res.output
+    assert "SECRET" not in res.output, "the key itself is never printed"

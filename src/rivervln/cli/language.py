@@ -13,22 +13,22 @@ from rivervln.cli.common import SEED, FiniteRange, friendly
 @click.argument("instruction")
 @click.option("--backend", type=click.Choice(["rules", "llm"]), default="rules", show_default=True,
               help="rules: deterministic; llm: an OpenAI-compatible endpoint (RIVERVLN_LLM_*), else the rules.")
+@friendly
 def decompose_cmd(instruction: str, backend: str) -> None:
     """Print an instruction's phase plan as JSON (docs/architecture.md, Contracts)."""
     import warnings
 
-    from rivervln.language import UnreadableInstruction, decompose
+    from rivervln.language import decompose
     from rivervln.language.llm import LLMConfig
 
-    llm = LLMConfig.from_env() if backend == "llm" else None  # the environment, read once here
+    llm = LLMConfig.from_env() if backend == "llm" else None  # the environment, read once here (ConfigError)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            plan = decompose(instruction, backend=backend, llm=llm)
-        except UnreadableInstruction as exc:
-            raise click.ClickException(f"UnreadableInstruction: {exc}") from exc
-    for w in caught:
-        click.echo(f"warning: {w.message}", err=True)
+            plan = decompose(instruction, backend=backend, llm=llm)  # UnreadableInstruction: one line
+        finally:
+            for w in caught:
+                click.echo(f"warning: {w.message}", err=True)
     click.echo(plan.to_json(indent=1))
 
 

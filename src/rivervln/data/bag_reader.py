@@ -213,4 +213,4 @@ def decode_image(msg, msgtype: str) -> np.ndarray:
 def _check_size(w: int, h: int) -> None:
     if w * h > MAX_IMAGE_PIXELS:
         raise BagImportError(f"an image of {w}x{h} has {w * h:,} pixels; import-bag takes images of at most "
-                             f"{MAX_IMAGE_PIXELS:,} pixels (4096x3072): republish the camera at a smaller size")
+                             f"{MAX_IMAGE_PIXELS:,} pixels: republish the camera at a smaller size")

@@ -10,7 +10,9 @@ deadline, decoding, schema, disagreement with the text) is retried while attempt
 instruction.
 
 Configuration (``LLMConfig``) or environment: ``RIVERVLN_LLM_BASE_URL`` (e.g. http://127.0.0.1:8000/v1),
-``RIVERVLN_LLM_MODEL`` (default Qwen2.5-7B-Instruct), ``RIVERVLN_LLM_API_KEY`` (optional).
+``RIVERVLN_LLM_MODEL`` (default Qwen2.5-7B-Instruct), ``RIVERVLN_LLM_API_KEY`` (optional). A setting
+that is unknown, of another type or out of range (a key with a line break, an empty model name) is a
+:class:`~rivervln.errors.ConfigError` before any request (at the command line, one line).
 """
 
 from __future__ import annotations
@@ -20,9 +22,9 @@ import os
 import time
 import urllib.parse
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
-from rivervln.errors import RiverVLNError
+from rivervln.errors import ConfigError, RiverVLNError
 from rivervln.language.http_json import TransportError, post_json
 from rivervln.language.plan_check import plan_disagreements
 from rivervln.language.rules import read_plan
@@ -46,17 +48,31 @@ class LLMConfig:
     temperature: float = 0.0
 
     def __post_init__(self):
+        """Every field of its type and in range: a :class:`~rivervln.errors.ConfigError` naming it (the
+        key itself never printed), before any request."""
+        def number(value) -> bool:
+            return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+        if self.base_url is not None and not isinstance(self.base_url, str):
+            raise ConfigError(f"LLMConfig.base_url must be a URL (text) or None, got {type(self.base_url).__name__}")
+        if not isinstance(self.model, str) or not self.model.strip():
+            raise ConfigError("LLMConfig.model (RIVERVLN_LLM_MODEL) must name the endpoint's model, e.g. "
+                              f"{type(self).model!r}; got {self.model!r:.60}")
         for name in ("timeout_s", "deadline_s"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and 0 < value < float("inf")):
-                raise ValueError(f"LLMConfig.{name} must be a positive number of seconds, got {value!r}")
-        if not (isinstance(self.max_body_bytes, int) and self.max_body_bytes > 0):
-            raise ValueError(f"LLMConfig.max_body_bytes must be a positive integer, got {self.max_body_bytes!r}")
-        if not (isinstance(self.retries, int) and self.retries >= 0):
-            raise ValueError(f"LLMConfig.retries must be a non-negative integer, got {self.retries!r}")
+            if not (number(value) and 0 < value < float("inf")):
+                raise ConfigError(f"LLMConfig.{name} must be a positive number of seconds, got {value!r:.60}")
+        if not (number(self.temperature) and 0 <= self.temperature <= 2):
+            raise ConfigError(f"LLMConfig.temperature must be a number in [0, 2], got {self.temperature!r:.60}")
+        if not (isinstance(self.max_body_bytes, int) and not isinstance(self.max_body_bytes, bool)
+                and self.max_body_bytes > 0):
+            raise ConfigError(f"LLMConfig.max_body_bytes must be a positive integer, got {self.max_body_bytes!r:.60}")
+        if not (isinstance(self.retries, int) and not isinstance(self.retries, bool) and 0 <= self.retries <= 100):
+            raise ConfigError(f"LLMConfig.retries must be an integer in [0, 100], got {self.retries!r:.60}")
         if self.api_key is not None and (not isinstance(self.api_key, str)
                                          or any(ord(ch) < 32 or ord(ch) == 127 for ch in self.api_key)):
-            raise ValueError("LLMConfig.api_key must be text without control characters (line breaks, tabs)")
+            raise ConfigError("LLMConfig.api_key (RIVERVLN_LLM_API_KEY) must be text without control characters "
+                              "(line breaks, tabs)")
 
     def endpoint(self) -> str:
         """The chat-completions URL: ``/chat/completions`` after the base URL's path, its query kept."""
@@ -68,10 +84,16 @@ class LLMConfig:
 
     @classmethod
     def from_env(cls, **overrides) -> LLMConfig:
-        cfg = cls(base_url=os.environ.get("RIVERVLN_LLM_BASE_URL"),
-                  model=os.environ.get("RIVERVLN_LLM_MODEL", cls.model),
-                  api_key=os.environ.get("RIVERVLN_LLM_API_KEY"))
-        return replace(cfg, **overrides)
+        return cls(base_url=os.environ.get("RIVERVLN_LLM_BASE_URL"),
+                   model=os.environ.get("RIVERVLN_LLM_MODEL", cls.model),
+                   api_key=os.environ.get("RIVERVLN_LLM_API_KEY")).with_options(**overrides)
+
+    def with_options(self, **options) -> LLMConfig:
+        """This config with ``options`` replacing its fields; an unknown one is a ConfigError."""
+        unknown = sorted(set(options) - {f.name for f in fields(self)})
+        if unknown:
+            raise ConfigError(f"unknown LLM option(s) {unknown}; the options are {[f.name for f in fields(self)]}")
+        return replace(self, **options)
 
 
 SYSTEM_PROMPT = f"""You turn a boat navigation instruction into an ordered plan of semantic phases.

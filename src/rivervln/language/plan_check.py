@@ -5,7 +5,11 @@ the text names. The text's mentions come from the rule decomposer's own tagger, 
 ("steer the boat") is not a landmark and a bridge named only to locate its opening is covered by the
 plan's ``bridge_opening``. Its structure is held to what the text supports, as strictly as the rules:
 - every side, direction, ordinal and count it gives a stage is one the text says;
-- it has no more stages (passes, maneuvers, stops) than the text names landmarks, plus one stop;
+- its phases are stages as the rules make them (a stage of a target is search, approach, then its end,
+  all of that target and its attributes; one without a target is its end alone), and it has no more
+  stages (passes, maneuvers, stops) than the text names landmarks, plus one stop: so at most three
+  phases per landmark, plus the stop, even where the rules cannot read the text to compare (a
+  1,002-phase answer of 500 searches and approaches before one pass was taken for an unreadable text);
 - where the rules read the text themselves, its stages are theirs (the same targets, attributes and
   terminal, in the same order): a plan that looks valid but differs from a reading the rules can
   make is the silently wrong plan the check exists to refuse.
@@ -46,6 +50,9 @@ def plan_disagreements(plan: PhasePlan, text: str) -> list[str]:
                      if k in ATTRIBUTE_TOKENS and str(v) not in said[ATTRIBUTE_TOKENS[k]]})
     if unsaid:
         problems.append(f"gives {', '.join(unsaid)} that the text does not say")
+    unstaged = _unstaged(plan)
+    if unstaged:
+        problems.append(unstaged)
     stages = [s for s in plan.phases if s.phase not in LEAD_IN]
     named = sum(len(c.values("cat")) for c in clauses)
     if len(stages) > named + 1:
@@ -53,6 +60,23 @@ def plan_disagreements(plan: PhasePlan, text: str) -> list[str]:
     if not problems:
         problems += _against_the_rules(plan, text)
     return problems
+
+
+def _unstaged(plan: PhasePlan) -> str | None:
+    """Where the plan's phases are not stages as the rules make them (:func:`steps_for_goal`), which."""
+    steps, i = plan.phases, 0
+    while i < len(steps):
+        step = steps[i]
+        if step.target is None and step.phase not in LEAD_IN:
+            i += 1  # a bare stop, a maneuver with no landmark: its end alone
+            continue
+        stage = steps[i:i + 3]
+        if ([s.phase for s in stage[:2]] != list(LEAD_IN) or len(stage) < 3 or stage[2].phase in LEAD_IN
+                or any((s.target, s.attributes) != (step.target, step.attributes) for s in stage)):
+            return (f"phase {i} ({step.phase} of {step.target}) does not begin a stage: search, approach, then its "
+                    "end, all of one target and its attributes")
+        i += 3
+    return None
 
 
 def _against_the_rules(plan: PhasePlan, text: str) -> list[str]:
