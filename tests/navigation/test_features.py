@@ -130,3 +130,55 @@ def test_the_named_cache_shares_routes_among_workers_with_the_threads_asked(tiny
     import os
 
     assert 1 <= free_cores() <= os.cpu_count()
+
+
+@pytest.mark.parametrize("name, says", [
+    ("efficientnet-lite0-99999x99999-cols8", "99999x99999"),  # tried to allocate 480 GB
+    ("efficientnet-lite0-2049x144", "2049x144"),
+    ("efficientnet-lite0-0x0", "0x0"),  # a traceback from inside the network
+    ("efficientnet-lite0-31x32", "31x32"),
+    ("efficientnet-lite0-256x144-cols65", "65 column"),
+    ("efficientnet-lite0-256x144-cols99999999", "cols99999999.*out of range"),
+    ("efficientnet-lite0-256x144-cols0", "efficientnet-lite0-256x144"),  # another spelling of the pooled one
+    ("efficientnet-lite0-0256x144-cols8", COLUMNS_BACKBONE),  # ... and of the policies' (another cache folder)
+])
+def test_a_backbone_name_out_of_range_or_not_as_rivervln_spells_it_is_refused(name, says):
+    from rivervln.navigation.backbone_spec import feature_dim, parse_backbone_name
+
+    for use in (parse_backbone_name, feature_dim, backbone_from_name):
+        with pytest.raises(BackboneUnavailable, match=says):
+            use(name)
+
+
+def test_the_backbone_sizes_at_the_bounds_are_names_rivervln_knows():
+    from rivervln.navigation.backbone_spec import feature_dim, parse_backbone_name
+
+    for name, size, columns in (("efficientnet-lite0-32x32", (32, 32), 0),
+                                ("efficientnet-lite0-2048x2048-cols64", (2048, 2048), 64),
+                                (COLUMNS_BACKBONE, (256, 144), 8)):
+        assert parse_backbone_name(name) == (size, columns)
+        assert feature_dim(name) == 1280 * max(columns, 1)
+    with pytest.raises(BackboneUnavailable, match="2048"):
+        EfficientNetLite0(input_size=(4096, 4096))
+
+
+def test_features_with_a_backbone_it_cannot_run_or_a_route_it_cannot_read_leave_no_folder(tiny, tmp_path):
+    """`rivervln features DATA --backbone efficientnet-lite0-99999x99999-cols8` tried to allocate 480 GB and
+    left features/<name>/ behind, empty; a failure on a damaged route left the same."""
+    import shutil
+
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+
+    data = tmp_path / "d"
+    shutil.copytree(tiny, data, ignore=shutil.ignore_patterns("features"))
+    for name in ("efficientnet-lite0-99999x99999-cols8", "efficientnet-lite0-0x0"):
+        res = CliRunner().invoke(main, ["features", str(data), "--split", "val", "--backbone", name, "--workers", "1"])
+        assert res.exit_code == 1 and res.output.startswith("Error: BackboneUnavailable: "), res.output
+        assert not (data / "features").exists(), "nothing written"
+    for ep in RiverVLNDataset(data).episodes("val"):
+        (ep.dir / "images" / str(ep.frames["image"][0])).write_bytes(b"not a jpeg")
+    res = CliRunner().invoke(main, ["features", str(data), "--split", "val", "--workers", "1"])
+    assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output, res.output
+    assert not (data / "features").exists(), "no empty folder left by a failed run"

@@ -1,7 +1,10 @@
 """What a backbone's name says, without torch: its input size, its column tokens and its feature size.
 
 The name carries the input size and the columns (``efficientnet-lite0-256x144-cols8``), so feature
-caches of different kinds never mix; :func:`feature_dim` is the width of the features it gives, what
+caches of different kinds never mix; a name is one spelling of one backbone (no ``cols0``, no leading
+zeros: each would be a second cache of the same features), its sides ``MIN_SIDE`` to ``MAX_SIDE`` px and
+its columns at most ``MAX_COLUMNS`` (``99999x99999`` tried to allocate 480 GB), so a name refused here is
+refused before any feature folder is made; :func:`feature_dim` is the width of the features it gives, what
 a policy's ``visual_dim x visual_tokens`` must equal. The registry, the policy config and the CLI read
 these without importing torch (its import costs the CLI about 2 s).
 """
@@ -21,6 +24,9 @@ DEFAULT_BACKBONE = f"efficientnet-lite0-{DEFAULT_INPUT_SIZE[0]}x{DEFAULT_INPUT_S
 COLUMNS_BACKBONE = f"{DEFAULT_BACKBONE}-cols{DEFAULT_COLUMNS}"
 POLICY_BACKBONE = COLUMNS_BACKBONE  # what the policies are trained and run on
 CHANNELS = 1280  # EfficientNet-Lite0's last feature map: the features per visual token
+MIN_SIDE = 32  # px: the network's stride, one cell of its feature map (smaller fails inside the network)
+MAX_SIDE = 2048  # px: four times the 512-px frame's width; the stored frames hold no more detail than that
+MAX_COLUMNS = 64  # column tokens: one per cell of a 2048-px-wide input's feature map
 _NAME = re.compile(r"^efficientnet-lite0-(\d+)x(\d+)(?:-cols(\d+))?$")
 
 
@@ -31,8 +37,16 @@ class BackboneUnavailable(RiverVLNError):
 
 def backbone_name(input_size: tuple[int, int], columns: int) -> str:
     """The name of EfficientNet-Lite0 at ``input_size`` (width, height) px with ``columns`` column
-    tokens (0: one pooled vector per frame)."""
-    return f"efficientnet-lite0-{int(input_size[0])}x{int(input_size[1])}" + (f"-cols{columns}" if columns else "")
+    tokens (0: one pooled vector per frame); :class:`BackboneUnavailable` for a size or column count out
+    of range."""
+    w, h, columns = int(input_size[0]), int(input_size[1]), int(columns)
+    if not (MIN_SIDE <= w <= MAX_SIDE and MIN_SIDE <= h <= MAX_SIDE):
+        raise BackboneUnavailable(f"an EfficientNet-Lite0 input of {w}x{h} px is out of range: each side is "
+                                  f"{MIN_SIDE} to {MAX_SIDE} px (e.g. {DEFAULT_BACKBONE})")
+    if not 0 <= columns <= MAX_COLUMNS:
+        raise BackboneUnavailable(f"{columns} column tokens are out of range: 1 to {MAX_COLUMNS} (-cols<C>), or none "
+                                  f"for the pooled features (e.g. {COLUMNS_BACKBONE})")
+    return f"efficientnet-lite0-{w}x{h}" + (f"-cols{columns}" if columns else "")
 
 
 def backbone_name_for(visual_tokens: int) -> str:
@@ -41,12 +55,24 @@ def backbone_name_for(visual_tokens: int) -> str:
 
 
 def parse_backbone_name(name: str) -> tuple[tuple[int, int], int]:
-    """((width, height) px, columns) of a backbone's name; :class:`BackboneUnavailable` otherwise."""
+    """((width, height) px, columns) of a backbone's name; :class:`BackboneUnavailable` otherwise (a
+    name of another form, a size or column count out of range, another spelling of a known name)."""
     m = _NAME.match(str(name))
     if m is None:
-        raise BackboneUnavailable(f"unknown backbone {name!r}; known: efficientnet-lite0-<W>x<H>[-cols<C>], "
+        raise BackboneUnavailable(f"unknown backbone {str(name)[:80]!r}; known: efficientnet-lite0-<W>x<H>[-cols<C>], "
                                   f"e.g. {DEFAULT_BACKBONE} or {COLUMNS_BACKBONE}")
-    return (int(m[1]), int(m[2])), int(m[3] or 0)
+    if max(len(m[1]), len(m[2]), len(m[3] or "")) > 6:  # no int() of a thousand digits
+        raise BackboneUnavailable(f"backbone {str(name)[:80]!r}: a number out of range (each side {MIN_SIDE} to "
+                                  f"{MAX_SIDE} px, 1 to {MAX_COLUMNS} columns)")
+    size, columns = (int(m[1]), int(m[2])), int(m[3] or 0)
+    try:
+        canonical = backbone_name(size, columns)
+    except BackboneUnavailable as exc:
+        raise BackboneUnavailable(f"backbone {name!r}: {exc}") from None
+    if canonical != name:
+        raise BackboneUnavailable(f"backbone {name!r} is spelled {canonical!r} (one name per backbone, so that its "
+                                  "features are cached once)")
+    return size, columns
 
 
 def feature_dim(name: str) -> int:

@@ -10,6 +10,7 @@ the backbone.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -47,14 +48,25 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
     """:func:`cache_features` with the named backbone on ``workers`` processes (one route at a time
     each), every one on ``threads`` torch (and ONNX Runtime) threads; ``threads`` None: the cores not
     busy now, shared out (:func:`free_cores`). Returns the number of frames computed. One writer at a
-    time holds the backbone's feature folder."""
+    time holds the backbone's feature folder; the name is checked before it is made (:func:`feature_dim`:
+    BackboneUnavailable for one it cannot run), and a run that fails removes the folders it made while
+    they are still empty."""
     ds = RiverVLNDataset(root)
-    for folder in (Path(root) / "features", Path(root) / "features" / backbone_name):
+    folders = (Path(root) / "features", Path(root) / "features" / backbone_name)
+    for folder in folders:
         if folder.is_symlink():  # the cache lives in the dataset, as its routes do
             raise DatasetFormatError(f"{folder} is a link out of the dataset's folder; the feature cache is "
                                      "written inside the dataset: remove the link and run `rivervln features` again")
-    with exclusive_folder(Path(root) / "features" / backbone_name, "features"):
-        return _cache(root, ds, backbone_name, split, batch, workers, threads, progress)
+    feature_dim(backbone_name)  # BackboneUnavailable for a name it cannot run, before any folder is made
+    made = [folder for folder in folders if not folder.exists()]
+    try:
+        with exclusive_folder(folders[1], "features"):
+            return _cache(root, ds, backbone_name, split, batch, workers, threads, progress)
+    except BaseException:
+        for folder in reversed(made):  # the backbone's folder, then features/, each only while empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
 
 
 def _cache(root, ds, backbone_name: str, split: str | None, batch: int, workers: int, threads: int | None,
