@@ -137,7 +137,7 @@ def test_the_named_cache_shares_routes_among_workers_with_the_threads_asked(tiny
     ("efficientnet-lite0-2049x144", "2049x144"),
     ("efficientnet-lite0-0x0", "0x0"),  # a traceback from inside the network
     ("efficientnet-lite0-31x32", "31x32"),
-    ("efficientnet-lite0-256x144-cols65", "65 column"),
+    ("efficientnet-lite0-256x144-cols257", "257 column"),
     ("efficientnet-lite0-256x144-cols99999999", "cols99999999.*out of range"),
     ("efficientnet-lite0-256x144-cols0", "efficientnet-lite0-256x144"),  # another spelling of the pooled one
     ("efficientnet-lite0-0256x144-cols8", COLUMNS_BACKBONE),  # ... and of the policies' (another cache folder)
@@ -154,7 +154,7 @@ def test_the_backbone_sizes_at_the_bounds_are_names_rivervln_knows():
     from rivervln.navigation.backbone_spec import feature_dim, parse_backbone_name
 
     for name, size, columns in (("efficientnet-lite0-32x32", (32, 32), 0),
-                                ("efficientnet-lite0-2048x2048-cols64", (2048, 2048), 64),
+                                ("efficientnet-lite0-2048x2048-cols256", (2048, 2048), 256),
                                 (COLUMNS_BACKBONE, (256, 144), 8)):
         assert parse_backbone_name(name) == (size, columns)
         assert feature_dim(name) == 1280 * max(columns, 1)

@@ -26,7 +26,7 @@ POLICY_BACKBONE = COLUMNS_BACKBONE  # what the policies are trained and run on
 CHANNELS = 1280  # EfficientNet-Lite0's last feature map: the features per visual token
 MIN_SIDE = 32  # px: the network's stride, one cell of its feature map (smaller fails inside the network)
 MAX_SIDE = 2048  # px: four times the 512-px frame's width; the stored frames hold no more detail than that
-MAX_COLUMNS = 64  # column tokens: one per cell of a 2048-px-wide input's feature map
+MAX_COLUMNS = 256  # column tokens: as many as a policy reads (PolicyConfig.visual_tokens is at most 256)
 _NAME = re.compile(r"^efficientnet-lite0-(\d+)x(\d+)(?:-cols(\d+))?$")
 
 
