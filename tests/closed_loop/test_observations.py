@@ -60,8 +60,10 @@ def test_observation_configs_are_strict(renderer):
         RiverVLNEnv(tasks=("left",), renderer=renderer, config={"max_sped": 2.0})
 
 
-def test_a_few_hundred_ppo_steps_train_on_it(renderer):
+def test_a_few_hundred_ppo_steps_train_on_it(renderer, tmp_path, monkeypatch):
     from stable_baselines3 import PPO
+
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # its logger makes a folder, by default in the system's /tmp
 
     env = _numeric(renderer)
     model = PPO("MultiInputPolicy", env, n_steps=64, batch_size=32, n_epochs=2, seed=0, device="cpu")
