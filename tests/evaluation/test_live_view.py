@@ -66,6 +66,13 @@ def test_a_websocket_client_receives_the_episode_on_every_channel():
     assert outcome["reason"] == rec.outcome.reason and outcome["episode"] == SPEC.episode_id
     instruction = json.loads(next(p for t, p in got["messages"] if t == "/instruction"))
     assert instruction["text"] == rec.instruction
+    # the bags' frames: map -> odom -> base_link -> camera -> camera_optical, the image and its calibration in the last
+    assert topics.count("/tf_static") == topics.count("/camera/camera_info") == 1
+    payload = {t: p for t, p in reversed(got["messages"])}  # each topic's first message
+    assert all(f in payload["/tf_static"] for f in (b"map", b"odom", b"base_link", b"camera_optical"))
+    assert b"odom" in payload["/tf"] and b"base_link" in payload["/tf"] and b"map" not in payload["/tf"]
+    assert b"camera_optical" in payload["/camera"] and b"camera_optical" in payload["/camera/camera_info"]
+    assert b"plumb_bob" in payload["/camera/camera_info"]
 
 
 def test_a_live_view_needs_one_local_worker_and_a_positive_speed(tmp_path):
@@ -187,7 +194,7 @@ def test_a_client_that_joins_after_the_episode_began_still_gets_the_map_instruct
         done.set()
         late.thread.join(20)
     topics = [t for t, _ in got["messages"]]
-    for topic in ("/map", "/instruction", "/path/reference"):
+    for topic in ("/map", "/instruction", "/path/reference", "/tf_static", "/camera/camera_info"):
         assert topics.count(topic) == 1, f"{topic} sent again for the client that joined late"
     instruction = json.loads(next(p for t, p in got["messages"] if t == "/instruction"))
     assert instruction == {"episode": SPEC.episode_id, "text": rec.instruction}

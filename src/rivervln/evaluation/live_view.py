@@ -7,19 +7,23 @@ protocol; foxglove-sdk 0.30 speaks its subprotocol ``foxglove.sdk.v1``) on loopb
 *Open connection* -> ``ws://127.0.0.1:8765``. Channels (Foxglove schemas; stamps are the episode's
 time, s):
 
-- ``/camera`` (foxglove.CompressedImage, JPEG) and ``/camera/grounding`` (foxglove.ImageAnnotations:
+- ``/camera`` (foxglove.CompressedImage, JPEG, in ``camera_optical``), ``/camera/camera_info``
+  (foxglove.CameraCalibration, once per episode) and ``/camera/grounding`` (foxglove.ImageAnnotations:
   the agent's grounded box, none while it grounds nothing);
 - ``/map`` (foxglove.CompressedImage, PNG): the top-down map of the episode's world, once per episode;
-- ``/tf`` (foxglove.FrameTransforms: ``map`` -> ``base_link``), ``/path/executed`` and
-  ``/path/predicted`` (foxglove.PosesInFrame: the observations so far, each decision's W1..W6),
-  ``/path/reference`` (the expert's);
+- ``/tf`` (foxglove.FrameTransforms: ``odom`` -> ``base_link``) and ``/tf_static`` (``map`` -> ``odom``,
+  ``base_link`` -> ``camera`` -> ``camera_optical``, once per episode): the frames of the exported
+  bags (:mod:`rivervln.evaluation.ros_messages`), so the camera can be placed in a 3D panel;
+  ``/path/executed`` and ``/path/predicted`` (foxglove.PosesInFrame in ``map``: the observations so
+  far, each decision's W1..W6), ``/path/reference`` (the expert's);
 - ``/phase`` (JSON: the agent's phase and its index), ``/instruction`` and ``/outcome`` (JSON).
 
 ``speed`` paces the stream to that multiple of real time (None: as fast as the loop runs, 12-25x).
 
-A client that joins late still gets what is sent once per episode: when a client subscribes to
-``/map``, ``/instruction`` or ``/path/reference`` (``LATCHED``), the episode's message there is sent
-again with the next observation (from the episode's thread, never the server's callback).
+A client that joins late still gets what is sent once per episode: when a client subscribes to one
+of ``LATCHED`` (the map, the instruction, the reference, the static frames, the calibration), the
+episode's message there is sent again with the next observation (from the episode's thread, never the
+server's callback).
 
 Sends never block the episode: the server queues at most ``BACKLOG`` messages per client and drops the
 oldest data of one that falls behind. Closing never waits long on a client that connects and never
@@ -29,6 +33,7 @@ shuts down its clients' connections and waits as long again, then returns.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import socket
@@ -40,11 +45,14 @@ import numpy as np
 
 from rivervln.data.format import jpeg_bytes
 from rivervln.errors import ConfigError
+from rivervln.evaluation.ros_messages import BASE, CAMERA, MAP, ODOM, OPTICAL, OPTICAL_ROTATION, camera_matrices
 from rivervln.geometry import polyline_headings, yaw_quaternion
+from rivervln.sensors import CameraModel
 
-TOPICS = ("/camera", "/camera/grounding", "/map", "/tf", "/path/executed", "/path/predicted", "/path/reference",
-          "/phase", "/instruction", "/outcome")
-LATCHED = ("/map", "/instruction", "/path/reference")  # sent once per episode; again for a client that joins late
+TOPICS = ("/camera", "/camera/camera_info", "/camera/grounding", "/map", "/tf", "/tf_static", "/path/executed",
+          "/path/predicted", "/path/reference", "/phase", "/instruction", "/outcome")
+# sent once per episode; again for a client that joins late
+LATCHED = ("/map", "/instruction", "/path/reference", "/tf_static", "/camera/camera_info")
 BACKLOG = 1024  # messages queued per client (foxglove-sdk drops the oldest data of a client that lags further)
 STOP_WAIT_S = 2.0  # how long closing waits for the server to stop, before and after dropping its clients
 JSON_SCHEMAS = {
@@ -59,7 +67,8 @@ JSON_SCHEMAS = {
 class LiveView:
     """A Foxglove WebSocket server streaming the episodes it watches; a context manager (stops on exit)."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8765, speed: float | None = None):
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, speed: float | None = None,
+                 camera: CameraModel | None = None):
         try:
             import foxglove
             from foxglove import channels, messages
@@ -68,6 +77,7 @@ class LiveView:
         if speed is not None and not speed > 0:
             raise ConfigError(f"the live view's speed is a positive multiple of real time; got {speed}")
         self.speed = speed
+        self.camera_model = camera or CameraModel.network()  # its field of view and mount; the size is the frame's
         self._m = messages  # the Foxglove schemas' message classes
         self.context = foxglove.Context()
         self._latched: dict[str, tuple] = {}  # topic -> (channel, message) of the episode under way
@@ -84,6 +94,8 @@ class LiveView:
         self.grounding = channels.ImageAnnotationsChannel("/camera/grounding", context=c)
         self.map = channels.CompressedImageChannel("/map", context=c)
         self.tf = channels.FrameTransformsChannel("/tf", context=c)
+        self.tf_static = channels.FrameTransformsChannel("/tf_static", context=c)
+        self.camera_info = channels.CameraCalibrationChannel("/camera/camera_info", context=c)
         self.executed = channels.PosesInFrameChannel("/path/executed", context=c)
         self.predicted = channels.PosesInFrameChannel("/path/predicted", context=c)
         self.reference = channels.PosesInFrameChannel("/path/reference", context=c)
@@ -125,7 +137,8 @@ class LiveView:
             "/instruction": (self.json["/instruction"], {"episode": self.episode, "text": scenario.instruction}),
             "/map": (self.map, self._m.CompressedImage(timestamp=_stamp(self._m, 0.0), frame_id="map", format="png",
                                                        data=world_map_png(scenario.world, scenario.reference_path))),
-            "/path/reference": (self.reference, self._poses(0.0, scenario.reference_path[:, :2]))}
+            "/path/reference": (self.reference, self._poses(0.0, scenario.reference_path[:, :2])),
+            "/tf_static": (self.tf_static, self._static_frames())}
         self._resend.clear()
         for channel, message in self._latched.values():
             channel.log(message)
@@ -140,9 +153,12 @@ class LiveView:
                 channel.log(message)
         x, y, yaw = (float(v) for v in obs.pose)
         self.track.append((x, y))
-        self.camera.log(m.CompressedImage(timestamp=_stamp(m, t), frame_id="camera", format="jpeg",
-                                          data=jpeg_bytes(obs.rgb)))
         h, w = obs.rgb.shape[:2]
+        if "/camera/camera_info" not in self._latched:  # the frame's size is known from the first one
+            self._latched["/camera/camera_info"] = (self.camera_info, self._calibration(w, h))
+            self.camera_info.log(self._latched["/camera/camera_info"][1])
+        self.camera.log(m.CompressedImage(timestamp=_stamp(m, t), frame_id=OPTICAL, format="jpeg",
+                                          data=jpeg_bytes(obs.rgb)))
         boxes = []
         if report.grounded_box is not None:
             x0, y0, x1, y1 = (float(v) for v in report.grounded_box)
@@ -152,7 +168,7 @@ class LiveView:
                                         outline_color=m.Color(r=0.0, g=1.0, b=0.4, a=1.0), thickness=3.0)]
         self.grounding.log(m.ImageAnnotations(points=boxes))
         self.tf.log(m.FrameTransforms(transforms=[m.FrameTransform(
-            timestamp=_stamp(m, t), parent_frame_id="map", child_frame_id="base_link",
+            timestamp=_stamp(m, t), parent_frame_id=ODOM, child_frame_id=BASE,
             translation=m.Vector3(x=x, y=y, z=0.0), rotation=_quaternion(m, yaw))]))
         self.executed.log(self._poses(t, np.array(self.track)))
         self.json["/phase"].log({"t": t, "phase": report.phase, "phase_index": report.phase_index})
@@ -163,6 +179,28 @@ class LiveView:
     def ended(self, record) -> None:
         self.json["/outcome"].log({"episode": self.episode, "reason": str(record.outcome.reason),
                                    "stages": [f"{s.kind} {s.status}" for s in record.outcome.stages]})
+
+    def _static_frames(self):
+        """map -> odom (the identity: the simulator's odometry does not drift), base_link -> camera (the
+        mount; + pitch about y looks down), camera -> camera_optical, as the bags give them."""
+        m, mount = self._m, self.camera_model.mount
+
+        def frame(parent, child, xyz, q):
+            return m.FrameTransform(timestamp=_stamp(m, 0.0), parent_frame_id=parent, child_frame_id=child,
+                                    translation=m.Vector3(x=xyz[0], y=xyz[1], z=xyz[2]),
+                                    rotation=m.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))
+
+        pitch = (0.0, math.sin(mount.pitch / 2), 0.0, math.cos(mount.pitch / 2))
+        return m.FrameTransforms(transforms=[frame(MAP, ODOM, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
+                                             frame(BASE, CAMERA, (mount.x, mount.y, mount.z), pitch),
+                                             frame(CAMERA, OPTICAL, (0.0, 0.0, 0.0), OPTICAL_ROTATION)])
+
+    def _calibration(self, width: int, height: int):
+        """The camera model's pinhole at the frame's size, in camera_optical (no distortion)."""
+        k, p = camera_matrices(dataclasses.replace(self.camera_model, width=width, height=height))
+        return self._m.CameraCalibration(timestamp=_stamp(self._m, 0.0), frame_id=OPTICAL, width=width, height=height,
+                                         distortion_model="plumb_bob", D=[0.0] * 5, K=k,
+                                         R=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], P=p)
 
     def _poses(self, t: float, xy: np.ndarray):
         m = self._m
