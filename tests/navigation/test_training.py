@@ -59,9 +59,13 @@ def test_resume_refuses_another_policys_run(cached, text, tmp_path):
     other = PolicyConfig.for_method("pgt-nav", **SMALL, target_fix=True, grounding_dim=17)
     with pytest.raises(ConfigError, match="grounding_dim, target_fix"):
         train(cached, out, other, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
-    (out / "config.json").unlink()  # no record of the policy: the weights themselves are checked
-    with pytest.raises(ConfigError, match="another model's weights"):
+    (out / "config.json").unlink()  # no checkpoint beside it: the resume state's own record of its inputs names it
+    with pytest.raises(ConfigError, match="grounding_dim, target_fix"):
         train(cached, out, other, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
+    last = torch.load(out / "last.pt", weights_only=True)
+    torch.save(last | {"model": dict(list(last["model"].items())[1:])}, out / "last.pt")  # the weights themselves
+    with pytest.raises(ConfigError, match="another model's weights"):
+        train(cached, out, policy, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
 
 
 def test_named_configs():

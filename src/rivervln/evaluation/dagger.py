@@ -83,6 +83,7 @@ def select_sr(data: str | Path, out: Path, method: str, trials: int, workers: in
         info = evaluate_closed_loop({method: candidate}, groups, where, workers=workers, progress=False)
         return float(info["aggregated"][method]["average"]["sr"])
 
+    score.describes = {"by": "closed-loop Val SR", "trials": trials}  # what a resumed run's selection must be
     return score
 
 

@@ -3,7 +3,7 @@
     OUT/config.json        method, policy config, processor statistics (from the train split), train
                            config, data, backbone, the best epoch's metrics (navigation/checkpoint.py)
     OUT/model.pt           the best-Val weights (a plain state dict; load with ``weights_only=True``)
-    OUT/last.pt            model + optimiser + epoch + best, to resume
+    OUT/last.pt            model + optimiser + epoch + best + the run's inputs, to resume (navigation/run_inputs.py)
     OUT/metrics.csv        one row per epoch: train loss, val loss, val teacher ADE (m)
 """
 
@@ -30,6 +30,7 @@ from rivervln.navigation.losses import trajectory_loss
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.policy_models import PolicyInputs, build_policy
 from rivervln.navigation.registry import method_of
+from rivervln.navigation.run_inputs import differences, distinct_datasets, training_inputs
 from rivervln.utils.atomic import atomic_write
 from rivervln.utils.folder_lock import exclusive_folder
 
@@ -77,11 +78,13 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
     and the epoch, it returns a score, higher better (closed-loop Val SR); the best score (ties: the
     lower val loss) is kept. Without it the lowest val loss is kept. One writer at a time holds OUT
     (:func:`~rivervln.utils.folder_lock.exclusive_folder`)."""
+    roots = list(root) if isinstance(root, (list, tuple)) else [root]
+    distinct_datasets(roots)  # before OUT is made
     with exclusive_folder(out, "train"):
-        return _train(root, Path(out), policy, cfg, backbone, text_encoder, progress, init, selector)
+        return _train(roots, Path(out), policy, cfg, backbone, text_encoder, progress, init, selector)
 
 
-def _train(root, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: str, text_encoder, progress: bool,
+def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: str, text_encoder, progress: bool,
            init, selector) -> dict:
     if cfg.phases not in PHASE_SOURCES:
         raise ConfigError(f"train config phases must be one of {list(PHASE_SOURCES)}; got {cfg.phases!r}")
@@ -89,12 +92,13 @@ def _train(root, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: st
         raise ConfigError("a policy with grounding_memory learns from the online phase manager's G_t: train it "
                           "with phases 'online' (`rivervln train --phases online`)")
     out = Path(out)
-    _check_resumable(out, policy)
-    out.mkdir(parents=True, exist_ok=True)
     method = method_of(policy)
     if method is None:
         raise ConfigError(f"{policy} is no registered method's configuration; see rivervln.navigation.registry")
-    roots = list(root) if isinstance(root, (list, tuple)) else [root]
+    inputs = training_inputs(roots, method, policy, cfg, backbone, init,
+                             None if selector is None else getattr(selector, "describes", "custom"))
+    saved = _check_resumable(out, inputs, cfg)
+    out.mkdir(parents=True, exist_ok=True)
     data = {split: FeatureSamples(roots if split == "train" else roots[0], split, backbone, text_encoder,
                                   policy.history, cfg.grounding_noise, cfg.seed, cfg.phase_age_jitter, cfg.phases,
                                   policy.grounding_memory, progress, policy.target_fix)
@@ -111,8 +115,7 @@ def _train(root, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: st
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     state = {"epoch": 0, "best": None}
     key = (lambda row: (-row["val_sr"], row["val_loss"])) if selector else (lambda row: (row["val_loss"],))
-    if (out / "last.pt").exists():
-        saved = _resume_state(out / "last.pt")
+    if saved is not None:
         try:
             model.load_state_dict(saved["model"])
         except RuntimeError:
@@ -160,7 +163,7 @@ def _train(root, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: st
             state["best"] = row
             checkpoint.save(out, model, **save, best=row)
         last = {"model": model.state_dict(), "optim": opt.state_dict(), "epoch": epoch,
-                "best": json.dumps(state["best"])}
+                "best": json.dumps(state["best"]), "inputs": json.dumps(inputs)}
         atomic_write(out / "last.pt", lambda tmp, last=last: torch.save(last, tmp))
     return state["best"] or {}
 
@@ -198,44 +201,54 @@ def _log(path: Path, row: dict) -> None:
         w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
 
 
-TRAIN_OUTPUTS = ("model.pt", "config.json", "metrics.csv", "candidate")  # what a run writes into OUT, but last.pt
+TRAIN_OUTPUTS = ("model.pt", "config.json", "metrics.csv", "candidate", "selection")  # what a run writes, but last.pt
+MAX_EPOCH = 100_000  # as many as `train --epochs` takes
 
 
-def _check_resumable(out: Path, policy: PolicyConfig) -> None:
-    """Refuse, before any data is loaded, an OUT whose saved run trained another policy configuration, or
-    that holds a checkpoint, a metrics log or a candidate no resumable run wrote (a finished or shipped
-    one, or someone's file: no ``last.pt`` beside it), which this run would overwrite or add to."""
-    if not (out / "last.pt").exists():
+def _check_resumable(out: Path, inputs: dict, cfg: TrainConfig) -> dict | None:
+    """The resume state of OUT's run (None where there is none), refused before any data is loaded where it
+    is another run's: started from other inputs (:func:`~.run_inputs.differences` names them), or of no
+    recorded inputs; and an OUT that holds a checkpoint, a metrics log, a candidate or selection episodes
+    no resumable run wrote (a finished or shipped one, or someone's file: no ``last.pt`` beside it), which
+    this run would overwrite or add to."""
+    last = out / "last.pt"
+    if not last.exists():
         theirs = [n for n in TRAIN_OUTPUTS if (out / n).exists() or (out / n).is_symlink()]
         if theirs:
             raise ConfigError(f"{out} holds {', '.join(theirs)} that this run did not write (no last.pt of a run "
                               "to resume); train into a new OUT, or move them away")
-        return
-    if not (out / "config.json").exists():
-        return
-    try:
-        saved = json.loads((out / "config.json").read_text()).get("policy")
-    except (OSError, ValueError, AttributeError):
-        return  # unreadable: the resume's own weight check still stands
-    if isinstance(saved, dict) and saved != policy.to_dict():
-        differ = sorted(k for k in set(saved) | set(policy.to_dict()) if saved.get(k) != policy.to_dict().get(k))
-        raise ConfigError(f"{out} holds a run of another policy configuration (differs in {', '.join(differ)}); "
-                          f"train into a new OUT or delete it to start over")
+        return None
+    saved = _resume_state(last, cfg)
+    fresh = f"train into a new --out, or delete {out} to start over"
+    if saved["inputs"] is None:
+        raise ConfigError(f"{last} records no inputs of its run (a rivervln before they were kept wrote it), so "
+                          f"this run cannot tell whether it would continue another run as its own; {fresh}")
+    differ = differences(saved["inputs"], inputs)
+    if differ:
+        raise ConfigError(f"{last} is the resume state of a run of another {'; '.join(differ)}: resuming it would "
+                          f"report that run as this one; {fresh}")
+    return saved
 
 
-def _resume_state(path: Path) -> dict:
-    """``last.pt`` as {"model", "optim", "epoch" (int >= 0), "best" (dict or None)}; a file that is not one
-    (truncated, another kind, missing keys, a negative epoch) is a :class:`CheckpointError`."""
+def _resume_state(path: Path, cfg: TrainConfig) -> dict:
+    """``last.pt`` as {"model", "optim", "epoch" (an int in [0, the run's epochs]), "best" (dict or None),
+    "inputs" (dict, or None where it records none)}; a file that is not one (truncated, another kind,
+    missing keys, an epoch that is no count or past the run's epochs) is a :class:`CheckpointError`."""
     try:
         saved = torch.load(path, weights_only=True)
-        epoch, best = saved["epoch"], saved["best"]
-        state = {"model": saved["model"], "optim": saved["optim"], "epoch": int(epoch),
-                 "best": json.loads(best) if best else None}
+        epoch, best, inputs = saved["epoch"], saved["best"], saved.get("inputs")
+        state = {"model": saved["model"], "optim": saved["optim"], "epoch": epoch,
+                 "best": json.loads(best) if best else None, "inputs": json.loads(inputs) if inputs else None}
     except Exception as exc:  # torch.load raises many kinds for a damaged file
         raise CheckpointError(f"{path}: damaged resume state ({type(exc).__name__}); delete it to start over, "
                               "or train into a new OUT") from None
-    if state["epoch"] < 0 or not isinstance(state["model"], dict) or not isinstance(state["optim"], dict) \
-            or not (state["best"] is None or isinstance(state["best"], dict)):
-        raise CheckpointError(f"{path}: damaged resume state (epoch {state['epoch']}, or parts of the wrong kind); "
+    epoch = state["epoch"]
+    if type(epoch) is not int or not 0 <= epoch <= MAX_EPOCH or not isinstance(state["model"], dict) \
+            or not isinstance(state["optim"], dict) or not (state["best"] is None or isinstance(state["best"], dict)) \
+            or not (state["inputs"] is None or isinstance(state["inputs"], dict)):
+        raise CheckpointError(f"{path}: damaged resume state (epoch {str(epoch)[:40]}, or parts of the wrong kind); "
                               "delete it to start over, or train into a new OUT")
+    if epoch > cfg.epochs:
+        raise CheckpointError(f"{path}: the resume state is at epoch {epoch}, past this run's {cfg.epochs} epochs; "
+                              f"train into a new OUT, or with --epochs {epoch} or more to continue it")
     return state

@@ -1,0 +1,92 @@
+"""What a training run is computed from, so that a resumed run never continues another run as its own.
+
+``train --out OUT`` resumes from ``OUT/last.pt``. The resume state records the run's inputs
+(:func:`training_inputs`): the method and policy configuration, the training configuration but its
+epochs (a run may be continued for more), the backbone, each dataset by its content (the SHA-256 of
+its ``dataset.json``, which records the checksum of every route's episode file: a copy of a dataset
+in another folder is the same data, another build is not), the ``--init`` checkpoint by its content
+and the model selection. A resume whose inputs differ is refused with a :class:`ConfigError` naming
+each input that differs (:func:`differences`), before anything is loaded or written.
+
+The datasets of one run are distinct (:func:`distinct_datasets`): one named twice, through a link,
+or a copy of it, would have its routes counted twice.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict
+from pathlib import Path
+
+from rivervln.errors import ConfigError
+from rivervln.utils.checksums import sha256_file
+
+RESUMABLE = ("epochs",)  # training-config fields a resumed run may change (it trains on to the new count)
+CHECKPOINT_FILES = ("config.json", "model.pt")  # what a checkpoint's loader reads
+
+
+def dataset_sha256(root: str | Path) -> str | None:
+    """SHA-256 of a dataset's manifest (None where it has none: its loader names that)."""
+    path = Path(root) / "dataset.json"
+    return sha256_file(path) if path.is_file() else None
+
+
+def checkpoint_content(directory: str | Path | None) -> str | None:
+    """SHA-256 over what a checkpoint's loader reads (its config and weights), by content, not by path."""
+    if directory is None:
+        return None
+    parts = [f"{name}:{sha256_file(Path(directory) / name) if (Path(directory) / name).is_file() else None}"
+             for name in CHECKPOINT_FILES]
+    return ";".join(parts)
+
+
+def distinct_datasets(roots: list) -> None:
+    """Refuse (:class:`ConfigError`) a dataset given twice: the same folder (by any path to it) or a copy of
+    it (the same manifest): its routes would be counted twice in training and statistics."""
+    seen: list[tuple[str, str | None, Path]] = []
+    for root in roots:
+        real, sha = os.path.realpath(root), dataset_sha256(root)
+        for real_before, sha_before, before in seen:
+            if real == real_before or (sha is not None and sha == sha_before):
+                how = "folder" if real == real_before else "manifest (a copy)"
+                raise ConfigError(f"{root} is the same dataset as {before} (the same {how}); its routes would be "
+                                  "counted twice: name each dataset once (--data, --extra-data)")
+        seen.append((real, sha, Path(root)))
+
+
+def training_inputs(roots: list, method: str, policy, cfg, backbone: str, init, selection) -> dict:
+    """The inputs of a training run, JSON-ready (what its resume state records)."""
+    train = {k: v for k, v in asdict(cfg).items() if k not in RESUMABLE}
+    return json.loads(json.dumps({
+        "method": method, "policy": policy.to_dict(), "train": train, "backbone": backbone,
+        "data": [dataset_sha256(r) for r in roots], "init": checkpoint_content(init), "selection": selection}))
+
+
+_LABELS = {"method": "method", "policy": "policy configuration", "train": "training configuration",
+           "backbone": "backbone", "data": "data (--data, --extra-data)",
+           "init": "--init checkpoint", "selection": "selection (--select-sr)"}
+
+
+def _value(v) -> str:
+    return json.dumps(v) if isinstance(v, str) else str(v)
+
+
+def differences(saved: dict, inputs: dict) -> list[str]:
+    """Each input that differs between ``saved`` and ``inputs``, in words (``seed (0 then, 1 now)``)."""
+    out = []
+    for key in inputs:
+        then, now = saved.get(key), inputs[key]
+        if then == now:
+            continue
+        if key == "train" and isinstance(then, dict):
+            out += [f"{k} ({_value(then.get(k))} then, {_value(now.get(k))} now)"
+                    for k in sorted(set(then) | set(now)) if then.get(k) != now.get(k)]
+        elif key == "policy" and isinstance(then, dict):
+            names = sorted(k for k in set(then) | set(now) if then.get(k) != now.get(k))
+            out.append(f"policy configuration (differs in {', '.join(names)})")
+        elif key == "method":
+            out.append(f"method ({_value(then)} then, {_value(now)} now)")
+        else:
+            out.append(_LABELS.get(key, key))
+    return out
