@@ -71,7 +71,7 @@ def test_dagger_round_trains_on_its_rollouts_and_resumes(tiny, tmp_path):
     meta = json.loads((tmp_path / "round_1" / "config.json").read_text())
     assert meta["data"] == [str(tiny), str(tmp_path / "rollouts" / "r1")] and "val_sr" in meta["best"]
     assert (tmp_path / "best" / "model.pt").exists()
-    again = run_dagger(tiny, tmp_path, "pgt-nav", cfg, TrainConfig.named("cpu"), None, progress=False,
+    again = run_dagger(tiny, tmp_path, "pgt-nav", cfg, TrainConfig.named("cpu", batch=64), None, progress=False,
                        echo=lines.append)
     assert again["rounds"] == result["rounds"] and len(lines) == 2, "finished rounds are not redone"
     with pytest.raises(ConfigError, match="betas"):

@@ -6,7 +6,8 @@
     OUT/round_<k>/               the policy trained on the dataset and rollouts r1..rk, warm-started from
                                  round k-1's
     OUT/selection/round_<k>/     its closed-loop episodes on the fixed Val selection set
-    OUT/dagger.json              one entry per finished round (data, epochs, Val SR, seconds)
+    OUT/dagger.json              the run's inputs (a resume from others is refused) and one entry per
+                                 finished round (data, β, epochs, Val SR, seconds)
     OUT/best/                    the round with the best Val SR (ties: the later round)
 
 Round k rolls the round k-1 policy out on train routes, each decision the expert's with probability
@@ -35,6 +36,7 @@ from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION
 from rivervln.data.integrity import check_finished_routes, manifest_checksums, recorded_checksums
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
+from rivervln.navigation.run_inputs import checkpoint_content, dataset_sha256, differences
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
@@ -99,42 +101,75 @@ def train_routes(data: str | Path, count: int, seed: int, k: int) -> list[RouteS
 LOG_FILE = "dagger.json"
 
 
+def dagger_inputs(data: str | Path, method: str, cfg: DaggerConfig, train_cfg, init: str | Path | None) -> dict:
+    """What a DAgger run's rounds are computed from (JSON-ready; its log keeps it): the dataset and ``--init``
+    by their content, the method, the configuration but its rounds (a run may go on for more), workers and
+    β (checked per finished round), and the training configuration but what each round sets."""
+    return json.loads(json.dumps({
+        "data": dataset_sha256(data), "method": method, "init": checkpoint_content(init),
+        **{k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("rounds", "workers", "betas")},
+        "train": {k: v for k, v in dataclasses.asdict(train_cfg).items() if k not in ("epochs", "seed")}}))
+
+
 @dataclass
 class DaggerLog:
     owned: OwnedOutputs  # OUT's ledger: the log is written through it
     rounds: list[dict] = field(default_factory=list)
+    inputs: dict | None = None  # the run's (dagger_inputs); None in a log of before they were kept
 
     @classmethod
     def open(cls, owned: OwnedOutputs) -> DaggerLog:
         path = owned.root / LOG_FILE
         try:
-            rounds = json.loads(path.read_text(encoding="utf-8"))["rounds"] if path.exists() else []
-        except (OSError, ValueError, RecursionError, KeyError, TypeError):
-            rounds = None
-        if not isinstance(rounds, list) or not all(isinstance(r, dict) and "round" in r for r in rounds):
+            saved = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"rounds": []}
+            rounds, inputs = saved["rounds"], saved.get("inputs")
+        except (OSError, ValueError, RecursionError, KeyError, TypeError, AttributeError):
+            rounds = inputs = None
+        rows_ok = isinstance(rounds, list) and all(isinstance(r, dict) and type(r.get("round")) is int for r in rounds)
+        if not rows_ok or not (inputs is None or isinstance(inputs, dict)):
             raise ConfigError(f"{path} is not the log of a DAgger run (unreadable, or no list of rounds); move it "
                               "away, or run into a new --out")
-        return cls(owned, rounds)
+        return cls(owned, rounds, inputs)
+
+    def check_inputs(self, inputs: dict, cfg: DaggerConfig) -> None:
+        """Refuse (:class:`ConfigError`, naming each input that differs) to resume a run of other inputs, or
+        of a log with finished rounds that records none: this run would report its rounds as its own."""
+        fresh = f"run into a new --out, or delete {self.owned.root} to start over"
+        if self.rounds and self.inputs is None:
+            raise ConfigError(f"{self.owned.root / LOG_FILE} records no inputs of its run (a rivervln before they "
+                              f"were kept wrote it), so its rounds cannot be told from another run's; {fresh}")
+        differ = differences(self.inputs, inputs) if self.inputs is not None else []
+        differ += [f"betas (round {r['round']}: {r.get('beta')} then, {cfg.beta(r['round'])} now)"
+                   for r in sorted(self.rounds, key=lambda r: r["round"])
+                   if 0 < r["round"] <= cfg.rounds and r.get("beta") != cfg.beta(r["round"])]
+        if differ:
+            raise ConfigError(f"{self.owned.root} holds the rounds of a DAgger run of another {'; '.join(differ)}: "
+                              f"resuming it would report them as this run's; {fresh}")
+        self.inputs = inputs
 
     def done(self, k: int) -> dict | None:
         return next((r for r in self.rounds if r["round"] == k), None)
 
     def add(self, entry: dict) -> None:
         self.rounds = [r for r in self.rounds if r["round"] != entry["round"]] + [entry]
-        self.owned.write_json(LOG_FILE, {"rounds": self.rounds})
+        self.owned.write_json(LOG_FILE, {"inputs": self.inputs, "rounds": self.rounds})
 
 
-def _own_outputs(out: Path, cfg: DaggerConfig, init) -> tuple[OwnedOutputs, DaggerLog]:
+def _own_outputs(out: Path, cfg: DaggerConfig, init, inputs: dict) -> tuple[OwnedOutputs, DaggerLog]:
     """OUT's ledger and the run's log, every file of a fixed name this run writes checked first: the log,
     each round's rollouts manifest, ``best/`` and (from ``--init``, while round 0 is not done) ``round_0/``,
     which it fills by copying; those folders are then the run's. A DAgger folder from before the ledger
-    (its log) keeps its outputs."""
+    (its log) keeps its outputs. The log's rounds must be of this run's ``inputs``
+    (:meth:`DaggerLog.check_inputs`)."""
     owned = OwnedOutputs(out, "dagger")
     copied = ["best", *(["round_0"] if init is not None else [])]
-    if owned.new and json_with_keys(out / LOG_FILE, ("rounds",)):
+    legacy = owned.new and json_with_keys(out / LOG_FILE, ("rounds",))
+    if legacy:
+        DaggerLog.open(owned).check_inputs(inputs, cfg)  # before the ledger is written
         owned.adopt([LOG_FILE, *(f"rollouts/r{k}/dataset.json" for k in range(1, cfg.rounds + 1))], copied)
     owned.check([LOG_FILE])
     log = DaggerLog.open(owned)
+    log.check_inputs(inputs, cfg)
     if log.done(0) is not None:
         copied = copied[:1]
     owned.check([*(f"rollouts/r{k}/dataset.json" for k in range(1, cfg.rounds + 1)),
@@ -166,7 +201,7 @@ def _run_dagger(data: Path, out: Path, method: str, cfg: DaggerConfig, train_cfg
     from rivervln.navigation.policy_config import PolicyConfig
     from rivervln.navigation.training import train
 
-    owned, log = _own_outputs(out, cfg, init)
+    owned, log = _own_outputs(out, cfg, init, dagger_inputs(data, method, cfg, train_cfg, init))
     policy = PolicyConfig.for_method(method)
     backbone_name = backbone_name_for(policy.visual_tokens)
     text = TextEncoder()
@@ -205,10 +240,11 @@ def _run_dagger(data: Path, out: Path, method: str, cfg: DaggerConfig, train_cfg
                                if k else "") +
              f"Val SR {entry['val_sr']:.3f} (selection set) at epoch {entry['best_epoch']}; {entry['seconds']:.0f} s")
         previous = ckpt
-    best = max(log.rounds, key=lambda r: (r["val_sr"], r["round"]))
+    rounds = sorted((r for r in log.rounds if r["round"] <= cfg.rounds), key=lambda r: r["round"])  # this run's
+    best = max(rounds, key=lambda r: (r["val_sr"], r["round"]))
     shutil.copytree(out / f"round_{best['round']}", out / "best", dirs_exist_ok=True,
                     ignore=shutil.ignore_patterns("last.pt", "candidate"))
-    return {"rounds": log.rounds, "best_round": best["round"]}
+    return {"rounds": rounds, "best_round": best["round"]}
 
 
 def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConfig, progress: bool,

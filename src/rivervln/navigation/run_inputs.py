@@ -63,6 +63,7 @@ def training_inputs(roots: list, method: str, policy, cfg, backbone: str, init, 
         "data": [dataset_sha256(r) for r in roots], "init": checkpoint_content(init), "selection": selection}))
 
 
+HASHED = ("data", "init")  # inputs known by their content's checksum: named, not quoted
 _LABELS = {"method": "method", "policy": "policy configuration", "train": "training configuration",
            "backbone": "backbone", "data": "data (--data, --extra-data)",
            "init": "--init checkpoint", "selection": "selection (--select-sr)"}
@@ -85,8 +86,8 @@ def differences(saved: dict, inputs: dict) -> list[str]:
         elif key == "policy" and isinstance(then, dict):
             names = sorted(k for k in set(then) | set(now) if then.get(k) != now.get(k))
             out.append(f"policy configuration (differs in {', '.join(names)})")
-        elif key == "method":
-            out.append(f"method ({_value(then)} then, {_value(now)} now)")
-        else:
+        elif key in HASHED or isinstance(now, (dict, list)) or isinstance(then, (dict, list)):
             out.append(_LABELS.get(key, key))
+        else:
+            out.append(f"{_LABELS.get(key, key)} ({_value(then)} then, {_value(now)} now)")
     return out
