@@ -69,10 +69,44 @@ class IntegrityReport:
         return f"{head}: {len(self.problems)} problem(s)\n{shown}{more}"
 
 
+def identity_problems(meta: dict, folder: Path, split: str | None, require: bool = True) -> list[str]:
+    """How route folder ``folder``'s episode file (``meta``) is not the route the manifest names there: its
+    recorded route id (``summary.route_id``) is not the folder's name, or its split (``spec.split``,
+    ``summary.split``) is not ``split``, the manifest's (None: not checked). With ``require``, recording
+    no route id or no split is a problem too (what a build, a DAgger round and an import record)."""
+    spec = meta.get("spec") if isinstance(meta.get("spec"), dict) else {}
+    summary = meta.get("summary") if isinstance(meta.get("summary"), dict) else {}
+    rid = summary.get("route_id")
+    splits = {str(s)[:60] for s in (spec.get("split"), summary.get("split")) if s is not None}
+    where = f"{folder}: its {EPISODE_FILE}"
+    wrong_id = rid is not None and rid != folder.name
+    wrong_split = split is not None and bool(splits - {split})
+    problems = []
+    if wrong_id or wrong_split:
+        said = f" is route {str(rid)[:60]}" if wrong_id else " is"
+        if wrong_split:
+            said += f" of split {' and '.join(sorted(splits - {split}))}, the manifest lists it in split {split}"
+        problems.append(f"{where}{said}: the folder is not the route the manifest names (moved, swapped or edited); "
+                        "rebuild the dataset, or put the route back in its own folder")
+    if require and rid is None:
+        problems.append(f"{where} records no route id (summary.route_id); rebuild this route")
+    if require and not splits:
+        problems.append(f"{where} records no split (spec.split, summary.split); rebuild this route")
+    return problems
+
+
+def manifest_splits(manifest: dict) -> dict[str, str]:
+    """Route id -> its split, as the manifest lists them (the authority on splits)."""
+    splits = manifest.get("splits") if isinstance(manifest.get("splits"), dict) else {}
+    return {rid: split for split, ids in splits.items() if isinstance(ids, list) for rid in ids
+            if isinstance(rid, str)}
+
+
 def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport:
     """Check every route of ``dataset`` (a :class:`~rivervln.data.loader.RiverVLNDataset`): its
-    episode.json against the manifest, its files and its world against episode.json, and no file in
-    its folder that the build did not record. ``progress`` wraps the route ids (a tqdm, say)."""
+    episode.json against the manifest (its checksum, and that it is the route and split the manifest
+    names there), its files and its world against episode.json, and no file in its folder that the
+    build did not record. ``progress`` wraps the route ids (a tqdm, say)."""
     report = IntegrityReport()
     recorded = dataset.manifest.get("episode_sha256")
     if not isinstance(recorded, dict):
@@ -80,9 +114,10 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
                                "checksums); rebuild with `rivervln dataset build`")
         recorded = {}
     worlds: dict[str, str | None] = {}
+    splits = manifest_splits(dataset.manifest)
     for rid in progress if progress is not None else dataset.route_ids():
         report.routes += 1
-        problems, files = route_problems(dataset.root, rid, recorded.get(rid), worlds)
+        problems, files = route_problems(dataset.root, rid, recorded.get(rid), worlds, splits.get(rid))
         report.problems.extend(problems)
         report.files += files
     report.worlds = len(worlds)
@@ -90,12 +125,12 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
 
 
 def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
-                   worlds: dict[str, str | None] | None = None) -> tuple[list[str], int]:
+                   worlds: dict[str, str | None] | None = None, split: str | None = None) -> tuple[list[str], int]:
     """What is wrong with route ``rid`` of the dataset at ``root``, one line per problem, and how many of
     its recorded files were checked: its episode.json against ``episode_sha256`` (the manifest's, where
-    there is one), its files and its world against episode.json's checksums, no file it did not
-    record, and whole (:func:`_completeness`). ``worlds`` (world path -> checksum) keeps the worlds
-    already checked, so that each is read once."""
+    there is one) and against its folder and ``split`` (:func:`identity_problems`), its files and its
+    world against episode.json's checksums, no file it did not record, and whole (:func:`_completeness`).
+    ``worlds`` (world path -> checksum) keeps the worlds already checked, so that each is read once."""
     worlds = {} if worlds is None else worlds
     folder = Path(root) / "routes" / rid
     episode_path = folder / EPISODE_FILE
@@ -110,6 +145,8 @@ def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
         meta = json.loads(raw)
     except (ValueError, RecursionError):  # ValueError: JSONDecodeError, bad UTF-8, a 5,000-digit number
         return [*problems, f"{episode_path}: not valid JSON (or nested too deeply)"], 0
+    if isinstance(meta, dict):
+        problems.extend(identity_problems(meta, folder, split))
     files = meta.get("files") if isinstance(meta, dict) else None
     if not isinstance(files, dict):
         return [*problems, f"{episode_path}: no file checksums recorded (built before checksums)"], 0

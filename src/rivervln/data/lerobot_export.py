@@ -101,9 +101,9 @@ def export_lerobot(root: str | Path, out: str | Path, splits: tuple[str, ...] = 
     except ImportError as exc:
         raise LeRobotExportError(f"the LeRobot export needs PyAV (video) and pandas (tasks.parquet), {exc}: "
                                  "pip install 'rivervln[lerobot]'") from None
-    ds = RiverVLNDataset(root)
-    jobs = [(ep, k) for split in SPLITS if split in splits for ep in ds.episodes(split)
-            for k in range(1 if instructions == "first" else len(ep.plans))]
+    ds = RiverVLNDataset(root)  # each episode's split is the manifest's; an episode file that disagrees is refused
+    jobs = [(ep, k, split) for split in SPLITS if split in splits for ep in ds.episodes(split)  # each episode
+            for k in range(len(ep.plans))[:1 if instructions == "first" else None]]  # file read before any write
     with build_then_rename(out, "dataset export") as work:
         info = _write(work, jobs, progress or (lambda x: x))
     return info
@@ -148,7 +148,7 @@ def _write(work: Path, jobs: list, progress) -> dict:
     splits: dict[str, list[int]] = {}
     height = width = None
     warned: set[str] = set()  # the encoder's warnings shown so far
-    for e, (ep, k) in enumerate(progress(jobs)):
+    for e, (ep, k, split) in enumerate(progress(jobs)):
         task = ep.plans[k].instruction
         tasks.setdefault(task, len(tasks))
         columns, images = _frames(ep)
@@ -171,7 +171,7 @@ def _write(work: Path, jobs: list, progress) -> dict:
                          f"videos/{CAMERA}/from_timestamp": 0.0, f"videos/{CAMERA}/to_timestamp": n / FPS,
                          **{f"stats/{f}/{s}": np.asarray(v).tolist() for f, st in stats.items() for s, v in st.items()},
                          "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0})
-        splits.setdefault(ep.meta["spec"]["split"], []).append(e)
+        splits.setdefault(split, []).append(e)
     if not episodes:
         raise LeRobotExportError("no routes to export in the chosen split(s)")
     feats = features(height, width)

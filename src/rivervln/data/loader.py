@@ -26,7 +26,7 @@ from rivervln.data.format import (
     read_bytes,
     read_json,
 )
-from rivervln.data.integrity import EPISODE_FILE, check_bytes
+from rivervln.data.integrity import EPISODE_FILE, check_bytes, identity_problems, manifest_splits
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks import PhasePlan, Route
 from rivervln.tasks.intent import ReferenceIntent
@@ -124,6 +124,7 @@ class Episode:
     route_id: str
     verify: bool = False
     episode_sha256: str | None = None
+    split: str | None = None  # the manifest's split of the route (its episode file must not disagree)
 
     @property
     def dir(self) -> Path:
@@ -141,6 +142,9 @@ class Episode:
             what = ", ".join(f"{k!r} ({EPISODE_KEYS[k].__name__})" for k in wrong) or "'instructions' (none)"
             raise DatasetFormatError(f"{path}: missing or malformed {what}; rebuild the route with "
                                      "`rivervln dataset build`")
+        wrong = identity_problems(data, self.dir, self.split, require=False)  # another route's file
+        if wrong:
+            raise DatasetFormatError(wrong[0])
         return data
 
     @cached_property
@@ -325,6 +329,7 @@ class RiverVLNDataset:
                     inside(folder, name, f"{folder}: {name}")
                 if not (folder / EPISODE_FILE).exists():
                     raise DatasetFormatError(f"{self.root}: route {rid} of split {split} is missing")
+        self.splits = manifest_splits(self.manifest)  # route id -> split: the manifest is the authority
 
     def route_ids(self, split: str | None = None) -> list[str]:
         splits = self.manifest["splits"]
@@ -346,5 +351,5 @@ class RiverVLNDataset:
     def _episode(self, route_id: str) -> Episode:
         recorded = self.manifest.get("episode_sha256")
         expected = recorded.get(route_id) if isinstance(recorded, dict) else None
-        return Episode(self.root, route_id, self.verify, expected)
+        return Episode(self.root, route_id, self.verify, expected, self.splits[route_id])
 
