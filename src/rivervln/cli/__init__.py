@@ -121,7 +121,7 @@ def _parse_pose(text: str) -> tuple[float, float, float]:
 @click.option("--size", default="512x288", show_default=True, help="Image size WIDTHxHEIGHT (e.g. 1280x720).")
 @click.option("--appearance-seed", type=SEED, default=None,
               help="Randomise sun, sky, water, fog and exposure with this seed (default: the neutral look).")
-@click.option("--json", "json_out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+@click.option("--json", "json_out", type=OutPath(dir_okay=False, path_type=Path), default=None,
               help="Also write the grounding boxes as JSON here.")
 @_friendly
 def render(world_file: Path, pose_text: str | None, out: Path, boxes: bool, size: str,

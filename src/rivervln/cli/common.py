@@ -12,6 +12,7 @@ from pathlib import Path
 
 import click
 
+from rivervln.cli.distinct_paths import check_distinct_paths
 from rivervln.errors import InputTooDeep, OutputError, RiverVLNError
 from rivervln.utils.parallel import Terminated, terminate_on_sigterm
 
@@ -66,12 +67,14 @@ WRITE_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQU
 def friendly(fn):
     """Turn rivervln's named errors into a clean one-line CLI error (exit code 1); so too the failures
     no command can prevent: a file it may not write or that does not fit on the disk
-    (:class:`~rivervln.errors.OutputError`) and input nested too deeply to parse."""
+    (:class:`~rivervln.errors.OutputError`) and input nested too deeply to parse. First, two outputs
+    that are one path, or an output that is an input, are refused (:mod:`rivervln.cli.distinct_paths`)."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
             try:
+                check_distinct_paths(click.get_current_context(silent=True), kwargs, OutPath)
                 return fn(*args, **kwargs)
             except RecursionError:
                 raise InputTooDeep("an input is nested too deeply to read (a JSON file of hundreds of levels is "

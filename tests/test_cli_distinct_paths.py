@@ -1,0 +1,97 @@
+"""No command writes two of its outputs to one path, or an output over (or into) one of its inputs: the
+same path however spelled (./x, a link to its folder, a hard link) is refused before anything is written."""
+import os
+
+import click
+import pytest
+from click.testing import CliRunner
+
+from rivervln.cli import main
+from rivervln.cli.common import OutPath
+
+
+def _commands(group, prefix=()):
+    for name, cmd in group.commands.items():
+        if isinstance(cmd, click.Group):
+            yield from _commands(cmd, (*prefix, name))
+        else:
+            yield (*prefix, name), cmd
+
+
+def _tree(root):
+    return {p.relative_to(root).as_posix(): (p.read_bytes() if p.is_file() else None) for p in sorted(root.rglob("*"))}
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    path = tmp_path_factory.mktemp("world") / "w.json"
+    assert CliRunner().invoke(main, ["world", "sample", "--seed", "1", "--out", str(path)]).exit_code == 0
+    return path
+
+
+def _refused(args, tmp_path, *names):
+    before = _tree(tmp_path)
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 1 and res.output.startswith("Error: ConfigError: "), res.output
+    assert len(res.output.strip().splitlines()) == 1 and all(n in res.output for n in names), res.output
+    assert _tree(tmp_path) == before, "refused before anything is written"
+
+
+def _spellings(tmp_path):
+    """One path spelled four ways: as is, with ./, through a link to its folder, and a hard link to it."""
+    (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
+    (tmp_path / "x.png").write_bytes(b"mine")
+    os.link(tmp_path / "x.png", tmp_path / "hard.png")
+    return [str(tmp_path / "x.png"), f"{tmp_path}/./x.png", str(tmp_path / "link" / "x.png"),
+            str(tmp_path / "hard.png")]
+
+
+@pytest.mark.parametrize("k", range(4))
+def test_render_refuses_one_path_for_its_frame_and_its_boxes(world, tmp_path, k):
+    other = _spellings(tmp_path)[k]
+    _refused(["render", str(world), "--size", "64x36", "--out", str(tmp_path / "x.png"), "--json", other], tmp_path,
+             "--out and --json", "one output would replace the other")
+
+
+@pytest.mark.parametrize("option", ["--out", "--json"])
+def test_render_refuses_an_output_over_its_world(world, tmp_path, option):
+    args = ["render", str(world), "--size", "64x36", "--out", str(tmp_path / "f.png")]
+    args = [*args, "--json", str(world)] if option == "--json" else [*args[:-1], str(world)]
+    before = world.read_bytes()
+    _refused(args, tmp_path, f"WORLD_FILE and {option}", "over its input")
+    assert world.read_bytes() == before
+
+
+def test_world_show_refuses_to_draw_over_its_world(world, tmp_path):
+    before = world.read_bytes()
+    _refused(["world", "show", str(world), "--out", str(world)], tmp_path, "WORLD_FILE and --out")
+    assert world.read_bytes() == before
+
+
+@pytest.fixture()
+def folder(tmp_path):
+    path = tmp_path / "mine"
+    path.mkdir()
+    (path / "notes.txt").write_text("mine")
+    return path
+
+
+@pytest.mark.parametrize("args", [
+    ["train", "--data", "{F}", "--out", "{F}"], ["train", "--data", "{T}", "--extra-data", "{F}", "--out", "{F}"],
+    ["train", "--data", "{T}", "--init", "{F}", "--out", "{F}/."], ["dagger", "--data", "{F}", "--out", "{F}"],
+    ["dagger", "--data", "{T}", "--init", "{F}", "--out", "{F}"],
+    ["eval", "closed-loop", "--methods", "straight", "--tasks", "left", "--trials", "1", "--workers", "1",
+     "--checkpoint", "{F}", "--out", "{F}"],
+    ["eval", "instruction-swap", "--trials", "1", "--workers", "1", "--checkpoint", "{F}", "--out", "{F}"],
+    ["demo", "--checkpoint", "{F}", "--out", "{F}"]])
+def test_no_command_writes_its_output_into_its_input_folder(tiny, tmp_path, folder, args):
+    args = [a.replace("{F}", str(folder)).replace("{T}", str(tiny)) for a in args]
+    _refused(args, tmp_path, "and --out", str(folder), "into its input")
+
+
+def test_every_command_with_two_outputs_has_them_checked():
+    """Each option a command writes to is an OutPath (what the check knows as an output)."""
+    writers = [(path, p) for path, cmd in _commands(main) for p in cmd.params
+               if set(getattr(p, "opts", [])) & {"--out", "--json"}]
+    assert all(isinstance(p.type, OutPath) for _, p in writers), [" ".join(path) for path, p in writers
+                                                                   if not isinstance(p.type, OutPath)]
