@@ -241,3 +241,26 @@ def test_the_ledger_vouches_for_a_file_through_a_kill_between_its_record_and_its
     (tmp_path / LEDGER).write_text("not a ledger")
     with pytest.raises(ForeignOutputError, match="not the ledger"):
         OwnedOutputs(tmp_path, "demo")
+
+
+@pytest.mark.parametrize("content", ["my own notes", '{"mine": 1}', '{"method": "straight"}'])
+def test_eval_closed_loop_never_overwrites_an_inputs_file_it_did_not_write_records_or_not(tmp_path, content):
+    """OUT/episodes/<method>.inputs.json is one of the evaluation's outputs, checked against the ledger like
+    the others: before any episode ran (no records yet) as after."""
+    out = tmp_path / "out"
+    name = "episodes/always-left.inputs.json"  # the second method's: the first's is not written either
+    (out / name).parent.mkdir(parents=True)
+    (out / name).write_text(content)
+    res = _eval(out)
+    assert res.exit_code == 1 and res.output.startswith(f"Error: ForeignOutputError: {out / name} was not written "
+                                                        "by `rivervln eval closed-loop`"), res.output
+    assert _files(out) == {name: content.encode()}, "refused before any episode ran: nothing written"
+    (out / name).unlink()
+    assert _eval(out).exit_code == 0 and json.loads((out / name).read_text())["method"] == "always-left"
+    ledger = json.loads((out / ".rivervln-outputs.json").read_text())
+    assert {"episodes/straight.inputs.json", name} <= set(ledger["files"]), "written through the ledger"
+    for key in ("episodes/straight.inputs.json", name):  # as an evaluation of before this check left them
+        ledger["files"].pop(key)
+    (out / ".rivervln-outputs.json").write_text(json.dumps(ledger))
+    res = _eval(out)
+    assert res.exit_code == 0, "its own inputs records, known by their content, resume: " + res.output

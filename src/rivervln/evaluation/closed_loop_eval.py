@@ -225,7 +225,7 @@ def evaluate_closed_loop(checkpoints: dict[str, Path | None], groups: dict[str, 
         owned = own_outputs(out, checkpoints, groups, videos)
         try:
             made = [out / "episodes" / m for m, ck in checkpoints.items()
-                    if claim_method_folder(out / "episodes" / m, method_inputs(m, ck, runtime, cfg.__dict__))]
+                    if claim_method_folder(out / "episodes" / m, method_inputs(m, ck, runtime, cfg.__dict__), owned)]
         except BaseException:
             owned.release_if_unused()
             raise

@@ -1,6 +1,7 @@
 """What ``eval closed-loop`` writes under OUT besides its episode records, and how it knows its own.
 
-The fixed-name files (``eval_info.json``, the tables) and the episodes' media are checked against OUT's
+The fixed-name files (``eval_info.json``, the tables, each method's ``episodes/<method>.inputs.json``)
+and the episodes' media are checked against OUT's
 ledger (:mod:`rivervln.utils.owned_outputs`) before any episode runs: a file of such a name that the
 evaluation did not write is a :class:`~rivervln.utils.owned_outputs.ForeignOutputError`, never
 overwritten. An episode record it reads back (to resume) must be one it wrote.
@@ -11,7 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rivervln.evaluation.episode_inputs import INPUTS_SUFFIX, EvaluationInputsError
+from rivervln.evaluation.episode_inputs import INPUTS_SUFFIX, EvaluationInputsError, inputs_name, is_inputs_record
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
 
@@ -51,12 +52,16 @@ def own_outputs(out: Path, checkpoints: dict, groups: dict, videos: int) -> Owne
     then given to the run (its workers write them). A folder of an evaluation from before the ledger (its
     episodes' inputs records, or its info file) keeps its outputs."""
     owned = OwnedOutputs(out, "eval closed-loop")
-    if owned.new and (any((out / "episodes").glob(f"*{INPUTS_SUFFIX}")) or json_with_keys(out / INFO_FILE, INFO_KEYS)):
+    records = [p for p in (out / "episodes").glob(f"*{INPUTS_SUFFIX}") if is_inputs_record(p, p.name[:-len(
+        INPUTS_SUFFIX)])]  # the evaluation's own, known by their content where the ledger does not record them
+    if owned.new and (records or json_with_keys(out / INFO_FILE, INFO_KEYS)):
         owned.adopt([INFO_FILE, *table_files()],
                     folders=[f"media/{p.name}" for p in (out / "media").iterdir() if p.is_dir()]
                     if (out / "media").is_dir() else [])
+    owned.recognise(p.relative_to(out).as_posix() for p in records)
     media = {m: [f"media/{m}/{spec.episode_id}.{ext}" for specs in groups.values() for spec in specs[:videos]
                  for ext in ("png", "gif")] for m in checkpoints}
-    owned.check([INFO_FILE, *table_files(), *(name for names in media.values() for name in names)])
+    owned.check([INFO_FILE, *table_files(), *(inputs_name(m) for m in checkpoints),
+                 *(name for names in media.values() for name in names)])
     owned.claim(f"media/{m}" for m, names in media.items() if names)
     return owned

@@ -7,7 +7,9 @@ checkpoint (SHA-256 over every file of the folder, not its path), the runtime, t
 configuration and the rivervln version. Those are kept beside the folder, in
 ``OUT/episodes/<method>.inputs.json``; a folder holding records of other inputs (or records without
 that file) is refused with
-:class:`EvaluationInputsError` before any episode runs.
+:class:`EvaluationInputsError` before any episode runs. The file is one of the evaluation's outputs,
+written through OUT's ledger (:mod:`rivervln.utils.owned_outputs`): a file of its name that the
+evaluation did not write is never overwritten, records or not.
 """
 
 from __future__ import annotations
@@ -19,9 +21,10 @@ from pathlib import Path
 
 from rivervln.data.integrity import sha256_file
 from rivervln.errors import RiverVLNError
-from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.owned_outputs import OwnedOutputs
 
 INPUTS_SUFFIX = ".inputs.json"
+INPUT_KEYS = ("method", "checkpoint_sha256", "runtime", "config", "rivervln")  # what method_inputs records
 
 
 class EvaluationInputsError(RiverVLNError, ValueError):
@@ -56,10 +59,27 @@ def inputs_path(folder: Path) -> Path:
     return Path(folder).parent / f"{Path(folder).name}{INPUTS_SUFFIX}"
 
 
-def claim_method_folder(folder: Path, inputs: dict) -> bool:
+def inputs_name(method: str) -> str:
+    """The inputs file of ``method``'s episodes, relative to OUT (a name in OUT's ledger)."""
+    return f"episodes/{method}{INPUTS_SUFFIX}"
+
+
+def is_inputs_record(path: Path, method: str) -> bool:
+    """Whether ``path`` is a record of ``method``'s inputs as :func:`method_inputs` writes it (how an
+    evaluation knows its own where the ledger does not record it: written before it did)."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return False
+    return isinstance(data, dict) and set(data) == set(INPUT_KEYS) and data["method"] == method
+
+
+def claim_method_folder(folder: Path, inputs: dict, owned: OwnedOutputs) -> bool:
     """Make ``folder`` (``OUT/episodes/<method>``) this run's: record ``inputs`` where it holds no episodes
-    yet, check them where it does; :class:`EvaluationInputsError` names what differs otherwise. Returns
-    whether the record of the inputs is new (a failed run removes it again: :func:`release_unused`)."""
+    yet, check them where it does; :class:`EvaluationInputsError` names what differs otherwise. The
+    record is written through ``owned``, OUT's ledger (a file there that the ledger does not vouch for
+    is a :class:`~rivervln.utils.owned_outputs.ForeignOutputError`). Returns whether the record of the
+    inputs is new (a failed run removes it again: :func:`release_unused`)."""
     folder = Path(folder)
     saved_path = inputs_path(folder)
     records = list(folder.glob("*.json")) if folder.is_dir() else []
@@ -78,7 +98,7 @@ def claim_method_folder(folder: Path, inputs: dict) -> bool:
             f"{folder} holds {len(records)} episode records of {what}; this run's results would be mixed with "
             f"them. Choose a new --out, or delete {folder} to run {inputs['method']} again")
     new = not saved_path.exists()
-    write_json_atomic(saved_path, inputs)
+    owned.write_json(saved_path.relative_to(owned.root).as_posix(), inputs)
     return new
 
 

@@ -106,6 +106,17 @@ class OwnedOutputs:
         self.folders.update({folder: self.command for folder in folders})
         self._save()
 
+    def recognise(self, names: Iterable[str]) -> None:
+        """Record the files of ``names`` as this command's, with a ledger or without: files the caller knows
+        by their content as ones the command writes (a record of its own format, written before the
+        ledger recorded such files). Only where the ledger does not vouch for them yet."""
+        added = [n for n in names
+                 if not self.vouches(n) and (self.root / n).is_file() and not (self.root / n).is_symlink()]
+        for name in added:
+            self.files[name] = {"sha256": sha256_file(self.root / name), "previous": None, "command": self.command}
+        if added:
+            self._save()
+
     def claim(self, folders: Iterable[str]) -> None:
         """Give ``folders`` (relative paths) to this command: it may write any file in them (its workers
         do, without the ledger). Check the names it will write there first (:meth:`check`)."""
