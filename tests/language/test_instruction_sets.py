@@ -2,6 +2,8 @@
 tuned on, and the held-out set written apart from them and never used to tune (its misses were never
 read)."""
 
+import json
+import re
 from pathlib import Path
 
 import pytest
@@ -51,3 +53,27 @@ def test_cli_reports_exact_match_and_misses(tmp_path):
     res = CliRunner().invoke(main, ["eval", "instructions", str(f), "--misses"])
     assert res.exit_code == 0, res.output
     assert "exact-match 0.500 (1 of 2)" in res.output and "\nb: Go under" in res.output
+
+
+def _line(id_=None, text="Go under the red bridge and halt."):
+    row = {"instruction": text, "goals": [["pass", "bridge", {"color": "red"}], ["stop", None, {}]]}
+    return json.dumps(row | ({} if id_ is None else {"id": id_}))
+
+
+@pytest.mark.parametrize("lines, said", [
+    ([_line("a"), _line("b", "Halt."), _line("a", "Stop here.")], "line 3: id 'a' is also line 1's"),
+    ([_line(1), _line("1", "Halt.")], "line 2: id '1' is also line 1's"),
+    ([_line("2"), _line(None, "Halt.")], "line 2: id '2' (its line number: it names none) is also line 1's"),
+    ([_line("a"), _line(None, "Halt."), _line(2, "Stop.")], "line 3: id '2' is also line 2's"),
+    ([_line(["a"])], "line 1: id must be a string or an integer"),
+    ([_line(True)], "line 1: id must be a string or an integer"),
+    ([_line("")], "line 1: id must be a string or an integer"),
+])
+def test_a_set_that_holds_one_case_twice_is_refused_not_counted_twice(tmp_path, lines, said):
+    f = tmp_path / "set.jsonl"
+    f.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InstructionSetError, match=re.escape(said)):
+        load_instruction_set(f)
+    res = CliRunner().invoke(main, ["eval", "instructions", str(f)])
+    assert res.exit_code == 1 and res.output.startswith("Error: InstructionSetError: ") and \
+        len(res.output.strip().splitlines()) == 1, res.output

@@ -6,9 +6,10 @@ The file is JSON Lines, one instruction per line::
     {"id": "h001", "style": "terse", "family": "long", "instruction": "...",
      "goals": [["pass", "light_gate", {"color": "green"}], ["stop", null, {}]]}
 
-``goals`` lists the stages in the order the boat does them, ``[phase, target, attributes]``; the plan
-they stand for is the paper's expansion (search → approach → goal for each targeted stage,
-``tasks.plan.steps_for_goal``). ``goals: null`` means the instruction must be refused
+``id`` (a string or an integer; the line number where there is none) names one case: two lines of one
+id are refused, not counted twice. ``goals`` lists the stages in the order the boat does them,
+``[phase, target, attributes]``; the plan they stand for is the paper's expansion (search → approach →
+goal for each targeted stage, ``tasks.plan.steps_for_goal``). ``goals: null`` means the instruction must be refused
 (:class:`~rivervln.language.UnreadableInstruction`). A line counts as exact when the decomposer's plan
 equals the expected one (phases, targets, attributes), or when it refuses a line that must be refused.
 """
@@ -39,8 +40,30 @@ class Case:
     expected: PhasePlan | None  # None: must be refused
 
 
+MAX_ID = 100  # characters of a case's id
+
+
+def _case_id(path, row: dict, n: int, ids: dict[str, int]) -> str:
+    """A line's id: its ``id`` (a non-empty string or an integer), else its line number; one that an earlier
+    line has (``ids``: id -> line) is an :class:`InstructionSetError`: the case would be counted twice."""
+    value = row.get("id", n)
+    if type(value) is not int and not (isinstance(value, str) and 0 < len(value) <= MAX_ID):
+        raise InstructionSetError(f"{path}, line {n}: id must be a string or an integer (at most {MAX_ID} "
+                                  f"characters); got {str(value)[:40]!r}")
+    case_id = str(value)
+    if case_id in ids:
+        how = "" if "id" in row else " (its line number: it names none)"
+        raise InstructionSetError(f"{path}, line {n}: id {case_id!r}{how} is also line {ids[case_id]}'s; give each "
+                                  "case its own id (a case given twice would be counted twice)")
+    ids[case_id] = n
+    return case_id
+
+
 def load_instruction_set(path: str | Path) -> list[Case]:
+    """The cases of an instruction-set file; a malformed line, and an id an earlier line has, are an
+    :class:`InstructionSetError` naming the line."""
     cases: list[Case] = []
+    ids: dict[str, int] = {}
     for n, line in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), 1):
         if not line.strip():
             continue
@@ -52,10 +75,10 @@ def load_instruction_set(path: str | Path) -> list[Case]:
             if goals is not None:
                 steps = [s for phase, target, attrs in goals for s in steps_for_goal(phase, target, attrs)]
                 expected = PhasePlan.from_dict({"instruction": text, "phases": [s.to_dict() for s in steps]})
-            cases.append(Case(str(row.get("id", n)), str(row.get("family", "")), str(row.get("style", "")), text,
-                              expected))
+            family, style = str(row.get("family", "")), str(row.get("style", ""))
         except (ValueError, KeyError, TypeError, PlanFormatError) as exc:
             raise InstructionSetError(f"{path}, line {n}: {type(exc).__name__}: {exc}") from None
+        cases.append(Case(_case_id(path, row, n, ids), family, style, text, expected))
     if not cases:
         raise InstructionSetError(f"{path} holds no instructions")
     return cases
