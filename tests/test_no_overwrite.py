@@ -264,3 +264,37 @@ def test_eval_closed_loop_never_overwrites_an_inputs_file_it_did_not_write_recor
     (out / ".rivervln-outputs.json").write_text(json.dumps(ledger))
     res = _eval(out)
     assert res.exit_code == 0, "its own inputs records, known by their content, resume: " + res.output
+
+
+@pytest.mark.parametrize("kind", ["someone's folder", "a file", "a link"])
+def test_the_model_selection_never_deletes_what_it_did_not_make(tiny, tmp_path, kind):
+    """Each epoch's selection episodes go to OUT/selection/epoch_<k>, removed first (the candidate is new):
+    only where that is a folder an evaluation made."""
+    from rivervln.errors import CheckpointError
+    from rivervln.evaluation.dagger import select_sr
+    from rivervln.utils.owned_outputs import ForeignOutputError, OwnedOutputs
+
+    where = tmp_path / "selection" / "epoch_1"
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    where.parent.mkdir()
+    if kind == "someone's folder":
+        shutil.copytree(mine, where)
+    elif kind == "a file":
+        where.write_text("mine")
+    else:
+        where.symlink_to(mine, target_is_directory=True)
+    candidate = tmp_path / "candidate"  # no checkpoint: an evaluation of it fails at once
+    candidate.mkdir()
+    before = _tree(tmp_path)
+    score = select_sr(tiny, tmp_path / "selection", "pgt-nav", 1, 1)
+    with pytest.raises(ForeignOutputError, match="epoch_1 was not made by"):
+        score(candidate, 1)
+    assert _tree(tmp_path) == before, "nothing removed, nothing written"
+    if kind == "someone's folder":  # an evaluation's own folder is replaced
+        shutil.rmtree(where)
+        OwnedOutputs(where, "eval closed-loop").write_text("eval_info.json", "{}")
+        with pytest.raises(CheckpointError, match="no checkpoint"):
+            score(candidate, 1)
+        assert not (where / "eval_info.json").exists()

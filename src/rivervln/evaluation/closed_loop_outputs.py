@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rivervln.evaluation.episode_inputs import INPUTS_SUFFIX, EvaluationInputsError, inputs_name, is_inputs_record
+from rivervln.evaluation.episode_inputs import EvaluationInputsError, inputs_name, inputs_records
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
 
@@ -52,8 +52,7 @@ def own_outputs(out: Path, checkpoints: dict, groups: dict, videos: int) -> Owne
     then given to the run (its workers write them). A folder of an evaluation from before the ledger (its
     episodes' inputs records, or its info file) keeps its outputs."""
     owned = OwnedOutputs(out, "eval closed-loop")
-    records = [p for p in (out / "episodes").glob(f"*{INPUTS_SUFFIX}") if is_inputs_record(p, p.name[:-len(
-        INPUTS_SUFFIX)])]  # the evaluation's own, known by their content where the ledger does not record them
+    records = inputs_records(out)  # the evaluation's own, known by their content where the ledger does not record them
     if owned.new and (records or json_with_keys(out / INFO_FILE, INFO_KEYS)):
         owned.adopt([INFO_FILE, *table_files()],
                     folders=[f"media/{p.name}" for p in (out / "media").iterdir() if p.is_dir()]

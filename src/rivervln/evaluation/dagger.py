@@ -36,10 +36,11 @@ from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION
 from rivervln.data.integrity import check_finished_routes, manifest_checksums, recorded_checksums
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
+from rivervln.evaluation.episode_inputs import inputs_records
 from rivervln.navigation.run_inputs import checkpoint_content, dataset_sha256, differences
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.utils.folder_lock import exclusive_folder
-from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
+from rivervln.utils.owned_outputs import LEDGER, ForeignOutputError, OwnedOutputs, json_with_keys
 
 SELECTION_TRIAL_BASE = 1000  # selection episodes use trial seeds from here (the reported ones are 0..N-1)
 
@@ -81,12 +82,26 @@ def select_sr(data: str | Path, out: Path, method: str, trials: int, workers: in
 
     def score(candidate: Path, epoch: int) -> float:
         where = out / f"epoch_{epoch}"
-        shutil.rmtree(where, ignore_errors=True)  # the candidate's weights are new: never reuse episodes
+        if where.exists() or where.is_symlink():  # the candidate's weights are new: never reuse episodes
+            _selection_made(where)
+            shutil.rmtree(where)
         info = evaluate_closed_loop({method: candidate}, groups, where, workers=workers, progress=False)
         return float(info["aggregated"][method]["average"]["sr"])
 
     score.describes = {"by": "closed-loop Val SR", "trials": trials}  # what a resumed run's selection must be
     return score
+
+
+def _selection_made(where: Path) -> None:
+    """Refuse (:class:`ForeignOutputError`) to remove ``where`` unless it is a folder an evaluation made (its
+    ledger of ``eval closed-loop`` there, or, from before the ledger, its episodes' inputs records): not
+    someone's folder, a file or a link at that name."""
+    made = where.is_dir() and not where.is_symlink() and (not OwnedOutputs(where, "eval closed-loop").new
+                                                          or bool(inputs_records(where)))
+    if not made:
+        raise ForeignOutputError(f"{where} was not made by the model selection's evaluation (no {LEDGER} of "
+                                 "`rivervln eval closed-loop` there), so it is not removed: move it away, or choose "
+                                 "another --out")
 
 
 def train_routes(data: str | Path, count: int, seed: int, k: int) -> list[RouteSpec]:

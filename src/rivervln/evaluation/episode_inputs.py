@@ -74,6 +74,12 @@ def is_inputs_record(path: Path, method: str) -> bool:
     return isinstance(data, dict) and set(data) == set(INPUT_KEYS) and data["method"] == method
 
 
+def inputs_records(out: Path) -> list[Path]:
+    """The records of methods' inputs in ``out/episodes`` (an evaluation's own, known by their content)."""
+    return [p for p in sorted((Path(out) / "episodes").glob(f"*{INPUTS_SUFFIX}"))
+            if is_inputs_record(p, p.name[:-len(INPUTS_SUFFIX)])]
+
+
 def claim_method_folder(folder: Path, inputs: dict, owned: OwnedOutputs) -> bool:
     """Make ``folder`` (``OUT/episodes/<method>``) this run's: record ``inputs`` where it holds no episodes
     yet, check them where it does; :class:`EvaluationInputsError` names what differs otherwise. The
