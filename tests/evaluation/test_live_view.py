@@ -1,5 +1,6 @@
-"""The live Foxglove view: a WebSocket client (the Foxglove WebSocket protocol, subprotocol foxglove.sdk.v1) connects,
-sees the channels advertised, subscribes and receives an episode's messages as it runs."""
+"""The live Foxglove view: a WebSocket client (the Foxglove WebSocket protocol, subprotocol foxglove.sdk.v1 or its older
+name foxglove.websocket.v1) connects, sees the channels advertised, subscribes and receives an episode's messages as it
+runs."""
 
 import json
 import struct
@@ -18,10 +19,11 @@ from rivervln.sensors import Renderer
 SPEC = EpisodeSpec(RouteSpec(0, "val", 2, "left", ("urban", "rural"), "train"), 0, 2)
 
 
-def _client(port: int, got: dict, ready: threading.Event, done: threading.Event):
+def _client(port: int, got: dict, ready: threading.Event, done: threading.Event, subprotocols=("foxglove.sdk.v1",)):
     from websockets.sync.client import connect
 
-    with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=list(subprotocols), open_timeout=10) as ws:
+        got["subprotocol"] = ws.subprotocol
         channels = {}
         while len(channels) < len(TOPICS):
             msg = ws.recv(timeout=10)
@@ -44,10 +46,13 @@ def _client(port: int, got: dict, ready: threading.Event, done: threading.Event)
                 got["messages"].append((by_id[sub], msg[13:]))
 
 
-def test_a_websocket_client_receives_the_episode_on_every_channel():
+@pytest.mark.parametrize("subprotocols", [("foxglove.sdk.v1",), ("foxglove.websocket.v1",)])
+def test_a_websocket_client_receives_the_episode_on_every_channel(subprotocols):
+    """Also a client that offers only the subprotocol's older name (Lichtblick, older Foxglove Studio): foxglove-sdk
+    0.30's server alone answers it HTTP 400; the view's proxy renames the offer and the answer."""
     got, ready, done = {}, threading.Event(), threading.Event()
     with LiveView(port=0) as view:
-        thread = threading.Thread(target=_client, args=(view.port, got, ready, done), daemon=True)
+        thread = threading.Thread(target=_client, args=(view.port, got, ready, done, subprotocols), daemon=True)
         thread.start()
         assert ready.wait(20), "the client connected and subscribed"
         with Renderer() as renderer:
@@ -55,6 +60,7 @@ def test_a_websocket_client_receives_the_episode_on_every_channel():
                               watch=view).episode
         done.set()
         thread.join(20)
+    assert got["subprotocol"] == subprotocols[0], "the client sees the subprotocol it offered"
     assert set(got["channels"]) == set(TOPICS)
     assert got["channels"]["/camera"]["schemaName"] == "foxglove.CompressedImage"
     assert got["channels"]["/tf"]["schemaName"] == "foxglove.FrameTransforms"
@@ -203,3 +209,83 @@ def test_a_client_that_joins_after_the_episode_began_still_gets_the_map_instruct
 def test_a_busy_port_is_a_named_error_that_says_what_to_do():
     with LiveView(port=0) as view, pytest.raises(ConfigError, match="cannot serve.*free port"):
         LiveView(port=view.port)
+
+
+def test_the_port_is_checked_before_anything_binds():
+    for port in (70000, -1, "8765"):
+        with pytest.raises(ConfigError, match="port is an integer"):
+            LiveView(port=port)
+
+
+def _advertised(port: int, subprotocols: list[str]) -> tuple[str, set]:
+    """The subprotocol a client offering ``subprotocols`` gets, and the topics advertised to it."""
+    from websockets.sync.client import connect
+
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=subprotocols, open_timeout=10) as ws:
+        topics: set = set()
+        while len(topics) < len(TOPICS):
+            msg = json.loads(ws.recv(timeout=10))
+            if msg["op"] == "advertise":
+                topics |= {c["topic"] for c in msg["channels"]}
+        return ws.subprotocol, topics
+
+
+def test_a_client_offering_both_names_gets_the_current_one_and_other_offers_pass_through():
+    import base64
+    import os
+    import socket
+
+    with LiveView(port=0) as view:
+        assert _advertised(view.port, ["foxglove.websocket.v1", "foxglove.sdk.v1"]) == ("foxglove.sdk.v1", set(TOPICS))
+        # the older name among other offers, the header's name in lower case: renamed in place, the others kept
+        with socket.create_connection(("127.0.0.1", view.port), timeout=10) as sock:
+            key = base64.b64encode(os.urandom(16)).decode()
+            sock.sendall(f"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                         f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                         "sec-websocket-protocol: chat ,foxglove.websocket.v1\r\n\r\n".encode())
+            buf = b""
+            while b"\r\n\r\n" not in buf:
+                buf += sock.recv(4096)
+        head = buf.split(b"\r\n\r\n")[0].lower()
+        assert head.startswith(b"http/1.1 101") and b"sec-websocket-protocol: foxglove.websocket.v1" in head
+
+
+def _dropped(sock) -> bool:
+    """Whether the proxy closed this connection (it answers nothing: an end of stream or a reset)."""
+    try:
+        return sock.recv(4096) == b""
+    except ConnectionResetError:
+        return True
+    except TimeoutError:
+        return False
+
+
+def test_an_oversized_slow_or_garbage_handshake_is_dropped_and_holds_up_no_other_client(monkeypatch):
+    import os
+    import socket
+
+    from rivervln.evaluation import ws_subprotocol_proxy as proxy
+
+    with LiveView(port=0) as view:
+        monkeypatch.setattr(proxy, "HANDSHAKE_S", 60.0)  # longer than the clients below wait to connect
+        silent = socket.create_connection(("127.0.0.1", view.port), timeout=10)  # sends nothing
+        garbage = socket.create_connection(("127.0.0.1", view.port), timeout=10)
+        garbage.sendall(b"GET / HTTP/1.1\r\nX: " + os.urandom(1000).replace(b"\r\n", b".."))
+        # both handshakes pending: clients get in all the same (a proxy reading handshakes in turn would time them out)
+        assert _advertised(view.port, ["foxglove.websocket.v1"]) == ("foxglove.websocket.v1", set(TOPICS))
+        try:
+            garbage.sendall(os.urandom(20_000).replace(b"\r\n", b".."))  # more than 16 KiB of header
+        except ConnectionError:
+            pass  # dropped while it sent
+        assert _dropped(garbage), "a header over 16 KiB is dropped"
+        assert _advertised(view.port, ["foxglove.sdk.v1"]) == ("foxglove.sdk.v1", set(TOPICS))
+        monkeypatch.setattr(proxy, "HANDSHAKE_S", 1.0)
+        slow = socket.create_connection(("127.0.0.1", view.port), timeout=10)
+        slow.sendall(b"GET / HTTP/1.1\r\n")  # and no more
+        assert _dropped(slow), "a handshake not complete within HANDSHAKE_S is dropped"
+        for sock in (silent, garbage, slow):
+            sock.close()
+        deadline = time.monotonic() + 10
+        while view.proxy.connections and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert view.proxy.connections == 0, "the proxy forgets the connections it dropped or that ended"

@@ -2,10 +2,13 @@
 ``rivervln eval closed-loop --foxglove`` (one worker).
 
 A :class:`LiveView` is a Foxglove WebSocket server (``foxglove-sdk``, the Foxglove WebSocket
-protocol; foxglove-sdk 0.30 speaks its subprotocol ``foxglove.sdk.v1``) on loopback by default, and the
-:class:`~rivervln.closed_loop.runner.EpisodeWatcher` of the episodes it is given: open Foxglove,
-*Open connection* -> ``ws://127.0.0.1:8765``. Channels (Foxglove schemas; stamps are the episode's
-time, s):
+protocol) on loopback by default, and the :class:`~rivervln.closed_loop.runner.EpisodeWatcher` of the
+episodes it is given: open Foxglove, *Open connection* -> ``ws://127.0.0.1:8765``. foxglove-sdk 0.30
+speaks only the subprotocol ``foxglove.sdk.v1``; so that clients offering only its older name
+``foxglove.websocket.v1`` (Lichtblick, older Foxglove Studio) connect too, the SDK's server listens on
+an internal loopback port behind a :class:`~rivervln.evaluation.ws_subprotocol_proxy.SubprotocolProxy`
+on the view's host and port, which renames the offer and the server's answer. Channels (Foxglove
+schemas; stamps are the episode's time, s):
 
 - ``/camera`` (foxglove.CompressedImage, JPEG, in ``camera_optical``), ``/camera/camera_info``
   (foxglove.CameraCalibration, once per episode) and ``/camera/grounding`` (foxglove.ImageAnnotations:
@@ -28,7 +31,7 @@ server's callback).
 Sends never block the episode: the server queues at most ``BACKLOG`` messages per client and drops the
 oldest data of one that falls behind. Closing never waits long on a client that connects and never
 reads (its unread bytes would hold the server's shutdown forever): after ``STOP_WAIT_S`` the view
-shuts down its clients' connections and waits as long again, then returns.
+shuts down its clients' connections (the proxy's and the server's) and waits as long again, then returns.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ import numpy as np
 from rivervln.data.format import jpeg_bytes
 from rivervln.errors import ConfigError
 from rivervln.evaluation.ros_messages import BASE, CAMERA, MAP, ODOM, OPTICAL, OPTICAL_ROTATION, camera_matrices
+from rivervln.evaluation.ws_subprotocol_proxy import SubprotocolProxy
 from rivervln.geometry import polyline_headings, yaw_quaternion
 from rivervln.sensors import CameraModel
 
@@ -76,19 +80,28 @@ class LiveView:
             raise ConfigError("the live view needs foxglove-sdk: pip install 'rivervln[foxglove]'") from None
         if speed is not None and not speed > 0:
             raise ConfigError(f"the live view's speed is a positive multiple of real time; got {speed}")
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ConfigError(f"the live view's port is an integer in 0-65535 (0: any free port); got {port!r}")
         self.speed = speed
         self.camera_model = camera or CameraModel.network()  # its field of view and mount; the size is the frame's
         self._m = messages  # the Foxglove schemas' message classes
         self.context = foxglove.Context()
         self._latched: dict[str, tuple] = {}  # topic -> (channel, message) of the episode under way
         self._resend: set[str] = set()  # latched topics a client subscribed to since the last observation
-        try:
-            self.server = foxglove.start_server(name="rivervln", host=host, port=port, context=self.context,
-                                                message_backlog_size=BACKLOG, server_listener=_Subscriptions(self))
-        except RuntimeError as exc:  # foxglove-sdk: "FoxgloveError: Failed to bind port ..."
+        try:  # the port clients connect to is the proxy's
+            self.proxy = SubprotocolProxy(host, port)
+        except OSError as exc:  # e.g. [Errno 98] Address already in use
             raise ConfigError(f"the live view cannot serve on {host}:{port} ({exc}); is another live view or "
                               "program using that port? Pass --foxglove HOST:PORT with a free port") from None
-        self._port, self._closed = self.server.port, False  # the server cannot say its port while it stops
+        try:
+            self.server = foxglove.start_server(name="rivervln", host="127.0.0.1", port=0, context=self.context,
+                                                message_backlog_size=BACKLOG, server_listener=_Subscriptions(self))
+        except RuntimeError as exc:  # foxglove-sdk: "FoxgloveError: Failed to bind port ..."
+            self.proxy.close()
+            raise ConfigError(f"the live view cannot start its server on a loopback port ({exc})") from None
+        # the server cannot say its port while it stops
+        self._port, self._server_port, self._closed = self.proxy.port, self.server.port, False
+        self.proxy.start(upstream=("127.0.0.1", self._server_port))
         c = self.context
         self.camera = channels.CompressedImageChannel("/camera", context=c)
         self.grounding = channels.ImageAnnotationsChannel("/camera/grounding", context=c)
@@ -112,19 +125,22 @@ class LiveView:
         self.close()
 
     def close(self) -> None:
-        """Stop the server, waiting at most about 2 x STOP_WAIT_S: a client that does not read holds the
-        server's stop until its connection is shut down (then dropped)."""
+        """Stop the server and the proxy, waiting at most about 2 x STOP_WAIT_S: a client that does not
+        read holds the server's stop until its connection is shut down (then dropped)."""
         if self._closed:
             return
         self._closed = True
+        deadline = time.monotonic() + 2 * STOP_WAIT_S
         stopper = threading.Thread(target=self.server.stop, name="foxglove server stop", daemon=True)
-        stopper.start()
+        stopper.start()  # the proxy still relays: its clients see the server's goodbye
         stopper.join(STOP_WAIT_S)
         if stopper.is_alive():
-            _drop_clients(self._port)
+            self.proxy.close(wait=0.0)  # the proxy's connections, then the server's side of them
+            _drop_clients(self._server_port)
             stopper.join(STOP_WAIT_S)
+        self.proxy.close(wait=max(0.1, deadline - time.monotonic()))
         if stopper.is_alive():
-            print(f"warning: the live view's server on port {self._port} did not stop; leaving it to the end of "
+            print(f"warning: the live view's server (port {self._port}) did not stop; leaving it to the end of "
                   "the process", file=sys.stderr)
 
     # EpisodeWatcher
