@@ -242,6 +242,9 @@ class _Subscriptions:
         if channel.topic in LATCHED:
             self.view._resend.add(channel.topic)
 
+    def on_unsubscribe(self, client, channel) -> None:
+        """Nothing to undo (foxglove-sdk calls it when a client leaves; without it, it prints an error)."""
+
 
 def _drop_clients(port: int) -> int:
     """Shut down this process's connections accepted on ``port`` (the server's side of each client's
