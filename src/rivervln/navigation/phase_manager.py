@@ -19,6 +19,7 @@ from rivervln.geometry import wrap_angle
 from rivervln.navigation import bare_stop as bare
 from rivervln.navigation.bare_stop import BareStopAnchor, StopAnchor
 from rivervln.navigation.grounding import Grounding, TargetGrounder, box_area, box_inside
+from rivervln.navigation.plane_range import PlaneRanger
 from rivervln.navigation.ranging import estimated_range, stands_in_water, target_range, uncut, waterline_range
 from rivervln.navigation.target_fix import EdgeLocator, TargetFix, TargetLocator
 from rivervln.sensors import Detection
@@ -105,6 +106,7 @@ class PhaseManager:
         self.locator = TargetLocator()
         self.goal_locator = TargetLocator(max_bearing=GOAL_BEARING)  # the terminal goal's fix: near-axis rays
         self.edge_locator = EdgeLocator(max_bearing=GOAL_BEARING)  # the same from the box's side edges
+        self.plane = PlaneRanger()  # a bridge's plane from its openings' waterlines (a stop before it)
         self.bare_stop = BareStopAnchor(self.config)
         self.reset()
 
@@ -127,6 +129,7 @@ class PhaseManager:
         self.locator.reset()
         self.goal_locator.reset()
         self.edge_locator.reset()
+        self.plane.reset()
         self.grounding = Grounding(False)
         self.fix: TargetFix | None = None  # the active target triangulated from its bearings (needs poses)
         self.goal_fix: TargetFix | None = None  # the same from the rays near the camera's axis (the stop's goal)
@@ -198,13 +201,23 @@ class PhaseManager:
                 self.locator.add(pose, g.box)
                 self.goal_locator.add(pose, g.box)
                 self.edge_locator.add(pose, g.box)
+            if self._ranges_plane():
+                self.plane.add(pose, self.odometer, _openings_under(g, detections) if g.visible else [])
             self.fix = self.locator.fix(pose)
-            if self.step.phase in TERMINAL_PHASES:
+            if self.step.phase == Phase.STOP_BEFORE and self._ranges_plane() and self.plane.fix(pose):
+                self.goal_fix = self.plane.fix(pose)  # a bridge's plane from its openings' waterlines
+            elif self.step.phase in TERMINAL_PHASES:
                 self.goal_fix = self.edge_locator.fix(pose) or self.goal_locator.fix(pose)
             else:
                 self.goal_fix = None
         self.votes.append(self._predicate(g, detections))
         self.age += 1
+
+    def _ranges_plane(self) -> bool:
+        """Approaching, or stopping before, the bridge that the final stop-before stage names."""
+        last = self.plan.phases[-1]
+        return (last.phase == Phase.STOP_BEFORE and last.target == "bridge" and self.step.target == "bridge"
+                and self.index >= len(self.plan.phases) - 2)
 
     def _motion(self, distance: float, yaw: float) -> None:
         self.distance += distance
@@ -249,6 +262,7 @@ class PhaseManager:
             self.locator.reset()
             self.goal_locator.reset()
             self.edge_locator.reset()
+            self.plane.reset()
             self.fix = self.goal_fix = None
 
     def _within_reach(self, g: Grounding) -> bool:
