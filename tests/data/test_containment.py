@@ -40,6 +40,35 @@ def test_an_image_name_that_leaves_the_route_is_refused(copy, name):
     assert res.exit_code == 1 and "leaves" in res.output and not (copy / "r.mcap").exists(), res.output
 
 
+def test_an_image_name_with_nul_or_a_loop_of_symlinks_is_named_not_a_traceback(copy):
+    from rivervln.data.format import inside
+
+    rid = RiverVLNDataset(copy).route_ids()[0]
+    images = copy / "routes" / rid / "images"
+    (images / "00000.jpg").unlink()
+    (images / "00000.jpg").symlink_to("00000.jpg")  # a link to itself
+    with pytest.raises(DatasetFormatError, match="frame 0's image '00000.jpg' is no usable path"):
+        RiverVLNDataset(copy).episode(rid).image(0)
+    with pytest.raises(DatasetFormatError, match="is no usable path"):
+        inside(images, "a\x00b.jpg", "an image")
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy / "show.png")])
+    assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output and "no usable path" in res.output, \
+        res.output
+
+
+def test_a_world_path_with_nul_is_named_not_a_traceback(copy):
+    import json
+
+    rid = RiverVLNDataset(copy).route_ids()[0]
+    path = copy / "routes" / rid / "episode.json"
+    path.write_text(json.dumps(json.loads(path.read_text()) | {"world": "worlds/a\x00b.json"}))
+    with pytest.raises(DatasetFormatError, match="episode.json: world .* is no usable path \\(embedded null byte\\)"):
+        _ = RiverVLNDataset(copy).episode(rid).world
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy / "show.png")])
+    assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output, res.output
+    assert not (copy / "show.png").exists()
+
+
 def test_an_image_that_is_a_symlink_out_of_the_dataset_is_refused(copy, tmp_path):
     rid = RiverVLNDataset(copy).route_ids()[0]
     image = copy / "routes" / rid / "images" / "00000.jpg"

@@ -68,6 +68,42 @@ CASES = {
     "instructions not a list": (_episode(lambda e: e | {"instructions": "go"}), "'instructions'"),
     "no instructions": (_episode(lambda e: e | {"instructions": []}), "'instructions'"),
     "episode file is a folder": (_replace_with_folder, "episode"),
+    "nan summary length": (_episode(lambda e: e | {"summary": e["summary"] | {"length_m": float("nan")}}),
+                           "summary.length_m must be a finite number"),
+    "inf summary duration": (_episode(lambda e: e | {"summary": e["summary"] | {"duration_s": float("inf")}}),
+                             "summary.duration_s must be a finite number"),
+    "summary without frames": (_episode(lambda e: e | {"summary": {k: v for k, v in e["summary"].items()
+                                                                   if k != "frames"}}), "summary.frames"),
+    "summary frames as text": (_episode(lambda e: e | {"summary": e["summary"] | {"frames": "261"}}),
+                               "summary.frames must be a whole number"),
+    "summary phase names not a list": (_episode(lambda e: e | {"summary": e["summary"] | {"phase_names": 3}}),
+                                       "summary.phase_names"),
+    "summary counting other instructions": (_episode(lambda e: e | {"summary": e["summary"] | {"instructions": 9}}),
+                                            "summary.instructions is 9"),
+    "route without a terminal": (_episode(lambda e: e | {"route": {k: v for k, v in e["route"].items()
+                                                                   if k != "terminal"}}),
+                                 "route lacks \\['terminal'\\]"),
+    "nan route point": (_episode(lambda e: e["route"]["terminal"].update(point=[float("nan"), 0.0]) or e),
+                        "route.terminal.point must be a finite number"),
+    "unknown sub-goal kind": (_episode(lambda e: e["route"]["subgoals"][0].update(kind="fly") or e),
+                              "route.subgoals\\[0\\].kind"),
+    "no route": (_episode(lambda e: {k: v for k, v in e.items() if k != "route"}), "lacks its 'route'"),
+    "spec without a task": (_episode(lambda e: e | {"spec": {k: v for k, v in e["spec"].items() if k != "task"}}),
+                            "spec must name its 'task'"),
+    "source not an object": (_episode(lambda e: e | {"source": [1]}), "'source' must be an object"),
+    "malformed plan": (_episode(lambda e: e["instructions"][1]["phases"][0].update(phase="fly") or e),
+                       "instructions\\[1\\]: phase 0: 'fly'"),
+    "phase_index out of range": (_column("phase_index", lambda n: [99] * n), "'phase_index' is not a phase"),
+    "negative phase_index": (_column("phase_index", lambda n: [0] * (n - 1) + [-1]),
+                             "'phase_index' is not a phase .* at frame \\d+"),
+    "phase_index with nulls": (_frames(lambda t: t.set_column(t.schema.get_field_index("phase_index"), "phase_index",
+                                                              pa.array([None] * t.num_rows, pa.int32()))),
+                               "'phase_index' has empty \\(null\\) values"),
+    "phase not its index's": (_column("phase", lambda n: ["stop-near-target"] * n), "'phase' is not the phase"),
+    "negative time": (_column("t", lambda n: [-1.0] * n), "'t' is not a time"),
+    "time going back": (_column("t", lambda n: [0.0, 5.0] + [1.0] * (n - 2)), "'t' goes back in time at frame 2"),
+    "text where numbers go": (_column("x", lambda n: ["a"] * n), "'x' must hold numbers"),
+    "image name with NUL": (_column("image", lambda n: ["a\x00b.jpg"] * n), "'image' is not a file name"),
     "deeply nested episode": (lambda r: (r / "episode.json").write_text("[" * 50_000 + "]" * 50_000), "nested"),
 }
 
@@ -123,3 +159,26 @@ def test_a_full_disk_or_read_only_folder_is_one_line_not_a_traceback(tmp_path, m
     assert res.exit_code == 1 and "Error: OutputError:" in res.output and "No space left" in res.output, res.output
     assert "Traceback" not in res.output
     assert np.all([not p.name.startswith("w.json") for p in tmp_path.iterdir()]), "nothing half-written"
+
+
+@pytest.mark.parametrize("edit, says", [
+    (lambda r: r.update(leaf=77), "route.leaf 77 is no branch of world"),
+    (lambda r: r["subgoals"][0].update(target_id=99_999), "route.subgoals\\[0\\].target_id 99999 is no object"),
+    (lambda r: r["terminal"].update(target_id=99_999, kind="stop-near-target"), "route.terminal.target_id 99999"),
+])
+def test_a_route_naming_what_its_world_lacks_is_named_where_it_meets_the_world(copy, edit, says):
+    _episode(lambda e: edit(e["route"]) or e)(copy / "routes" / ROUTE)
+    with pytest.raises(DatasetFormatError, match=says):
+        _ = RiverVLNDataset(copy).episode(ROUTE).route
+    res = CliRunner().invoke(main, ["eval", "language", str(copy), "--split", "val"])
+    assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output and "Traceback" not in res.output, \
+        res.output
+
+
+@pytest.mark.parametrize("key, value", [("frames", 3), ("boxes", 1), ("phase_names", ["search", "stop"])])
+def test_statistics_refuse_a_summary_that_miscounts_its_route(copy, key, value):
+    _episode(lambda e: e | {"summary": e["summary"] | {key: value, "phases": 2 if key == "phase_names"
+                                                       else e["summary"]["phases"]}})(copy / "routes" / ROUTE)
+    res = CliRunner().invoke(main, ["dataset", "stats", str(copy)])
+    assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output and f"summary.{key} is" in res.output, \
+        res.output

@@ -23,6 +23,7 @@ FORMAT_VERSION = 1
 JPEG_QUALITY = 92
 IMAGE_SIZE = NETWORK_SIZE  # (width, height) px of the stored frames
 SPLITS = ("train", "val", "test-unseen")
+MAX_TIME = 1e7  # s from a run's start (115 days): no recording lasts longer; bags stamp ns in 63 bits
 
 # column -> (pyarrow type name, description)
 FRAME_COLUMNS: dict[str, tuple[str, str]] = {
@@ -91,11 +92,15 @@ def jpeg_roundtrip(rgb, quality: int = JPEG_QUALITY):
 
 def inside(root: Path, relative, what: str) -> Path:
     """``root / relative`` for a relative path that stays under ``root`` (no absolute path, no ``..``
-    out of it); else :class:`DatasetFormatError` naming ``what``."""
+    out of it, no NUL, no loop of symlinks); else :class:`DatasetFormatError` naming ``what``."""
     if not isinstance(relative, str) or not relative:
         raise DatasetFormatError(f"{what} must be a path relative to the dataset, got {relative!r}")
     path = Path(relative)
-    base = root.resolve()
-    if path.is_absolute() or not (base / path).resolve().is_relative_to(base):
+    try:
+        base = root.resolve()
+        outside = path.is_absolute() or not (base / path).resolve().is_relative_to(base)
+    except (ValueError, RuntimeError, OSError) as exc:  # a NUL in the name; a loop of symlinks (RuntimeError)
+        raise DatasetFormatError(f"{what} {relative!r:.80} is no usable path ({exc})") from None
+    if outside:
         raise DatasetFormatError(f"{what} {relative!r} leaves the dataset folder {root}")
     return root / path

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 import re
 from dataclasses import dataclass
 from functools import cached_property
@@ -15,6 +14,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from PIL import Image
 
+from rivervln.data.content import EPISODE_KEYS, check_box, check_episode, check_frames, check_schema, finite_rows
 from rivervln.data.format import (
     EPISODE_FORMAT,
     FORMAT_NAME,
@@ -30,7 +30,8 @@ from rivervln.data.integrity import EPISODE_FILE, check_bytes
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks import PhasePlan, Route
 from rivervln.tasks.intent import ReferenceIntent
-from rivervln.tasks.plan import PHASES
+from rivervln.tasks.plan import PlanFormatError
+from rivervln.tasks.route import RouteFormatError
 from rivervln.world import World, load_world
 
 HORIZON = 6  # future increments per sample (the policy's output)
@@ -53,65 +54,6 @@ class UnknownRoute(DatasetFormatError, KeyError):
 
     def __str__(self) -> str:  # a KeyError's str() would quote the message
         return str(self.args[0])
-
-
-EPISODE_KEYS = {"spec": dict, "instructions": list, "expert": dict, "summary": dict, "files": dict}  # and their types
-NUMERIC_COLUMNS = ("t", "travel", "x", "y", "yaw", "u", "v", "r", "dx", "dy", "dyaw")
-
-
-def _check_frames(path: Path, cols: dict[str, np.ndarray]) -> None:
-    """A frame table the loader can use: rows, finite numbers, known phases."""
-    if not len(cols["frame"]):
-        raise DatasetFormatError(f"{path}: the frame table has no rows; rebuild the route")
-    for name in NUMERIC_COLUMNS:
-        bad = ~np.isfinite(np.asarray(cols[name], float))
-        if bad.any():
-            raise DatasetFormatError(f"{path}: column {name!r} is not finite (NaN or inf) at frame "
-                                     f"{int(np.flatnonzero(bad)[0])}")
-    unknown = sorted(set(map(str, cols["phase"])) - set(PHASES))
-    if unknown:
-        raise DatasetFormatError(f"{path}: unknown phase name(s) {unknown[:5]}; the phases are {list(PHASES)}")
-
-
-BOX_NUMBERS = {"box": 4, "box_norm": 4, "pixels": 0, "range_m": 0, "bearing": 0}  # numeric box fields, their lengths
-BOX_KEYS = {"object_id": int, "category": str, "attributes": dict, "truncated": bool}
-
-
-def _check_box(box: dict, where: str) -> None:
-    """A grounding box of the frame table: every key of ``GroundingBox.to_dict()``, its numbers finite
-    (NaN in a bearing or a box would flow into the features, the exports and the bags)."""
-    missing = sorted((set(BOX_NUMBERS) | set(BOX_KEYS)) - set(box))
-    if missing:
-        raise DatasetFormatError(f"{where} lacks {missing}; rebuild the route")
-    for key, kind in BOX_KEYS.items():
-        if not isinstance(box[key], kind) or (kind is int and isinstance(box[key], bool)):
-            raise DatasetFormatError(f"{where}: {key!r} must be of type {kind.__name__}; got {box[key]!r:.40}")
-    for key, n in BOX_NUMBERS.items():
-        value = box[key]
-        values = value if n and isinstance(value, list) and len(value) == n else [value] if not n else None
-        if values is None or not all(_finite_number(v) for v in values):
-            shape = f"a list of {n} finite numbers" if n else "a finite number"
-            raise DatasetFormatError(f"{where}: {key!r} must be {shape}; got {value!r:.60}")
-
-
-def _finite_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _finite_rows(value, width: int, where: str) -> np.ndarray:
-    """``value`` as a (N >= 1, width) float array of finite numbers; :class:`DatasetFormatError` naming
-    ``where`` and the first bad row otherwise."""
-    try:
-        rows = np.asarray(value, float)
-    except (TypeError, ValueError):
-        rows = None
-    if rows is None or rows.ndim != 2 or rows.shape[1] != width or not len(rows):
-        raise DatasetFormatError(f"{where} must be a list of rows of {width} numbers; rebuild the route")
-    bad = ~np.isfinite(rows).all(axis=1)
-    if bad.any():
-        raise DatasetFormatError(f"{where} is not finite (NaN or inf) at row {int(np.flatnonzero(bad)[0])}; "
-                                 "rebuild the route")
-    return rows
 
 
 @dataclass(frozen=True)
@@ -141,11 +83,12 @@ class Episode:
             what = ", ".join(f"{k!r} ({EPISODE_KEYS[k].__name__})" for k in wrong) or "'instructions' (none)"
             raise DatasetFormatError(f"{path}: missing or malformed {what}; rebuild the route with "
                                      "`rivervln dataset build`")
+        check_episode(path, data)
         return data
 
     @cached_property
     def world(self) -> World:
-        if self.meta.get("world") is None and self.meta.get("source", {}).get("kind") == "bag":
+        if self.meta.get("world") is None and (self.meta.get("source") or {}).get("kind") == "bag":
             raise DatasetFormatError(f"{self.dir}: an imported run (rivervln import-bag) has no world; what needs "
                                      "one (dataset show, online phases, closed-loop scenarios) cannot use it")
         path = inside(self.root, self.meta.get("world"), f"{self.dir / EPISODE_FILE}: world")
@@ -156,23 +99,40 @@ class Episode:
     @cached_property
     def reference_path(self) -> np.ndarray:
         """(N, 2) world m: the expert's reference path, the training targets' measure (finite)."""
-        return _finite_rows(self.meta["expert"].get("reference_path"), 2,
+        return finite_rows(self.meta["expert"].get("reference_path"), 2,
                             f"{self.dir / EPISODE_FILE}: expert.reference_path")
 
     @cached_property
     def expert_states(self) -> np.ndarray:
         """(N, 6) the recorded run's states (x m, y m, yaw rad, u m/s, v m/s, r rad/s; 20 Hz for a build's
         expert, the recording's rate otherwise), finite."""
-        return _finite_rows(self.meta["expert"].get("trajectory_20hz"), 6,
+        return finite_rows(self.meta["expert"].get("trajectory_20hz"), 6,
                             f"{self.dir / EPISODE_FILE}: expert.trajectory_20hz")
 
     @cached_property
     def route(self) -> Route:
-        return Route.from_dict(self.meta["route"])
+        """The route (its file's, checked on load) on its world: its leaf and targets the world's."""
+        where = self.dir / EPISODE_FILE
+        if self.meta.get("route") is None:
+            raise DatasetFormatError(f"{where}: no route (an imported run has none); what needs one (online "
+                                     "phases, `eval language`, closed-loop scenarios) cannot use this route")
+        route = Route.from_dict(self.meta["route"])
+        try:
+            route.check_world(self.world)
+        except RouteFormatError as exc:
+            raise DatasetFormatError(f"{where}: {exc}; rebuild the route") from None
+        return route
 
     @cached_property
     def plans(self) -> list[PhasePlan]:
-        return [PhasePlan.from_dict(p) for p in self.meta["instructions"]]
+        plans = []
+        for i, p in enumerate(self.meta["instructions"]):
+            try:
+                plans.append(PhasePlan.from_dict(p))
+            except PlanFormatError as exc:
+                raise DatasetFormatError(f"{self.dir / EPISODE_FILE}: instructions[{i}]: {exc}; rebuild the "
+                                         "route") from None
+        return plans
 
     @cached_property
     def frames(self) -> dict[str, np.ndarray]:
@@ -187,8 +147,9 @@ class Episode:
         missing = sorted(set(FRAME_COLUMNS) - set(table.column_names))
         if missing:
             raise DatasetFormatError(f"{path}: missing column(s) {missing}")
+        check_schema(path, table.schema)
         cols = {name: table.column(name).to_numpy(zero_copy_only=False) for name in FRAME_COLUMNS}
-        _check_frames(path, cols)
+        check_frames(path, cols, self.plans)
         return cols
 
     @property
@@ -202,7 +163,7 @@ class Episode:
 
     def boxes(self, k: int) -> list[dict]:
         """Frame ``k``'s grounding boxes (``GroundingBox.to_dict()``'s), each with every key and its numbers
-        finite (:func:`_check_box`)."""
+        finite (:func:`~rivervln.data.content.check_box`)."""
         where = f"{self.dir / 'frames.parquet'}: frame {k}'s boxes"
         try:
             boxes = json.loads(self.frames["boxes"][k])
@@ -211,7 +172,7 @@ class Episode:
         if not isinstance(boxes, list) or not all(isinstance(b, dict) for b in boxes):
             raise DatasetFormatError(f"{where} are not a list of objects")
         for i, b in enumerate(boxes):
-            _check_box(b, f"{where}: box {i}")
+            check_box(b, f"{where}: box {i}")
         return boxes
 
     @cached_property

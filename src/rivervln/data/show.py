@@ -35,8 +35,16 @@ def _frame_with_target(ep: Episode, k: int) -> np.ndarray:
 
 def save_route_figure(ep: Episode, path: str | os.PathLike, strip: int = 5) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig = plt.figure(figsize=(14, 11), dpi=100)
+    try:  # a damaged route fails while it is drawn: the figure is closed and no folder is made for it
+        _draw_route(fig, ep, strip)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
+    finally:
+        plt.close(fig)
+
+
+def _draw_route(fig, ep: Episode, strip: int) -> None:
     ax = fig.add_axes([0.04, 0.33, 0.70, 0.62])
     draw_world(ep.world, ax, labels=True)
     f = ep.frames
@@ -65,7 +73,3 @@ def save_route_figure(ep: Episode, path: str | os.PathLike, strip: int = 5) -> P
         a.imshow(_frame_with_target(ep, int(k)))
         a.set_axis_off()
         a.set_title(f"frame {k} ({f['travel'][k]:.0f} m)", fontsize=8)
-    try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
-    finally:
-        plt.close(fig)

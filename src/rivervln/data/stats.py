@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 
-from rivervln.data.format import SPLITS
+from rivervln.data.format import SPLITS, DatasetFormatError
 from rivervln.data.loader import RiverVLNDataset
 
 PAPER = {  # the paper's figures, for side-by-side reading
@@ -30,14 +30,26 @@ def dataset_stats(ds: RiverVLNDataset) -> dict:
             phase_instances += s["phases"] * s["instructions"]
             phase_counts.update(s["phase_names"] * s["instructions"])
             boxes += s["boxes"]
-            for k in range(ep.n_frames):
-                categories.update(str(b.get("category")) for b in ep.boxes(k))
+            listed = [ep.boxes(k) for k in range(ep.n_frames)]
+            for frame in listed:
+                categories.update(str(b.get("category")) for b in frame)
+            _agrees(ep, s, sum(map(len, listed)))
         rows[split] = r
         for k in total:
             total[k] += r[k]
     rows["total"] = total
     return {"rows": rows, "phase_categories": len(phase_counts), "phase_instances": phase_instances,
             "object_categories": len(categories), "grounding_boxes": boxes, "phase_counts": dict(phase_counts)}
+
+
+def _agrees(ep, summary: dict, n_boxes: int) -> None:
+    """The summary (its types and numbers checked on load) counts what the route holds: the table adds it up."""
+    held = {"frames": ep.n_frames, "boxes": n_boxes, "phase_names": ep.plans[0].names}
+    wrong = [f"summary.{k} is {summary[k]!r:.60}, the route holds {v!r:.60}" for k, v in held.items()
+             if summary[k] != v]
+    if wrong:
+        raise DatasetFormatError(f"{ep.dir / 'episode.json'}: {'; '.join(wrong)}; rebuild the route with "
+                                 "`rivervln dataset build`")
 
 
 def stats_markdown(stats: dict, with_paper: bool = True) -> str:

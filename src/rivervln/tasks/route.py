@@ -14,6 +14,7 @@ from functools import cached_property
 import numpy as np
 import shapely
 
+from rivervln.errors import RiverVLNError
 from rivervln.tasks.plan import Phase
 from rivervln.world import Branch, World
 from rivervln.world.categories import IN_WATER_CATEGORIES
@@ -26,6 +27,11 @@ REST_SPEED = 0.15  # m/s, "at rest"
 STOP_BEFORE_RANGE = (3.0, 10.0)  # m short of the target's plane
 STOP_NEAR_RADIUS = 5.0  # m from the target (or the bank point nearest a bank landmark)
 STOP_AFTER_TOLERANCE = 12.0  # m around a bare stop's point along the route
+ROUTE_LIMIT = 1e6  # m: the largest along-route position or offset a route may name (worlds span at most 200 km)
+
+
+class RouteFormatError(RiverVLNError, ValueError):
+    """A route read from a file does not follow ``Route.to_dict()``'s shape, or names what its world lacks."""
 
 
 def route_path(world: World, leaf: int) -> Branch:
@@ -105,12 +111,93 @@ class Route:
 
     @classmethod
     def from_dict(cls, data: dict) -> Route:
-        t = data["terminal"]
-        terminal = Terminal(t["kind"], t["target_id"], tuple(t["point"]), float(t["s"]),
-                            tuple(t["anchor"]) if t.get("anchor") else None, t.get("plane_s"))
-        goals = tuple(SubGoal(g["kind"], g["target_id"], float(g["s"]), float(g["d"]), dict(g["attributes"]))
-                      for g in data["subgoals"])
-        return cls(data["task"], int(data["leaf"]), float(data["start_s"]), goals, terminal)
+        """A route from its JSON (``to_dict()``'s), every key checked: :class:`RouteFormatError` naming the
+        first that is missing, unknown or of the wrong kind (a number not finite, a kind not known)."""
+        data = _fields(data, "route", {"task", "leaf", "start_s", "subgoals", "terminal"})
+        if data["task"] not in TASK_FAMILIES:
+            raise RouteFormatError(f"route.task {data['task']!r:.40} is not one of {list(TASK_FAMILIES)}")
+        if not isinstance(data["subgoals"], list):
+            raise RouteFormatError("route.subgoals must be a list of sub-goal objects")
+        goals = tuple(_subgoal(g, f"route.subgoals[{i}]") for i, g in enumerate(data["subgoals"]))
+        return cls(data["task"], _whole(data["leaf"], "route.leaf"), _along(data["start_s"], "route.start_s"),
+                   goals, _terminal(data["terminal"]))
+
+    def check_world(self, world: World) -> None:
+        """That the route's leaf and targets are the world's (:class:`RouteFormatError` otherwise): a
+        route read from a file against the world it names."""
+        branches = {b.id for b in world.branches}
+        if self.leaf not in branches:
+            raise RouteFormatError(f"route.leaf {self.leaf} is no branch of world {world.seed} ({sorted(branches)})")
+        targets = [(f"route.subgoals[{i}].target_id", g.target_id) for i, g in enumerate(self.subgoals)]
+        for where, oid in [*targets, ("route.terminal.target_id", self.terminal.target_id)]:
+            try:
+                _ = oid is None or world.object(oid)
+            except KeyError:
+                raise RouteFormatError(f"{where} {oid} is no object of world {world.seed}") from None
+        t = self.terminal
+        if t.kind == Phase.STOP_NEAR and t.anchor is None \
+                and world.object(t.target_id).category not in IN_WATER_CATEGORIES:
+            raise RouteFormatError("route.terminal: a stop beside a bank landmark needs its 'anchor' (the bank point)")
+
+
+def _fields(data, where: str, keys: set[str], optional: frozenset = frozenset()) -> dict:
+    if not isinstance(data, dict):
+        raise RouteFormatError(f"{where} must be an object with {sorted(keys)}; got {type(data).__name__}")
+    missing, unknown = sorted(keys - set(data) - optional), sorted(set(data) - keys)
+    if missing or unknown:
+        raise RouteFormatError(f"{where} " + (f"lacks {missing}" if missing else f"has unknown key(s) {unknown}"))
+    return data
+
+
+def _number(value, where: str, low: float, high: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
+        raise RouteFormatError(f"{where} must be a finite number in [{low:g}, {high:g}]; got {value!r:.40}")
+    return float(value)
+
+
+def _along(value, where: str) -> float:
+    return _number(value, where, -ROUTE_LIMIT, ROUTE_LIMIT)
+
+
+def _whole(value, where: str, optional: bool = False) -> int | None:
+    if value is None and optional:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**31:
+        raise RouteFormatError(f"{where} must be a whole number in [0, 2**31){' or null' if optional else ''}; "
+                               f"got {value!r:.40}")
+    return value
+
+
+def _point(value, where: str) -> tuple[float, float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise RouteFormatError(f"{where} must be a list of 2 finite numbers; got {value!r:.60}")
+    return (_along(value[0], where), _along(value[1], where))
+
+
+def _subgoal(g, where: str) -> SubGoal:
+    g = _fields(g, where, {"kind", "target_id", "s", "d", "attributes"})
+    if g["kind"] not in GOAL_KINDS:
+        raise RouteFormatError(f"{where}.kind {g['kind']!r:.40} is not one of {list(GOAL_KINDS)}")
+    if not isinstance(g["attributes"], dict):
+        raise RouteFormatError(f"{where}.attributes must be an object")
+    return SubGoal(g["kind"], _whole(g["target_id"], f"{where}.target_id", True), _along(g["s"], f"{where}.s"),
+                   _along(g["d"], f"{where}.d"), dict(g["attributes"]))
+
+
+def _terminal(t) -> Terminal:
+    where = "route.terminal"
+    t = _fields(t, where, {"kind", "target_id", "point", "s", "anchor", "plane_s"}, frozenset({"anchor", "plane_s"}))
+    if t["kind"] not in TERMINAL_KINDS:
+        raise RouteFormatError(f"{where}.kind {t['kind']!r:.40} is not one of {[str(k) for k in TERMINAL_KINDS]}")
+    target = _whole(t["target_id"], f"{where}.target_id", True)
+    anchor = None if t.get("anchor") is None else _point(t["anchor"], f"{where}.anchor")
+    plane_s = None if t.get("plane_s") is None else _along(t["plane_s"], f"{where}.plane_s")
+    if t["kind"] != Phase.STOP and target is None:
+        raise RouteFormatError(f"{where}: a {t['kind']} terminal needs its target_id")
+    if t["kind"] == Phase.STOP_BEFORE and plane_s is None:
+        raise RouteFormatError(f"{where}: a {t['kind']} terminal needs its plane_s")
+    return Terminal(t["kind"], target, _point(t["point"], f"{where}.point"), _along(t["s"], f"{where}.s"),
+                    anchor, plane_s)
 
 
 class RouteGeometry:
