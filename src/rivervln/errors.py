@@ -32,7 +32,12 @@ class CheckpointError(RiverVLNError, ValueError):
 
 
 class ActionError(RiverVLNError, ValueError):
-    """An agent's action is malformed: not (K >= 3, 3) body-frame increments, or not finite."""
+    """An agent's action is malformed: not (K >= 3, 3) body-frame increments, or not finite; or it is
+    taken where no episode can take it (before ``reset()``, after ``close()``)."""
+
+
+class EpisodeOver(ActionError, RuntimeError):
+    """A step after the episode ended (terminated, truncated or stopped): ``reset()`` starts the next."""
 
 
 class TrainingDiverged(RiverVLNError, FloatingPointError):

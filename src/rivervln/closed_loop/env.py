@@ -41,7 +41,7 @@ from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
 from rivervln.closed_loop.observations import ObservationConfig, make_observer
 from rivervln.closed_loop.record import Outcome
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
-from rivervln.errors import ActionError, ConfigError
+from rivervln.errors import ActionError, ConfigError, EpisodeOver
 from rivervln.tasks import TASK_FAMILIES
 
 ACTION_LOW = np.array([-1.0, -2.0, -math.pi / 2], np.float32)
@@ -58,10 +58,10 @@ class RiverVLNEnv(gym.Env):
         from rivervln.sensors import Renderer
 
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array'; got {render_mode!r}")
+            raise ConfigError(f"render_mode must be None or 'rgb_array'; got {render_mode!r:.40}")
         self.render_mode = render_mode
         self.config, observation = _configs(config)
-        self.specs = {t: episode_specs(split, [t], 24, scale, dataset_seed) for t in tasks}
+        self.specs = {t: episode_specs(split, [t], 24, scale, dataset_seed) for t in _task_names(tasks)}
         self.renderer = renderer or Renderer()
         cam = self.renderer.camera
         self.observer = make_observer(observation, (cam.height, cam.width, 3))
@@ -74,14 +74,14 @@ class RiverVLNEnv(gym.Env):
         if self.renderer is None:
             raise ActionError("this environment is closed; make a new one")
         super().reset(seed=seed)
-        options = options or {}
+        options = _reset_options(options)
         spec = options.get("episode")
         if isinstance(spec, dict):
             spec = EpisodeSpec.from_dict(spec)
         if spec is None:
             task = options.get("task") or list(self.specs)[int(self.np_random.integers(len(self.specs)))]
             if task not in self.specs:
-                raise ValueError(f"task {task!r} is not one of this env's tasks {list(self.specs)}")
+                raise ConfigError(f"task {task!r:.40} is not one of this env's tasks {list(self.specs)}")
             pool = self.specs[task]
             spec = pool[int(self.np_random.integers(len(pool)))]
         scenario = Scenario(spec)
@@ -102,6 +102,9 @@ class RiverVLNEnv(gym.Env):
             raise ActionError("this environment is closed; make a new one")
         if self.session is None:
             raise ActionError("call reset() before step()")
+        if self.session.done:
+            raise EpisodeOver(f"the episode is over ({self.session.outcome}: terminated or truncated); call reset() "
+                              "before the next step()")
         action = np.asarray(action, np.float64)
         if action.shape != (6, 3):
             raise ActionError(f"an action is (6, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "
@@ -154,9 +157,31 @@ class RiverVLNEnv(gym.Env):
                 "true_phase": sess.probe.observations[-1].true_phase, "metrics": sess.metrics()}
 
 
+def _task_names(tasks) -> list[str]:
+    """The env's task families: a non-empty list or tuple of names (a bare string would be its letters)."""
+    if isinstance(tasks, str) or not isinstance(tasks, (list, tuple)) or not tasks:
+        raise ConfigError(f"tasks must be a non-empty list of task families (of {list(TASK_FAMILIES)}); got "
+                          f"{tasks!r:.60}")
+    return list(dict.fromkeys(tasks))
+
+
+def _reset_options(options) -> dict:
+    """``reset``'s options: None or a dict of "episode" (an EpisodeSpec or its dict) and "task"."""
+    options = {} if options is None else options
+    if not isinstance(options, dict) or set(options) - {"episode", "task"}:
+        raise ConfigError(f"reset options are a dict of 'episode' (an EpisodeSpec or its dict) and 'task'; got "
+                          f"{options!r:.80}")
+    spec = options.get("episode")
+    if spec is not None and not isinstance(spec, (dict, EpisodeSpec)):
+        raise ConfigError(f"options['episode'] must be an EpisodeSpec or its dict; got {type(spec).__name__}")
+    return options
+
+
 def _configs(config: ClosedLoopConfig | dict | None) -> tuple[ClosedLoopConfig, ObservationConfig]:
     """The closed loop's config and the observation's: a dict holds ClosedLoopConfig's keys and, under
     ``"observation"``, ObservationConfig's (strict about unknown keys in both)."""
+    if config is not None and not isinstance(config, (dict, ClosedLoopConfig)):
+        raise ConfigError(f"config must be a ClosedLoopConfig or a dict of its keys; got {type(config).__name__}")
     if not isinstance(config, dict):
         return config or ClosedLoopConfig(), ObservationConfig()
     rest = dict(config)

@@ -11,17 +11,23 @@ so 20 trials on 6 routes use each route 3-4 times with different instructions an
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
 from functools import cached_property
 
 import numpy as np
 
+from rivervln.config import from_dict
 from rivervln.data import RouteSpec, plan_routes
+from rivervln.data.builder import MAX_SEED
 from rivervln.data.episode import INSTRUCTIONS_PER_ROUTE, route_instructions, sample_episode
+from rivervln.data.format import SPLITS
 from rivervln.errors import ConfigError
 from rivervln.geometry import path_length
 from rivervln.tasks import TASK_FAMILIES
+from rivervln.tasks.lexicon import LEXICONS
 from rivervln.tasks.plan import PhasePlan
+from rivervln.world.categories import FAMILIES
 
 START_YAW = 0.08  # rad (about 4.6 degrees), the largest heading offset of a trial's start
 
@@ -43,9 +49,30 @@ class EpisodeSpec:
 
     @classmethod
     def from_dict(cls, data: dict) -> EpisodeSpec:
-        r = dict(data["route"])
-        r["families"] = tuple(r["families"])
-        return cls(RouteSpec(**r), int(data["instruction"]), int(data["trial"]))
+        """An episode spec from its dict (``to_dict()``'s), every field checked (:class:`ConfigError`)."""
+        if not isinstance(data, dict) or set(data) != {"route", "instruction", "trial"}:
+            raise ConfigError(f"an episode spec is a dict of 'route', 'instruction' and 'trial'; got {data!r:.80}")
+        route = from_dict(RouteSpec, data["route"], where="an episode spec's route")
+        if route.split not in SPLITS or route.task not in TASK_FAMILIES or route.lexicon not in LEXICONS:
+            raise ConfigError(f"an episode spec's route has split {route.split!r:.20}, task {route.task!r:.20} and "
+                              f"lexicon {route.lexicon!r:.20}; they are of {list(SPLITS)}, {list(TASK_FAMILIES)} "
+                              f"and {list(LEXICONS)}")
+        families = route.families
+        if not isinstance(families, (list, tuple)) or not families or not set(families) <= set(FAMILIES):
+            raise ConfigError(f"an episode spec's route families must be a non-empty list of {list(FAMILIES)}; got "
+                              f"{families!r:.60}")
+        if route.turn_side not in (None, "left", "right"):
+            raise ConfigError(f"an episode spec's turn_side must be null, 'left' or 'right'; got "
+                              f"{route.turn_side!r:.20}")
+        for name, value, high in (("seed", route.seed, MAX_SEED), ("index", route.index, 10**6),
+                                  ("instruction", data["instruction"], INSTRUCTIONS_PER_ROUTE - 1),
+                                  ("trial", data["trial"], 10**6)):
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= high:
+                raise ConfigError(f"an episode spec's {name} must be a whole number in [0, {high}]; got {value!r:.40}")
+        gusts = route.disturbance
+        if isinstance(gusts, bool) or not isinstance(gusts, (int, float)) or not 0 <= gusts <= 10:
+            raise ConfigError(f"an episode spec's disturbance must be a finite number in [0, 10]; got {gusts!r:.40}")
+        return cls(dataclasses.replace(route, families=tuple(families)), data["instruction"], data["trial"])
 
 
 class Scenario:
@@ -104,6 +131,8 @@ class Scenario:
 def episode_specs(split: str, tasks: list[str] | tuple[str, ...], trials: int, scale: str = "paper",
                   seed: int = 0) -> list[EpisodeSpec]:
     """``trials`` episodes per task on ``split``'s routes of that task (the dataset's own specs)."""
+    if split not in SPLITS:
+        raise ConfigError(f"unknown split {split!r:.40}; choose one of {list(SPLITS)}")
     unknown = [t for t in tasks if t not in TASK_FAMILIES]
     if unknown:
         raise ConfigError(f"unknown task(s) {unknown}; choose from {list(TASK_FAMILIES)} or 'all'")

@@ -28,9 +28,9 @@ from rivervln.closed_loop.agent import Agent, Observation, terminal_intent
 from rivervln.closed_loop.episodes import Scenario
 from rivervln.closed_loop.probe import EpisodeProbe
 from rivervln.closed_loop.record import TRACK_COLUMNS, EpisodeRecord, Outcome
-from rivervln.config import from_dict
+from rivervln.config import check_ranges, from_dict
 from rivervln.data.format import jpeg_roundtrip
-from rivervln.errors import ActionError
+from rivervln.errors import ActionError, EpisodeOver
 from rivervln.geometry import compose
 from rivervln.planning import Executor, SafetyPlanner, Shield
 from rivervln.planning.executor import final_hold_yaw, hold_path
@@ -58,9 +58,18 @@ class ClosedLoopConfig:
     detector_noise: float = 1.0
     record_images: bool = False  # keep each observation's RGB (for videos)
 
+    def __post_init__(self) -> None:
+        check_ranges(self, CLOSED_LOOP_BOUNDS, flags=("record_images",), where="closed-loop config")
+
     @classmethod
     def from_dict(cls, data: dict) -> ClosedLoopConfig:
         return from_dict(cls, data, where="closed-loop config")
+
+
+CLOSED_LOOP_BOUNDS = {  # ClosedLoopConfig's numbers: a decision lasts at least one 20 Hz tick, the rest is sane
+    "decision_interval": (0.05, 60.0), "frame_spacing": (0.1, 100.0), "max_speed": (0.1, 3.0),
+    "time_limit_factor": (0.01, 100.0), "rest_time": (0.0, 600.0), "stop_length": (0.0, 100.0),
+    "stop_after": (0.0, 10_000.0), "detector_noise": (0.0, 10.0)}
 
 
 class ClosedLoopSession:
@@ -120,7 +129,7 @@ class ClosedLoopSession:
         and returns the observations taken meanwhile. Once the vessel has come to rest in a terminal
         stop it holds there: later decisions are recorded but not executed."""
         if self.done:
-            raise RuntimeError("the episode is over; reset() first")
+            raise EpisodeOver(f"the episode is over ({self.outcome}); reset() first")
         increments = np.asarray(increments, float)
         if increments.ndim != 2 or increments.shape[0] < 3 or increments.shape[1] != 3:
             raise ActionError(f"an action is (K >= 3, 3) body-frame increments (dx, dy, dyaw); got shape "

@@ -11,6 +11,7 @@ written last.
 from __future__ import annotations
 
 import json
+import numbers
 import shutil
 from collections.abc import Callable
 from dataclasses import asdict
@@ -33,6 +34,7 @@ SCALES: dict[str, dict[str, int]] = {
     "paper": {"train": 201, "val": 36, "test-unseen": 23},  # the paper's Table "Statistics"
 }
 SEEN_FAMILIES = ("urban", "rural")
+MAX_SEED = 2**32 - 1  # the largest seed numpy, torch and the planner take
 UNSEEN_FAMILIES = ("industrial",)
 UNSEEN_TASKS = ("left", "right", "left", "right", "bridge", "long", "l-turn", "r-turn")
 
@@ -43,6 +45,9 @@ TRAIN_DISTURBANCE = 1.0  # the train split's expert runs with DART-style gusts; 
 def plan_routes(scale: str, seed: int = 0) -> list[RouteSpec]:
     if scale not in SCALES:
         raise ConfigError(f"unknown dataset scale {scale!r}; choose one of {list(SCALES)}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"a dataset seed is a whole number from 0 to 2**32 - 1 (what numpy and torch take); "
+                          f"got {seed!r:.40}")
     specs = []
     for split in SPLITS:
         unseen = split == "test-unseen"

@@ -27,6 +27,7 @@ from typing import Protocol
 
 import numpy as np
 
+from rivervln.config import check_ranges
 from rivervln.sensors.boxes import GroundingBox
 from rivervln.sensors.camera import NETWORK_SIZE
 
@@ -111,6 +112,14 @@ class DetectorConfig:
     class_confusion: float = 0.03
     color_confusion: float = 0.04
     false_positives: float = 0.15  # expected per frame
+
+    def __post_init__(self) -> None:
+        check_ranges(self, DETECTOR_BOUNDS, integers=("min_pixels",), where="detector config")
+
+
+DETECTOR_BOUNDS = {"noise": (0.0, 10.0), "recall_max": (0.0, 1.0), "pixel_scale": (1e-3, 1e4), "min_pixels": (0, 10**7),
+                   "range_free": (0.0, 1e5), "range_decay": (1e-3, 1e5), "jitter": (0.0, 1.0),
+                   "class_confusion": (0.0, 1.0), "color_confusion": (0.0, 1.0), "false_positives": (0.0, 100.0)}
 
 
 class SimulatedDetector:
