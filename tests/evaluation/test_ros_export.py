@@ -331,3 +331,51 @@ def test_a_route_whose_duration_is_not_a_time_is_refused(tiny, duration):
     assert ep.meta["summary"]["duration_s"] is duration, "the loaded episode's meta, as route_log reads it"
     with pytest.raises(ExportError, match="duration_s"):
         route_log(ep)
+
+
+@pytest.mark.parametrize("path, value, named", [
+    (("observations", 2, "pose"), [1.0, 2.0], "observations\\[2\\]\\.pose is malformed"),
+    (("observations", 2, "pose"), [[1.0, 2.0, 3.0]], "observations\\[2\\]\\.pose is malformed"),
+    (("observations", 1, "grounded_box"), [0.1, 0.2, 0.3], "observations\\[1\\]\\.grounded_box is malformed"),
+    (("observations", 1, "grounded_box"), 0.5, "observations\\[1\\]\\.grounded_box is malformed"),
+    (("observations", 1, "t"), -1.0, "observations\\[1\\]\\.t must lie in \\[0, "),
+    (("observations", 1, "t"), 1e300, "observations\\[1\\]\\.t must lie in \\[0, "),
+    (("observations", 3, "t"), 0.0, "the observations' t goes back in time at entry 3"),
+    (("observations", 1, "true_phase_index"), 99, "observations\\[1\\]\\.true_phase_index 99 is not a phase"),
+    (("observations", 1, "detections"), "x", "observations\\[1\\]\\.detections must be of type int"),
+    (("decisions", 1, "t"), -5.0, "decisions\\[1\\]\\.t must lie in"),
+    (("decisions", 1, "anchor"), [1.0, 2.0], "decisions\\[1\\]\\.anchor is malformed"),
+    (("decisions", 1, "waypoints"), [1.0, 2.0], "decisions\\[1\\]\\.waypoints is malformed"),
+    (("decisions", 1, "path"), [[1, 2, 3], [4, 5, 6]], "decisions\\[1\\]\\.path is malformed"),
+    (("trajectory", 2, 6), -3.0, "the trajectory's t goes back in time"),
+    (("reference_path",), [], "reference_path is malformed"),
+    (("duration_s",), -1.0, "duration_s must lie in"),
+    (("world_seed",), "x", "world_seed must be a whole number"),
+    (("observations",), [], "'observations' must be a non-empty list"),
+], ids=["pose of 2", "nested pose", "box of 3", "box a number", "negative time", "huge time", "time going back",
+        "phase index out of range", "detections as text", "negative decision time", "anchor of 2", "flat waypoints",
+        "path of 3 columns", "track time going back", "empty reference", "negative duration", "seed as text",
+        "no observations"])
+def test_a_record_of_the_wrong_shape_or_time_is_named_not_a_traceback(episode, tmp_path, path, value, named):
+    result, _ = episode
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(_set(json.loads(json.dumps(result.record)), path, value)))
+    res = CliRunner().invoke(main, ["export-mcap", str(bad), "--out", str(tmp_path / "b")])
+    assert res.exit_code == 1 and res.output.startswith(f"Error: RecordFormatError: {bad}: "), res.output
+    assert re.search(named, res.output), res.output
+    assert not (tmp_path / "b").exists() and not (tmp_path / "b.partial").exists()
+
+
+@pytest.mark.parametrize("edit, says", [
+    (lambda log, frames: setattr(log, "frames", iter([frames[0], (-2.0, *frames[1][1:])])), "frame 1 is at t = -2.0"),
+    (lambda log, frames: setattr(log, "frames", iter([(*frames[0][:4], np.ones(3))])), "frame 0 has a box of shape"),
+    (lambda log, frames: log.decisions.insert(0, (-1.0, log.decisions[0][1])), "decision 0 is at t = -1.0"),
+])
+def test_the_bag_writer_refuses_a_stamp_before_the_run_or_a_box_of_another_shape(episode, tmp_path, edit, says):
+    result, _ = episode
+    with Renderer() as renderer:
+        log = episode_log(dataclasses.replace(result.episode, observations=result.episode.observations[:2]), renderer)
+        edit(log, list(log.frames))
+        with pytest.raises(ExportError, match=says):
+            write_bag(log, tmp_path / "b")
+    assert not (tmp_path / "b").exists() and not (tmp_path / "b.partial").exists()

@@ -18,15 +18,11 @@ from enum import Enum
 import numpy as np
 
 from rivervln.closed_loop.episodes import EpisodeSpec
-from rivervln.errors import RiverVLNError
+from rivervln.closed_loop.record_checks import RecordFormatError, check_record
 from rivervln.tasks.plan import PhasePlan
 from rivervln.tasks.progress import StageState
 
 TRACK_COLUMNS = ("x", "y", "yaw", "u", "v", "r", "t")  # a trajectory row: m, m, rad, m/s, m/s, rad/s, s
-
-
-class RecordFormatError(RiverVLNError, ValueError):
-    """An episode record's JSON lacks a key, has an unknown one, or a value of the wrong shape."""
 
 
 class Outcome(str, Enum):
@@ -159,7 +155,7 @@ class EpisodeRecord:
         if missing or unknown:
             raise RecordFormatError(f"the episode record {data.get('episode_id', '?')!r} "
                                     + (f"lacks {missing}" if missing else f"has unknown key(s) {unknown}"))
-        _check_numbers(data)
+        check_record(data)
         try:
             return cls(**{k: data[k] for k in names if k in data} | {
                 "spec": EpisodeSpec.from_dict(data["spec"]),
@@ -172,42 +168,6 @@ class EpisodeRecord:
             if isinstance(exc, RecordFormatError):
                 raise
             raise RecordFormatError(f"the episode record {data.get('episode_id', '?')!r} is malformed ({exc})") from exc
-
-
-DECISION_NUMBERS = ("t", "anchor", "waypoints", "path")  # what the metrics, the bags and the media read of a decision
-
-
-def _check_numbers(data: dict) -> None:
-    """Refuse NaN and infinities wherever a record's numbers are read (the metrics, the media, the bags
-    of ``export-mcap``): the track, the reference, the lengths and times, each observation's time, pose
-    and grounded box, each decision's time, anchor, waypoints and path. :class:`RecordFormatError`
-    names the field."""
-    rid = data.get("episode_id", "?")
-    fields = [(k, data[k]) for k in ("trajectory", "reference_path", "reference_length", "executed_length",
-                                     "duration_s", "wall_s")]
-    observations, decisions = data["observations"], data["decisions"]
-    if not isinstance(observations, list) or not all(isinstance(o, dict) for o in observations):
-        raise RecordFormatError(f"the episode record {rid!r}: 'observations' must be a list of objects")
-    if not isinstance(decisions, list) or not all(isinstance(d, dict) for d in decisions):
-        raise RecordFormatError(f"the episode record {rid!r}: 'decisions' must be a list of objects")
-    for i, o in enumerate(observations):
-        fields += [(f"observations[{i}].{k}", o.get(k)) for k in ("t", "pose", "grounded_box")
-                   if k != "grounded_box" or o.get(k) is not None]
-    for i, d in enumerate(decisions):
-        fields += [(f"decisions[{i}].{k}", d.get(k)) for k in DECISION_NUMBERS if k in d or k == "t"]
-    for where, value in fields:
-        try:
-            numbers = np.asarray(value, float) if value is not None and not isinstance(value, (str, bool)) else None
-        except (TypeError, ValueError):
-            numbers = None
-        if numbers is None:
-            raise RecordFormatError(f"the episode record {rid!r}: {where} must be a number or a list of numbers; "
-                                    f"got {value!r:.60}")
-        bad = ~np.isfinite(numbers)
-        if bad.any():
-            at = f" (first at row {int(np.argwhere(bad)[0][0])})" if numbers.ndim else ""
-            raise RecordFormatError(f"the episode record {rid!r}: {where} holds NaN or infinite values{at}; a record "
-                                    "rivervln wrote never does. Run the episode again")
 
 
 def _exact(data, cls, what: str) -> dict:

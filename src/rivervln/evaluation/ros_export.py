@@ -41,7 +41,7 @@ import numpy as np
 from rivervln.closed_loop.episodes import Scenario
 from rivervln.closed_loop.record import EpisodeRecord, RecordFormatError
 from rivervln.closed_loop.runner import appearance_seed
-from rivervln.data.format import jpeg_bytes
+from rivervln.data.format import MAX_TIME, jpeg_bytes
 from rivervln.errors import RiverVLNError
 from rivervln.evaluation.ros_messages import BASE, CAMERA, MAP, ODOM, OPTICAL, Messages
 from rivervln.sensors.camera import CameraModel
@@ -75,16 +75,30 @@ class RunLog:
         odometry, reference = np.asarray(odometry, float), np.asarray(reference, float)
         _check_finite("odometry", odometry)
         _check_finite("reference path", reference)
+        if odometry.ndim != 2 or odometry.shape[1] != 7 or not len(odometry) or reference.ndim != 2 \
+                or reference.shape[1] < 2 or not len(reference):
+            raise ExportError(f"the run's odometry is (N >= 1, 7) rows and its reference path (M >= 1, 2); got "
+                              f"{odometry.shape} and {reference.shape}")
         for i, (t, waypoints) in enumerate(decisions):
             if not (math.isfinite(t) and np.isfinite(waypoints).all()):
                 raise ExportError(f"the run's decision {i} holds NaN or infinite values (its time or waypoints); "
                                   "re-run the episode")
+            if np.ndim(waypoints) != 2 or np.shape(waypoints)[1] != 2:
+                raise ExportError(f"the run's decision {i} has waypoints of shape {np.shape(waypoints)}, not (K, 2)")
         camera = camera or CameraModel(*image_size)
         if (camera.width, camera.height) != tuple(image_size):
             raise ExportError(f"the frames are {image_size[0]}x{image_size[1]} but the camera model is "
                               f"{camera.width}x{camera.height}")
         self.instruction, self.odometry, self.reference = instruction, odometry, reference
         self.frames, self.decisions, self.image_size, self.camera = frames, decisions, image_size, camera
+
+
+def _check_time(what: str, t: float) -> None:
+    """A stamp the bag can carry: from the run's start (0) to MAX_TIME s (a negative one does not fit
+    ROS time's unsigned seconds; 1e300 none at all)."""
+    if not 0.0 <= float(t) <= MAX_TIME:
+        raise ExportError(f"the run's {what} is at t = {t!r:.40} s, not in [0, {MAX_TIME:g}]: no bag stamp; re-run "
+                          "or rebuild it")
 
 
 def _check_finite(name: str, values: np.ndarray) -> None:
@@ -215,6 +229,7 @@ def _messages(log: RunLog, m: Messages, start_ns: int) -> Iterator[tuple[str, in
     add(t0, "/path/reference", m.path(t0, np.asarray(log.reference, float)[:, :2]))
     last_path = -math.inf
     for k, (t, x, y, yaw, u, v, r) in enumerate(log.odometry):
+        _check_time(f"odometry row {k}", t)
         ns = stamp(t)
         add(ns, "/odom", m.odometry(ns, x, y, yaw, u, v, r))
         add(ns, "/tf", m.tf(ns, x, y, yaw))
@@ -222,12 +237,16 @@ def _messages(log: RunLog, m: Messages, start_ns: int) -> Iterator[tuple[str, in
             track = log.odometry[:k + 1][::-1][::PATH_EVERY][::-1]  # every PATH_EVERY-th sample, the newest kept
             add(ns, "/path/executed", m.path(ns, track[:, 1:3], track[:, 3]))
             last_path = t
-    for t, waypoints in log.decisions:
+    for i, (t, waypoints) in enumerate(log.decisions):
+        _check_time(f"decision {i}", t)
         ns = stamp(t)
         add(ns, "/path/predicted", m.path(ns, waypoints))
     for k, (t, jpeg, phase, true_phase, box) in enumerate(log.frames):
         if not (math.isfinite(t) and (box is None or np.isfinite(box).all())):
             raise ExportError(f"the run's frame {k} holds NaN or infinite values (its time or box); nothing is written")
+        _check_time(f"frame {k}", t)
+        if box is not None and np.shape(box) != (4,):
+            raise ExportError(f"the run's frame {k} has a box of shape {np.shape(box)}, not (4,); nothing is written")
         ns = stamp(t)
         add(ns, "/camera/image/compressed", m.image(ns, jpeg))
         add(ns, "/camera/camera_info", m.camera_info(ns, log.camera))
