@@ -187,3 +187,32 @@ def test_records_of_another_checkpoint_or_configuration_are_never_reused(runs, t
         with pytest.raises(FolderBusyError):
             evaluate_closed_loop({"pgt-nav": runs / "pgt-nav"}, groups, fresh, workers=1, config=SHORT,
                                  progress=False)
+
+
+@pytest.mark.parametrize("edit, says", [
+    (lambda r: r["row"].update(success=not r["row"]["success"]), "its row.success is"),
+    (lambda r: r["row"].update(scr=r["row"]["scr"] + 0.5), "its row.scr is"),
+    (lambda r: r["row"].pop("method"), "its row lacks \\['method'\\]"),
+    (lambda r: r["row"].update(group="right"), "its row.group is 'right'"),
+    (lambda r: r["row"].update(method="expert"), "its row.method is 'expert'"),
+    (lambda r: r["metrics"].update(success=not r["metrics"]["success"]), "its metrics.success is"),
+    (lambda r: r["outcome"].update(terminal_satisfied=True, reason="stopped"), "disagrees with its own run"),
+    (lambda r: r["trajectory"].__setitem__(-1, [v + (40.0 if i < 2 else 0.0) for i, v in
+                                                enumerate(r["trajectory"][-1])]), "disagrees with its own run"),
+    (lambda r: r["observations"][0].update(pose=[1.0, 2.0]), "observations\\[0\\].pose is malformed"),
+], ids=["success flipped", "scr raised", "row without method", "row of another group", "row of another method",
+        "metrics edited", "outcome edited", "track edited", "observation pose malformed"])
+def test_a_reused_record_must_agree_with_its_own_run(tmp_path, edit, says):
+    from rivervln.evaluation.episode_inputs import EvaluationInputsError
+
+    groups = {"left": episode_specs("val", ["left"], 1)}
+    first = evaluate_closed_loop({"straight": None}, groups, tmp_path, workers=1, config=SHORT, progress=False)
+    path = tmp_path / "episodes" / "straight" / f"{groups['left'][0].episode_id}.json"
+    assert evaluate_closed_loop({"straight": None}, groups, tmp_path, workers=1, config=SHORT,
+                                progress=False)["per_episode"] == first["per_episode"], "an untouched record is reused"
+    record = json.loads(path.read_text())
+    edit(record)
+    path.write_text(json.dumps(record))
+    with pytest.raises(EvaluationInputsError, match=says):
+        evaluate_closed_loop({"straight": None}, groups, tmp_path, workers=1, config=SHORT, progress=False)
+    assert json.loads(path.read_text()) == record, "the record is left as it was, for its owner to look at"

@@ -33,7 +33,14 @@ from tqdm import tqdm
 from rivervln.closed_loop import SCENARIO_AGENTS, ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_metrics import aggregate, episode_metrics
-from rivervln.evaluation.closed_loop_outputs import INFO_FILE, own_outputs, saved_record, table2_suffix
+from rivervln.evaluation.closed_loop_outputs import (
+    INFO_FILE,
+    episode_row,
+    own_outputs,
+    reused_row,
+    saved_record,
+    table2_suffix,
+)
 from rivervln.evaluation.episode_inputs import claim_method_folder, method_inputs, release_unused
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.navigation.onnx_policy import OnnxPolicy
@@ -179,7 +186,7 @@ def run_job(job: Job, watch=None) -> dict:
     if path.exists():
         saved = saved_record(path)
         if saved.get("spec") == json.loads(json.dumps(job.spec.to_dict())):  # as JSON keeps it (lists)
-            return saved["row"]
+            return reused_row(path, saved, job.method, job.group, job.spec.episode_id)
     tools = worker_tools(learned=job.checkpoint is not None)
     scenario = Scenario(job.spec)
     agent = make_agent(job.method, scenario, tools, job.checkpoint, job.runtime)
@@ -188,10 +195,8 @@ def run_job(job: Job, watch=None) -> dict:
     result = run_episode(scenario, agent, tools["renderer"], cfg, plan, watch=watch, decompose=False)
     record = dataclasses.replace(result.episode, method=job.method, group=job.group, plan_source=source)
     record.metrics = episode_metrics(record)
-    row = {"episode_id": job.spec.episode_id, "method": job.method, "group": job.group, "task": record.task,
-           "reason": record.outcome.reason, "duration_s": record.duration_s, "wall_s": record.wall_s,
-           "backbone_runtime": agent.backbone.runtime if isinstance(agent, PolicyAgent) else None,
-           "policy_runtime": policy_runtime(agent), **record.metrics}
+    row = episode_row(job.spec.episode_id, job.method, job.group, record, record.metrics,
+                      agent.backbone.runtime if isinstance(agent, PolicyAgent) else None, policy_runtime(agent))
     record.row = row
     if job.media:
         from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map

@@ -9,8 +9,11 @@ overwritten. An episode record it reads back (to resume) must be one it wrote.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
+from rivervln.closed_loop.metrics import episode_metrics
+from rivervln.closed_loop.record import EpisodeRecord, RecordFormatError
 from rivervln.evaluation.episode_inputs import INPUTS_SUFFIX, EvaluationInputsError
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
@@ -28,6 +31,57 @@ def saved_record(path: Path) -> dict:
                                     "without its metrics row); delete it to run the episode again, or choose a new "
                                     "--out")
     return saved
+
+
+ROW_KEYS = ("episode_id", "method", "group", "task", "reason", "duration_s", "wall_s", "backbone_runtime",
+            "policy_runtime")  # and the episode's metrics
+
+
+def episode_row(episode_id: str, method: str, group: str, record: EpisodeRecord, metrics: dict,
+                backbone_runtime: str | None, policy_runtime: str | None) -> dict:
+    """An episode's row of ``eval_info.json``'s ``per_episode`` (what the tables add up)."""
+    return {"episode_id": episode_id, "method": method, "group": group, "task": record.task,
+            "reason": record.outcome.reason, "duration_s": record.duration_s, "wall_s": record.wall_s,
+            "backbone_runtime": backbone_runtime, "policy_runtime": policy_runtime, **metrics}
+
+
+def reused_row(path: Path, saved: dict, method: str, group: str, episode_id: str) -> dict:
+    """The row of a record of this episode found on disk (to resume), once it is shown to be what the
+    record says: the record reads (:class:`EpisodeRecord`), its metrics are the metrics of its run,
+    and its row is the row of them, of this method and group. A record whose row or metrics disagree
+    with it (edited by hand, or of another method's folder) is an :class:`EvaluationInputsError`
+    naming it, never added to the tables."""
+    what = "delete it to run the episode again, or choose a new --out"
+    try:
+        record = EpisodeRecord.from_dict(saved)
+    except RecordFormatError as exc:
+        raise EvaluationInputsError(f"{path}: {exc}; {what}") from None
+    metrics, row = episode_metrics(record), saved["row"]
+    runtimes = {k: row.get(k) if isinstance(row.get(k), str) else None for k in ("backbone_runtime", "policy_runtime")}
+    wrong = (_differences("row", row, episode_row(episode_id, method, group, record, metrics, **runtimes))
+             + _differences("metrics", saved.get("metrics"), metrics)
+             + [f"its {k} is {getattr(record, k)!r:.40}, not {want!r}" for k, want in (("method", method),
+                                                                                      ("group", group))
+                if getattr(record, k) != want])
+    if wrong:
+        raise EvaluationInputsError(f"{path} disagrees with its own run ({'; '.join(wrong[:3])}): a record this "
+                                    f"evaluation wrote never does; {what}")
+    return row
+
+
+def _differences(name: str, got, want: dict) -> list[str]:
+    if not isinstance(got, dict):
+        return [f"its {name} is not an object"]
+    if set(got) != set(want):
+        missing, unknown = sorted(set(want) - set(got)), sorted(set(got) - set(want))
+        return [f"its {name} " + (f"lacks {missing}" if missing else f"has unknown key(s) {unknown}")]
+    return [f"its {name}.{k} is {got[k]!r:.40}, the run's {want[k]!r:.40}" for k in want if not _same(got[k], want[k])]
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, (int, float)) or not isinstance(b, (int, float)):
+        return type(a) is type(b) and a == b
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
 
 
 INFO_FILE = "eval_info.json"
