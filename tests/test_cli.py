@@ -3,6 +3,7 @@ import math
 import subprocess
 import sys
 
+import pytest
 from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -105,6 +106,28 @@ def test_render_frame_with_boxes(tmp_path):
         assert not fresh.exists(), "nothing written"
 
 
+@pytest.mark.parametrize("pose", ["1e300,0,0", "0,-1e300,0", "0,0,1e300", "200000,0,0", "0,0,1e18"])
+def test_render_refuses_a_pose_far_outside_any_world_and_writes_nothing(tmp_path, pose):
+    world = tmp_path / "w.json"
+    assert CliRunner().invoke(main, ["world", "sample", "--seed", "3", "--out", str(world)]).exit_code == 0
+    out = tmp_path / "f.png"
+    res = CliRunner().invoke(main, ["render", str(world), "--out", str(out), "--pose", pose])
+    assert res.exit_code == 2 and "within ±100000" in res.output and "Traceback" not in res.output, res.output
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("pose", [(1e300, 0.0, 0.0), (0.0, 0.0, float("nan")), (1.0, 2.0), "1,2,3"])
+def test_the_renderer_refuses_a_pose_it_cannot_draw(pose):
+    from rivervln.errors import ConfigError
+    from rivervln.sensors import Renderer
+    from rivervln.world import sample_world
+
+    with Renderer() as renderer:
+        renderer.load_world(sample_world(3))
+        with pytest.raises(ConfigError, match="a pose is three finite numbers"):
+            renderer.render(pose)
+
+
 def test_render_writes_its_frame_and_boxes_both_or_neither(tmp_path, monkeypatch):
     runner = CliRunner()
     world = tmp_path / "w.json"
@@ -152,7 +175,8 @@ def test_learning_commands_are_listed_and_check_their_options(tmp_path):
 def test_cli_numbers_are_finite_and_bounded_or_refused(values, width, height):
     import click
 
-    from rivervln.cli import _parse_pose
+    from rivervln.cli.common import POSE_LIMIT
+    from rivervln.cli.common import parse_pose as _parse_pose
     from rivervln.errors import ConfigError
     from rivervln.sensors import CameraModel
 
@@ -162,7 +186,7 @@ def test_cli_numbers_are_finite_and_bounded_or_refused(values, width, height):
     except click.BadParameter:
         pose = None
     if pose is not None:
-        assert len(pose) == 3 and all(math.isfinite(v) for v in pose)
+        assert len(pose) == 3 and all(math.isfinite(v) and abs(v) <= POSE_LIMIT for v in pose)
     try:
         camera = CameraModel.from_size(f"{width}x{height}")
     except ConfigError:

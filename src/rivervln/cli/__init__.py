@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import click
@@ -18,6 +17,7 @@ from rivervln.cli.common import (
     OutPath,
     executor_options,
     foxglove_option,
+    parse_pose,
     runtime_option,
 )
 from rivervln.cli.common import friendly as _friendly
@@ -101,16 +101,6 @@ def world_info(world_file: Path) -> None:
                                "xy": [round(o.pose[0], 1), round(o.pose[1], 1)], "branch": o.branch}))
 
 
-def _parse_pose(text: str) -> tuple[float, float, float]:
-    try:
-        x, y, yaw = (float(v) for v in text.split(","))
-    except ValueError:
-        raise click.BadParameter(f"expected X,Y,YAW (metres, metres, radians); got {text!r}") from None
-    if not all(math.isfinite(v) for v in (x, y, yaw)):
-        raise click.BadParameter(f"X, Y and YAW must be finite numbers; got {text!r}")
-    return x, y, yaw
-
-
 @main.command("render")
 @click.argument("world_file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--pose", "pose_text", default=None, metavar="X,Y,YAW",
@@ -132,7 +122,7 @@ def render(world_file: Path, pose_text: str | None, out: Path, boxes: bool, size
     from rivervln.world import load_world
 
     w = load_world(world_file)
-    pose = _parse_pose(pose_text) if pose_text else w.start_pose
+    pose = parse_pose(pose_text) if pose_text else w.start_pose
     camera = CameraModel.from_size(size)
     with Renderer(camera) as renderer:
         renderer.load_world(w)
@@ -161,7 +151,7 @@ for _command in DATASET_COMMANDS:
 @click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), required=True,
               help="Dataset directory (created, or resumed if a build was interrupted).")
 @click.option("--scale", type=click.Choice(["tiny", "small", "paper"]), default="tiny", show_default=True)
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--seed", type=SEED, default=0, show_default=True)
 @click.option("--workers", type=SMALL_COUNT, default=1, show_default=True, help="Parallel processes.")
 @executor_options
 @_friendly
@@ -266,17 +256,14 @@ def eval_offline(root: Path, runs: Path | None, split: str, out: Path | None) ->
 def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | None) -> None:
     """Teacher ADE and lateral W6 error of every method in RUNS with each input replaced in turn."""
     from rivervln.evaluation.offline import check_feature_width
-    from rivervln.evaluation.sensitivity import evaluate_sensitivity, sensitivity_markdown
+    from rivervln.evaluation.sensitivity import common_backbone, evaluate_sensitivity, sensitivity_markdown
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.navigation import checkpoint
     from rivervln.navigation.feature_samples import FeatureSamples
 
     loaded = checkpoint.load_runs(runs)
-    backbones = {ck.meta["backbone"] for ck in loaded.values()}
-    if len(backbones) != 1:
-        raise click.ClickException(f"the checkpoints in {runs} use different backbones {sorted(backbones)}")
     history = max(ck.policy.history for ck in loaded.values())
-    data = FeatureSamples(root, split, backbones.pop(), TextEncoder(), history)
+    data = FeatureSamples(root, split, common_backbone(loaded, runs), TextEncoder(), history)
     for m, ck in loaded.items():
         check_feature_width(data, ck, runs / m, root)
     results = evaluate_sensitivity({m: ck.model for m, ck in loaded.items()}, data, seed=seed)

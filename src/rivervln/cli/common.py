@@ -14,6 +14,7 @@ import click
 
 from rivervln.errors import InputTooDeep, OutputError, RiverVLNError
 from rivervln.utils.parallel import Terminated, terminate_on_sigterm
+from rivervln.world.validation import COORD_LIMIT
 
 SEED = click.IntRange(0, 2**32 - 1)  # a seed every generator takes (numpy, torch, the dataset's planner)
 
@@ -28,6 +29,22 @@ class FiniteRange(click.FloatRange):
         if not math.isfinite(rv):
             self.fail(f"{rv} is not a finite number", param, ctx)
         return rv
+
+
+POSE_LIMIT = COORD_LIMIT  # m from the world's origin (no world reaches further) and rad of heading (the renderer's)
+
+
+def parse_pose(text: str) -> tuple[float, float, float]:
+    """``X,Y,YAW`` (m, m, rad) as three finite numbers within ``POSE_LIMIT`` (a frame from 1e300 m away
+    is no view of the world, and float32 turns it to NaN); a usage error otherwise."""
+    try:
+        x, y, yaw = (float(v) for v in text.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected X,Y,YAW (metres, metres, radians); got {text!r:.80}") from None
+    if not all(math.isfinite(v) and abs(v) <= POSE_LIMIT for v in (x, y, yaw)):
+        raise click.BadParameter(f"X, Y and YAW must be finite numbers within ±{POSE_LIMIT:g} (m, m, rad); got "
+                                 f"{text!r:.80}")
+    return x, y, yaw
 
 
 MAIN_EPILOG = """\b

@@ -18,11 +18,9 @@ from enum import Enum
 import numpy as np
 
 from rivervln.closed_loop.episodes import EpisodeSpec
-from rivervln.closed_loop.record_checks import RecordFormatError, check_record
+from rivervln.closed_loop.record_checks import TRACK_COLUMNS, RecordFormatError, check_record
 from rivervln.tasks.plan import PhasePlan
 from rivervln.tasks.progress import StageState
-
-TRACK_COLUMNS = ("x", "y", "yaw", "u", "v", "r", "t")  # a trajectory row: m, m, rad, m/s, m/s, rad/s, s
 
 
 class Outcome(str, Enum):

@@ -17,10 +17,10 @@ class RecordFormatError(RiverVLNError, ValueError):
 
 
 DECISION_NUMBERS = ("t", "anchor", "waypoints", "path")  # what the metrics, the bags and the media read of a decision
-TRACK_WIDTH = 7  # a trajectory row: x, y, yaw, u, v, r, t (record.TRACK_COLUMNS)
+TRACK_COLUMNS = ("x", "y", "yaw", "u", "v", "r", "t")  # a trajectory row: m, m, rad, m/s, m/s, rad/s, s
 # field -> (shape: None a number, (n,) n numbers, (rows at least, width or widths) a table), lowest, highest
 SHAPES = {
-    "trajectory": ((1, (TRACK_WIDTH,)), None, None), "reference_path": ((2, (2,)), None, None),
+    "trajectory": ((1, (len(TRACK_COLUMNS),)), None, None), "reference_path": ((2, (2,)), None, None),
     "reference_length": (None, 0.0, None), "executed_length": (None, 0.0, None),
     "duration_s": (None, 0.0, MAX_TIME), "wall_s": (None, 0.0, None),
     "t": (None, 0.0, MAX_TIME), "pose": ((3,), None, None), "grounded_box": ((4,), None, None),

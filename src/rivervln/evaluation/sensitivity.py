@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
+from rivervln.errors import ConfigError
 from rivervln.geometry import accumulate_increments
 from rivervln.navigation.feature_samples import FeatureSamples, collate
 from rivervln.navigation.policy_models import PolicyInputs
@@ -85,6 +86,18 @@ def evaluate_sensitivity(models: dict[str, torch.nn.Module], data: FeatureSample
     for (method, v), (ade, lat, count) in sums.items():
         out.setdefault(method, {})[v] = {"teacher_ade": ade / count, "lateral_w6": lat / count, "samples": int(count)}
     return out
+
+
+def common_backbone(loaded: dict, runs) -> str:
+    """The one backbone every checkpoint in ``runs`` (``checkpoint.load_runs``'s) was trained on: the
+    sensitivity runs them all on one cache of features; checkpoints of several are a :class:`ConfigError`."""
+    backbones = {m: ck.meta["backbone"] for m, ck in loaded.items()}
+    if len(set(backbones.values())) != 1:
+        by = ", ".join(f"{m}: {b}" for m, b in sorted(backbones.items()))
+        raise ConfigError(f"the checkpoints in {runs} were trained on features of different backbones ({by}); "
+                          "the sensitivity compares methods on one backbone's features: pass a --runs folder whose "
+                          "checkpoints share one (`rivervln eval offline` scores each on its own)")
+    return next(iter(backbones.values()))
 
 
 def sensitivity_markdown(results: dict[str, dict[str, dict]], labels: dict[str, str] | None = None) -> str:

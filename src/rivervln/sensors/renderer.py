@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rivervln.errors import RendererUnavailable
+from rivervln.errors import ConfigError, RendererUnavailable
 from rivervln.sensors.appearance import Appearance
 from rivervln.sensors.boxes import GroundingBox, grounding_boxes
 from rivervln.sensors.camera import CameraModel
@@ -32,6 +32,9 @@ from rivervln.sensors.shaders import (
 from rivervln.sensors.terrain import Terrain
 from rivervln.sensors.tiles import TileSet, in_view, tile_order
 from rivervln.world import World
+from rivervln.world.validation import COORD_LIMIT
+
+POSE_LIMIT = COORD_LIMIT  # m from the world's origin (no world reaches further), and rad of heading
 
 DEBIAN_PACKAGES = "libegl1 libgl1-mesa-dri libgl1"
 
@@ -194,7 +197,12 @@ class Renderer:
 
     # --- frames ---------------------------------------------------------------------------
     def render(self, pose_world, boxes: bool = True) -> Frame:
-        """Render the camera view from vessel pose ``(x, y, yaw)`` (world frame)."""
+        """Render the camera view from vessel pose ``(x, y, yaw)`` (world frame): three finite numbers,
+        within ``POSE_LIMIT`` (:class:`ConfigError` otherwise: a view from 1e300 m is NaN in float32)."""
+        pose = np.asarray(pose_world, float) if not isinstance(pose_world, str) else np.array([])
+        if pose.shape != (3,) or not np.isfinite(pose).all() or (np.abs(pose) > POSE_LIMIT).any():
+            raise ConfigError(f"a pose is three finite numbers x, y (m) and yaw (rad) within ±{POSE_LIMIT:g}; got "
+                              f"{pose_world!r:.80}")
         if self.world is None or self._vao is None:
             raise RuntimeError("load_world() before render()")
         with self._current():
