@@ -182,3 +182,15 @@ def test_statistics_refuse_a_summary_that_miscounts_its_route(copy, key, value):
     res = CliRunner().invoke(main, ["dataset", "stats", str(copy)])
     assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output and f"summary.{key} is" in res.output, \
         res.output
+
+
+def test_a_route_that_fails_to_draw_leaves_no_folder_and_no_open_figure(copy, tmp_path):
+    import matplotlib.pyplot as plt
+
+    _column("x", lambda n: [float("nan")] * n)(copy / "routes" / ROUTE)
+    figures = len(plt.get_fignums())
+    out = tmp_path / "new" / "s.png"
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), ROUTE, "--out", str(out)])
+    assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output, res.output
+    assert not (tmp_path / "new").exists(), "no folder made for a figure that was never drawn"
+    assert len(plt.get_fignums()) == figures, "the figure is closed"

@@ -1,4 +1,5 @@
 import csv
+import json
 
 import pytest
 import torch
@@ -138,7 +139,8 @@ def test_nan_weights_do_not_load(cached, text, tmp_path):
 
 
 @pytest.mark.parametrize("damage", ["truncated", "garbage", "not a dict", "no epoch", "negative epoch",
-                                    "best not json"])
+                                    "best not json", "nan best", "inf best", "best without val_loss",
+                                    "best of a later epoch", "no best", "nan weights", "nan optimiser moments"])
 def test_damaged_resume_state_is_a_named_error_not_a_traceback(cached, text, tmp_path, damage):
     from rivervln.errors import CheckpointError
 
@@ -158,8 +160,26 @@ def test_damaged_resume_state_is_a_named_error_not_a_traceback(cached, text, tmp
         torch.save({k: v for k, v in saved.items() if k != "epoch"}, last)
     elif damage == "negative epoch":
         torch.save(saved | {"epoch": -3}, last)
-    else:
+    elif damage == "best not json":
         torch.save(saved | {"best": "{not json"}, last)
-    with pytest.raises(CheckpointError, match="damaged resume state"):
+    elif damage in ("nan best", "inf best", "best without val_loss", "best of a later epoch"):
+        best = json.loads(saved["best"])
+        changed = {"nan best": best | {"val_loss": float("nan")}, "inf best": best | {"train_loss": float("inf")},
+                   "best without val_loss": {k: v for k, v in best.items() if k != "val_loss"},
+                   "best of a later epoch": best | {"epoch": 7}}[damage]
+        torch.save(saved | {"best": json.dumps(changed)}, last)
+    elif damage == "no best":
+        torch.save(saved | {"best": ""}, last)
+    elif damage == "nan weights":
+        key = next(k for k, v in saved["model"].items() if v.is_floating_point())
+        torch.save(saved | {"model": saved["model"] | {key: saved["model"][key] * float("nan")}}, last)
+    else:
+        moments = next(iter(saved["optim"]["state"].values()))
+        moments["exp_avg"] = moments["exp_avg"] * float("nan")
+        torch.save(saved, last)
+    says = {"nan best": "val_loss is nan", "inf best": "train_loss is inf", "best without val_loss": "lacks",
+            "best of a later epoch": "epoch 7", "no best": "no best row", "nan weights": "model state",
+            "nan optimiser moments": "optimiser"}.get(damage, "")
+    with pytest.raises(CheckpointError, match=f"damaged resume state.*{says}"):
         train(cached, out, policy, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text,
               progress=False)

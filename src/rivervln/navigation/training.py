@@ -112,7 +112,7 @@ def _train(root, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: st
     state = {"epoch": 0, "best": None}
     key = (lambda row: (-row["val_sr"], row["val_loss"])) if selector else (lambda row: (row["val_loss"],))
     if (out / "last.pt").exists():
-        saved = _resume_state(out / "last.pt")
+        saved = _resume_state(out / "last.pt", selected=selector is not None)
         try:
             model.load_state_dict(saved["model"])
         except RuntimeError:
@@ -223,9 +223,10 @@ def _check_resumable(out: Path, policy: PolicyConfig) -> None:
                           f"train into a new OUT or delete it to start over")
 
 
-def _resume_state(path: Path) -> dict:
+def _resume_state(path: Path, selected: bool = False) -> dict:
     """``last.pt`` as {"model", "optim", "epoch" (int >= 0), "best" (dict or None)}; a file that is not one
-    (truncated, another kind, missing keys, a negative epoch) is a :class:`CheckpointError`."""
+    (truncated, another kind, missing keys, a negative epoch, a best row of NaN or without what the model
+    selection compares, NaN weights or optimiser moments) is a :class:`CheckpointError`."""
     try:
         saved = torch.load(path, weights_only=True)
         epoch, best = saved["epoch"], saved["best"]
@@ -238,4 +239,42 @@ def _resume_state(path: Path) -> dict:
             or not (state["best"] is None or isinstance(state["best"], dict)):
         raise CheckpointError(f"{path}: damaged resume state (epoch {state['epoch']}, or parts of the wrong kind); "
                               "delete it to start over, or train into a new OUT")
+    problem = _best_problem(state["best"], state["epoch"], selected) or _non_finite_tensor(state["model"], "model") \
+        or _non_finite_tensor(state["optim"], "optimiser")
+    if problem:
+        raise CheckpointError(f"{path}: damaged resume state ({problem}); a run never saves one: delete it to start "
+                              "over, or train into a new OUT")
     return state
+
+
+BEST_KEYS = ("epoch", "train_loss", "val_loss")  # what every epoch's row has (the model selection reads them)
+
+
+def _best_problem(best: dict | None, epoch: int, selected: bool) -> str | None:
+    """What is wrong with a resume state's best row, if anything: none after an epoch ran, a key the
+    model selection compares missing, a number not finite (a NaN best is never beaten, so the best
+    model would never be saved again), an epoch not among those run."""
+    if best is None:
+        return "no best row after an epoch" if epoch else None
+    needed = (*BEST_KEYS, "val_sr") if selected else BEST_KEYS
+    missing = [k for k in needed if k not in best]
+    if missing:
+        return f"the best row lacks {missing}"
+    for key, value in best.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            return f"the best row's {key} is {value!r:.40}, not a finite number"
+    if best["epoch"] != int(best["epoch"]) or not 1 <= best["epoch"] <= epoch:
+        return f"the best row's epoch {best['epoch']!r} is not one of the epochs run (1 to {epoch})"
+    return None
+
+
+def _non_finite_tensor(state, name: str) -> str | None:
+    """The first tensor of a (nested) state that holds NaN or infinities, named; None if there is none."""
+    items = state.items() if isinstance(state, dict) else enumerate(state) if isinstance(state, (list, tuple)) else ()
+    for key, value in items:
+        if torch.is_tensor(value):
+            if value.is_floating_point() and not bool(value.isfinite().all()):
+                return f"its {name} state's {key!r} holds NaN or infinite values"
+        elif (found := _non_finite_tensor(value, f"{name}[{key!r}]")) is not None:
+            return found
+    return None
