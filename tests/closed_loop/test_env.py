@@ -108,7 +108,8 @@ def test_env_reset_options_and_a_step_after_the_end_are_named_errors(renderer):
 
     env = RiverVLNEnv(tasks=("left",), renderer=renderer, config={"time_limit_factor": 0.01})
     for options, says in [({"task": "right"}, "not one of this env's tasks"), ({"episode": {"x": 1}}, "episode spec"),
-                          ({"episode": 3}, "EpisodeSpec"), ({"seed": 1}, "reset options"), ("left", "reset options")]:
+                          ({"episode": 3}, "EpisodeSpec"), ({"seed": 1}, "reset options"), ("left", "reset options"),
+                          ({"task": ["left"]}, "a task's name")]:
         with pytest.raises(ConfigError, match=says):
             env.reset(seed=1, options=options)
     env.reset(seed=1)

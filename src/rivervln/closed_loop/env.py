@@ -174,6 +174,8 @@ def _reset_options(options) -> dict:
     spec = options.get("episode")
     if spec is not None and not isinstance(spec, (dict, EpisodeSpec)):
         raise ConfigError(f"options['episode'] must be an EpisodeSpec or its dict; got {type(spec).__name__}")
+    if not isinstance(options.get("task") or "", str):
+        raise ConfigError(f"options['task'] must be a task's name; got {options['task']!r:.40}")
     return options
 
 

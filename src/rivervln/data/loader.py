@@ -100,14 +100,14 @@ class Episode:
     def reference_path(self) -> np.ndarray:
         """(N, 2) world m: the expert's reference path, the training targets' measure (finite)."""
         return finite_rows(self.meta["expert"].get("reference_path"), 2,
-                            f"{self.dir / EPISODE_FILE}: expert.reference_path")
+                           f"{self.dir / EPISODE_FILE}: expert.reference_path")
 
     @cached_property
     def expert_states(self) -> np.ndarray:
         """(N, 6) the recorded run's states (x m, y m, yaw rad, u m/s, v m/s, r rad/s; 20 Hz for a build's
         expert, the recording's rate otherwise), finite."""
         return finite_rows(self.meta["expert"].get("trajectory_20hz"), 6,
-                            f"{self.dir / EPISODE_FILE}: expert.trajectory_20hz")
+                           f"{self.dir / EPISODE_FILE}: expert.trajectory_20hz")
 
     @cached_property
     def route(self) -> Route:
