@@ -105,12 +105,15 @@ def _export(root, out):
 
 
 def test_the_export_takes_each_split_from_the_manifest(copy, tmp_path):
-    for rid in ("val_0000", "test-unseen_0000"):  # an episode file that records no split of its own
-        _edit_episode(copy, rid, lambda m: (m.update(spec={}), m["summary"].pop("split")))
     out = tmp_path / "lerobot"
     res = _export(copy, out)
     assert res.exit_code == 0, res.output
     assert json.loads((out / "meta" / "info.json").read_text())["splits"] == {"val": "0:1", "test-unseen": "1:2"}
+    for rid in ("val_0000", "test-unseen_0000"):  # an episode file that records no split of its own is damaged
+        _edit_episode(copy, rid, lambda m: (m.update(spec={}), m["summary"].pop("split")))
+    res = _export(copy, tmp_path / "lerobot2")
+    assert res.exit_code == 1 and res.output.startswith("Error: DatasetFormatError: ") and "split" in res.output
+    assert not (tmp_path / "lerobot2").exists()
 
 
 @pytest.mark.parametrize("field", ["spec", "summary"])

@@ -97,7 +97,7 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
         raise ConfigError(f"{policy} is no registered method's configuration; see rivervln.navigation.registry")
     inputs = training_inputs(roots, method, policy, cfg, backbone, init,
                              None if selector is None else getattr(selector, "describes", "custom"))
-    saved = _check_resumable(out, inputs, cfg)
+    saved = _check_resumable(out, inputs, cfg, selected=selector is not None)
     out.mkdir(parents=True, exist_ok=True)
     data = {split: FeatureSamples(roots if split == "train" else roots[0], split, backbone, text_encoder,
                                   policy.history, cfg.grounding_noise, cfg.seed, cfg.phase_age_jitter, cfg.phases,
@@ -205,7 +205,7 @@ TRAIN_OUTPUTS = ("model.pt", "config.json", "metrics.csv", "candidate", "selecti
 MAX_EPOCH = 100_000  # as many as `train --epochs` takes
 
 
-def _check_resumable(out: Path, inputs: dict, cfg: TrainConfig) -> dict | None:
+def _check_resumable(out: Path, inputs: dict, cfg: TrainConfig, selected: bool = False) -> dict | None:
     """The resume state of OUT's run (None where there is none), refused before any data is loaded where it
     is another run's: started from other inputs (:func:`~.run_inputs.differences` names them), or of no
     recorded inputs; and an OUT that holds a checkpoint, a metrics log, a candidate or selection episodes
@@ -227,13 +227,18 @@ def _check_resumable(out: Path, inputs: dict, cfg: TrainConfig) -> dict | None:
     if differ:
         raise ConfigError(f"{last} is the resume state of a run of another {'; '.join(differ)}: resuming it would "
                           f"report that run as this one; {fresh}")
+    problem = _best_problem(saved["best"], saved["epoch"], selected)  # the same run: its selection's row
+    if problem:
+        raise CheckpointError(f"{last}: damaged resume state ({problem}); a run never saves one: delete it to start "
+                              "over, or train into a new OUT")
     return saved
 
 
-def _resume_state(path: Path, cfg: TrainConfig) -> dict:
+def _resume_state(path: Path, cfg: TrainConfig, selected: bool = False) -> dict:
     """``last.pt`` as {"model", "optim", "epoch" (an int in [0, the run's epochs]), "best" (dict or None),
     "inputs" (dict, or None where it records none)}; a file that is not one (truncated, another kind,
-    missing keys, an epoch that is no count or past the run's epochs) is a :class:`CheckpointError`."""
+    missing keys, an epoch that is no count or past the run's epochs, a best row of NaN or without what
+    the model selection compares, NaN weights or optimiser moments) is a :class:`CheckpointError`."""
     try:
         saved = torch.load(path, weights_only=True)
         epoch, best, inputs = saved["epoch"], saved["best"], saved.get("inputs")
@@ -251,4 +256,42 @@ def _resume_state(path: Path, cfg: TrainConfig) -> dict:
     if epoch > cfg.epochs:
         raise CheckpointError(f"{path}: the resume state is at epoch {epoch}, past this run's {cfg.epochs} epochs; "
                               f"train into a new OUT, or with --epochs {epoch} or more to continue it")
+    problem = _best_problem(state["best"], state["epoch"], selected) or _non_finite_tensor(state["model"], "model") \
+        or _non_finite_tensor(state["optim"], "optimiser")
+    if problem:
+        raise CheckpointError(f"{path}: damaged resume state ({problem}); a run never saves one: delete it to start "
+                              "over, or train into a new OUT")
     return state
+
+
+BEST_KEYS = ("epoch", "train_loss", "val_loss")  # what every epoch's row has (the model selection reads them)
+
+
+def _best_problem(best: dict | None, epoch: int, selected: bool) -> str | None:
+    """What is wrong with a resume state's best row, if anything: none after an epoch ran, a key the
+    model selection compares missing, a number not finite (a NaN best is never beaten, so the best
+    model would never be saved again), an epoch not among those run."""
+    if best is None:
+        return "no best row after an epoch" if epoch else None
+    needed = (*BEST_KEYS, "val_sr") if selected else BEST_KEYS
+    missing = [k for k in needed if k not in best]
+    if missing:
+        return f"the best row lacks {missing}"
+    for key, value in best.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            return f"the best row's {key} is {value!r:.40}, not a finite number"
+    if best["epoch"] != int(best["epoch"]) or not 1 <= best["epoch"] <= epoch:
+        return f"the best row's epoch {best['epoch']!r} is not one of the epochs run (1 to {epoch})"
+    return None
+
+
+def _non_finite_tensor(state, name: str) -> str | None:
+    """The first tensor of a (nested) state that holds NaN or infinities, named; None if there is none."""
+    items = state.items() if isinstance(state, dict) else enumerate(state) if isinstance(state, (list, tuple)) else ()
+    for key, value in items:
+        if torch.is_tensor(value):
+            if value.is_floating_point() and not bool(value.isfinite().all()):
+                return f"its {name} state's {key!r} holds NaN or infinite values"
+        elif (found := _non_finite_tensor(value, f"{name}[{key!r}]")) is not None:
+            return found
+    return None
