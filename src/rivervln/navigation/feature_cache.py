@@ -57,6 +57,8 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
         if folder.is_symlink():  # the cache lives in the dataset, as its routes do
             raise DatasetFormatError(f"{folder} is a link out of the dataset's folder; the feature cache is "
                                      "written inside the dataset: remove the link and run `rivervln features` again")
+    if not any(not feature_path(root, backbone_name, ep.route_id).exists() for ep in ds.episodes(split)):
+        return 0  # every route's features are cached (a stand-in backbone's too: nothing to run)
     feature_dim(backbone_name)  # BackboneUnavailable for a name it cannot run, before any folder is made
     made = [folder for folder in folders if not folder.exists()]
     try:
