@@ -81,6 +81,12 @@ WRITE_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQU
                 errno.EFBIG, errno.EEXIST}  # EEXIST: a file where an output's folder should be made
 
 
+def one_line(message: str) -> str:
+    """``message`` on one line: every run of whitespace (line breaks of any kind, tabs) one space, so an
+    error that embeds another tool's text (a YAML parser's, several lines long) stays one line."""
+    return " ".join(str(message).split())
+
+
 def friendly(fn):
     """Turn rivervln's named errors into a clean one-line CLI error (exit code 1); so too the failures
     no command can prevent: a file it may not write or that does not fit on the disk
@@ -102,7 +108,7 @@ def friendly(fn):
                 raise OutputError(f"{exc.filename or 'an output file'}: {exc.strerror or exc}; write into a folder "
                                   "you may write to, with room to spare") from None
         except RiverVLNError as exc:
-            raise click.ClickException(f"{type(exc).__name__}: {exc}") from exc
+            raise click.ClickException(one_line(f"{type(exc).__name__}: {exc}")) from exc
 
     return wrapper
 

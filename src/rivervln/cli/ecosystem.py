@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from rivervln.cli.common import OutPath, friendly
+from rivervln.cli.common import OutPath, friendly, one_line
 
 
 @click.command("export-mcap")
@@ -96,7 +96,7 @@ def import_bag_cmd(bag: Path, image_topic: str, odom_topic: str, instruction: st
     try:
         plan = decompose(instruction)
     except UnreadableInstruction as exc:
-        raise click.ClickException(f"UnreadableInstruction: {exc}") from exc
+        raise click.ClickException(one_line(f"UnreadableInstruction: {exc}")) from exc
     s = import_bag(bag, out, image_topic, odom_topic, plan, phase_topic, split)
     click.echo(f"wrote {out}: route {s['route_id']} ({split}), {s['frames']} frames over {s['length_m']:.0f} m "
                f"and {s['duration_s']:.0f} s; phases: {'from ' + phase_topic if phase_topic else 'unlabelled'}")
