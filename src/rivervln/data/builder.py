@@ -25,6 +25,7 @@ from rivervln.data.integrity import check_finished_routes, manifest_checksums, r
 from rivervln.errors import ConfigError
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.bounded_read import read_bounded
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.parallel import map_jobs, worker_local
 
@@ -157,7 +158,7 @@ def _check_same_build(root: Path, specs: list[RouteSpec], scale: str, seed: int)
     manifest = root / "dataset.json"
     if manifest.exists():
         try:
-            saved = json.loads(manifest.read_text())
+            saved = json.loads(read_bounded(manifest, ConfigError, "dataset manifest"))
         except (OSError, ValueError):
             saved = None
         if not isinstance(saved, dict) or saved.get("format") != FORMAT_NAME:
@@ -173,7 +174,7 @@ def _check_same_build(root: Path, specs: list[RouteSpec], scale: str, seed: int)
         if rid not in planned:
             raise ConfigError(f"{root} holds route {rid}, which a {scale!r} build of seed {seed} does not plan; {redo}")
         try:
-            spec = json.loads(episode.read_text()).get("spec")
+            spec = json.loads(read_bounded(episode, ConfigError, "episode file")).get("spec")
         except (OSError, ValueError, AttributeError):
             continue  # unreadable: the loader names it; the route is not this check's to judge
         if spec != planned[rid]:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from rivervln.errors import RiverVLNError
 from rivervln.sensors.camera import NETWORK_SIZE
+from rivervln.utils.bounded_read import MAX_JSON_BYTES, read_bounded
 
 FORMAT_NAME = "rivervln.dataset"
 EPISODE_FORMAT = "rivervln.episode"
@@ -23,6 +24,7 @@ FORMAT_VERSION = 1
 JPEG_QUALITY = 92
 IMAGE_SIZE = NETWORK_SIZE  # (width, height) px of the stored frames
 SPLITS = ("train", "val", "test-unseen")
+MAX_IMAGE_PIXELS = 4096 * 3072  # a 12.6-megapixel camera (4K, 4000x3000); larger is refused undecoded
 MAX_TIME = 1e7  # s from a run's start (115 days): no recording lasts longer; bags stamp ns in 63 bits
 
 # column -> (pyarrow type name, description)
@@ -46,10 +48,12 @@ class DatasetFormatError(RiverVLNError, ValueError):
     """A dataset directory or one of its files is missing, corrupt, or of another format version."""
 
 
-def read_bytes(path: Path, what: str) -> bytes:
-    """The bytes of the dataset file ``path`` (``what`` names it in the error)."""
+def read_bytes(path: Path, what: str, limit: int = MAX_JSON_BYTES) -> bytes:
+    """The bytes of the dataset file ``path`` (``what`` names it in the error): a regular file (a FIFO or
+    a device is refused before it is opened) of at most ``limit`` bytes (``MAX_JSON_BYTES`` for JSON,
+    ``MAX_DATA_FILE_BYTES`` for frame tables and images), else :class:`DatasetFormatError`."""
     try:
-        return Path(path).read_bytes()
+        return read_bounded(path, DatasetFormatError, what, limit)
     except FileNotFoundError:
         raise DatasetFormatError(f"{path}: missing {what}") from None
     except OSError as exc:  # a folder, no permission, an I/O error
@@ -65,6 +69,14 @@ def read_json(path: Path, what: str, data: bytes | None = None):
         raise DatasetFormatError(f"{path}: corrupt {what} ({exc})") from None
     except RecursionError:
         raise DatasetFormatError(f"{path}: the {what} is nested too deeply to be one rivervln wrote") from None
+
+
+def check_image_size(w: int, h: int, where: str, error: type[Exception] = DatasetFormatError) -> None:
+    """Refuse (``error`` naming ``where`` and the limit) an image of more than ``MAX_IMAGE_PIXELS``, from
+    its header, before it is decoded (a header claiming 60000x60000 would take gigabytes)."""
+    if w * h > MAX_IMAGE_PIXELS:
+        raise error(f"{where}: an image of {w}x{h} has {w * h:,} pixels, more than the {MAX_IMAGE_PIXELS:,} "
+                    "(4096x3072) rivervln reads")
 
 
 def jpeg_bytes(rgb, quality: int = JPEG_QUALITY) -> bytes:

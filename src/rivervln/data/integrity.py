@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rivervln.data.format import DatasetFormatError, inside
+from rivervln.utils.bounded_read import read_bounded
 from rivervln.utils.checksums import sha256_bytes, sha256_file
 
 EPISODE_FILE = "episode.json"
@@ -135,9 +136,11 @@ def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
     folder = Path(root) / "routes" / rid
     episode_path = folder / EPISODE_FILE
     try:
-        raw = episode_path.read_bytes()
+        raw = read_bounded(episode_path, DatasetFormatError, "episode file")
     except OSError as exc:
         return [f"{episode_path}: cannot be read ({exc.strerror or exc})"], 0
+    except DatasetFormatError as exc:  # not a regular file, or over the size cap
+        return [str(exc)], 0
     problems = []
     if episode_sha256 is not None and sha256_bytes(raw) != episode_sha256:
         problems.append(f"{episode_path}: differs from the checksum in dataset.json")
@@ -205,7 +208,7 @@ def recorded_checksums(manifest: Path) -> dict:
     """The manifest's ``episode_sha256`` (route id -> SHA-256 of its episode.json); {} where there is none
     yet (a build writes its manifest last) or it cannot be read (the build names that itself)."""
     try:
-        recorded = json.loads(Path(manifest).read_text()).get("episode_sha256")
+        recorded = json.loads(read_bounded(manifest, DatasetFormatError, "dataset manifest")).get("episode_sha256")
     except (OSError, ValueError, AttributeError):
         return {}
     return recorded if isinstance(recorded, dict) else {}

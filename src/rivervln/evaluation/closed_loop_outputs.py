@@ -17,6 +17,7 @@ from rivervln.closed_loop.metrics import episode_metrics
 from rivervln.closed_loop.record import EpisodeRecord, RecordFormatError
 from rivervln.evaluation.episode_inputs import EvaluationInputsError, inputs_name, inputs_records
 from rivervln.evaluation.variants import VARIANTS
+from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
 
 
@@ -24,7 +25,7 @@ def saved_record(path: Path) -> dict:
     """An episode record this evaluation wrote (its ``spec`` and ``row``); a file there that is none is an
     :class:`EvaluationInputsError` naming it, never a traceback in a worker."""
     try:
-        saved = json.loads(path.read_text(encoding="utf-8"))
+        saved = json.loads(read_text_bounded(path, EvaluationInputsError, "episode record"))
     except (OSError, ValueError, RecursionError):
         saved = None
     if not isinstance(saved, dict) or not isinstance(saved.get("row"), dict):

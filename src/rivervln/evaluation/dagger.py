@@ -39,6 +39,7 @@ from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
 from rivervln.evaluation.episode_inputs import inputs_records
 from rivervln.navigation.run_inputs import checkpoint_content, dataset_sha256, differences
 from rivervln.tasks import TASK_FAMILIES
+from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import LEDGER, ForeignOutputError, OwnedOutputs, json_with_keys
 
@@ -136,7 +137,7 @@ class DaggerLog:
     def open(cls, owned: OwnedOutputs) -> DaggerLog:
         path = owned.root / LOG_FILE
         try:
-            saved = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"rounds": []}
+            saved = json.loads(read_text_bounded(path, ConfigError, "DAgger log")) if path.exists() else {"rounds": []}
             rounds, inputs = saved["rounds"], saved.get("inputs")
         except (OSError, ValueError, RecursionError, KeyError, TypeError, AttributeError):
             rounds = inputs = None

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from rivervln.data.integrity import sha256_file
 from rivervln.errors import RiverVLNError
+from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.utils.owned_outputs import OwnedOutputs
 
 INPUTS_SUFFIX = ".inputs.json"
@@ -68,7 +69,7 @@ def is_inputs_record(path: Path, method: str) -> bool:
     """Whether ``path`` is a record of ``method``'s inputs as :func:`method_inputs` writes it (how an
     evaluation knows its own where the ledger does not record it: written before it did)."""
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        data = json.loads(read_text_bounded(path, EvaluationInputsError, "record of inputs"))
     except (OSError, ValueError, RecursionError):
         return False
     return isinstance(data, dict) and set(data) == set(INPUT_KEYS) and data["method"] == method
@@ -92,7 +93,7 @@ def claim_method_folder(folder: Path, inputs: dict, owned: OwnedOutputs) -> bool
     saved = None
     if saved_path.is_file():
         try:
-            saved = json.loads(saved_path.read_text())
+            saved = json.loads(read_text_bounded(saved_path, EvaluationInputsError, "record of inputs"))
         except (OSError, ValueError):
             saved = None
     if records and saved != inputs:

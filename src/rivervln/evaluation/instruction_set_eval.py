@@ -25,6 +25,7 @@ from pathlib import Path
 from rivervln.errors import RiverVLNError
 from rivervln.language import UnreadableInstruction, decompose
 from rivervln.tasks.plan import Phase, PhasePlan, PlanFormatError, steps_for_goal
+from rivervln.utils.bounded_read import read_bounded
 
 
 class InstructionSetError(RiverVLNError, ValueError):
@@ -59,12 +60,29 @@ def _case_id(path, row: dict, n: int, ids: dict[str, int]) -> str:
     return case_id
 
 
+def _lines(path: str | Path) -> list[str]:
+    """The file's lines: UTF-8 text of a regular file within the JSON size cap; else InstructionSetError."""
+    try:
+        raw = read_bounded(path, InstructionSetError, "instruction set")
+    except FileNotFoundError:
+        raise InstructionSetError(f"{path}: no such instruction-set file") from None
+    except OSError as exc:  # a folder, no permission
+        raise InstructionSetError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise InstructionSetError(f"{path}, line {line}: not UTF-8 text (byte {exc.start}); an instruction set is "
+                                  "JSON lines") from None
+    return text.splitlines()
+
+
 def load_instruction_set(path: str | Path) -> list[Case]:
     """The cases of an instruction-set file; a malformed line, and an id an earlier line has, are an
     :class:`InstructionSetError` naming the line."""
     cases: list[Case] = []
     ids: dict[str, int] = {}
-    for n, line in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), 1):
+    for n, line in enumerate(_lines(path), 1):
         if not line.strip():
             continue
         try:

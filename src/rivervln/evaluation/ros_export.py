@@ -30,6 +30,7 @@ renderer is deterministic, so they are the frames the agent saw up to the record
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import time
@@ -41,10 +42,11 @@ import numpy as np
 from rivervln.closed_loop.episodes import Scenario
 from rivervln.closed_loop.record import EpisodeRecord, RecordFormatError
 from rivervln.closed_loop.runner import appearance_seed
-from rivervln.data.format import MAX_TIME, jpeg_bytes
+from rivervln.data.format import MAX_TIME, check_image_size, jpeg_bytes, read_bytes
 from rivervln.errors import RiverVLNError
 from rivervln.evaluation.ros_messages import BASE, CAMERA, MAP, ODOM, OPTICAL, Messages
 from rivervln.sensors.camera import CameraModel
+from rivervln.utils.bounded_read import MAX_DATA_FILE_BYTES, read_text_bounded
 from rivervln.utils.folder_lock import build_then_rename
 
 TOPICS = {
@@ -150,13 +152,15 @@ def route_log(episode, instruction: int = 0) -> RunLog:
 
     def frames():
         for k in range(episode.n_frames):
-            data = episode.image_path(k).read_bytes()
+            data = read_bytes(episode.image_path(k), "image", MAX_DATA_FILE_BYTES)  # a regular file, bounded
             active = [b for b in episode.boxes(k) if b.get("active")]
             box = np.asarray(active[0]["box"], float) if active else None
             yield float(f["t"][k]), data, str(f["phase"][k]), str(f["phase"][k]), box
 
-    with Image.open(episode.image_path(0)) as im:
+    first = episode.image_path(0)
+    with Image.open(io.BytesIO(read_bytes(first, "image", MAX_DATA_FILE_BYTES))) as im:  # the header only
         size = im.size
+    check_image_size(*size, str(first))
     return RunLog(plans[instruction].instruction, odometry, episode.reference_path, frames(), [], size)
 
 
@@ -262,7 +266,7 @@ def read_record(path: str | Path) -> EpisodeRecord:
     """An episode record written by ``eval closed-loop`` or ``demo`` (named error otherwise)."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(read_text_bounded(path, ExportError, "episode record"))
     except (OSError, ValueError) as exc:  # ValueError: bad UTF-8, not JSON, a 5,000-digit number
         raise ExportError(f"{path}: cannot read an episode record ({exc})") from None
     except RecursionError:

@@ -31,6 +31,7 @@ from rivervln.navigation.policy_models import build_policy
 from rivervln.navigation.processor import IncrementStats
 from rivervln.navigation.registry import METHOD_NAMES, METHODS, method_of
 from rivervln.utils.atomic import atomic_write, write_json_atomic
+from rivervln.utils.bounded_read import read_text_bounded
 
 FORMAT = "rivervln-checkpoint"
 VERSION = 2
@@ -78,7 +79,9 @@ def read_config(directory: str | Path) -> dict:
         raise CheckpointError(f"no checkpoint at {directory} (no config.json); train one with "
                               f"`rivervln train --method M --out DIR` or pass --checkpoint")
     try:
-        meta = json.loads(path.read_text())
+        meta = json.loads(read_text_bounded(path, CheckpointError, "checkpoint config"))
+    except CheckpointError:  # not a regular file, or over the size cap
+        raise
     except ValueError as e:  # JSONDecodeError, bad UTF-8, a number of thousands of digits
         raise CheckpointError(f"{path} is not valid JSON ({e}); re-save or retrain the checkpoint") from None
     if not isinstance(meta, dict):

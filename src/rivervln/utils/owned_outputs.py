@@ -23,6 +23,7 @@ from pathlib import Path
 
 from rivervln.errors import OutputError
 from rivervln.utils.atomic import atomic_write, json_writer, temp_beside
+from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.utils.checksums import sha256_file
 
 LEDGER = ".rivervln-outputs.json"
@@ -38,7 +39,7 @@ def json_with_keys(path: Path, keys: Iterable[str]) -> bool:
     """Whether ``path`` is a JSON object with (at least) ``keys``: how a command recognises its own info
     file in a folder written before the ledger."""
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        data = json.loads(read_text_bounded(path, ForeignOutputError, "info file"))
     except (OSError, ValueError, RecursionError):
         return False
     return isinstance(data, dict) and set(keys) <= set(data)
@@ -60,7 +61,8 @@ class OwnedOutputs:
 
     def _read(self) -> None:
         try:
-            data = json.loads(self.path.read_text(encoding="utf-8")) if not self.path.is_symlink() else None
+            linked = self.path.is_symlink()
+            data = None if linked else json.loads(read_text_bounded(self.path, ForeignOutputError, "ledger"))
         except (OSError, ValueError, RecursionError):
             data = None
         ok = isinstance(data, dict) and data.get("format") == LEDGER_FORMAT and isinstance(data.get("files"), dict) \

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from rivervln.errors import WorldFormatError
 from rivervln.utils.atomic import atomic_write
+from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.world.branch import Branch
 from rivervln.world.categories import CATEGORIES
 from rivervln.world.model import SCHEMA_NAME, SCHEMA_VERSION, World, WorldObject
@@ -34,7 +35,7 @@ def load_world(path: str | os.PathLike) -> World:
     """Read a world JSON file; raises :class:`WorldFormatError` saying what is wrong."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text_bounded(path, WorldFormatError, "world file")
     except FileNotFoundError:
         raise WorldFormatError(f"{path}: no such world file") from None
     except UnicodeDecodeError:
