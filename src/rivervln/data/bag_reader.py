@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rivervln.data.format import IMAGE_SIZE, DatasetFormatError
+from rivervln.data.format import IMAGE_SIZE, MAX_IMAGE_PIXELS, DatasetFormatError
 from rivervln.errors import RiverVLNError
 from rivervln.tasks.plan import PHASES
 
@@ -37,7 +37,6 @@ MIN_STEP_S = 1e-3  # s: one step's speed is judged over at least this (two messa
 MAX_GAP = 10.0  # s between two odometry messages: longer is a clock jump or a paused recording
 MAX_YAW_RATE = 2 * np.pi  # rad/s: a full turn a second, beyond any surface vessel
 MAX_POSITION = 1e7  # m from the odometry frame's origin: any Earth-fixed frame (UTM, ECEF) is within it
-MAX_IMAGE_PIXELS = 4096 * 3072  # a 12.6-megapixel camera (4K, 4000x3000); larger is refused undecoded
 MIN_IMAGE = (16, 9)  # px: a 16:9 frame needs at least this
 
 

@@ -20,8 +20,10 @@ from rivervln.data.format import (
     FORMAT_NAME,
     FORMAT_VERSION,
     FRAME_COLUMNS,
+    MAX_IMAGE_PIXELS,
     SPLITS,
     DatasetFormatError,
+    check_image_size,
     inside,
     read_bytes,
     read_json,
@@ -32,6 +34,7 @@ from rivervln.tasks import PhasePlan, Route
 from rivervln.tasks.intent import ReferenceIntent
 from rivervln.tasks.plan import PlanFormatError
 from rivervln.tasks.route import RouteFormatError
+from rivervln.utils.bounded_read import MAX_DATA_FILE_BYTES
 from rivervln.world import World, load_world
 
 HORIZON = 6  # future increments per sample (the policy's output)
@@ -141,7 +144,8 @@ class Episode:
     @cached_property
     def frames(self) -> dict[str, np.ndarray]:
         path = self.dir / "frames.parquet"
-        source = pa.BufferReader(self._checked(path)) if self.verify else path
+        source = pa.BufferReader(self._checked(path) if self.verify else read_bytes(path, "frames table",
+                                                                                     MAX_DATA_FILE_BYTES))
         try:
             table = pq.read_table(source)
         except FileNotFoundError:
@@ -197,21 +201,27 @@ class Episode:
         return inside(self.dir / "images", str(self.frames["image"][k]), where)  # images/ itself: checked on load
 
     def image(self, k: int) -> np.ndarray:
+        """Frame ``k``'s image as RGB: a regular file (a FIFO or a device is refused before it is opened)
+        of at most ``MAX_IMAGE_PIXELS``, refused from its header before it is decoded."""
         path = self.image_path(k)
-        source = io.BytesIO(self._checked(path)) if self.verify else path
+        data = self._checked(path) if self.verify else read_bytes(path, "image", MAX_DATA_FILE_BYTES)
         try:
-            with Image.open(source) as im:
+            with Image.open(io.BytesIO(data)) as im:  # reads the header only
+                check_image_size(*im.size, str(path))
                 return np.asarray(im.convert("RGB"))
-        except FileNotFoundError:
-            raise DatasetFormatError(f"{path}: missing image") from None
-        except OSError as exc:
-            raise DatasetFormatError(f"{path}: corrupt image ({exc})") from None
+        except Image.DecompressionBombError:  # PIL's own bound, far above ours, raised by open
+            raise DatasetFormatError(f"{path}: the image's header claims more than the {MAX_IMAGE_PIXELS:,} pixels "
+                                     "(4096x3072) rivervln reads") from None
+        except (OSError, ValueError) as exc:
+            if isinstance(exc, DatasetFormatError):
+                raise
+            raise DatasetFormatError(f"{path}: corrupt image ({type(exc).__name__}: {exc})") from None
 
     def _checked(self, path: Path) -> bytes:
         """The bytes of a file of this route's folder, checked against episode.json's checksum."""
         files = self.meta.get("files")
         expected = files.get(path.relative_to(self.dir).as_posix()) if isinstance(files, dict) else None
-        return check_bytes(read_bytes(path, "file"), expected, path)
+        return check_bytes(read_bytes(path, "file", MAX_DATA_FILE_BYTES), expected, path)
 
     def targets(self, k: int) -> np.ndarray:
         """Frame ``k``'s six training targets: the clean expert's intent from the frame's pose
