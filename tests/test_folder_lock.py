@@ -119,3 +119,46 @@ def test_dagger_and_instruction_swap_hold_their_folder(tiny, tmp_path):
         with pytest.raises(FolderBusyError, match="`rivervln dagger`"):
             evaluate_instruction_swap("no-checkpoint", [], out, progress=False)
     assert sorted(p.name for p in out.iterdir()) == [], "neither wrote anything"
+
+
+def _outside_partial(tmp_path, out):
+    """An outside folder that looks like a partial build of ours, and ``out.partial`` a link to it."""
+    from rivervln.utils.folder_lock import PARTIAL_MARK
+
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / PARTIAL_MARK).write_text("1 dataset export\n")
+    (outside / "a.txt").write_text("keep me")
+    out.with_name(out.name + ".partial").symlink_to(outside, target_is_directory=True)
+    return outside
+
+
+def test_a_linked_partial_folder_or_output_is_refused_never_followed(tmp_path):
+    from rivervln.errors import ConfigError
+    from rivervln.utils.folder_lock import PARTIAL_MARK, build_then_rename
+
+    out = tmp_path / "export"
+    outside = _outside_partial(tmp_path, out)
+    with pytest.raises(ConfigError, match="link"):
+        with build_then_rename(out, "dataset export"):
+            pytest.fail("the body must not run")
+    assert sorted(p.name for p in outside.iterdir()) == [PARTIAL_MARK, "a.txt"], "nothing deleted through the link"
+    assert (outside / "a.txt").read_text() == "keep me" and not out.exists() and not out.is_symlink()
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    with pytest.raises(ConfigError, match="link"):
+        with build_then_rename(dangling, "import-bag"):
+            pytest.fail("the body must not run")
+    assert not (tmp_path / "elsewhere").exists() and not (tmp_path / "dangling.partial").exists()
+
+
+def test_dataset_export_refuses_a_linked_partial_folder(tiny, tmp_path):
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+
+    out = tmp_path / "E"
+    outside = _outside_partial(tmp_path, out)
+    res = CliRunner().invoke(main, ["dataset", "export", str(tiny), "--format", "lerobot", "--out", str(out)])
+    assert res.exit_code == 1 and "Error: ConfigError:" in res.output and "link" in res.output, res.output
+    assert (outside / "a.txt").read_text() == "keep me" and not out.exists()

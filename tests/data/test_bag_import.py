@@ -260,3 +260,19 @@ def test_a_run_that_hardly_moves_is_refused(run, tmp_path):
     with pytest.raises(BagImportError, match="a route needs two a metre apart"):
         import_bag(bag, tmp_path / "out", CAMERA, ODOM, decompose(run.plans[0].instruction))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
+
+
+def test_a_linked_partial_folder_is_refused_and_nothing_is_deleted_through_it(run, tmp_path):
+    from rivervln.utils.folder_lock import PARTIAL_MARK
+
+    bag = _rosbag2(run, tmp_path / "run_bag")
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / PARTIAL_MARK).write_text("1 import-bag\n")
+    (outside / "a.txt").write_text("keep me")
+    (tmp_path / "imported.partial").symlink_to(outside, target_is_directory=True)
+    res = CliRunner().invoke(main, ["import-bag", str(bag), "--image-topic", CAMERA, "--odom-topic", ODOM,
+                                    "--instruction", run.plans[0].instruction, "--out", str(tmp_path / "imported")])
+    assert res.exit_code == 1 and "Error: ConfigError:" in res.output and "link" in res.output, res.output
+    assert sorted(p.name for p in outside.iterdir()) == [PARTIAL_MARK, "a.txt"]
+    assert not (tmp_path / "imported").exists() and not (tmp_path / "imported").is_symlink()

@@ -379,3 +379,18 @@ def test_the_bag_writer_refuses_a_stamp_before_the_run_or_a_box_of_another_shape
         with pytest.raises(ExportError, match=says):
             write_bag(log, tmp_path / "b")
     assert not (tmp_path / "b").exists() and not (tmp_path / "b.partial").exists()
+
+
+def test_a_linked_partial_folder_is_refused_and_nothing_is_deleted_through_it(episode, tmp_path):
+    from rivervln.utils.folder_lock import PARTIAL_MARK
+
+    _, root = episode
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / PARTIAL_MARK).write_text("1 export-mcap\n")
+    (outside / "a.txt").write_text("keep me")
+    (tmp_path / "bag.partial").symlink_to(outside, target_is_directory=True)
+    res = CliRunner().invoke(main, ["export-mcap", str(root / "episode.json"), "--out", str(tmp_path / "bag")])
+    assert res.exit_code == 1 and "Error: ConfigError:" in res.output and "link" in res.output, res.output
+    assert sorted(p.name for p in outside.iterdir()) == [PARTIAL_MARK, "a.txt"]
+    assert not (tmp_path / "bag").exists() and not (tmp_path / "bag").is_symlink()

@@ -16,7 +16,7 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
-from rivervln.errors import RiverVLNError
+from rivervln.errors import ConfigError, RiverVLNError
 
 try:
     import fcntl
@@ -92,15 +92,19 @@ def build_then_rename(out: str | os.PathLike, command: str) -> Iterator[Path]:
     """Build ``out`` under ``out.partial`` (yielded) and rename it to ``out`` when the ``with`` body
     succeeds; on failure remove it. One writer at a time holds ``out.partial`` (:func:`exclusive_folder`);
     an ``out.partial`` that no rivervln command made (no mark in it) is never deleted: it is refused
-    with :class:`FolderBusyError`. A mark left by an interrupted run of ours is cleared and rebuilt."""
+    with :class:`FolderBusyError`. A mark left by an interrupted run of ours is cleared and rebuilt. An
+    ``out`` or ``out.partial`` that is a link is a :class:`ConfigError`, never followed nor deleted
+    through (a linked ``out.partial`` with a mark in it had its target's files deleted and written)."""
     out = Path(out)
     work = out.with_name(out.name + ".partial")
+    _refuse_links(out, work, command)
     ours = work.is_dir() and ((work / PARTIAL_MARK).exists() or not any(work.iterdir()))  # ours, or empty
     if work.exists() and not ours:
         raise FolderBusyError(f"{work} exists and was not made by rivervln (no {PARTIAL_MARK} in it); move it "
                               f"away or choose another output path: `rivervln {command}` builds its output there")
     try:
         with exclusive_folder(work, command):
+            _refuse_links(out, work, command)  # swapped for a link since the first look: still never followed
             for p in work.iterdir():  # an interrupted run's leftovers (never the lock we hold)
                 if p.name != LOCK_NAME:
                     shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
@@ -111,5 +115,14 @@ def build_then_rename(out: str | os.PathLike, command: str) -> Iterator[Path]:
     except FolderBusyError:
         raise  # another writer's folder: not ours to remove
     except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
+        if not work.is_symlink():  # a link put there meanwhile: neither followed nor removed
+            shutil.rmtree(work, ignore_errors=True)
         raise
+
+
+def _refuse_links(out: Path, work: Path, command: str) -> None:
+    for path in (out, work):
+        if path.is_symlink():
+            raise ConfigError(f"{path} is a link (to {os.readlink(path)}); `rivervln {command}` writes its output "
+                              "only into a folder of its own, never through a link: remove the link or choose "
+                              "another output path")
