@@ -117,3 +117,18 @@ def test_an_unknown_route_is_named_not_a_traceback(copy):
     res = CliRunner().invoke(main, ["export-mcap", str(copy), "--route", "nope", "--out", str(copy / "m")])
     assert res.exit_code == 1 and "UnknownRoute" in res.output and "Traceback" not in res.output, res.output
     assert not (copy / "m").exists()
+
+
+@pytest.mark.parametrize("command", [["dataset", "stats"], ["dataset", "verify"]])
+def test_a_world_path_that_leaves_the_dataset_is_refused_by_every_command_that_reads_the_episode(copy, command):
+    import json
+
+    rid = RiverVLNDataset(copy).route_ids()[0]
+    path = copy / "routes" / rid / "episode.json"
+    data = json.loads(path.read_text())
+    shutil.copy(copy / data["world"], copy.parent / "w.json")  # the same world, only out of the dataset
+    path.write_text(json.dumps(data | {"world": "worlds/../../w.json"}))
+    res = CliRunner().invoke(main, [*command, str(copy)])
+    assert res.exit_code == 1 and "leaves the dataset folder" in res.output, res.output
+    with pytest.raises(DatasetFormatError, match="world 'worlds/../../w.json' leaves the dataset folder"):
+        _ = RiverVLNDataset(copy).episode(rid).meta

@@ -85,6 +85,8 @@ class Episode:
             raise DatasetFormatError(f"{path}: missing or malformed {what}; rebuild the route with "
                                      "`rivervln dataset build`")
         check_episode(path, data)
+        if data.get("world") is not None:  # every reader of the episode, not only those that load its world
+            inside(self.root, data["world"], f"{path}: world")
         wrong = identity_problems(data, self.dir, self.split, require=False)  # another route's file
         if wrong:
             raise DatasetFormatError(wrong[0])
