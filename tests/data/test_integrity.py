@@ -133,3 +133,24 @@ def test_verify_proves_completeness_not_only_unchanged_checksums(copy):
     frames.unlink()
     _rewrite_records(copy, a)
     assert any(a in p and "frames.parquet: not recorded" in p for p in verify_dataset(RiverVLNDataset(copy)).problems)
+
+
+def test_verify_names_route_folders_and_checksums_the_splits_do_not_list(copy):
+    manifest = json.loads((copy / "dataset.json").read_text())
+    (val,) = manifest["splits"]["val"][:1]
+    manifest["splits"]["val"] = []  # the route folder and its episode_sha256 entry kept
+    (copy / "dataset.json").write_text(json.dumps(manifest))
+    res = CliRunner().invoke(main, ["dataset", "verify", str(copy)])
+    assert res.exit_code == 1 and "DatasetIntegrityError" in res.output, res.output
+    assert f"routes/{val}: a route folder no split of dataset.json lists" in res.output, res.output
+    assert f"episode_sha256 records {val!r}, a route no split lists" in res.output, res.output
+    del manifest["episode_sha256"][val]
+    (copy / "dataset.json").write_text(json.dumps(manifest))
+    problems = verify_dataset(RiverVLNDataset(copy)).problems
+    assert len(problems) == 1 and "no split of dataset.json lists" in problems[0], problems
+    shutil.rmtree(copy / "routes" / val)
+    (copy / "routes" / "stray.txt").write_text("x")
+    problems = verify_dataset(RiverVLNDataset(copy)).problems
+    assert len(problems) == 1 and "routes/stray.txt" in problems[0], problems
+    (copy / "routes" / "stray.txt").unlink()
+    assert verify_dataset(RiverVLNDataset(copy)).problems == []

@@ -120,8 +120,21 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
         problems, files = route_problems(dataset.root, rid, recorded.get(rid), worlds, splits.get(rid))
         report.problems.extend(problems)
         report.files += files
+    report.problems.extend(_unlisted(dataset.root, recorded, set(splits)))
     report.worlds = len(worlds)
     return report
+
+
+def _unlisted(root: Path, recorded: dict, listed: set[str]) -> list[str]:
+    """What the dataset holds that no split of its manifest lists: entries of ``routes/`` and
+    ``episode_sha256`` entries (a split emptied by hand left them all out of the check)."""
+    routes = Path(root) / "routes"
+    on_disk = sorted(p.name for p in routes.iterdir()) if routes.is_dir() and not routes.is_symlink() else []
+    problems = [f"{routes / name}: a route folder no split of dataset.json lists (not checked); list it in "
+                "a split or remove it" for name in on_disk if name not in listed]
+    problems += [f"{Path(root) / 'dataset.json'}: episode_sha256 records {rid!r}, a route no split lists"
+                 for rid in sorted(map(str, recorded)) if rid not in listed]
+    return problems
 
 
 def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
