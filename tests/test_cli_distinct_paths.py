@@ -95,3 +95,63 @@ def test_every_command_with_two_outputs_has_them_checked():
                if set(getattr(p, "opts", [])) & {"--out", "--json"}]
     assert all(isinstance(p.type, OutPath) for _, p in writers), [" ".join(path) for path, p in writers
                                                                    if not isinstance(p.type, OutPath)]
+
+
+@pytest.mark.parametrize("args", [
+    ["dataset", "show", "{F}", "val_0000", "--out", "{F}/routes/val_0000/frames.parquet"],
+    ["dataset", "show", "{F}", "val_0000", "--out", "{L}/notes.txt"],
+    ["dataset", "export", "{F}", "--format", "lerobot", "--out", "{F}/export"],
+    ["export-mcap", "{F}", "--route", "val_0000", "--out", "{F}/bag"],
+    ["import-bag", "{F}", "--image-topic", "/i", "--odom-topic", "/o", "--instruction", "Stop.", "--out", "{F}/x"],
+    ["eval", "offline", "--data", "{F}", "--out", "{F}/report.json"],
+    ["eval", "offline", "--data", "{T}", "--runs", "{P}", "--out", "{F}/report.json"],
+    ["eval", "sensitivity", "--data", "{F}", "--runs", "{P}", "--out", "{L}/s.json"],
+    ["train", "--data", "{F}", "--out", "{F}/run"], ["train", "--data", "{T}", "--init", "{F}", "--out", "{F}/sub"],
+    ["train", "--data", "{T}", "--extra-data", "{F}", "--out", "{L}/run"],
+    ["dagger", "--data", "{F}", "--out", "{F}/dagger"],
+    ["eval", "closed-loop", "--methods", "straight", "--tasks", "left", "--trials", "1", "--workers", "1",
+     "--checkpoint", "{F}", "--out", "{F}/eval"],
+    ["eval", "instruction-swap", "--trials", "1", "--workers", "1", "--checkpoint", "{F}", "--out", "{F}/swap"],
+    ["demo", "--checkpoint", "{F}", "--out", "{F}/demo"]])
+def test_no_command_writes_into_the_contents_of_an_input_folder(tiny, tmp_path, folder, args):
+    """An output inside a dataset or checkpoint folder (or a folder of checkpoints' checkpoint) is one of
+    its inputs' files: `dataset show D val_0000 --out D/routes/val_0000/frames.parquet` replaced the frame
+    table with a PNG."""
+    (tmp_path / "link").symlink_to(folder, target_is_directory=True)
+    (tmp_path / "runs" / "mine").mkdir(parents=True)
+    args = [a.replace("{F}", str(folder)).replace("{T}", str(tiny)).replace("{L}", str(tmp_path / "link"))
+            .replace("{P}", str(tmp_path / "runs")) for a in args]
+    if "--runs" in args and args[args.index("--runs") + 1] == str(tmp_path / "runs"):
+        args[-1] = str(tmp_path / "runs" / "mine" / "report.json")  # inside one of the folder's checkpoints
+        _refused(args, tmp_path, "--runs", str(tmp_path / "runs" / "mine"), "inside")
+        return
+    _refused(args, tmp_path, "--out", "inside", "write into its input")
+
+
+def test_a_hard_link_to_a_file_of_an_input_folder_is_refused(tmp_path, folder):
+    os.link(folder / "notes.txt", tmp_path / "hard.txt")
+    _refused(["dataset", "show", str(folder), "val_0000", "--out", str(tmp_path / "hard.txt")], tmp_path,
+             "--out", "notes.txt")
+    assert (folder / "notes.txt").read_text() == "mine"
+
+
+def test_show_refuses_to_draw_over_a_routes_frame_table(tiny, tmp_path):
+    import shutil
+
+    copy = tmp_path / "d"
+    shutil.copytree(tiny, copy)
+    table = copy / "routes" / "val_0000" / "frames.parquet"
+    before = table.read_bytes()
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), "val_0000", "--out", str(table)])
+    assert res.exit_code == 1 and res.output.startswith("Error: ConfigError: "), res.output
+    assert table.read_bytes() == before
+
+
+def test_outputs_beside_an_input_folder_or_in_a_folder_of_checkpoints_are_allowed(tiny, tmp_path):
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    res = CliRunner().invoke(main, ["dataset", "show", str(tiny), "val_0000", "--out", str(tmp_path / "s.png")])
+    assert res.exit_code == 0, res.output
+    res = CliRunner().invoke(main, ["eval", "offline", "--data", str(tiny), "--runs", str(runs),
+                                    "--out", str(runs / "r.json")])
+    assert "ConfigError" not in res.output, res.output

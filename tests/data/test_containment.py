@@ -34,10 +34,10 @@ def test_an_image_name_that_leaves_the_route_is_refused(copy, name):
     with pytest.raises(DatasetFormatError, match="leaves the dataset folder"):
         ep.image(0)
     assert ep.image(1).shape[2] == 3, "the other frames still read"
-    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy / "show.png")])
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy.parent / "show.png")])
     assert res.exit_code == 1 and "DatasetFormatError" in res.output and "leaves" in res.output, res.output
-    res = CliRunner().invoke(main, ["export-mcap", str(copy), "--route", rid, "--out", str(copy / "r.mcap")])
-    assert res.exit_code == 1 and "leaves" in res.output and not (copy / "r.mcap").exists(), res.output
+    res = CliRunner().invoke(main, ["export-mcap", str(copy), "--route", rid, "--out", str(copy.parent / "r.mcap")])
+    assert res.exit_code == 1 and "leaves" in res.output and not (copy.parent / "r.mcap").exists(), res.output
 
 
 def test_an_image_name_with_nul_or_a_loop_of_symlinks_is_named_not_a_traceback(copy):
@@ -51,7 +51,7 @@ def test_an_image_name_with_nul_or_a_loop_of_symlinks_is_named_not_a_traceback(c
         RiverVLNDataset(copy).episode(rid).image(0)
     with pytest.raises(DatasetFormatError, match="is no usable path"):
         inside(images, "a\x00b.jpg", "an image")
-    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy / "show.png")])
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy.parent / "show.png")])
     assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output and "no usable path" in res.output, \
         res.output
 
@@ -64,9 +64,9 @@ def test_a_world_path_with_nul_is_named_not_a_traceback(copy):
     path.write_text(json.dumps(json.loads(path.read_text()) | {"world": "worlds/a\x00b.json"}))
     with pytest.raises(DatasetFormatError, match="episode.json: world .* is no usable path \\(embedded null byte\\)"):
         _ = RiverVLNDataset(copy).episode(rid).world
-    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy / "show.png")])
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy.parent / "show.png")])
     assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output, res.output
-    assert not (copy / "show.png").exists()
+    assert not (copy.parent / "show.png").exists()
 
 
 def test_an_image_that_is_a_symlink_out_of_the_dataset_is_refused(copy, tmp_path):
@@ -92,7 +92,7 @@ def test_a_route_folder_or_its_tables_as_symlinks_out_of_the_dataset_are_refused
     with pytest.raises(DatasetFormatError, match="leaves the dataset folder"):
         RiverVLNDataset(copy)
     for args in (["dataset", "stats", str(copy)], ["dataset", "verify", str(copy)],
-                 ["export-mcap", str(copy), "--route", rid, "--out", str(copy / "r.mcap")]):
+                 ["export-mcap", str(copy), "--route", rid, "--out", str(copy.parent / "r.mcap")]):
         res = CliRunner().invoke(main, args)
         assert res.exit_code == 1 and "DatasetFormatError" in res.output and "leaves" in res.output, (args, res.output)
     link.unlink()
@@ -114,9 +114,9 @@ def test_an_unknown_route_is_named_not_a_traceback(copy):
     with pytest.raises(UnknownRoute, match="no route 'nope'") as info:
         RiverVLNDataset(copy).episode("nope")
     assert isinstance(info.value, KeyError), "still a KeyError for callers that catch one"
-    res = CliRunner().invoke(main, ["export-mcap", str(copy), "--route", "nope", "--out", str(copy / "m")])
+    res = CliRunner().invoke(main, ["export-mcap", str(copy), "--route", "nope", "--out", str(copy.parent / "m")])
     assert res.exit_code == 1 and "UnknownRoute" in res.output and "Traceback" not in res.output, res.output
-    assert not (copy / "m").exists()
+    assert not (copy.parent / "m").exists()
 
 
 @pytest.mark.parametrize("command", [["dataset", "stats"], ["dataset", "verify"]])

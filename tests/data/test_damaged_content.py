@@ -129,14 +129,15 @@ def test_damaged_content_is_named_by_the_loader_and_every_reader(copy, name):
     damage(copy / "routes" / ROUTE)
     with pytest.raises(DatasetFormatError, match=says):
         _load_everything(copy)
-    for args in (["dataset", "stats", str(copy)], ["dataset", "show", str(copy), ROUTE, "--out", str(copy / "s.png")],
+    for args in (["dataset", "stats", str(copy)],
+                 ["dataset", "show", str(copy), ROUTE, "--out", str(copy.parent / "s.png")],
                  ["dataset", "verify", str(copy)]):
         res = CliRunner().invoke(main, args)
         assert res.exit_code == 1, (args, res.output)
         assert "Traceback" not in res.output and not isinstance(res.exception, (KeyError, TypeError, OSError)), \
             (args, res.output)
         assert any(line.startswith("Error: ") for line in res.output.splitlines()), (args, res.output)
-    assert not (copy / "s.png").exists()
+    assert not (copy.parent / "s.png").exists()
 
 
 def test_a_deeply_nested_manifest_is_named(copy):

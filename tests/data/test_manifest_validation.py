@@ -49,7 +49,7 @@ def test_a_bad_manifest_is_named_by_the_loader_and_the_commands(copy, change, sa
         RiverVLNDataset(copy)
     before = sorted(p.relative_to(copy) for p in copy.rglob("*"))
     for args in (["dataset", "stats", str(copy)], ["eval", "language", str(copy)], ["features", str(copy)],
-                 ["dataset", "show", str(copy), "train_0000", "--out", str(copy / "show.png")]):
+                 ["dataset", "show", str(copy), "train_0000", "--out", str(copy.parent / "show.png")]):
         res = CliRunner().invoke(main, args)
         assert res.exit_code == 1 and "DatasetFormatError" in res.output and says in res.output, (args, res.output)
     assert sorted(p.relative_to(copy) for p in copy.rglob("*")) == before, "nothing written"
