@@ -162,7 +162,9 @@ def test_a_world_with_a_bad_number_is_refused_by_every_world_command(tmp_path):
 def test_learning_commands_are_listed_and_check_their_options(tmp_path):
     res = CliRunner().invoke(main, ["--help"])
     assert all(c in res.output for c in ("features", "train", "dagger"))
-    res = CliRunner().invoke(main, ["dagger", "--data", str(tmp_path), "--out", str(tmp_path / "o"), "--betas", "x"])
+    (tmp_path / "d").mkdir()
+    res = CliRunner().invoke(main, ["dagger", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "o"),
+                                    "--betas", "x"])
     assert res.exit_code == 1 and "ConfigError" in res.output and "--betas" in res.output
     res = CliRunner().invoke(main, ["features", str(tmp_path), "--backbone", "resnet-50"])
     assert res.exit_code == 1 and "BackboneUnavailable" in res.output and "cols8" in res.output

@@ -58,9 +58,9 @@ def test_an_image_whose_header_claims_too_many_pixels_is_refused_undecoded(copy,
     ep = RiverVLNDataset(copy).episode(rid)
     with pytest.raises(DatasetFormatError, match=f"{path.name}.*{LIMIT:,}"):
         ep.image(0)
-    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy / "s.png")])
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy.parent / "s.png")])
     _one_line(res, path.name, f"{LIMIT:,}")
-    assert not (copy / "s.png").exists()
+    assert not (copy.parent / "s.png").exists()
 
 
 def test_import_bag_and_the_loader_share_one_pixel_bound():
@@ -101,7 +101,7 @@ def test_an_image_that_is_a_fifo_is_refused_unopened(copy, fifo_at, verify):
     ep = RiverVLNDataset(copy, verify=verify).episode(rid)
     with pytest.raises(DatasetFormatError, match="not a regular file"):
         ep.image(0)
-    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy / "s.png")])
+    res = CliRunner().invoke(main, ["dataset", "show", str(copy), rid, "--out", str(copy.parent / "s.png")])
     _one_line(res, path.name, "not a regular file")
     assert not opened.is_set()
 
