@@ -112,3 +112,11 @@ def test_a_frame_table_that_is_a_fifo_is_refused_unopened(copy, fifo_at):
     with pytest.raises(DatasetFormatError, match="not a regular file"):
         RiverVLNDataset(copy).episode(rid).frames  # noqa: B018
     assert not opened.is_set()
+
+
+def test_verify_names_a_fifo_without_reading_it(copy, fifo_at):
+    rid, path = _first_image(copy)
+    opened = fifo_at(path)
+    res = CliRunner().invoke(main, ["dataset", "verify", str(copy)])
+    assert res.exit_code == 1 and f"{path.name}: not a regular file" in res.output, res.output
+    assert not opened.is_set(), "verify opened the FIFO for its checksum"

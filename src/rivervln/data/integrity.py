@@ -172,8 +172,10 @@ def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
         problems.append(f"{folder / name}: not written by the build (no checksum recorded)")
     for name, expected in sorted(files.items()):
         path = folder / str(name)
-        if name not in on_disk:
-            problems.append(f"{path}: missing")
+        if name not in on_disk:  # the listing holds regular files only: a FIFO is never opened for its checksum
+            there = path.exists() or path.is_symlink()
+            problems.append(f"{path}: " + ("not a regular file (a FIFO, a device, a socket or a link)" if there
+                                           else "missing"))
         elif sha256_file(path) != expected:
             problems.append(f"{path}: contents differ from the recorded checksum")
     world = meta.get("world")
