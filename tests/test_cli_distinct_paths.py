@@ -2,20 +2,12 @@
 same path however spelled (./x, a link to its folder, a hard link) is refused before anything is written."""
 import os
 
-import click
 import pytest
 from click.testing import CliRunner
 
 from rivervln.cli import main
 from rivervln.cli.common import OutPath
-
-
-def _commands(group, prefix=()):
-    for name, cmd in group.commands.items():
-        if isinstance(cmd, click.Group):
-            yield from _commands(cmd, (*prefix, name))
-        else:
-            yield (*prefix, name), cmd
+from test_cli_outputs import _commands  # every command of a click group, with its path
 
 
 def _tree(root):

@@ -9,8 +9,6 @@ import torch
 from test_features import MeanColourColumns as MeanColour
 
 from rivervln.errors import CheckpointError, ConfigError
-from rivervln.language.text_encoder import TextEncoder
-from rivervln.navigation.feature_cache import cache_features
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.training import TrainConfig, train
 
@@ -22,15 +20,6 @@ def _cfg(**changes):
     return TrainConfig.named("cpu", **({"epochs": 1, "batch": 16} | changes))
 
 
-@pytest.fixture(scope="module")
-def cached(tiny):
-    cache_features(tiny, MeanColour(), progress=False)
-    return tiny
-
-
-@pytest.fixture(scope="module")
-def text():
-    return TextEncoder()
 
 
 @pytest.fixture(scope="module")

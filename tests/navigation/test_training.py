@@ -6,8 +6,6 @@ import torch
 from test_features import MeanColourColumns as MeanColour
 
 from rivervln.errors import ConfigError
-from rivervln.language.text_encoder import TextEncoder
-from rivervln.navigation.feature_cache import cache_features
 from rivervln.navigation.feature_samples import FeatureSamples
 from rivervln.navigation.policy_config import PolicyConfig
 from rivervln.navigation.training import TrainConfig, load_policy, train
@@ -15,15 +13,6 @@ from rivervln.navigation.training import TrainConfig, load_policy, train
 SMALL = dict(visual_dim=5, visual_tokens=2, dim=32, heads=4, layers=1, dropout=0.1)
 
 
-@pytest.fixture(scope="module")
-def cached(tiny):
-    cache_features(tiny, MeanColour(), progress=False)
-    return tiny
-
-
-@pytest.fixture(scope="module")
-def text():
-    return TextEncoder()
 
 
 def test_feature_samples(cached, text):

@@ -201,11 +201,13 @@ class PhaseManager:
                 self.locator.add(pose, g.box)
                 self.goal_locator.add(pose, g.box)
                 self.edge_locator.add(pose, g.box)
+            plane = None
             if self._ranges_plane():
                 self.plane.add(pose, self.odometer, _openings_under(g, detections) if g.visible else [])
+                plane = self.plane.fix(pose) if self.step.phase == Phase.STOP_BEFORE else None
             self.fix = self.locator.fix(pose)
-            if self.step.phase == Phase.STOP_BEFORE and self._ranges_plane() and self.plane.fix(pose):
-                self.goal_fix = self.plane.fix(pose)  # a bridge's plane from its openings' waterlines
+            if plane is not None:
+                self.goal_fix = plane  # a bridge's plane from its openings' waterlines
             elif self.step.phase in TERMINAL_PHASES:
                 self.goal_fix = self.edge_locator.fix(pose) or self.goal_locator.fix(pose)
             else:
