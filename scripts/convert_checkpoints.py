@@ -1,5 +1,5 @@
 """Convert version-1 checkpoints (processor statistics inside the policy config, no method recorded)
-to the current format (rivervln.navigation.checkpoint), in place; the weights are untouched.
+to the current format (rivervln.policies.checkpoint), in place; the weights are untouched.
 
     python scripts/convert_checkpoints.py src/rivervln/checkpoints/*
 """
@@ -10,10 +10,10 @@ import json
 import sys
 from pathlib import Path
 
-from rivervln.navigation import checkpoint
-from rivervln.navigation.policy_config import PolicyConfig
-from rivervln.navigation.processor import IncrementStats
-from rivervln.navigation.registry import method_of
+from rivervln.policies import checkpoint
+from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.processor import IncrementStats
+from rivervln.policies.registry import method_of
 
 
 def convert(directory: Path) -> str:

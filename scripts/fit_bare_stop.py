@@ -9,7 +9,7 @@ chart's channel metres (a route's along-route s is the channel coordinate of its
 per kind of last stage, how far after the anchor the reference stops, and for passes a least-squares
 fit against the chart's lateral offset at the plane (the way back to mid-channel), then the share of
 routes a few candidate constants put inside the benchmark's stop window (route.STOP_AFTER_TOLERANCE).
-The constants in ``rivervln.navigation.bare_stop`` (BARE_STOP_*) came from this command:
+The constants in ``rivervln.perception.bare_stop`` (BARE_STOP_*) came from this command:
 
     python scripts/fit_bare_stop.py --split train --seed 0 --driver pgt-nav
 """
@@ -27,7 +27,7 @@ def _measure(job: tuple[dict, str]) -> dict | None:
     from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_episode
     from rivervln.closed_loop.agent import AgentReport
     from rivervln.closed_loop.reference_agents import ExpertAgent
-    from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
+    from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
     from rivervln.utils import parallel
 
     spec_dict, driver = job

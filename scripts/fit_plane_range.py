@@ -3,11 +3,11 @@
 Every route of the split whose instruction ends in a stop before a bridge is driven once through the
 closed loop by the expert, with an online phase manager beside it (it reports nothing, so the drive is
 the expert's). At each observation where the manager ranges the bridge's plane from its openings'
-waterlines (:mod:`rivervln.navigation.plane_range`) while the true plane lies 6-20 m ahead (where the
+waterlines (:mod:`rivervln.perception.plane_range`) while the true plane lies 6-20 m ahead (where the
 stop's goal is set), the plane's error along the route is recorded. It prints the error's percentiles
 and, for candidate half-deck constants, the share of those estimates that would put the goal (the
 zone's middle short of the plane) inside the benchmark's stop-before zone. The constant
-``rivervln.navigation.plane_range.HALF_DECK`` was fitted with this command (seeds 0, 1 and 2):
+``rivervln.perception.plane_range.HALF_DECK`` was fitted with this command (seeds 0, 1 and 2):
 
     python scripts/fit_plane_range.py --split train --seed 0
 """
@@ -24,7 +24,7 @@ def _measure(spec_dict: dict) -> list[float] | None:
     from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_episode
     from rivervln.closed_loop.agent import AgentReport
     from rivervln.closed_loop.reference_agents import ExpertAgent
-    from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
+    from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
     from rivervln.tasks.plan import Phase
     from rivervln.tasks.route import RouteGeometry
     from rivervln.utils import parallel
@@ -68,7 +68,7 @@ def _renderer():
 def main() -> None:
     from rivervln.closed_loop import EpisodeSpec
     from rivervln.data import plan_routes
-    from rivervln.navigation.plane_range import HALF_DECK
+    from rivervln.perception.plane_range import HALF_DECK
     from rivervln.planning.terminal import STOP_BEFORE_MARGIN
     from rivervln.tasks.route import STOP_BEFORE_RANGE
 

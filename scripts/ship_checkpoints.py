@@ -1,4 +1,5 @@
-"""Copy trained runs into src/rivervln/checkpoints/ (the shipped checkpoints, package data; weights as float16) and write the model card.
+"""Copy trained runs into src/rivervln/checkpoints/ (the shipped checkpoints, package data; weights as
+float16) and write the model card.
 
     python scripts/ship_checkpoints.py --runs RUNS --table1 TABLE1.json [--closed-loop EVAL_INFO.json]
 
@@ -18,7 +19,7 @@ from pathlib import Path
 import torch
 
 from rivervln.evaluation.offline import NAMES, PAPER_TABLE_I
-from rivervln.navigation import checkpoint
+from rivervln.policies import checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,7 +49,7 @@ def main() -> None:
         "# Shipped checkpoints (model card)",
         "",
         "One folder per method of the paper's Table I: `model.pt` (a plain state dict, float16; "
-        "`rivervln.navigation.checkpoint.load(folder)` validates `config.json` and loads it), "
+        "`rivervln.policies.checkpoint.load(folder)` validates `config.json` and loads it), "
         "`config.json` (checkpoint format v2: method, policy config, the processor's statistics from the train "
         "split, training config, data, backbone, the best epoch's metrics; docs/models.md) and "
         "`metrics.csv` (one row per epoch). `rivervln demo` and `rivervln eval closed-loop` use them.",

@@ -33,7 +33,7 @@ def _string_literals(path):
 NOT_A_PHASE_OR_OUTCOME = {
     "language/vocabulary.py": {"approach", "pass", "stop", "stopped"},  # English words of instructions
     "tasks/lexicon.py": {"stop"},  # an English word of the instruction grammar
-    "navigation/losses.py": {"stop"},  # the name of the stop loss term, L_stop
+    "policies/losses.py": {"stop"},  # the name of the stop loss term, L_stop
     "planning/executor.py": {"stop"},  # the decision record's flag: the vessel comes to rest
     "closed_loop/metrics.py": {"collision"},  # the metrics row's Coll
     "evaluation/closed_loop_metrics.py": {"collision"},  # the metrics row's Coll
@@ -63,7 +63,7 @@ def _int_literals(path):
 
 
 # Sizes with one home each: the backbone's channels, the text embedding, the network's image size.
-SIZE_OWNERS = {1280: {"navigation/backbone_spec.py"}, 384: {"language/minilm_shape.py"},
+SIZE_OWNERS = {1280: {"perception/backbone_spec.py"}, 384: {"language/minilm_shape.py"},
                512: {"sensors/camera.py"}, 288: {"sensors/camera.py"}}
 NOT_A_SIZE = {
     ("sensors/camera.py", 1280): "the paper's native camera width (NATIVE_SIZE), not the backbone's channels",
@@ -72,7 +72,7 @@ NOT_A_SIZE = {
 # Model and record sizes that are small numbers elsewhere (font sizes, mesh segments): no literal in the
 # layers that build policies, read their inputs or write the episode record.
 MODEL_SIZES = {7: "len(PHASES) or the record's TRACK_COLUMNS", 14: "GROUNDING_DIM"}
-MODEL_LAYERS = ("navigation/", "closed_loop/", "data/torch_dataset.py")
+MODEL_LAYERS = ("perception/", "policies/", "closed_loop/", "data/torch_dataset.py")
 
 
 def test_sizes_are_spelled_only_by_their_owners():
@@ -90,9 +90,9 @@ def test_sizes_are_spelled_only_by_their_owners():
 def test_the_size_owners_hold_the_sizes():
     """The owners the test above names really hold these values (a moved constant moves the test)."""
     from rivervln.language.minilm_shape import TEXT_DIM
-    from rivervln.navigation.backbone_spec import CHANNELS
-    from rivervln.navigation.grounding import GROUNDING_DIM
-    from rivervln.navigation.policy_config import PolicyConfig
+    from rivervln.perception.backbone_spec import CHANNELS
+    from rivervln.perception.grounding import GROUNDING_DIM
+    from rivervln.policies.configuration import PolicyConfig
     from rivervln.sensors.camera import NETWORK_SIZE
     from rivervln.tasks.plan import PHASES
 

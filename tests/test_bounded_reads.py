@@ -109,7 +109,7 @@ def test_a_device_is_no_world_file(device):
 
 def test_an_oversized_checkpoint_config_is_a_checkpoint_error(tmp_path):
     from rivervln.errors import CheckpointError
-    from rivervln.navigation.checkpoint import read_config
+    from rivervln.policies.checkpoint import read_config
 
     oversized(tmp_path / "config.json")
     with pytest.raises(CheckpointError, match="MiB"):

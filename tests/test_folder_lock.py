@@ -109,7 +109,7 @@ def test_a_demo_into_a_folder_another_demo_writes_is_refused_before_it_runs(tmp_
 def test_dagger_and_instruction_swap_hold_their_folder(tiny, tmp_path):
     from rivervln.evaluation.dagger import DaggerConfig, run_dagger
     from rivervln.evaluation.instruction_swap import evaluate_instruction_swap
-    from rivervln.navigation.training import TrainConfig
+    from rivervln.policies.training import TrainConfig
 
     out = tmp_path / "out"
     with exclusive_folder(out, "dagger"):

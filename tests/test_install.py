@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from rivervln.cli import main
 from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
-from rivervln.navigation.registry import METHOD_NAMES
+from rivervln.policies.registry import METHOD_NAMES
 
 
 def test_the_shipped_checkpoints_are_package_data_of_every_method():

@@ -8,9 +8,9 @@ import pytest
 from rivervln.data import build_dataset
 from rivervln.data.integrity import DatasetIntegrityError
 from rivervln.errors import ConfigError
-from rivervln.navigation.backbone_spec import POLICY_BACKBONE
-from rivervln.navigation.policy_config import PolicyConfig
-from rivervln.navigation.training import TrainConfig, train
+from rivervln.perception.backbone_spec import POLICY_BACKBONE
+from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.training import TrainConfig, train
 
 
 @pytest.mark.parametrize("content", ['{"format": "someone-else", "scale": "tiny", "seed": 0}', "not json", "[1, 2]"])
@@ -200,7 +200,7 @@ def test_instruction_swap_never_overwrites_a_file_it_did_not_write(tmp_path):
 @pytest.mark.parametrize("name", ["dagger.json", "best/model.pt", "rollouts/r1/dataset.json"])
 def test_dagger_never_overwrites_a_same_named_file_it_did_not_write(tiny, tmp_path, name):
     from rivervln.evaluation.dagger import DaggerConfig, run_dagger
-    from rivervln.navigation.training import TrainConfig
+    from rivervln.policies.training import TrainConfig
     from rivervln.utils.owned_outputs import ForeignOutputError
 
     out = tmp_path / "dagger"

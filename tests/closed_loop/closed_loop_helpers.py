@@ -3,7 +3,7 @@
 import numpy as np
 
 from rivervln.closed_loop import AgentReport, ExpertAgent, Observation
-from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
+from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
 
 
 class PerceivingExpert(ExpertAgent):

@@ -8,7 +8,7 @@ import pytest
 from rivervln.closed_loop.env import RiverVLNEnv
 from rivervln.errors import ConfigError
 from rivervln.language.minilm_shape import TEXT_DIM
-from rivervln.navigation.grounding import GROUNDING_DIM
+from rivervln.perception.grounding import GROUNDING_DIM
 from rivervln.tasks.plan import PHASES
 
 AHEAD = np.tile([[1.5, 0.0, 0.0]], (6, 1))

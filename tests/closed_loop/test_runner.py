@@ -185,7 +185,7 @@ def test_an_unreadable_instruction_ends_the_episode_as_a_failure(left_scenario, 
 
 def test_the_executor_hears_whether_the_plans_stop_target_stands_in_the_water():
     from rivervln.closed_loop.agent import AgentReport, terminal_intent
-    from rivervln.navigation.target_fix import TargetFix
+    from rivervln.perception.target_fix import TargetFix
     from rivervln.tasks.plan import Phase
 
     fix = TargetFix(10.0, 5.0, 0.3, 12, (1.0, 2.0))

@@ -144,7 +144,7 @@ def test_a_build_folder_that_is_a_link_out_of_the_dataset_is_refused_never_follo
 
 
 def test_a_feature_cache_linked_out_of_the_dataset_is_refused(copy, tmp_path):
-    from rivervln.navigation.feature_cache import cache_features_of
+    from rivervln.perception.feature_cache import cache_features_of
 
     outside = tmp_path / "outside"
     outside.mkdir()

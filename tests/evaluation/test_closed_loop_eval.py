@@ -11,12 +11,12 @@ from rivervln.closed_loop import ClosedLoopConfig, episode_specs
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
 from rivervln.evaluation.demo import run_demo
-from rivervln.navigation import checkpoint
-from rivervln.navigation.backbone_spec import POLICY_BACKBONE
-from rivervln.navigation.policy_config import PolicyConfig
-from rivervln.navigation.policy_models import build_policy
-from rivervln.navigation.processor import IncrementStats
-from rivervln.navigation.training import TrainConfig
+from rivervln.perception.backbone_spec import POLICY_BACKBONE
+from rivervln.policies import checkpoint
+from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.modeling import build_policy
+from rivervln.policies.processor import IncrementStats
+from rivervln.policies.training import TrainConfig
 
 SHORT = ClosedLoopConfig(time_limit_factor=0.15)  # a few decisions per episode keep the test fast
 
@@ -131,7 +131,7 @@ def test_learned_stop_reports_no_terminal_goal(runs):
     from rivervln.closed_loop import Scenario
     from rivervln.closed_loop.agent import Observation, terminal_intent
     from rivervln.evaluation.closed_loop_eval import learned_agent, worker_tools
-    from rivervln.navigation.target_fix import TargetFix
+    from rivervln.perception.target_fix import TargetFix
 
     scenario = Scenario(episode_specs("val", ["left"], 1)[0])
     tools = worker_tools()

@@ -12,7 +12,7 @@ from rivervln.data import RiverVLNDataset, plan_routes
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION
 from rivervln.errors import ConfigError
 from rivervln.evaluation.dagger import DaggerConfig, run_dagger, selection_specs
-from rivervln.navigation.training import TrainConfig
+from rivervln.policies.training import TrainConfig
 from rivervln.sensors import Renderer
 from rivervln.utils.atomic import write_json_atomic
 
@@ -53,9 +53,9 @@ def test_selection_set_is_fixed_and_not_the_reported_trials(tiny):
 
 
 def test_dagger_round_trains_on_its_rollouts_and_resumes(tiny, tmp_path):
-    from rivervln.navigation.backbone import backbone_from_name
-    from rivervln.navigation.backbone_spec import POLICY_BACKBONE
-    from rivervln.navigation.feature_cache import cache_features
+    from rivervln.perception.backbone import backbone_from_name
+    from rivervln.perception.backbone_spec import POLICY_BACKBONE
+    from rivervln.perception.feature_cache import cache_features
 
     cache_features(tiny, backbone_from_name(POLICY_BACKBONE), progress=False)
     cfg = DaggerConfig(rounds=1, betas=(0.5,), init_epochs=1, round_epochs=1, routes=2, selection_trials=1,

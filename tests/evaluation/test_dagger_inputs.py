@@ -8,7 +8,7 @@ import pytest
 
 from rivervln.errors import ConfigError
 from rivervln.evaluation.dagger import DaggerConfig, dagger_inputs, run_dagger
-from rivervln.navigation.training import TrainConfig
+from rivervln.policies.training import TrainConfig
 from rivervln.utils.owned_outputs import OwnedOutputs
 
 CFG = DaggerConfig(rounds=1, betas=(0.5,), workers=1)

@@ -14,12 +14,12 @@ from rivervln.evaluation.instruction_swap import (
     swap_markdown,
 )
 from rivervln.language import decompose
-from rivervln.navigation import checkpoint
-from rivervln.navigation.backbone_spec import POLICY_BACKBONE
-from rivervln.navigation.policy_config import PolicyConfig
-from rivervln.navigation.policy_models import build_policy
-from rivervln.navigation.processor import IncrementStats
-from rivervln.navigation.training import TrainConfig
+from rivervln.perception.backbone_spec import POLICY_BACKBONE
+from rivervln.policies import checkpoint
+from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.modeling import build_policy
+from rivervln.policies.processor import IncrementStats
+from rivervln.policies.training import TrainConfig
 from rivervln.tasks.progress import StageState
 
 

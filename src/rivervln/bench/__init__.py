@@ -170,8 +170,8 @@ def backbone_features(images: int = 64, batch: int = 8, runtime: str = "auto") -
     the backbone's ``runtime`` ("auto": ONNX Runtime where installed; "torch": eager)."""
     import torch
 
-    from rivervln.navigation.backbone import backbone_from_name
-    from rivervln.navigation.backbone_spec import POLICY_BACKBONE
+    from rivervln.perception.backbone import backbone_from_name
+    from rivervln.perception.backbone_spec import POLICY_BACKBONE
     from rivervln.sensors.camera import NETWORK_SIZE
 
     bb = backbone_from_name(POLICY_BACKBONE, runtime=runtime)
@@ -212,12 +212,12 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
     from rivervln.evaluation.demo import DEMO_SPEC
     from rivervln.language import decompose
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation.backbone import backbone_from_name
-    from rivervln.navigation.backbone_spec import backbone_name_for
-    from rivervln.navigation.onnx_policy import OnnxPolicy
-    from rivervln.navigation.policy_config import PolicyConfig
-    from rivervln.navigation.policy_models import build_policy
-    from rivervln.navigation.processor import IncrementStats
+    from rivervln.perception.backbone import backbone_from_name
+    from rivervln.perception.backbone_spec import backbone_name_for
+    from rivervln.policies.configuration import PolicyConfig
+    from rivervln.policies.modeling import build_policy
+    from rivervln.policies.onnx_policy import OnnxPolicy
+    from rivervln.policies.processor import IncrementStats
     from rivervln.sensors import Renderer
 
     threads = torch.get_num_threads()
@@ -266,10 +266,10 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
     """One policy decision with the history's features already cached (batch 1, 1 thread)."""
     import torch
 
-    from rivervln.navigation.onnx_policy import OnnxPolicy
-    from rivervln.navigation.policy_config import PolicyConfig
-    from rivervln.navigation.policy_models import PolicyInputs, build_policy
-    from rivervln.navigation.processor import IncrementStats
+    from rivervln.policies.configuration import PolicyConfig
+    from rivervln.policies.modeling import PolicyInputs, build_policy
+    from rivervln.policies.onnx_policy import OnnxPolicy
+    from rivervln.policies.processor import IncrementStats
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -333,10 +333,10 @@ def train_throughput(steps: int = 20, batch: int = 32) -> Iterator[str]:
     """Training samples/s of each model: forward, eq. (7) loss, backward and AdamW step (features given)."""
     import torch
 
-    from rivervln.navigation.losses import trajectory_loss
-    from rivervln.navigation.policy_config import PolicyConfig
-    from rivervln.navigation.policy_models import PolicyInputs, build_policy
-    from rivervln.navigation.processor import IncrementStats
+    from rivervln.policies.configuration import PolicyConfig
+    from rivervln.policies.losses import trajectory_loss
+    from rivervln.policies.modeling import PolicyInputs, build_policy
+    from rivervln.policies.processor import IncrementStats
 
     torch.manual_seed(0)
     for method in _one_per_model_kind():
@@ -387,7 +387,7 @@ def run(name: str) -> Iterator[str]:
 
 def _one_per_model_kind() -> list[str]:
     """One registered method per model class (the ablations share PGT-NAV's), PGT-NAV first."""
-    from rivervln.navigation.registry import METHODS
+    from rivervln.policies.registry import METHODS
 
     kinds: dict[str, str] = {}
     for m in ("pgt-nav", *METHODS):

@@ -26,7 +26,7 @@ from rivervln.cli.ecosystem import DATASET_COMMANDS, ECOSYSTEM_COMMANDS
 from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.cli.setup_commands import SETUP_COMMANDS
-from rivervln.navigation.registry import METHOD_NAMES
+from rivervln.policies.registry import METHOD_NAMES
 from rivervln.utils.atomic import atomic_write_all, json_writer, write_json_atomic
 
 
@@ -258,8 +258,8 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
     from rivervln.evaluation.offline import check_feature_width
     from rivervln.evaluation.sensitivity import common_backbone, evaluate_sensitivity, sensitivity_markdown
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation import checkpoint
-    from rivervln.navigation.feature_samples import FeatureSamples
+    from rivervln.policies import checkpoint
+    from rivervln.policies.feature_samples import FeatureSamples
 
     loaded = checkpoint.load_runs(runs)
     history = max(ck.policy.history for ck in loaded.values())

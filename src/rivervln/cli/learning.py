@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from rivervln.cli.common import COUNT, SEED, SMALL_COUNT, OutPath, friendly, removes_empty_out
-from rivervln.navigation.registry import METHOD_NAMES
+from rivervln.policies.registry import METHOD_NAMES
 
 _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 
@@ -27,8 +27,8 @@ _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 def features_cmd(root: Path, split: str | None, batch: int, backbone_name: str | None, workers: int | None,
                  threads: int | None) -> None:
     """Cache the frozen backbone's per-frame features of a dataset (resumable)."""
-    from rivervln.navigation.backbone_spec import POLICY_BACKBONE, feature_dim
-    from rivervln.navigation.feature_cache import cache_features_of
+    from rivervln.perception.backbone_spec import POLICY_BACKBONE, feature_dim
+    from rivervln.perception.feature_cache import cache_features_of
     from rivervln.utils.parallel import free_cores
 
     name = backbone_name or POLICY_BACKBONE
@@ -63,9 +63,9 @@ def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str
     """Train a policy on cached features (run `rivervln features DIR` first); resumes from OUT."""
     from rivervln.evaluation.dagger import select_sr
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation.backbone_spec import backbone_name_for
-    from rivervln.navigation.policy_config import FIX_GROUNDING_DIM, PolicyConfig
-    from rivervln.navigation.training import TrainConfig, train
+    from rivervln.perception.backbone_spec import backbone_name_for
+    from rivervln.policies.configuration import FIX_GROUNDING_DIM, PolicyConfig
+    from rivervln.policies.training import TrainConfig, train
 
     overrides = {"seed": seed} | ({"epochs": epochs} if epochs else {}) | ({"phases": phases} if phases else {})
     fix = {"target_fix": True, "grounding_dim": FIX_GROUNDING_DIM} if target_fix else {}
@@ -104,7 +104,7 @@ def dagger_cmd(root: Path, method: str, out: Path, rounds: int, betas: str, rout
     aggregate, retrain; select each round by closed-loop Val SR (resumable)."""
     from rivervln.errors import ConfigError
     from rivervln.evaluation.dagger import DaggerConfig, run_dagger
-    from rivervln.navigation.training import TrainConfig
+    from rivervln.policies.training import TrainConfig
 
     try:
         beta_values = tuple(float(b) for b in betas.split(","))

@@ -18,7 +18,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from rivervln.navigation.target_fix import TargetFix
+from rivervln.perception.target_fix import TargetFix
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import Detection
 from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
@@ -48,7 +48,7 @@ class Observation:
 class AgentReport:
     """What an agent believes after its latest observation: its phase (name and index in its plan),
     the detection it grounded the phase's target in, its fix of that target (bearings + odometry;
-    :class:`~rivervln.navigation.target_fix.TargetFix`, with the world point) and, in a bare stop, the
+    :class:`~rivervln.perception.target_fix.TargetFix`, with the world point) and, in a bare stop, the
     metres down the channel it expects are left to the stop point (the chart's channel metres where
     its observations carry them, else metres of travel), and the category its plan gives the phase's
     target (``target``, e.g. ``"moored_boat"``). None where it has no such notion; the executor takes a

@@ -29,9 +29,9 @@ from rivervln.closed_loop.agent import AgentReport, Observation, terminal_intent
 from rivervln.config import from_dict
 from rivervln.errors import ConfigError
 from rivervln.language.minilm_shape import TEXT_DIM
-from rivervln.navigation.backbone_spec import DEFAULT_BACKBONE, feature_dim
-from rivervln.navigation.grounding import GROUNDING_DIM
-from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
+from rivervln.perception.backbone_spec import DEFAULT_BACKBONE, feature_dim
+from rivervln.perception.grounding import GROUNDING_DIM
+from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.tasks.plan import PHASES, PhasePlan
 from rivervln.world.categories import CATEGORIES
@@ -118,7 +118,7 @@ class NumericObservation:
         if config.visual == "pixels":
             box["image"] = spaces.Box(0, 255, image_shape, np.uint8)
         elif config.visual == "features":
-            from rivervln.navigation.backbone import backbone_from_name
+            from rivervln.perception.backbone import backbone_from_name
 
             self.backbone = backbone_from_name(config.backbone)
             box["visual"] = spaces.Box(-np.inf, np.inf, (self.backbone.dim,), np.float32)

@@ -2,7 +2,7 @@
 
 Each observation (one frame per metre of travel, as the dataset's history) goes through the frozen
 backbone once, and its detections through the agent's own phase manager (eq. 3) and target grounding.
-A decision builds the policy's inputs with :func:`rivervln.navigation.policy_inputs.policy_sample`,
+A decision builds the policy's inputs with :func:`rivervln.policies.inputs.policy_sample`,
 the same builder training uses: the latest H features and motion increments, the instruction
 embedding, the online phase and G_t. Increments are body-frame (x forward, y left, yaw
 counter-clockwise) relative to the newest observation's pose.
@@ -17,11 +17,11 @@ import torch
 
 from rivervln.closed_loop.agent import AgentReport, Observation
 from rivervln.geometry import increments_from_poses
-from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
-from rivervln.navigation.policy_config import PolicyConfig
-from rivervln.navigation.policy_inputs import batch_of_one, policy_sample
-from rivervln.navigation.policy_models import PolicyInputs
-from rivervln.navigation.target_fix import with_fix
+from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
+from rivervln.perception.target_fix import with_fix
+from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.inputs import batch_of_one, policy_sample
+from rivervln.policies.modeling import PolicyInputs
 from rivervln.tasks.plan import PhasePlan
 
 

@@ -43,8 +43,8 @@ from rivervln.evaluation.closed_loop_outputs import (
 )
 from rivervln.evaluation.episode_inputs import claim_method_folder, method_inputs, release_unused
 from rivervln.evaluation.variants import VARIANTS
-from rivervln.navigation.onnx_policy import OnnxPolicy
-from rivervln.navigation.registry import METHODS
+from rivervln.policies.onnx_policy import OnnxPolicy
+from rivervln.policies.registry import METHODS
 from rivervln.utils import parallel
 from rivervln.utils.atomic import write_json_atomic
 from rivervln.utils.folder_lock import exclusive_folder
@@ -115,9 +115,9 @@ RUNTIMES = ("auto", "onnx", "torch")  # what runs the backbone and the decisions
 def checkpoint_backbone(checkpoint: str | Path, backbones: dict, runtime: str = "auto"):
     """The frozen backbone a checkpoint was trained on (built once per name into ``backbones``, on
     ``runtime``: "torch" eager PyTorch, else ONNX Runtime where it is installed)."""
-    from rivervln.navigation import checkpoint as ck
-    from rivervln.navigation.backbone import backbone_from_name
-    from rivervln.navigation.backbone_spec import BackboneUnavailable
+    from rivervln.perception.backbone import backbone_from_name
+    from rivervln.perception.backbone_spec import BackboneUnavailable
+    from rivervln.policies import checkpoint as ck
 
     name = ck.read_config(checkpoint).get("backbone")  # CheckpointError names a bad checkpoint
     if name not in backbones:
@@ -132,7 +132,7 @@ def checkpoint_backbone(checkpoint: str | Path, backbones: dict, runtime: str = 
 def load_method(checkpoint: str | Path, backbone_name: str):
     """(model, PolicyConfig) of a checkpoint trained on ``backbone_name`` features (:class:`CheckpointError`
     naming the problem otherwise)."""
-    from rivervln.navigation import checkpoint as ck
+    from rivervln.policies import checkpoint as ck
 
     loaded = ck.load(checkpoint, backbone=backbone_name)
     return loaded.model, loaded.policy
@@ -149,7 +149,7 @@ def make_agent(method: str, scenario: Scenario, tools: dict, checkpoint: str | N
 def load_learned(checkpoint: str | Path, backbones: dict, runtime: str = "auto"):
     """(model, PolicyConfig, backbone) of a learned policy's checkpoint, its backbone built once per name
     into ``backbones``. ``runtime`` "auto": the backbone and the model's decisions on ONNX Runtime where
-    it is installed and matches (:class:`~rivervln.navigation.onnx_policy.OnnxPolicy`); "onnx": the
+    it is installed and matches (:class:`~rivervln.policies.onnx_policy.OnnxPolicy`); "onnx": the
     same, and a :class:`ConfigError` where it cannot; "torch": eager PyTorch for both."""
     if runtime not in RUNTIMES:
         raise ConfigError(f"unknown runtime {runtime!r}; choose one of {list(RUNTIMES)}")

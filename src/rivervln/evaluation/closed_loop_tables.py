@@ -7,7 +7,7 @@ import io
 
 from rivervln.closed_loop.reference_agents import SCENARIO_AGENT_LABELS
 from rivervln.evaluation.variants import VARIANTS
-from rivervln.navigation.registry import METHODS
+from rivervln.policies.registry import METHODS
 
 TASK_LABELS = {"long": "Long", "bridge": "Bridge", "left": "Left", "right": "Right", "l-turn": "L-Turn",
                "r-turn": "R-Turn", "average": "Avg.", "test-unseen": "Test-Unseen"}

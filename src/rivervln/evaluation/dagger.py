@@ -37,7 +37,7 @@ from rivervln.data.integrity import check_finished_routes, manifest_checksums, r
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
 from rivervln.evaluation.episode_inputs import inputs_records
-from rivervln.navigation.run_inputs import checkpoint_content, dataset_sha256, differences
+from rivervln.policies.run_inputs import checkpoint_content, dataset_sha256, differences
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.utils.folder_lock import exclusive_folder
@@ -78,7 +78,7 @@ def selection_specs(data: str | Path, trials: int) -> dict[str, list[EpisodeSpec
 
 
 def select_sr(data: str | Path, out: Path, method: str, trials: int, workers: int):
-    """A :data:`~rivervln.navigation.training.Selector`: average closed-loop SR over the selection set."""
+    """A :data:`~rivervln.policies.training.Selector`: average closed-loop SR over the selection set."""
     groups = selection_specs(data, trials)
 
     def score(candidate: Path, epoch: int) -> float:
@@ -211,11 +211,11 @@ def run_dagger(data: str | Path, out: str | Path, method: str, cfg: DaggerConfig
 def _run_dagger(data: Path, out: Path, method: str, cfg: DaggerConfig, train_cfg, init, progress: bool,
                 echo) -> dict:
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation.backbone import backbone_from_name
-    from rivervln.navigation.backbone_spec import backbone_name_for
-    from rivervln.navigation.feature_cache import cache_features
-    from rivervln.navigation.policy_config import PolicyConfig
-    from rivervln.navigation.training import train
+    from rivervln.perception.backbone import backbone_from_name
+    from rivervln.perception.backbone_spec import backbone_name_for
+    from rivervln.perception.feature_cache import cache_features
+    from rivervln.policies.configuration import PolicyConfig
+    from rivervln.policies.training import train
 
     owned, log = _own_outputs(out, cfg, init, dagger_inputs(data, method, cfg, train_cfg, init))
     policy = PolicyConfig.for_method(method)

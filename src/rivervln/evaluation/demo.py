@@ -23,7 +23,7 @@ from rivervln.data import RouteSpec
 from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learned
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
-from rivervln.navigation.registry import method_of
+from rivervln.policies.registry import method_of
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from rivervln.data import RiverVLNDataset
 from rivervln.evaluation.phase_diagnostics import PhaseDiagnostics
 from rivervln.language import UnreadableInstruction, decompose
-from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
+from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.sensors import DetectorConfig, SimulatedDetector
 from rivervln.sensors.boxes import box_from_dict
 from rivervln.tasks.oracle import PhaseOracle

@@ -18,9 +18,9 @@ from torch.utils.data import DataLoader
 
 from rivervln.data.format import DatasetFormatError
 from rivervln.geometry import accumulate_increments, compose, wrap_angle
-from rivervln.navigation.feature_samples import FeatureSamples, collate
-from rivervln.navigation.policy_models import PolicyInputs
-from rivervln.navigation.registry import METHODS
+from rivervln.policies.feature_samples import FeatureSamples, collate
+from rivervln.policies.modeling import PolicyInputs
+from rivervln.policies.registry import METHODS
 
 EXEC_INDEX = 2  # W3
 STRIDE = 3  # frames (≈ m) between decisions in the rollout
@@ -69,8 +69,8 @@ def score_runs(root, split: str, runs=None, echo=print) -> dict:
 
     from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
     from rivervln.language.text_encoder import TextEncoder
-    from rivervln.navigation import checkpoint
-    from rivervln.navigation.feature_cache import cache_features_of
+    from rivervln.perception.feature_cache import cache_features_of
+    from rivervln.policies import checkpoint
     from rivervln.utils.parallel import free_cores
 
     runs = Path(runs) if runs is not None else SHIPPED_CHECKPOINTS

@@ -25,9 +25,9 @@ from torch.utils.data import DataLoader, Subset
 
 from rivervln.errors import ConfigError
 from rivervln.geometry import accumulate_increments
-from rivervln.navigation.feature_samples import FeatureSamples, collate
-from rivervln.navigation.policy_models import PolicyInputs
-from rivervln.navigation.registry import METHODS
+from rivervln.policies.feature_samples import FeatureSamples, collate
+from rivervln.policies.modeling import PolicyInputs
+from rivervln.policies.registry import METHODS
 
 VARIANTS = ("true inputs", "visual shuffled", "motion from another sample", "instruction from another sample",
             "grounding zeroed")

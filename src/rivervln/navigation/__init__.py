@@ -1,6 +1,0 @@
-"""Navigation: the online phase manager and target grounding (PGT-NAV's "P" and "G")."""
-
-from rivervln.navigation.grounding import Grounding, TargetGrounder
-from rivervln.navigation.phase_manager import PhaseManager, PhaseManagerConfig
-
-__all__ = ["Grounding", "PhaseManager", "PhaseManagerConfig", "TargetGrounder"]

@@ -1,0 +1,1 @@
+"""The learned policies: configurations, models, processors, checkpoints, training."""

@@ -1,0 +1,297 @@
+"""Training: AdamW with gradient accumulation, best-Val checkpoints, resumable, seeded, logged.
+
+    OUT/config.json        method, policy config, processor statistics (from the train split), train
+                           config, data, backbone, the best epoch's metrics (policies/checkpoint.py)
+    OUT/model.pt           the best-Val weights (a plain state dict; load with ``weights_only=True``)
+    OUT/last.pt            model + optimiser + epoch + best + the run's inputs, to resume (policies/run_inputs.py)
+    OUT/metrics.csv        one row per epoch: train loss, val loss, val teacher ADE (m)
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import torch
+from torch.utils.data import DataLoader, Subset
+from tqdm import tqdm
+
+from rivervln.config import from_dict
+from rivervln.errors import CheckpointError, ConfigError, TrainingDiverged
+from rivervln.geometry import accumulate_increments
+from rivervln.policies import checkpoint
+from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.feature_samples import PHASE_SOURCES, FeatureSamples, collate
+from rivervln.policies.losses import trajectory_loss
+from rivervln.policies.modeling import PolicyInputs, build_policy
+from rivervln.policies.registry import method_of
+from rivervln.policies.run_inputs import differences, distinct_datasets, training_inputs
+from rivervln.utils.atomic import atomic_write
+from rivervln.utils.folder_lock import exclusive_folder
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """``paper``: the paper's recipe. ``cpu``: fewer epochs for a 2-core machine (see docs/models.md)."""
+
+    name: str = "paper"
+    epochs: int = 200
+    batch: int = 8
+    grad_accum: int = 4
+    lr: float = 1e-4
+    weight_decay: float = 1e-4
+    seed: int = 0
+    grounding_noise: float = 1.0
+    phase_age_jitter: float = 0.0  # m; > 0: the phase ages shift by U(-j/2, j), as the online phase manager's
+    # do (j = 20 measured worse in closed loop: bare stops overshot; docs/results.md)
+    one_instruction_per_frame: bool = False  # per epoch, one of a frame's (four) instructions, seeded
+    phases: str = "oracle"  # a sample's phase, phase age and G_t: the true ones, or the online phase manager's
+    # on the frames' simulated detections (perception/online_phases.py)
+
+
+    @classmethod
+    def named(cls, name: str, **overrides) -> TrainConfig:
+        presets = {"paper": {}, "cpu": {"name": "cpu", "epochs": 4, "batch": 32, "grad_accum": 1, "lr": 3e-4,
+                                      "one_instruction_per_frame": True}}
+        if name not in presets:
+            raise ConfigError(f"unknown training config {name!r}; choose one of {list(presets)}")
+        return replace(cls(), **(presets[name] | overrides))
+
+
+
+Selector = Callable[[Path, int], float]
+
+
+def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: TrainConfig, backbone: str,
+          text_encoder, progress: bool = True, init: str | Path | None = None,
+          selector: Selector | None = None) -> dict:
+    """Train ``policy`` on the train split of DIR (or of several: a list, a dataset first and then its
+    DAgger rounds), validate on the first's val split; resume from OUT/last.pt if present.
+
+    ``init``: a checkpoint of the same method to start from (its weights and processor statistics).
+    ``selector``: the model selection. Called after each epoch with a candidate checkpoint directory
+    and the epoch, it returns a score, higher better (closed-loop Val SR); the best score (ties: the
+    lower val loss) is kept. Without it the lowest val loss is kept. One writer at a time holds OUT
+    (:func:`~rivervln.utils.folder_lock.exclusive_folder`)."""
+    roots = list(root) if isinstance(root, (list, tuple)) else [root]
+    distinct_datasets(roots)  # before OUT is made
+    with exclusive_folder(out, "train"):
+        return _train(roots, Path(out), policy, cfg, backbone, text_encoder, progress, init, selector)
+
+
+def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: str, text_encoder, progress: bool,
+           init, selector) -> dict:
+    if cfg.phases not in PHASE_SOURCES:
+        raise ConfigError(f"train config phases must be one of {list(PHASE_SOURCES)}; got {cfg.phases!r}")
+    if policy.grounding_memory and cfg.phases != "online":
+        raise ConfigError("a policy with grounding_memory learns from the online phase manager's G_t: train it "
+                          "with phases 'online' (`rivervln train --phases online`)")
+    out = Path(out)
+    method = method_of(policy)
+    if method is None:
+        raise ConfigError(f"{policy} is no registered method's configuration; see rivervln.policies.registry")
+    inputs = training_inputs(roots, method, policy, cfg, backbone, init,
+                             None if selector is None else getattr(selector, "describes", "custom"))
+    saved = _check_resumable(out, inputs, cfg, selected=selector is not None)
+    out.mkdir(parents=True, exist_ok=True)
+    data = {split: FeatureSamples(roots if split == "train" else roots[0], split, backbone, text_encoder,
+                                  policy.history, cfg.grounding_noise, cfg.seed, cfg.phase_age_jitter, cfg.phases,
+                                  policy.grounding_memory, progress, policy.target_fix)
+            for split in ("train", "val")}
+    torch.manual_seed(cfg.seed)
+    if init is not None:
+        start = checkpoint.load(init, backbone=backbone)
+        if start.method != method:
+            raise ConfigError(f"--init {init} is a {start.method} checkpoint; this run trains {method}")
+        stats, model = start.stats, start.model
+    else:
+        stats = data["train"].increment_stats()
+        model = build_policy(policy, stats)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    state = {"epoch": 0, "best": None}
+    key = (lambda row: (-row["val_sr"], row["val_loss"])) if selector else (lambda row: (row["val_loss"],))
+    if saved is not None:
+        try:
+            model.load_state_dict(saved["model"])
+        except RuntimeError:
+            raise ConfigError(f"{out / 'last.pt'} holds another model's weights, so this run cannot resume it; "
+                              f"train into a new OUT or delete {out}") from None
+        try:
+            opt.load_state_dict(saved["optim"])
+        except (ValueError, KeyError, TypeError, RuntimeError) as exc:
+            raise CheckpointError(f"{out / 'last.pt'}: its optimiser state does not fit this model "
+                                  f"({type(exc).__name__}); delete it to start over, or train into a new OUT") from None
+        state = {"epoch": saved["epoch"], "best": saved["best"]}
+    for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
+        began = time.perf_counter()
+        torch.manual_seed(cfg.seed * 7919 + epoch)  # dropout draws per epoch: a resumed run matches an unbroken one
+        epoch_data = data["train"]
+        if cfg.one_instruction_per_frame:
+            epoch_data = Subset(epoch_data, data["train"].one_instruction_per_frame(cfg.seed * 1000 + epoch))
+        loader = DataLoader(epoch_data, batch_size=cfg.batch, shuffle=True, collate_fn=collate,
+                            generator=torch.Generator().manual_seed(cfg.seed * 1000 + epoch))
+        model.train()
+        total, n = 0.0, 0
+        opt.zero_grad()
+        for step, b in enumerate(tqdm(loader, desc=f"epoch {epoch}", disable=not progress, leave=False)):
+            pred = model(PolicyInputs.from_batch(b))
+            loss = trajectory_loss(pred, b["targets"], b["loss_phase"], b["target_visible"])["total"]
+            (loss / cfg.grad_accum).backward()
+            if (step + 1) % cfg.grad_accum == 0 or step + 1 == len(loader):
+                opt.step()
+                opt.zero_grad()
+            total, n = total + loss.item() * len(b["phase"]), n + len(b["phase"])
+        val = evaluate_teacher(model, data["val"], cfg.batch)
+        row = {"epoch": epoch, "train_loss": total / max(n, 1), **val, "seconds": time.perf_counter() - began}
+        if not all(math.isfinite(row[k]) for k in ("train_loss", "val_loss")):
+            raise TrainingDiverged(f"epoch {epoch}: train loss {row['train_loss']}, val loss {row['val_loss']}; no "
+                                   "checkpoint of it is kept. Check the features for NaN (`rivervln features` "
+                                   "again) or lower the learning rate")
+        save = {"method": method, "policy": policy, "stats": stats, "train": asdict(cfg),
+                "data": [str(r) for r in roots] if len(roots) > 1 else str(roots[0]), "backbone": backbone}
+        if selector is not None:
+            candidate = out / "candidate"
+            checkpoint.save(candidate, model, **save, best=row)
+            row["val_sr"] = float(selector(candidate, epoch))
+        _log(out / "metrics.csv", row)
+        if state["best"] is None or key(row) < key(state["best"]):
+            state["best"] = row
+            checkpoint.save(out, model, **save, best=row)
+        last = {"model": model.state_dict(), "optim": opt.state_dict(), "epoch": epoch,
+                "best": json.dumps(state["best"]), "inputs": json.dumps(inputs)}
+        atomic_write(out / "last.pt", lambda tmp, last=last: torch.save(last, tmp))
+    return state["best"] or {}
+
+
+@torch.no_grad()
+def evaluate_teacher(model, data: FeatureSamples, batch: int = 32) -> dict:
+    """Val loss and Teacher ADE (m): waypoints from the ground-truth anchor, mean over the six; on
+    one (fixed, seeded) instruction per frame, as an epoch of the ``cpu`` recipe sees them."""
+    model.eval()
+    loss = ade = 0.0
+    n = 0
+    for b in DataLoader(Subset(data, data.one_instruction_per_frame(0)), batch_size=max(batch, 128), shuffle=False,
+                        collate_fn=collate):
+        pred = model(PolicyInputs.from_batch(b))
+        loss += trajectory_loss(pred, b["targets"], b["loss_phase"], b["target_visible"])["total"].item() * len(pred)
+        wp_p, wp_t = accumulate_increments(pred, torch), accumulate_increments(b["targets"], torch)
+        ade += torch.linalg.norm(wp_p[..., :2] - wp_t[..., :2], dim=-1).mean(1).sum().item()
+        n += len(pred)
+    return {"val_loss": loss / max(n, 1), "val_teacher_ade": ade / max(n, 1)}
+
+
+def load_policy(directory: str | Path):
+    """(model, PolicyConfig) from a checkpoint directory, validated (see :mod:`.checkpoint`)."""
+    ck = checkpoint.load(directory)
+    from_dict(TrainConfig, ck.meta["train"], where="train config")
+    return ck.model, ck.policy
+
+
+def _log(path: Path, row: dict) -> None:
+    new = not path.exists()
+    with path.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(row))
+        if new:
+            w.writeheader()
+        w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
+TRAIN_OUTPUTS = ("model.pt", "config.json", "metrics.csv", "candidate", "selection")  # what a run writes, but last.pt
+MAX_EPOCH = 100_000  # as many as `train --epochs` takes
+
+
+def _check_resumable(out: Path, inputs: dict, cfg: TrainConfig, selected: bool = False) -> dict | None:
+    """The resume state of OUT's run (None where there is none), refused before any data is loaded where it
+    is another run's: started from other inputs (:func:`~.run_inputs.differences` names them), or of no
+    recorded inputs; and an OUT that holds a checkpoint, a metrics log, a candidate or selection episodes
+    no resumable run wrote (a finished or shipped one, or someone's file: no ``last.pt`` beside it), which
+    this run would overwrite or add to."""
+    last = out / "last.pt"
+    if not last.exists():
+        theirs = [n for n in TRAIN_OUTPUTS if (out / n).exists() or (out / n).is_symlink()]
+        if theirs:
+            raise ConfigError(f"{out} holds {', '.join(theirs)} that this run did not write (no last.pt of a run "
+                              "to resume); train into a new OUT, or move them away")
+        return None
+    saved = _resume_state(last, cfg)
+    fresh = f"train into a new --out, or delete {out} to start over"
+    if saved["inputs"] is None:
+        raise ConfigError(f"{last} records no inputs of its run (a rivervln before they were kept wrote it), so "
+                          f"this run cannot tell whether it would continue another run as its own; {fresh}")
+    differ = differences(saved["inputs"], inputs)
+    if differ:
+        raise ConfigError(f"{last} is the resume state of a run of another {'; '.join(differ)}: resuming it would "
+                          f"report that run as this one; {fresh}")
+    problem = _best_problem(saved["best"], saved["epoch"], selected)  # the same run: its selection's row
+    if problem:
+        raise CheckpointError(f"{last}: damaged resume state ({problem}); a run never saves one: delete it to start "
+                              "over, or train into a new OUT")
+    return saved
+
+
+def _resume_state(path: Path, cfg: TrainConfig, selected: bool = False) -> dict:
+    """``last.pt`` as {"model", "optim", "epoch" (an int in [0, the run's epochs]), "best" (dict or None),
+    "inputs" (dict, or None where it records none)}; a file that is not one (truncated, another kind,
+    missing keys, an epoch that is no count or past the run's epochs, a best row of NaN or without what
+    the model selection compares, NaN weights or optimiser moments) is a :class:`CheckpointError`."""
+    try:
+        saved = torch.load(path, weights_only=True)
+        epoch, best, inputs = saved["epoch"], saved["best"], saved.get("inputs")
+        state = {"model": saved["model"], "optim": saved["optim"], "epoch": epoch,
+                 "best": json.loads(best) if best else None, "inputs": json.loads(inputs) if inputs else None}
+    except Exception as exc:  # torch.load raises many kinds for a damaged file
+        raise CheckpointError(f"{path}: damaged resume state ({type(exc).__name__}); delete it to start over, "
+                              "or train into a new OUT") from None
+    epoch = state["epoch"]
+    if type(epoch) is not int or not 0 <= epoch <= MAX_EPOCH or not isinstance(state["model"], dict) \
+            or not isinstance(state["optim"], dict) or not (state["best"] is None or isinstance(state["best"], dict)) \
+            or not (state["inputs"] is None or isinstance(state["inputs"], dict)):
+        raise CheckpointError(f"{path}: damaged resume state (epoch {str(epoch)[:40]}, or parts of the wrong kind); "
+                              "delete it to start over, or train into a new OUT")
+    if epoch > cfg.epochs:
+        raise CheckpointError(f"{path}: the resume state is at epoch {epoch}, past this run's {cfg.epochs} epochs; "
+                              f"train into a new OUT, or with --epochs {epoch} or more to continue it")
+    problem = _best_problem(state["best"], state["epoch"], selected) or _non_finite_tensor(state["model"], "model") \
+        or _non_finite_tensor(state["optim"], "optimiser")
+    if problem:
+        raise CheckpointError(f"{path}: damaged resume state ({problem}); a run never saves one: delete it to start "
+                              "over, or train into a new OUT")
+    return state
+
+
+BEST_KEYS = ("epoch", "train_loss", "val_loss")  # what every epoch's row has (the model selection reads them)
+
+
+def _best_problem(best: dict | None, epoch: int, selected: bool) -> str | None:
+    """What is wrong with a resume state's best row, if anything: none after an epoch ran, a key the
+    model selection compares missing, a number not finite (a NaN best is never beaten, so the best
+    model would never be saved again), an epoch not among those run."""
+    if best is None:
+        return "no best row after an epoch" if epoch else None
+    needed = (*BEST_KEYS, "val_sr") if selected else BEST_KEYS
+    missing = [k for k in needed if k not in best]
+    if missing:
+        return f"the best row lacks {missing}"
+    for key, value in best.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            return f"the best row's {key} is {value!r:.40}, not a finite number"
+    if best["epoch"] != int(best["epoch"]) or not 1 <= best["epoch"] <= epoch:
+        return f"the best row's epoch {best['epoch']!r} is not one of the epochs run (1 to {epoch})"
+    return None
+
+
+def _non_finite_tensor(state, name: str) -> str | None:
+    """The first tensor of a (nested) state that holds NaN or infinities, named; None if there is none."""
+    items = state.items() if isinstance(state, dict) else enumerate(state) if isinstance(state, (list, tuple)) else ()
+    for key, value in items:
+        if torch.is_tensor(value):
+            if value.is_floating_point() and not bool(value.isfinite().all()):
+                return f"its {name} state's {key!r} holds NaN or infinite values"
+        elif (found := _non_finite_tensor(value, f"{name}[{key!r}]")) is not None:
+            return found
+    return None
