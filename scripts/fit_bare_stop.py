@@ -76,7 +76,7 @@ def _measure(job: tuple[dict, str]) -> dict | None:
     if driver == "expert":
         agent = WatchedExpert(scenario.reference_path)
     else:
-        from rivervln.evaluation.closed_loop_eval import make_agent, resolve_checkpoints, worker_tools
+        from rivervln.evaluation.closed_loop_jobs import make_agent, resolve_checkpoints, worker_tools
 
         checkpoint = str(resolve_checkpoints(None, [driver])[driver])
         agent = WatchedPolicy(make_agent(driver, scenario, worker_tools(True), checkpoint))

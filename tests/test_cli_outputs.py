@@ -109,7 +109,7 @@ def test_a_failed_install_of_the_text_encoder_is_a_named_error(monkeypatch):
 
 
 def test_sensitivity_over_checkpoints_of_several_backbones_is_a_named_error(tmp_path):
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
+    from rivervln.policies.factory import SHIPPED_CHECKPOINTS
 
     result = CliRunner().invoke(main, ["eval", "sensitivity", "--data", str(tmp_path), "--runs",
                                        str(SHIPPED_CHECKPOINTS)])

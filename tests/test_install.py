@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from rivervln.cli import main
-from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
+from rivervln.policies.factory import SHIPPED_CHECKPOINTS
 from rivervln.policies.registry import METHOD_NAMES
 
 

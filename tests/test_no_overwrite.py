@@ -9,7 +9,7 @@ from rivervln.data import build_dataset
 from rivervln.data.integrity import DatasetIntegrityError
 from rivervln.errors import ConfigError
 from rivervln.perception.backbone_spec import POLICY_BACKBONE
-from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.registry import config_of
 from rivervln.policies.training import TrainConfig, train
 
 
@@ -31,7 +31,7 @@ def test_train_never_overwrites_a_checkpoint_it_did_not_write(tmp_path, present)
     for name in present:
         (out / name).write_bytes(json.dumps({"mine": name}).encode())
     with pytest.raises(ConfigError, match="did not write"):
-        train(tmp_path / "no-data", out, PolicyConfig.for_method("pgt-nav"), TrainConfig(), POLICY_BACKBONE, None,
+        train(tmp_path / "no-data", out, config_of("pgt-nav"), TrainConfig(), POLICY_BACKBONE, None,
               progress=False)
     for name in present:
         assert json.loads((out / name).read_text()) == {"mine": name}

@@ -9,20 +9,22 @@ from click.testing import CliRunner
 from rivervln.cli import main
 from rivervln.closed_loop import ClosedLoopConfig, episode_specs
 from rivervln.errors import CheckpointError, ConfigError
-from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
+from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
+from rivervln.evaluation.closed_loop_jobs import resolve_checkpoints
+from rivervln.evaluation.closed_loop_tables import write_tables
 from rivervln.evaluation.demo import run_demo
 from rivervln.perception.backbone_spec import POLICY_BACKBONE
 from rivervln.policies import checkpoint
-from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.modeling import build_policy
 from rivervln.policies.processor import IncrementStats
+from rivervln.policies.registry import config_of
 from rivervln.policies.training import TrainConfig
 
 SHORT = ClosedLoopConfig(time_limit_factor=0.15)  # a few decisions per episode keep the test fast
 
 
 def _checkpoint(root, method, backbone=POLICY_BACKBONE):
-    policy = PolicyConfig.for_method(method, dim=32, heads=4, layers=1)
+    policy = config_of(method, dim=32, heads=4, layers=1)
     torch.manual_seed(0)
     out = root / method
     stats = IncrementStats.nominal()
@@ -130,7 +132,7 @@ def test_learned_stop_reports_no_terminal_goal(runs):
 
     from rivervln.closed_loop import Scenario
     from rivervln.closed_loop.agent import Observation, terminal_intent
-    from rivervln.evaluation.closed_loop_eval import learned_agent, worker_tools
+    from rivervln.evaluation.closed_loop_jobs import learned_agent, worker_tools
     from rivervln.perception.target_fix import TargetFix
 
     scenario = Scenario(episode_specs("val", ["left"], 1)[0])

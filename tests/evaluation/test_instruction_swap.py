@@ -16,9 +16,9 @@ from rivervln.evaluation.instruction_swap import (
 from rivervln.language import decompose
 from rivervln.perception.backbone_spec import POLICY_BACKBONE
 from rivervln.policies import checkpoint
-from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.modeling import build_policy
 from rivervln.policies.processor import IncrementStats
+from rivervln.policies.registry import config_of
 from rivervln.policies.training import TrainConfig
 from rivervln.tasks.progress import StageState
 
@@ -56,7 +56,7 @@ def test_passed_opening_and_pairs():
 
 
 def test_a_real_pair_of_episodes(tmp_path):
-    policy = PolicyConfig.for_method("pgt-nav", dim=32, heads=4, layers=1)
+    policy = config_of("pgt-nav", dim=32, heads=4, layers=1)
     torch.manual_seed(0)
     stats = IncrementStats.nominal()
     checkpoint.save(tmp_path / "ck", build_policy(policy, stats), "pgt-nav", policy, stats,

@@ -8,7 +8,8 @@ import pytest
 from rivervln.errors import ConfigError
 from rivervln.perception import PhaseManager, PhaseManagerConfig
 from rivervln.perception.target_fix import FIX_SIZE, TargetFix, TargetLocator, with_fix
-from rivervln.policies.configuration import BASE_GROUNDING_DIM, PolicyConfig
+from rivervln.policies.configuration import BASE_GROUNDING_DIM
+from rivervln.policies.registry import config_of
 from rivervln.sensors import CameraModel, Detection
 from rivervln.tasks.plan import PhasePlan, steps_for_goal
 
@@ -81,9 +82,9 @@ def test_fix_vector_and_its_place_in_g_t():
     assert out[-6:-3].tolist() == pytest.approx([0.5, -0.2, 1.0])
     assert with_fix(g, None)[-6:-3].tolist() == [0.0, 0.0, 0.0]
     with pytest.raises(ConfigError, match="grounding_dim"):
-        PolicyConfig.for_method("pgt-nav", target_fix=True)
+        config_of("pgt-nav", target_fix=True)
     with pytest.raises(ConfigError, match="use_grounding"):
-        PolicyConfig.for_method("no-grounding", target_fix=True, grounding_dim=BASE_GROUNDING_DIM + 3)
+        config_of("no-grounding", target_fix=True, grounding_dim=BASE_GROUNDING_DIM + 3)
 
 
 def stop_near_plan():

@@ -7,12 +7,11 @@ import pytest
 import torch
 
 from rivervln.errors import CheckpointError
-from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
 from rivervln.policies import checkpoint
-from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.factory import SHIPPED_CHECKPOINTS
 from rivervln.policies.modeling import build_policy
 from rivervln.policies.processor import IncrementStats
-from rivervln.policies.registry import METHOD_NAMES
+from rivervln.policies.registry import METHOD_NAMES, config_of
 from rivervln.policies.training import TrainConfig
 
 SHIPPED = SHIPPED_CHECKPOINTS
@@ -20,7 +19,7 @@ STATS = IncrementStats((0.99, 0.001, -0.002), (0.05, 0.02, 0.03))
 
 
 def _save(directory, method="pgt-nav"):
-    policy = PolicyConfig.for_method(method, dim=32, heads=4, layers=1)
+    policy = config_of(method, dim=32, heads=4, layers=1)
     torch.manual_seed(0)
     checkpoint.save(directory, build_policy(policy, STATS), method, policy, STATS, train=asdict(TrainConfig()),
                     data="none", backbone="mean-colour")
@@ -56,9 +55,9 @@ def test_every_bad_checkpoint_is_a_named_error(tmp_path):
         "foreign": (lambda d: (d / "config.json").write_text(json.dumps({"format": "other"})), "not a rivervln"),
         "v1": (lambda d: (d / "config.json").write_text(json.dumps({"policy": {}, "train": {}})), "convert"),
         "wrong-method": (lambda d: _rewrite(d, method="gnm-style"), "records method 'gnm-style'"),
-        "unregistered": (lambda d: _rewrite(d, method=None, policy=PolicyConfig.for_method(
+        "unregistered": (lambda d: _rewrite(d, method=None, policy=config_of(
             "pgt-nav", dim=32, heads=4, layers=1, history=1, use_phase=False).to_dict()), "no registered method"),
-        "other-weights": (lambda d: torch.save(build_policy(PolicyConfig.for_method("gnm-style", dim=32), STATS)
+        "other-weights": (lambda d: torch.save(build_policy(config_of("gnm-style", dim=32), STATS)
                                                .state_dict(), d / "model.pt"), "another method"),
         "pickle": (lambda d: (d / "model.pt").write_bytes(_malicious_pickle()), "cannot be read"),
         "pooled-policy-on-columns": (lambda d: _rewrite(d, backbone="efficientnet-lite0-256x144-cols4"),
@@ -121,7 +120,7 @@ def test_training_saves_the_statistics_of_its_train_split(tiny, tmp_path):
 
     cache_features(tiny, MeanColour(), progress=False)
     text = TextEncoder()
-    policy = PolicyConfig.for_method("no-phase", visual_dim=5, visual_tokens=1, dim=32, heads=4, layers=1)
+    policy = config_of("no-phase", visual_dim=5, visual_tokens=1, dim=32, heads=4, layers=1)
     train(tiny, tmp_path, policy, TrainConfig.named("cpu", epochs=1, batch=64), MeanColour.name, text, progress=False)
     ck = checkpoint.load(tmp_path)
     assert ck.method == "no-phase"
@@ -142,7 +141,7 @@ def test_phase_and_grounding_sizes_must_be_their_owners(tmp_path):
 
     for bad, says in (({"phases": 6}, "phases is 6"), ({"grounding_dim": 13}, "grounding_dim 13")):
         with pytest.raises(ConfigError, match=says):
-            PolicyConfig.for_method("pgt-nav", **bad)
+            config_of("pgt-nav", **bad)
     d = _save(tmp_path / "a")
     _rewrite(d, policy={**json.loads((d / "config.json").read_text())["policy"], "phases": 8})
     with pytest.raises(CheckpointError, match="phases is 8"):

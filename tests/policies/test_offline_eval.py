@@ -7,9 +7,9 @@ from rivervln.evaluation.offline import evaluate_offline, table_markdown
 from rivervln.geometry import compose, increments_from_poses
 from rivervln.language.text_encoder import TextEncoder
 from rivervln.perception.feature_cache import cache_features
-from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.feature_samples import FeatureSamples
 from rivervln.policies.modeling import build_policy
+from rivervln.policies.registry import config_of
 from stand_in_backbones import MeanColourColumns as MeanColour
 
 
@@ -52,7 +52,7 @@ def test_perfect_predictions_score_zero(val_data):
 
 def test_recursive_rollout_accumulates_drift(val_data):
     torch.manual_seed(0)
-    model = build_policy(PolicyConfig.for_method("pgt-nav", **SMALL), val_data.increment_stats())
+    model = build_policy(config_of("pgt-nav", **SMALL), val_data.increment_stats())
     r = evaluate_offline(model, val_data)
     assert r["rec_ade"] > r["teacher_ade"] > 0, "an untrained model drifts further when it anchors on itself"
     md = table_markdown({"pgt-nav": r})
@@ -76,7 +76,7 @@ def test_eval_offline_command(tiny, val_data, tmp_path):
     from rivervln.cli import main
     from rivervln.policies.training import TrainConfig, train
 
-    train(tiny, tmp_path / "runs" / "pgt-nav", PolicyConfig.for_method("pgt-nav", **SMALL),
+    train(tiny, tmp_path / "runs" / "pgt-nav", config_of("pgt-nav", **SMALL),
           TrainConfig.named("cpu", epochs=1, batch=64), MeanColour.name, TextEncoder(), progress=False)
     out = tmp_path / "t1.json"
     res = CliRunner().invoke(main, ["eval", "offline", "--data", str(tiny), "--runs", str(tmp_path / "runs"),
@@ -144,14 +144,14 @@ def test_features_of_another_width_name_the_backbone_the_checkpoint_needs(tiny, 
     from click.testing import CliRunner
 
     from rivervln.cli import main
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
     from rivervln.perception.backbone_spec import POLICY_BACKBONE
+    from rivervln.policies.factory import SHIPPED_CHECKPOINTS
     from rivervln.policies.training import TrainConfig, train
 
     root = tmp_path / "d"
     shutil.copytree(tiny, root, ignore=shutil.ignore_patterns("features"))
     cache_features(root, MeanColour(), progress=False)
-    train(root, tmp_path / "runs" / "pgt-nav", PolicyConfig.for_method("pgt-nav", **SMALL),
+    train(root, tmp_path / "runs" / "pgt-nav", config_of("pgt-nav", **SMALL),
           TrainConfig.named("cpu", epochs=1, batch=64), MeanColour.name, TextEncoder(), progress=False)
     _features_of_width(root, MeanColour.name, 7)
     shutil.copytree(SHIPPED_CHECKPOINTS / "pgt-nav", tmp_path / "shipped" / "pgt-nav")

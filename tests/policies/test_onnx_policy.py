@@ -9,10 +9,11 @@ import pytest
 import torch
 
 from rivervln.policies import onnx_policy
-from rivervln.policies.configuration import PolicyConfig
-from rivervln.policies.modeling import PolicyInputs, build_policy
+from rivervln.policies.inputs import PolicyInputs
+from rivervln.policies.modeling import build_policy
 from rivervln.policies.onnx_policy import OnnxPolicy
 from rivervln.policies.processor import IncrementStats
+from rivervln.policies.registry import config_of
 
 pytest.importorskip("onnxruntime")
 
@@ -20,7 +21,7 @@ pytest.importorskip("onnxruntime")
 @pytest.mark.parametrize("method", ["pgt-nav", "gnm-style", "vint-style", "no-temporal"])
 def test_decisions_match_eager_pytorch_at_every_history_length(method):
     torch.manual_seed(0)
-    cfg = PolicyConfig.for_method(method)
+    cfg = config_of(method)
     model = build_policy(cfg, IncrementStats.nominal()).eval()
     fast = OnnxPolicy.export(model, cfg)
     assert fast is not None and fast.runtime == "onnxruntime" and fast.model is model
@@ -36,7 +37,7 @@ def test_decisions_match_eager_pytorch_at_every_history_length(method):
 
 
 def test_no_phase_age_reads_as_zero_and_sessions_follow_threads():
-    cfg = PolicyConfig.for_method("pgt-nav")
+    cfg = config_of("pgt-nav")
     model = build_policy(cfg, IncrementStats.nominal()).eval()
     fast = OnnxPolicy.export(model, cfg)
     x = PolicyInputs(*onnx_policy._random_inputs(cfg, 4, np.random.default_rng(2))[:6])  # phase_age None
@@ -53,7 +54,7 @@ def test_no_phase_age_reads_as_zero_and_sessions_follow_threads():
 
 
 def test_without_onnx_runtime_the_policy_stays_on_pytorch(monkeypatch):
-    cfg = PolicyConfig.for_method("pgt-nav")
+    cfg = config_of("pgt-nav")
     model = build_policy(cfg, IncrementStats.nominal()).eval()
     monkeypatch.setitem(sys.modules, "onnxruntime", None)
     assert OnnxPolicy.export(model, cfg) is None

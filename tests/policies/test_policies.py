@@ -7,11 +7,11 @@ import torch
 
 from rivervln.errors import ConfigError
 from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.inputs import PolicyInputs
 from rivervln.policies.losses import LAMBDA, trajectory_loss
-from rivervln.policies.modeling import PolicyInputs
 from rivervln.policies.modeling import build_policy as _build
 from rivervln.policies.processor import IncrementStats
-from rivervln.policies.registry import METHOD_NAMES, method_of
+from rivervln.policies.registry import METHOD_NAMES, config_of, method_of
 from rivervln.tasks.plan import PHASES
 
 STATS = IncrementStats((0.996, 0.0, 0.0), (0.055, 0.021, 0.025))
@@ -33,14 +33,14 @@ def batch(b=4, h=20, seed=0):
 @pytest.mark.parametrize("method", METHOD_NAMES)
 def test_every_method_predicts_six_increments(method):
     torch.manual_seed(0)
-    model = build_policy(PolicyConfig.for_method(method)).eval()
+    model = build_policy(config_of(method)).eval()
     out = model(batch())
     assert out.shape == (4, 6, 3) and torch.isfinite(out).all()
 
 
 def test_missing_history_is_ignored():
     torch.manual_seed(0)
-    model = build_policy(PolicyConfig.for_method("pgt-nav")).eval()
+    model = build_policy(config_of("pgt-nav")).eval()
     x = batch()
     a = model(x)
     x.visual[0, :12] = 1e3  # garbage where the mask says there is nothing
@@ -51,19 +51,19 @@ def test_missing_history_is_ignored():
 def test_ablations_are_switches():
     x = batch()
     torch.manual_seed(0)
-    full = build_policy(PolicyConfig.for_method("pgt-nav")).eval()
+    full = build_policy(config_of("pgt-nav")).eval()
     torch.manual_seed(0)
-    no_phase = build_policy(PolicyConfig.for_method("no-phase")).eval()
+    no_phase = build_policy(config_of("no-phase")).eval()
     changed = PolicyInputs(x.visual, x.motion, x.mask, x.text, (x.phase + 1) % 7, x.grounding)
     assert not torch.allclose(full(x), full(changed)), "PGT-NAV reads the phase"
     assert torch.allclose(no_phase(x), no_phase(changed)), "w/o Phase does not"
-    no_temporal = build_policy(PolicyConfig.for_method("no-temporal")).eval()
+    no_temporal = build_policy(config_of("no-temporal")).eval()
     older = PolicyInputs(x.visual.clone(), x.motion, x.mask, x.text, x.phase, x.grounding)
     older.visual[:, :-1] = 0
     assert torch.allclose(no_temporal(x), no_temporal(older)), "w/o Temporal sees only the latest frame"
     with pytest.raises(ConfigError):
-        PolicyConfig.for_method("gnm-style", use_phase=True)
-    assert PolicyConfig.from_dict(PolicyConfig.for_method("vint-style").to_dict()).kind == "vint-style"
+        config_of("gnm-style", use_phase=True)
+    assert PolicyConfig.from_dict(config_of("vint-style").to_dict()).kind == "vint-style"
 
 
 def test_loss_terms():
@@ -87,7 +87,7 @@ def test_loss_terms():
 
 def test_a_real_training_step_reduces_the_loss():
     torch.manual_seed(0)
-    model = build_policy(PolicyConfig.for_method("pgt-nav", dim=64, layers=1, dropout=0.0))
+    model = build_policy(config_of("pgt-nav", dim=64, layers=1, dropout=0.0))
     x = batch(b=8)
     true = torch.randn(8, 6, 3) * torch.tensor([0.1, 0.1, 0.05]) + torch.tensor([1.0, 0.0, 0.0])
     phase, visible = x.phase, torch.ones(8)
@@ -128,13 +128,13 @@ def test_statistics_come_from_the_increments():
 
 @pytest.mark.parametrize("method", METHOD_NAMES)
 def test_the_registry_names_each_config_it_builds(method):
-    assert method_of(PolicyConfig.for_method(method)) == method
-    assert method_of(PolicyConfig.for_method(method, dim=64, heads=4, layers=1)) == method
+    assert method_of(config_of(method)) == method
+    assert method_of(config_of(method, dim=64, heads=4, layers=1)) == method
 
 
 def test_newest_frame_keeps_its_column_layout_older_frames_their_mean():
     torch.manual_seed(0)
-    model = build_policy(PolicyConfig.for_method("pgt-nav")).eval()
+    model = build_policy(config_of("pgt-nav")).eval()
     x = batch()
     out = model(x)
 
@@ -150,7 +150,7 @@ def test_newest_frame_keeps_its_column_layout_older_frames_their_mean():
 
 def test_motion_dropout_only_in_training_and_speed_is_read():
     torch.manual_seed(0)
-    model = build_policy(PolicyConfig.for_method("pgt-nav", motion_dropout=0.5))
+    model = build_policy(config_of("pgt-nav", motion_dropout=0.5))
     x = batch(b=64)
     model.eval()
     assert torch.equal(model(x), model(x)), "no dropout of any kind in eval"
@@ -158,17 +158,17 @@ def test_motion_dropout_only_in_training_and_speed_is_read():
     faster.motion[..., 3] += 1.0
     assert not torch.allclose(model(faster), model(x)), "PGT-NAV reads the speed"
     torch.manual_seed(0)
-    blind = build_policy(PolicyConfig.for_method("pgt-nav", motion_dim=3)).eval()
+    blind = build_policy(config_of("pgt-nav", motion_dim=3)).eval()
     assert torch.allclose(blind(faster), blind(x)), "motion_dim 3 leaves the speed out"
     model.train()
     torch.manual_seed(1)
     a = model(x)
     torch.manual_seed(1)
-    model.cfg = PolicyConfig.for_method("pgt-nav", motion_dropout=0.0, dropout=0.1)
+    model.cfg = config_of("pgt-nav", motion_dropout=0.0, dropout=0.1)
     b = model(x)
     assert not torch.allclose(a, b), "in training whole motion histories are hidden"
     with pytest.raises(ConfigError):
-        PolicyConfig.for_method("pgt-nav", motion_dropout=1.0)
+        config_of("pgt-nav", motion_dropout=1.0)
 
 
 def test_outputs_are_scaled_by_the_targets_statistics():
@@ -192,7 +192,7 @@ def test_outputs_are_scaled_by_the_targets_statistics():
 
 def test_phase_age_and_grounding_ids_reach_pgt_nav():
     torch.manual_seed(0)
-    model = build_policy(PolicyConfig.for_method("pgt-nav")).eval()
+    model = build_policy(config_of("pgt-nav")).eval()
     x = batch()
     x.grounding[:, 11:] = torch.tensor([3.0, -1.0, 0.0])  # category 3, no colour, left
     older = dataclasses.replace(x, phase_age=torch.full((4,), 30.0))
@@ -202,9 +202,9 @@ def test_phase_age_and_grounding_ids_reach_pgt_nav():
     assert not torch.allclose(model(x), model(right), atol=1e-5), "the side id enters E_g"
     far = dataclasses.replace(x, phase_age=torch.full((4,), 1e4))  # clipped: no blow-up on a very long phase
     assert torch.isfinite(model(far)).all()
-    legacy = build_policy(PolicyConfig.for_method("pgt-nav", phase_age=False, grounding_id_embeddings=False)).eval()
+    legacy = build_policy(config_of("pgt-nav", phase_age=False, grounding_id_embeddings=False)).eval()
     assert torch.allclose(legacy(x), legacy(older)), "a legacy model ignores the age"
     state = {k.replace("grounding.mlp.", "grounding."): v for k, v in legacy.state_dict().items()}
-    again = build_policy(PolicyConfig.for_method("pgt-nav", phase_age=False, grounding_id_embeddings=False))
+    again = build_policy(config_of("pgt-nav", phase_age=False, grounding_id_embeddings=False))
     again.load_state_dict(state)  # the pre-encoder layout of E_g's weights still loads
     assert torch.allclose(again.eval()(x), legacy(x))

@@ -9,8 +9,9 @@ import torch
 from rivervln.closed_loop import Observation, PolicyAgent
 from rivervln.language.text_encoder import TextEncoder
 from rivervln.perception.feature_cache import cache_features
-from rivervln.policies.configuration import BASE_GROUNDING_DIM, PolicyConfig
+from rivervln.policies.configuration import BASE_GROUNDING_DIM
 from rivervln.policies.feature_samples import FeatureSamples
+from rivervln.policies.registry import config_of
 from rivervln.tasks.plan import PHASES
 from stand_in_backbones import MeanColourColumns as MeanColour
 
@@ -39,7 +40,7 @@ def test_agent_and_training_sample_are_byte_identical(tiny):
         raw = data.parts[0][i]
         grounding = data._grounding(raw["grounding"], ep.plans[j].phases[int(raw["phase_index"])], i)
         base = data.parts[0].frame_base[0]
-        agent = PolicyAgent(None, PolicyConfig.for_method("pgt-nav", visual_dim=5, visual_tokens=2), CachedFeatures(
+        agent = PolicyAgent(None, config_of("pgt-nav", visual_dim=5, visual_tokens=2), CachedFeatures(
             data.features[base:base + ep.n_frames]), text)
         agent.reset(ep.plans[j].instruction, ep.plans[j])
         f = ep.frames
@@ -88,7 +89,7 @@ def test_online_phases_are_what_the_agent_feeds_online(tiny, memory, fix):
     ep = data.episodes[0]
     j = 1
     extra = {"target_fix": True, "grounding_dim": BASE_GROUNDING_DIM + 3} if fix else {}
-    agent = PolicyAgent(None, PolicyConfig.for_method("pgt-nav", visual_dim=5, visual_tokens=2,
+    agent = PolicyAgent(None, config_of("pgt-nav", visual_dim=5, visual_tokens=2,
                                                       grounding_memory=memory, **extra),
                         CachedFeatures(data.features[:ep.n_frames]), text)
     agent.reset(ep.plans[j].instruction, ep.plans[j])

@@ -8,12 +8,12 @@ import pytest
 import torch
 
 from rivervln.errors import CheckpointError, ConfigError
-from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.registry import config_of
 from rivervln.policies.training import TrainConfig, train
 from stand_in_backbones import MeanColourColumns as MeanColour
 
 SMALL = dict(visual_dim=5, visual_tokens=2, dim=32, heads=4, layers=1, dropout=0.1)
-POLICY = PolicyConfig.for_method("pgt-nav", **SMALL)
+POLICY = config_of("pgt-nav", **SMALL)
 
 
 def _cfg(**changes):
@@ -59,8 +59,8 @@ CHANGES = {  # a changed input -> what the refusal names
     "one instruction per frame": (lambda c, t: {"cfg": _cfg(one_instruction_per_frame=False)},
                                   "one_instruction_per_frame"),
     "grounding noise": (lambda c, t: {"cfg": _cfg(grounding_noise=0.5)}, "grounding_noise"),
-    "method": (lambda c, t: {"policy": PolicyConfig.for_method("no-phase", **SMALL)}, "method"),
-    "policy": (lambda c, t: {"policy": PolicyConfig.for_method("pgt-nav", **SMALL, target_fix=True,
+    "method": (lambda c, t: {"policy": config_of("no-phase", **SMALL)}, "method"),
+    "policy": (lambda c, t: {"policy": config_of("pgt-nav", **SMALL, target_fix=True,
                                                                grounding_dim=17)},
                "policy configuration.*grounding_dim, target_fix"),
     "backbone": (lambda c, t: {"backbone": "mean-colour-other"}, "backbone"),

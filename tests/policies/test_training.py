@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from rivervln.errors import ConfigError
-from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.feature_samples import FeatureSamples
+from rivervln.policies.registry import config_of
 from rivervln.policies.training import TrainConfig, load_policy, train
 from stand_in_backbones import MeanColourColumns as MeanColour
 
@@ -25,7 +25,7 @@ def test_feature_samples(cached, text):
 
 
 def test_train_checkpoint_and_resume_exactly(cached, text, tmp_path):
-    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    policy = config_of("pgt-nav", **SMALL)
     cfg = TrainConfig.named("cpu", epochs=3, batch=16)
     once = tmp_path / "once"
     best = train(cached, once, policy, cfg, MeanColour.name, text, progress=False)
@@ -43,10 +43,10 @@ def test_train_checkpoint_and_resume_exactly(cached, text, tmp_path):
 
 
 def test_resume_refuses_another_policys_run(cached, text, tmp_path):
-    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    policy = config_of("pgt-nav", **SMALL)
     out = tmp_path / "run"
     train(cached, out, policy, TrainConfig.named("cpu", epochs=1, batch=16), MeanColour.name, text, progress=False)
-    other = PolicyConfig.for_method("pgt-nav", **SMALL, target_fix=True, grounding_dim=17)
+    other = config_of("pgt-nav", **SMALL, target_fix=True, grounding_dim=17)
     with pytest.raises(ConfigError, match="grounding_dim, target_fix"):
         train(cached, out, other, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
     (out / "config.json").unlink()  # no checkpoint beside it: the resume state's own record of its inputs names it
@@ -65,12 +65,12 @@ def test_named_configs():
 
 
 def test_unknown_phase_source_is_refused_before_any_work(cached, text, tmp_path):
-    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    policy = config_of("pgt-nav", **SMALL)
     with pytest.raises(ConfigError, match="phases"):
         train(cached, tmp_path / "run", policy, TrainConfig.named("cpu", phases="psychic"), MeanColour.name, text,
               progress=False)
     assert not (tmp_path / "run" / "metrics.csv").exists()
-    remembering = PolicyConfig.for_method("pgt-nav", grounding_memory=True, **SMALL)
+    remembering = config_of("pgt-nav", grounding_memory=True, **SMALL)
     with pytest.raises(ConfigError, match="online"):
         train(cached, tmp_path / "run", remembering, TrainConfig.named("cpu"), MeanColour.name, text, progress=False)
 
@@ -99,7 +99,7 @@ def test_nan_features_are_refused_before_training_and_keep_no_checkpoint(cached,
         path = feature_path(data, MeanColour.name, rid)
         np.save(path, np.full_like(np.load(path), np.nan))
     out = tmp_path / "run"
-    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    policy = config_of("pgt-nav", **SMALL)
     with pytest.raises(DatasetFormatError, match="not finite"):
         train(data, out, policy, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
     assert not (out / "model.pt").exists() and not (out / "last.pt").exists(), "no NaN model kept as the best"
@@ -109,7 +109,7 @@ def test_a_diverging_run_stops_with_a_named_error_and_keeps_no_checkpoint(cached
     from rivervln.errors import TrainingDiverged
 
     out = tmp_path / "run"
-    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    policy = config_of("pgt-nav", **SMALL)
     with pytest.raises(TrainingDiverged, match="epoch"):
         train(cached, out, policy, TrainConfig.named("cpu", epochs=3, batch=16, lr=1e35), MeanColour.name, text,
               progress=False)
@@ -121,7 +121,7 @@ def test_nan_weights_do_not_load(cached, text, tmp_path):
     from rivervln.policies import checkpoint
 
     out = tmp_path / "run"
-    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    policy = config_of("pgt-nav", **SMALL)
     train(cached, out, policy, TrainConfig.named("cpu", epochs=1, batch=16), MeanColour.name, text, progress=False)
     state = torch.load(out / "model.pt", weights_only=True)
     key = next(k for k, v in state.items() if v.is_floating_point())
@@ -138,7 +138,7 @@ def test_damaged_resume_state_is_a_named_error_not_a_traceback(cached, text, tmp
     from rivervln.errors import CheckpointError
 
     out = tmp_path / "run"
-    policy = PolicyConfig.for_method("pgt-nav", **SMALL)
+    policy = config_of("pgt-nav", **SMALL)
     cfg = TrainConfig.named("cpu", epochs=1, batch=16)
     train(cached, out, policy, cfg, MeanColour.name, text, progress=False)
     last = out / "last.pt"

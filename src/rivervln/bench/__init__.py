@@ -208,16 +208,16 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
     import torch
 
     from rivervln.closed_loop import PartTimes, PolicyAgent, Scenario, run_episode
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learned
     from rivervln.evaluation.demo import DEMO_SPEC
     from rivervln.language import decompose
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.perception.backbone import backbone_from_name
     from rivervln.perception.backbone_spec import backbone_name_for
-    from rivervln.policies.configuration import PolicyConfig
+    from rivervln.policies.factory import SHIPPED_CHECKPOINTS, load_policy
     from rivervln.policies.modeling import build_policy
     from rivervln.policies.onnx_policy import OnnxPolicy
     from rivervln.policies.processor import IncrementStats
+    from rivervln.policies.registry import config_of
     from rivervln.sensors import Renderer
 
     threads = torch.get_num_threads()
@@ -232,10 +232,10 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
         ck = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
         if (ck / "config.json").exists():
             name = json.loads((ck / "config.json").read_text())["backbone"]
-            model, policy, backbone = load_learned(ck, {name: backbone_from_name(name, runtime=runtime)}, runtime)
+            model, policy, backbone = load_policy(ck, {name: backbone_from_name(name, runtime=runtime)}, runtime)
             source = str(ck)
         else:
-            policy = PolicyConfig.for_method("pgt-nav")
+            policy = config_of("pgt-nav")
             backbone = backbone_from_name(backbone_name_for(policy.visual_tokens), runtime=runtime)
             model, source = build_policy(policy, IncrementStats.nominal()).eval(), "untrained PGT-NAV"
             if runtime == "auto":
@@ -266,16 +266,17 @@ def policy_latency(decisions: int = 100) -> Iterator[str]:
     """One policy decision with the history's features already cached (batch 1, 1 thread)."""
     import torch
 
-    from rivervln.policies.configuration import PolicyConfig
-    from rivervln.policies.modeling import PolicyInputs, build_policy
+    from rivervln.policies.inputs import PolicyInputs
+    from rivervln.policies.modeling import build_policy
     from rivervln.policies.onnx_policy import OnnxPolicy
     from rivervln.policies.processor import IncrementStats
+    from rivervln.policies.registry import config_of
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         for method in _one_per_model_kind():
-            cfg = PolicyConfig.for_method(method)
+            cfg = config_of(method)
             model = build_policy(cfg, IncrementStats.nominal()).eval()
             x = PolicyInputs(torch.randn(1, cfg.history, cfg.visual_dim * cfg.visual_tokens),
                              torch.randn(1, cfg.history, cfg.motion_dim),
@@ -333,14 +334,15 @@ def train_throughput(steps: int = 20, batch: int = 32) -> Iterator[str]:
     """Training samples/s of each model: forward, eq. (7) loss, backward and AdamW step (features given)."""
     import torch
 
-    from rivervln.policies.configuration import PolicyConfig
+    from rivervln.policies.inputs import PolicyInputs
     from rivervln.policies.losses import trajectory_loss
-    from rivervln.policies.modeling import PolicyInputs, build_policy
+    from rivervln.policies.modeling import build_policy
     from rivervln.policies.processor import IncrementStats
+    from rivervln.policies.registry import config_of
 
     torch.manual_seed(0)
     for method in _one_per_model_kind():
-        cfg = PolicyConfig.for_method(method)
+        cfg = config_of(method)
         model = build_policy(cfg, IncrementStats.nominal())
         opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
         x = PolicyInputs(torch.randn(batch, cfg.history, cfg.visual_dim * cfg.visual_tokens),

@@ -38,7 +38,8 @@ def scaling(episodes: int = 8, routes: int = 16, workers: tuple[int, ...] = (1, 
 
 def _episodes_per_s(count: int, workers: int, executor: str) -> float:
     from rivervln.closed_loop import episode_specs
-    from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints
+    from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
+    from rivervln.evaluation.closed_loop_jobs import resolve_checkpoints
 
     half = count // 2
     groups = {"left": episode_specs("val", ["left"], count - half), "right": episode_specs("val", ["right"], half)}

@@ -304,7 +304,9 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
                      videos: int, out: Path, runtime: str | None, live) -> None:
     """Closed-loop episodes; Table II (PGT-NAV per task) and Table III (methods on left/right)."""
     from rivervln.closed_loop import episode_specs, test_unseen_specs
-    from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints, write_tables
+    from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
+    from rivervln.evaluation.closed_loop_jobs import resolve_checkpoints
+    from rivervln.evaluation.closed_loop_tables import write_tables
     from rivervln.tasks import TASK_FAMILIES
 
     method_list = [m.strip() for m in methods.split(",") if m.strip()]
@@ -335,8 +337,8 @@ def eval_instruction_swap(checkpoint: Path | None, trials: int, split: str, seed
     """Left/right bridge-opening trials run as told and with the instruction mirrored (left <-> right):
     which opening the vessel passes each time, and how often it changes."""
     from rivervln.closed_loop import episode_specs
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
     from rivervln.evaluation.instruction_swap import SWAP_TASKS, evaluate_instruction_swap, swap_markdown
+    from rivervln.policies.factory import SHIPPED_CHECKPOINTS
 
     checkpoint = checkpoint or SHIPPED_CHECKPOINTS / "pgt-nav"
     specs = [s for t in SWAP_TASKS for s in episode_specs(split, [t], trials, seed=seed)]

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from rivervln.cli.common import COUNT, SEED, SMALL_COUNT, OutPath, friendly, removes_empty_out
-from rivervln.policies.registry import METHOD_NAMES
+from rivervln.policies.registry import METHOD_NAMES, config_of
 
 _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 
@@ -64,12 +64,12 @@ def train_cmd(root: Path, extra: tuple[Path, ...], method: str, config_name: str
     from rivervln.evaluation.dagger import select_sr
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.perception.backbone_spec import backbone_name_for
-    from rivervln.policies.configuration import FIX_GROUNDING_DIM, PolicyConfig
+    from rivervln.policies.configuration import FIX_GROUNDING_DIM
     from rivervln.policies.training import TrainConfig, train
 
     overrides = {"seed": seed} | ({"epochs": epochs} if epochs else {}) | ({"phases": phases} if phases else {})
     fix = {"target_fix": True, "grounding_dim": FIX_GROUNDING_DIM} if target_fix else {}
-    policy = PolicyConfig.for_method(method, **fix)
+    policy = config_of(method, **fix)
     selector = select_sr(root, out / "selection", method, select_trials, workers) if select_trials else None
     best = train([root, *extra], out, policy, TrainConfig.named(config_name, **overrides),
                  backbone_name_for(policy.visual_tokens), TextEncoder(), init=init, selector=selector)

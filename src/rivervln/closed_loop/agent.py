@@ -18,7 +18,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from rivervln.perception.target_fix import TargetFix
+from rivervln.perception.onboard import AgentReport
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import Detection
 from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
@@ -42,28 +42,6 @@ class Observation:
     fork_ahead: float | None = None
     channel_offset: float | None = None
     channel_s: float | None = None
-
-
-@dataclass(frozen=True)
-class AgentReport:
-    """What an agent believes after its latest observation: its phase (name and index in its plan),
-    the detection it grounded the phase's target in, its fix of that target (bearings + odometry;
-    :class:`~rivervln.perception.target_fix.TargetFix`, with the world point) and, in a bare stop, the
-    metres down the channel it expects are left to the stop point (the chart's channel metres where
-    its observations carry them, else metres of travel), and the category its plan gives the phase's
-    target (``target``, e.g. ``"moored_boat"``). None where it has no such notion; the executor takes a
-    stop phase's stop point from the fix or the distance (DESIGN.md §8)."""
-
-    phase: str | None = None
-    phase_index: int | None = None
-    grounded: Detection | None = None
-    fix: TargetFix | None = None
-    stop_in: float | None = None
-    target: str | None = None
-
-    @property
-    def grounded_box(self) -> list[float] | None:
-        return None if self.grounded is None else [round(v, 4) for v in self.grounded.box_norm]
 
 
 def terminal_intent(report: AgentReport) -> TerminalIntent:

@@ -31,7 +31,8 @@ from rivervln.errors import ConfigError
 from rivervln.language.minilm_shape import TEXT_DIM
 from rivervln.perception.backbone_spec import DEFAULT_BACKBONE, feature_dim
 from rivervln.perception.grounding import GROUNDING_DIM
-from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
+from rivervln.perception.onboard import OnboardPerception
+from rivervln.perception.phase_manager import PhaseManager
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.tasks.plan import PHASES, PhasePlan
 from rivervln.world.categories import CATEGORIES
@@ -106,7 +107,7 @@ class NumericObservation:
     def __init__(self, config: ObservationConfig, image_shape: tuple[int, int, int]):
         from rivervln.language.text_encoder import TextEncoder
 
-        self.config, self.encoder = config, TextEncoder()
+        self.config = config
         self.backbone = None
         box = {"instruction": spaces.Box(-1.0, 1.0, (TEXT_DIM,), np.float32),
                "phase": spaces.Box(0.0, 1.0, (len(PHASES),), np.float32),
@@ -123,31 +124,21 @@ class NumericObservation:
             self.backbone = backbone_from_name(config.backbone)
             box["visual"] = spaces.Box(-np.inf, np.inf, (self.backbone.dim,), np.float32)
         self.space = spaces.Dict(box)
-        self._texts: dict[str, np.ndarray] = {}
+        self.perception = OnboardPerception(TextEncoder())
+
+    @property
+    def manager(self) -> PhaseManager | None:
+        return self.perception.manager
 
     def reset(self, instruction: str, plan: PhasePlan) -> None:
-        if instruction not in self._texts:
-            self._texts[instruction] = np.asarray(self.encoder.encode([instruction])[0], np.float32)
-        self.text = self._texts[instruction]
-        self.manager = PhaseManager(plan, PhaseManagerConfig.per_metre())
-        self.last: Observation | None = None
-        self.speed = 0.0
+        self.perception.reset(instruction, plan)
 
     def observe(self, obs: Observation) -> None:
-        """One frame through the phase manager, as a PolicyAgent's perception does it."""
-        pose = np.asarray(obs.pose, float)
-        step = 0.0 if self.last is None else float(np.hypot(*(pose[:2] - np.asarray(self.last.pose)[:2])))
-        if self.last is not None and obs.t > self.last.t:
-            self.speed = step / (obs.t - self.last.t)
-        self.manager.update(obs.detections, step, float(pose[2]), pose[:2], obs.fork_ahead, obs.channel_offset,
-                            obs.channel_s)
-        self.last = obs
+        """One frame through the perception a PolicyAgent uses (its phase manager, the step and speed)."""
+        self.perception.observe(obs)
 
     def report(self) -> AgentReport:
-        m = self.manager
-        g = m.grounding
-        return AgentReport(m.phase, m.index, g.detection if g.visible else None, m.stop_fix(), m.stop_in(),
-                           m.step.target)
+        return self.perception.report()
 
     @property
     def terminal(self) -> TerminalIntent:
@@ -157,9 +148,9 @@ class NumericObservation:
     def __call__(self, last: Observation) -> dict:
         phase = np.zeros(len(PHASES), np.float32)
         phase[PHASES.index(self.manager.phase)] = 1.0
-        out = {"instruction": self.text.copy(), "phase": phase,
+        out = {"instruction": self.perception.text.copy(), "phase": phase,
                "grounding": self.manager.grounding.policy_vector(False).astype(np.float32),
-               "pose": np.asarray(last.pose, np.float32), "speed": np.array([self.speed], np.float32),
+               "pose": np.asarray(last.pose, np.float32), "speed": np.array([self.perception.speed], np.float32),
                "time": np.array([last.t], np.float32),
                "fork_ahead": np.array([min(last.fork_ahead, FORK_HORIZON)], np.float32)}
         if self.config.visual == "pixels":

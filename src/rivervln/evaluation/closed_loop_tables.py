@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import csv
 import io
+from pathlib import Path
 
 from rivervln.closed_loop.reference_agents import SCENARIO_AGENT_LABELS
+from rivervln.evaluation.closed_loop_metrics import aggregate
+from rivervln.evaluation.closed_loop_outputs import table2_suffix
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.policies.registry import METHODS
+from rivervln.utils.folder_lock import exclusive_folder
+from rivervln.utils.owned_outputs import OwnedOutputs
 
 TASK_LABELS = {"long": "Long", "bridge": "Bridge", "left": "Left", "right": "Right", "l-turn": "L-Turn",
                "r-turn": "R-Turn", "average": "Avg.", "test-unseen": "Test-Unseen"}
@@ -105,3 +110,34 @@ def rows_csv(rows: list[dict]) -> str:
     w.writeheader()
     w.writerows(flat)
     return buf.getvalue()
+
+
+def write_tables(info: dict, out: str | Path) -> str:
+    """Table II (PGT-NAV per task) and Table III (every method, pooled left/right) as Markdown and CSV
+    under OUT; returns the Markdown of the tables there is data for."""
+    out = Path(out)
+    text, files = [], {}
+    agg = info["aggregated"]
+    for method in ("pgt-nav", *(v for v in VARIANTS if VARIANTS[v].base == "pgt-nav")):
+        if method in agg and any(g not in ("average", "test-unseen") for g in agg[method]):
+            md, suffix = table2_markdown(agg[method]), table2_suffix(method)
+            files |= {f"table2{suffix}.md": md + "\n", f"table2{suffix}.csv": rows_csv(table2_rows(agg[method]))}
+            label = VARIANTS[method].label if method in VARIANTS else "PGT-NAV"
+            text.append(f"Table II: closed-loop performance ({label})\n\n" + md)
+    if len(agg) > 1 and any(g not in ("average", "test-unseen") for a in agg.values() for g in a):
+        md = task_sr_markdown(agg)
+        files |= {"task_sr.md": md + "\n", "task_sr.csv": rows_csv(task_sr_rows(agg))}
+        text.append("SR per task, every method (floors and ceiling included)\n\n" + md)
+    pooled = {m: aggregate([r for r in info["per_episode"] if r["method"] == m and r["group"] in ("left", "right")])
+              for m in agg}
+    pooled = {m: a for m, a in pooled.items() if a["trials"]}
+    if len(pooled) > 1:
+        md = table3_markdown(pooled)
+        files |= {"table3.md": md + "\n", "table3.csv": rows_csv(table3_rows(pooled))}
+        text.append("Table III: closed-loop comparison and ablation on left/right bridge-opening tasks\n\n" + md)
+    with exclusive_folder(out, "eval closed-loop"):  # the ledger has one writer
+        owned = OwnedOutputs(out, "eval closed-loop")
+        owned.check(files)  # all, before any is written
+        for name, content in files.items():
+            owned.write_text(name, content)
+    return "\n\n".join(text)

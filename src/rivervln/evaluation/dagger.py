@@ -214,11 +214,11 @@ def _run_dagger(data: Path, out: Path, method: str, cfg: DaggerConfig, train_cfg
     from rivervln.perception.backbone import backbone_from_name
     from rivervln.perception.backbone_spec import backbone_name_for
     from rivervln.perception.feature_cache import cache_features
-    from rivervln.policies.configuration import PolicyConfig
+    from rivervln.policies.registry import config_of
     from rivervln.policies.training import train
 
     owned, log = _own_outputs(out, cfg, init, dagger_inputs(data, method, cfg, train_cfg, init))
-    policy = PolicyConfig.for_method(method)
+    policy = config_of(method)
     backbone_name = backbone_name_for(policy.visual_tokens)
     text = TextEncoder()
     roots: list[Path] = [data]

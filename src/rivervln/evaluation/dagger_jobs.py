@@ -15,7 +15,7 @@ from rivervln.closed_loop import Scenario
 from rivervln.closed_loop.demonstrations import MixtureAgent, rollout, write_rollout
 from rivervln.closed_loop.episodes import EpisodeSpec
 from rivervln.closed_loop.reference_agents import ExpertAgent
-from rivervln.evaluation.closed_loop_eval import learned_agent, map_jobs, worker_tools
+from rivervln.evaluation.closed_loop_jobs import learned_agent, map_jobs, worker_tools
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 
 

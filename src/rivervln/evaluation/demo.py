@@ -20,9 +20,9 @@ import torch
 
 from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, PolicyAgent, Scenario, run_episode
 from rivervln.data import RouteSpec
-from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learned
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
+from rivervln.policies.factory import SHIPPED_CHECKPOINTS, load_policy
 from rivervln.policies.registry import method_of
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
@@ -63,7 +63,7 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
         owned.adopt(DEMO_FILES)
     owned.check(DEMO_FILES)  # before the episode runs
     checkpoint = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
-    model, policy, backbone = load_learned(checkpoint, {}, runtime)
+    model, policy, backbone = load_policy(checkpoint, {}, runtime)
     scenario = Scenario(spec)
     agent = PolicyAgent(model, policy, backbone, TextEncoder())
     plan, source = scenario.decomposed_plan()

@@ -20,7 +20,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_episode
-from rivervln.evaluation.closed_loop_eval import learned_agent, map_jobs, worker_tools
+from rivervln.evaluation.closed_loop_jobs import learned_agent, map_jobs, worker_tools
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.tasks.progress import StageState
 from rivervln.utils.folder_lock import exclusive_folder

@@ -19,7 +19,7 @@ from torch.utils.data import DataLoader
 from rivervln.data.format import DatasetFormatError
 from rivervln.geometry import accumulate_increments, compose, wrap_angle
 from rivervln.policies.feature_samples import FeatureSamples, collate
-from rivervln.policies.modeling import PolicyInputs
+from rivervln.policies.inputs import PolicyInputs
 from rivervln.policies.registry import METHODS
 
 EXEC_INDEX = 2  # W3
@@ -67,10 +67,10 @@ def score_runs(root, split: str, runs=None, echo=print) -> dict:
     only what ``rivervln features`` made)."""
     from pathlib import Path
 
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.perception.feature_cache import cache_features_of
     from rivervln.policies import checkpoint
+    from rivervln.policies.factory import SHIPPED_CHECKPOINTS
     from rivervln.utils.parallel import free_cores
 
     runs = Path(runs) if runs is not None else SHIPPED_CHECKPOINTS

@@ -26,7 +26,7 @@ from torch.utils.data import DataLoader, Subset
 from rivervln.errors import ConfigError
 from rivervln.geometry import accumulate_increments
 from rivervln.policies.feature_samples import FeatureSamples, collate
-from rivervln.policies.modeling import PolicyInputs
+from rivervln.policies.inputs import PolicyInputs
 from rivervln.policies.registry import METHODS
 
 VARIANTS = ("true inputs", "visual shuffled", "motion from another sample", "instruction from another sample",

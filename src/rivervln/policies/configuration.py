@@ -1,4 +1,4 @@
-"""Policy configurations (LeRobot-style split: configuration here, modeling and losses beside it).
+"""The policies' configuration (LeRobot-style split: each family's presets in its configuration_*.py).
 
 One ``PolicyConfig`` home for every default of PGT-NAV (paper §III-C: H = 20, 3-layer Transformer,
 256-d, 4 heads), its ablations (switches of the same model) and the two baselines, which keep their
@@ -18,7 +18,8 @@ from rivervln.perception.grounding import GROUNDING_DIM
 from rivervln.perception.target_fix import FIX_SIZE
 from rivervln.tasks.plan import PHASES
 
-MODEL_KINDS = ("pgt-nav", "gnm-style", "vint-style")
+MODEL_KINDS = ("pgt-nav", "gnm-style", "vint-style")  # each registers its model and processor
+CONTEXT_ONLY = {"use_phase": False, "use_grounding": False}  # the baselines' inputs: no phase, no G_t
 BASE_GROUNDING_DIM = GROUNDING_DIM  # Grounding.vector(): box 4, visible, confidence, last box 4, recency, 3 ids
 FIX_GROUNDING_DIM = BASE_GROUNDING_DIM + FIX_SIZE  # G_t with the target fix (target_fix)
 
@@ -117,10 +118,3 @@ class PolicyConfig:
         cfg = from_dict(cls, data, where="policy config")
         cfg.validate()
         return cfg
-
-    @classmethod
-    def for_method(cls, method: str, **overrides) -> PolicyConfig:
-        """The configuration of one row of the paper's Table I (see :mod:`rivervln.policies.registry`)."""
-        from rivervln.policies.registry import method as registered
-
-        return registered(method).config(**overrides)

@@ -10,12 +10,37 @@ to H at the front with the mask False there, the phase as its index, G_t in the 
 
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
+
 import numpy as np
 import torch
 
 from rivervln.perception.grounding import Grounding
-from rivervln.policies.modeling import PolicyInputs
 from rivervln.tasks.plan import PHASES
+
+
+@dataclass
+class PolicyInputs:
+    """A batch: visual (B, H, Dv), motion (B, H, 4) (dx m, dy m, dyaw rad, speed m/s; a model reads its
+    ``motion_dim`` first columns), mask (B, H) bool, text (B, Dt), phase (B,) long, grounding (B, Dg),
+    phase_age (B,) m travelled since the phase began (None: 0)."""
+
+    visual: torch.Tensor
+    motion: torch.Tensor
+    mask: torch.Tensor
+    text: torch.Tensor
+    phase: torch.Tensor
+    grounding: torch.Tensor
+    phase_age: torch.Tensor | None = None
+
+    @classmethod
+    def from_batch(cls, b: dict) -> PolicyInputs:
+        """From a collated batch of :class:`~rivervln.policies.feature_samples.FeatureSamples`."""
+        return cls(b["visual"], b["motion"], b["mask"], b["text"], b["phase"], b["grounding"], b.get("phase_age"))
+
+    def last(self, h: int) -> PolicyInputs:
+        """Only the latest ``h`` observations (for H = 1, the ablation without temporal context)."""
+        return replace(self, visual=self.visual[:, -h:], motion=self.motion[:, -h:], mask=self.mask[:, -h:])
 
 
 def motion_tokens(increments, dt) -> torch.Tensor:

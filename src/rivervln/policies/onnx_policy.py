@@ -17,7 +17,7 @@ import torch
 
 from rivervln.perception.onnx_session import cpu_session, export_in_memory, torch_threads
 from rivervln.policies.configuration import PolicyConfig
-from rivervln.policies.modeling import PolicyInputs
+from rivervln.policies.inputs import PolicyInputs
 
 MAX_DIFF = 1e-4  # largest allowed |ORT - eager| in a predicted increment (their scale is about 1)
 INPUTS = ("visual", "motion", "mask", "text", "phase", "grounding", "phase_age")

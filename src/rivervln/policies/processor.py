@@ -1,4 +1,5 @@
-"""The policies' processor (LeRobot-style): normalisation statistics of per-metre SE(2) increments.
+"""The policies' processors (LeRobot-style): normalisation statistics of per-metre SE(2) increments,
+and the step from an agent's perception to a decision's inputs.
 
 Motion increments going in and the six predicted increments coming out are body-frame (dx m, dy m,
 dyaw rad) per observation (one per metre of travel). :class:`IncrementStats` are computed from the
@@ -7,7 +8,12 @@ training split's frames when training starts and saved with the checkpoint (``co
 Inputs and outputs have statistics of their own: the recorded motion (what the vessel did, std of dy
 about 0.03 m) and the targets (the expert's corrections, std of dy about 0.13 m) differ by a factor
 of four, and an output scaled by the inputs' spread shrinks every correction towards straight ahead.
-A checkpoint without target statistics (older ones) scales its outputs by the inputs'.
+A checkpoint without target statistics scales its outputs by the inputs'.
+
+:class:`PolicyProcessor` turns an :class:`~rivervln.perception.onboard.OnboardPerception` into one
+decision's :class:`~rivervln.policies.inputs.PolicyInputs` through
+:func:`~rivervln.policies.inputs.policy_sample`, the builder training uses; each family's
+``processor_*.py`` says which phase and G_t its model is given.
 """
 
 from __future__ import annotations
@@ -19,6 +25,9 @@ import torch
 from torch import nn
 
 from rivervln.errors import ConfigError
+from rivervln.policies.configuration import PolicyConfig
+from rivervln.policies.inputs import PolicyInputs, batch_of_one, policy_sample
+from rivervln.tasks.plan import PHASES
 
 SPEED_SCALE = 2.0  # m/s, a motion observation's speed is divided by this (the expert's cruise speed)
 MIN_STD = 1e-3  # floor of a component's std (a split with no turning would otherwise divide by zero)
@@ -113,3 +122,38 @@ class IncrementScaler(nn.Module):
     def denormalise(self, z: torch.Tensor) -> torch.Tensor:
         """A model's unit-scale output (..., 3) in increments (m, m, rad), by the targets' statistics."""
         return z * self.out_std + self.out_mean
+
+
+class PolicyProcessor:
+    """A perception's latest H features, motion increments and intervals, its instruction embedding,
+    and the family's phase (name, metres since it began) and G_t (:meth:`phase`, :meth:`grounding`)
+    -> a batch of one :class:`PolicyInputs`."""
+
+    def __init__(self, cfg: PolicyConfig):
+        self.cfg = cfg
+
+    def phase(self, perception) -> tuple[str, float]:
+        raise NotImplementedError
+
+    def grounding(self, perception) -> np.ndarray:
+        raise NotImplementedError
+
+    def __call__(self, perception) -> PolicyInputs:
+        if not perception.features:
+            raise RuntimeError("act() before the first observe()")
+        phase, age = self.phase(perception)
+        return batch_of_one(policy_sample(np.stack(perception.features), np.stack(perception.motion), perception.text,
+                                          phase, self.grounding(perception), self.cfg.history,
+                                          np.array(perception.dt), age))
+
+
+class ContextProcessor(PolicyProcessor):
+    """The baselines' inputs: the context (features, motion) and the goal (the instruction) only. They
+    get neither the phase nor G_t (paper §IV-B): the first phase and a zero G_t fill those inputs,
+    which their models never read."""
+
+    def phase(self, perception) -> tuple[str, float]:
+        return PHASES[0], 0.0
+
+    def grounding(self, perception) -> np.ndarray:
+        return np.zeros(self.cfg.grounding_dim, np.float32)

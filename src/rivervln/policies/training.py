@@ -27,8 +27,9 @@ from rivervln.geometry import accumulate_increments
 from rivervln.policies import checkpoint
 from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.feature_samples import PHASE_SOURCES, FeatureSamples, collate
+from rivervln.policies.inputs import PolicyInputs
 from rivervln.policies.losses import trajectory_loss
-from rivervln.policies.modeling import PolicyInputs, build_policy
+from rivervln.policies.modeling import build_policy
 from rivervln.policies.registry import method_of
 from rivervln.policies.run_inputs import differences, distinct_datasets, training_inputs
 from rivervln.utils.atomic import atomic_write

@@ -1,0 +1,1 @@
+"""PGT-NAV (paper §III-C) and its ablations: configuration, modeling, processor."""
