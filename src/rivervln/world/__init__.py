@@ -7,7 +7,8 @@ from rivervln.world.branch import BlockRecord, Branch
 from rivervln.world.categories import CATEGORIES, COLORS, FAMILIES
 from rivervln.world.generator import WorldOptions, sample_world
 from rivervln.world.io import load_world, save_world, world_from_dict
-from rivervln.world.model import SCHEMA_VERSION, World, WorldObject
+from rivervln.world.model import SCHEMA_VERSION, World
+from rivervln.world.objects import WorldObject
 from rivervln.world.queries import OccupancyGrid, WaterMap
 
 __all__ = [

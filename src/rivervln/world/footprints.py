@@ -13,7 +13,7 @@ import numpy as np
 import shapely
 
 from rivervln.geometry import body_to_world_points
-from rivervln.world.model import WorldObject
+from rivervln.world.objects import WorldObject
 
 ROUND_CATEGORIES = frozenset({"buoy", "barrel", "tree", "lamp_post", "tower", "lighthouse"})
 

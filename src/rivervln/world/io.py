@@ -14,7 +14,8 @@ from rivervln.utils.atomic import atomic_write
 from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.world.branch import Branch
 from rivervln.world.categories import CATEGORIES
-from rivervln.world.model import SCHEMA_NAME, SCHEMA_VERSION, World, WorldObject
+from rivervln.world.model import SCHEMA_NAME, SCHEMA_VERSION, World
+from rivervln.world.objects import WorldObject
 from rivervln.world.validation import validate_world_dict
 
 _TOP_KEYS = {"schema", "version", "seed", "family", "options", "start_pose", "branches", "objects"}

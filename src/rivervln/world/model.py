@@ -4,77 +4,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
 
 from rivervln.world.branch import Branch, union_water
-from rivervln.world.categories import CATEGORIES
-
-if TYPE_CHECKING:
-    from rivervln.world.queries import OccupancyGrid, WaterMap
+from rivervln.world.objects import WorldObject
+from rivervln.world.queries import HULL_BEAM, HULL_LENGTH, OccupancyGrid, WaterMap
 
 SCHEMA_NAME = "rivervln.world"
 SCHEMA_VERSION = 1
-
-
-@dataclass(frozen=True, eq=False)
-class WorldObject:
-    """One object instance.
-
-    Attributes:
-        id: unique in the world.
-        category: one of the 16 categories.
-        pose: ``[x, y, yaw]`` world frame (m, rad); the object's own x axis points along ``yaw``.
-            Bridges, openings and gates face downstream; bank objects face the water.
-        size: ``[length, width, height]`` (m) along the object's x, y and z axes.
-        shape: a style name the renderer understands (e.g. "arch", "truss", "pine").
-        attributes: language-facing attributes: ``color``, ``side``, ``direction``, ``count``, ...
-        parent: the id of the object this one belongs to (an opening's bridge), or None.
-        branch: the id of the branch it stands on or beside.
-        s: along-track position (m) on that branch; d: lateral offset (m), + left.
-        geometry: shape-specific parameters in the object's frame (piers, posts, ...).
-    """
-
-    id: int
-    category: str
-    pose: tuple[float, float, float]
-    size: tuple[float, float, float]
-    shape: str = "default"
-    attributes: dict = field(default_factory=dict)
-    parent: int | None = None
-    branch: int = 0
-    s: float = 0.0
-    d: float = 0.0
-    geometry: dict = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if self.category not in CATEGORIES:
-            raise ValueError(f"unknown object category {self.category!r}; expected one of {CATEGORIES}")
-        object.__setattr__(self, "pose", tuple(float(v) for v in self.pose))
-        object.__setattr__(self, "size", tuple(float(v) for v in self.size))
-
-    @property
-    def xy(self) -> np.ndarray:
-        return np.array(self.pose[:2])
-
-    def to_dict(self) -> dict:
-        return {
-            "id": self.id, "category": self.category, "pose": list(self.pose), "size": list(self.size),
-            "shape": self.shape, "attributes": dict(self.attributes), "parent": self.parent,
-            "branch": self.branch, "s": self.s, "d": self.d, "geometry": dict(self.geometry),
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict) -> WorldObject:
-        return cls(
-            id=int(data["id"]), category=data["category"], pose=tuple(data["pose"]),
-            size=tuple(data["size"]), shape=data.get("shape", "default"),
-            attributes=dict(data.get("attributes", {})), parent=data.get("parent"),
-            branch=int(data.get("branch", 0)), s=float(data.get("s", 0.0)), d=float(data.get("d", 0.0)),
-            geometry=dict(data.get("geometry", {})),
-        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,8 +99,6 @@ class World:
     # --- spatial queries (delegated to one cached WaterMap) --------------------------------
     @cached_property
     def map(self) -> WaterMap:
-        from rivervln.world.queries import WaterMap
-
         return WaterMap(self)
 
     def in_water(self, points) -> np.ndarray:
@@ -180,8 +117,6 @@ class World:
     def footprint_collides(self, poses_world, length: float | None = None, beam: float | None = None) -> np.ndarray:
         """True where a vessel rectangle (length x beam m, centred on the pose; default the Otter's hull,
         ``world.queries.HULL_LENGTH`` x ``HULL_BEAM``) touches a bank or obstacle."""
-        from rivervln.world.queries import HULL_BEAM, HULL_LENGTH
-
         return self.map.footprint_collides(poses_world, HULL_LENGTH if length is None else length,
                                            HULL_BEAM if beam is None else beam)
 

@@ -9,7 +9,7 @@ from rivervln.geometry import wrap_angle
 from rivervln.world.branch import Branch, union_water
 from rivervln.world.categories import COLORS, UNIQUE_COLOR_CATEGORIES
 from rivervln.world.footprints import footprint
-from rivervln.world.model import WorldObject
+from rivervln.world.objects import WorldObject
 
 
 class Placer:

@@ -7,7 +7,9 @@ shapely's prepared geometries and an STRtree over the obstacle parts.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import shapely
@@ -15,7 +17,7 @@ from scipy import ndimage
 
 from rivervln.geometry import body_to_world_points
 from rivervln.world.footprints import obstacle_parts
-from rivervln.world.model import World
+from rivervln.world.objects import WorldObject
 
 # The hull's footprint (m), the one home of these numbers: the Otter USV's length and beam (Fossen's MSS
 # toolbox), read by the collision queries here and by vessel.params.OtterParams.
@@ -65,10 +67,23 @@ class OccupancyGrid:
         return ndimage.distance_transform_edt(~self.occupied) * self.resolution
 
 
+class MappedWorld(Protocol):
+    """What a :class:`WaterMap` reads of a world (a ``world.model.World``, which imports this module)."""
+
+    @property
+    def water(self) -> shapely.Geometry: ...
+
+    @property
+    def objects(self) -> Sequence[WorldObject]: ...
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]: ...
+
+
 class WaterMap:
     """Prepared geometry of one world for repeated queries."""
 
-    def __init__(self, world: World):
+    def __init__(self, world: MappedWorld):
         self.world = world
         self.water = world.water
         parts = [p for o in world.objects for p in obstacle_parts(o)]

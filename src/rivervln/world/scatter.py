@@ -10,7 +10,7 @@ from rivervln.world.branch import Branch
 from rivervln.world.categories import UNIQUE_COLOR_CATEGORIES
 from rivervln.world.features import dock_with_boats
 from rivervln.world.footprints import disc, rectangle, rock_outline
-from rivervln.world.model import WorldObject
+from rivervln.world.objects import WorldObject
 from rivervln.world.placer import Placer
 
 # (depth along facing, frontage, height) ranges in metres, and the setback range from the bank.
