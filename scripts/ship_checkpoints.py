@@ -16,8 +16,6 @@ import platform
 import shutil
 from pathlib import Path
 
-import torch
-
 from rivervln.evaluation.offline import NAMES, PAPER_TABLE_I
 from rivervln.policies import checkpoint
 
@@ -26,14 +24,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def ship(run: Path, dest: Path) -> dict:
     dest.mkdir(parents=True, exist_ok=True)
-    state = torch.load(run / "model.pt", weights_only=True)
-    torch.save({k: v.half() if v.is_floating_point() else v for k, v in state.items()}, dest / "model.pt")
-    shutil.copy(run / "config.json", dest / "config.json")
+    weights = run / checkpoint.WEIGHTS_FILE
+    state = checkpoint.read_weights(weights, limit=2 * weights.stat().st_size)
+    checkpoint.write_weights(dest / checkpoint.WEIGHTS_FILE,
+                             {k: v.half() if v.is_floating_point() else v for k, v in state.items()})
+    shutil.copy(run / "config.json", dest / "config.json")  # the datasets by name and digest: no path
     shutil.copy(run / "metrics.csv", dest / "metrics.csv")
     checkpoint.load(dest)  # the shipped copy loads and validates
     rows = list(csv.DictReader((run / "metrics.csv").open()))
     return {"epochs": len(rows), "seconds": sum(float(r["seconds"]) for r in rows),
-            "size_mb": (dest / "model.pt").stat().st_size / 2**20,
+            "size_mb": (dest / checkpoint.WEIGHTS_FILE).stat().st_size / 2**20,
             "config": json.loads((run / "config.json").read_text())}
 
 
@@ -48,10 +48,11 @@ def main() -> None:
     lines = [
         "# Shipped checkpoints (model card)",
         "",
-        "One folder per method of the paper's Table I: `model.pt` (a plain state dict, float16; "
+        "One folder per method of the paper's Table I: `model.safetensors` (the weights in safetensors, float16; "
         "`rivervln.policies.checkpoint.load(folder)` validates `config.json` and loads it), "
-        "`config.json` (checkpoint format v2: method, policy config, the processor's statistics from the train "
-        "split, training config, data, backbone, the best epoch's metrics; docs/models.md) and "
+        "`config.json` (checkpoint format v3: method, policy config, the processor's statistics from the train "
+        "split, training config, the datasets by folder name and manifest digest (no path), backbone, the best "
+        "epoch's metrics; docs/models.md) and "
         "`metrics.csv` (one row per epoch). `rivervln demo` and `rivervln eval closed-loop` use them.",
         "",
         "## How they were made",

@@ -18,7 +18,7 @@ def test_the_shipped_checkpoints_are_package_data_of_every_method():
     assert SHIPPED_CHECKPOINTS == importlib.resources.files("rivervln") / "checkpoints"
     for method in METHOD_NAMES:
         meta = json.loads((SHIPPED_CHECKPOINTS / method / "config.json").read_text())
-        assert meta["method"] == method and (SHIPPED_CHECKPOINTS / method / "model.pt").stat().st_size > 0
+        assert meta["method"] == method and (SHIPPED_CHECKPOINTS / method / "model.safetensors").stat().st_size > 0
     tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
     data = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
     globs = data["tool"]["setuptools"]["package-data"]["rivervln"]

@@ -24,7 +24,8 @@ def test_a_build_never_overwrites_a_dataset_json_it_did_not_write(tmp_path, cont
     assert sorted(p.name for p in out.iterdir()) == ["dataset.json"], "nothing else written"
 
 
-@pytest.mark.parametrize("present", [("model.pt", "config.json"), ("model.pt",), ("config.json",), ("metrics.csv",)])
+@pytest.mark.parametrize("present", [("model.safetensors", "config.json"), ("model.safetensors",), ("model.pt",),
+                                     ("config.json",), ("metrics.csv",)])
 def test_train_never_overwrites_a_checkpoint_it_did_not_write(tmp_path, present):
     out = tmp_path / "ck"
     out.mkdir()
@@ -197,7 +198,7 @@ def test_instruction_swap_never_overwrites_a_file_it_did_not_write(tmp_path):
         assert json.loads((out / "instruction_swap.json").read_text())["rows"] == []
 
 
-@pytest.mark.parametrize("name", ["dagger.json", "best/model.pt", "rollouts/r1/dataset.json"])
+@pytest.mark.parametrize("name", ["dagger.json", "best/model.safetensors", "rollouts/r1/dataset.json"])
 def test_dagger_never_overwrites_a_same_named_file_it_did_not_write(tiny, tmp_path, name):
     from rivervln.evaluation.dagger import DaggerConfig, run_dagger
     from rivervln.policies.training import TrainConfig

@@ -5,6 +5,7 @@ from dataclasses import asdict
 import pytest
 import torch
 from click.testing import CliRunner
+from safetensors.torch import load_file, save_file
 
 from rivervln.cli import main
 from rivervln.closed_loop import ClosedLoopConfig, episode_specs
@@ -164,10 +165,10 @@ def test_records_of_another_checkpoint_or_configuration_are_never_reused(runs, t
     first = evaluate_closed_loop({"pgt-nav": runs / "pgt-nav"}, groups, tmp_path, workers=1, config=SHORT,
                                  progress=False)
     other = _checkpoint(tmp_path / "b", "pgt-nav")  # same method and path shape, other weights
-    state = torch.load(other / "model.pt")
+    state = load_file(other / checkpoint.WEIGHTS_FILE)
     first_key = next(k for k, v in state.items() if v.is_floating_point())
     state[first_key] = state[first_key] + 1.0
-    torch.save(state, other / "model.pt")
+    save_file(state, other / checkpoint.WEIGHTS_FILE)
     with pytest.raises(EvaluationInputsError, match="another checkpoint"):
         evaluate_closed_loop({"pgt-nav": other}, groups, tmp_path, workers=1, config=SHORT, progress=False)
     with pytest.raises(EvaluationInputsError, match="another config"):

@@ -12,6 +12,7 @@ from rivervln.data import RiverVLNDataset, plan_routes
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION
 from rivervln.errors import ConfigError
 from rivervln.evaluation.dagger import DaggerConfig, run_dagger, selection_specs
+from rivervln.policies.run_inputs import dataset_sha256
 from rivervln.policies.training import TrainConfig
 from rivervln.sensors import Renderer
 from rivervln.utils.atomic import write_json_atomic
@@ -69,8 +70,9 @@ def test_dagger_round_trains_on_its_rollouts_and_resumes(tiny, tmp_path):
     for ep in rollouts.episodes("train"):
         assert ep.meta["source"]["learner"] == str(tmp_path / "round_0")
     meta = json.loads((tmp_path / "round_1" / "config.json").read_text())
-    assert meta["data"] == [str(tiny), str(tmp_path / "rollouts" / "r1")] and "val_sr" in meta["best"]
-    assert (tmp_path / "best" / "model.pt").exists()
+    assert meta["data"] == [{"name": tiny.name, "dataset_sha256": dataset_sha256(tiny)},
+                            {"name": "r1", "dataset_sha256": dataset_sha256(tmp_path / "rollouts" / "r1")}]
+    assert "val_sr" in meta["best"] and (tmp_path / "best" / "model.safetensors").exists()
     again = run_dagger(tiny, tmp_path, "pgt-nav", cfg, TrainConfig.named("cpu", batch=64), None, progress=False,
                        echo=lines.append)
     assert again["rounds"] == result["rounds"] and len(lines) == 2, "finished rounds are not redone"

@@ -26,7 +26,7 @@ def _finished(out, data, rounds=(0, 1), inputs=True, cfg=CFG):
     OwnedOutputs(out, "dagger").write_json("dagger.json", log)
     for k in rounds:
         (out / f"round_{k}").mkdir(parents=True)
-        (out / f"round_{k}" / "model.pt").write_text(f"round {k}")
+        (out / f"round_{k}" / "model.safetensors").write_text(f"round {k}")
 
 
 def _other_dataset(tiny, tmp_path):
@@ -85,4 +85,4 @@ def test_the_same_inputs_resume_and_the_best_round_is_one_of_this_runs(tiny, tmp
     shutil.copytree(tiny, moved)  # the same dataset elsewhere is the same data
     result = run_dagger(moved, out, "pgt-nav", CFG, TRAIN, None, progress=False)  # rounds 0-1 of them
     assert result["best_round"] == 1 and [r["round"] for r in result["rounds"]] == [0, 1]
-    assert (out / "best" / "model.pt").read_text() == "round 1"
+    assert (out / "best" / "model.safetensors").read_text() == "round 1"

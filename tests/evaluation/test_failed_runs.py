@@ -15,7 +15,7 @@ CHECKPOINT = SHIPPED_CHECKPOINTS / "pgt-nav"
 def truncated(tmp_path):
     d = tmp_path / "ck"
     shutil.copytree(CHECKPOINT, d)
-    (d / "model.pt").write_bytes((d / "model.pt").read_bytes()[:1000])
+    (d / "model.safetensors").write_bytes((d / "model.safetensors").read_bytes()[:1000])
     return d
 
 

@@ -102,7 +102,7 @@ def test_nan_features_are_refused_before_training_and_keep_no_checkpoint(cached,
     policy = PolicyConfig.for_method("pgt-nav", **SMALL)
     with pytest.raises(DatasetFormatError, match="not finite"):
         train(data, out, policy, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
-    assert not (out / "model.pt").exists() and not (out / "last.pt").exists(), "no NaN model kept as the best"
+    assert not (out / "model.safetensors").exists() and not (out / "last.pt").exists(), "no NaN model kept as the best"
 
 
 def test_a_diverging_run_stops_with_a_named_error_and_keeps_no_checkpoint(cached, text, tmp_path):
@@ -113,7 +113,7 @@ def test_a_diverging_run_stops_with_a_named_error_and_keeps_no_checkpoint(cached
     with pytest.raises(TrainingDiverged, match="epoch"):
         train(cached, out, policy, TrainConfig.named("cpu", epochs=3, batch=16, lr=1e35), MeanColour.name, text,
               progress=False)
-    assert not (out / "model.pt").exists() and not (out / "last.pt").exists(), "no NaN model kept as the best"
+    assert not (out / "model.safetensors").exists() and not (out / "last.pt").exists(), "no NaN model kept as the best"
 
 
 def test_nan_weights_do_not_load(cached, text, tmp_path):
@@ -123,10 +123,12 @@ def test_nan_weights_do_not_load(cached, text, tmp_path):
     out = tmp_path / "run"
     policy = PolicyConfig.for_method("pgt-nav", **SMALL)
     train(cached, out, policy, TrainConfig.named("cpu", epochs=1, batch=16), MeanColour.name, text, progress=False)
-    state = torch.load(out / "model.pt", weights_only=True)
+    from safetensors.torch import load_file, save_file
+
+    state = load_file(out / "model.safetensors")
     key = next(k for k, v in state.items() if v.is_floating_point())
     state[key] = state[key] * float("nan")
-    torch.save(state, out / "model.pt")
+    save_file(state, out / "model.safetensors")
     with pytest.raises(CheckpointError, match="NaN or infinite weights"):
         checkpoint.load(out, backbone=MeanColour.name)
 

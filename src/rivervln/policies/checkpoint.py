@@ -2,25 +2,34 @@
 
 A checkpoint is a directory:
 
-    config.json   {"format": "rivervln-checkpoint", "version": 2, "method": <registered name>,
-                   "policy": PolicyConfig, "processor": IncrementStats (from the training data),
-                   "train": the training config, "data": the dataset, "backbone": the feature
-                   extractor's name, "best": the selected epoch's metrics}
-    model.pt      the weights, a plain state dict (read with ``weights_only=True``: no pickle runs)
+    config.json         {"format": "rivervln-checkpoint", "version": 3, "method": <registered name>,
+                         "policy": PolicyConfig, "processor": IncrementStats (from the training data),
+                         "train": the training config, "data": the datasets, each {"name": its folder's
+                         name, "dataset_sha256": the SHA-256 of its dataset.json or null} (no path: a
+                         checkpoint names no machine's folders), "backbone": the feature extractor's
+                         name, "best": the selected epoch's metrics}
+    model.safetensors   the weights, a flat name -> tensor map in safetensors (no pickle anywhere)
+
+Version 2 kept the weights in ``model.pt`` (a torch pickle) and the datasets' paths; version 1 kept the
+processor's statistics in the policy config. ``python scripts/convert_checkpoints.py DIR`` converts
+either, tensors untouched.
 
 :func:`load` raises :class:`~rivervln.errors.CheckpointError` naming the problem for a missing,
-truncated or foreign file, a config of an older version (with the command that converts it), and a
-recorded method that is not what the policy config builds.
+truncated, hostile or foreign file, a config of an older version (with the command that converts it),
+a recorded method that is not what the policy config builds, NaN weights and weights of another size.
 """
 
 from __future__ import annotations
 
 import json
-import pickle
+import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
+import safetensors.torch
 import torch
+from safetensors import SafetensorError
 from torch import nn
 
 from rivervln.errors import CheckpointError, ConfigError
@@ -30,12 +39,18 @@ from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.modeling import build_policy
 from rivervln.policies.processor import IncrementStats
 from rivervln.policies.registry import METHOD_NAMES, METHODS, method_of
+from rivervln.policies.run_inputs import dataset_sha256
 from rivervln.utils.atomic import atomic_write, write_json_atomic
-from rivervln.utils.bounded_read import read_text_bounded
+from rivervln.utils.bounded_read import MiB, read_bounded, read_text_bounded
 
 FORMAT = "rivervln-checkpoint"
-VERSION = 2
+VERSION = 3
 CONVERT_HINT = "python scripts/convert_checkpoints.py DIR"
+CONFIG_FILE = "config.json"
+WEIGHTS_FILE = "model.safetensors"
+LEGACY_WEIGHTS_FILE = "model.pt"  # version 2's torch pickle: refused, naming the converter
+MAX_HEADER_BYTES = 4 * MiB  # a safetensors header rivervln reads (ours: ~10 kB for 70 tensors)
+MAX_ELEMENT_BYTES = 8  # the widest dtype a weight may have (float64): bounds the file by the model's size
 
 
 @dataclass
@@ -48,18 +63,33 @@ class Checkpoint:
 
 
 def save(directory: str | Path, model: nn.Module, method: str, policy: PolicyConfig, stats: IncrementStats,
-         *, train: dict, data: str, backbone: str, best: dict | None = None) -> None:
-    """Write ``model.pt`` then ``config.json`` (each atomically) under ``directory``."""
+         *, train: dict, data: str | Path | list, backbone: str, best: dict | None = None) -> None:
+    """Write ``model.safetensors`` then ``config.json`` (each atomically) under ``directory``; ``data`` is
+    the training dataset's folder (or a list of them), recorded by name and content (:func:`data_record`)."""
     if method not in METHODS or method_of(policy) != method:
         raise CheckpointError(f"method {method!r} does not match its policy config (which builds "
                               f"{method_of(policy)!r})")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    state = model.state_dict()
-    atomic_write(directory / "model.pt", lambda tmp: torch.save(state, tmp))
+    write_weights(directory / WEIGHTS_FILE, model.state_dict())
     write_config(directory, {"format": FORMAT, "version": VERSION, "method": method, "policy": policy.to_dict(),
-                             "processor": stats.to_dict(), "train": train, "data": data, "backbone": backbone,
-                             "best": best})
+                             "processor": stats.to_dict(), "train": train, "data": data_record(data),
+                             "backbone": backbone, "best": best})
+
+
+def data_record(data: str | Path | list, digest: bool = True) -> list[dict]:
+    """The datasets a checkpoint was trained on as a config records them: each folder's name and the SHA-256
+    of its ``dataset.json`` (the digest a resume state keeps, policies/run_inputs.py), never its path;
+    ``digest=False`` records null (the converter's: a path recorded then may hold other data now)."""
+    roots = data if isinstance(data, list) else [data]
+    return [{"name": Path(os.path.abspath(r)).name, "dataset_sha256": dataset_sha256(r) if digest else None}
+            for r in roots]
+
+
+def write_weights(path: Path, state: dict) -> None:
+    """``state`` (name -> tensor) as safetensors at ``path``, atomically; every tensor as it is (dtype, values)."""
+    tensors = {k: v.detach().to("cpu").contiguous().clone() for k, v in state.items()}  # no shared storage
+    atomic_write(path, lambda tmp: safetensors.torch.save_file(tensors, str(tmp), metadata={"format": "pt"}))
 
 
 # Policy fields added after checkpoint format v2 was written: a config without them predates them and
@@ -70,11 +100,11 @@ LEGACY_POLICY_FIELDS = {"visual_tokens": 1, "motion_dropout": 0.0, "phase_age": 
 
 
 def write_config(directory: Path, meta: dict) -> None:
-    write_json_atomic(Path(directory) / "config.json", meta, indent=1, sort_keys=False)
+    write_json_atomic(Path(directory) / CONFIG_FILE, meta, indent=1, sort_keys=False)
 
 
 def read_config(directory: str | Path) -> dict:
-    path = Path(directory) / "config.json"
+    path = Path(directory) / CONFIG_FILE
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {directory} (no config.json); train one with "
                               f"`rivervln train --method M --out DIR` or pass --checkpoint")
@@ -91,6 +121,9 @@ def read_config(directory: str | Path) -> dict:
             raise CheckpointError(f"{directory} is a version-1 checkpoint (processor statistics inside the policy "
                                   f"config); convert it with `{CONVERT_HINT}`")
         raise CheckpointError(f"{path} is not a rivervln checkpoint (format {meta.get('format')!r})")
+    if meta.get("version") == 2:
+        raise CheckpointError(f"{directory} is a version-2 checkpoint (weights in {LEGACY_WEIGHTS_FILE}, a torch "
+                              f"pickle; dataset paths); convert it once with `{CONVERT_HINT}`")
     if meta.get("version") != VERSION:
         raise CheckpointError(f"{directory} has checkpoint version {meta.get('version')!r}; this rivervln reads "
                               f"version {VERSION}")
@@ -126,29 +159,53 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
         raise CheckpointError(f"{directory} was trained on {meta.get('backbone')!r} features but this run uses "
                               f"{backbone!r}; retrain on features of the current backbone")
     _check_sizes(directory, policy, meta.get("backbone"))
-    weights = Path(directory) / "model.pt"
-    if not weights.is_file() or weights.stat().st_size == 0:
-        raise CheckpointError(f"{weights} is missing or empty; copy the checkpoint again or retrain")
-    try:
-        state = torch.load(weights, weights_only=True, map_location="cpu")
-    except (RuntimeError, EOFError, pickle.UnpicklingError, ValueError, OSError) as e:
-        raise CheckpointError(f"{weights} cannot be read as plain weights ({type(e).__name__}: "
-                              f"{str(e).splitlines()[0][:200]}); it is truncated or not a state dict") from None
+    weights = Path(directory) / WEIGHTS_FILE
+    _check_present(weights)  # before the model is built
     model = build_policy(policy, stats)
-    if not isinstance(state, dict):
-        raise CheckpointError(f"{weights} holds a {type(state).__name__}, not a state dict")
-    broken = [k for k, v in state.items()
-              if torch.is_tensor(v) and v.is_floating_point() and not bool(v.isfinite().all())]
+    state = read_weights(weights, limit=MAX_HEADER_BYTES + 8 + MAX_ELEMENT_BYTES * sum(
+        v.numel() for v in model.state_dict().values()))
+    broken = [k for k, v in state.items() if v.is_floating_point() and not bool(v.float().isfinite().all())]
     if broken:
         raise CheckpointError(f"{weights} holds NaN or infinite weights ({len(broken)} tensors, first {broken[0]!r}): "
                               "the run that wrote it diverged; retrain")
     try:
-        model.load_state_dict({k: v.float() if torch.is_tensor(v) and v.is_floating_point() else v
-                               for k, v in state.items()})
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
     except RuntimeError as e:
         raise CheckpointError(f"{weights} does not fit a {method} model with this config ({str(e).splitlines()[0]}); "
                               f"it belongs to another method or size") from None
     return Checkpoint(model.eval(), policy, stats, method, meta)
+
+
+def _check_present(path: Path) -> None:
+    if not path.is_file() or path.stat().st_size == 0:
+        if (path.parent / LEGACY_WEIGHTS_FILE).is_file():
+            raise CheckpointError(f"{path.parent} holds {LEGACY_WEIGHTS_FILE} (the version-2 torch pickle) but no "
+                                  f"{WEIGHTS_FILE}; convert it once with `{CONVERT_HINT}`")
+        raise CheckpointError(f"{path} is missing or empty; copy the checkpoint again or retrain")
+
+
+def read_weights(path: Path, limit: int) -> dict[str, torch.Tensor]:
+    """The tensors of the safetensors file ``path`` (at most ``limit`` bytes, a regular file), each as
+    stored. A missing, empty, oversized or truncated file, or one whose header is declared past the file or
+    past :data:`MAX_HEADER_BYTES`, is a :class:`CheckpointError` before it is parsed; tensors declared beyond
+    the file (or of sizes that overflow) are refused by safetensors' own check, before any is allocated."""
+    _check_present(path)
+    data = read_bounded(path, CheckpointError, "weights file", limit)  # names a FIFO and an oversized file
+    if len(data) < 8:
+        raise CheckpointError(f"{path} is {len(data)} bytes, too short for safetensors weights; it is truncated: "
+                              "copy the checkpoint again or retrain")
+    (header,) = struct.unpack("<Q", data[:8])
+    if header > min(MAX_HEADER_BYTES, len(data) - 8):
+        raise CheckpointError(f"{path} declares a {header:,}-byte header in a {len(data):,}-byte file (at most "
+                              f"{MAX_HEADER_BYTES:,}): it is truncated or no safetensors weights rivervln wrote; "
+                              "copy the checkpoint again or retrain")
+    try:
+        state = safetensors.torch.load(data)
+    except (SafetensorError, ValueError, RuntimeError, TypeError) as e:
+        raise CheckpointError(f"{path} cannot be read as safetensors weights ({type(e).__name__}: "
+                              f"{str(e).splitlines()[0][:200] if str(e) else ''}); it is truncated or not "
+                              "rivervln's weights: copy the checkpoint again or retrain") from None
+    return state
 
 
 def _check_sizes(directory, policy: PolicyConfig, backbone: str | None) -> None:

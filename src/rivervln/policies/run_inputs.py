@@ -23,7 +23,7 @@ from rivervln.errors import ConfigError
 from rivervln.utils.checksums import sha256_file
 
 RESUMABLE = ("epochs",)  # training-config fields a resumed run may change (it trains on to the new count)
-CHECKPOINT_FILES = ("config.json", "model.pt")  # what a checkpoint's loader reads
+CHECKPOINT_FILES = ("config.json", "model.safetensors")  # what a checkpoint's loader reads (policies/checkpoint.py)
 
 
 def dataset_sha256(root: str | Path) -> str | None:

@@ -1,9 +1,10 @@
 """Training: AdamW with gradient accumulation, best-Val checkpoints, resumable, seeded, logged.
 
-    OUT/config.json        method, policy config, processor statistics (from the train split), train
-                           config, data, backbone, the best epoch's metrics (policies/checkpoint.py)
-    OUT/model.pt           the best-Val weights (a plain state dict; load with ``weights_only=True``)
-    OUT/last.pt            model + optimiser + epoch + best + the run's inputs, to resume (policies/run_inputs.py)
+    OUT/config.json        } the best-Val checkpoint (policies/checkpoint.py): method, policy config, processor
+    OUT/model.safetensors  } statistics (from the train split), train config, the datasets (by name and
+                           content), backbone, the best epoch's metrics; the weights in safetensors
+    OUT/last.pt            model + optimiser + epoch + best + the run's inputs, to resume (policies/run_inputs.py);
+                           a torch file of plain tensors and strings, read with ``weights_only=True``
     OUT/metrics.csv        one row per epoch: train loss, val loss, val teacher ADE (m)
 """
 
@@ -152,8 +153,8 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
             raise TrainingDiverged(f"epoch {epoch}: train loss {row['train_loss']}, val loss {row['val_loss']}; no "
                                    "checkpoint of it is kept. Check the features for NaN (`rivervln features` "
                                    "again) or lower the learning rate")
-        save = {"method": method, "policy": policy, "stats": stats, "train": asdict(cfg),
-                "data": [str(r) for r in roots] if len(roots) > 1 else str(roots[0]), "backbone": backbone}
+        save = {"method": method, "policy": policy, "stats": stats, "train": asdict(cfg), "data": list(roots),
+                "backbone": backbone}
         if selector is not None:
             candidate = out / "candidate"
             checkpoint.save(candidate, model, **save, best=row)
@@ -201,7 +202,8 @@ def _log(path: Path, row: dict) -> None:
         w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
 
 
-TRAIN_OUTPUTS = ("model.pt", "config.json", "metrics.csv", "candidate", "selection")  # what a run writes, but last.pt
+# What a run writes, but last.pt; and model.pt, an older rivervln's weights, which a new run would leave beside its own
+TRAIN_OUTPUTS = ("model.safetensors", "model.pt", "config.json", "metrics.csv", "candidate", "selection")
 MAX_EPOCH = 100_000  # as many as `train --epochs` takes
 
 
