@@ -36,6 +36,11 @@ class ActionError(RiverVLNError, ValueError):
     taken where no episode can take it (before ``reset()``, after ``close()``)."""
 
 
+class CallOrderError(RiverVLNError, RuntimeError):
+    """An object's methods were called out of order (``observe()`` before ``reset()``, ``act()`` before the
+    first ``observe()``, ``render()`` before ``load_world()``, a closed renderer used)."""
+
+
 class EpisodeOver(ActionError, RuntimeError):
     """A step after the episode ended (terminated, truncated or stopped): ``reset()`` starts the next."""
 

@@ -7,6 +7,7 @@ import pytest
 
 from rivervln.closed_loop.env import RiverVLNEnv
 from rivervln.errors import ConfigError
+from rivervln.language import decompose
 from rivervln.language.minilm_shape import TEXT_DIM
 from rivervln.perception.grounding import GROUNDING_DIM
 from rivervln.tasks.plan import PHASES
@@ -75,3 +76,29 @@ def test_a_few_hundred_ppo_steps_train_on_it(renderer, tmp_path, monkeypatch):
     obs, _ = env.reset(seed=3)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (6, 3) and action in env.action_space
+
+
+def test_agents_and_the_perception_name_a_call_out_of_order():
+    from rivervln.closed_loop import ExpertAgent
+    from rivervln.closed_loop.agent import Observation
+    from rivervln.errors import CallOrderError
+    from rivervln.perception.onboard import OnboardPerception
+    from rivervln.policies.modeling import make_processor
+    from rivervln.policies.registry import config_of
+
+    class Text:
+        def encode(self, texts):
+            return np.zeros((len(texts), 4), np.float32)
+
+    perception = OnboardPerception(Text(), backbone=lambda frames: np.zeros((len(frames), 5), np.float32),
+                                   history=3)
+    obs = Observation(np.zeros((2, 2, 3), np.uint8), np.zeros(3))
+    with pytest.raises(CallOrderError, match="reset"):
+        perception.observe(obs)
+    perception.reset("Stop.", decompose("Stop."))
+    with pytest.raises(CallOrderError, match="observe the first frame"):
+        make_processor(config_of("pgt-nav", visual_dim=5, visual_tokens=1))(perception)
+    expert = ExpertAgent(np.array([[0.0, 0.0], [10.0, 0.0]]))
+    expert.reset("Stop.", decompose("Stop."))
+    with pytest.raises(CallOrderError, match="observe the first frame"):
+        expert.act()

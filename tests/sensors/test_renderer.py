@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from sensor_scenes import bridge_specs, straight_world
 
+from rivervln.errors import CallOrderError
 from rivervln.sensors import Appearance, CameraModel, Renderer
 from rivervln.world import sample_world
 
@@ -135,10 +136,12 @@ def test_frames_look_like_a_river(renderer):
 
 def test_render_requires_a_world_and_close_is_final():
     r = Renderer(CameraModel(64, 36))
-    with pytest.raises(RuntimeError):
+    with pytest.raises(CallOrderError, match="load_world"):
         r.render((0.0, 0.0, 0.0))
     r.close()
     r.close()
+    with pytest.raises(CallOrderError, match="closed"):
+        r.load_world(sample_world(0))
 
 
 def test_missing_egl_is_a_named_error_with_the_fix(monkeypatch):

@@ -18,6 +18,7 @@ from rivervln.closed_loop.agent import AgentReport
 from rivervln.closed_loop.episodes import Scenario
 from rivervln.closed_loop.metrics import ObservationCounts, RunningNDTW, score
 from rivervln.closed_loop.record import EpisodeEnd, EpisodeRecord, ObservationEntry
+from rivervln.errors import CallOrderError
 from rivervln.geometry import path_length
 from rivervln.tasks.oracle import PhaseOracle
 from rivervln.tasks.plan import PhasePlan
@@ -58,7 +59,7 @@ class EpisodeProbe:
     def attach(self, report: AgentReport) -> None:
         """What the agent reported after the oldest observation it has not reported on yet."""
         if self._reported >= len(self.observations):
-            raise RuntimeError("attach() without an observation to attach to")
+            raise CallOrderError("attach() without an observation to attach to: observation() first")
         entry = self.observations[self._reported]
         self._reported += 1
         det = report.grounded

@@ -15,6 +15,7 @@ import numpy as np
 
 from rivervln.closed_loop.agent import AgentReport, Observation, StraightAgent
 from rivervln.closed_loop.episodes import Scenario
+from rivervln.errors import CallOrderError
 from rivervln.tasks.features import fork_on, openings_of
 from rivervln.tasks.intent import ReferenceIntent
 from rivervln.tasks.plan import PhasePlan
@@ -46,7 +47,7 @@ class ExpertAgent:
 
     def act(self) -> np.ndarray:
         if self._pose is None:
-            raise RuntimeError("act() before the first observe()")
+            raise CallOrderError("act() before the first observe(): observe the first frame, then decide")
         inc, self._s = self.intent.increments(self._pose, self._s)
         return inc
 

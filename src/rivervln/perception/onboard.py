@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rivervln.errors import CallOrderError
 from rivervln.geometry import increments_from_poses
 from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.perception.target_fix import TargetFix
@@ -74,7 +75,7 @@ class OnboardPerception:
         """One frame: its features (with a backbone and a history), the motion since the previous pose,
         and its detections through the phase manager."""
         if self.manager is None:
-            raise RuntimeError("reset() before observe()")
+            raise CallOrderError("observe() before reset(): reset(instruction, plan) starts an episode")
         pose = np.asarray(obs.pose, float)
         first = self.last_pose is None
         self.step = 0.0 if first else float(np.hypot(*(pose[:2] - self.last_pose[:2])))

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from rivervln.errors import ConfigError
+from rivervln.errors import CallOrderError, ConfigError
 from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.inputs import PolicyInputs, batch_of_one, policy_sample
 from rivervln.tasks.plan import PHASES
@@ -140,7 +140,7 @@ class PolicyProcessor:
 
     def __call__(self, perception) -> PolicyInputs:
         if not perception.features:
-            raise RuntimeError("act() before the first observe()")
+            raise CallOrderError("act() before the first observe(): observe the first frame, then decide")
         phase, age = self.phase(perception)
         return batch_of_one(policy_sample(np.stack(perception.features), np.stack(perception.motion), perception.text,
                                           phase, self.grounding(perception), self.cfg.history,

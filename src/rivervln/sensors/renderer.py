@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rivervln.errors import ConfigError, RendererUnavailable
+from rivervln.errors import CallOrderError, ConfigError, RendererUnavailable
 from rivervln.sensors.appearance import Appearance
 from rivervln.sensors.boxes import GroundingBox, grounding_boxes
 from rivervln.sensors.camera import CameraModel
@@ -168,7 +168,7 @@ class Renderer:
     def set_appearance(self, appearance: Appearance, seed: int = 0) -> None:
         """Set the episode's look; ``seed`` drives the per-object colour jitter."""
         if self.world is None:
-            raise RuntimeError("load_world() first")
+            raise CallOrderError("load_world(world) first: the renderer has no world loaded")
         with self._current():
             self._set_appearance(appearance, seed)
 
@@ -204,7 +204,7 @@ class Renderer:
             raise ConfigError(f"a pose is three finite numbers x, y (m) and yaw (rad) within ±{POSE_LIMIT:g}; got "
                               f"{pose_world!r:.80}")
         if self.world is None or self._vao is None:
-            raise RuntimeError("load_world() before render()")
+            raise CallOrderError("render() before load_world(): load a world first")
         with self._current():
             return self._render(pose_world, boxes)
 
@@ -292,7 +292,7 @@ class Renderer:
     def _current(self):
         """Make this renderer's context current for a block (several renderers may share a process)."""
         if self.ctx is None:
-            raise RuntimeError("this renderer is closed")
+            raise CallOrderError("this renderer is closed; make a new Renderer()")
         return self.ctx
 
     def close(self) -> None:
