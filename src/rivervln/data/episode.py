@@ -15,7 +15,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, jpeg_bytes
+from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, DatasetFormatError, jpeg_bytes
 from rivervln.data.integrity import DatasetIntegrityError, folder_checksums, sha256_file
 from rivervln.geometry import increments_from_poses
 from rivervln.sensors import Renderer
@@ -23,6 +23,7 @@ from rivervln.tasks import RouteRejected, drive_expert, sample_route
 from rivervln.tasks.instructions import make_instructions
 from rivervln.tasks.oracle import PhaseOracle
 from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.vessel import Trajectory
 from rivervln.world import World, sample_world, save_world
 from rivervln.world.io import world_bytes
@@ -87,11 +88,28 @@ def frame_indices(positions: np.ndarray, spacing: float = SAMPLE_SPACING) -> np.
     return idx
 
 
+def built_route_meta(folder: Path) -> dict:
+    """A finished route's episode.json (a resumed build or DAgger round reuses its summary), read
+    bounded: a file over the JSON cap, not a regular file, not JSON or without a ``summary`` object is a
+    :class:`DatasetFormatError` naming it (delete the route's folder to build it again)."""
+    path = Path(folder) / "episode.json"
+    hint = f"; delete {folder} to build the route again"
+    try:
+        meta = json.loads(read_text_bounded(path, DatasetFormatError, "a route's episode.json"))
+    except DatasetFormatError as e:
+        raise DatasetFormatError(f"{e}{hint}") from None
+    except (OSError, ValueError) as e:
+        raise DatasetFormatError(f"{path} cannot be read as JSON ({type(e).__name__}){hint}") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("summary"), dict):
+        raise DatasetFormatError(f"{path} holds no summary object{hint}")
+    return meta
+
+
 def build_route(spec: RouteSpec, renderer: Renderer, root: Path) -> dict:
     """Build ``spec`` under ``root/.partial`` and move it into ``root/routes`` when complete."""
     final = root / "routes" / spec.route_id
     if final.exists():
-        return json.loads((final / "episode.json").read_text())["summary"]
+        return built_route_meta(final)["summary"]
     world, route, run = sample_episode(spec)
     appearance = int(np.random.default_rng([spec.seed, spec.index, 9]).integers(2**31 - 1))
     return write_route(root, spec.route_id, asdict(spec), world, route, route_instructions(spec, world, route),

@@ -5,7 +5,6 @@ written is not rolled out again (resumable)."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +14,8 @@ from rivervln.closed_loop import Scenario
 from rivervln.closed_loop.demonstrations import MixtureAgent, rollout, write_rollout
 from rivervln.closed_loop.episodes import EpisodeSpec
 from rivervln.closed_loop.reference_agents import ExpertAgent
+from rivervln.data.episode import built_route_meta
+from rivervln.data.format import DatasetFormatError
 from rivervln.evaluation.closed_loop_jobs import learned_agent, map_jobs, worker_tools
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 
@@ -33,8 +34,11 @@ def run_job(job: RolloutJob) -> dict | None:
     """One rollout written as a route; its summary with ``success``, or None if too short to keep."""
     done = Path(job.root) / "routes" / job.route_id / "episode.json"
     if done.exists():
-        meta = json.loads(done.read_text())
-        return meta["summary"] | {"success": meta["source"]["success"]}
+        meta = built_route_meta(done.parent)
+        source = meta.get("source")
+        if not isinstance(source, dict) or not isinstance(source.get("success"), bool):
+            raise DatasetFormatError(f"{done} records no rollout success; delete {done.parent} to roll it out again")
+        return meta["summary"] | {"success": source["success"]}
     tools = worker_tools()
     scenario = Scenario(job.spec)
     seed = [job.round, job.spec.route.seed, job.spec.route.index, job.spec.trial]
