@@ -96,16 +96,18 @@ def _renderer():
 def main() -> None:
     from rivervln.closed_loop import EpisodeSpec
     from rivervln.data import plan_routes
+    from rivervln.data.builder import PAPER_SCALE
     from rivervln.tasks.route import STOP_AFTER_TOLERANCE
+    from rivervln.tasks.splits import TRAIN
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--split", default="train")
+    ap.add_argument("--split", default=TRAIN)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--driver", default="expert", help="who drives: the expert, or a shipped policy (pgt-nav)")
     ap.add_argument("--out", default=None, help="write the per-route measurements as JSON")
     args = ap.parse_args()
-    specs = [(EpisodeSpec(r, 0, 0).to_dict(), args.driver) for r in plan_routes("paper", args.seed)
+    specs = [(EpisodeSpec(r, 0, 0).to_dict(), args.driver) for r in plan_routes(PAPER_SCALE, args.seed)
              if r.split == args.split]
     with mp.get_context("spawn").Pool(args.workers) as pool:
         rows = [r for r in pool.imap_unordered(_measure, specs, chunksize=2) if r is not None]

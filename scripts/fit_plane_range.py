@@ -68,16 +68,18 @@ def _renderer():
 def main() -> None:
     from rivervln.closed_loop import EpisodeSpec
     from rivervln.data import plan_routes
+    from rivervln.data.builder import PAPER_SCALE
     from rivervln.perception.plane_range import HALF_DECK
     from rivervln.planning.terminal import STOP_BEFORE_MARGIN
     from rivervln.tasks.route import STOP_BEFORE_RANGE
+    from rivervln.tasks.splits import TRAIN
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--split", default="train")
+    ap.add_argument("--split", default=TRAIN)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    specs = [EpisodeSpec(r, 0, 0).to_dict() for r in plan_routes("paper", args.seed) if r.split == args.split]
+    specs = [EpisodeSpec(r, 0, 0).to_dict() for r in plan_routes(PAPER_SCALE, args.seed) if r.split == args.split]
     with mp.get_context("spawn").Pool(args.workers) as pool:
         runs = [r for r in pool.imap_unordered(_measure, specs, chunksize=2) if r is not None]
     errors = np.array([e for r in runs for e in r])

@@ -9,6 +9,7 @@ from pathlib import Path
 from rivervln.data import RiverVLNDataset
 from rivervln.data.show import save_route_figure
 from rivervln.tasks import TASK_FAMILIES
+from rivervln.tasks.splits import TRAIN
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "images"
 
@@ -16,7 +17,7 @@ OUT = Path(__file__).resolve().parents[1] / "docs" / "images"
 def main(root: str) -> None:
     ds = RiverVLNDataset(root)
     for task in TASK_FAMILIES:
-        ep = next(e for e in ds.episodes("train") if e.meta["spec"]["task"] == task)
+        ep = next(e for e in ds.episodes(TRAIN) if e.meta["spec"]["task"] == task)
         save_route_figure(ep, OUT / f"route_{task}.png")
         print(f"{task}: {ep.route_id} -> {OUT / f'route_{task}.png'}")
 

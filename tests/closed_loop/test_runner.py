@@ -139,14 +139,14 @@ def test_a_terminal_stop_is_final_and_holds_against_the_current(left_scenario, r
     episode ends, and later decisions are recorded but not executed."""
     from rivervln.closed_loop.agent import terminal_intent
     from rivervln.vessel import RiverCurrent
-    from rivervln.vessel.current import MAX_CURRENT
+    from rivervln.vessel.current import MAX_CONFIGURABLE_CURRENT
 
     sc = left_scenario
     session = ClosedLoopSession(sc, decompose(sc.instruction), renderer)
     agent = ExpertAgent.for_scenario(sc)
     agent.reset(sc.instruction, session.plan)
     new = session.reset()
-    session.vessel.current = RiverCurrent(sc.world, max_speed=MAX_CURRENT)
+    session.vessel.current = RiverCurrent(sc.world, max_speed=MAX_CONFIGURABLE_CURRENT)
     while not session.done:
         for obs in new:
             agent.observe(obs)

@@ -6,9 +6,7 @@ import pytest
 from click.testing import CliRunner
 
 from rivervln.cli import main
-from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
-
-CHECKPOINT = SHIPPED_CHECKPOINTS / "pgt-nav"
+from rivervln.evaluation.demo import DEFAULT_CHECKPOINT as CHECKPOINT
 
 
 @pytest.fixture()

@@ -58,8 +58,8 @@ def test_phase_age_jitter_is_seeded_bounded_and_off_by_default(tiny):
     cache_features(tiny, MeanColour(), progress=False)
     text = TextEncoder()
     plain = FeatureSamples(tiny, "val", MeanColour.name, text)
-    shaken = FeatureSamples(tiny, "val", MeanColour.name, text, age_jitter=20.0)
-    again = FeatureSamples(tiny, "val", MeanColour.name, text, age_jitter=20.0)
+    shaken = FeatureSamples(tiny, "val", MeanColour.name, text, phase_age_jitter=20.0)
+    again = FeatureSamples(tiny, "val", MeanColour.name, text, phase_age_jitter=20.0)
     picks = range(0, len(plain), max(1, len(plain) // 40))
     true = np.array([float(plain.parts[0][i]["phase_age"]) for i in picks])
     assert np.array_equal(true, [float(plain[i]["phase_age"]) for i in picks])
@@ -70,8 +70,8 @@ def test_phase_age_jitter_is_seeded_bounded_and_off_by_default(tiny):
     assert np.abs(shift).max() > 1.0
 
 
-@pytest.mark.parametrize("memory,fix", [(False, False), (True, False), (False, True)])
-def test_online_phases_are_what_the_agent_feeds_online(tiny, memory, fix):
+@pytest.mark.parametrize("grounding_memory,target_fix", [(False, False), (True, False), (False, True)])
+def test_online_phases_are_what_the_agent_feeds_online(tiny, grounding_memory, target_fix):
     """phases="online": a sample's phase, phase age and G_t (with or without the grounder's memory, with
     or without the triangulated target fix) are exactly a PolicyAgent's, fed the same frames with the same
     seeded detector's detections (stripped of ground truth, as the closed loop does)."""
@@ -83,13 +83,14 @@ def test_online_phases_are_what_the_agent_feeds_online(tiny, memory, fix):
 
     cache_features(tiny, MeanColour(), progress=False)
     text = TextEncoder()
-    data = FeatureSamples(tiny, "val", MeanColour.name, text, phases="online", memory=memory, fix=fix)
+    data = FeatureSamples(tiny, "val", MeanColour.name, text, phases="online", grounding_memory=grounding_memory,
+                          target_fix=target_fix)
     oracle = FeatureSamples(tiny, "val", MeanColour.name, text)
     ep = data.episodes[0]
     j = 1
-    extra = {"target_fix": True, "grounding_dim": BASE_GROUNDING_DIM + 3} if fix else {}
+    extra = {"target_fix": True, "grounding_dim": BASE_GROUNDING_DIM + 3} if target_fix else {}
     agent = PolicyAgent(None, PolicyConfig.for_method("pgt-nav", visual_dim=5, visual_tokens=2,
-                                                      grounding_memory=memory, **extra),
+                                                      grounding_memory=grounding_memory, **extra),
                         CachedFeatures(data.features[:ep.n_frames]), text)
     agent.reset(ep.plans[j].instruction, ep.plans[j])
     detector = SimulatedDetector(DetectorConfig(noise=1.0), seed=detector_seed(0, ep.route_id, j))
@@ -111,19 +112,19 @@ def test_online_phases_are_what_the_agent_feeds_online(tiny, memory, fix):
         remembered += int(g[4] == 0 and g[10] > 0)  # not visible, yet a recency: a remembered sighting
         fixed += int(len(g) == BASE_GROUNDING_DIM + 3 and g[-4] == 1.0)
     assert differs > 0, "the manager's timings should differ from the oracle's somewhere on a real route"
-    assert (remembered > 0) == memory
-    assert (fixed > 0) == fix
+    assert (remembered > 0) == grounding_memory
+    assert (fixed > 0) == target_fix
 
 
 def test_oracle_phases_carry_the_annotated_targets_fix(tiny):
-    """phases="oracle" with ``fix``: G_t gains the annotated target's triangulated fix (seeded, the same on
+    """phases="oracle" with ``target_fix``: G_t gains the annotated target's triangulated fix (seeded, the same on
     every build), between the base vector and the ids; the rest of G_t is unchanged."""
     from rivervln.perception.online_phases import oracle_fixes
 
     cache_features(tiny, MeanColour(), progress=False)
     text = TextEncoder()
     plain = FeatureSamples(tiny, "val", MeanColour.name, text)
-    fixed = FeatureSamples(tiny, "val", MeanColour.name, text, fix=True)
+    fixed = FeatureSamples(tiny, "val", MeanColour.name, text, target_fix=True)
     ep = fixed.episodes[0]
     expected = oracle_fixes(ep, 0)
     assert np.array_equal(expected, oracle_fixes(ep, 0)) and (expected[:, 2] == 1.0).any()
@@ -135,7 +136,7 @@ def test_oracle_phases_carry_the_annotated_targets_fix(tiny):
         assert np.array_equal(g[-6:-3], expected[k])
 
 
-def test_memory_needs_online_phases(tiny):
+def test_grounding_memory_needs_online_phases(tiny):
     cache_features(tiny, MeanColour(), progress=False)
     with pytest.raises(ValueError, match="online"):
-        FeatureSamples(tiny, "val", MeanColour.name, TextEncoder(), memory=True)
+        FeatureSamples(tiny, "val", MeanColour.name, TextEncoder(), grounding_memory=True)

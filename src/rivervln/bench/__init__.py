@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from rivervln.bench.scaling import scaling
+from rivervln.data.builder import PAPER_SCALE, SMALL_SCALE
 
 
 def _cores() -> str:
@@ -145,7 +146,7 @@ def render(frames: int = 240) -> Iterator[str]:
                    f"+ boxes, {renderer.triangle_count} triangles, {gl}{goal}; {os.cpu_count()} cores)")
 
 
-def dataset_build(scale: str = "small", workers: int = 2) -> Iterator[str]:
+def dataset_build(scale: str = SMALL_SCALE, workers: int = 2) -> Iterator[str]:
     """Build a dataset in a temporary directory and report its throughput, extrapolated to the paper scale."""
     import tempfile
 
@@ -158,7 +159,7 @@ def dataset_build(scale: str = "small", workers: int = 2) -> Iterator[str]:
         wall = time.perf_counter() - start
         rows = dataset_stats(RiverVLNDataset(tmp))["rows"]["total"]
     routes = sum(SCALES[scale].values())
-    paper = sum(SCALES["paper"].values())
+    paper = sum(SCALES[PAPER_SCALE].values())
     yield (f"dataset_build_{scale}: {rows['samples'] / wall:.0f} samples/s, {rows['rgb'] / wall:.1f} frames/s "
            f"({routes} routes, {rows['rgb']} frames in {wall:.0f} s, {workers} workers, {os.cpu_count()} cores)")
     yield f"dataset_build_paper_extrapolated: {wall * paper / routes / 60:.1f} min (goal <= 15 min; > 40 is not done)"
@@ -208,8 +209,8 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
     import torch
 
     from rivervln.closed_loop import PartTimes, PolicyAgent, Scenario, run_episode
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learned
-    from rivervln.evaluation.demo import DEMO_SPEC
+    from rivervln.evaluation.closed_loop_eval import load_learned
+    from rivervln.evaluation.demo import DEFAULT_CHECKPOINT, DEMO_SPEC
     from rivervln.language import decompose
     from rivervln.language.text_encoder import TextEncoder
     from rivervln.perception.backbone import backbone_from_name
@@ -229,7 +230,7 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
             return backbone(frames)
 
     try:
-        ck = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
+        ck = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
         if (ck / "config.json").exists():
             name = json.loads((ck / "config.json").read_text())["backbone"]
             model, policy, backbone = load_learned(ck, {name: backbone_from_name(name, runtime=runtime)}, runtime)
@@ -305,7 +306,9 @@ def terminal_goal_latency(decisions: int = 100) -> Iterator[str]:
     """The executor's terminal goal per stop-phase decision (``planning.terminal.StopGoal`` from a fix of a
     bank landmark, and the safety planner's path there), on a world of seed 3."""
     from rivervln.planning import Executor, SafetyPlanner
+    from rivervln.planning.executor import STOP_DECEL
     from rivervln.planning.terminal import TerminalIntent
+    from rivervln.tasks.intent import HORIZON
     from rivervln.tasks.plan import Phase
     from rivervln.world import sample_world
     from rivervln.world.chart import ForkChart
@@ -315,12 +318,12 @@ def terminal_goal_latency(decisions: int = 100) -> Iterator[str]:
     branch = world.branch(0)
     pose = branch.pose_at(20.0)
     landmark = tuple(branch.point_at(30.0, branch.width_at(30.0) / 2 + 6.0))
-    straight = np.tile([1.0, 0.0, 0.0], (6, 1))
+    straight = np.tile([1.0, 0.0, 0.0], (HORIZON, 1))
     intent = TerminalIntent(Phase.STOP_NEAR, landmark, phase_aware=True)
     times, plain = [], []
     for _ in range(decisions):
         for out, terminal in ((times, intent), (plain, TerminalIntent(phase_aware=True))):
-            ex = Executor(planner, decel=0.5, chart=chart)
+            ex = Executor(planner, decel=STOP_DECEL, chart=chart)
             start = time.perf_counter()
             ex.execute(pose[:2], float(pose[2]), pose, straight, terminal, 30.0, 1.0)
             out.append(time.perf_counter() - start)

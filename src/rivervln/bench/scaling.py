@@ -10,6 +10,9 @@ import tempfile
 import time
 from collections.abc import Iterator
 
+from rivervln.data.builder import SMALL_SCALE
+from rivervln.tasks.splits import VAL
+
 EXECUTOR_ORDER = ("local", "ray")
 
 
@@ -41,7 +44,7 @@ def _episodes_per_s(count: int, workers: int, executor: str) -> float:
     from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop, resolve_checkpoints
 
     half = count // 2
-    groups = {"left": episode_specs("val", ["left"], count - half), "right": episode_specs("val", ["right"], half)}
+    groups = {"left": episode_specs(VAL, ["left"], count - half), "right": episode_specs(VAL, ["right"], half)}
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         evaluate_closed_loop(resolve_checkpoints(None, ["pgt-nav"]), groups, out, workers=workers,
@@ -54,5 +57,5 @@ def _routes_per_s(count: int, workers: int, executor: str) -> float:
 
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        build_dataset(out, "small", seed=0, workers=workers, executor=executor, progress=False, limit=count)
+        build_dataset(out, SMALL_SCALE, seed=0, workers=workers, executor=executor, progress=False, limit=count)
         return count / (time.perf_counter() - start)

@@ -26,8 +26,12 @@ from rivervln.cli.ecosystem import DATASET_COMMANDS, ECOSYSTEM_COMMANDS
 from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
 from rivervln.cli.setup_commands import SETUP_COMMANDS
+from rivervln.data.builder import SCALES, TINY_SCALE
 from rivervln.policies.registry import METHOD_NAMES
+from rivervln.tasks.splits import TEST_UNSEEN, VAL
 from rivervln.utils.atomic import atomic_write_all, json_writer, write_json_atomic
+
+EVAL_SPLITS = (VAL, TEST_UNSEEN)  # the splits the evaluations score (the policies learn on train)
 
 
 @click.group(cls=InterruptibleGroup, context_settings={"help_option_names": ["-h", "--help"]}, epilog=MAIN_EPILOG)
@@ -150,7 +154,7 @@ for _command in DATASET_COMMANDS:
 @dataset.command("build")
 @click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), required=True,
               help="Dataset directory (created, or resumed if a build was interrupted).")
-@click.option("--scale", type=click.Choice(["tiny", "small", "paper"]), default="tiny", show_default=True)
+@click.option("--scale", type=click.Choice(list(SCALES)), default=TINY_SCALE, show_default=True)
 @click.option("--seed", type=SEED, default=0, show_default=True)
 @click.option("--workers", type=SMALL_COUNT, default=1, show_default=True, help="Parallel processes.")
 @executor_options
@@ -229,7 +233,7 @@ for _command in EVAL_LANGUAGE_COMMANDS:
 @click.option("--runs", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
               help="A folder with one checkpoint folder per method (pgt-nav/, gnm-style/, no-phase/, ...; "
                    "default: the shipped checkpoints).")
-@click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
+@click.option("--split", type=click.Choice(EVAL_SPLITS), default=VAL, show_default=True)
 @click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), default=None,
               help="Also write the results as JSON here.")
 @_friendly
@@ -248,7 +252,7 @@ def eval_offline(root: Path, runs: Path | None, split: str, out: Path | None) ->
 @click.option("--data", "root", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
 @click.option("--runs", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True,
               help="A folder with one checkpoint folder per method (e.g. the shipped ones, rivervln/checkpoints/).")
-@click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
+@click.option("--split", type=click.Choice(EVAL_SPLITS), default=VAL, show_default=True)
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seeds the shuffles and replacements.")
 @click.option("--out", "out", type=OutPath(dir_okay=False, path_type=Path), default=None,
               help="Also write the results as JSON here.")
@@ -263,7 +267,7 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
 
     loaded = checkpoint.load_runs(runs)
     history = max(ck.policy.history for ck in loaded.values())
-    data = FeatureSamples(root, split, common_backbone(loaded, runs), TextEncoder(), history)
+    data = FeatureSamples(root, split, common_backbone(loaded, runs), TextEncoder(), history=history)
     for m, ck in loaded.items():
         check_feature_width(data, ck, runs / m, root)
     results = evaluate_sensitivity({m: ck.model for m, ck in loaded.items()}, data, seed=seed)
@@ -283,7 +287,7 @@ def eval_sensitivity(root: Path, runs: Path, split: str, seed: int, out: Path | 
 @click.option("--tasks", default="all", show_default=True,
               help="Comma-separated task families (long, bridge, left, right, l-turn, r-turn) or 'all'.")
 @click.option("--trials", type=COUNT, default=20, show_default=True, help="Trials per task.")
-@click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
+@click.option("--split", type=click.Choice(EVAL_SPLITS), default=VAL, show_default=True)
 @click.option("--test-unseen/--no-test-unseen", default=None,
               help="Add Table II's Test-Unseen row (--trials held-out left/right trials); default: with --tasks all.")
 @click.option("--seed", type=SEED, default=0, show_default=True,
@@ -310,8 +314,8 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
     method_list = [m.strip() for m in methods.split(",") if m.strip()]
     task_list = list(TASK_FAMILIES) if tasks == "all" else [t.strip() for t in tasks.split(",") if t.strip()]
     groups = {t: episode_specs(split, [t], trials, seed=seed) for t in task_list}
-    if test_unseen if test_unseen is not None else (tasks == "all" and split == "val"):
-        groups["test-unseen"] = test_unseen_specs(trials, seed=seed)
+    if test_unseen if test_unseen is not None else (tasks == "all" and split == VAL):
+        groups[TEST_UNSEEN] = test_unseen_specs(trials, seed=seed)
     info = evaluate_closed_loop(resolve_checkpoints(checkpoint, method_list), groups, out, workers=workers,
                                 executor=executor, ray_address=ray_address, videos=videos, watch=live,
                                 runtime=runtime or "auto")
@@ -324,7 +328,7 @@ def eval_closed_loop(checkpoint: Path | None, methods: str, tasks: str, trials: 
               help="A learned policy's checkpoint folder (default: the shipped rivervln/checkpoints/pgt-nav).")
 @click.option("--trials", type=COUNT, default=20, show_default=True,
               help="Trials per task (left, right).")
-@click.option("--split", type=click.Choice(["val", "test-unseen"]), default="val", show_default=True)
+@click.option("--split", type=click.Choice(EVAL_SPLITS), default=VAL, show_default=True)
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Dataset seed the scenarios are drawn from.")
 @click.option("--workers", type=SMALL_COUNT, default=2, show_default=True)
 @click.option("--out", "out", type=OutPath(file_okay=False, path_type=Path), default=None,
@@ -335,10 +339,10 @@ def eval_instruction_swap(checkpoint: Path | None, trials: int, split: str, seed
     """Left/right bridge-opening trials run as told and with the instruction mirrored (left <-> right):
     which opening the vessel passes each time, and how often it changes."""
     from rivervln.closed_loop import episode_specs
-    from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS
+    from rivervln.evaluation.demo import DEFAULT_CHECKPOINT
     from rivervln.evaluation.instruction_swap import SWAP_TASKS, evaluate_instruction_swap, swap_markdown
 
-    checkpoint = checkpoint or SHIPPED_CHECKPOINTS / "pgt-nav"
+    checkpoint = checkpoint or DEFAULT_CHECKPOINT
     specs = [s for t in SWAP_TASKS for s in episode_specs(split, [t], trials, seed=seed)]
     click.echo(swap_markdown(evaluate_instruction_swap(checkpoint, specs, out, workers=workers)))
 

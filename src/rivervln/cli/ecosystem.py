@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from rivervln.cli.common import OutPath, friendly, one_line
+from rivervln.tasks.splits import SPLITS, TEST_UNSEEN
 
 
 @click.command("export-mcap")
@@ -56,7 +57,7 @@ def export_mcap(source: Path, route_id: str | None, instruction: int, out: Path,
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--format", "fmt", type=click.Choice(["lerobot"]), required=True, help="The format to write.")
 @click.option("--out", type=OutPath(path_type=Path), required=True, help="The folder to write; must not exist.")
-@click.option("--split", "splits", multiple=True, type=click.Choice(["train", "val", "test-unseen"]),
+@click.option("--split", "splits", multiple=True, type=click.Choice(SPLITS),
               help="Split(s) to export (default: all three, in LeRobot's info.json splits).")
 @click.option("--instructions", type=click.Choice(["all", "first"]), default="all", show_default=True,
               help="One LeRobot episode per route and instruction, or per route with its first instruction.")
@@ -66,7 +67,6 @@ def dataset_export(root: Path, fmt: str, out: Path, splits: tuple[str, ...], ins
     an AV1 video per episode, meta/info.json, stats, tasks and episodes."""
     from tqdm import tqdm
 
-    from rivervln.data.format import SPLITS
     from rivervln.data.lerobot_export import export_lerobot
 
     info = export_lerobot(root, out, tuple(splits) or SPLITS, instructions,
@@ -81,7 +81,7 @@ def dataset_export(root: Path, fmt: str, out: Path, splits: tuple[str, ...], ins
 @click.option("--odom-topic", required=True, help="nav_msgs/Odometry topic (pose in the world, body-frame twist).")
 @click.option("--instruction", required=True, help="The run's instruction (read by the rule decomposer).")
 @click.option("--phase-topic", default=None, help="Optional std_msgs/String topic of phase names labelling the run.")
-@click.option("--split", type=click.Choice(["train", "val", "test-unseen"]), default="test-unseen",
+@click.option("--split", type=click.Choice(SPLITS), default=TEST_UNSEEN,
               show_default=True, help="The split the route is listed in.")
 @click.option("--out", type=OutPath(path_type=Path), required=True,
               help="The one-route dataset folder to write; must not exist.")

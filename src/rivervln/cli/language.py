@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from rivervln.cli.common import SEED, FiniteRange, friendly
+from rivervln.tasks.splits import SPLITS, TEST_UNSEEN, VAL
 
 
 @click.command("decompose")
@@ -34,8 +35,8 @@ def decompose_cmd(instruction: str, backend: str) -> None:
 
 @click.command("language")
 @click.argument("root", type=click.Path(exists=True, file_okay=False, path_type=Path))
-@click.option("--split", "splits", multiple=True, type=click.Choice(["train", "val", "test-unseen"]),
-              default=("val", "test-unseen"), show_default=True, help="Split(s) to evaluate.")
+@click.option("--split", "splits", multiple=True, type=click.Choice(SPLITS),
+              default=(VAL, TEST_UNSEEN), show_default=True, help="Split(s) to evaluate.")
 @click.option("--noise", type=FiniteRange(0.0, 10.0), default=1.0, show_default=True,
               help="Simulated detector noise scale.")
 @click.option("--seed", type=SEED, default=0, show_default=True)

@@ -8,13 +8,14 @@ import click
 
 from rivervln.cli.common import COUNT, SEED, SMALL_COUNT, OutPath, friendly, removes_empty_out
 from rivervln.policies.registry import METHOD_NAMES
+from rivervln.tasks.splits import SPLITS
 
 _DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 
 
 @click.command("features")
 @click.argument("root", type=_DIR)
-@click.option("--split", type=click.Choice(["train", "val", "test-unseen"]), default=None,
+@click.option("--split", type=click.Choice(SPLITS), default=None,
               help="Only this split (default: all).")
 @click.option("--batch", type=SMALL_COUNT, default=4, show_default=True)
 @click.option("--backbone", "backbone_name", default=None,

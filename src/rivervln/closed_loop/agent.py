@@ -21,6 +21,7 @@ import numpy as np
 from rivervln.perception.target_fix import TargetFix
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import Detection
+from rivervln.tasks.intent import HORIZON
 from rivervln.tasks.plan import TERMINAL_PHASES, PhasePlan
 from rivervln.world.categories import IN_WATER_CATEGORIES
 
@@ -85,7 +86,7 @@ class Agent(Protocol):
         """Take one observation (in order, one per metre of travel)."""
 
     def act(self) -> np.ndarray:
-        """(6, 3) body-frame increments from the newest observation's pose."""
+        """(HORIZON, 3) body-frame increments from the newest observation's pose."""
 
     def report(self) -> AgentReport:
         """The agent's phase and grounding after its latest observation (empty if it has none)."""
@@ -101,7 +102,7 @@ class StraightAgent:
         pass
 
     def act(self) -> np.ndarray:
-        return np.tile([1.0, 0.0, 0.0], (6, 1))
+        return np.tile([1.0, 0.0, 0.0], (HORIZON, 1))
 
     def report(self) -> AgentReport:
         return AgentReport()

@@ -41,8 +41,11 @@ from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
 from rivervln.closed_loop.observations import ObservationConfig, make_observer
 from rivervln.closed_loop.record import Outcome
 from rivervln.closed_loop.runner import ClosedLoopConfig, ClosedLoopSession
+from rivervln.data.builder import PAPER_SCALE
 from rivervln.errors import ActionError, ConfigError, EpisodeOver
 from rivervln.tasks import TASK_FAMILIES
+from rivervln.tasks.intent import HORIZON
+from rivervln.tasks.splits import VAL
 
 ACTION_LOW = np.array([-1.0, -2.0, -math.pi / 2], np.float32)
 ACTION_HIGH = np.array([3.0, 2.0, math.pi / 2], np.float32)
@@ -52,7 +55,7 @@ SUCCESS_REWARD, CONTACT_PENALTY = 10.0, -10.0
 class RiverVLNEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
-    def __init__(self, split: str = "val", tasks: tuple[str, ...] | list[str] = TASK_FAMILIES, scale: str = "paper",
+    def __init__(self, split: str = VAL, tasks: tuple[str, ...] | list[str] = TASK_FAMILIES, scale: str = PAPER_SCALE,
                  config: ClosedLoopConfig | dict | None = None, render_mode: str | None = None, renderer=None,
                  dataset_seed: int = 0):
         from rivervln.sensors import Renderer
@@ -66,7 +69,8 @@ class RiverVLNEnv(gym.Env):
         cam = self.renderer.camera
         self.observer = make_observer(observation, (cam.height, cam.width, 3))
         self.observation_space = self.observer.space
-        self.action_space = spaces.Box(np.tile(ACTION_LOW, (6, 1)), np.tile(ACTION_HIGH, (6, 1)), (6, 3), np.float32)
+        self.action_space = spaces.Box(np.tile(ACTION_LOW, (HORIZON, 1)), np.tile(ACTION_HIGH, (HORIZON, 1)),
+                                       (HORIZON, 3), np.float32)
         self.session: ClosedLoopSession | None = None
         self._last = None
 
@@ -106,8 +110,8 @@ class RiverVLNEnv(gym.Env):
             raise EpisodeOver(f"the episode is over ({self.session.outcome}: terminated or truncated); call reset() "
                               "before the next step()")
         action = np.asarray(action, np.float64)
-        if action.shape != (6, 3):
-            raise ActionError(f"an action is (6, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "
+        if action.shape != (HORIZON, 3):
+            raise ActionError(f"an action is ({HORIZON}, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "
                               f"{action.shape}")
         action = np.clip(action, ACTION_LOW, ACTION_HIGH)  # ±inf clips; a NaN stays and the session refuses it
         new = self.session.step(action, terminal=self.observer.terminal)

@@ -19,7 +19,7 @@ import numpy as np
 
 from rivervln.config import from_dict
 from rivervln.data import RouteSpec, plan_routes
-from rivervln.data.builder import MAX_SEED
+from rivervln.data.builder import MAX_SEED, PAPER_SCALE
 from rivervln.data.episode import INSTRUCTIONS_PER_ROUTE, route_instructions, sample_episode
 from rivervln.data.format import SPLITS
 from rivervln.errors import ConfigError
@@ -27,6 +27,7 @@ from rivervln.geometry import path_length
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.tasks.lexicon import LEXICONS
 from rivervln.tasks.plan import PhasePlan
+from rivervln.tasks.splits import TEST_UNSEEN
 from rivervln.world.categories import FAMILIES
 
 START_YAW = 0.08  # rad (about 4.6 degrees), the largest heading offset of a trial's start
@@ -128,7 +129,7 @@ class Scenario:
         return s0
 
 
-def episode_specs(split: str, tasks: list[str] | tuple[str, ...], trials: int, scale: str = "paper",
+def episode_specs(split: str, tasks: list[str] | tuple[str, ...], trials: int, scale: str = PAPER_SCALE,
                   seed: int = 0) -> list[EpisodeSpec]:
     """``trials`` episodes per task on ``split``'s routes of that task (the dataset's own specs)."""
     if split not in SPLITS:
@@ -148,9 +149,9 @@ def episode_specs(split: str, tasks: list[str] | tuple[str, ...], trials: int, s
     return out
 
 
-def test_unseen_specs(trials: int = 20, scale: str = "paper", seed: int = 0) -> list[EpisodeSpec]:
+def test_unseen_specs(trials: int = 20, scale: str = PAPER_SCALE, seed: int = 0) -> list[EpisodeSpec]:
     """The paper's Test-Unseen closed-loop row: held-out left/right bridge-opening scenarios (unseen
     world family and phrasing), split evenly between left and right."""
     half = trials // 2
-    return (episode_specs("test-unseen", ["left"], trials - half, scale, seed)
-            + episode_specs("test-unseen", ["right"], half, scale, seed))
+    return (episode_specs(TEST_UNSEEN, ["left"], trials - half, scale, seed)
+            + episode_specs(TEST_UNSEEN, ["right"], half, scale, seed))

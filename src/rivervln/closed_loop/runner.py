@@ -33,7 +33,7 @@ from rivervln.data.format import jpeg_roundtrip
 from rivervln.errors import ActionError, EpisodeOver
 from rivervln.geometry import compose
 from rivervln.planning import Executor, SafetyPlanner, Shield
-from rivervln.planning.executor import final_hold_yaw, hold_path
+from rivervln.planning.executor import STOP_DECEL, final_hold_yaw, hold_path
 from rivervln.planning.terminal import NO_STOP, TerminalIntent
 from rivervln.sensors import DetectorConfig, Renderer, SimulatedDetector, public_detections
 from rivervln.tasks.plan import Phase, PhasePlan
@@ -42,7 +42,7 @@ from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurr
 from rivervln.world.chart import ForkChart
 from rivervln.world.queries import FootprintWatch
 
-STOP_DECEL = 0.5  # m/s^2 planned deceleration into a stop (the Otter stops from 2 m/s within 1 m)
+CLOSED_LOOP_SPEED = 1.5  # m/s, the closed loop's speed cap (paper: <= 1.5 m/s; the expert drives at EXPERT_SPEED)
 TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s; crossings are interpolated)
 
 
@@ -50,7 +50,7 @@ TRACK_EVERY = 4  # control ticks between stage-tracker updates (0.3 m at 1.5 m/s
 class ClosedLoopConfig:
     decision_interval: float = 2.0  # s between policy decisions (paper: 2 s)
     frame_spacing: float = 1.0  # m of travel between observations (the dataset's history spacing)
-    max_speed: float = 1.5  # m/s (paper: <= 1.5 m/s)
+    max_speed: float = CLOSED_LOOP_SPEED  # m/s
     time_limit_factor: float = 3.0  # x the expert's duration
     rest_time: float = 6.0  # s at rest that ends the episode
     stop_length: float = 1.5  # m; a predicted six-waypoint path shorter than this is a stop ...

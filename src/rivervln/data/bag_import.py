@@ -46,6 +46,7 @@ from rivervln.data.format import EPISODE_FORMAT, FORMAT_NAME, FORMAT_VERSION, FR
 from rivervln.data.integrity import folder_checksums, manifest_checksums
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks.plan import PhasePlan
+from rivervln.tasks.splits import TEST_UNSEEN
 from rivervln.utils.atomic import write_json_atomic
 from rivervln.utils.folder_lock import build_then_rename
 
@@ -55,7 +56,7 @@ __all__ = ["MAX_GAP", "MAX_IMAGE_PIXELS", "MAX_SPEED", "BagImportError", "frame_
 
 
 def import_bag(bag: str | Path, out: str | Path, image_topic: str, odom_topic: str, plan: PhasePlan,
-               phase_topic: str | None = None, split: str = "test-unseen") -> dict:
+               phase_topic: str | None = None, split: str = TEST_UNSEEN) -> dict:
     """Write the run in ``bag`` as a one-route dataset at ``out`` (a new folder; built under
     ``out.partial``, then renamed) following ``plan`` (the instruction's); returns the route's summary."""
     if split not in SPLITS:

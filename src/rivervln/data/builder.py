@@ -24,15 +24,17 @@ from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, SPLITS
 from rivervln.data.integrity import check_finished_routes, manifest_checksums, recorded_checksums
 from rivervln.errors import ConfigError
 from rivervln.tasks import TASK_FAMILIES
+from rivervln.tasks.splits import TEST_UNSEEN, TRAIN, VAL
 from rivervln.utils.atomic import write_json_atomic
 from rivervln.utils.bounded_read import read_bounded
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.parallel import map_jobs, worker_local
 
-SCALES: dict[str, dict[str, int]] = {
-    "tiny": {"train": 3, "val": 1, "test-unseen": 1},
-    "small": {"train": 30, "val": 6, "test-unseen": 4},
-    "paper": {"train": 201, "val": 36, "test-unseen": 23},  # the paper's Table "Statistics"
+TINY_SCALE, SMALL_SCALE, PAPER_SCALE = "tiny", "small", "paper"  # the scales' names (one home: here)
+SCALES: dict[str, dict[str, int]] = {  # scale -> split -> routes
+    TINY_SCALE: {TRAIN: 3, VAL: 1, TEST_UNSEEN: 1},
+    SMALL_SCALE: {TRAIN: 30, VAL: 6, TEST_UNSEEN: 4},
+    PAPER_SCALE: {TRAIN: 201, VAL: 36, TEST_UNSEEN: 23},  # the paper's Table "Statistics"
 }
 SEEN_FAMILIES = ("urban", "rural")
 MAX_SEED = 2**32 - 1  # the largest seed numpy, torch and the planner take
@@ -51,14 +53,14 @@ def plan_routes(scale: str, seed: int = 0) -> list[RouteSpec]:
                           f"got {seed!r:.40}")
     specs = []
     for split in SPLITS:
-        unseen = split == "test-unseen"
+        unseen = split == TEST_UNSEEN
         tasks = UNSEEN_TASKS if unseen else TASK_FAMILIES
         names = [tasks[i % len(tasks)] for i in range(SCALES[scale][split])]
         sides = iter(long_turn_sides(names))
         for i, task in enumerate(names):
             specs.append(RouteSpec(seed, split, i, task, UNSEEN_FAMILIES if unseen else SEEN_FAMILIES,
-                                   "test-unseen" if unseen else "train",
-                                   TRAIN_DISTURBANCE if split == "train" else 0.0,
+                                   TEST_UNSEEN if unseen else TRAIN,  # the lexicon, named after its split
+                                   TRAIN_DISTURBANCE if split == TRAIN else 0.0,
                                    next(sides) if task == "long" else None))
     return specs
 
@@ -88,7 +90,7 @@ def _work(spec_root: tuple[RouteSpec, str]) -> dict:
 BUILD_FOLDERS = ("routes", "worlds", ".partial")  # what a build makes under --out
 
 
-def build_dataset(out: str | Path, scale: str = "tiny", seed: int = 0, workers: int = 1, executor: str = "local",
+def build_dataset(out: str | Path, scale: str = TINY_SCALE, seed: int = 0, workers: int = 1, executor: str = "local",
                   progress: bool = True, limit: int | None = None,
                   on_route: Callable[[dict], None] | None = None, ray_address: str | None = None) -> dict:
     """Build (or resume) a dataset at ``out``; returns the manifest. ``limit`` stops after that many new

@@ -15,7 +15,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, jpeg_bytes
+from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, SPLITS, jpeg_bytes
 from rivervln.data.integrity import DatasetIntegrityError, folder_checksums, sha256_file
 from rivervln.geometry import increments_from_poses
 from rivervln.sensors import Renderer
@@ -31,7 +31,7 @@ SAMPLE_SPACING = 1.0  # m of travel between frames
 INSTRUCTIONS_PER_ROUTE = 4
 ATTEMPTS_PER_WORLD = 6
 WORLDS_PER_ROUTE = 8
-SPLIT_CODES = {"train": 0, "val": 1, "test-unseen": 2}
+SPLIT_CODES = {split: code for code, split in enumerate(SPLITS)}  # train 0, val 1, test-unseen 2: in route seeds
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from rivervln.errors import RiverVLNError
 from rivervln.sensors.camera import NETWORK_SIZE
+from rivervln.tasks.splits import SPLITS as SPLITS  # the manifest's splits (their names' home is tasks/)
 from rivervln.utils.bounded_read import MAX_JSON_BYTES, read_bounded
 
 FORMAT_NAME = "rivervln.dataset"
@@ -23,7 +24,6 @@ EPISODE_FORMAT = "rivervln.episode"
 FORMAT_VERSION = 1
 JPEG_QUALITY = 92
 IMAGE_SIZE = NETWORK_SIZE  # (width, height) px of the stored frames
-SPLITS = ("train", "val", "test-unseen")
 MAX_IMAGE_PIXELS = 4096 * 3072  # a 12.6-megapixel camera (4K, 4000x3000); larger is refused undecoded
 MAX_TIME = 1e7  # s from a run's start (115 days): no recording lasts longer; bags stamp ns in 63 bits
 

@@ -31,13 +31,13 @@ from rivervln.data.format import (
 from rivervln.data.integrity import EPISODE_FILE, check_bytes, identity_problems, manifest_splits
 from rivervln.geometry import increments_from_poses
 from rivervln.tasks import PhasePlan, Route
-from rivervln.tasks.intent import ReferenceIntent
+from rivervln.tasks.intent import HORIZON, ReferenceIntent
 from rivervln.tasks.plan import PlanFormatError
 from rivervln.tasks.route import RouteFormatError
 from rivervln.utils.bounded_read import MAX_DATA_FILE_BYTES
 from rivervln.world import World, load_world
 
-HORIZON = 6  # future increments per sample (the policy's output)
+HISTORY = 20  # observations per sample, oldest first (H, paper §III-C): the samples' and the policies'
 ROUTE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,127}")  # a plain folder name under routes/
 DRIFT_MIN_SPEED = 0.3  # m/s of surge below which a frame's drift angle is taken as 0
 

@@ -6,10 +6,11 @@ from collections import Counter
 
 from rivervln.data.format import SPLITS, DatasetFormatError
 from rivervln.data.loader import RiverVLNDataset
+from rivervln.tasks.splits import SPLIT_LABELS, TEST_UNSEEN, TRAIN, VAL
 
 PAPER = {  # the paper's figures, for side-by-side reading
-    "train": (201, 88388, 22016, 804, 108.43, 5.94), "val": (36, 13172, 3277, 144, 89.97, 5.38),
-    "test-unseen": (23, 6776, 1688, 92, 72.22, 6.35), "total": (260, 108336, 26981, 1040, 102.67, 5.90),
+    TRAIN: (201, 88388, 22016, 804, 108.43, 5.94), VAL: (36, 13172, 3277, 144, 89.97, 5.38),
+    TEST_UNSEEN: (23, 6776, 1688, 92, 72.22, 6.35), "total": (260, 108336, 26981, 1040, 102.67, 5.90),
 }
 
 
@@ -66,7 +67,7 @@ def stats_markdown(stats: dict, with_paper: bool = True) -> str:
     for split in (*SPLITS, "total"):
         r = stats["rows"][split]
         n = max(r["routes"], 1)
-        name = {"train": "Train", "val": "Val", "test-unseen": "Test-Unseen", "total": "Total"}[split]
+        name = (SPLIT_LABELS | {"total": "Total"})[split]
         row = (f"| {name} | {r['routes']} | {r['samples']:,} | {r['rgb']:,} | {r['instructions']:,} | "
                f"{r['length'] / n:.2f} | {r['phases'] / n:.2f} |")
         if with_paper:

@@ -15,10 +15,8 @@ import torch
 from torch.utils.data import Dataset
 
 from rivervln.data.format import IMAGE_SIZE
-from rivervln.data.loader import RiverVLNDataset
+from rivervln.data.loader import HISTORY, RiverVLNDataset
 from rivervln.tasks.plan import PHASES
-
-HISTORY = 20
 
 
 class RiverVLNSamples(Dataset):

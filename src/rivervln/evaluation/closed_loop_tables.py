@@ -8,9 +8,10 @@ import io
 from rivervln.closed_loop.reference_agents import SCENARIO_AGENT_LABELS
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.policies.registry import METHODS
+from rivervln.tasks.splits import SPLIT_LABELS, TEST_UNSEEN
 
 TASK_LABELS = {"long": "Long", "bridge": "Bridge", "left": "Left", "right": "Right", "l-turn": "L-Turn",
-               "r-turn": "R-Turn", "average": "Avg.", "test-unseen": "Test-Unseen"}
+               "r-turn": "R-Turn", "average": "Avg.", TEST_UNSEEN: SPLIT_LABELS[TEST_UNSEEN]}
 _FLOORS = {k: v for k, v in SCENARIO_AGENT_LABELS.items() if k != "expert"}
 METHOD_LABELS = {**_FLOORS, **{m.name: m.label for m in METHODS.values()},
                  **{v.name: v.label for v in VARIANTS.values()}, "expert": SCENARIO_AGENT_LABELS["expert"]}
@@ -22,7 +23,7 @@ PAPER_TABLE2 = {
     "long": (0.60, 0.745, 1.03, 0.40, 0.10, 0.945, 0.65), "bridge": (0.95, 0.970, 0.99, 0.00, 0.05, 0.905, 0.95),
     "left": (0.85, 0.960, 1.06, 0.15, 0.05, 0.980, 0.95), "right": (0.90, 0.980, 1.00, 0.05, 0.05, 0.980, 0.95),
     "l-turn": (0.70, 0.925, 0.84, 0.05, 0.25, 0.990, 0.78), "r-turn": (0.75, 0.938, 0.97, 0.10, 0.15, 0.990, 0.81),
-    "average": (0.79, 0.920, 0.98, 0.13, 0.11, 0.965, 0.85), "test-unseen": (0.80, 0.913, 0.95, 0.10, 0.05, 0.95, 0.95),
+    "average": (0.79, 0.920, 0.98, 0.13, 0.11, 0.965, 0.85), TEST_UNSEEN: (0.80, 0.913, 0.95, 0.10, 0.05, 0.95, 0.95),
 }
 # Table "Closed-loop comparison and ablation on left/right bridge-opening tasks": SR, SCR, PLR, Coll, WPR
 PAPER_TABLE3 = {

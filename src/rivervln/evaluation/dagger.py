@@ -39,6 +39,7 @@ from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
 from rivervln.evaluation.episode_inputs import inputs_records
 from rivervln.policies.run_inputs import checkpoint_content, dataset_sha256, differences
 from rivervln.tasks import TASK_FAMILIES
+from rivervln.tasks.splits import TEST_UNSEEN, TRAIN, VAL
 from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import LEDGER, ForeignOutputError, OwnedOutputs, json_with_keys
@@ -71,9 +72,9 @@ def selection_specs(data: str | Path, trials: int) -> dict[str, list[EpisodeSpec
     """The fixed Val selection set: ``trials`` episodes per task on the dataset's Val routes (the
     reported evaluation's cycling over routes and instructions, at trial seeds from SELECTION_TRIAL_BASE)."""
     manifest = RiverVLNDataset(data).manifest
-    tasks = {s["task"] for s in manifest["specs"] if s["split"] == "val"}
+    tasks = {s["task"] for s in manifest["specs"] if s["split"] == VAL}
     return {task: [dataclasses.replace(e, trial=SELECTION_TRIAL_BASE + e.trial)
-                   for e in episode_specs("val", [task], trials, manifest["scale"], manifest["seed"])]
+                   for e in episode_specs(VAL, [task], trials, manifest["scale"], manifest["seed"])]
             for task in TASK_FAMILIES if task in tasks}
 
 
@@ -107,7 +108,7 @@ def _selection_made(where: Path) -> None:
 
 def train_routes(data: str | Path, count: int, seed: int, k: int) -> list[RouteSpec]:
     manifest = RiverVLNDataset(data).manifest
-    specs = [r for r in plan_routes(manifest["scale"], manifest["seed"]) if r.split == "train"]
+    specs = [r for r in plan_routes(manifest["scale"], manifest["seed"]) if r.split == TRAIN]
     if count and count < len(specs):
         pick = np.random.default_rng([seed, k, 23]).choice(len(specs), count, replace=False)
         specs = [specs[i] for i in sorted(pick)]
@@ -278,7 +279,7 @@ def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConf
                           desc=f"DAgger round {k} (beta {cfg.beta(k):.2f})"))
     written = [s for s in summaries if s is not None]
     manifest = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "scale": f"dagger-r{k}", "seed": cfg.seed,
-                "splits": {"train": sorted(s["route_id"] for s in written), "val": [], "test-unseen": []},
+                "splits": {TRAIN: sorted(s["route_id"] for s in written), VAL: [], TEST_UNSEEN: []},
                 "specs": [], "complete": True, "source": {"kind": "dagger", "round": k, "beta": cfg.beta(k),
                                                           "learner": str(learner), "data": str(data)},
                 "episode_sha256": manifest_checksums(root, [s["route_id"] for s in written])}

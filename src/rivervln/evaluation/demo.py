@@ -24,11 +24,13 @@ from rivervln.evaluation.closed_loop_eval import SHIPPED_CHECKPOINTS, load_learn
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
 from rivervln.policies.registry import method_of
+from rivervln.tasks.splits import TRAIN, VAL
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
 
-DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "train", turn_side="left"),
-                        instruction=0, trial=0)  # episode_specs("val", ["long"], 1, seed=1)[0], tested
+DEMO_SPEC = EpisodeSpec(RouteSpec(1, VAL, 0, "long", ("urban", "rural"), TRAIN, turn_side="left"),
+                        instruction=0, trial=0)  # episode_specs(VAL, ["long"], 1, seed=1)[0], tested
+DEFAULT_CHECKPOINT = SHIPPED_CHECKPOINTS / "pgt-nav"  # the shipped PGT-NAV: the demo's, instruction-swap's, bench's
 
 
 DEMO_FILES = ("episode.gif", "map.png", "episode.json", "metrics.json")  # what a demo writes into OUT
@@ -62,7 +64,7 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
     if owned.new and json_with_keys(out / "metrics.json", DEMO_SUMMARY_KEYS):  # a demo's, from before the ledger
         owned.adopt(DEMO_FILES)
     owned.check(DEMO_FILES)  # before the episode runs
-    checkpoint = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
+    checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
     model, policy, backbone = load_learned(checkpoint, {}, runtime)
     scenario = Scenario(spec)
     agent = PolicyAgent(model, policy, backbone, TextEncoder())

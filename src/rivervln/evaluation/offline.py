@@ -41,8 +41,8 @@ def checkpoint_samples(root, split: str, checkpoint, directory, text_encoder, hi
     reads: its backbone's cached features, its history (or ``history``) and its G_t (with the target fix
     where it was trained with one); a :class:`DatasetFormatError` saying which backbone it needs where the
     cached features are not of the width its model takes."""
-    data = FeatureSamples(root, split, checkpoint.meta["backbone"], text_encoder, history or checkpoint.policy.history,
-                          fix=bool(checkpoint.policy.target_fix))
+    data = FeatureSamples(root, split, checkpoint.meta["backbone"], text_encoder,
+                          history=history or checkpoint.policy.history, target_fix=bool(checkpoint.policy.target_fix))
     check_feature_width(data, checkpoint, directory, root)
     return data
 

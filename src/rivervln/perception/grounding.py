@@ -47,10 +47,10 @@ class Grounding:
         return Grounding(True, self.box, self.confidence, last_box=self.box, since_seen=0,
                          detection=self.detection, **ids)
 
-    def policy_vector(self, memory: bool = False) -> np.ndarray:
-        """The vector a policy reads: with ``memory`` the full one (a lost target's last sighting
+    def policy_vector(self, grounding_memory: bool = False) -> np.ndarray:
+        """The vector a policy reads: with ``grounding_memory`` the full one (a lost target's last sighting
         included), else :meth:`for_policy`'s."""
-        return (self if memory else self.for_policy()).vector()
+        return (self if grounding_memory else self.for_policy()).vector()
 
     def vector(self) -> np.ndarray:
         """A fixed-size float vector for the policy: box, visible, confidence, last box, recency, ids."""

@@ -45,11 +45,12 @@ def detector_seed(seed: int, route_id: str, instruction: int) -> int:
                .integers(2**31 - 1))
 
 
-def online_phases(episode: Episode, seed: int, noise: float = 1.0, memory: bool = False,
-                  manager: PhaseManagerConfig | None = None, fix: bool = False) -> list[OnlinePhases]:
+def online_phases(episode: Episode, seed: int, grounding_noise: float = 1.0, grounding_memory: bool = False,
+                  manager: PhaseManagerConfig | None = None, target_fix: bool = False) -> list[OnlinePhases]:
     """One :class:`OnlinePhases` per instruction of ``episode``: its phase manager run over the frames on
-    simulated detections of their boxes (``detector_seed(seed, route, instruction)``); ``memory``: G_t
-    keeps a lost target's last sighting; ``fix``: G_t carries the manager's triangulated target."""
+    simulated detections of their boxes (``detector_seed(seed, route, instruction)``, at detector noise
+    ``grounding_noise``); ``grounding_memory``: G_t keeps a lost target's last sighting; ``target_fix``: G_t
+    carries the manager's triangulated target."""
     boxes = [[box_from_dict(b) for b in episode.boxes(k)] for k in range(episode.n_frames)]  # parsed once
     poses = episode.poses
     steps = np.r_[0.0, np.hypot(*np.diff(poses[:, :2], axis=0).T)]
@@ -58,25 +59,28 @@ def online_phases(episode: Episode, seed: int, noise: float = 1.0, memory: bool 
     forks = [chart.fork_ahead(poses[k, :2]) for k in range(n)]
     out = []
     for j, plan in enumerate(episode.plans):
-        detector = SimulatedDetector(DetectorConfig(noise=noise), seed=detector_seed(seed, episode.route_id, j))
+        detector = SimulatedDetector(DetectorConfig(noise=grounding_noise),
+                                     seed=detector_seed(seed, episode.route_id, j))
         pm = PhaseManager(plan, manager or PhaseManagerConfig.per_metre())
         phase, age = np.empty(n, np.int64), np.empty(n, np.float32)
-        grounding = np.empty((n, GROUNDING_DIM + (FIX_SIZE if fix else 0)), np.float32)
+        grounding = np.empty((n, GROUNDING_DIM + (FIX_SIZE if target_fix else 0)), np.float32)
         for k in range(n):
             pm.update(public_detections(detector.detect(None, boxes[k], frame_index=k)), float(steps[k]),
                       float(poses[k, 2]), poses[k, :2], forks[k])
-            g = pm.grounding.policy_vector(memory)
-            phase[k], age[k], grounding[k] = PHASES.index(pm.phase), pm.distance, with_fix(g, pm.fix) if fix else g
+            g = pm.grounding.policy_vector(grounding_memory)
+            phase[k], age[k] = PHASES.index(pm.phase), pm.distance
+            grounding[k] = with_fix(g, pm.fix) if target_fix else g
         out.append(OnlinePhases(phase, age, grounding))
     return out
 
 
-def oracle_fixes(episode: Episode, seed: int, noise: float = 1.0) -> np.ndarray:
+def oracle_fixes(episode: Episode, seed: int, grounding_noise: float = 1.0) -> np.ndarray:
     """(n_frames, 3) the triangulated target fix (:meth:`TargetFix.vector`, zeros without one) of the
     route's annotated active target, frame by frame, from the simulated detector's boxes of that object
-    (its jitter and misses; seeded as instruction 0's detector): the fix a policy trained on the
-    oracle's phases reads beside the annotated G_t. The locator restarts when the active target changes."""
-    detector = SimulatedDetector(DetectorConfig(noise=noise), seed=detector_seed(seed, episode.route_id, 0))
+    (its jitter and misses at detector noise ``grounding_noise``; seeded as instruction 0's detector): the
+    fix a policy trained on the oracle's phases reads beside the annotated G_t. The locator restarts when
+    the active target changes."""
+    detector = SimulatedDetector(DetectorConfig(noise=grounding_noise), seed=detector_seed(seed, episode.route_id, 0))
     locator, poses = TargetLocator(), episode.poses
     out = np.zeros((episode.n_frames, FIX_SIZE), np.float32)
     active_id = None

@@ -23,7 +23,7 @@ from rivervln.perception.plane_range import PlaneRanger
 from rivervln.perception.ranging import estimated_range, stands_in_water, target_range, uncut, waterline_range
 from rivervln.perception.target_fix import EdgeLocator, TargetFix, TargetLocator
 from rivervln.sensors import Detection
-from rivervln.tasks.oracle import HIDDEN_FALLBACK, MANEUVER_BEFORE, SIDE_EXIT_RANGE, STOP_ZONE
+from rivervln.tasks.oracle import HIDDEN_FALLBACK, MANEUVER_BEFORE, SIDE_EXIT_RANGE, STOP_ZONE, VISIBLE_FRACTION
 from rivervln.tasks.plan import TERMINAL_PHASES, Phase, PhasePlan
 
 GOAL_BEARING = math.radians(30.0)  # rad off the camera's axis within which a sighting places the stop's goal
@@ -37,7 +37,7 @@ class PhaseManagerConfig:
     min_positive: int = 5  # positive observations needed in the window (paper: 5)
     min_age: int = 15  # observations a phase lasts at least (paper: 15)
     search_min_age: bool = True  # False: search -> approach needs only the votes (its target is the same)
-    search_area: float = 0.004  # visible fraction of the image that counts as seeing the target (as the oracle)
+    search_area: float = VISIBLE_FRACTION  # visible fraction of the image that counts as seeing the target
     search_mask: bool = True  # read the visible fraction from the detection's mask where it has one (else box x fill)
     pass_width: float = 0.45  # normalised box width of an opening or gate when its pass begins (several m away)
     pass_top: float = 0.02  # normalised top of a bridge box when its pass begins (the deck leaves the view, ~8 m)
@@ -59,7 +59,7 @@ class PhaseManagerConfig:
     maneuver_distance: float = 10.0  # m travelled in a maneuver before it can complete
     stop_near_range: float = 25.0  # m, range from box height to a stop-near target when its stop begins (no fix)
     stop_near_waterline: float = 17.0  # m, the same from the waterline of a target in the water (close to the path)
-    stop_near_ahead: float = 15.0  # m ahead of a triangulated stop-near target when its stop begins (the oracle's zone)
+    stop_near_ahead: float = STOP_ZONE  # m ahead of a triangulated stop-near target when its stop begins
     range_agreement: float = 3.0  # a fix is used only while its range is within this factor of the box-height one
     stop_before_range: float = 18.0  # m, estimated range to the target plane ahead for stop-before-target
     stop_lost: float = 3.0  # m since a close stop-near target left the view (it is now beside the vessel)

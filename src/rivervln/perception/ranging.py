@@ -17,7 +17,8 @@ EDGE_CUT = 0.01  # a box within this of an image edge is cut by it
 # Typical heights (m) above the water or bank of what a stop can name, for a range from box height.
 TYPICAL_HEIGHT = {"building": 14.0, "house": 7.0, "tower": 25.0, "lighthouse": 18.0, "crane": 24.0, "dock": 1.0,
                   "moored_boat": 1.8, "buoy": 1.3, "bridge": 5.5, "light_gate": 3.2, "bridge_opening": 4.0}
-FY_PER_HEIGHT = 0.5 / math.tan(math.radians(30))  # focal length in image heights (60° vertical FOV)
+CAMERA = CameraModel.network()
+FY_PER_HEIGHT = 0.5 / math.tan(math.radians(CAMERA.vfov_deg) / 2)  # focal length in image heights (the camera's)
 
 
 def estimated_range(g: Grounding) -> float:
@@ -27,9 +28,6 @@ def estimated_range(g: Grounding) -> float:
         return math.inf
     height = max(g.box[3] - g.box[1], 1e-6)
     return TYPICAL_HEIGHT.get(g.detection.category, 5.0) * FY_PER_HEIGHT / height
-
-
-CAMERA = CameraModel.network()
 
 
 def waterline_range(g: Grounding, camera: CameraModel = CAMERA) -> float:

@@ -30,7 +30,8 @@ from rivervln.planning.safety_planner import SafetyPlanner
 from rivervln.planning.terminal import NO_STOP, RESTING_LENGTH, StopGoal, TerminalIntent
 
 REST_STEP = 0.2  # m; a prediction whose last increment is shorter than this comes to rest: a stop
-HORIZON = 6.0  # m, about the length of a six-waypoint prediction at cruise
+EXTENDED_LENGTH = 6.0  # m a path not meant to stop is extended to: about a six-waypoint prediction at cruise
+STOP_DECEL = 0.5  # m/s^2 the closed loop's planned deceleration into a stop (the Otter stops from 2 m/s within 1 m)
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,7 @@ class Executor:
     stop-near-target, points down the channel for a bare stop; None: none of them)."""
 
     def __init__(self, planner: SafetyPlanner, stop_length: float = 1.5, stop_after: float = 10.0,
-                 decel: float = 0.5, chart=None):
+                 decel: float = STOP_DECEL, chart=None):
         self.planner, self.stop_length, self.stop_after = planner, float(stop_length), float(stop_after)
         self.goal = StopGoal(planner, decel, chart)
 
@@ -77,9 +78,9 @@ class Executor:
             if terminal.stopping or own_stop or blocked:  # ... only where the bow keeps clear
                 path = planner.stop_short(path)
             if terminal.stop_in is not None and terminal.stop_in > path_length(path):
-                path = self._extend(path, min(terminal.stop_in, HORIZON))  # the stop is further: keep going
+                path = self._extend(path, min(terminal.stop_in, EXTENDED_LENGTH))  # the stop is further: keep going
             elif terminal.phase_aware and not terminal.stopping and not blocked:
-                path = self._extend(path, HORIZON)  # not a stop phase: a prediction at rest is no stop
+                path = self._extend(path, EXTENDED_LENGTH)  # not a stop phase: a prediction at rest is no stop
             if terminal.stopping:
                 goal = self.goal.update(terminal, (here[0], here[1], yaw), speed, path,
                                         resting or length < RESTING_LENGTH)

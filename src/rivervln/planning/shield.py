@@ -36,6 +36,7 @@ from rivervln.world import World
 from rivervln.world.queries import HULL_BEAM, HULL_LENGTH, FootprintWatch
 
 CANDIDATES = ("as planned", "slow", "crawl", "back off", "halt")
+REACH_DECEL = 0.3  # m/s^2 assumed in the reach bound: below the closed loop's STOP_DECEL, so the bound errs long
 ON_PLAN = CANDIDATES[:3]  # the executor's own path, at some speed: its stop stays the agent's stop
 
 
@@ -46,7 +47,7 @@ class ShieldConfig:
     slow_speed: float = 0.6  # m/s, the speed cap of the "slow" candidate
     crawl_speed: float = 0.25  # m/s, the speed cap of the "crawl" candidate
     back_off: float = 2.0  # m astern that the "back off" candidate holds
-    brake: float = 0.3  # m/s², the deceleration assumed when bounding how far the vessel can get
+    brake: float = REACH_DECEL  # m/s², the deceleration assumed when bounding how far the vessel can get
 
     @classmethod
     def from_dict(cls, data: dict) -> ShieldConfig:

@@ -11,11 +11,13 @@ import dataclasses
 from dataclasses import dataclass
 
 from rivervln.config import from_dict
+from rivervln.data.loader import HISTORY
 from rivervln.errors import ConfigError
 from rivervln.language.minilm_shape import TEXT_DIM
 from rivervln.perception.backbone_spec import CHANNELS, DEFAULT_COLUMNS
 from rivervln.perception.grounding import GROUNDING_DIM
 from rivervln.perception.target_fix import FIX_SIZE
+from rivervln.tasks.intent import HORIZON
 from rivervln.tasks.plan import PHASES
 
 MODEL_KINDS = ("pgt-nav", "gnm-style", "vint-style")
@@ -43,8 +45,8 @@ def _of_type(value, kind: type) -> bool:
 @dataclass(frozen=True)
 class PolicyConfig:
     kind: str = "pgt-nav"
-    history: int = 20  # H, visual and motion observations
-    horizon: int = 6  # predicted body-frame SE(2) increments
+    history: int = HISTORY  # H, visual and motion observations
+    horizon: int = HORIZON  # predicted body-frame SE(2) increments
     dim: int = 256
     heads: int = 4
     layers: int = 3

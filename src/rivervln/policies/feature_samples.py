@@ -5,11 +5,12 @@ instruction), the phase is the true phase (training only), and G_t is the annota
 the simulated detector's kind of noise (jitter, occasional misses), seeded per sample so an epoch is
 reproducible. With ``phases="online"`` the phase, its age and G_t are instead what the online phase
 manager makes of the frames' simulated detections (:mod:`rivervln.perception.online_phases`), the
-closed loop's inputs, while the loss still weights by the true phase; ``memory`` keeps G_t's last
-sighting of a target that left the view, as the manager's grounder remembers it. ``fix`` adds the
-target triangulated from its bearings (:mod:`rivervln.perception.target_fix`): the manager's online,
-else the annotated target's over the simulated detector's boxes (``oracle_fixes``). With ``age_jitter``
-j > 0 the phase age (m since the phase began) is shifted by U(-j/2, j), the online phase manager's
+closed loop's inputs, while the loss still weights by the true phase; ``grounding_memory`` keeps G_t's
+last sighting of a target that left the view, as the manager's grounder remembers it. ``target_fix``
+adds the target triangulated from its bearings (:mod:`rivervln.perception.target_fix`): the manager's
+online, else the annotated target's over the simulated detector's boxes (``oracle_fixes``). With
+``phase_age_jitter`` j > 0 the phase age (m since the phase began) is shifted by U(-j/2, j), the online
+phase manager's
 kind of timing error (it enters a phase up to ~30 m early or ~10 m late against the oracle in
 closed-loop Val episodes).
 """
@@ -24,6 +25,7 @@ import torch
 from torch.utils.data import Dataset
 from tqdm import tqdm
 
+from rivervln.data.loader import HISTORY
 from rivervln.data.torch_dataset import RiverVLNSamples
 from rivervln.perception.feature_cache import load_features
 from rivervln.perception.grounding import Grounding, step_ids
@@ -35,8 +37,8 @@ from rivervln.tasks.plan import PHASES
 
 __all__ = ["FeatureSamples", "collate"]
 
-GROUNDING_MISS = 0.08  # probability the (visible) target is reported missing, at noise 1
-GROUNDING_JITTER = 0.06  # box edge jitter, fraction of the box side, at noise 1
+GROUNDING_MISS = 0.08  # probability the (visible) target is reported missing, at grounding_noise 1
+GROUNDING_JITTER = 0.06  # box edge jitter, fraction of the box side, at grounding_noise 1
 PHASE_SOURCES = ("oracle", "online")  # where a sample's phase, phase age and G_t come from
 
 
@@ -44,12 +46,12 @@ class FeatureSamples(Dataset):
     """The samples of ``split`` of one dataset ``root``, or of several (a list: a dataset and its DAgger
     rounds, aggregated), on their cached ``backbone`` features."""
 
-    def __init__(self, root: str | Path | list, split: str, backbone: str, text_encoder, history: int = 20,
-                 noise: float = 1.0, seed: int = 0, age_jitter: float = 0.0, phases: str = "oracle",
-                 memory: bool = False, progress: bool = False, fix: bool = False):
+    def __init__(self, root: str | Path | list, split: str, backbone: str, text_encoder, *, history: int = HISTORY,
+                 grounding_noise: float = 1.0, seed: int = 0, phase_age_jitter: float = 0.0, phases: str = "oracle",
+                 grounding_memory: bool = False, progress: bool = False, target_fix: bool = False):
         if phases not in PHASE_SOURCES:
             raise ValueError(f"phases must be one of {PHASE_SOURCES}; got {phases!r}")
-        if memory and phases != "online":
+        if grounding_memory and phases != "online":
             raise ValueError("G_t with a memory exists only with phases='online' (the oracle's G_t has none)")
         roots = list(root) if isinstance(root, (list, tuple)) else [root]
         self.parts = [RiverVLNSamples(r, split, history=history, load_images=False) for r in roots]
@@ -64,15 +66,16 @@ class FeatureSamples(Dataset):
         self.features = torch.from_numpy(np.concatenate(feats).astype(np.float16))  # float32 per sample
         texts = sorted({p.instruction for ep in self.episodes for p in ep.plans})
         self.text = dict(zip(texts, text_encoder.encode(texts), strict=True))
-        self.noise, self.seed, self.age_jitter = float(noise), int(seed), float(age_jitter)
+        self.grounding_noise, self.seed = float(grounding_noise), int(seed)
+        self.phase_age_jitter = float(phase_age_jitter)
         self.online: list[list[OnlinePhases]] | None = None  # per episode, per instruction
         self.fixes: list[np.ndarray] | None = None  # per episode (n_frames, 3): the oracle G_t's target fix
         if phases == "online":
-            self.online = [online_phases(ep, self.seed, self.noise, memory, fix=fix)
+            self.online = [online_phases(ep, self.seed, self.grounding_noise, grounding_memory, target_fix=target_fix)
                            for ep in tqdm(self.episodes, desc=f"{split}: online phases", disable=not progress,
                                           leave=False)]
-        elif fix:
-            self.fixes = [oracle_fixes(ep, self.seed, self.noise)
+        elif target_fix:
+            self.fixes = [oracle_fixes(ep, self.seed, self.grounding_noise)
                           for ep in tqdm(self.episodes, desc=f"{split}: target fixes", disable=not progress,
                                          leave=False)]
 
@@ -115,18 +118,19 @@ class FeatureSamples(Dataset):
         return item | {"targets": s["targets"], "target_visible": s["grounding"][4], "loss_phase": s["phase"]}
 
     def _phase_age(self, age: float, i: int) -> float:
-        if self.age_jitter <= 0:
+        if self.phase_age_jitter <= 0:
             return float(age)
-        shift = np.random.default_rng([self.seed, i, 1]).uniform(-0.5 * self.age_jitter, self.age_jitter)
+        shift = np.random.default_rng([self.seed, i, 1]).uniform(-0.5 * self.phase_age_jitter, self.phase_age_jitter)
         return max(0.0, age + float(shift))
 
     def _grounding(self, annotated: torch.Tensor, step, i: int) -> Grounding:
         rng = np.random.default_rng([self.seed, i])
         box, visible = annotated[:4].numpy().astype(float), bool(annotated[4] > 0.5)
-        if visible and rng.random() < GROUNDING_MISS * self.noise:
+        if visible and rng.random() < GROUNDING_MISS * self.grounding_noise:
             visible = False
         if visible:
             w, h = box[2] - box[0], box[3] - box[1]
-            box = np.clip(box + rng.normal(0, GROUNDING_JITTER * self.noise, 4) * np.array([w, h, w, h]), 0, 1)
+            jitter = rng.normal(0, GROUNDING_JITTER * self.grounding_noise, 4)
+            box = np.clip(box + jitter * np.array([w, h, w, h]), 0, 1)
             return Grounding(True, tuple(box), float(rng.uniform(0.6, 1.0)), **step_ids(step))
         return Grounding(False, **step_ids(step))

@@ -28,10 +28,10 @@ def motion_tokens(increments, dt) -> torch.Tensor:
 
 
 def policy_sample(visual, motion, text, phase: str, grounding: Grounding | np.ndarray, history: int,
-                  dt=None, phase_age: float = 0.0, memory: bool = False) -> dict[str, torch.Tensor]:
+                  dt=None, phase_age: float = 0.0, grounding_memory: bool = False) -> dict[str, torch.Tensor]:
     """One sample's tensors: visual (H, Dv), motion (H, 4) (:func:`motion_tokens`; ``motion`` (n, 3)
     increments and ``dt`` (n,) s, default all 0), mask (H,), text (Dt,), phase (), grounding (Dg,)
-    (from a :class:`Grounding`: with ``memory`` its full vector, last sighting included, else
+    (from a :class:`Grounding`: with ``grounding_memory`` its full vector, last sighting included, else
     ``for_policy()``'s; or that vector already made),
     phase_age () m travelled since the phase began (in training the true phase's frames, one per metre;
     online the phase manager's distance)."""
@@ -46,12 +46,12 @@ def policy_sample(visual, motion, text, phase: str, grounding: Grounding | np.nd
     padded_v[history - n:], padded_m[history - n:], mask[history - n:] = visual, motion, True
     return {"visual": padded_v, "motion": padded_m, "mask": mask, "text": text,
             "phase": torch.tensor(PHASES.index(phase)),
-            "grounding": torch.from_numpy(_grounding_vector(grounding, memory)),
+            "grounding": torch.from_numpy(_grounding_vector(grounding, grounding_memory)),
             "phase_age": torch.tensor(float(phase_age))}
 
 
-def _grounding_vector(g: Grounding | np.ndarray, memory: bool) -> np.ndarray:
-    return g.policy_vector(memory) if isinstance(g, Grounding) else np.asarray(g, np.float32)
+def _grounding_vector(g: Grounding | np.ndarray, grounding_memory: bool) -> np.ndarray:
+    return g.policy_vector(grounding_memory) if isinstance(g, Grounding) else np.asarray(g, np.float32)
 
 
 def _f32(x) -> torch.Tensor:

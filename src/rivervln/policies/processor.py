@@ -19,8 +19,9 @@ import torch
 from torch import nn
 
 from rivervln.errors import ConfigError
+from rivervln.vessel.control import EXPERT_SPEED
 
-SPEED_SCALE = 2.0  # m/s, a motion observation's speed is divided by this (the expert's cruise speed)
+SPEED_SCALE = EXPERT_SPEED  # m/s, a motion observation's speed is divided by this (the expert's cruise speed)
 MIN_STD = 1e-3  # floor of a component's std (a split with no turning would otherwise divide by zero)
 
 

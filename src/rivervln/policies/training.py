@@ -31,6 +31,7 @@ from rivervln.policies.losses import trajectory_loss
 from rivervln.policies.modeling import PolicyInputs, build_policy
 from rivervln.policies.registry import method_of
 from rivervln.policies.run_inputs import differences, distinct_datasets, training_inputs
+from rivervln.tasks.splits import TRAIN, VAL
 from rivervln.utils.atomic import atomic_write
 from rivervln.utils.folder_lock import exclusive_folder
 
@@ -99,10 +100,12 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
                              None if selector is None else getattr(selector, "describes", "custom"))
     saved = _check_resumable(out, inputs, cfg, selected=selector is not None)
     out.mkdir(parents=True, exist_ok=True)
-    data = {split: FeatureSamples(roots if split == "train" else roots[0], split, backbone, text_encoder,
-                                  policy.history, cfg.grounding_noise, cfg.seed, cfg.phase_age_jitter, cfg.phases,
-                                  policy.grounding_memory, progress, policy.target_fix)
-            for split in ("train", "val")}
+    data = {split: FeatureSamples(roots if split == TRAIN else roots[0], split, backbone, text_encoder,
+                                  history=policy.history, grounding_noise=cfg.grounding_noise, seed=cfg.seed,
+                                  phase_age_jitter=cfg.phase_age_jitter, phases=cfg.phases,
+                                  grounding_memory=policy.grounding_memory, progress=progress,
+                                  target_fix=policy.target_fix)
+            for split in (TRAIN, VAL)}
     torch.manual_seed(cfg.seed)
     if init is not None:
         start = checkpoint.load(init, backbone=backbone)
@@ -110,7 +113,7 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
             raise ConfigError(f"--init {init} is a {start.method} checkpoint; this run trains {method}")
         stats, model = start.stats, start.model
     else:
-        stats = data["train"].increment_stats()
+        stats = data[TRAIN].increment_stats()
         model = build_policy(policy, stats)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     state = {"epoch": 0, "best": None}
@@ -130,9 +133,9 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         began = time.perf_counter()
         torch.manual_seed(cfg.seed * 7919 + epoch)  # dropout draws per epoch: a resumed run matches an unbroken one
-        epoch_data = data["train"]
+        epoch_data = data[TRAIN]
         if cfg.one_instruction_per_frame:
-            epoch_data = Subset(epoch_data, data["train"].one_instruction_per_frame(cfg.seed * 1000 + epoch))
+            epoch_data = Subset(epoch_data, data[TRAIN].one_instruction_per_frame(cfg.seed * 1000 + epoch))
         loader = DataLoader(epoch_data, batch_size=cfg.batch, shuffle=True, collate_fn=collate,
                             generator=torch.Generator().manual_seed(cfg.seed * 1000 + epoch))
         model.train()
@@ -146,7 +149,7 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
                 opt.step()
                 opt.zero_grad()
             total, n = total + loss.item() * len(b["phase"]), n + len(b["phase"])
-        val = evaluate_teacher(model, data["val"], cfg.batch)
+        val = evaluate_teacher(model, data[VAL], cfg.batch)
         row = {"epoch": epoch, "train_loss": total / max(n, 1), **val, "seconds": time.perf_counter() - began}
         if not all(math.isfinite(row[k]) for k in ("train_loss", "val_loss")):
             raise TrainingDiverged(f"epoch {epoch}: train loss {row['train_loss']}, val loss {row['val_loss']}; no "

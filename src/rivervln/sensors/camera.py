@@ -37,6 +37,7 @@ class CameraMount:
 
 NETWORK_SIZE = (512, 288)  # (width, height) px: the images the dataset stores and the policies read
 NATIVE_SIZE = (1280, 720)  # (width, height) px: the paper's camera before resizing
+VFOV_DEG = 60.0  # degrees, the paper's vertical field of view (every size of the camera has it)
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ class CameraModel:
 
     width: int = NETWORK_SIZE[0]
     height: int = NETWORK_SIZE[1]
-    vfov_deg: float = 60.0
+    vfov_deg: float = VFOV_DEG
     mount: CameraMount = CameraMount()
     near: float = 0.25  # m, clip planes for rendering
     far: float = 900.0
@@ -59,12 +60,12 @@ class CameraModel:
     @classmethod
     def native(cls, mount: CameraMount | None = None) -> CameraModel:
         """The paper's 1280x720 camera."""
-        return cls(*NATIVE_SIZE, 60.0, mount or CameraMount())
+        return cls(*NATIVE_SIZE, VFOV_DEG, mount or CameraMount())
 
     @classmethod
     def network(cls, mount: CameraMount | None = None) -> CameraModel:
         """The network's 512x288 input, same field of view."""
-        return cls(*NETWORK_SIZE, 60.0, mount or CameraMount())
+        return cls(*NETWORK_SIZE, VFOV_DEG, mount or CameraMount())
 
     @classmethod
     def from_size(cls, size: str, mount: CameraMount | None = None) -> CameraModel:
@@ -76,7 +77,7 @@ class CameraModel:
         if not (MIN_SIDE <= w <= MAX_SIDE and MIN_SIDE <= h <= MAX_SIDE):
             raise ConfigError(f"image size {w}x{h}: each side must be {MIN_SIDE} to {MAX_SIDE} pixels "
                               "(the renderer's framebuffer)")
-        return cls(w, h, 60.0, mount or CameraMount())
+        return cls(w, h, VFOV_DEG, mount or CameraMount())
 
     # --- intrinsics -----------------------------------------------------------------------
     @property

@@ -22,6 +22,7 @@ from rivervln.errors import RiverVLNError
 from rivervln.tasks.features import features_on, neutral_opening, openings_of
 from rivervln.tasks.route import Route, RouteGeometry
 from rivervln.vessel import Catamaran, ControllerConfig, PathFollower, RiverCurrent, Trajectory, VesselState, simulate
+from rivervln.vessel.control import EXPERT_SPEED
 from rivervln.world import World
 from rivervln.world.footprints import footprint
 
@@ -31,8 +32,7 @@ MAX_SLOPE = 0.6  # lateral metres per metre of travel (~31°)
 SMOOTHING = 9.0  # m, width of the moving average over the lateral offset
 WAYPOINT_TOLERANCE = 1.0  # m the smoothed path may miss an opening's or gate's centre by
 MIN_CLEARANCE = 1.3  # m from the path to banks and obstacles (half-beam 0.54 m + margin)
-EXPERT_SPEED = 2.0  # m/s
-MAX_CURRENT = 0.3  # m/s, the expert's current is drawn in [0, MAX_CURRENT]
+MAX_EXPERT_CURRENT = 0.3  # m/s, a route's current (the expert's, and the closed loop's) is drawn in [0, this]
 GUST_INTERVAL = 8.0  # s, mean time between disturbances (DART-style noise, see Gusts)
 GUST_DURATION = (2.0, 4.0)  # s
 GUST_ANGLE = (15.0, 35.0)  # degrees the expert's heading is biased by during a gust, at disturbance 1
@@ -187,7 +187,7 @@ def drive_expert(world: World, route: Route, rng: np.random.Generator, disturban
     """Drive the route's reference path with the 20 Hz controller; raise RouteRejected on any failure.
     ``disturbance`` > 0 adds :class:`Gusts` of that strength (the training split's demonstrations)."""
     path = expert_path(world, route)
-    current_speed = float(rng.uniform(0.0, MAX_CURRENT))
+    current_speed = float(rng.uniform(0.0, MAX_EXPERT_CURRENT))
     vessel = Catamaran(current=RiverCurrent(world, max_speed=current_speed))
     follower = PathFollower(vessel, path, ControllerConfig(max_speed=EXPERT_SPEED))
     controller = Gusts(follower, rng, disturbance) if disturbance > 0 else follower

@@ -19,6 +19,7 @@ from rivervln.tasks.features import features_on
 from rivervln.tasks.lexicon import LEXICONS, Lexicon
 from rivervln.tasks.plan import Phase, PhasePlan, PlanStep, steps_for_goal
 from rivervln.tasks.route import Route
+from rivervln.tasks.splits import TRAIN
 from rivervln.world import World
 
 
@@ -134,7 +135,7 @@ def _sentence_case(text: str) -> str:
 
 
 def make_instructions(world: World, route: Route, n: int, rng: np.random.Generator,
-                      lexicon: str = "train") -> list[PhasePlan]:
+                      lexicon: str = TRAIN) -> list[PhasePlan]:
     """``n`` distinct instructions (where the grammar allows) with their phase plans."""
     lex = LEXICONS[lexicon]
     plans: list[PhasePlan] = []

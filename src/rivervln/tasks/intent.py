@@ -20,12 +20,13 @@ from rivervln.geometry import increments_from_waypoints, wrap_angle
 REJOIN_SLOPE = 0.25  # m of lateral correction per m of travel (about 14 degrees)
 BACK_WINDOW = 3.0  # m the progress may slide back along the reference between two calls
 AHEAD_WINDOW = 8.0  # m the progress may advance between two calls (a decision is <= 3 m of travel)
+HORIZON = 6  # waypoints of an intent: the body-frame SE(2) increments a sample's targets and a policy's output hold
 
 
 class ReferenceIntent:
     """The expert's corrective intent along one reference path ``(N, 2)`` (world frame, m)."""
 
-    def __init__(self, reference_xy, horizon: int = 6, spacing: float = 1.0):
+    def __init__(self, reference_xy, horizon: int = HORIZON, spacing: float = 1.0):
         ref = np.asarray(reference_xy, float)
         if ref.ndim != 2 or ref.shape[1] < 2 or not np.isfinite(ref[:, :2]).all():
             raise ValueError("the reference path must be (N, 2) finite world points")

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rivervln.tasks import splits
+
 
 @dataclass(frozen=True)
 class Lexicon:
@@ -30,7 +32,7 @@ class Lexicon:
 
 
 TRAIN = Lexicon(
-    name="train",
+    name=splits.TRAIN,
     side={"left": ("left", "port", "left-hand", "leftmost"), "right": ("right", "starboard", "right-hand", "rightmost"),
           "middle": ("middle", "central", "centre")},
     opening=("opening", "arch", "span", "gap"),
@@ -58,7 +60,7 @@ TRAIN = Lexicon(
 )
 
 TEST_UNSEEN = Lexicon(
-    name="test-unseen",
+    name=splits.TEST_UNSEEN,
     side={"left": ("left-side", "port-side", "far-left"), "right": ("right-side", "starboard-side", "far-right"),
           "middle": ("center", "centermost")},
     opening=("passage", "archway", "bay"),
@@ -84,4 +86,4 @@ TEST_UNSEEN = Lexicon(
     connectives=(". Next, ", "; afterwards ", ", followed by this: ", ". Finally, "),
 )
 
-LEXICONS = {"train": TRAIN, "test-unseen": TEST_UNSEEN}
+LEXICONS = {lex.name: lex for lex in (TRAIN, TEST_UNSEEN)}  # named after the splits they serve

@@ -12,19 +12,22 @@ from dataclasses import dataclass
 
 from rivervln.vessel.dynamics import Catamaran, ThrusterCommand, VesselState
 
+EXPERT_SPEED = 2.0  # m/s, the expert's cruise speed: the controller's speed cap unless told another (closed loop)
+EXPERT_DECEL = 0.3  # m/s^2, the expert's planned deceleration to a stop point: the controller's unless told another
+
 
 @dataclass(frozen=True)
 class ControllerConfig:
     """Gains and limits of the 20 Hz stack (SI units)."""
 
     rate_hz: float = 20.0
-    max_speed: float = 2.0  # m/s
+    max_speed: float = EXPERT_SPEED  # m/s
     max_reverse_speed: float = 0.5  # m/s
     max_yaw_rate: float = 1.0  # rad/s
     min_turn_radius: float = 2.0  # m, applies to forward tracking
     slow_turn_rate: float = 0.25  # rad/s allowed when nearly stopped (turning in place)
     accel: float = 0.4  # m/s^2, speed reference slew when speeding up
-    decel: float = 0.3  # m/s^2, planned deceleration to a stop point
+    decel: float = EXPERT_DECEL  # m/s^2, planned deceleration to a stop point
     lookahead: float = 5.0  # m, line-of-sight look-ahead distance
     heading_gain: float = 1.2  # 1/s, r_d = gain * heading error
     surge_kp: float = 2.0  # 1/s, (scaled by m11)

@@ -16,7 +16,7 @@ import shapely
 from rivervln.errors import ConfigError
 from rivervln.world import World
 
-MAX_CURRENT = 0.5  # m/s, the configurable range is [0, 0.5]
+MAX_CONFIGURABLE_CURRENT = 0.5  # m/s, the strongest current a RiverCurrent may be configured with
 
 
 class CurrentField(Protocol):
@@ -42,8 +42,8 @@ class RiverCurrent:
     """Downstream current along the world's branches, sampled on a ``resolution`` m grid."""
 
     def __init__(self, world: World, max_speed: float = 0.3, resolution: float = 2.0):
-        if not 0.0 <= max_speed <= MAX_CURRENT:
-            raise ConfigError(f"current max_speed must be in [0, {MAX_CURRENT}] m/s; got {max_speed}")
+        if not 0.0 <= max_speed <= MAX_CONFIGURABLE_CURRENT:
+            raise ConfigError(f"current max_speed must be in [0, {MAX_CONFIGURABLE_CURRENT}] m/s; got {max_speed}")
         self.max_speed = float(max_speed)
         xmin, ymin, xmax, ymax = world.bounds
         self.x0, self.y0, self.res = xmin, ymin, float(resolution)
