@@ -33,6 +33,7 @@ from rivervln.evaluation.closed_loop_metrics import aggregate
 from rivervln.evaluation.closed_loop_outputs import INFO_FILE, own_outputs
 from rivervln.evaluation.episode_inputs import claim_method_folder, method_inputs, release_unused
 from rivervln.policies.factory import RUNTIMES
+from rivervln.tasks.splits import TEST_UNSEEN
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import OwnedOutputs
 
@@ -85,7 +86,7 @@ def _evaluate(checkpoints, groups, out: Path, workers, executor, videos, cfg: Cl
     results = {m: {g: aggregate([r for r in rows if r["method"] == m and r["group"] == g]) for g in groups}
                for m in checkpoints}
     for m in checkpoints:
-        tasks = [g for g in groups if g != "test-unseen"]
+        tasks = [g for g in groups if g != TEST_UNSEEN]
         results[m]["average"] = _mean_of_rows([results[m][g] for g in tasks])
     info = {"per_episode": rows, "aggregated": results, "eval_s": time.perf_counter() - start,
             "eval_ep_s": (time.perf_counter() - start) / max(len(jobs), 1),

@@ -11,11 +11,12 @@ from rivervln.evaluation.closed_loop_metrics import aggregate
 from rivervln.evaluation.closed_loop_outputs import table2_suffix
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.policies.registry import METHODS
+from rivervln.tasks.splits import SPLIT_LABELS, TEST_UNSEEN
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import OwnedOutputs
 
 TASK_LABELS = {"long": "Long", "bridge": "Bridge", "left": "Left", "right": "Right", "l-turn": "L-Turn",
-               "r-turn": "R-Turn", "average": "Avg.", "test-unseen": "Test-Unseen"}
+               "r-turn": "R-Turn", "average": "Avg.", TEST_UNSEEN: SPLIT_LABELS[TEST_UNSEEN]}
 _FLOORS = {k: v for k, v in SCENARIO_AGENT_LABELS.items() if k != "expert"}
 METHOD_LABELS = {**_FLOORS, **{m.name: m.label for m in METHODS.values()},
                  **{v.name: v.label for v in VARIANTS.values()}, "expert": SCENARIO_AGENT_LABELS["expert"]}
@@ -27,7 +28,7 @@ PAPER_TABLE2 = {
     "long": (0.60, 0.745, 1.03, 0.40, 0.10, 0.945, 0.65), "bridge": (0.95, 0.970, 0.99, 0.00, 0.05, 0.905, 0.95),
     "left": (0.85, 0.960, 1.06, 0.15, 0.05, 0.980, 0.95), "right": (0.90, 0.980, 1.00, 0.05, 0.05, 0.980, 0.95),
     "l-turn": (0.70, 0.925, 0.84, 0.05, 0.25, 0.990, 0.78), "r-turn": (0.75, 0.938, 0.97, 0.10, 0.15, 0.990, 0.81),
-    "average": (0.79, 0.920, 0.98, 0.13, 0.11, 0.965, 0.85), "test-unseen": (0.80, 0.913, 0.95, 0.10, 0.05, 0.95, 0.95),
+    "average": (0.79, 0.920, 0.98, 0.13, 0.11, 0.965, 0.85), TEST_UNSEEN: (0.80, 0.913, 0.95, 0.10, 0.05, 0.95, 0.95),
 }
 # Table "Closed-loop comparison and ablation on left/right bridge-opening tasks": SR, SCR, PLR, Coll, WPR
 PAPER_TABLE3 = {
@@ -119,12 +120,12 @@ def write_tables(info: dict, out: str | Path) -> str:
     text, files = [], {}
     agg = info["aggregated"]
     for method in ("pgt-nav", *(v for v in VARIANTS if VARIANTS[v].base == "pgt-nav")):
-        if method in agg and any(g not in ("average", "test-unseen") for g in agg[method]):
+        if method in agg and any(g not in ("average", TEST_UNSEEN) for g in agg[method]):
             md, suffix = table2_markdown(agg[method]), table2_suffix(method)
             files |= {f"table2{suffix}.md": md + "\n", f"table2{suffix}.csv": rows_csv(table2_rows(agg[method]))}
             label = VARIANTS[method].label if method in VARIANTS else "PGT-NAV"
             text.append(f"Table II: closed-loop performance ({label})\n\n" + md)
-    if len(agg) > 1 and any(g not in ("average", "test-unseen") for a in agg.values() for g in a):
+    if len(agg) > 1 and any(g not in ("average", TEST_UNSEEN) for a in agg.values() for g in a):
         md = task_sr_markdown(agg)
         files |= {"task_sr.md": md + "\n", "task_sr.csv": rows_csv(task_sr_rows(agg))}
         text.append("SR per task, every method (floors and ceiling included)\n\n" + md)

@@ -22,13 +22,14 @@ from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, PolicyAgent, Sce
 from rivervln.data import RouteSpec
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.episode_media import save_episode_gif, save_episode_map
-from rivervln.policies.factory import SHIPPED_CHECKPOINTS, load_policy
+from rivervln.policies.factory import DEFAULT_CHECKPOINT, load_policy
 from rivervln.policies.registry import method_of
+from rivervln.tasks.splits import TRAIN, VAL
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
 
-DEMO_SPEC = EpisodeSpec(RouteSpec(1, "val", 0, "long", ("urban", "rural"), "train", turn_side="left"),
-                        instruction=0, trial=0)  # episode_specs("val", ["long"], 1, seed=1)[0], tested
+DEMO_SPEC = EpisodeSpec(RouteSpec(1, VAL, 0, "long", ("urban", "rural"), TRAIN, turn_side="left"),
+                        instruction=0, trial=0)  # episode_specs(VAL, ["long"], 1, seed=1)[0], tested
 
 
 DEMO_FILES = ("episode.gif", "map.png", "episode.json", "metrics.json")  # what a demo writes into OUT
@@ -39,7 +40,8 @@ def run_demo(out: str | Path = "demo", checkpoint: str | Path | None = None, spe
              threads: int = 1, config: ClosedLoopConfig | None = None, watch=None, runtime: str = "auto",
              progress: bool = False) -> str:
     """The demo episode; ``watch`` (an EpisodeWatcher, e.g. a LiveView) is told of it as it runs;
-    ``runtime`` what runs the backbone and the decisions (:func:`load_learned`: auto, onnx, torch).
+    ``runtime`` what runs the backbone and the decisions (:func:`~rivervln.policies.factory.load_policy`: auto,
+    onnx, torch).
     It holds ``out``'s writer lock while it runs: a second demo into the same folder is refused at once
     (:class:`~rivervln.utils.folder_lock.FolderBusyError`)."""
     start = time.perf_counter()
@@ -62,7 +64,7 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
     if owned.new and json_with_keys(out / "metrics.json", DEMO_SUMMARY_KEYS):  # a demo's, from before the ledger
         owned.adopt(DEMO_FILES)
     owned.check(DEMO_FILES)  # before the episode runs
-    checkpoint = Path(checkpoint) if checkpoint else SHIPPED_CHECKPOINTS / "pgt-nav"
+    checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
     model, policy, backbone = load_policy(checkpoint, {}, runtime)
     scenario = Scenario(spec)
     agent = PolicyAgent(model, policy, backbone, TextEncoder())

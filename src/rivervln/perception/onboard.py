@@ -55,7 +55,8 @@ class OnboardPerception:
     ``manager`` config (default: one observation per metre), and optionally the frozen ``backbone``
     (frames -> features) whose latest ``history`` features are kept with their motion."""
 
-    def __init__(self, text_encoder, manager: PhaseManagerConfig | None = None, backbone=None, history: int = 0):
+    def __init__(self, text_encoder, manager: PhaseManagerConfig | None = None, backbone=None,
+                 history: int | None = None):
         self.text_encoder, self.backbone, self.history = text_encoder, backbone, history
         self.manager_config = manager or PhaseManagerConfig.per_metre()
         self.manager: PhaseManager | None = None
@@ -63,9 +64,9 @@ class OnboardPerception:
     def reset(self, instruction: str, plan: PhasePlan) -> None:
         self.text = np.asarray(self.text_encoder.encode([instruction])[0], np.float32)
         self.manager = PhaseManager(plan, self.manager_config)
-        self.features: deque[np.ndarray] = deque(maxlen=self.history or None)
-        self.motion: deque[np.ndarray] = deque(maxlen=self.history or None)
-        self.dt: deque[float] = deque(maxlen=self.history or None)
+        self.features: deque[np.ndarray] = deque(maxlen=self.history)
+        self.motion: deque[np.ndarray] = deque(maxlen=self.history)
+        self.dt: deque[float] = deque(maxlen=self.history)
         self.last_pose: np.ndarray | None = None
         self.last_t = 0.0
         self.step = 0.0  # m since the previous observation

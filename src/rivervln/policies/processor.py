@@ -28,8 +28,9 @@ from rivervln.errors import CallOrderError, ConfigError
 from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.inputs import PolicyInputs, batch_of_one, policy_sample
 from rivervln.tasks.plan import PHASES
+from rivervln.vessel.control import EXPERT_SPEED
 
-SPEED_SCALE = 2.0  # m/s, a motion observation's speed is divided by this (the expert's cruise speed)
+SPEED_SCALE = EXPERT_SPEED  # m/s, a motion observation's speed is divided by this (the expert's cruise speed)
 MIN_STD = 1e-3  # floor of a component's std (a split with no turning would otherwise divide by zero)
 
 

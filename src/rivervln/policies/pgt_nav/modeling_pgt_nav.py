@@ -21,6 +21,7 @@ from rivervln.policies.layers import frame_tokens, mlp, motion_keep, projection,
 from rivervln.policies.processor import IncrementScaler, IncrementStats
 from rivervln.policies.registry import register_model
 
+MODALITIES = ("readout", "visual", "motion", "text", "phase", "grounding")  # each token's type embedding
 PHASE_AGE_SCALE = 20.0  # m: the phase age enters as age / scale, clipped at AGE_CLIP
 AGE_CLIP = 5.0
 
@@ -71,7 +72,7 @@ class PGTNav(nn.Module):
         if cfg.use_phase and cfg.phase_age:
             self.phase_age = mlp(1, d)
         self.grounding = GroundingEncoder(cfg.grounding_dim, d, cfg.grounding_id_embeddings)
-        self.modality = nn.Embedding(6, d)  # readout, visual, motion, text, phase, grounding
+        self.modality = nn.Embedding(len(MODALITIES), d)
         self.time = nn.Embedding(cfg.history, d)
         self.readout = nn.Parameter(torch.zeros(1, 1, d))
         self.encoder = transformer_encoder(cfg)
