@@ -4,13 +4,13 @@ A command's outputs are its :class:`~rivervln.cli.common.OutPath` options (``--o
 ``--json``); its inputs are every other path it is given (arguments, ``--data``, ``--extra-data``,
 ``--init``, ``--checkpoint``, ...). Two of them that are one path, however spelled (``./x``, through a
 link to its folder, a hard link to the same file), are a :class:`~rivervln.errors.ConfigError` naming
-both, before the command runs: ``render --out X --json X`` wrote the boxes over the frame it had just
-written, ``render W.json --out W.json`` replaced the world with its picture, and ``train --data D --out
-D`` wrote a run into the dataset.
+both, before the command runs: otherwise ``render --out X --json X`` would write the boxes over the frame
+it has just written, ``render W.json --out W.json`` would replace the world with its picture, and ``train
+--data D --out D`` would write a run into the dataset.
 
 An input folder's contents are its inputs too (a dataset, a checkpoint, a bag): an output inside one, or a
 hard link to one of its files, is refused the same way (``dataset show D val_0000 --out
-D/routes/val_0000/frames.parquet`` replaced the route's frame table with a PNG). ``--runs``, a folder of
+D/routes/val_0000/frames.parquet`` would replace the route's frame table with a PNG). ``--runs``, a folder of
 checkpoint folders, holds its inputs one level down: an output beside them is allowed, one inside one of
 them is not. What a command writes into its input by design (``features D`` into ``D/features/``) is no
 output option, so it is not touched by this check.

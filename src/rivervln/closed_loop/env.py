@@ -21,8 +21,8 @@
 - ``config``: a ClosedLoopConfig, or a dict of its keys plus ``"observation"`` (ObservationConfig's).
 - ``reset(seed=..., options={"episode": EpisodeSpec or its dict, "task": name})``: without an
   episode, one of the split's scenarios is drawn with the seed. ``dataset_seed`` picks the dataset
-  seed the scenarios come from (0: the shipped models' training build, its Long routes since
-  rebalanced by turn side).
+  seed the scenarios come from (0: the seed of the shipped models' training build; how its Long routes
+  relate to the ones they were trained on: docs/closed_loop.md).
 
 ``import rivervln.closed_loop.env`` registers it; ``gymnasium.make("rivervln.closed_loop.env:RiverVLN-v0")``
 imports and makes it in one call.

@@ -219,7 +219,8 @@ class ClosedLoopSession:
 
 
 def appearance_seed(spec) -> int:
-    """The trial's appearance (light, water, colours) seed; seed 0's streams are kept as they were."""
+    """The trial's appearance (light, water, colours) seed; a route of dataset seed 0 adds no term to the seed
+    sequence ``[trial, index, 11]``, another dataset seed is appended to it."""
     other = [spec.route.seed] if spec.route.seed else []
     return int(np.random.default_rng([spec.trial, spec.route.index, 11, *other]).integers(2**31 - 1))
 

@@ -4,9 +4,9 @@ The first pass (:func:`scan_bag`) reads the odometry and the phases and only the
 the odometry is checked against what a surface vessel can do (:func:`check_motion`). The importer then
 picks its frames from the images' stamps, and the second pass (:func:`picked_images`) decodes only
 those, one at a time, for the importer to write as each comes: memory follows one frame, not the
-images the bag holds (every image decoded before the pick took 1.6 GB for a 2.8 MB bag of 3,000 tiny
-images). An image is refused by its header, before it is decoded, when it has more than
-``MAX_IMAGE_PIXELS``. Anything the bag's reader raises on a bag that is truncated, damaged or of no
+images the bag holds (decoding every image before the pick would hold them all: some 1.6 GB for a
+2.8 MB bag of 3,000 tiny images). An image is refused by its header, before it is decoded, when it has
+more than ``MAX_IMAGE_PIXELS``. Anything the bag's reader raises on a bag that is truncated, damaged or of no
 known kind (rosbags' reader errors, a decompressor's, a message that does not deserialize) is a
 :class:`BagImportError` naming the bag.
 

@@ -128,7 +128,7 @@ def verify_dataset(dataset, progress: Iterable | None = None) -> IntegrityReport
 
 def _unlisted(root: Path, recorded: dict, listed: set[str]) -> list[str]:
     """What the dataset holds that no split of its manifest lists: entries of ``routes/`` and
-    ``episode_sha256`` entries (a split emptied by hand left them all out of the check)."""
+    ``episode_sha256`` entries (so that a split emptied by hand does not leave its routes out of the check)."""
     routes = Path(root) / "routes"
     on_disk = sorted(p.name for p in routes.iterdir()) if routes.is_dir() and not routes.is_symlink() else []
     problems = [f"{routes / name}: a route folder no split of dataset.json lists (not checked); list it in "

@@ -1,1 +1,2 @@
-"""Evaluation: offline language/phase/grounding metrics (closed-loop metrics and tables come later)."""
+"""Evaluation: offline metrics (language, phase, grounding; Table I), the closed-loop evaluation and its
+tables, DAgger, and the episodes' exports and live view."""

@@ -104,8 +104,8 @@ def table_files() -> list[str]:
 def own_outputs(out: Path, checkpoints: dict, groups: dict, videos: int) -> OwnedOutputs:
     """The ledger of ``out`` (:mod:`rivervln.utils.owned_outputs`), with every fixed-name file this run may
     write there checked first: the info file, the tables and the episodes' media; the media folders are
-    then given to the run (its workers write them). A folder of an evaluation from before the ledger (its
-    episodes' inputs records, or its info file) keeps its outputs."""
+    then given to the run (its workers write them). A folder without a ledger that holds an evaluation's
+    own files (its episodes' inputs records, or its info file) keeps its outputs."""
     owned = OwnedOutputs(out, "eval closed-loop")
     records = inputs_records(out)  # the evaluation's own, known by their content where the ledger does not record them
     if owned.new and (records or json_with_keys(out / INFO_FILE, INFO_KEYS)):

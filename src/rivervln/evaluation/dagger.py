@@ -96,7 +96,7 @@ def select_sr(data: str | Path, out: Path, method: str, trials: int, workers: in
 
 def _selection_made(where: Path) -> None:
     """Refuse (:class:`ForeignOutputError`) to remove ``where`` unless it is a folder an evaluation made (its
-    ledger of ``eval closed-loop`` there, or, from before the ledger, its episodes' inputs records): not
+    ledger of ``eval closed-loop`` there, or, without a ledger, its episodes' inputs records): not
     someone's folder, a file or a link at that name."""
     made = where.is_dir() and not where.is_symlink() and (not OwnedOutputs(where, "eval closed-loop").new
                                                           or bool(inputs_records(where)))
@@ -132,7 +132,7 @@ def dagger_inputs(data: str | Path, method: str, cfg: DaggerConfig, train_cfg, i
 class DaggerLog:
     owned: OwnedOutputs  # OUT's ledger: the log is written through it
     rounds: list[dict] = field(default_factory=list)
-    inputs: dict | None = None  # the run's (dagger_inputs); None in a log of before they were kept
+    inputs: dict | None = None  # the run's (dagger_inputs); None in a log that records none
 
     @classmethod
     def open(cls, owned: OwnedOutputs) -> DaggerLog:
@@ -175,8 +175,8 @@ class DaggerLog:
 def _own_outputs(out: Path, cfg: DaggerConfig, init, inputs: dict) -> tuple[OwnedOutputs, DaggerLog]:
     """OUT's ledger and the run's log, every file of a fixed name this run writes checked first: the log,
     each round's rollouts manifest, ``best/`` and (from ``--init``, while round 0 is not done) ``round_0/``,
-    which it fills by copying; those folders are then the run's. A DAgger folder from before the ledger
-    (its log) keeps its outputs. The log's rounds must be of this run's ``inputs``
+    which it fills by copying; those folders are then the run's. A DAgger folder without a ledger but with
+    its log keeps its outputs. The log's rounds must be of this run's ``inputs``
     (:meth:`DaggerLog.check_inputs`)."""
     owned = OwnedOutputs(out, "dagger")
     copied = ["best", *(["round_0"] if init is not None else [])]

@@ -61,7 +61,7 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
 
     out = Path(out)
     owned = OwnedOutputs(out, "demo")
-    if owned.new and json_with_keys(out / "metrics.json", DEMO_SUMMARY_KEYS):  # a demo's, from before the ledger
+    if owned.new and json_with_keys(out / "metrics.json", DEMO_SUMMARY_KEYS):  # a demo's, in a folder without a ledger
         owned.adopt(DEMO_FILES)
     owned.check(DEMO_FILES)  # before the episode runs
     checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT

@@ -67,7 +67,7 @@ def inputs_name(method: str) -> str:
 
 def is_inputs_record(path: Path, method: str) -> bool:
     """Whether ``path`` is a record of ``method``'s inputs as :func:`method_inputs` writes it (how an
-    evaluation knows its own where the ledger does not record it: written before it did)."""
+    evaluation knows its own where the ledger does not record it)."""
     try:
         data = json.loads(read_text_bounded(path, EvaluationInputsError, "record of inputs"))
     except (OSError, ValueError, RecursionError):

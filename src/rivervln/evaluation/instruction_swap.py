@@ -130,7 +130,7 @@ SWAP_FILE = "instruction_swap.json"
 
 
 def _owned(out: Path) -> OwnedOutputs:
-    """``out``'s ledger; a folder of this command from before the ledger keeps its file."""
+    """``out``'s ledger; a folder without one keeps its file where the file is this command's (by its keys)."""
     owned = OwnedOutputs(out, "eval instruction-swap")
     if owned.new and json_with_keys(out / SWAP_FILE, ("checkpoint", "rows", "summary")):
         owned.adopt([SWAP_FILE])

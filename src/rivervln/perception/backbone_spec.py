@@ -3,7 +3,7 @@
 The name carries the input size and the columns (``efficientnet-lite0-256x144-cols8``), so feature
 caches of different kinds never mix; a name is one spelling of one backbone (no ``cols0``, no leading
 zeros: each would be a second cache of the same features), its sides ``MIN_SIDE`` to ``MAX_SIDE`` px and
-its columns at most ``MAX_COLUMNS`` (``99999x99999`` tried to allocate 480 GB), so a name refused here is
+its columns at most ``MAX_COLUMNS`` (``99999x99999`` would need some 480 GB), so a name refused here is
 refused before any feature folder is made; :func:`feature_dim` is the width of the features it gives, what
 a policy's ``visual_dim x visual_tokens`` must equal. The registry, the policy config and the CLI read
 these without importing torch (its import costs the CLI about 2 s).

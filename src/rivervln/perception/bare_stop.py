@@ -9,8 +9,8 @@ metres of travel; after a pass it grows with the lateral offset from the centrel
 (the way back to mid-channel). The constants are fitted on the Train split of dataset seed 0 with the
 shipped policy driving, ``python scripts/fit_bare_stop.py --split train --seed 0 --driver pgt-nav``
 (after a pass its least-squares line, which is also the sampler's own middle of the window, 32 m +
-2.22 x; 60 m after a junction put all 85 fork routes inside the ±12 m window); Val and Test-Unseen
-were not used.
+2.22 x; 60 m after a junction puts all 85 fork routes inside the ±12 m window); the fit uses neither
+Val nor Test-Unseen.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ frame size, and run by an ONNX Runtime CPU session with as many intra-op threads
 is called (a session per thread count, so ``torch.set_num_threads`` keeps governing the backbone).
 Before it is used, its feature map is checked against the eager module's on two random frames; below
 COSINE_MIN that frame size stays on PyTorch. The features are the same numbers (cosine 1.000000
-measured), so the backbone's name, feature caches and checkpoints do not change.
+measured), so the backbone's name, feature caches and checkpoints are the same on either runtime.
 """
 
 from __future__ import annotations

@@ -54,8 +54,8 @@ class PhaseManagerConfig:
     maneuver_heading: float = math.radians(30)  # rad turned the instructed way over the last turn_window m
     turn_window: float = 50.0  # m of track over which a maneuver's turn is measured
     settled: float = math.radians(8)  # rad turned over the last settle_window m: the bend is over
-    settle_window: float = 8.0  # m (4° over 4 m matched the expert's paths better but ended the policy's
-    # own, less even turns mid-bend in closed loop: Val R-Turn SR 0.95 -> 0.65, seed 0)
+    settle_window: float = 8.0  # m (4° over 4 m matches the expert's paths better but ends the policy's
+    # own, less even turns mid-bend in closed loop: Val R-Turn SR 0.65 against 0.95, seed 0)
     maneuver_distance: float = 10.0  # m travelled in a maneuver before it can complete
     stop_near_range: float = 25.0  # m, range from box height to a stop-near target when its stop begins (no fix)
     stop_near_waterline: float = 17.0  # m, the same from the waterline of a target in the water (close to the path)
@@ -67,8 +67,8 @@ class PhaseManagerConfig:
     edge_margin: float = 0.1  # normalised distance from a side edge where a box leaves the view sideways
     search_lost: float = 16.0  # m since a search target seen too small to count went out of view (it is near)
     # m ahead of a stop-near target where its search ends though it is too small to count (a buoy): the
-    # oracle's hidden-target rule ends it 10 m before the 15 m stop zone (a pass target or a sign counts
-    # long before its own reach, measured: no gain)
+    # oracle's hidden-target rule ends it 10 m before the 15 m stop zone (not for a pass target or a sign:
+    # each counts long before its own reach, and the rule gains nothing there, measured)
     search_reach_stop: float = STOP_ZONE + HIDDEN_FALLBACK
     stop_before_offset: float = 6.5  # m, a stop-before-target's stop point before the plane (the sampler's 5-8 m)
     first_look: bool = True  # the first observation of an episode may end its search alone (the oracle skips a
@@ -367,14 +367,15 @@ SIDE_EDGE = 0.02  # a detected box within this of a side edge touches it (the de
 # Typical fraction of a box that the object's pixels fill (a bridge box is mostly sky under the deck,
 # a gate box mostly the gap between its posts), to compare box areas with visible-pixel counts: the
 # median over the paper-scale build's Train boxes whose object fills 0.3-0.6 % of the image (about the
-# search threshold), `python benchmarks/box_fill.py` style; Val and Test-Unseen were not used.
+# search threshold), `python benchmarks/box_fill.py` style; the fit uses neither Val nor Test-Unseen.
 BOX_FILL = {"bridge": 0.46, "bridge_opening": 0.99, "light_gate": 0.12, "direction_sign": 0.42, "building": 0.70,
             "house": 0.74, "tower": 0.72, "lighthouse": 0.79, "crane": 0.15, "dock": 0.46, "moored_boat": 0.69,
             "buoy": 0.91, "tree": 0.53, "lamp_post": 0.39, "barrel": 0.93, "rock": 0.72}
 def _openings_under(g: Grounding, detections: list[Detection]) -> list[Grounding]:
     """The openings detected within the grounded bridge's box, as groundings (for their waterlines)."""
     # inside the bridge's box: a nearer bridge's openings overlap a far one's box (not openings_of: its
-    # farther-bridge rule here would change the pass's start; seed 2 Test-Unseen 0.894 -> 0.895, untried in closed loop)
+    # farther-bridge rule would move the pass's start; seed 2 Test-Unseen 0.894 without it, 0.895 with it,
+    # not measured in closed loop)
     return [Grounding(True, d.box_norm, d.score, detection=d) for d in detections
             if d.category == "bridge_opening" and box_inside(d.box_norm, g.box)]
 

@@ -2,12 +2,12 @@
 
 A bridge seen close fills the view, so its box is cut by the image's sides and gives no bearing to
 triangulate (:mod:`rivervln.perception.target_fix` skips cut boxes), and its box height gives a range
-only through a guessed height (on the Val routes of seed 1 it read 15 m at 21 m, and a stop before
-the bridge began 8 m early). Its openings stand in the water: the bottom of an opening's box is where
+only through a guessed height (on the Val routes of seed 1 it reads 15 m at 21 m, which starts a stop
+before the bridge 8 m early). Its openings stand in the water: the bottom of an opening's box is where
 the water meets the arch's upstream face, so it ranges on the flat water plane
 (:func:`rivervln.perception.ranging.waterline_range`). Each sighting puts the plane at that range plus
-half a deck along the opening's bearing; a single opening's bottom edge jitters (one frame read 72 m at
-21 m), so the plane is the median over the last few sightings, ordered by how far ahead of the
+half a deck along the opening's bearing; a single opening's bottom edge jitters (one frame can read 72 m
+at 21 m), so the plane is the median over the last few sightings, ordered by how far ahead of the
 vessel's track each put it.
 
 Frames: world REP-103 (x, y m; yaw rad counter-clockwise); the fix is reported in a vessel pose's body
@@ -27,7 +27,7 @@ from rivervln.perception.target_fix import TargetFix
 from rivervln.sensors import CameraModel
 
 # m from where an opening's waterline ranges to the bridge's plane: about half a deck (the world
-# generator draws a deck 3-7 m thick along the channel, rivervln.world.blocks); 3.0 put the goal inside
+# generator draws a deck 3-7 m thick along the channel, rivervln.world.blocks); 3.0 puts the goal inside
 # the stop-before zone for 0.92 of the estimates on the Train routes of dataset seeds 0-2 (210 estimates,
 # 17 routes, expert driving), 2.5 for 0.89: `python scripts/fit_plane_range.py --split train --seed S`
 HALF_DECK = 3.0

@@ -9,8 +9,8 @@ trusted once the rays span at least ``min_spread`` rad of bearing and its standa
 the line of sight is under ``rel_std`` of the range (+1 m), so it is well conditioned; boxes
 cut by the image's left or right edge are skipped (their centre is not the object's), and so are
 rays more than ``max_bearing`` off the camera's axis where one is given (a large building seen that
-far to the side shows its box centre well off its own: on the Train split of seed 0, 30° took the
-stop-near goals inside the 5 m zone from 84 % to 98 % of the routes with a fix).
+far to the side shows its box centre well off its own: on the Train split of seed 0, 30° puts the
+stop-near goals inside the 5 m zone for 98 % of the routes with a fix, against 84 % without the limit).
 
 Frames: world REP-103 (x, y m; yaw rad counter-clockwise); a fix is reported in the body frame of a
 given vessel pose (forward m, left m). The camera model is :class:`rivervln.sensors.CameraModel`

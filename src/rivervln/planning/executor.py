@@ -159,8 +159,8 @@ def final_hold_yaw(yaw: float, channel_heading: float) -> float:
     ``HOLD_ACROSS`` of the channel's axis (bow downstream or upstream), else the nearer of the axis's
     two headings (the hull has no lateral thrust: a current across it carries it off the point, one
     along it the thrusters hold; the nearer of the two keeps the turn in place under 90°). Measured: a
-    stop 40° across the channel beside a moored boat drifted 5.53 m in 60 s on its own heading, 0.26 m
-    after turning onto the channel's; a 157° turn onto the downstream heading moved one vessel 1.5 m."""
+    stop 40° across the channel beside a moored boat drifts 5.53 m in 60 s on its own heading, 0.26 m
+    once turned onto the channel's; a 157° turn onto the downstream heading moves the vessel 1.5 m."""
     off = wrap_angle(float(yaw) - channel_heading)
     axis = channel_heading if abs(off) <= math.pi / 2 else wrap_angle(channel_heading + math.pi)
     return float(yaw) if abs(wrap_angle(float(yaw) - axis)) <= HOLD_ACROSS else float(axis)

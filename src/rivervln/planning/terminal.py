@@ -23,7 +23,7 @@ on the chart the safety planner already reads:
   the prediction).
 - otherwise: the end of the stop-shortened predicted path, once the prediction itself comes to rest
   (shorter than ``RESTING_LENGTH`` m, or its last step under the executor's rest step); until then the
-  vessel brakes into the end of each new prediction, as a stop phase always did.
+  vessel brakes into the end of each new prediction.
 
 A stop point from the prediction or the distance along it only ever moves nearer (the prediction of
 each new decision must not run the stop point ahead of the boat); one from the chart follows the

@@ -10,13 +10,14 @@ A checkpoint is a directory:
                          name, "best": the selected epoch's metrics}
     model.safetensors   the weights, a flat name -> tensor map in safetensors (no pickle anywhere)
 
-Version 2 kept the weights in ``model.pt`` (a torch pickle) and the datasets' paths; version 1 kept the
-processor's statistics in the policy config. ``python scripts/convert_checkpoints.py DIR`` converts
-either, tensors untouched.
+A config of version 2 (the weights in ``model.pt``, a torch pickle, and the datasets' paths) or of
+version 1 (the processor's statistics in the policy config) is refused; ``python
+scripts/convert_checkpoints.py DIR`` converts either to version 3, tensors untouched.
 
 :func:`load` raises :class:`~rivervln.errors.CheckpointError` naming the problem for a missing,
-truncated, hostile or foreign file, a config of an older version (with the command that converts it),
-a recorded method that is not what the policy config builds, NaN weights and weights of another size.
+truncated, hostile or foreign file, a config of another version (for 1 and 2, with the command that
+converts it), a recorded method that is not what the policy config builds, NaN weights and weights of
+another size.
 """
 
 from __future__ import annotations
@@ -92,8 +93,8 @@ def write_weights(path: Path, state: dict) -> None:
     atomic_write(path, lambda tmp: safetensors.torch.save_file(tensors, str(tmp), metadata={"format": "pt"}))
 
 
-# Policy fields added after checkpoint format v2 was written: a config without them predates them and
-# was trained with these values (pooled features, no motion dropout, no phase age, raw grounding ids).
+# Policy fields a checkpoint's config may lack: a config without one is read with its value here, the setting
+# its model was trained with (pooled features, no motion dropout, no phase age, raw grounding ids, ...).
 LEGACY_POLICY_FIELDS = {"visual_tokens": 1, "motion_dropout": 0.0, "phase_age": False,
                         "grounding_id_embeddings": False, "grounding_memory": False,
                         "target_fix": False}

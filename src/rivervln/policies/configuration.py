@@ -29,7 +29,8 @@ FIX_GROUNDING_DIM = BASE_GROUNDING_DIM + FIX_SIZE  # G_t with the target fix (ta
 SIZE_LIMITS = {"history": (1, 256), "horizon": (3, 32), "dim": (8, 4096), "heads": (1, 64), "layers": (1, 48),
                "ff_mult": (1, 16), "visual_dim": (1, 8192), "visual_tokens": (1, 256), "text_dim": (1, 4096)}
 # horizon >= 3: W3 is the execution anchor
-MAX_PARAMETERS = 5e8  # a config asking for more is not one of ours (a hostile one reached 12 GB)
+MAX_PARAMETERS = 5e8  # about 2 GB of float32: a config asking for more is not one of ours, and is refused
+# before any weight is allocated (building it could exhaust the memory)
 
 
 def _of_type(value, kind: type) -> bool:

@@ -1,6 +1,6 @@
 """A trained policy's forward pass on ONNX Runtime for closed-loop decisions (batch 1): the same
 function as eager PyTorch (max difference about 2e-7 on increments of about 1), 1.8-1.9x as fast on one
-CPU thread (docs/benchmarks.md, "before/after issue 15").
+CPU thread (docs/benchmarks.md, "The policy on ONNX Runtime too").
 
 The model in eval mode is exported in memory once (about 1 s), with the batch and history lengths left
 free, and checked against eager PyTorch on random inputs with 1, 5 and all history frames present;

@@ -51,7 +51,7 @@ class TrainConfig:
     seed: int = 0
     grounding_noise: float = 1.0
     phase_age_jitter: float = 0.0  # m; > 0: the phase ages shift by U(-j/2, j), as the online phase manager's
-    # do (j = 20 measured worse in closed loop: bare stops overshot; docs/results.md)
+    # do (j = 20 is worse in closed loop: bare stops overshoot; docs/results.md)
     one_instruction_per_frame: bool = False  # per epoch, one of a frame's (four) instructions, seeded
     phases: str = "oracle"  # a sample's phase, phase age and G_t: the true ones, or the online phase manager's
     # on the frames' simulated detections (perception/online_phases.py)
@@ -206,7 +206,7 @@ def _log(path: Path, row: dict) -> None:
         w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
 
 
-# What a run writes, but last.pt; and model.pt, an older rivervln's weights, which a new run would leave beside its own
+# What a run writes, but last.pt; and model.pt, checkpoint format v2's weights, which a run would leave beside its own
 TRAIN_OUTPUTS = ("model.safetensors", "model.pt", "config.json", "metrics.csv", "candidate", "selection")
 MAX_EPOCH = 100_000  # as many as `train --epochs` takes
 

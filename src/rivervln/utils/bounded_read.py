@@ -1,8 +1,8 @@
 """One bounded reader for every file rivervln reads whole (its JSON: worlds, manifests, episode files,
 records, configs, ledgers, instruction sets): a regular file of at most a size cap, refused otherwise with
-the caller's named error before it is read (``/dev/zero`` was read until memory ran out; a FIFO blocked
-for ever). A missing file, a folder or one without permission raise the ``OSError`` they always did, so
-each caller names them as before."""
+the caller's named error before it is read (``/dev/zero`` would be read until memory runs out; a FIFO
+blocks for ever). A missing file, a folder or one without permission raise their ordinary ``OSError``,
+which each caller names."""
 
 from __future__ import annotations
 

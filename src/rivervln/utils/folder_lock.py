@@ -94,7 +94,7 @@ def build_then_rename(out: str | os.PathLike, command: str) -> Iterator[Path]:
     an ``out.partial`` that no rivervln command made (no mark in it) is never deleted: it is refused
     with :class:`FolderBusyError`. A mark left by an interrupted run of ours is cleared and rebuilt. An
     ``out`` or ``out.partial`` that is a link is a :class:`ConfigError`, never followed nor deleted
-    through (a linked ``out.partial`` with a mark in it had its target's files deleted and written)."""
+    through (following a linked ``out.partial`` with a mark in it would delete and write its target's files)."""
     out = Path(out)
     work = out.with_name(out.name + ".partial")
     _refuse_links(out, work, command)

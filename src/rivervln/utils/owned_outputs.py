@@ -8,9 +8,9 @@ ledger gives the command; a file of such a name that the ledger does not know, o
 changed since, is someone else's, and :meth:`OwnedOutputs.check` refuses it with
 :class:`ForeignOutputError` before the command starts its work. Each file is written to a temporary
 name, its hash recorded in the ledger (beside the one it replaces) and then renamed into place, so a
-run killed between the two leaves a file the ledger still vouches for. A folder written by a rivervln
-of before the ledger is recognised by the command's own mark in it (its resume state, its info file)
-and its files adopted once (:meth:`OwnedOutputs.adopt`). Call it while holding the folder's lock
+run killed between the two leaves a file the ledger still vouches for. A folder without a ledger that
+holds the command's own mark (its resume state, its info file) is the command's: its files are adopted
+once (:meth:`OwnedOutputs.adopt`). Call it while holding the folder's lock
 (:func:`~rivervln.utils.folder_lock.exclusive_folder`): one writer keeps the ledger.
 """
 
@@ -37,7 +37,7 @@ class ForeignOutputError(OutputError):
 
 def json_with_keys(path: Path, keys: Iterable[str]) -> bool:
     """Whether ``path`` is a JSON object with (at least) ``keys``: how a command recognises its own info
-    file in a folder written before the ledger."""
+    file in a folder without a ledger."""
     try:
         data = json.loads(read_text_bounded(path, ForeignOutputError, "info file"))
     except (OSError, ValueError, RecursionError):
@@ -97,8 +97,8 @@ class OwnedOutputs:
 
     def adopt(self, names: Iterable[str], folders: Iterable[str] = ()) -> None:
         """Record the files of ``names`` that are there, and ``folders``, as this command's: for a folder
-        that a rivervln of before the ledger wrote, recognised by the caller from the command's own mark
-        in it. Only where there is no ledger yet."""
+        without a ledger that the caller recognises as the command's by the command's own mark in it. Only
+        where there is no ledger yet."""
         if not self.new:
             return
         for name in names:
@@ -110,8 +110,8 @@ class OwnedOutputs:
 
     def recognise(self, names: Iterable[str]) -> None:
         """Record the files of ``names`` as this command's, with a ledger or without: files the caller knows
-        by their content as ones the command writes (a record of its own format, written before the
-        ledger recorded such files). Only where the ledger does not vouch for them yet."""
+        by their content as ones the command writes (a record of its own format that the ledger does not
+        list). Only where the ledger does not vouch for them yet."""
         added = [n for n in names
                  if not self.vouches(n) and (self.root / n).is_file() and not (self.root / n).is_symlink()]
         for name in added:

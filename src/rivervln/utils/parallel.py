@@ -165,7 +165,7 @@ def free_cores() -> int:
 
 def set_torch_threads(threads: int) -> None:
     """A worker's ``init``: torch (and the backbone's ONNX Runtime sessions) on ``threads`` threads, at most
-    the usable cores (more threads than cores only contend: 1,024 of them on 2 cores made no progress)."""
+    the usable cores (more threads than cores only contend: 1,024 of them on 2 cores make no progress)."""
     import torch
 
     torch.set_num_threads(max(1, min(int(threads), usable_cores())))

@@ -43,7 +43,7 @@ class ForkChart:
         for a point inside a channel (a target in the water). (A route anchors its zone on the nearest
         centreline of its own branches instead; with the true landmark the two differ at a fork's spit
         and on the outside of bends, but with the fixes the vessel actually has (204 closed-loop
-        stop-near episodes of seeds 0-2 with a fix) the nearest bank put the goal within 4 m of the
+        stop-near episodes of seeds 0-2 with a fix) the nearest bank puts the goal within 4 m of the
         anchor in 0.71 of them against 0.66: a box-centre fix errs toward the water, the bank stays near.)"""
         p = np.asarray(xy, float)[:2]
         best_gap, best = math.inf, None

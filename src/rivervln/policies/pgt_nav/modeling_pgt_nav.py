@@ -28,8 +28,8 @@ AGE_CLIP = 5.0
 
 class GroundingEncoder(nn.Module):
     """E_g(G_t): the box, visibility, confidence, last box and recency through an MLP; the category,
-    colour and side ids (the vector's last entries, -1 for none) as embeddings, or, for checkpoints from
-    before them (``embeddings`` False), all entries through the MLP as raw numbers."""
+    colour and side ids (the vector's last entries, -1 for none) as embeddings, or, with ``embeddings``
+    False (a config without ``grounding_id_embeddings`` is read so), all entries through the MLP as raw numbers."""
 
     def __init__(self, grounding_dim: int, d: int, embeddings: bool):
         super().__init__()
@@ -51,7 +51,8 @@ class GroundingEncoder(nn.Module):
 
 
 def _mlp_at_top_level(state_dict: dict, prefix: str, *_) -> None:
-    """Checkpoints from before :class:`GroundingEncoder` kept E_g's MLP at ``grounding.0...``."""
+    """A state dict that keeps E_g's MLP at ``grounding.0...`` (no ``mlp.`` level) is read with those keys at
+    ``grounding.mlp.0...``."""
     for key in [k for k in state_dict if k.startswith(prefix) and k[len(prefix):][:1].isdigit()]:
         state_dict[prefix + "mlp." + key[len(prefix):]] = state_dict.pop(key)
 
