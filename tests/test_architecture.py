@@ -144,7 +144,7 @@ def _number(node):
 
 
 # The policy's output length and input history, one constant each: in the lowest layer that needs them.
-SEQUENCE_OWNERS = {"HORIZON": "tasks/intent.py", "HISTORY": "data/loader.py"}
+SEQUENCE_OWNERS = {"HORIZON": "tasks/intent.py", "HISTORY": "tasks/intent.py"}
 # Where a bare 6 or 20 would be the horizon or the history: the policies and the agents and env around them.
 SEQUENCE_LAYERS = ("policies/", "closed_loop/agent.py", "closed_loop/env.py", "closed_loop/policy_agent.py")
 NOT_A_SEQUENCE: dict[tuple[str, int], str] = {}  # (file, value) -> why it is neither
@@ -246,7 +246,6 @@ def test_the_setting_owners_hold_the_settings():
     from rivervln.closed_loop.env import RiverVLNEnv
     from rivervln.data.builder import PAPER_SCALE, SCALES, SMALL_SCALE, TINY_SCALE
     from rivervln.data.format import SPLITS as FORMAT_SPLITS
-    from rivervln.data.loader import HISTORY
     from rivervln.data.torch_dataset import RiverVLNSamples
     from rivervln.perception.phase_manager import PhaseManagerConfig
     from rivervln.perception.ranging import CAMERA, FY_PER_HEIGHT
@@ -256,7 +255,7 @@ def test_the_setting_owners_hold_the_settings():
     from rivervln.policies.feature_samples import FeatureSamples
     from rivervln.policies.processor import SPEED_SCALE
     from rivervln.tasks import expert, oracle
-    from rivervln.tasks.intent import HORIZON, ReferenceIntent
+    from rivervln.tasks.intent import HISTORY, HORIZON, ReferenceIntent
     from rivervln.tasks.lexicon import LEXICONS
     from rivervln.tasks.splits import SPLITS, TEST_UNSEEN, TRAIN, VAL
     from rivervln.vessel.control import EXPERT_DECEL, EXPERT_SPEED, ControllerConfig

@@ -7,7 +7,7 @@ import torch
 from rivervln.errors import ConfigError
 from rivervln.policies.feature_samples import FeatureSamples
 from rivervln.policies.registry import config_of
-from rivervln.policies.training import TrainConfig, load_policy, train
+from rivervln.policies.training import TrainConfig, load_trained, train
 from stand_in_backbones import MeanColourColumns as MeanColour
 
 SMALL = dict(visual_dim=5, visual_tokens=2, dim=32, heads=4, layers=1, dropout=0.1)
@@ -32,7 +32,7 @@ def test_train_checkpoint_and_resume_exactly(cached, text, tmp_path):
     rows = list(csv.DictReader((once / "metrics.csv").open()))
     assert [int(r["epoch"]) for r in rows] == [1, 2, 3] and float(rows[2]["train_loss"]) < float(rows[0]["train_loss"])
     assert best["epoch"] in (1, 2, 3) and best["val_teacher_ade"] > 0
-    model, loaded = load_policy(once)
+    model, loaded = load_trained(once)
     assert loaded == policy
     twice = tmp_path / "twice"
     train(cached, twice, policy, TrainConfig.named("cpu", epochs=1, batch=16), MeanColour.name, text, progress=False)

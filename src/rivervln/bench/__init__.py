@@ -5,7 +5,6 @@ Figures are single-process (one core); record them with the machine's core count
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from collections.abc import Callable, Iterator
@@ -231,9 +230,8 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
     try:
         ck = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
         if (ck / "config.json").exists():
-            name = json.loads((ck / "config.json").read_text())["backbone"]
-            model, policy, backbone = load_policy(ck, {name: backbone_from_name(name, runtime=runtime)}, runtime)
-            source = str(ck)
+            model, policy, backbone, _processor = load_policy(ck, {}, runtime)
+            source = "the shipped PGT-NAV" if ck == DEFAULT_CHECKPOINT else ck.name
         else:
             policy = config_of("pgt-nav")
             backbone = backbone_from_name(backbone_name_for(policy.visual_tokens), runtime=runtime)

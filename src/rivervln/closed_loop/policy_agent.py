@@ -7,7 +7,8 @@ through the phase manager (eq. 3) and target grounding. A decision is the family
 (:func:`rivervln.policies.modeling.make_processor`) on that perception, which builds the inputs with
 :func:`rivervln.policies.inputs.policy_sample`, the same builder training uses: the latest H features
 and motion increments, the instruction embedding, the online phase and G_t. Increments are body-frame
-(x forward, y left, yaw counter-clockwise) relative to the newest observation's pose.
+(x forward, y left, yaw counter-clockwise): the motion inputs from each observation's previous pose, the
+predictions from the newest observation's pose.
 """
 
 from __future__ import annotations
@@ -21,22 +22,25 @@ from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.inputs import PolicyInputs
 from rivervln.policies.modeling import make_processor
+from rivervln.policies.processor import PolicyProcessor
 from rivervln.tasks.plan import PhasePlan
 
 
 class PolicyAgent:
     """A trained ``model`` (eval mode) with its ``policy`` config, the frozen ``backbone`` (frames ->
-    features) and ``text_encoder`` (``encode(list[str]) -> (N, D)``). ``terminal_goal``: its report
-    carries the stop target's fix and a bare stop's expected distance, so the executor brings the vessel
-    to rest there (a policy that tracks no phase never does); False leaves the stop to the predictions
-    (the "learned stop" row)."""
+    features), ``text_encoder`` (``encode(list[str]) -> (N, D)``) and the family's ``processor`` (default:
+    the registry's for ``policy``; :func:`rivervln.policies.factory.load_policy` gives it).
+    ``terminal_goal``: its report carries the stop target's fix and a bare stop's expected distance, so
+    the executor brings the vessel to rest there (a policy that tracks no phase never does); False leaves
+    the stop to the predictions (the "learned stop" row)."""
 
     def __init__(self, model: torch.nn.Module, policy: PolicyConfig, backbone, text_encoder,
-                 manager: PhaseManagerConfig | None = None, terminal_goal: bool = True):
+                 manager: PhaseManagerConfig | None = None, terminal_goal: bool = True,
+                 processor: PolicyProcessor | None = None):
         self.model, self.policy, self.backbone, self.text_encoder = model, policy, backbone, text_encoder
         self.terminal_goal = terminal_goal and policy.use_phase
         self.perception = OnboardPerception(text_encoder, manager, backbone, policy.history)
-        self.processor = make_processor(policy)
+        self.processor = processor or make_processor(policy)
 
     @property
     def manager(self) -> PhaseManager | None:

@@ -37,7 +37,6 @@ from rivervln.tasks.route import RouteFormatError
 from rivervln.utils.bounded_read import MAX_DATA_FILE_BYTES
 from rivervln.world import World, load_world
 
-HISTORY = 20  # observations per sample, oldest first (H, paper §III-C): the samples' and the policies'
 ROUTE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,127}")  # a plain folder name under routes/
 DRIFT_MIN_SPEED = 0.3  # m/s of surge below which a frame's drift angle is taken as 0
 

@@ -15,7 +15,8 @@ import torch
 from torch.utils.data import Dataset
 
 from rivervln.data.format import IMAGE_SIZE
-from rivervln.data.loader import HISTORY, RiverVLNDataset
+from rivervln.data.loader import RiverVLNDataset
+from rivervln.tasks.intent import HISTORY
 from rivervln.tasks.plan import PHASES
 
 

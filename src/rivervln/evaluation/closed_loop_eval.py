@@ -9,7 +9,8 @@ paper's Tables II and III.
     OUT/media/<method>/<episode_id>.png|.gif  top-down map and camera GIF for the first ``videos``
                                               episodes of each group
     OUT/eval_info.json                        LeRobot's shape: per_episode and aggregated
-    OUT/table2.md|csv, OUT/table3.md|csv      the tables, with the paper's numbers beside ours
+
+The tables (``closed_loop_tables.write_tables``) are written beside them by the command.
 
 Methods are the registry's learned policies (each from a checkpoint, run as a ``PolicyAgent``) and the
 checkpoint-free agents of :data:`rivervln.closed_loop.SCENARIO_AGENTS` (``expert``, the ceiling;

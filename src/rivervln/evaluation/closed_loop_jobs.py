@@ -90,9 +90,9 @@ def learned_agent(checkpoint: str, tools: dict, runtime: str = "auto", **options
     and backbone are loaded once per worker and runtime."""
     key = (checkpoint, runtime)
     if key not in tools["models"]:
-        tools["models"][key] = load_policy(checkpoint, tools["backbones"].setdefault(runtime, {}), runtime)
-    model, policy, backbone = tools["models"][key]
-    return PolicyAgent(model, policy, backbone, tools["text"], **options)
+        tools["models"][key] = load_policy(checkpoint, tools["backbones"], runtime)
+    model, policy, backbone, processor = tools["models"][key]
+    return PolicyAgent(model, policy, backbone, tools["text"], processor=processor, **options)
 
 
 def run_job(job: Job, watch=None) -> dict:

@@ -65,9 +65,9 @@ def _demo(out, checkpoint, spec: EpisodeSpec, config: ClosedLoopConfig | None, s
         owned.adopt(DEMO_FILES)
     owned.check(DEMO_FILES)  # before the episode runs
     checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
-    model, policy, backbone = load_policy(checkpoint, {}, runtime)
+    model, policy, backbone, processor = load_policy(checkpoint, {}, runtime)
     scenario = Scenario(spec)
-    agent = PolicyAgent(model, policy, backbone, TextEncoder())
+    agent = PolicyAgent(model, policy, backbone, TextEncoder(), processor=processor)
     plan, source = scenario.decomposed_plan()
     with Renderer() as renderer:
         cfg = dataclasses.replace(config or ClosedLoopConfig(), record_images=True)

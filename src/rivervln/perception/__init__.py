@@ -1,4 +1,5 @@
-"""Navigation: the online phase manager and target grounding (PGT-NAV's "P" and "G")."""
+"""Perception, what the boat believes: the onboard perception (the online phase manager, PGT-NAV's "P",
+target grounding, its "G", and the target's fix), the frozen backbone and its feature cache."""
 
 from rivervln.perception.grounding import Grounding, TargetGrounder
 from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rivervln.errors import CallOrderError
+from rivervln.errors import CallOrderError, ConfigError
 from rivervln.geometry import increments_from_poses
 from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.perception.target_fix import TargetFix
@@ -57,6 +57,9 @@ class OnboardPerception:
 
     def __init__(self, text_encoder, manager: PhaseManagerConfig | None = None, backbone=None,
                  history: int | None = None):
+        if (backbone is None) != (history is None) or (history is not None and history < 1):
+            raise ConfigError(f"OnboardPerception keeps features with both a backbone and a history of at least 1 "
+                              f"observation, or neither (got backbone {backbone is not None}, history {history!r})")
         self.text_encoder, self.backbone, self.history = text_encoder, backbone, history
         self.manager_config = manager or PhaseManagerConfig.per_metre()
         self.manager: PhaseManager | None = None
@@ -82,7 +85,7 @@ class OnboardPerception:
         self.step = 0.0 if first else float(np.hypot(*(pose[:2] - self.last_pose[:2])))
         if not first and obs.t > self.last_t:
             self.speed = self.step / (obs.t - self.last_t)
-        if self.backbone is not None and self.history:
+        if self.backbone is not None:
             inc = np.zeros(3) if first else increments_from_poses(np.stack([self.last_pose, pose]))[0]
             self.features.append(self.backbone(obs.rgb[None])[0].astype(np.float32))
             self.motion.append(inc.astype(np.float32))

@@ -6,8 +6,9 @@ decides from detections and enters phases tens of metres early or late (docs/res
 trained on the oracle's phases and ages learns timings it never gets in the closed loop: it stops where
 the oracle's age says, not where the target is. Here a route's stored ground-truth boxes go through the
 simulated detector (seeded per route and instruction, as the closed loop seeds one detector per
-episode) and that instruction's phase manager, frame by frame, exactly as
-:class:`~rivervln.closed_loop.policy_agent.PolicyAgent` runs them online. The training targets stay the
+episode) and that instruction's phase manager, frame by frame, as an agent's
+:class:`~rivervln.perception.onboard.OnboardPerception` runs them online (G_t in the same form,
+:func:`~rivervln.perception.target_fix.policy_grounding`). The training targets stay the
 clean expert's intent from each frame's state, so the policy learns to act right in the world whatever
 the manager says, reading where it is from vision and G_t.
 """
@@ -22,7 +23,7 @@ import numpy as np
 from rivervln.data.loader import Episode
 from rivervln.perception.grounding import GROUNDING_DIM
 from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
-from rivervln.perception.target_fix import FIX_SIZE, TargetLocator, with_fix
+from rivervln.perception.target_fix import FIX_SIZE, TargetLocator, policy_grounding
 from rivervln.sensors import DetectorConfig, SimulatedDetector, public_detections
 from rivervln.sensors.boxes import box_from_dict
 from rivervln.tasks.plan import PHASES
@@ -67,9 +68,8 @@ def online_phases(episode: Episode, seed: int, grounding_noise: float = 1.0, gro
         for k in range(n):
             pm.update(public_detections(detector.detect(None, boxes[k], frame_index=k)), float(steps[k]),
                       float(poses[k, 2]), poses[k, :2], forks[k])
-            g = pm.grounding.policy_vector(grounding_memory)
             phase[k], age[k] = PHASES.index(pm.phase), pm.distance
-            grounding[k] = with_fix(g, pm.fix) if target_fix else g
+            grounding[k] = policy_grounding(pm.grounding, pm.fix, grounding_memory, target_fix)
         out.append(OnlinePhases(phase, age, grounding))
     return out
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rivervln.geometry import body_to_world_points, world_to_body_points
-from rivervln.perception.grounding import GROUNDING_ID_SIZES
+from rivervln.perception.grounding import GROUNDING_ID_SIZES, Grounding
 from rivervln.sensors import CameraModel
 
 EDGE = 0.005  # normalised x within this of the image edge: the box is cut, its centre is biased
@@ -60,6 +60,14 @@ def with_fix(grounding_vector: np.ndarray, fix: TargetFix | np.ndarray | None,
     v = np.asarray(grounding_vector, np.float32)
     numbers = NO_FIX_VECTOR if fix is None else fix.vector() if isinstance(fix, TargetFix) else fix
     return np.concatenate([v[:-n_ids], np.asarray(numbers, np.float32), v[-n_ids:]])
+
+
+def policy_grounding(grounding: Grounding, fix: TargetFix | None, grounding_memory: bool,
+                     target_fix: bool) -> np.ndarray:
+    """G_t in a policy's form: the grounding's vector (its target's last sighting kept with
+    ``grounding_memory``) and, with ``target_fix``, the target's fix inserted (:func:`with_fix`)."""
+    g = grounding.policy_vector(grounding_memory)
+    return with_fix(g, fix) if target_fix else g
 
 
 class TargetLocator:

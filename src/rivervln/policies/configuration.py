@@ -11,13 +11,12 @@ import dataclasses
 from dataclasses import dataclass
 
 from rivervln.config import from_dict
-from rivervln.data.loader import HISTORY
 from rivervln.errors import ConfigError
 from rivervln.language.minilm_shape import TEXT_DIM
 from rivervln.perception.backbone_spec import CHANNELS, DEFAULT_COLUMNS
 from rivervln.perception.grounding import GROUNDING_DIM
 from rivervln.perception.target_fix import FIX_SIZE
-from rivervln.tasks.intent import HORIZON
+from rivervln.tasks.intent import HISTORY, HORIZON
 from rivervln.tasks.plan import PHASES
 
 MODEL_KINDS = ("pgt-nav", "gnm-style", "vint-style")  # each registers its model and processor

@@ -25,7 +25,6 @@ import torch
 from torch.utils.data import Dataset
 from tqdm import tqdm
 
-from rivervln.data.loader import HISTORY
 from rivervln.data.torch_dataset import RiverVLNSamples
 from rivervln.perception.feature_cache import load_features
 from rivervln.perception.grounding import Grounding, step_ids
@@ -33,6 +32,7 @@ from rivervln.perception.online_phases import OnlinePhases, online_phases, oracl
 from rivervln.perception.target_fix import with_fix
 from rivervln.policies.inputs import collate, policy_sample
 from rivervln.policies.processor import IncrementStats
+from rivervln.tasks.intent import HISTORY
 from rivervln.tasks.plan import PHASES
 
 __all__ = ["FeatureSamples", "collate"]

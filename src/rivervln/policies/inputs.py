@@ -4,8 +4,9 @@
 increments (oldest first, the current observation last; increments body-frame dx m, dy m, dyaw rad),
 the instruction embedding, the phase name and G_t, and lays them out as the model reads them: padded
 to H at the front with the mask False there, the phase as its index, G_t in the policy's form
-(:meth:`Grounding.for_policy`). Training samples (``feature_samples``) and the closed loop's
-``PolicyAgent`` both call it, so what a model learns from and what it is fed online cannot drift.
+(:meth:`Grounding.for_policy`). Training samples (``feature_samples``) and a family's processor
+(``processor_*.py``, what a closed-loop ``PolicyAgent`` decides with) both call it, so what a model
+learns from and what it is fed online cannot drift.
 """
 
 from __future__ import annotations

@@ -3,8 +3,9 @@ and the step from an agent's perception to a decision's inputs.
 
 Motion increments going in and the six predicted increments coming out are body-frame (dx m, dy m,
 dyaw rad) per observation (one per metre of travel). :class:`IncrementStats` are computed from the
-training split's frames when training starts and saved with the checkpoint (``config.json``,
-``"processor"``), never taken from constants; :class:`IncrementScaler` applies them inside a model.
+training split's frames when training starts (or taken from the ``--init`` checkpoint) and saved with
+the checkpoint (``config.json``, ``"processor"``), never taken from constants; :class:`IncrementScaler`
+applies them inside a model.
 Inputs and outputs have statistics of their own: the recorded motion (what the vessel did, std of dy
 about 0.03 m) and the targets (the expert's corrections, std of dy about 0.13 m) differ by a factor
 of four, and an output scaled by the inputs' spread shrinks every correction towards straight ahead.

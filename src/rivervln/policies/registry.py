@@ -94,7 +94,8 @@ def config_of(name: str, **overrides) -> PolicyConfig:
 
 
 def method_of(cfg: PolicyConfig) -> str | None:
-    """The registered method whose preset is exactly ``cfg`` (model size overrides aside), or None."""
+    """The registered method whose switches ``cfg`` has (its kind, phase and grounding tokens, and a history
+    of one or more), or None; sizes, the target fix and other options of a preset do not tell methods apart."""
     shape = {"kind": cfg.kind, "use_phase": cfg.use_phase, "use_grounding": cfg.use_grounding,
              "history_one": cfg.history == 1}
     for m in METHODS.values():

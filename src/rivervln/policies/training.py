@@ -190,8 +190,9 @@ def evaluate_teacher(model, data: FeatureSamples, batch: int = 32) -> dict:
     return {"val_loss": loss / max(n, 1), "val_teacher_ade": ade / max(n, 1)}
 
 
-def load_policy(directory: str | Path):
-    """(model, PolicyConfig) from a checkpoint directory, validated (see :mod:`.checkpoint`)."""
+def load_trained(directory: str | Path):
+    """(model, PolicyConfig) of a training run's checkpoint, its training config validated too (an agent
+    loads a policy with :func:`rivervln.policies.factory.load_policy`)."""
     ck = checkpoint.load(directory)
     from_dict(TrainConfig, ck.meta["train"], where="train config")
     return ck.model, ck.policy

@@ -20,6 +20,7 @@ from rivervln.geometry import increments_from_waypoints, wrap_angle
 REJOIN_SLOPE = 0.25  # m of lateral correction per m of travel (about 14 degrees)
 BACK_WINDOW = 3.0  # m the progress may slide back along the reference between two calls
 AHEAD_WINDOW = 8.0  # m the progress may advance between two calls (a decision is <= 3 m of travel)
+HISTORY = 20  # observations a sample and a policy read, oldest first (H, paper §III-C; one per metre)
 HORIZON = 6  # waypoints of an intent: the body-frame SE(2) increments a sample's targets and a policy's output hold
 
 

@@ -2,9 +2,10 @@
 plus modality and time embeddings and a learned readout token → Transformer encoder → head, predicting
 the horizon's body-frame increments (B, horizon, 3) = (dx m, dy m, dyaw rad), each ≈1 m of progress.
 
-With column features (``visual_tokens`` = C > 1) the newest frame enters as C column tokens (left to
-right, each with a column embedding), keeping where banks, openings and the target lie across the
-view; older frames enter as their columns' mean. The ablations drop E_s or E_g, or use H = 1.
+Every frame of the history enters as one token, the mean of its columns; with column features
+(``visual_tokens`` = C > 1) the newest frame also enters as C column tokens (left to right, each with
+a column embedding), keeping where banks, openings and the target lie across the view. The ablations
+drop E_s or E_g, or use H = 1.
 History is oldest first, the current observation last; ``mask`` is False for missing history, which
 no token attends to.
 """
@@ -22,6 +23,7 @@ from rivervln.policies.processor import IncrementScaler, IncrementStats
 from rivervln.policies.registry import register_model
 
 MODALITIES = ("readout", "visual", "motion", "text", "phase", "grounding")  # each token's type embedding
+READOUT, VISUAL, MOTION, TEXT, PHASE, GROUNDING = range(len(MODALITIES))  # their rows
 PHASE_AGE_SCALE = 20.0  # m: the phase age enters as age / scale, clipped at AGE_CLIP
 AGE_CLIP = 5.0
 
@@ -91,22 +93,22 @@ class PGTNav(nn.Module):
         visual, columns = frame_tokens(x.visual, cfg.visual_tokens)
         motion_mask = motion_keep(self, x)  # against the copycat: in training, often no motion history
         motion = self.motion(self.scaler.normalise(x.motion[..., :cfg.motion_dim], motion_mask))
-        tokens = [self.readout.expand(b, -1, -1) + mod[0], self.visual(visual) + t + mod[1], motion + t + mod[2],
-                  (self.text(x.text) + mod[3])[:, None]]
+        tokens = [self.readout.expand(b, -1, -1) + mod[READOUT], self.visual(visual) + t + mod[VISUAL],
+                  motion + t + mod[MOTION], (self.text(x.text) + mod[TEXT])[:, None]]
         keep = [one, x.mask, motion_mask, one]
         if columns is not None:
             col = self.column(torch.arange(cfg.visual_tokens, device=dev))[None]
-            tokens.append(self.visual(columns) + col + t[:, -1:] + mod[1])
+            tokens.append(self.visual(columns) + col + t[:, -1:] + mod[VISUAL])
             keep.append(one.expand(b, cfg.visual_tokens))
         if cfg.use_phase:
             phase = self.phase(x.phase)
             if cfg.phase_age:
                 age = torch.zeros(b, device=dev) if x.phase_age is None else x.phase_age.float()
                 phase = phase + self.phase_age((age / PHASE_AGE_SCALE).clamp(0, AGE_CLIP)[:, None])
-            tokens.append((phase + mod[4])[:, None])
+            tokens.append((phase + mod[PHASE])[:, None])
             keep.append(one)
         if cfg.use_grounding:
-            tokens.append((self.grounding(x.grounding) + mod[5])[:, None])
+            tokens.append((self.grounding(x.grounding) + mod[GROUNDING])[:, None])
             keep.append(one)
         seq = torch.cat(tokens, 1)
         out = self.encoder(seq, src_key_padding_mask=~torch.cat(keep, 1))

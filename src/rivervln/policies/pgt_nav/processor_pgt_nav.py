@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rivervln.perception.target_fix import with_fix
+from rivervln.perception.target_fix import policy_grounding
 from rivervln.policies.processor import PolicyProcessor
 from rivervln.policies.registry import register_processor
 
@@ -18,5 +18,5 @@ class PGTNavProcessor(PolicyProcessor):
 
     def grounding(self, perception) -> np.ndarray:
         m = perception.manager
-        grounding = m.grounding.policy_vector(self.cfg.grounding_memory)
-        return with_fix(grounding, m.fix) if self.cfg.target_fix else grounding
+        fix = m.fix if self.cfg.target_fix else None
+        return policy_grounding(m.grounding, fix, self.cfg.grounding_memory, self.cfg.target_fix)
