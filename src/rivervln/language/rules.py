@@ -12,12 +12,15 @@
    - a turn: a side with a turn cue or at a named fork, at the sign if one is named;
    - a pass: an opening, a gate or a bridge; "go past X" passes any landmark X.
 3. Build the plan by the paper's rule (search → approach → goal for each targeted stage) and check the
-   order: one stop phase, last.
+   order (one stop phase, last) and its completeness (:mod:`rivervln.language.completeness`): every
+   landmark, colour, side, ordinal and count the text names is in exactly one stage, in the text's
+   order, unless negated or scenery.
 
 Words the vocabulary does not hold are ignored and listed in an :class:`IgnoredWords` warning. It
 refuses (:class:`UnreadableInstruction`, naming the words) only what cannot be placed: a landmark that
 is none of the 16 categories after a landmark preposition, a colour outside the seven, an action no
-boat does, a stop before the last stage, or an instruction with no stage at all.
+boat does, a stop before the last stage, an instruction with no stage at all, or a reading that leaves
+a word of the text unplaced (rather than guess a plan without it).
 """
 
 from __future__ import annotations
@@ -25,46 +28,15 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 
-from rivervln.errors import RiverVLNError
-from rivervln.language.tagging import Clause, split_clauses, tag
+from rivervln.language.completeness import check_complete
+from rivervln.language.reading import clauses_of, negated, ordered
+from rivervln.language.refusal import IgnoredWords, UnreadableInstruction, quoted, quoted_words
+from rivervln.language.tagging import Clause
+from rivervln.language.vocabulary import SIDE_AFTER_BRIDGE
 from rivervln.tasks.plan import TERMINAL_PHASES, Phase, PhasePlan, PlanStep, steps_for_goal
 
 PASSABLE = ("bridge_opening", "light_gate", "bridge")
-NEGATIONS = frozenset({"not", "never", "avoid", "ignore", "dont", "without"})
-FIRST_MARKERS = ("but first", "first of all", "but before that", "before that", "first")
 BRIDGE_KEYS = ("color", "ordinal", "count")
-
-
-class UnreadableInstruction(RiverVLNError, ValueError):
-    """The decomposer could not read the instruction; ``words`` lists what it could not place."""
-
-    def __init__(self, message: str, words: list[str] | None = None):
-        super().__init__(message)
-        self.words = list(words or [])
-
-
-class IgnoredWords(UserWarning):
-    """Words the decomposer read as carrying no navigation meaning; ``words`` lists them."""
-
-    def __init__(self, message: str, words: list[str]):
-        super().__init__(message)
-        self.words = list(words)
-
-
-QUOTE_CHARS = 160  # an error message quotes at most this much of an instruction
-QUOTE_WORDS = 12  # ... and lists at most this many unplaceable words
-
-
-def _quoted(text: str) -> str:
-    """``text`` as an error message quotes it: whole when short, else its start and its length."""
-    if len(text) <= QUOTE_CHARS:
-        return repr(text)
-    return f"{text[:QUOTE_CHARS]!r}... ({len(text):,} characters in all)"
-
-
-def _quoted_words(words: list[str]) -> str:
-    shown = ", ".join(repr(w[:40]) for w in words[:QUOTE_WORDS])
-    return f"[{shown}]" if len(words) <= QUOTE_WORDS else f"[{shown}, ... ({len(words):,} words in all)]"
 
 
 def _attrs_for(clause: Clause, category: str) -> dict:
@@ -106,7 +78,7 @@ class _Reader:
     def _emit(self, phase: str, target: str | None, attrs: dict) -> None:
         if self.stopped:
             raise UnreadableInstruction(f"impossible order: the instruction stops before its last stage: "
-                                        f"{_quoted(self.text)}", [])
+                                        f"{quoted(self.text)}", [])
         self._flush_pending()
         self.steps += steps_for_goal(phase, target, attrs)
 
@@ -161,7 +133,7 @@ class _Reader:
     # -- reading one clause ----------------------------------------------------------------------
     def read(self, c: Clause) -> None:
         ctx = self.ctx
-        if _negated(c):  # "don't go right", "ignore the left-hand channel": no stage, but "it" may follow
+        if negated(c):  # "don't go right", "ignore the left-hand channel": no stage, but "it" may follow
             cats = c.values("cat")
             if cats and cats[0] in PASSABLE:
                 ctx.pending = (cats[0], _attrs_for(c, cats[0]))
@@ -198,6 +170,8 @@ class _Reader:
             return self._read_sign(lr)
         scenery = "bank" in c.tokens and not (turn or ctx.fork or "ref:one" in c.tokens)  # "by the right shore"
         turn_context = turn or ctx.fork or ctx.sign is not None or category == "direction_sign"
+        if category is None and sides and self._side_of_last_bridge(c):
+            return self._pass("bridge_opening", _attrs_for(c, "bridge_opening"))  # "..., on its left side."
         if category in (None, "direction_sign") and lr and not scenery and (turn_context
                                                                             or not self._opening_context(c)):
             return self._turn(lr[0], category == "direction_sign" or ctx.sign is not None or self._sign_held())
@@ -218,6 +192,8 @@ class _Reader:
             return None
         if c.has("ref:it") and c.has("act:pass") and ctx.pending is not None:
             return self._flush_pending()  # "You come to the red bridge. Go under it."
+        if c.has("ref:it") and c.has("act:passby") and ctx.held is not None:
+            return self._pass(*ctx.held)  # "Continue until the lighthouse comes into view, go past it"
         return None  # movement with no constraint: "follow the river", "keep going"
 
     def _colour_after(self, color: str) -> None:
@@ -234,6 +210,19 @@ class _Reader:
 
     def _sign_held(self) -> bool:
         return self.ctx.held is not None and self.ctx.held[0] == "direction_sign"
+
+    def _side_of_last_bridge(self, c: Clause) -> bool:
+        """A clause of its own that gives the side of the bridge just passed: "its" side ("..., on its left
+        side") or one taken through ("..., using the middle one")."""
+        last = self.steps[-1] if self.steps else None
+        if last is None or last.phase != Phase.PASS or last.target != "bridge" or self._bridge is not None:
+            return False
+        words = c.text.split()
+        return any(t.startswith("side:") and (c.side_after(k, SIDE_AFTER_BRIDGE) and words[c.spans[k][0] - 1] == "its"
+                                              or c.side_after(k, ("using", "via", "through"))
+                                              or _names_a_side(words, c.spans[k]) and not c.has("act:turn")
+                                              and not self.ctx.fork)
+                   for k, t in enumerate(c.tokens))
 
     def _opening_context(self, c: Clause) -> bool:
         last = self.steps[-1] if self.steps else None
@@ -255,7 +244,7 @@ class _Reader:
         rels = c.values("rel")
         rel = "before" if "before" in rels else next(iter(rels), None)
         target = (category, _attrs_for(c, category)) if category else None
-        if target is None and (c.has("ref:it") or rel is not None):
+        if target is None and (c.has("ref:it") or rel is not None or c.text.startswith("where ")):
             target = ctx.held if ctx.held is not None else ctx.pending
         if target is None and ctx.before is not None:  # "before reaching X, stop" / "..., stop beside it"
             target, rel = ctx.before, rel or "before"
@@ -266,7 +255,7 @@ class _Reader:
 
     def _read_passable(self, c: Clause, category: str) -> None:
         ctx = self.ctx
-        cat = "bridge_opening" if "bridge_opening" in c.values("cat") else category
+        cat = "bridge_opening" if "bridge_opening" in c.values("cat") or _side_after_bridge(c) else category
         if "before" in c.values("rel"):
             ctx.before = (cat, _attrs_for(c, cat))
             return
@@ -290,75 +279,35 @@ class _Reader:
         self._pass(cat, attrs)
 
 
-def _negated(c: Clause) -> bool:
-    """The clause's stage is negated: a negation comes before any of its stage words ("please don't go
-    right"), not after ("stop before the rock so we don't scrape it")."""
-    words = c.text.split()
-    at = next((i for i, w in enumerate(words) if w in NEGATIONS), None)
-    if at is None or "until" in words[at:]:  # "don't stop until you reach the dock" is a stop at it
-        return False
-    head = tag(" ".join(words[:at]))
-    return not any(t.startswith(("act:stop", "act:pass", "act:turn", "cat:", "side:")) for t in head.tokens)
+def _side_after_bridge(c: Clause) -> bool:
+    """A side said after the bridge it belongs to ("under the bridge on its left side", "... using the
+    middle one"): the bridge's opening."""
+    first = next((k for k, t in enumerate(c.tokens) if t == "cat:bridge"), None)
+    return first is not None and any(t.startswith("side:") and c.side_after(k, SIDE_AFTER_BRIDGE)
+                                     for k, t in enumerate(c.tokens) if k > first)
+
+
+def _names_a_side(words: list[str], span: tuple[int, int]) -> bool:
+    """"left side", "right-hand side", "the starboard side": a side as a place, not a way to turn."""
+    return words[span[1] - 1] == "side" or words[span[1]:span[1] + 1] == ["side"]
 
 
 def _crosses(c: Clause) -> bool:
     return any(w in c.text.split() for w in ("under", "through", "beneath", "below", "underneath", "between"))
 
 
-def _done_first(texts: list[str]) -> list[str]:
-    """"Stop beside X. But first (before that), go through ...": what is said after the marker is done
-    before what was said ahead of it, when that held a stop."""
-    for i, t in enumerate(texts):
-        marker = next((m for m in FIRST_MARKERS if t == m or t.startswith(m + " ")), None)
-        if i and marker and any(tag(x).has("act:stop") for x in texts[:i]):
-            rest = t[len(marker):].strip()
-            return ([rest] if rest else []) + texts[i + 1:] + texts[:i]
-    return texts
-
-
-def _ordered(clauses: list[Clause]) -> list[Clause]:
-    """Subordinate stages in the order the boat does them ("Before you turn left, pass under ...")."""
-    out: list[Clause] = []
-    i = 0
-    while i < len(clauses):
-        c = clauses[i]
-        if c.opens_with == "before" and i + 1 < len(clauses) and \
-                any(c.has(k) for k in ("act:stop", "act:turn", "act:pass", "act:passby")):
-            out += [clauses[i + 1], c]
-            i += 2
-            continue
-        out.append(c)
-        i += 1
-    return out
-
-
-def _split_after(texts: list[str]) -> list[str]:
-    """"Left fork after the blue gate" is read "after the blue gate", then "left fork"."""
-    out = []
-    for t in texts:
-        head, sep, tail = t.partition(" after ")
-        if sep and tag(tail).values("cat") and not tail.startswith(("that", "this", "it ")):
-            out += ["after " + tail, head]
-            continue
-        head, sep, tail = t.partition(" before ")  # "go through the gate before stopping at the dock"
-        if sep and tag(head).has("act:") and any(tag(tail).has(k) for k in ("act:stop", "act:turn", "act:pass")):
-            out += [head, "then " + tail]
-            continue
-        out.append(t)
-    return out
-
-
 def read_plan(text: str) -> PhasePlan:
     if not text or not text.strip():
         raise UnreadableInstruction("the instruction is empty", [])
-    clauses = [tag(c) for c in _split_after(_done_first(split_clauses(text)))]
+    clauses = clauses_of(text)
     unplaceable = [w for c in clauses for w in c.unplaceable]
     if unplaceable:
-        raise UnreadableInstruction(f"could not place the word(s) {_quoted_words(unplaceable)} in {_quoted(text)}",
+        raise UnreadableInstruction(f"could not place the word(s) {quoted_words(unplaceable)} in {quoted(text)}",
                                     unplaceable)
     ignored = [w for c in clauses for w in c.unknown]
     reader = _Reader(text)
-    for c in _ordered(clauses):
+    in_order = ordered(clauses)
+    for c in in_order:
         reader.read(c)
     steps, ctx = reader.steps, reader.ctx
     if not reader.stopped:
@@ -369,19 +318,20 @@ def read_plan(text: str) -> PhasePlan:
             steps += steps_for_goal(Phase.STOP_BEFORE, ctx.before[0], ctx.before[1])
         elif not steps:
             words = ignored or [text]
-            raise UnreadableInstruction(f"found no stage to do in {_quoted(text)}; could not place "
-                                        f"{_quoted_words(words)}", words)
+            raise UnreadableInstruction(f"found no stage to do in {quoted(text)}; could not place "
+                                        f"{quoted_words(words)}", words)
         else:
             steps.append(PlanStep(Phase.STOP, None, {}))
     terminal = [i for i, s in enumerate(steps) if s.phase in TERMINAL_PHASES]
     if terminal != [len(steps) - 1]:
         raise UnreadableInstruction(f"impossible order: the instruction stops before its last stage: "
-                                    f"{_quoted(text)}", [])
-    if ignored:
-        warnings.warn(IgnoredWords(f"ignored {len(ignored)} word(s) with no navigation meaning: "
-                                   f"{_quoted_words(ignored)}", ignored), stacklevel=3)
+                                    f"{quoted(text)}", [])
     plan = PhasePlan(text, tuple(steps))
     plan.validate()
+    check_complete(plan, in_order, text)  # every landmark, colour, side, ordinal and count is in one stage
+    if ignored:
+        warnings.warn(IgnoredWords(f"ignored {len(ignored)} word(s) with no navigation meaning: "
+                                   f"{quoted_words(ignored)}", ignored), stacklevel=3)
     return plan
 
 

@@ -100,6 +100,24 @@ class Clause:
     unknown: list[str] = field(default_factory=list)
     unplaceable: list[str] = field(default_factory=list)  # words naming what no stage can hold
     opens_with: str = ""  # "before" / "after" when the clause is subordinate ("before you turn ...")
+    spans: list[tuple[int, int]] = field(default_factory=list)  # each token's words: text.split()[a:b]
+
+    def add(self, tokens: list[str], start: int, end: int) -> None:
+        self.tokens.extend(tokens)
+        self.spans.extend([(start, end)] * len(tokens))
+
+    def side_after(self, k: int, leads: tuple[str, ...]) -> bool:
+        """Token ``k`` follows one of the phrases ``leads``, with "its" or "the" between or not ("on its
+        left side", "using the middle one")."""
+        words = self.text.split()
+        a = self.spans[k][0]
+        ends = (a, a - 1) if a and words[a - 1] in ("its", "the", "her") else (a,)
+        return any(words[max(0, e - len(lead.split())):e] == lead.split() for e in ends for lead in leads)
+
+    def words_of(self, k: int) -> str:
+        """The words token ``k`` was read from ("left-hand" for ``side:left``), as the clause spells them."""
+        a, b = self.spans[k]
+        return " ".join(self.text.split()[a:b])
 
     def has(self, prefix: str) -> bool:
         return any(t.startswith(prefix) for t in self.tokens)
@@ -131,6 +149,7 @@ def normalise(text: str) -> str:
     t = re.sub(r"[—–]", " ; ", t)
     t = re.sub(r"\s+", " ", t).strip()
     t = re.sub(r"(^|[.!?] )(right|ok|okay|alright|so)\s*,\s*", r"\1", t)  # "Right, so ...": no side
+    t = re.sub(r"(^|[.!?] )(right|ok|okay|alright) (?=so\b)", r"\1", t)  # "Right so you go ...": no side
     t = re.sub(r"\bbridge (?:number |no\.? |# ?)?([1-4])\b", lambda m: f"{ORDINAL_WORDS[int(m.group(1))]} bridge", t)
     t = " ".join(SPELLINGS.get(w, w) for w in t.split(" "))
     t = re.sub(r"[a-z]+", lambda m: corrected(m.group()), t)
@@ -189,19 +208,19 @@ def tag(clause: str) -> Clause:
     while i < len(words):
         w = words[i]
         if w in EGO_NOUNS and _is_ego(words, i):
-            out.tokens.append("ego")
+            out.add(["ego"], i, i + 1)
             i += 1
             continue
         # counts: "three arched bridge", "two opening bridge", "bridge with three openings", "3 span"
         if w in NUMBERS and i + 1 < len(words) and words[i + 1] in OPENING_WORDS:
-            out.tokens.append(f"count:{NUMBERS[w]}")
+            out.add([f"count:{NUMBERS[w]}"], i, i + 2)
             i += 2
             continue
         for phrase, tokens in _FIRST_WORDS.get(w, ()):
             if words[i:i + len(phrase)] == phrase:
                 if tokens[0].startswith("ord:") and not _landmark_follows(words, i + len(phrase)):
                     continue
-                out.tokens.extend(tokens)
+                out.add(tokens, i, i + len(phrase))
                 i += len(phrase)
                 break
         else:
@@ -213,7 +232,7 @@ def tag(clause: str) -> Clause:
     out.unplaceable += _unplaced_nouns(words)
     if out.opens_with == "before" and out.tokens[:1] == ["rel:before"] and any(
             t in ("act:stop", "act:turn", "act:pass", "act:passby") for t in out.tokens):
-        del out.tokens[0]  # "before you stop beside the dock": a conjunction, not the stop's relation
+        del out.tokens[0], out.spans[0]  # "before you stop beside the dock": a conjunction, not the stop's relation
     return out
 
 

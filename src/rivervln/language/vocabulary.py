@@ -51,6 +51,10 @@ SIDE_PHRASES: dict[str, tuple[str, ...]] = {
               "right", "starboard", "very right"),
     "middle": ("centermost", "centremost", "middle", "central", "centre", "center", "centre one", "middle one"),
 }
+# a side said after its bridge ("under the bridge on its left side", "using the middle one", "keeping to
+# the right-hand opening"): after one of these (and "its" / "the"), a side is the bridge's opening's
+SIDE_AFTER_BRIDGE = ("on", "to", "by", "along", "down", "via", "using", "through", "keeping to", "keep to",
+                     "hugging", "favouring", "favoring", "taking", "at")
 # cue phrases for actions
 PASS_CUES = ("pass through", "pass under", "pass beneath", "go through", "go under", "go beneath",
              "going through", "going under", "steer through", "steer between", "steer", "head under", "head through",
@@ -82,7 +86,9 @@ COMPOUND_CUES = {"come alongside": "act:stop rel:beside", "come up alongside": "
                  "come to starboard": "act:turn side:right"}
 SEEK_CUES = ("until you see", "until", "comes into view", "come into view", "towards", "toward", "for", "to",
              "look for", "keep an eye out for", "come to", "come up on", "get to", "arrive at", "arrive",
-             "approach", "appears", "coming up", "make for", "watch for", "look out for", "spot", "find")
+             "approach", "appears", "coming up", "make for", "watch for", "look out for", "spot", "find",
+             "shows up", "show up", "turns up", "pops up", "in sight", "into sight", "becomes visible",
+             "is visible", "appear", "emerges", "looms")
 BEFORE_PHRASES = ("just before reaching", "before reaching", "just short of", "short of", "just before", "before",
                   "in front of", "in front", "ahead of", "prior to")
 NEAR_PHRASES = ("next to", "close to", "near", "nearby", "beside", "by", "alongside", "along", "adjacent to",

@@ -1,0 +1,211 @@
+"""The completeness check: a plan accounts for every word of its text that names part of a stage.
+
+A plan that looks valid but dropped "on its left side", lost "until the lighthouse comes into view, go
+past it" or read one gate as two sends the boat somewhere with confidence; a refusal does not. So each
+*mention* the tagger finds (:mod:`rivervln.language.tagging`) — a landmark category, a colour, a side
+or turn direction, an ordinal, an opening count — must be accounted for by exactly one stage of the
+plan (a stage: a pass, a maneuver or a stop, with its search and approach), and every stage's target
+and attribute by a mention assigned to it, with the mentions taken in the order the reader reads the
+clauses (:func:`rivervln.language.reading.reading_order`: the order the boat does them) and the stages
+in plan order. A mention is accounted for by a stage that holds it: a landmark by the stage's target
+("the bridge" also by an opening stage, whose bridge it names, and an opening by a bridge stage), a
+colour, ordinal or count by the same attribute, a side by an opening's ``side`` or a maneuver's
+``direction``. A mention may be left unplaced only where the reader recognises it as no stage: in a
+negated clause ("please don't go right") or a side of the river itself ("keep to the left bank", "the
+middle of the channel").
+
+The rule decomposer checks its own reading before it returns (:func:`check_complete` raises
+:class:`~rivervln.language.refusal.UnreadableInstruction` naming the words); the LLM path's check of a
+model's plan (:func:`rivervln.language.plan_check.plan_disagreements`) is the same, as problems.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rivervln.language.reading import negated, reading_order
+from rivervln.language.refusal import UnreadableInstruction, quoted, quoted_words
+from rivervln.language.tagging import Clause
+from rivervln.language.vocabulary import BANK_WORDS
+from rivervln.tasks.plan import Phase, PhasePlan, PlanStep
+
+KINDS = {"cat": "target", "color": "color", "ord": "ordinal", "count": "count", "side": "side"}  # tag -> key
+STAGE_KEYS = ("target", "color", "side", "direction", "ordinal", "count")  # what a stage must account for
+# a mention of one category also names a stage of the other: an opening's bridge, a bridge's arches
+ALSO_NAMES = {"bridge": "bridge_opening", "bridge_opening": "bridge"}
+# after a side (past "of the"), these make it a side of the river itself, not of a stage
+RIVER_WORDS = frozenset({w.split()[0] for w in BANK_WORDS} - {"side"} | {
+    "river", "channel", "stream", "waterway", "fairway", "canal", "water", "lane", "course", "current"})
+WIDE = 64  # an assignment search wider than this drops the states that cannot finish
+MAX_STATES = 20_000  # ... and one wider than this is cut to its earliest states
+
+
+@dataclass(frozen=True)
+class Mention:
+    kind: str  # a tag kind: cat, color, side, ord, count
+    value: str
+    words: str  # as the text says it ("left-hand")
+    optional: bool  # negated, or a side of the river: no stage needs to hold it
+
+
+@dataclass(frozen=True)
+class Stage:
+    index: int  # the plan phase that ends it
+    step: PlanStep
+
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """What the text must say for this stage: its target and each attribute (a relation is the phase's)."""
+        keys = ("target",) if self.step.target is not None else ()
+        return keys + tuple(k for k in STAGE_KEYS[1:] if k in self.step.attributes)
+
+    def covers(self, m: Mention) -> str | None:
+        """Which of :attr:`needs` ``m`` accounts for in this stage, or None where the stage does not hold it."""
+        step, attrs = self.step, self.step.attributes
+        if m.kind == "cat":
+            named = step.target is not None and step.target in (m.value, ALSO_NAMES.get(m.value))
+            return "target" if named else None
+        if m.kind == "side":
+            return next((k for k in ("side", "direction") if attrs.get(k) == m.value), None)
+        key = KINDS[m.kind]
+        return key if key in attrs and str(attrs[key]) == m.value else None
+
+    def __str__(self) -> str:
+        said = ", ".join(f"{k} {v!r}" for k, v in self.step.attributes.items())
+        return f"{self.step.phase} of {self.step.target or 'no target'}" + (f" ({said})" if said else "")
+
+
+def mentions(clauses: list[Clause]) -> list[Mention]:
+    """The mentions of ``clauses``, in their order."""
+    out: list[Mention] = []
+    last = None  # the last category named, for "the yellow one"
+    for c in clauses:
+        off = negated(c)
+        words = c.text.split()
+        for k, token in enumerate(c.tokens):
+            kind, _, value = token.partition(":")
+            if token == "ref:one" and last is not None:  # "the green gate and the yellow one": a gate again
+                out.append(Mention("cat", last, c.words_of(k), True))
+            elif kind in KINDS:
+                river = kind == "side" and _river_follows(words, c.spans[k][1])
+                out.append(Mention(kind, value, c.words_of(k), off or river))
+                last = value if kind == "cat" else last
+    return out
+
+
+def _river_follows(words: list[str], j: int) -> bool:
+    """"left bank", "the middle of the channel", "right side of the river": a side of the river itself."""
+    while j < len(words) and words[j] in ("side", "sides", "of", "the", "this", "that"):
+        j += 1
+    return j < len(words) and words[j] in RIVER_WORDS
+
+
+def stages(plan: PhasePlan) -> list[Stage]:
+    return [Stage(i, s) for i, s in enumerate(plan.phases) if s.phase not in (Phase.SEARCH, Phase.APPROACH)]
+
+
+@dataclass(frozen=True)
+class Gaps:
+    """Why a plan does not account for its text: empty when it does."""
+
+    unplaced: tuple[Mention, ...] = ()  # mentions no stage of the plan holds
+    unsaid: tuple[tuple[Stage, str], ...] = ()  # a stage's target or attribute no mention says
+    out_of_order: tuple[Mention, ...] = ()  # held by a stage, but not in the text's order or not once
+    twice: tuple[tuple[Stage, str, tuple[Mention, ...]], ...] = ()  # a stage that needs words another holds
+
+    def __bool__(self) -> bool:
+        return bool(self.unplaced or self.unsaid or self.out_of_order or self.twice)
+
+    @property
+    def words(self) -> list[str]:
+        """The text's words the plan could not place, in the text's order, once each."""
+        ws = [m.words for m in self.unplaced + self.out_of_order] + [m.words for _, _, ms in self.twice for m in ms]
+        return list(dict.fromkeys(ws))
+
+    def problems(self) -> list[str]:
+        out = []
+        if self.unplaced:
+            out.append(f"drops {_listed(self.unplaced)} that the text names (no stage holds them)")
+        for stage, key in self.unsaid:
+            said = stage.step.target if key == "target" else f"{key} {stage.step.attributes[key]!r}"
+            out.append(f"gives {said} (phase {stage.index}: {stage}) that the text does not say")
+        if self.out_of_order:
+            out.append(f"holds {_listed(self.out_of_order)} out of the text's order (or in more than one stage)")
+        for stage, key, ms in self.twice:
+            out.append(f"phase {stage.index} ({stage}) has no word of its own for its {key}: "
+                       f"{_listed(ms)} would stand for two stages")
+        return out
+
+
+def _listed(ms) -> str:
+    return ", ".join(f"{m.words!r} ({'landmark' if m.kind == 'cat' else KINDS[m.kind]})" for m in ms)
+
+
+def gaps(plan: PhasePlan, clauses: list[Clause]) -> Gaps:
+    """How ``plan`` fails to account for ``clauses`` (in reading order); falsy when it accounts for all."""
+    ms, ss = mentions(clauses), stages(plan)
+    unplaced = tuple(m for m in ms if not m.optional and not any(s.covers(m) for s in ss))
+    unsaid = tuple((s, k) for s in ss for k in s.needs if not any(s.covers(m) == k for m in ms))
+    if unplaced or unsaid:
+        return Gaps(unplaced, unsaid)
+    return _assign(ms, ss)
+
+
+def _assign(ms: list[Mention], ss: list[Stage]) -> Gaps:
+    """Assign each mention to one stage, stages in order, mentions in order; every stage's needs met.
+
+    A state is (the stage now taking mentions, which of its needs are met). A mention stays with that
+    stage, moves on to a later one once its needs are met (past stages that need nothing: a bare stop),
+    or, when optional, is left out."""
+    full = [(1 << len(s.needs)) - 1 for s in ss]
+    later = [0] * (len(ss) + 1)  # needs of the stages after each
+    for j in range(len(ss) - 1, -1, -1):
+        later[j] = later[j + 1] + len(ss[j].needs)
+    states = {(0, 0)} if ss else set()
+    for i, m in enumerate(ms):
+        left = len(ms) - i - 1
+        step: set[tuple[int, int]] = {st for st in states if m.optional}
+        for j, met in states:
+            for k in _reachable(j, met, full, ss):
+                key = ss[k].covers(m)
+                if key is None:
+                    continue
+                now = (met if k == j else 0) | (1 << ss[k].needs.index(key))
+                step.add((k, now))
+        if len(step) > WIDE:  # drop the states that need more words than are left
+            step = {(k, now) for k, now in step if bin(full[k] & ~now).count("1") + later[k + 1] <= left}
+        if not step:
+            return Gaps(out_of_order=(m,))
+        states = step if len(step) <= MAX_STATES else set(sorted(step)[:MAX_STATES])
+    done = [(j, met) for j, met in states if met == full[j] and later[j + 1] == 0]
+    if done or not ss:
+        return Gaps()
+    j, met = max(states)  # the furthest reading: what it leaves without words
+    short = [(s, k) for s in ss[j:] for b, k in enumerate(s.needs) if not (s is ss[j] and met >> b & 1)]
+    return Gaps(twice=tuple((s, k, tuple(m for m in ms if s.covers(m) == k)) for s, k in short))
+
+
+def _reachable(j: int, met: int, full: list[int], ss: list[Stage]):
+    """The stages a mention may go to from stage ``j`` with ``met`` of its needs met."""
+    yield j
+    if met != full[j]:
+        return
+    for k in range(j + 1, len(ss)):
+        yield k
+        if full[k]:
+            return
+
+
+def check_complete(plan: PhasePlan, clauses: list[Clause], text: str) -> None:
+    """Raise :class:`UnreadableInstruction` naming the words ``plan`` does not account for in ``text``
+    (``clauses``: its clauses in reading order)."""
+    found = gaps(plan, clauses)
+    if found:
+        words = found.words
+        raise UnreadableInstruction(f"could not place the word(s) {quoted_words(words)} in {quoted(text)}: the "
+                                    f"reading {'; '.join(found.problems())}", words)
+
+
+def text_gaps(plan: PhasePlan, text: str) -> Gaps:
+    """:func:`gaps` of ``plan`` against ``text``, its clauses read as the rule decomposer reads them."""
+    return gaps(plan, reading_order(text))

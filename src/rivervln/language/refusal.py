@@ -1,0 +1,39 @@
+"""What the decomposers say when they will not guess: :class:`UnreadableInstruction` (a refusal naming
+the words) and :class:`IgnoredWords` (a warning listing words read as carrying no navigation meaning),
+with the short quotes both use."""
+
+from __future__ import annotations
+
+from rivervln.errors import RiverVLNError
+
+
+class UnreadableInstruction(RiverVLNError, ValueError):
+    """The decomposer could not read the instruction; ``words`` lists what it could not place."""
+
+    def __init__(self, message: str, words: list[str] | None = None):
+        super().__init__(message)
+        self.words = list(words or [])
+
+
+class IgnoredWords(UserWarning):
+    """Words the decomposer read as carrying no navigation meaning; ``words`` lists them."""
+
+    def __init__(self, message: str, words: list[str]):
+        super().__init__(message)
+        self.words = list(words)
+
+
+QUOTE_CHARS = 160  # an error message quotes at most this much of an instruction
+QUOTE_WORDS = 12  # ... and lists at most this many unplaceable words
+
+
+def quoted(text: str) -> str:
+    """``text`` as an error message quotes it: whole when short, else its start and its length."""
+    if len(text) <= QUOTE_CHARS:
+        return repr(text)
+    return f"{text[:QUOTE_CHARS]!r}... ({len(text):,} characters in all)"
+
+
+def quoted_words(words: list[str]) -> str:
+    shown = ", ".join(repr(w[:40]) for w in words[:QUOTE_WORDS])
+    return f"[{shown}]" if len(words) <= QUOTE_WORDS else f"[{shown}, ... ({len(words):,} words in all)]"
