@@ -261,7 +261,7 @@ STRUCTURE_CASES = {
     "four phases for forty stages": (LONG_TEXT, _stage("bridge", {}) + STOP, "differ from the rules' reading"),
     "a bare stop read as a stop near": ("Pass under the bridge, then stop.",
                                         _stage("bridge", {}) + _stage("bridge", {}, "stop-near-target"),
-                                        "differ from the rules' reading"),
+                                        "['bridge'] would stand for two stages"),
 }
 
 

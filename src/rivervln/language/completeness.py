@@ -36,6 +36,9 @@ ALSO_NAMES = {"bridge": "bridge_opening", "bridge_opening": "bridge"}
 # after a side (past "of the"), these make it a side of the river itself, not of a stage
 RIVER_WORDS = frozenset({w.split()[0] for w in BANK_WORDS} - {"side"} | {
     "river", "channel", "stream", "waterway", "fairway", "canal", "water", "lane", "course", "current"})
+LABELS = {"cat": "landmark(s)", "color": "colour(s)", "side": "side(s) or direction(s)", "ord": "ordinal(s)",
+          "count": "count(s)"}
+SHOWN = 3  # stages without words of their own named in a problem; the rest counted
 WIDE = 64  # an assignment search wider than this drops the states that cannot finish
 MAX_STATES = 20_000  # ... and one wider than this is cut to its earliest states
 
@@ -84,7 +87,8 @@ def mentions(clauses: list[Clause]) -> list[Mention]:
         words = c.text.split()
         for k, token in enumerate(c.tokens):
             kind, _, value = token.partition(":")
-            if token == "ref:one" and last is not None:  # "the green gate and the yellow one": a gate again
+            if token == "ref:one" and last is not None and "ref:it" not in c.tokens[:k]:  # "the gate and the
+                # yellow one (after it)": a gate again, unless "it" is that one ("a gate -- it's the red one --")
                 out.append(Mention("cat", last, c.words_of(k), True))
             elif kind in KINDS:
                 river = kind == "side" and _river_follows(words, c.spans[k][1])
@@ -112,33 +116,44 @@ class Gaps:
     unsaid: tuple[tuple[Stage, str], ...] = ()  # a stage's target or attribute no mention says
     out_of_order: tuple[Mention, ...] = ()  # held by a stage, but not in the text's order or not once
     twice: tuple[tuple[Stage, str, tuple[Mention, ...]], ...] = ()  # a stage that needs words another holds
+    too_many: tuple[int, tuple[Mention, ...]] | None = None  # (stages, mentions): more needs than words
 
     def __bool__(self) -> bool:
-        return bool(self.unplaced or self.unsaid or self.out_of_order or self.twice)
+        return bool(self.unplaced or self.unsaid or self.out_of_order or self.twice or self.too_many)
 
     @property
     def words(self) -> list[str]:
         """The text's words the plan could not place, in the text's order, once each."""
         ws = [m.words for m in self.unplaced + self.out_of_order] + [m.words for _, _, ms in self.twice for m in ms]
-        return list(dict.fromkeys(ws))
+        return list(dict.fromkeys(ws + [m.words for m in (self.too_many or (0, ()))[1]]))
 
     def problems(self) -> list[str]:
+        """Each gap as a sentence about the plan ("drops landmark(s) ['building'] that the text names")."""
         out = []
-        if self.unplaced:
-            out.append(f"drops {_listed(self.unplaced)} that the text names (no stage holds them)")
-        for stage, key in self.unsaid:
-            said = stage.step.target if key == "target" else f"{key} {stage.step.attributes[key]!r}"
-            out.append(f"gives {said} (phase {stage.index}: {stage}) that the text does not say")
+        for kind, label in LABELS.items():
+            ms = [m for m in self.unplaced if m.kind == kind]
+            if ms:
+                values = sorted({m.value for m in ms})
+                out.append(f"drops {label} {values} that the text names (as {quoted_words([m.words for m in ms])})")
+        invented = {key: sorted({str(s.step.target if key == "target" else s.step.attributes[key])
+                                 for s, k in self.unsaid if k == key}) for key in ("target", "color")}
+        for key, label in (("target", "landmark(s)"), ("color", "colour(s)")):
+            if invented[key]:
+                out.append(f"names {label} {invented[key]} that the text does not")
+        given = sorted({f"{k} {s.step.attributes[k]!r}" for s, k in self.unsaid if k not in ("target", "color")})
+        if given:
+            out.append(f"gives {', '.join(given)} that the text does not say")
         if self.out_of_order:
-            out.append(f"holds {_listed(self.out_of_order)} out of the text's order (or in more than one stage)")
-        for stage, key, ms in self.twice:
+            out.append(f"holds {quoted_words([m.words for m in self.out_of_order])} out of the text's order")
+        for stage, key, ms in self.twice[:SHOWN]:
             out.append(f"phase {stage.index} ({stage}) has no word of its own for its {key}: "
-                       f"{_listed(ms)} would stand for two stages")
+                       f"{quoted_words([m.words for m in ms])} would stand for two stages")
+        if self.too_many:
+            out.append(f"has {self.too_many[0]:,} stages where the text names {len(self.too_many[1]):,} word(s) "
+                       "for stages")
+        if len(self.twice) > SHOWN:
+            out.append(f"... and {len(self.twice) - SHOWN:,} more stages without words of their own")
         return out
-
-
-def _listed(ms) -> str:
-    return ", ".join(f"{m.words!r} ({'landmark' if m.kind == 'cat' else KINDS[m.kind]})" for m in ms)
 
 
 def gaps(plan: PhasePlan, clauses: list[Clause]) -> Gaps:
@@ -157,6 +172,8 @@ def _assign(ms: list[Mention], ss: list[Stage]) -> Gaps:
     A state is (the stage now taking mentions, which of its needs are met). A mention stays with that
     stage, moves on to a later one once its needs are met (past stages that need nothing: a bare stop),
     or, when optional, is left out."""
+    if len(ss) > WIDE and sum(len(s.needs) for s in ss) > len(ms):  # a mention holds one need: too few words
+        return Gaps(too_many=(len(ss), tuple(ms)))
     full = [(1 << len(s.needs)) - 1 for s in ss]
     later = [0] * (len(ss) + 1)  # needs of the stages after each
     for j in range(len(ss) - 1, -1, -1):
@@ -180,7 +197,11 @@ def _assign(ms: list[Mention], ss: list[Stage]) -> Gaps:
     done = [(j, met) for j, met in states if met == full[j] and later[j + 1] == 0]
     if done or not ss:
         return Gaps()
-    j, met = max(states)  # the furthest reading: what it leaves without words
+    return _without_words(ms, ss, *max(states))  # the furthest reading: what it leaves without words
+
+
+def _without_words(ms: list[Mention], ss: list[Stage], j: int, met: int) -> Gaps:
+    """The needs of stage ``j`` (less ``met``) and of those after it, with the mentions that could hold them."""
     short = [(s, k) for s in ss[j:] for b, k in enumerate(s.needs) if not (s is ss[j] and met >> b & 1)]
     return Gaps(twice=tuple((s, k, tuple(m for m in ms if s.covers(m) == k)) for s, k in short))
 

@@ -1,15 +1,15 @@
 """Check a plan from elsewhere (an LLM) against its instruction's words before it is used.
 
-A plan may only name landmarks and colours the text names, and must name every landmark and colour
-the text names. The text's mentions come from the rule decomposer's own tagger, so the boat itself
-("steer the boat") is not a landmark and a bridge named only to locate its opening is covered by the
-plan's ``bridge_opening``. Its structure is held to what the text supports, as strictly as the rules:
-- every side, direction, ordinal and count it gives a stage is one the text says;
+The check is the rules' own (:mod:`rivervln.language.completeness`): every landmark, colour, side or
+turn direction, ordinal and count the text names is held by exactly one stage of the plan, in the text's
+order (or is negated, or a side of the river itself), and every stage's target and attribute is one the
+text says. The text's mentions come from the rule decomposer's own tagger, so the boat itself ("steer
+the boat") is not a landmark and a bridge named only to locate its opening is covered by the plan's
+``bridge_opening``. Its structure is held to what the text supports, as strictly as the rules:
 - its phases are stages as the rules make them (a stage of a target is search, approach, then its end,
-  all of that target and its attributes; one without a target is its end alone), and it has no more
-  stages (passes, maneuvers, stops) than the text names landmarks, plus one stop: so at most three
-  phases per landmark, plus the stop, even where the rules cannot read the text to compare (a
-  1,002-phase answer of 500 searches and approaches before one pass was taken for an unreadable text);
+  all of that target and its attributes; one without a target is its end alone): so at most three phases
+  per word of the text, plus the stop, even where the rules cannot read the text to compare (a 1,002-phase
+  answer of 500 searches and approaches before one pass was taken for an unreadable text);
 - where the rules read the text themselves, its stages are theirs (the same targets, attributes and
   terminal, in the same order): a plan that looks valid but differs from a reading the rules can
   make is the silently wrong plan the check exists to refuse.
@@ -18,45 +18,17 @@ Words the tagger cannot place are not checked (the rules may not read the text a
 
 from __future__ import annotations
 
-from rivervln.language.tagging import mentions, split_clauses, tag
+from rivervln.language.completeness import text_gaps
 from rivervln.tasks.plan import Phase, PhasePlan
 
-# a plan's target also covers the text's mention of these (an opening is named through its bridge)
-COVERS = {"bridge_opening": {"bridge"}}
-ATTRIBUTE_TOKENS = {"side": "side", "direction": "side", "ordinal": "ord", "count": "count"}  # key -> tag kind
 LEAD_IN = (Phase.SEARCH, Phase.APPROACH)  # the phases that lead into a stage; the rest end one
 
 
 def plan_disagreements(plan: PhasePlan, text: str) -> list[str]:
-    """What the plan invents or drops against ``text``; empty when they agree."""
-    categories, colors = mentions(text)
-    targets = {s.target for s in plan.phases if s.target is not None}
-    covered = targets | {c for t in targets for c in COVERS.get(t, ())}
-    plan_colors = {s.attributes["color"] for s in plan.phases if "color" in s.attributes}
-    problems = []
-    invented = sorted(targets - categories)
-    if invented:
-        problems.append(f"names landmark(s) {invented} that the text does not")
-    dropped = sorted(categories - covered)
-    if dropped:
-        problems.append(f"drops landmark(s) {dropped} that the text names")
-    if plan_colors - colors:
-        problems.append(f"names colour(s) {sorted(plan_colors - colors)} that the text does not")
-    if colors - plan_colors:
-        problems.append(f"drops colour(s) {sorted(colors - plan_colors)} that the text names")
-    clauses = [tag(c) for c in split_clauses(text)]
-    said = {kind: {v for c in clauses for v in c.values(kind)} for kind in set(ATTRIBUTE_TOKENS.values())}
-    unsaid = sorted({f"{k} {v!r}" for s in plan.phases for k, v in s.attributes.items()
-                     if k in ATTRIBUTE_TOKENS and str(v) not in said[ATTRIBUTE_TOKENS[k]]})
-    if unsaid:
-        problems.append(f"gives {', '.join(unsaid)} that the text does not say")
+    """What the plan invents, drops or misplaces against ``text``; empty when they agree."""
     unstaged = _unstaged(plan)
-    if unstaged:
-        problems.append(unstaged)
-    stages = [s for s in plan.phases if s.phase not in LEAD_IN]
-    named = sum(len(c.values("cat")) for c in clauses)
-    if len(stages) > named + 1:
-        problems.append(f"has {len(stages)} stages where the text names {named} landmark(s)")
+    problems = [unstaged] if unstaged else []
+    problems += text_gaps(plan, text).problems()
     if not problems:
         problems += _against_the_rules(plan, text)
     return problems

@@ -87,20 +87,31 @@ def split_after(texts: list[str]) -> list[str]:
 
 
 def split_stages(text: str) -> list[str]:
-    """``text``, or its two stages where it holds two: an action and a landmark, then another action and a
-    landmark of another kind ("after passing the green gate pass under the bridge", "go through the gate
-    stop by the dock"), split before the second action (and so on)."""
+    """``text``, or its stages where it holds more than one: an action and a landmark, then another action
+    (or "until") and a landmark of another kind ("after passing the green gate pass under the bridge",
+    "go through the gate stop by the dock", "continue past the tower until the bridge comes into view"),
+    split before the second action."""
+    out = []
+    while True:
+        at = _second_stage(text)
+        if at is None:
+            return out + [text]
+        words = text.split()
+        out.append(" ".join(words[:at]))
+        text = " ".join(words[at:])
+
+
+def _second_stage(text: str) -> int | None:
+    """The word at which ``text``'s second stage begins, if it holds two."""
     c = tag(text)
-    words = text.split()
-    acted = bool(words) and words[0] in SUBORDINATE  # the clause's first stage has its action
+    acted = text.split()[:1] in ([w] for w in SUBORDINATE)  # the clause's first stage has its action
     first = None  # the first stage's landmark, once it has its action
     for k, t in enumerate(c.tokens):
         if t.startswith("cat:") and first is None and acted:
             first = FAMILY.get(t[4:], t[4:])
         elif t in STAGE_ACTS and first is None:
             acted = True
-        elif t in STAGE_ACTS and any(u.startswith("cat:") and FAMILY.get(u[4:], u[4:]) != first
-                                     for u in c.tokens[k + 1:]):
-            at = c.spans[k][0]
-            return [" ".join(words[:at])] + split_stages(" ".join(words[at:]))
-    return [text]
+        elif first is not None and (t in STAGE_ACTS or c.words_of(k).startswith("until")) and c.spans[k][0] and \
+                any(u.startswith("cat:") and FAMILY.get(u[4:], u[4:]) != first for u in c.tokens[k + 1:]):
+            return c.spans[k][0]
+    return None

@@ -65,6 +65,8 @@ class _Context:
     sign: str | None = None  # a sign named before its turn: its direction, or "" when it gave none
     fork: bool = False  # a fork named before its turn
     last: str | None = None  # the last category named, for "the yellow one"
+    denied: tuple[str, dict] | None = None  # the target of a negated clause, for "it" only
+    held_at: int = -1  # the clause that named ``held``
 
 
 class _Reader:
@@ -73,6 +75,7 @@ class _Reader:
         self.steps: list[PlanStep] = []
         self.ctx = _Context()
         self.stopped = False
+        self.read_count = 0  # clauses read so far
 
     # -- emitting stages -------------------------------------------------------------------------
     def _emit(self, phase: str, target: str | None, attrs: dict) -> None:
@@ -81,6 +84,7 @@ class _Reader:
                                         f"{quoted(self.text)}", [])
         self._flush_pending()
         self.steps += steps_for_goal(phase, target, attrs)
+        self.ctx.denied = None
 
     @property
     def _bridge(self) -> dict | None:
@@ -133,12 +137,10 @@ class _Reader:
     # -- reading one clause ----------------------------------------------------------------------
     def read(self, c: Clause) -> None:
         ctx = self.ctx
-        if negated(c):  # "don't go right", "ignore the left-hand channel": no stage, but "it" may follow
+        if negated(c):  # "don't go right", "ignore the first bridge": no stage, but "it" may follow
             cats = c.values("cat")
-            if cats and cats[0] in PASSABLE:
-                ctx.pending = (cats[0], _attrs_for(c, cats[0]))
-            elif cats:
-                ctx.held = (cats[0], _attrs_for(c, cats[0]))
+            if cats:
+                ctx.denied, ctx.last = (cats[0], _attrs_for(c, cats[0])), cats[0]
             return None
         if "fork" in c.tokens:
             ctx.fork = True
@@ -153,8 +155,7 @@ class _Reader:
             acts = [t for t in c.tokens if t.startswith("act:") and t != "act:seek"]
             if not (sides or c.values("color") or c.values("ord") or c.values("count") or acts):
                 return None  # "the one my husband used to paint": the same object again
-            if not (sides or acts) and c.values("color") and self.steps and self.steps[-1].target == ctx.last \
-                    and "color" not in self.steps[-1].attributes:
+            if not (sides or acts) and c.values("color") and self._uncoloured(ctx.last):
                 return self._colour_after(c.values("color")[0])  # "under the bridge (the red one)"
             category = "bridge_opening" if ctx.last == "bridge" and sides else ctx.last
         if c.opens_with == "after" and len(cats) > 1 and self.steps and cats[0] == self.steps[-1].target:
@@ -188,10 +189,12 @@ class _Reader:
             if "before" in c.values("rel"):
                 ctx.before = (category, attrs)
             else:
-                ctx.held = (category, attrs)  # "at the red house," / "until you see the red house"
+                ctx.held, ctx.held_at = (category, attrs), self.read_count if c.has("act:seek") else -1
             return None
         if c.has("ref:it") and c.has("act:pass") and ctx.pending is not None:
             return self._flush_pending()  # "You come to the red bridge. Go under it."
+        if c.has("ref:it") and c.has("act:pass") and ctx.denied is not None:
+            return self._pass(*ctx.denied)  # "Do not stop before the bridge; go under it"
         if c.has("ref:it") and c.has("act:passby") and ctx.held is not None:
             return self._pass(*ctx.held)  # "Continue until the lighthouse comes into view, go past it"
         return None  # movement with no constraint: "follow the river", "keep going"
@@ -208,6 +211,13 @@ class _Reader:
             last = self.steps[-1]
             self.steps[-3:] = steps_for_goal(last.phase, last.target, {**last.attributes, "color": color})
 
+    def _uncoloured(self, category: str) -> bool:
+        """The target just named (sought, held or passed) is of ``category`` and has no colour yet."""
+        last = self.steps[-1] if self.steps else None
+        named = [t for t in (self.ctx.pending, self.ctx.held) if t is not None]
+        named += [(last.target, last.attributes)] if last is not None else []
+        return bool(named) and named[0][0] == category and "color" not in named[0][1]
+
     def _sign_held(self) -> bool:
         return self.ctx.held is not None and self.ctx.held[0] == "direction_sign"
 
@@ -218,6 +228,8 @@ class _Reader:
         if last is None or last.phase != Phase.PASS or last.target != "bridge" or self._bridge is not None:
             return False
         words = c.text.split()
+        if len(c.tokens) == 1 and c.has("side:") and c.side_after(0, ("on", "by", "via", "using", "along")):
+            return True  # "Go under the bridge, on the left, and stop."
         return any(t.startswith("side:") and (c.side_after(k, SIDE_AFTER_BRIDGE) and words[c.spans[k][0] - 1] == "its"
                                               or c.side_after(k, ("using", "via", "through"))
                                               or _names_a_side(words, c.spans[k]) and not c.has("act:turn")
@@ -245,7 +257,10 @@ class _Reader:
         rel = "before" if "before" in rels else next(iter(rels), None)
         target = (category, _attrs_for(c, category)) if category else None
         if target is None and (c.has("ref:it") or rel is not None or c.text.startswith("where ")):
-            target = ctx.held if ctx.held is not None else ctx.pending
+            target = next((t for t in (ctx.held, ctx.pending, ctx.denied) if t is not None), None)
+        if target is None and ctx.held is not None and ctx.held_at == self.read_count - 1 \
+                and ctx.held[0] != "direction_sign":
+            target = ctx.held  # "keep going until you reach the red dock, then tie up": at it
         if target is None and ctx.before is not None:  # "before reaching X, stop" / "..., stop beside it"
             target, rel = ctx.before, rel or "before"
         if target is None:
@@ -309,6 +324,7 @@ def read_plan(text: str) -> PhasePlan:
     in_order = ordered(clauses)
     for c in in_order:
         reader.read(c)
+        reader.read_count += 1
     steps, ctx = reader.steps, reader.ctx
     if not reader.stopped:
         reader._flush_pending()

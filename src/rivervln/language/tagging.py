@@ -51,7 +51,7 @@ ORDINAL_WORDS = {n: w for w, n in ORDINALS.items() if w.isalpha()}  # 2 -> "seco
 OPENING_WORDS = set(CATEGORY_PHRASES["bridge_opening"]) | {"arched", "opening", "span", "spanned"}
 DETERMINERS = frozenset({"the", "a", "an", "this", "that", "your", "our", "my", "its"})
 SPELLINGS = {"thru": "through", "n": "and", "&": "and", "+": "and", "nr": "near", "b4": "before", "u": "you",
-             "ur": "your", "w": "with", "w/": "with", "pls": "please", "plz": "please"}
+             "ur": "your", "w": "with", "w/": "with", "pls": "please", "plz": "please", "till": "until", "til": "until"}
 
 
 def _phrase_table() -> list[tuple[list[str], list[str]]]:
@@ -238,7 +238,8 @@ def tag(clause: str) -> Clause:
 
 def _landmark_follows(words: list[str], j: int) -> bool:
     """A landmark noun right after an ordinal, past colours, counts and size words ("second red bridge")."""
-    while j < len(words) and (words[j] in COLORS or words[j] in NUMBERS or words[j] in OPENING_WORDS - {"opening"}
+    while j < len(words) and (words[j] in COLORS or words[j] in NUMBERS.keys() - {"one"}  # "the second one"
+                              or words[j] in OPENING_WORDS - {"opening"}
                               or words[j] in ("big", "small", "large", "tall", "little", "low", "high")):
         j += 1
     if j >= len(words) or words[j] in EGO_NOUNS:
