@@ -39,8 +39,9 @@ RIVER_WORDS = frozenset({w.split()[0] for w in BANK_WORDS} - {"side"} | {
 LABELS = {"cat": "landmark(s)", "color": "colour(s)", "side": "side(s) or direction(s)", "ord": "ordinal(s)",
           "count": "count(s)"}
 SHOWN = 3  # stages without words of their own named in a problem; the rest counted
+MAX_MENTIONS = 400  # a text or plan with more is refused unchecked (no instruction comes near it)
 WIDE = 64  # an assignment search wider than this drops the states that cannot finish
-MAX_STATES = 20_000  # ... and one wider than this is cut to its earliest states
+MAX_STATES = 4_000  # ... and one wider than this is cut to its earliest states
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,7 @@ class Mention:
     value: str
     words: str  # as the text says it ("left-hand")
     optional: bool  # negated, or a side of the river: no stage needs to hold it
+    at: int = 0  # its place among the text's mentions
 
 
 @dataclass(frozen=True)
@@ -89,10 +91,10 @@ def mentions(clauses: list[Clause]) -> list[Mention]:
             kind, _, value = token.partition(":")
             if token == "ref:one" and last is not None and "ref:it" not in c.tokens[:k]:  # "the gate and the
                 # yellow one (after it)": a gate again, unless "it" is that one ("a gate -- it's the red one --")
-                out.append(Mention("cat", last, c.words_of(k), True))
+                out.append(Mention("cat", last, c.words_of(k), True, len(out)))
             elif kind in KINDS:
                 river = kind == "side" and _river_follows(words, c.spans[k][1])
-                out.append(Mention(kind, value, c.words_of(k), off or river))
+                out.append(Mention(kind, value, c.words_of(k), off or river, len(out)))
                 last = value if kind == "cat" else last
     return out
 
@@ -117,15 +119,17 @@ class Gaps:
     out_of_order: tuple[Mention, ...] = ()  # held by a stage, but not in the text's order or not once
     twice: tuple[tuple[Stage, str, tuple[Mention, ...]], ...] = ()  # a stage that needs words another holds
     too_many: tuple[int, tuple[Mention, ...]] | None = None  # (stages, mentions): more needs than words
+    too_long: tuple[int, int] | None = None  # (mentions, stages), when either is over MAX_MENTIONS
 
     def __bool__(self) -> bool:
-        return bool(self.unplaced or self.unsaid or self.out_of_order or self.twice or self.too_many)
+        return bool(self.unplaced or self.unsaid or self.out_of_order or self.twice or self.too_many or self.too_long)
 
     @property
     def words(self) -> list[str]:
         """The text's words the plan could not place, in the text's order, once each."""
-        ws = [m.words for m in self.unplaced + self.out_of_order] + [m.words for _, _, ms in self.twice for m in ms]
-        return list(dict.fromkeys(ws + [m.words for m in (self.too_many or (0, ()))[1]]))
+        ms = self.unplaced + self.out_of_order + tuple(m for _, _, ms in self.twice for m in ms)
+        ms += (self.too_many or (0, ()))[1]
+        return list(dict.fromkeys(m.words for m in sorted(ms, key=lambda m: m.at)))
 
     def problems(self) -> list[str]:
         """Each gap as a sentence about the plan ("drops landmark(s) ['building'] that the text names")."""
@@ -148,6 +152,9 @@ class Gaps:
         for stage, key, ms in self.twice[:SHOWN]:
             out.append(f"phase {stage.index} ({stage}) has no word of its own for its {key}: "
                        f"{quoted_words([m.words for m in ms])} would stand for two stages")
+        if self.too_long:
+            out.append(f"is not checked: the text names {self.too_long[0]:,} landmarks, colours, sides, ordinals and "
+                       f"counts for {self.too_long[1]:,} stages, more than the {MAX_MENTIONS} either may hold")
         if self.too_many:
             out.append(f"has {self.too_many[0]:,} stages where the text names {len(self.too_many[1]):,} word(s) "
                        "for stages")
@@ -159,6 +166,10 @@ class Gaps:
 def gaps(plan: PhasePlan, clauses: list[Clause]) -> Gaps:
     """How ``plan`` fails to account for ``clauses`` (in reading order); falsy when it accounts for all."""
     ms, ss = mentions(clauses), stages(plan)
+    if len(ms) > MAX_MENTIONS or len(ss) > MAX_MENTIONS:
+        if sum(len(s.needs) for s in ss) > len(ms):  # a mention holds one need: too few words
+            return Gaps(too_many=(len(ss), tuple(ms)))
+        return Gaps(too_long=(len(ms), len(ss)))
     unplaced = tuple(m for m in ms if not m.optional and not any(s.covers(m) for s in ss))
     unsaid = tuple((s, k) for s in ss for k in s.needs if not any(s.covers(m) == k for m in ms))
     if unplaced or unsaid:
@@ -192,12 +203,26 @@ def _assign(ms: list[Mention], ss: list[Stage]) -> Gaps:
         if len(step) > WIDE:  # drop the states that need more words than are left
             step = {(k, now) for k, now in step if bin(full[k] & ~now).count("1") + later[k + 1] <= left}
         if not step:
-            return Gaps(out_of_order=(m,))
+            return _stuck(ms, ss, i, *max(states), full)
         states = step if len(step) <= MAX_STATES else set(sorted(step)[:MAX_STATES])
     done = [(j, met) for j, met in states if met == full[j] and later[j + 1] == 0]
     if done or not ss:
         return Gaps()
     return _without_words(ms, ss, *max(states))  # the furthest reading: what it leaves without words
+
+
+def _stuck(ms: list[Mention], ss: list[Stage], i: int, j: int, met: int, full: list[int]) -> Gaps:
+    """Why mention ``i`` cannot be placed after the furthest reading (stage ``j``, ``met``) of those before
+    it: the stages it would skip have no words of their own (theirs were read into another stage), or
+    their words come later in the text (it is out of the text's order)."""
+    m = ms[i]
+    later = next((k for k in range(j + 1, len(ss)) if ss[k].covers(m)), None)
+    if later is None:
+        return Gaps(out_of_order=(m,))
+    skipped = _without_words(ms, ss[:later], j, met) if met != full[j] else _without_words(ms, ss[:later], j + 1, 0)
+    if any(s.covers(n) == k for s, k, _ in skipped.twice for n in ms[i + 1:]):
+        return Gaps(out_of_order=(m,))
+    return skipped
 
 
 def _without_words(ms: list[Mention], ss: list[Stage], j: int, met: int) -> Gaps:

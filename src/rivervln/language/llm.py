@@ -2,8 +2,9 @@
 
 The paper used Qwen2.5-7B-Instruct. The prompt restricts the model to the 7 phases, the 16 categories
 and the attribute keys; the request asks for JSON-schema output; the answer is validated against the
-same :class:`PhasePlan` schema and then against the text (every landmark and colour it names is in the
-text, none of the text's is missing: :mod:`rivervln.language.plan_check`). Each request is bounded
+same :class:`PhasePlan` schema and then against the text by the rules' own completeness check (every
+landmark, colour, side, ordinal and count the text names is in exactly one stage, in the text's order,
+and the plan says nothing the text does not: :mod:`rivervln.language.plan_check`). Each request is bounded
 (``http_json.post_json``: a wall-clock deadline, a body cap); any failure (network, protocol, size,
 deadline, decoding, schema, disagreement with the text) is retried while attempts and the total
 ``deadline_s`` last, then the rule decomposer answers, with a warning. Results are cached per

@@ -155,8 +155,9 @@ class _Reader:
             acts = [t for t in c.tokens if t.startswith("act:") and t != "act:seek"]
             if not (sides or c.values("color") or c.values("ord") or c.values("count") or acts):
                 return None  # "the one my husband used to paint": the same object again
-            if not (sides or acts) and c.values("color") and self._uncoloured(ctx.last):
-                return self._colour_after(c.values("color")[0])  # "under the bridge (the red one)"
+            aside = {k: v for k, v in _attrs_for(c, ctx.last).items() if k in BRIDGE_KEYS}
+            if not (sides or acts) and aside and self._lacks(ctx.last, aside.keys()):
+                return self._aside_after(aside)  # "under the bridge (the red one)", "it's the second one"
             category = "bridge_opening" if ctx.last == "bridge" and sides else ctx.last
         if c.opens_with == "after" and len(cats) > 1 and self.steps and cats[0] == self.steps[-1].target:
             cats = cats[1:]  # "After the gate comes the four-arched bridge": the gate is behind
@@ -201,22 +202,27 @@ class _Reader:
 
     def _colour_after(self, color: str) -> None:
         """A colour said in a clause of its own belongs to the target just named, if it has none."""
+        self._aside_after({"color": color})
+
+    def _aside_after(self, attrs: dict) -> None:
+        """What an aside says ("(the red one)", "it's the second one") belongs to the target just named
+        (sought, held or passed), if that has none of it."""
         ctx = self.ctx
         for ref in ("pending", "held"):
             t = getattr(ctx, ref)
-            if t is not None and "color" not in t[1]:
-                setattr(ctx, ref, (t[0], {**t[1], "color": color}))
+            if t is not None and not attrs.keys() & t[1].keys():
+                setattr(ctx, ref, (t[0], {**t[1], **attrs}))
                 return
-        if self.steps and self.steps[-1].target is not None and "color" not in self.steps[-1].attributes:
+        if self.steps and self.steps[-1].target is not None and not attrs.keys() & self.steps[-1].attributes.keys():
             last = self.steps[-1]
-            self.steps[-3:] = steps_for_goal(last.phase, last.target, {**last.attributes, "color": color})
+            self.steps[-3:] = steps_for_goal(last.phase, last.target, {**last.attributes, **attrs})
 
-    def _uncoloured(self, category: str) -> bool:
-        """The target just named (sought, held or passed) is of ``category`` and has no colour yet."""
+    def _lacks(self, category: str, keys) -> bool:
+        """The target just named (sought, held or passed) is of ``category`` and has none of ``keys`` yet."""
         last = self.steps[-1] if self.steps else None
         named = [t for t in (self.ctx.pending, self.ctx.held) if t is not None]
         named += [(last.target, last.attributes)] if last is not None else []
-        return bool(named) and named[0][0] == category and "color" not in named[0][1]
+        return bool(named) and named[0][0] == category and not keys & named[0][1].keys()
 
     def _sign_held(self) -> bool:
         return self.ctx.held is not None and self.ctx.held[0] == "direction_sign"

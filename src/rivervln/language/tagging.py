@@ -182,6 +182,8 @@ def corrected(w: str) -> str:
 def split_clauses(text: str) -> list[str]:
     t = " " + normalise(text) + " "
     t = re.sub(r"[.;:!?,]", " | ", t)
+    t = re.sub(r" (?:but|and) (?=(?:not|never|dont) )| (?:rather than|instead of) ", lambda m: " | " if
+               m.group().strip() in ("but", "and") else " | not ", t)  # "under the bridge but not its left arch"
     for c in CONNECTIVES:
         t = t.replace(c, " | ")
     return [c.strip() for c in t.split("|") if c.strip()]
