@@ -51,7 +51,7 @@ ORDINAL_WORDS = {n: w for w, n in ORDINALS.items() if w.isalpha()}  # 2 -> "seco
 OPENING_WORDS = set(CATEGORY_PHRASES["bridge_opening"]) | {"arched", "opening", "span", "spanned"}
 DETERMINERS = frozenset({"the", "a", "an", "this", "that", "your", "our", "my", "its"})
 SPELLINGS = {"thru": "through", "n": "and", "&": "and", "+": "and", "nr": "near", "b4": "before", "u": "you",
-             "ur": "your", "w": "with", "w/": "with", "pls": "please", "plz": "please"}
+             "ur": "your", "w": "with", "w/": "with", "pls": "please", "plz": "please", "till": "until", "til": "until"}
 
 
 def _phrase_table() -> list[tuple[list[str], list[str]]]:
@@ -100,6 +100,24 @@ class Clause:
     unknown: list[str] = field(default_factory=list)
     unplaceable: list[str] = field(default_factory=list)  # words naming what no stage can hold
     opens_with: str = ""  # "before" / "after" when the clause is subordinate ("before you turn ...")
+    spans: list[tuple[int, int]] = field(default_factory=list)  # each token's words: text.split()[a:b]
+
+    def add(self, tokens: list[str], start: int, end: int) -> None:
+        self.tokens.extend(tokens)
+        self.spans.extend([(start, end)] * len(tokens))
+
+    def side_after(self, k: int, leads: tuple[str, ...]) -> bool:
+        """Token ``k`` follows one of the phrases ``leads``, with "its" or "the" between or not ("on its
+        left side", "using the middle one")."""
+        words = self.text.split()
+        a = self.spans[k][0]
+        ends = (a, a - 1) if a and words[a - 1] in ("its", "the", "her") else (a,)
+        return any(words[max(0, e - len(lead.split())):e] == lead.split() for e in ends for lead in leads)
+
+    def words_of(self, k: int) -> str:
+        """The words token ``k`` was read from ("left-hand" for ``side:left``), as the clause spells them."""
+        a, b = self.spans[k]
+        return " ".join(self.text.split()[a:b])
 
     def has(self, prefix: str) -> bool:
         return any(t.startswith(prefix) for t in self.tokens)
@@ -131,6 +149,7 @@ def normalise(text: str) -> str:
     t = re.sub(r"[—–]", " ; ", t)
     t = re.sub(r"\s+", " ", t).strip()
     t = re.sub(r"(^|[.!?] )(right|ok|okay|alright|so)\s*,\s*", r"\1", t)  # "Right, so ...": no side
+    t = re.sub(r"(^|[.!?] )(right|ok|okay|alright) (?=so\b)", r"\1", t)  # "Right so you go ...": no side
     t = re.sub(r"\bbridge (?:number |no\.? |# ?)?([1-4])\b", lambda m: f"{ORDINAL_WORDS[int(m.group(1))]} bridge", t)
     t = " ".join(SPELLINGS.get(w, w) for w in t.split(" "))
     t = re.sub(r"[a-z]+", lambda m: corrected(m.group()), t)
@@ -163,6 +182,8 @@ def corrected(w: str) -> str:
 def split_clauses(text: str) -> list[str]:
     t = " " + normalise(text) + " "
     t = re.sub(r"[.;:!?,]", " | ", t)
+    t = re.sub(r" (?:but|and) (?=(?:not|never|dont) )| (?:rather than|instead of) ", lambda m: " | " if
+               m.group().strip() in ("but", "and") else " | not ", t)  # "under the bridge but not its left arch"
     for c in CONNECTIVES:
         t = t.replace(c, " | ")
     return [c.strip() for c in t.split("|") if c.strip()]
@@ -189,19 +210,19 @@ def tag(clause: str) -> Clause:
     while i < len(words):
         w = words[i]
         if w in EGO_NOUNS and _is_ego(words, i):
-            out.tokens.append("ego")
+            out.add(["ego"], i, i + 1)
             i += 1
             continue
         # counts: "three arched bridge", "two opening bridge", "bridge with three openings", "3 span"
         if w in NUMBERS and i + 1 < len(words) and words[i + 1] in OPENING_WORDS:
-            out.tokens.append(f"count:{NUMBERS[w]}")
+            out.add([f"count:{NUMBERS[w]}"], i, i + 2)
             i += 2
             continue
         for phrase, tokens in _FIRST_WORDS.get(w, ()):
             if words[i:i + len(phrase)] == phrase:
                 if tokens[0].startswith("ord:") and not _landmark_follows(words, i + len(phrase)):
                     continue
-                out.tokens.extend(tokens)
+                out.add(tokens, i, i + len(phrase))
                 i += len(phrase)
                 break
         else:
@@ -213,13 +234,14 @@ def tag(clause: str) -> Clause:
     out.unplaceable += _unplaced_nouns(words)
     if out.opens_with == "before" and out.tokens[:1] == ["rel:before"] and any(
             t in ("act:stop", "act:turn", "act:pass", "act:passby") for t in out.tokens):
-        del out.tokens[0]  # "before you stop beside the dock": a conjunction, not the stop's relation
+        del out.tokens[0], out.spans[0]  # "before you stop beside the dock": a conjunction, not the stop's relation
     return out
 
 
 def _landmark_follows(words: list[str], j: int) -> bool:
     """A landmark noun right after an ordinal, past colours, counts and size words ("second red bridge")."""
-    while j < len(words) and (words[j] in COLORS or words[j] in NUMBERS or words[j] in OPENING_WORDS - {"opening"}
+    while j < len(words) and (words[j] in COLORS or words[j] in NUMBERS.keys() - {"one"}  # "the second one"
+                              or words[j] in OPENING_WORDS - {"opening"}
                               or words[j] in ("big", "small", "large", "tall", "little", "low", "high")):
         j += 1
     if j >= len(words) or words[j] in EGO_NOUNS:
