@@ -110,9 +110,10 @@ def test_a_diverging_run_stops_with_a_named_error_and_keeps_no_checkpoint(cached
 
     out = tmp_path / "run"
     policy = config_of("pgt-nav", **SMALL)
+    cfg = TrainConfig.named("cpu", epochs=3, batch=16)
+    object.__setattr__(cfg, "lr", 1e35)  # past TrainConfig's range, which refuses it: the surest divergence
     with pytest.raises(TrainingDiverged, match="epoch"):
-        train(cached, out, policy, TrainConfig.named("cpu", epochs=3, batch=16, lr=1e35), MeanColour.name, text,
-              progress=False)
+        train(cached, out, policy, cfg, MeanColour.name, text, progress=False)
     assert not (out / "model.safetensors").exists() and not (out / "last.pt").exists(), "no NaN model kept as the best"
 
 

@@ -22,7 +22,7 @@ import torch
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
-from rivervln.config import from_dict
+from rivervln.config import check_ranges, from_dict
 from rivervln.errors import CheckpointError, ConfigError, TrainingDiverged
 from rivervln.geometry import accumulate_increments
 from rivervln.policies import checkpoint
@@ -36,6 +36,11 @@ from rivervln.policies.run_inputs import differences, distinct_datasets, trainin
 from rivervln.tasks.splits import TRAIN, VAL
 from rivervln.utils.atomic import atomic_write
 from rivervln.utils.folder_lock import exclusive_folder
+
+# Each training setting's range: outside it a run would never end, never step, or compute nothing meaningful.
+TRAIN_BOUNDS = {"epochs": (1, 100_000), "batch": (1, 65_536), "grad_accum": (1, 4_096), "lr": (1e-9, 1.0),
+                "weight_decay": (0.0, 1.0), "seed": (0, 2**32 - 1), "grounding_noise": (0.0, 100.0),
+                "phase_age_jitter": (0.0, 1_000.0)}
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,11 @@ class TrainConfig:
     phases: str = "oracle"  # a sample's phase, phase age and G_t: the true ones, or the online phase manager's
     # on the frames' simulated detections (perception/online_phases.py)
 
+    def __post_init__(self) -> None:
+        check_ranges(self, TRAIN_BOUNDS, flags=("one_instruction_per_frame",),
+                     integers=("epochs", "batch", "grad_accum", "seed"), where="training config")
+        if self.phases not in PHASE_SOURCES:
+            raise ConfigError(f"training config: phases must be one of {list(PHASE_SOURCES)}; got {self.phases!r:.40}")
 
     @classmethod
     def named(cls, name: str, **overrides) -> TrainConfig:
@@ -64,7 +74,6 @@ class TrainConfig:
         if name not in presets:
             raise ConfigError(f"unknown training config {name!r}; choose one of {list(presets)}")
         return replace(cls(), **(presets[name] | overrides))
-
 
 
 Selector = Callable[[Path, int], float]
@@ -89,8 +98,6 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
 
 def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backbone: str, text_encoder, progress: bool,
            init, selector) -> dict:
-    if cfg.phases not in PHASE_SOURCES:
-        raise ConfigError(f"train config phases must be one of {list(PHASE_SOURCES)}; got {cfg.phases!r}")
     if policy.grounding_memory and cfg.phases != "online":
         raise ConfigError("a policy with grounding_memory learns from the online phase manager's G_t: train it "
                           "with phases 'online' (`rivervln train --phases online`)")
