@@ -17,11 +17,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from rivervln.config import from_dict
+from rivervln.config import check_ranges, from_dict
 from rivervln.vessel import OtterParams
 from rivervln.world import World
 
 SQRT2 = math.sqrt(2.0)
+
+
+# A cell of 0 m or a window of 1e9 m would make a grid that never ends; a negative margin plans into the banks.
+PLANNER_BOUNDS = {"resolution": (0.05, 5.0), "margin": (0.0, 10.0), "corridor_weight": (0.0, 100.0),
+                  "corridor_cap": (0.0, 100.0), "corridor_band": (0.0, 50.0), "stop_clearance": (0.0, 10.0),
+                  "window": (1.0, 200.0), "max_expansions": (1, 10_000_000)}
 
 
 @dataclass(frozen=True)
@@ -34,6 +40,9 @@ class PlannerConfig:
     stop_clearance: float = 0.8  # m beyond the inflation a point where the vessel stops must keep (its bow)
     window: float = 14.0  # m of search box around the start and goal
     max_expansions: int = 20_000
+
+    def __post_init__(self) -> None:
+        check_ranges(self, PLANNER_BOUNDS, integers=("max_expansions",), where="planner config")
 
     @classmethod
     def from_dict(cls, data: dict) -> PlannerConfig:

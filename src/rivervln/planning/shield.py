@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rivervln.config import from_dict
+from rivervln.config import check_ranges, from_dict
 from rivervln.planning.executor import hold_path
 from rivervln.vessel import Catamaran, PathFollower, UniformCurrent, VesselState
 from rivervln.world import World
@@ -40,6 +40,11 @@ REACH_DECEL = 0.3  # m/s^2 assumed in the reach bound: below the closed loop's S
 ON_PLAN = CANDIDATES[:3]  # the executor's own path, at some speed: its stop stays the agent's stop
 
 
+# A zero brake bounds the reach at infinity; a horizon of 1e9 s simulates forever.
+SHIELD_BOUNDS = {"horizon": (0.1, 60.0), "hull_margin": (0.0, 5.0), "slow_speed": (0.01, 10.0),
+                 "crawl_speed": (0.01, 10.0), "back_off": (0.0, 50.0), "brake": (0.01, 10.0)}
+
+
 @dataclass(frozen=True)
 class ShieldConfig:
     horizon: float = 4.0  # s of stopping and holding simulated after the decision's interval
@@ -48,6 +53,9 @@ class ShieldConfig:
     crawl_speed: float = 0.25  # m/s, the speed cap of the "crawl" candidate
     back_off: float = 2.0  # m astern that the "back off" candidate holds
     brake: float = REACH_DECEL  # m/s², the deceleration assumed when bounding how far the vessel can get
+
+    def __post_init__(self) -> None:
+        check_ranges(self, SHIELD_BOUNDS, where="shield config")
 
     @classmethod
     def from_dict(cls, data: dict) -> ShieldConfig:
