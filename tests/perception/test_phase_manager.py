@@ -278,3 +278,17 @@ def test_a_gate_passed_off_its_centre_still_begins_its_pass():
     assert 16 + cfg.pass_missed - 1 <= lost <= 16 + cfg.pass_missed + cfg.min_age, "the pass begins once it is behind"
     off = PhaseManager(gate_plan(), PhaseManagerConfig(**{**cfg.__dict__, "pass_missed": 0.0}))
     assert 2 not in [off.update(d, 1.0, 0.0) for d in frames], "0 turns the rule off"
+
+
+@pytest.mark.parametrize("overrides, says", [
+    ({"window": 0}, "window"), ({"min_positive": 9}, "more than the window"), ({"pass_width": 1.5}, "pass_width"),
+    ({"turning": -0.1}, "turning"), ({"pass_distance": float("nan")}, "pass_distance"),
+    ({"stop_near_range": float("inf")}, "stop_near_range"), ({"first_look": 1}, "true or false"),
+    ({"min_age": 2.5}, "whole number"),
+])
+def test_a_phase_manager_setting_out_of_range_is_named(overrides, says):
+    from rivervln.errors import ConfigError
+    from rivervln.perception.phase_manager import PhaseManagerConfig
+
+    with pytest.raises(ConfigError, match=says):
+        PhaseManagerConfig(**overrides)
