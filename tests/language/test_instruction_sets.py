@@ -1,6 +1,6 @@
 """The hand-written instruction sets (tests/language/data): two development sets the vocabulary was
 tuned on, and the held-out set written apart from them and never used to tune (its misses were never
-read)."""
+read); issue 36's fresh set, read once before the classes of its misses were fixed."""
 
 import json
 import re
@@ -30,10 +30,17 @@ def test_sets_are_large_cover_every_family_and_hold_valid_plans():
 
 
 @pytest.mark.parametrize("name, bar", [("handwritten_dev.jsonl", 0.95), ("handwritten_dev2.jsonl", 0.95),
-                                       ("handwritten_heldout.jsonl", 0.90)])
+                                       ("handwritten_heldout.jsonl", 0.90), ("handwritten_fresh36.jsonl", 0.95)])
 def test_exact_match_on_hand_written_instructions(name, bar):
     result = evaluate_instruction_set(DATA / name)
     assert result["exact"] >= bar, [m["id"] for m in result["misses"]]
+
+
+@pytest.mark.parametrize("name", ["handwritten_dev.jsonl", "handwritten_dev2.jsonl", "handwritten_fresh36.jsonl"])
+def test_no_miss_is_a_plan_that_looks_valid(name):
+    """Where the reader misses a line of these sets, it refuses (naming the words); it never returns a plan."""
+    result = evaluate_instruction_set(DATA / name)
+    assert [m["id"] for m in result["misses"] if m["got"] is not None] == []
 
 
 def test_a_malformed_set_is_a_named_error(tmp_path):

@@ -14,6 +14,12 @@ colour, ordinal or count by the same attribute, a side by an opening's ``side`` 
 negated clause ("please don't go right") or a side of the river itself ("keep to the left bank", "the
 middle of the channel").
 
+One mention is never two stages: the words of an aside that restates the target just named ("the
+bridge, the yellow one (is only one yellow)", "the black bridge -- it's the only black one --") are
+held by that target's stage, and a stage right after one of the same landmark that does not tell
+itself apart by a colour, ordinal or count must name its landmark with a word of its own, not "the
+yellow one" or an opening "on its right-hand side" (:func:`stages`).
+
 The rule decomposer checks its own reading before it returns (:func:`check_complete` raises
 :class:`~rivervln.language.refusal.UnreadableInstruction` naming the words); the LLM path's check of a
 model's plan (:func:`rivervln.language.plan_check.plan_disagreements`) is the same, as problems.
@@ -23,7 +29,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rivervln.language.reading import negated, reading_order
+from rivervln.language.reading import FAMILY, names_another, negated, reading_order
 from rivervln.language.refusal import UnreadableInstruction, quoted, quoted_words
 from rivervln.language.tagging import Clause
 from rivervln.language.vocabulary import BANK_WORDS
@@ -38,6 +44,8 @@ RIVER_WORDS = frozenset({w.split()[0] for w in BANK_WORDS} - {"side"} | {
     "river", "channel", "stream", "waterway", "fairway", "canal", "water", "lane", "course", "current"})
 LABELS = {"cat": "landmark(s)", "color": "colour(s)", "side": "side(s) or direction(s)", "ord": "ordinal(s)",
           "count": "count(s)"}
+HELD = "held"  # what a mention accounts for in a stage that holds it without meeting any of its needs
+IDENTITY = ("color", "ordinal", "count")  # what tells one landmark from another of its kind
 SHOWN = 3  # stages without words of their own named in a problem; the rest counted
 MAX_MENTIONS = 400  # a text or plan with more is refused unchecked (no instruction comes near it)
 WIDE = 64  # an assignment search wider than this drops the states that cannot finish
@@ -51,12 +59,15 @@ class Mention:
     words: str  # as the text says it ("left-hand")
     optional: bool  # negated, or a side of the river: no stage needs to hold it
     at: int = 0  # its place among the text's mentions
+    one: bool = False  # "the yellow one": the kind last named again, not a name of a new landmark
+    restates: bool = False  # a word of an aside that restates the target just named: that target's stage's
 
 
 @dataclass(frozen=True)
 class Stage:
     index: int  # the plan phase that ends it
     step: PlanStep
+    repeats: str | None = None  # the landmark the stage before it is of, when this one may be the same
 
     @property
     def needs(self) -> tuple[str, ...]:
@@ -68,8 +79,11 @@ class Stage:
         """Which of :attr:`needs` ``m`` accounts for in this stage, or None where the stage does not hold it."""
         step, attrs = self.step, self.step.attributes
         if m.kind == "cat":
-            named = step.target is not None and step.target in (m.value, ALSO_NAMES.get(m.value))
-            return "target" if named else None
+            if step.target is None or step.target not in (m.value, ALSO_NAMES.get(m.value)):
+                return None
+            if self.repeats is not None and (m.one or m.value != self.repeats):
+                return HELD  # "the opening on its right", "the yellow one": held, but no second landmark
+            return "target"
         if m.kind == "side":
             return next((k for k in ("side", "direction") if attrs.get(k) == m.value), None)
         key = KINDS[m.kind]
@@ -81,22 +95,44 @@ class Stage:
 
 
 def mentions(clauses: list[Clause]) -> list[Mention]:
-    """The mentions of ``clauses``, in their order."""
+    """The mentions of ``clauses``, in their order. The words of an aside that restates the target just
+    named ("the bridge, the yellow one", "(is only one yellow)", "-- it's the only black one --": no
+    landmark, side or action, and no colour, ordinal or count other than that target's) are that
+    target's: they may not stand for a stage of their own."""
     out: list[Mention] = []
     last = None  # the last category named, for "the yellow one"
+    said: dict[str, str] = {}  # the colour, ordinal and count said of the target just named
+    said_off = False  # ... in a negated clause
     for c in clauses:
         off = negated(c)
         words = c.text.split()
+        told = {KINDS[t.partition(":")[0]]: t.partition(":")[2] for t in c.tokens
+                if t.partition(":")[0] in ("color", "ord", "count")}
+        another = names_another(c)  # "the green one after it": a landmark of its own
+        agrees = all(said.get(k, v) == v for k, v in told.items())
+        restates = _is_aside(c) and not another and last is not None and agrees
         for k, token in enumerate(c.tokens):
             kind, _, value = token.partition(":")
             if token == "ref:one" and last is not None and "ref:it" not in c.tokens[:k]:  # "the gate and the
                 # yellow one (after it)": a gate again, unless "it" is that one ("a gate -- it's the red one --")
-                out.append(Mention("cat", last, c.words_of(k), True, len(out)))
+                out.append(Mention("cat", last, c.words_of(k), True, len(out), one=not another, restates=restates))
             elif kind in KINDS:
                 river = kind == "side" and _river_follows(words, c.spans[k][1])
-                out.append(Mention(kind, value, c.words_of(k), off or river, len(out)))
+                out.append(Mention(kind, value, c.words_of(k), off or river or restates and said_off, len(out),
+                                   restates=restates))
                 last = value if kind == "cat" else last
+        if c.has("cat:") or (_is_aside(c) and not restates):
+            said, said_off = told, off
+        elif restates:
+            said = {**said, **told}
     return out
+
+
+def _is_aside(c: Clause) -> bool:
+    """A clause that only describes a target ("the yellow one", "blue in colour"): no landmark, side or
+    action of its own (seeking aside)."""
+    acts = [t for t in c.tokens if t.startswith("act:") and t != "act:seek"]
+    return not (acts or c.has("cat:") or c.has("side:")) and ("ref:one" in c.tokens or c.has("color:"))
 
 
 def _river_follows(words: list[str], j: int) -> bool:
@@ -107,7 +143,21 @@ def _river_follows(words: list[str], j: int) -> bool:
 
 
 def stages(plan: PhasePlan) -> list[Stage]:
-    return [Stage(i, s) for i, s in enumerate(plan.phases) if s.phase not in (Phase.SEARCH, Phase.APPROACH)]
+    """The plan's stages; one right after a stage of the same landmark (a bridge and its opening are one)
+    that says nothing to tell them apart (no colour, ordinal or count other than the first's) must name
+    its landmark anew ("pass the gate, then the next gate"): a restatement ("the yellow one", "its
+    right-hand opening") is the same landmark, not a second stage."""
+    steps = [(i, s) for i, s in enumerate(plan.phases) if s.phase not in (Phase.SEARCH, Phase.APPROACH)]
+    return [Stage(i, s, _repeats(steps[n - 1][1], s) if n else None) for n, (i, s) in enumerate(steps)]
+
+
+def _repeats(before: PlanStep, step: PlanStep) -> str | None:
+    """The landmark ``step`` must name anew, where it may be ``before``'s: of its kind, and not told apart."""
+    kinds = [FAMILY.get(t, t) for t in (before.target, step.target)]
+    if step.target is None or kinds[0] != kinds[1]:
+        return None
+    apart = any(before.attributes.get(k, v) != v for k, v in step.attributes.items() if k in IDENTITY)
+    return None if apart else kinds[1]
 
 
 @dataclass(frozen=True)
@@ -194,11 +244,11 @@ def _assign(ms: list[Mention], ss: list[Stage]) -> Gaps:
         left = len(ms) - i - 1
         step: set[tuple[int, int]] = {st for st in states if m.optional}
         for j, met in states:
-            for k in _reachable(j, met, full, ss):
+            for k in [j] if m.restates else _reachable(j, met, full, ss):  # an aside's word stays
                 key = ss[k].covers(m)
                 if key is None:
                     continue
-                now = (met if k == j else 0) | (1 << ss[k].needs.index(key))
+                now = (met if k == j else 0) | (1 << ss[k].needs.index(key) if key != HELD else 0)
                 step.add((k, now))
         if len(step) > WIDE:  # drop the states that need more words than are left
             step = {(k, now) for k, now in step if bin(full[k] & ~now).count("1") + later[k + 1] <= left}

@@ -14,6 +14,7 @@ as negated. Shared by the reader (:mod:`rivervln.language.rules`) and the comple
 from __future__ import annotations
 
 from rivervln.language.tagging import Clause, split_clauses, tag
+from rivervln.language.vocabulary import ANOTHER_WORDS
 
 STAGE_ACTS = ("act:pass", "act:passby", "act:stop", "act:turn")
 SUBORDINATE = ("after", "once", "having", "when", "as")  # "after the gate pass under ...": a stage ahead
@@ -41,6 +42,12 @@ def negated(c: Clause) -> bool:
         return False
     head = tag(" ".join(words[:at]))
     return not any(t.startswith(("act:stop", "act:pass", "act:turn", "cat:", "side:")) for t in head.tokens)
+
+
+def names_another(c: Clause) -> bool:
+    """The clause points past the target just named ("the green one after it", "the next one", "another
+    one"): its "one" is a landmark of its own, not a restatement."""
+    return any(w in ANOTHER_WORDS for w in c.text.split())
 
 
 def done_first(texts: list[str]) -> list[str]:

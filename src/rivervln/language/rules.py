@@ -7,7 +7,9 @@
 2. Read each clause as at most one stage, with what earlier clauses left open (:class:`_Context`): a
    target sought or named ("until you see X", "at the red house,"), a bridge whose opening comes next
    ("The bridge ahead has three spans. Take the right one."), a sign's direction ("a sign pointing
-   right. Go that way."), a fork named before its turn.
+   right. Go that way."), a fork named before its turn. An aside that restates the target just named
+   ("the bridge, the yellow one", "(there is only one)", "-- it's the only black one --") adds to it
+   and is no stage; one that points past it ("the green one after it", "the next one") is another.
    - a stop: bare, before a target, or near one; a later bare stop repeats it;
    - a turn: a side with a turn cue or at a named fork, at the sign if one is named;
    - a pass: an opening, a gate or a bridge; "go past X" passes any landmark X.
@@ -29,7 +31,7 @@ import warnings
 from dataclasses import dataclass
 
 from rivervln.language.completeness import check_complete
-from rivervln.language.reading import clauses_of, negated, ordered
+from rivervln.language.reading import clauses_of, names_another, negated, ordered
 from rivervln.language.refusal import IgnoredWords, UnreadableInstruction, quoted, quoted_words
 from rivervln.language.tagging import Clause
 from rivervln.language.vocabulary import SIDE_AFTER_BRIDGE
@@ -67,6 +69,7 @@ class _Context:
     last: str | None = None  # the last category named, for "the yellow one"
     denied: tuple[str, dict] | None = None  # the target of a negated clause, for "it" only
     held_at: int = -1  # the clause that named ``held``
+    denied_at: int = -1  # the clause that named ``denied``
 
 
 class _Reader:
@@ -140,7 +143,7 @@ class _Reader:
         if negated(c):  # "don't go right", "ignore the first bridge": no stage, but "it" may follow
             cats = c.values("cat")
             if cats:
-                ctx.denied, ctx.last = (cats[0], _attrs_for(c, cats[0])), cats[0]
+                ctx.denied, ctx.last, ctx.denied_at = (cats[0], _attrs_for(c, cats[0])), cats[0], self.read_count
             return None
         if "fork" in c.tokens:
             ctx.fork = True
@@ -153,11 +156,11 @@ class _Reader:
         lr = [s for s in sides if s in ("left", "right")]
         if category is None and "ref:one" in c.tokens and ctx.last is not None:
             acts = [t for t in c.tokens if t.startswith("act:") and t != "act:seek"]
-            if not (sides or c.values("color") or c.values("ord") or c.values("count") or acts):
+            if not (sides or c.values("color") or c.values("ord") or c.values("count") or acts or names_another(c)):
                 return None  # "the one my husband used to paint": the same object again
             aside = {k: v for k, v in _attrs_for(c, ctx.last).items() if k in BRIDGE_KEYS}
-            if not (sides or acts) and aside and self._lacks(ctx.last, aside.keys()):
-                return self._aside_after(aside)  # "under the bridge (the red one)", "it's the second one"
+            if not (sides or acts or names_another(c)) and self._restates(ctx.last, aside):
+                return None  # "under the bridge (the red one)", "the yellow bridge (is only one yellow)"
             category = "bridge_opening" if ctx.last == "bridge" and sides else ctx.last
         if c.opens_with == "after" and len(cats) > 1 and self.steps and cats[0] == self.steps[-1].target:
             cats = cats[1:]  # "After the gate comes the four-arched bridge": the gate is behind
@@ -205,8 +208,8 @@ class _Reader:
         self._aside_after({"color": color})
 
     def _aside_after(self, attrs: dict) -> None:
-        """What an aside says ("(the red one)", "it's the second one") belongs to the target just named
-        (sought, held or passed), if that has none of it."""
+        """A colour said on its own ("..., blue in colour") belongs to the target just named (sought, held
+        or passed), if that has none."""
         ctx = self.ctx
         for ref in ("pending", "held"):
             t = getattr(ctx, ref)
@@ -217,12 +220,26 @@ class _Reader:
             last = self.steps[-1]
             self.steps[-3:] = steps_for_goal(last.phase, last.target, {**last.attributes, **attrs})
 
-    def _lacks(self, category: str, keys) -> bool:
-        """The target just named (sought, held or passed) is of ``category`` and has none of ``keys`` yet."""
-        last = self.steps[-1] if self.steps else None
-        named = [t for t in (self.ctx.pending, self.ctx.held) if t is not None]
-        named += [(last.target, last.attributes)] if last is not None else []
-        return bool(named) and named[0][0] == category and not keys & named[0][1].keys()
+    def _restates(self, category: str, attrs: dict) -> bool:
+        """``attrs`` restate the target just named (refused, sought, held or passed: of ``category``, with no
+        other value for any of them): it takes those it lacks ("the bridge, the yellow one") and no stage
+        is read ("the black bridge -- the only black one --"). False where they name another ("the red
+        gate, then the yellow one")."""
+        ctx, last = self.ctx, (self.steps[-1] if self.steps else None)
+        named = [(r, getattr(ctx, r)) for r in ("pending", "held") if getattr(ctx, r) is not None]
+        named = [("denied", ctx.denied)] if ctx.denied is not None and ctx.denied_at == self.read_count - 1 else named
+        named += [("step", (last.target, last.attributes))] if last is not None else []
+        if not named:
+            return False
+        ref, (target, held) = named[0]
+        if target != category or any(held.get(k, v) != v for k, v in attrs.items()):
+            return False
+        more = {k: v for k, v in attrs.items() if k not in held}
+        if ref != "step":
+            setattr(ctx, ref, (target, {**held, **more}))
+        elif more:
+            self.steps[-3:] = steps_for_goal(last.phase, target, {**held, **more})
+        return True
 
     def _sign_held(self) -> bool:
         return self.ctx.held is not None and self.ctx.held[0] == "direction_sign"

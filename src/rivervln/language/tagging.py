@@ -45,6 +45,7 @@ from rivervln.language.vocabulary import (
     SIDE_PHRASES,
     STOP_CUES,
     TURN_CUES,
+    VAGUE_NUMBERS,
 )
 
 ORDINAL_WORDS = {n: w for w, n in ORDINALS.items() if w.isalpha()}  # 2 -> "second" ("bridge 2")
@@ -143,6 +144,7 @@ def normalise(text: str) -> str:
     t = re.sub(r"(\w)'(ll|re|ve|d|m)\b", r"\1", t)  # you'll, we're, you've, i'd
     t = re.sub(r"n't\b", " not", t)
     t = re.sub(r"\bmore than (one|two|three)\b|\bnot the \w+ one\b|\bnot the \w+ \w+\b(?= ?[,.;])", " ", t)
+    t = re.sub(r"\b(?:right )?(?:ahead of|in front of) (?:you|us|me)\b", "ahead", t)  # where one looks: no relation
     t = re.sub(r"[-/]", " ", t)
     t = re.sub(r"[()\[\]]", " , ", t)  # an aside in brackets is a clause of its own; quotes are not
     t = t.replace('"', " ")
@@ -217,6 +219,9 @@ def tag(clause: str) -> Clause:
         if w in NUMBERS and i + 1 < len(words) and words[i + 1] in OPENING_WORDS:
             out.add([f"count:{NUMBERS[w]}"], i, i + 2)
             i += 2
+            continue
+        if w in VAGUE_NUMBERS and i + 1 < len(words) and words[i + 1] in OPENING_WORDS:
+            i += 2  # "with several openings": what the bridge looks like, not a count nor an opening to take
             continue
         for phrase, tokens in _FIRST_WORDS.get(w, ()):
             if words[i:i + len(phrase)] == phrase:

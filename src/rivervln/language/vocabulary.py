@@ -88,7 +88,7 @@ SEEK_CUES = ("until you see", "until", "comes into view", "come into view", "tow
              "look for", "keep an eye out for", "come to", "come up on", "get to", "arrive at", "arrive",
              "approach", "appears", "coming up", "make for", "watch for", "look out for", "spot", "find",
              "shows up", "show up", "turns up", "pops up", "in sight", "into sight", "becomes visible",
-             "is visible", "appear", "emerges", "looms")
+             "is visible", "appear", "emerges", "looms", "comes up", "come up")
 BEFORE_PHRASES = ("just before reaching", "before reaching", "just short of", "short of", "just before", "before",
                   "in front of", "in front", "ahead of", "prior to")
 NEAR_PHRASES = ("next to", "close to", "near", "nearby", "beside", "by", "alongside", "along", "adjacent to",
@@ -132,6 +132,12 @@ bring brings her him us kindly carry carrying down downstream upstream along onw
 pointing points pointed showing shows indicating indicates indicated saying says marked reading
 big small large tall little wide narrow huge ahead soon later first up then there okay ok
 not never avoid ignore dont without but
+aboard abeam
 """.split())
+# before an opening word, a number that is none ("a bridge with several openings"): a description, no count
+VAGUE_NUMBERS = frozenset({"several", "many", "multiple", "numerous", "various"})
+# in a clause of "the yellow one", these make it another landmark ("the green one after it", "the next one")
+ANOTHER_WORDS = frozenset({"next", "another", "after", "beyond", "behind", "following", "further", "farther", "other",
+                           "again", "also", "too", "later", "subsequent"})
 # the grammar's own connective phrases (split points)
 CONNECTIVES = (" and then ", " then ", " after that ", " afterwards ", " followed by this", " finally ", " and ")
