@@ -11,21 +11,13 @@ movement (m) after a terminal stop became final (the record's held decisions).
 from __future__ import annotations
 
 import json
-import math
 import sys
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return centre - half, centre + half
+from rivervln.evaluation.intervals import wilson_interval
 
 
 def main(folders: list[str]) -> None:
@@ -51,7 +43,7 @@ def main(folders: list[str]) -> None:
         for method, kinds in sorted(rows.items()):
             for kind, vals in sorted(kinds.items()):
                 k, n = sum(s for s, _ in vals), len(vals)
-                lo, hi = wilson(k, n)
+                lo, hi = wilson_interval(k, n)
                 miss = sum(ok and not s for s, ok in vals)
                 print(f"| {method} | {kind} | {n} | {k}/{n} = {k / n:.2f} | {lo:.2f}–{hi:.2f} | {miss} |")
         for method, m in sorted(moved.items()):

@@ -15,14 +15,11 @@ import numpy as np  # noqa: E402
 from PIL import Image, ImageDraw  # noqa: E402
 
 from rivervln.closed_loop.record import EpisodeRecord, ObservationEntry  # noqa: E402
+from rivervln.evaluation.phase_colors import PHASE_COLORS  # noqa: E402
 from rivervln.sensors.overlay import overlay_font  # noqa: E402
-from rivervln.tasks.plan import PHASES  # noqa: E402
 from rivervln.utils.atomic import atomic_write  # noqa: E402
 from rivervln.world import World  # noqa: E402
 from rivervln.world.plot import draw_world  # noqa: E402
-
-PHASE_COLORS = dict(zip(PHASES, ["#7f7f7f", "#1f77b4", "#2ca02c", "#ff7f0e", "#d62728", "#9467bd", "#8c564b"],
-                        strict=True))
 
 
 def save_episode_map(world: World, record: EpisodeRecord, path: str | os.PathLike) -> Path:
