@@ -38,6 +38,7 @@ NOT_A_PHASE_OR_OUTCOME = {
     "planning/executor.py": {"stop"},  # the decision record's flag: the vessel comes to rest
     "closed_loop/metrics.py": {"collision"},  # the metrics row's Coll
     "evaluation/closed_loop_metrics.py": {"collision"},  # the metrics row's Coll
+    "evaluation/failure_reasons.py": {"collision"},  # the report's failure reason: any contact (Coll)
 }
 
 

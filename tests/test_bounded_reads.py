@@ -129,6 +129,21 @@ def test_output_folders_files_are_read_bounded(tmp_path):
         saved_record(p)
 
 
+def test_the_reports_inputs_are_read_bounded(tmp_path):
+    from rivervln.evaluation.report_inputs import ReportError, read_map, read_record, read_rows
+
+    with fifo(tmp_path / "eval_info.json"), pytest.raises(ReportError, match="not a regular file"):
+        read_rows(tmp_path)
+    with pytest.raises(ReportError, match="MiB"):
+        read_rows(oversized(tmp_path / "eval_info.json").parent)
+    row = {"episode_id": "e", "method": "m", "group": "g", "success": False}
+    for folder, name, read in (("episodes", "e.json", lambda: read_record(tmp_path, row)),
+                               ("media", "e.png", lambda: read_map(tmp_path, "m", "e"))):
+        (tmp_path / folder / "m").mkdir(parents=True)
+        with fifo(tmp_path / folder / "m" / name), pytest.raises(ReportError, match="not a regular file"):
+            read()
+
+
 @pytest.mark.parametrize("data", [b"\x00\xff\xfe", b'{"id": 1}\n\xff\n'])
 def test_an_instruction_set_of_bad_utf8_is_one_line(tmp_path, data):
     path = tmp_path / "b.jsonl"

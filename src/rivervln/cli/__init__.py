@@ -25,6 +25,7 @@ from rivervln.cli.common import removes_empty_out as _removes_empty_out
 from rivervln.cli.ecosystem import DATASET_COMMANDS, ECOSYSTEM_COMMANDS
 from rivervln.cli.language import EVAL_LANGUAGE_COMMANDS, LANGUAGE_COMMANDS
 from rivervln.cli.learning import LEARNING_COMMANDS
+from rivervln.cli.report_command import REPORT_COMMANDS
 from rivervln.cli.setup_commands import SETUP_COMMANDS
 from rivervln.data.builder import SCALES, TINY_SCALE
 from rivervln.policies.registry import METHOD_NAMES
@@ -40,7 +41,7 @@ def main() -> None:
     """RiverVLN: long-horizon vision-language navigation for unmanned surface vehicles on rivers."""
 
 
-for _command in LEARNING_COMMANDS + LANGUAGE_COMMANDS + SETUP_COMMANDS + ECOSYSTEM_COMMANDS:
+for _command in LEARNING_COMMANDS + LANGUAGE_COMMANDS + SETUP_COMMANDS + ECOSYSTEM_COMMANDS + REPORT_COMMANDS:
     main.add_command(_command)
 
 
