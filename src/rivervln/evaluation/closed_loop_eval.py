@@ -103,7 +103,7 @@ def _evaluate(checkpoints, groups, out: Path, workers, executor, videos, cfg: Cl
 
 def _mean_of_rows(aggs: list[dict]) -> dict:
     keys = ("sr", "scr", "plr", "coll", "wpr", "g_acc", "p_acc", "branch", "spl", "ndtw")
-    out = {"trials": sum(a.get("trials", 0) for a in aggs)}
+    out = {"trials": sum(a.get("trials", 0) for a in aggs), "successes": sum(a.get("successes", 0) for a in aggs)}
     for k in keys:
         vals = [a[k] for a in aggs if a.get(k) is not None]
         out[k] = sum(vals) / len(vals) if vals else None

@@ -19,6 +19,7 @@ def aggregate(rows: list[dict]) -> dict:
     p_total, g_total = sum(r["p_total"] for r in rows), sum(r["g_total"] for r in rows)
     return {
         "trials": len(rows),
+        "successes": int(sum(bool(r["success"]) for r in rows)),
         "sr": float(np.mean([r["success"] for r in rows])),
         "scr": float(np.mean([r["scr"] for r in rows])),
         "plr": float(np.mean([r["plr"] for r in ok])) if ok else None,

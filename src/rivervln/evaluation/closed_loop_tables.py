@@ -9,6 +9,7 @@ from pathlib import Path
 from rivervln.closed_loop.reference_agents import SCENARIO_AGENT_LABELS
 from rivervln.evaluation.closed_loop_metrics import aggregate
 from rivervln.evaluation.closed_loop_outputs import table2_suffix
+from rivervln.evaluation.intervals import wilson_interval
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.policies.registry import METHODS
 from rivervln.tasks.splits import SPLIT_LABELS, TEST_UNSEEN
@@ -44,21 +45,34 @@ def _f(v, digits: int = 3) -> str:
     return "–" if v is None else f"{v:.{digits}f}"
 
 
+def sr_interval(a: dict) -> tuple[float, float] | None:
+    """The Wilson 95 % interval of an aggregate's SR from its successes and trials (None without them)."""
+    if not a.get("trials") or "successes" not in a:
+        return None
+    return wilson_interval(int(a["successes"]), int(a["trials"]))
+
+
+def _interval(v: tuple[float, float] | None) -> str:
+    return "–" if v is None else f"{v[0]:.2f}–{v[1]:.2f}"
+
+
 def table2_rows(agg: dict[str, dict]) -> list[dict]:
     """``agg``: group -> aggregated metrics of PGT-NAV (tasks, "average", "test-unseen")."""
     order = [g for g in TASK_LABELS if g in agg]
-    return [{"task": TASK_LABELS[g], "trials": agg[g].get("trials", 0), **{k: agg[g].get(k) for k in T2_KEYS},
+    return [{"task": TASK_LABELS[g], "trials": agg[g].get("trials", 0), "sr_95": sr_interval(agg[g]),
+             **{k: agg[g].get(k) for k in T2_KEYS},
              "spl": agg[g].get("spl"), "ndtw": agg[g].get("ndtw"),
              "paper": PAPER_TABLE2.get(g)} for g in order]
 
 
 def table2_markdown(agg: dict[str, dict]) -> str:
-    head = ("| Task | Trials | SR | SCR | PLR | Coll. | WPR | G-Acc. | P-Acc. | SPL | nDTW | "
+    head = ("| Task | Trials | SR | SR 95 % | SCR | PLR | Coll. | WPR | G-Acc. | P-Acc. | SPL | nDTW | "
             "Paper (SR / SCR / PLR / Coll. / WPR / G-Acc. / P-Acc.) |")
-    lines = [head, "| --- |" + " ---: |" * 10 + " --- |"]
+    lines = [head, "| --- |" + " ---: |" * 11 + " --- |"]
     for r in table2_rows(agg):
         paper = " / ".join(_f(v, 3) for v in r["paper"]) if r["paper"] else "–"
         cells = " | ".join(_f(r[k]) for k in (*T2_KEYS, "spl", "ndtw"))
+        cells = cells.replace(" | ", f" | {_interval(r['sr_95'])} | ", 1)
         lines.append(f"| {r['task']} | {r['trials']} | {cells} | {paper} |")
     return "\n".join(lines)
 
@@ -69,7 +83,8 @@ def table3_rows(results: dict[str, dict]) -> list[dict]:
     rows = []
     for m in order:
         a = results[m]
-        row = {"method": METHOD_LABELS[m], "trials": a.get("trials", 0), **{k: a.get(k) for k in T3_KEYS},
+        row = {"method": METHOD_LABELS[m], "trials": a.get("trials", 0), "sr_95": sr_interval(a),
+               **{k: a.get(k) for k in T3_KEYS},
                "paper": PAPER_TABLE3.get(m)}
         if m not in PHASE_AWARE:
             row["scr"] = None  # the paper omits SCR for methods without phase-state tracking
@@ -78,11 +93,12 @@ def table3_rows(results: dict[str, dict]) -> list[dict]:
 
 
 def table3_markdown(results: dict[str, dict]) -> str:
-    lines = ["| Method | Trials | SR | SCR | PLR | Coll. | WPR | Paper (SR / SCR / PLR / Coll. / WPR) |",
-             "| --- |" + " ---: |" * 6 + " --- |"]
+    lines = ["| Method | Trials | SR | SR 95 % | SCR | PLR | Coll. | WPR | Paper (SR / SCR / PLR / Coll. / WPR) |",
+             "| --- |" + " ---: |" * 7 + " --- |"]
     for r in table3_rows(results):
         paper = " / ".join(_f(v, 3) for v in r["paper"]) if r["paper"] else "–"
-        lines.append(f"| {r['method']} | {r['trials']} | " + " | ".join(_f(r[k]) for k in T3_KEYS) + f" | {paper} |")
+        cells = [_f(r["sr"]), _interval(r["sr_95"]), *(_f(r[k]) for k in T3_KEYS[1:])]
+        lines.append(f"| {r['method']} | {r['trials']} | " + " | ".join(cells) + f" | {paper} |")
     return "\n".join(lines)
 
 
