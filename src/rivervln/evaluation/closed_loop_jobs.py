@@ -18,6 +18,7 @@ from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_metrics import episode_metrics
 from rivervln.evaluation.closed_loop_outputs import episode_row, reused_row, saved_record
 from rivervln.evaluation.variants import VARIANTS
+from rivervln.policies import checkpoint as ck
 from rivervln.policies.factory import SHIPPED_CHECKPOINTS, load_policy
 from rivervln.policies.registry import METHODS
 from rivervln.utils import parallel
@@ -56,12 +57,15 @@ def resolve_checkpoints(checkpoint: str | Path | None, methods: list[str]) -> di
     if (root / "config.json").exists():
         if len({base[m] for m in learned}) != 1:
             raise ConfigError(f"{root} is one checkpoint; pass a folder of <method>/ checkpoints for {learned}")
-        return out | {m: root for m in learned}
-    found = {m: root / base[m] for m in learned}
-    missing = [m for m, p in found.items() if not (p / "config.json").exists()]
-    if missing:
-        raise ConfigError(f"no checkpoint for {missing} under {root}; train them (rivervln train --method M "
-                          f"--out {root}/M) or pass --checkpoint")
+        found = {m: root for m in learned}
+    else:
+        found = {m: root / base[m] for m in learned}
+        missing = [m for m, p in found.items() if not (p / "config.json").exists()]
+        if missing:
+            raise ConfigError(f"no checkpoint for {missing} under {root}; train them (rivervln train --method M "
+                              f"--out {root}/M) or pass --checkpoint")
+    for m, path in found.items():
+        ck.require_method(path, ck.read_config(path).get("method"), base[m])
     return out | found
 
 

@@ -231,4 +231,14 @@ def load_runs(runs: str | Path) -> dict[str, Checkpoint]:
     found = {m: load(runs / m) for m in METHOD_NAMES if (runs / m / "config.json").exists()}
     if not found:
         raise CheckpointError(f"no checkpoints under {runs} (expected e.g. {runs / 'pgt-nav'}/config.json)")
+    for m, ck in found.items():
+        require_method(runs / m, ck.method, m)
     return found
+
+
+def require_method(directory: str | Path, recorded: str | None, wanted: str) -> None:
+    """A checkpoint's results are reported under the method it records, never under another's name: a
+    :class:`CheckpointError` where ``recorded`` (its config's ``method``) is not ``wanted``."""
+    if recorded != wanted:
+        raise CheckpointError(f"{directory} holds a {recorded!r} checkpoint, not {wanted!r}: its results would be "
+                              f"reported as {wanted}'s; pass a {wanted} checkpoint (or evaluate it as {recorded})")
