@@ -47,7 +47,7 @@ def test_agent_and_training_sample_are_byte_identical(tiny):
         for n in range(k + 1):
             agent.observe(Observation(np.zeros((2, 2, 3), np.uint8), np.array([f["x"][n], f["y"][n], f["yaw"][n]]),
                                       t=float(f["t"][n])))
-        agent.manager = SimpleNamespace(phase=PHASES[int(sample["phase"])], grounding=grounding,
+        agent.perception.manager = SimpleNamespace(phase=PHASES[int(sample["phase"])], grounding=grounding,
                                         distance=float(ep.phase_ages[k]))
         online = agent.inputs()
         for key in ("visual", "motion", "mask", "text", "phase", "grounding", "phase_age"):

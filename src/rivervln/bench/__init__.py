@@ -230,16 +230,17 @@ def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterato
     try:
         ck = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
         if (ck / "config.json").exists():
-            model, policy, backbone, _processor = load_policy(ck, {}, runtime)
+            model, policy, backbone, processor = load_policy(ck, {}, runtime)
             source = "the shipped PGT-NAV" if ck == DEFAULT_CHECKPOINT else ck.name
         else:
             policy = config_of("pgt-nav")
             backbone = backbone_from_name(backbone_name_for(policy.visual_tokens), runtime=runtime)
             model, source = build_policy(policy, IncrementStats.nominal()).eval(), "untrained PGT-NAV"
+            processor = None  # the agent makes its family's own
             if runtime == "auto":
                 model = OnnxPolicy.export(model, policy) or model
         scenario = Scenario(DEMO_SPEC)
-        agent = PolicyAgent(model, policy, timed_backbone, TextEncoder())
+        agent = PolicyAgent(model, policy, timed_backbone, TextEncoder(), processor=processor)
         with Renderer() as renderer:
             result = run_episode(scenario, agent, renderer, plan=decompose(scenario.instruction), times=times)
     finally:

@@ -46,10 +46,6 @@ class PolicyAgent:
     def manager(self) -> PhaseManager | None:
         return self.perception.manager
 
-    @manager.setter
-    def manager(self, manager: PhaseManager) -> None:
-        self.perception.manager = manager
-
     @property
     def policy_runtime(self) -> str:
         """What runs the decisions: "onnxruntime" (an OnnxPolicy says so) or "torch"."""

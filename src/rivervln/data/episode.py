@@ -15,7 +15,15 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rivervln.data.format import EPISODE_FORMAT, FORMAT_VERSION, FRAME_COLUMNS, SPLITS, DatasetFormatError, jpeg_bytes
+from rivervln.data.format import (
+    EPISODE_FORMAT,
+    FORMAT_VERSION,
+    FRAME_COLUMNS,
+    SPLITS,
+    DatasetFormatError,
+    jpeg_bytes,
+    read_bytes,
+)
 from rivervln.data.integrity import DatasetIntegrityError, folder_checksums, sha256_file
 from rivervln.geometry import increments_from_poses
 from rivervln.sensors import Renderer
@@ -23,7 +31,6 @@ from rivervln.tasks import RouteRejected, drive_expert, sample_route
 from rivervln.tasks.instructions import make_instructions
 from rivervln.tasks.oracle import PhaseOracle
 from rivervln.utils.atomic import write_json_atomic
-from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.vessel import Trajectory
 from rivervln.world import World, sample_world, save_world
 from rivervln.world.io import world_bytes
@@ -95,10 +102,10 @@ def built_route_meta(folder: Path) -> dict:
     path = Path(folder) / "episode.json"
     hint = f"; delete {folder} to build the route again"
     try:
-        meta = json.loads(read_text_bounded(path, DatasetFormatError, "a route's episode.json"))
-    except DatasetFormatError as e:
+        meta = json.loads(read_bytes(path, "route's episode.json").decode("utf-8"))
+    except DatasetFormatError as e:  # not a regular file, over the JSON cap, unreadable
         raise DatasetFormatError(f"{e}{hint}") from None
-    except (OSError, ValueError) as e:
+    except (ValueError, RecursionError) as e:
         raise DatasetFormatError(f"{path} cannot be read as JSON ({type(e).__name__}){hint}") from None
     if not isinstance(meta, dict) or not isinstance(meta.get("summary"), dict):
         raise DatasetFormatError(f"{path} holds no summary object{hint}")
