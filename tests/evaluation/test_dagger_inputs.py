@@ -1,11 +1,11 @@
 """A resumed `dagger` continues only its own run: its finished rounds are kept only where the run's every
 input (data, method, β of each round, epochs, routes, selection, seed, --init, training configuration) is
 this run's; and the best round is one of this run's rounds."""
-import json
 import shutil
 
 import pytest
 
+from dataset_variants import other_dataset
 from rivervln.errors import ConfigError
 from rivervln.evaluation.dagger import DaggerConfig, dagger_inputs, run_dagger
 from rivervln.policies.training import TrainConfig
@@ -29,18 +29,8 @@ def _finished(out, data, rounds=(0, 1), inputs=True, cfg=CFG):
         (out / f"round_{k}" / "model.safetensors").write_text(f"round {k}")
 
 
-def _other_dataset(tiny, tmp_path):
-    other = tmp_path / "other"
-    shutil.copytree(tiny, other, ignore=shutil.ignore_patterns("train_0002*"))
-    manifest = json.loads((other / "dataset.json").read_text())
-    manifest["splits"]["train"].remove("train_0002")
-    manifest["episode_sha256"].pop("train_0002")
-    (other / "dataset.json").write_text(json.dumps(manifest))
-    return other
-
-
 CHANGES = {  # -> (run_dagger's arguments changed, what the refusal names)
-    "data": (lambda tiny, tmp: {"data": _other_dataset(tiny, tmp)}, r"data \(--data"),
+    "data": (lambda tiny, tmp: {"data": other_dataset(tiny, tmp)}, r"data \(--data"),
     "method": (lambda tiny, tmp: {"method": "no-phase"}, r"method \(\"pgt-nav\" then, \"no-phase\" now\)"),
     "betas": (lambda tiny, tmp: {"cfg": DaggerConfig(rounds=1, betas=(0.25,), workers=1)},
               r"betas \(round 1: 0.5 then, 0.25 now\)"),

@@ -1,12 +1,12 @@
 """A resumed `train` continues only its own run: every input the run was started with (data, method, policy
 and training configuration, seed, backbone, --init, selection) must be this run's, its resume state must
 be at an epoch the run can have reached, and no dataset is counted twice."""
-import json
 import shutil
 
 import pytest
 import torch
 
+from dataset_variants import other_dataset
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.policies.registry import config_of
 from rivervln.policies.training import TrainConfig, train
@@ -41,17 +41,6 @@ def run(started, tmp_path):
     return out
 
 
-def _other_dataset(cached, tmp_path):
-    """Another dataset: the tiny one less a train route (its manifest differs)."""
-    other = tmp_path / "other"
-    shutil.copytree(cached, other, ignore=shutil.ignore_patterns("train_0002*"))
-    manifest = json.loads((other / "dataset.json").read_text())
-    manifest["splits"]["train"].remove("train_0002")
-    manifest["episode_sha256"].pop("train_0002")
-    (other / "dataset.json").write_text(json.dumps(manifest))
-    return other
-
-
 CHANGES = {  # a changed input -> what the refusal names
     "seed": (lambda c, t: {"cfg": _cfg(seed=1)}, r"seed \(0 then, 1 now\)"),
     "lr": (lambda c, t: {"cfg": _cfg(lr=1e-2)}, r"lr \(0\.0003 then, 0\.01 now\)"),
@@ -64,8 +53,8 @@ CHANGES = {  # a changed input -> what the refusal names
                                                                grounding_dim=17)},
                "policy configuration.*grounding_dim, target_fix"),
     "backbone": (lambda c, t: {"backbone": "mean-colour-other"}, "backbone"),
-    "data": (lambda c, t: {"root": _other_dataset(c, t)}, r"data \(--data, --extra-data\)"),
-    "extra data": (lambda c, t: {"root": [c, _other_dataset(c, t)]}, r"data \(--data, --extra-data\)"),
+    "data": (lambda c, t: {"root": other_dataset(c, t)}, r"data \(--data, --extra-data\)"),
+    "extra data": (lambda c, t: {"root": [c, other_dataset(c, t)]}, r"data \(--data, --extra-data\)"),
     "init": (lambda c, t: {"init": "STARTED"}, "--init"),
     "selection": (lambda c, t: {"selector": lambda candidate, epoch: 0.0}, "selection"),
 }
@@ -90,7 +79,7 @@ def test_a_resume_with_another_input_is_refused_naming_it(cached, text, run, sta
 
 def test_data_is_known_by_its_content_not_its_path(cached, text, run, tmp_path):
     with pytest.raises(ConfigError, match="data"):
-        train(_other_dataset(cached, tmp_path), run, POLICY, _cfg(), MeanColour.name, text, progress=False)
+        train(other_dataset(cached, tmp_path), run, POLICY, _cfg(), MeanColour.name, text, progress=False)
     moved = tmp_path / "moved"
     shutil.copytree(cached, moved)  # the same dataset in another folder is the same data
     assert train(moved, run, POLICY, _cfg(), MeanColour.name, text, progress=False)["epoch"] == 1
