@@ -53,12 +53,12 @@ def test_unreadable_names_the_words(text, words):
 
 
 def test_a_huge_unreadable_instruction_is_quoted_short():
-    text = " ".join(f"zorblax{k}" for k in range(10_000))
+    text = " ".join(f"zorblax{k}" for k in range(900))  # within the length limit (refusal.MAX_INSTRUCTION_CHARS)
     with pytest.raises(UnreadableInstruction) as info:
         decompose(text)
     message = str(info.value)
-    assert len(info.value.words) == 10_000, "the exception still carries every word"
-    assert len(message) < 1_000 and "10,000 words in all" in message and f"{len(text):,} characters" in message
+    assert len(info.value.words) == 900, "the exception still carries every word"
+    assert len(message) < 1_000 and "900 words in all" in message and f"{len(text):,} characters" in message
 
 
 def test_empty_and_impossible_order():

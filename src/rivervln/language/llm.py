@@ -28,6 +28,7 @@ from dataclasses import dataclass, fields, replace
 from rivervln.errors import ConfigError, RiverVLNError
 from rivervln.language.http_json import TransportError, post_json
 from rivervln.language.plan_check import plan_disagreements
+from rivervln.language.refusal import check_instruction
 from rivervln.language.rules import read_plan
 from rivervln.tasks.plan import ATTRIBUTE_KEYS, PHASES, PhasePlan, PlanFormatError
 from rivervln.world.categories import CATEGORIES, COLORS
@@ -143,7 +144,7 @@ class LLMDecomposer:
         return cls(LLMConfig.from_env(**overrides))
 
     def decompose(self, text: str) -> PhasePlan:
-        if text in self._cache:
+        if check_instruction(text) in self._cache:  # bounded before it is sent or tokenised
             return self._cache[text]
         if not self.config.base_url:
             warnings.warn("no LLM endpoint configured (RIVERVLN_LLM_BASE_URL); using the rule decomposer",

@@ -23,6 +23,9 @@ class IgnoredWords(UserWarning):
         self.words = list(words)
 
 
+# the longest instruction any reader takes, in characters, checked before anything tokenises it (the longest
+# hand-written one is 315; a 64 MiB instruction took 4 minutes and 5 GB to refuse)
+MAX_INSTRUCTION_CHARS = 10_000
 QUOTE_CHARS = 160  # an error message quotes at most this much of an instruction
 QUOTE_WORDS = 12  # ... and lists at most this many unplaceable words
 
@@ -32,6 +35,17 @@ def quoted(text: str) -> str:
     if len(text) <= QUOTE_CHARS:
         return repr(text)
     return f"{text[:QUOTE_CHARS]!r}... ({len(text):,} characters in all)"
+
+
+def check_instruction(text: object) -> str:
+    """``text`` itself where an instruction reader may take it: a ``str`` of at most
+    :data:`MAX_INSTRUCTION_CHARS` characters; else :class:`UnreadableInstruction`, quoting only its start."""
+    if not isinstance(text, str):
+        raise UnreadableInstruction(f"an instruction must be text (a str), not {type(text).__name__}", [])
+    if len(text) > MAX_INSTRUCTION_CHARS:
+        raise UnreadableInstruction(f"the instruction is longer than the {MAX_INSTRUCTION_CHARS:,} characters an "
+                                    f"instruction may have: {quoted(text)}; shorten it", [])
+    return text
 
 
 def quoted_words(words: list[str]) -> str:

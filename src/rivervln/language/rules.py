@@ -21,8 +21,10 @@
 Words the vocabulary does not hold are ignored and listed in an :class:`IgnoredWords` warning. It
 refuses (:class:`UnreadableInstruction`, naming the words) only what cannot be placed: a landmark that
 is none of the 16 categories after a landmark preposition, a colour outside the seven, an action no
-boat does, a stop before the last stage, an instruction with no stage at all, or a reading that leaves
-a word of the text unplaced (rather than guess a plan without it).
+boat does, a symbol, emoji or number it does not read ("🌉", "→", "5th", "bridge 7", "iii": dropped, each
+would lose a stage or an ordinal), a stop before the last stage, an instruction with no stage at all, a
+reading that leaves a word of the text unplaced (rather than guess a plan without it), or an instruction
+longer than ``refusal.MAX_INSTRUCTION_CHARS`` (refused before it is tokenised).
 """
 
 from __future__ import annotations
@@ -32,13 +34,15 @@ from dataclasses import dataclass
 
 from rivervln.language.completeness import check_complete
 from rivervln.language.reading import clauses_of, names_another, negated, ordered
-from rivervln.language.refusal import IgnoredWords, UnreadableInstruction, quoted, quoted_words
-from rivervln.language.tagging import Clause
+from rivervln.language.refusal import IgnoredWords, UnreadableInstruction, check_instruction, quoted, quoted_words
+from rivervln.language.tagging import Clause, could_mean
 from rivervln.language.vocabulary import SIDE_AFTER_BRIDGE
 from rivervln.tasks.plan import TERMINAL_PHASES, Phase, PhasePlan, PlanStep, steps_for_goal
 
 PASSABLE = ("bridge_opening", "light_gate", "bridge")
 BRIDGE_KEYS = ("color", "ordinal", "count")
+SYMBOL_HINT = ("; the rules read no symbol, emoji or number but 1 to 4 (\"bridge 2\", \"2nd\", \"2 arches\"): "
+               "write what it stands for in words")
 
 
 def _attrs_for(clause: Clause, category: str) -> dict:
@@ -335,13 +339,14 @@ def _crosses(c: Clause) -> bool:
 
 
 def read_plan(text: str) -> PhasePlan:
-    if not text or not text.strip():
+    if not check_instruction(text).strip():
         raise UnreadableInstruction("the instruction is empty", [])
     clauses = clauses_of(text)
     unplaceable = [w for c in clauses for w in c.unplaceable]
     if unplaceable:
-        raise UnreadableInstruction(f"could not place the word(s) {quoted_words(unplaceable)} in {quoted(text)}",
-                                    unplaceable)
+        hint = SYMBOL_HINT if any(could_mean(w) for w in unplaceable) else ""
+        raise UnreadableInstruction(f"could not place the word(s) {quoted_words(unplaceable)} in {quoted(text)}"
+                                    f"{hint}", unplaceable)
     ignored = [w for c in clauses for w in c.unknown]
     reader = _Reader(text)
     in_order = ordered(clauses)

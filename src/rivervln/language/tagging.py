@@ -7,7 +7,8 @@ first. Three readings need the neighbouring words:
 - an ordinal counts only when a landmark follows it ("the second bridge", not "first, go ...");
 - "right" before a relation or adverb ("stop right next to it") is an intensifier, not a side.
 Words outside the vocabulary are kept in ``Clause.unknown``: the reader ignores them, or refuses the
-ones that name a landmark, a colour or an action it cannot place (``Clause.unplaceable``).
+ones that name a landmark, a colour or an action it cannot place, and a symbol, emoji or number it does
+not read (``Clause.unplaceable``; :func:`could_mean`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import re
 import unicodedata
 from dataclasses import dataclass, field
 
+from rivervln.language.refusal import check_instruction
 from rivervln.language.vocabulary import (
     BANK_WORDS,
     BEFORE_PHRASES,
@@ -51,8 +53,13 @@ from rivervln.language.vocabulary import (
 ORDINAL_WORDS = {n: w for w, n in ORDINALS.items() if w.isalpha()}  # 2 -> "second" ("bridge 2")
 OPENING_WORDS = set(CATEGORY_PHRASES["bridge_opening"]) | {"arched", "opening", "span", "spanned"}
 DETERMINERS = frozenset({"the", "a", "an", "this", "that", "your", "our", "my", "its"})
-SPELLINGS = {"thru": "through", "n": "and", "&": "and", "+": "and", "nr": "near", "b4": "before", "u": "you",
+SPELLINGS = {"thru": "through", "n": "and", "&": "and", "+": "and", "@": "at", "nr": "near", "b4": "before", "u": "you",
              "ur": "your", "w": "with", "w/": "with", "pls": "please", "plz": "please", "till": "until", "til": "until"}
+
+APOSTROPHES = str.maketrans({"’": "'", "‘": "'", "`": "'", "´": "'", "ʼ": "'", "′": "'"})
+SYMBOL_CATEGORIES = frozenset({"Sm", "Sc", "Sk", "So", "Cn", "Co", "Cs"})
+WORD_PUNCTUATION = frozenset("#%&@§¶†‡‰‱※")
+ROMAN = re.compile(r"(?=[ivx]{2,}$)x{0,3}(?:ix|iv|v?i{0,3})")  # "ii" to "xxxix": an ordinal in another spelling
 
 
 def _phrase_table() -> list[tuple[list[str], list[str]]]:
@@ -128,17 +135,34 @@ class Clause:
 
 
 def _plain(text: str) -> str:
-    """NFKC-folded text in which any other Unicode punctuation, symbol or control character is a space
-    (an ellipsis a full stop, curly quotes plain ones), so "bridge…" or "“red”" read as words."""
-    t = unicodedata.normalize("NFKC", text).replace("…", ".").replace("’", "'").replace("‘", "'")
-    t = t.replace("“", '"').replace("”", '"')
+    """NFKC-folded text in which other Unicode punctuation and control characters are spaces (an ellipsis a
+    full stop, curly quotes and a backtick plain ones, "|" a clause break), so "bridge…" or "“red”" read as
+    words; a symbol (an emoji, an arrow, "&", "#", "%", a character Unicode does not assign) is a word of
+    its own, which the tagger reads ("&" is "and") or refuses (:func:`could_mean`), never drops."""
+    t = text.translate(APOSTROPHES)
+    t = unicodedata.normalize("NFKC", t).replace("…", ".").replace("“", '"').replace("”", '"').replace("|", ";")
     keep = set(".,;:!?'\"-/()[]—–")
-    return "".join(ch if ch.isalnum() or ch.isspace() or ch in keep
-                   or not unicodedata.category(ch).startswith(("P", "S", "C")) else " " for ch in t)
+    return "".join(ch if ch.isalnum() or ch.isspace() or ch in keep else f" {ch} " if _symbol(ch)
+                   else " " if unicodedata.category(ch).startswith(("P", "S", "C")) else ch for ch in t)
+
+
+def _symbol(ch: str) -> bool:
+    """A character that may stand for a word: a Unicode symbol (math, currency, modifier, other: emoji,
+    arrows, pictographs), one it does not assign (a newer emoji), a private-use one or half a surrogate
+    pair, or punctuation that names something ("#", "%", "&", "@", "§")."""
+    return unicodedata.category(ch) in SYMBOL_CATEGORIES or ch in WORD_PUNCTUATION
+
+
+def could_mean(word: str) -> bool:
+    """A word outside the vocabulary that may carry what a stage needs: it holds a digit ("5th", "20m",
+    "bridge 7") or a symbol ("🌉", "→"), or is a Roman numeral ("bridge iii"). The reader refuses it
+    rather than drop it: only "1" to "4" (a count, "bridge 2"), "1st" to "4th" and the symbols it reads
+    ("&", "+", "@") are words of its vocabulary."""
+    return any(ch.isdigit() or _symbol(ch) for ch in word) or ROMAN.fullmatch(word) is not None
 
 
 def normalise(text: str) -> str:
-    t = _plain(text).lower()
+    t = _plain(check_instruction(text)).lower()
     t = re.sub(r"\bthere(?:'s| is| are|'ll be| will be| should be|'re)\b", " ", t)  # not the pronoun "there"
     t = re.sub(r"(\w)'s\b", r"\1", t)  # the bridge's left arch -> the bridge left arch
     t = re.sub(r"(\w)'(ll|re|ve|d|m)\b", r"\1", t)  # you'll, we're, you've, i'd
@@ -233,10 +257,10 @@ def tag(clause: str) -> Clause:
         else:
             if w not in FILLER:
                 out.unknown.append(w)
-                if w in FOREIGN_COLORS or w in FOREIGN_ACTIONS:
+                if w in FOREIGN_COLORS or w in FOREIGN_ACTIONS or could_mean(w):
                     out.unplaceable.append(w)
             i += 1
-    out.unplaceable += _unplaced_nouns(words)
+    out.unplaceable += [w for w in _unplaced_nouns(words) if not could_mean(w)]  # those are listed already
     if out.opens_with == "before" and out.tokens[:1] == ["rel:before"] and any(
             t in ("act:stop", "act:turn", "act:pass", "act:passby") for t in out.tokens):
         del out.tokens[0], out.spans[0]  # "before you stop beside the dock": a conjunction, not the stop's relation

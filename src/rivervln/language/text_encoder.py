@@ -20,6 +20,7 @@ from torch import nn
 
 from rivervln.errors import RiverVLNError
 from rivervln.language.minilm_shape import MINILM_L6, WEIGHTS_MODULE, WEIGHTS_REQUIREMENT, BertShape
+from rivervln.language.refusal import check_instruction
 
 MAX_TOKENS = MINILM_L6.max_tokens
 
@@ -83,7 +84,7 @@ class WordPiece:
 
     def encode(self, text: str, max_tokens: int = MAX_TOKENS) -> list[int]:
         ids = [self.cls]
-        for word in self._basic(text):
+        for word in self._basic(check_instruction(text)):  # bounded: UnreadableInstruction past the limit
             pieces, start = [], 0
             while start < len(word):
                 end, found = len(word), None
