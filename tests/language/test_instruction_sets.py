@@ -84,3 +84,58 @@ def test_a_set_that_holds_one_case_twice_is_refused_not_counted_twice(tmp_path, 
     res = CliRunner().invoke(main, ["eval", "instructions", str(f)])
     assert res.exit_code == 1 and res.output.startswith("Error: InstructionSetError: ") and \
         len(res.output.strip().splitlines()) == 1, res.output
+
+
+def test_a_line_separator_inside_a_json_string_does_not_split_the_line(tmp_path):
+    """JSON Lines' lines end at "\\n" only: U+2028, U+2029, U+0085, U+000B, U+000C, U+001C-U+001E inside a
+    string were line ends of str.splitlines() (a JSONDecodeError on a valid file)."""
+    rows = [{"id": f"s{k}", "instruction": f"Go under the red bridge{sep}and halt.",
+             "goals": [["pass", "bridge", {"color": "red"}], ["stop", None, {}]]}
+            for k, sep in enumerate("\u2028\u2029\x85\x1c\x1d\x1e")]
+    f = tmp_path / "set.jsonl"
+    f.write_text("\r\n".join(json.dumps(r, ensure_ascii=False) for r in rows) + "\r\n", encoding="utf-8")
+    cases = load_instruction_set(f)
+    assert [c.id for c in cases] == [r["id"] for r in rows]
+    assert [c.instruction for c in cases] == [r["instruction"] for r in rows]
+    res = CliRunner().invoke(main, ["eval", "instructions", str(f)])
+    assert res.exit_code == 0 and "(6 of 6)" in res.output, res.output
+
+
+@pytest.mark.parametrize("instruction, kind", [(5, "a number"), (2.5, "a number"), (["Halt."], "a list"),
+                                               (None, "null"), ({"text": "Halt."}, "an object"), (True, "a boolean")])
+@pytest.mark.parametrize("goals", [None, [["stop", None, {}]]])
+def test_an_instruction_that_is_no_string_is_a_named_error(tmp_path, instruction, kind, goals):
+    f = tmp_path / "set.jsonl"
+    bad = json.dumps({"id": "b", "instruction": instruction, "goals": goals})
+    f.write_text(_line("a", "Halt.") + "\n" + bad + "\n")
+    said = f"{f}, line 2: instruction must be a JSON string; got {kind}"
+    with pytest.raises(InstructionSetError, match=re.escape(said)):
+        load_instruction_set(f)  # a null instruction that must be refused was counted as an exact refusal
+    res = CliRunner().invoke(main, ["eval", "instructions", str(f), "--misses"])
+    assert res.exit_code == 1 and res.output == f"Error: InstructionSetError: {said}\n", res.output
+
+
+@pytest.mark.parametrize("field, row", [
+    ("instruction", {"id": "a", "instruction": "Go under the \ud83c bridge.", "goals": None}),
+    ("instruction", {"id": "a", "instruction": "Go under the bridge \udc00.", "goals": [["stop", None, {}]]}),
+    ("id", {"id": "a\ud83c", "instruction": "Halt.", "goals": [["stop", None, {}]]}),
+    ("family", {"id": "a", "family": "\udfff", "instruction": "Halt.", "goals": [["stop", None, {}]]}),
+    ("notes[0]", {"id": "a", "notes": ["\ud800"], "instruction": "Halt.", "goals": [["stop", None, {}]]}),
+])
+def test_a_lone_surrogate_is_refused_when_the_set_is_read(tmp_path, field, row):
+    """--misses stopped mid-write with a UnicodeEncodeError on one; now the line is refused, naming it."""
+    f = tmp_path / "set.jsonl"
+    f.write_text(json.dumps(row) + "\n")  # JSON's escape: the file itself is plain ASCII
+    with pytest.raises(InstructionSetError, match=re.escape(f"line 1: {field} holds a lone surrogate")):
+        load_instruction_set(f)
+    res = CliRunner().invoke(main, ["eval", "instructions", str(f), "--misses"])
+    assert res.exit_code == 1 and res.output.startswith("Error: InstructionSetError: ") and \
+        len(res.output.strip().splitlines()) == 1, res.output
+
+
+def test_a_surrogate_pair_is_text(tmp_path):
+    f = tmp_path / "set.jsonl"
+    f.write_text('{"id": "a", "instruction": "Pass under the \\ud83c\\udf09, then stop.", "goals": null}\n')
+    assert load_instruction_set(f)[0].instruction == "Pass under the 🌉, then stop."
+    res = CliRunner().invoke(main, ["eval", "instructions", str(f), "--misses"])
+    assert res.exit_code == 0 and "(1 of 1)" in res.output, res.output  # refused, as the line says it must be

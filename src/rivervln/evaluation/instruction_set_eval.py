@@ -74,7 +74,33 @@ def _lines(path: str | Path) -> list[str]:
         line = raw.count(b"\n", 0, exc.start) + 1
         raise InstructionSetError(f"{path}, line {line}: not UTF-8 text (byte {exc.start}); an instruction set is "
                                   "JSON lines") from None
-    return text.splitlines()
+    return text.split("\n")  # JSON Lines' lines: not str.splitlines(), which also splits at U+2028, U+0085, ...
+
+
+def _json_kind(value: object) -> str:
+    return {bool: "a boolean", int: "a number", float: "a number", list: "a list", dict: "an object",
+            type(None): "null"}.get(type(value), type(value).__name__)
+
+
+def _refuse_lone_surrogates(path, n: int, row: object) -> None:
+    """An :class:`InstructionSetError` naming the first string of the line's ``row`` (a key or a value, at
+    any depth) that holds half a surrogate pair (JSON's ``"\\ud83c"`` alone): it is no text, and no report
+    could print it (``--misses`` stopped at it with a UnicodeEncodeError)."""
+    todo: list[tuple[str, object]] = [("", row)]
+    while todo:
+        where, value = todo.pop()
+        if isinstance(value, dict):
+            todo += [(f"{where}.{k}" if where else str(k), v) for k, v in reversed(value.items())]
+            todo += [(f"{where} key", k) for k in value]
+        elif isinstance(value, list):
+            todo += [(f"{where}[{i}]", v) for i, v in reversed(list(enumerate(value)))]
+        elif isinstance(value, str):
+            at = next((i for i, ch in enumerate(value) if "\ud800" <= ch <= "\udfff"), None)
+            if at is not None:
+                name = where.encode("utf-8", "backslashreplace").decode()
+                raise InstructionSetError(f"{path}, line {n}: {name or 'the line'} holds a lone surrogate "
+                                          f"({value[at].encode('unicode_escape').decode()} at character {at}), "
+                                          "half of a character's UTF-16 pair: write the character itself")
 
 
 def load_instruction_set(path: str | Path) -> list[Case]:
@@ -89,11 +115,17 @@ def load_instruction_set(path: str | Path) -> list[Case]:
             row = json.loads(line)
             text = row["instruction"]
             goals = row["goals"]
+            if type(text) is not str:
+                raise InstructionSetError(f"{path}, line {n}: instruction must be a JSON string; got "
+                                          f"{_json_kind(text)}")
+            _refuse_lone_surrogates(path, n, row)
             expected = None
             if goals is not None:
                 steps = [s for phase, target, attrs in goals for s in steps_for_goal(phase, target, attrs)]
                 expected = PhasePlan.from_dict({"instruction": text, "phases": [s.to_dict() for s in steps]})
             family, style = str(row.get("family", "")), str(row.get("style", ""))
+        except InstructionSetError:
+            raise
         except (ValueError, KeyError, TypeError, PlanFormatError) as exc:
             raise InstructionSetError(f"{path}, line {n}: {type(exc).__name__}: {exc}") from None
         cases.append(Case(_case_id(path, row, n, ids), family, style, text, expected))
