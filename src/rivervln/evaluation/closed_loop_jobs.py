@@ -3,7 +3,8 @@
 A worker process keeps one renderer, its backbones, the text encoder and the loaded policies
 (:func:`worker_tools`) between jobs; every episode is a pure function of its spec, so results do not
 depend on the number of workers. A job writes ``OUT/episodes/<method>/<episode_id>.json`` (reused
-where its spec matches) and, for the first ``videos`` episodes of a group, the map and camera GIF.
+where its spec matches and its other inputs are what the spec makes: ``record_inputs``) and, for the
+first ``videos`` episodes of a group, the map and camera GIF.
 """
 
 from __future__ import annotations
@@ -105,7 +106,7 @@ def run_job(job: Job, watch=None) -> dict:
     if path.exists():
         saved = saved_record(path)
         if saved.get("spec") == json.loads(json.dumps(job.spec.to_dict())):  # as JSON keeps it (lists)
-            return reused_row(path, saved, job.method, job.group, job.spec.episode_id)
+            return reused_row(path, saved, job.method, job.group, job.spec)  # its other inputs checked there
     tools = worker_tools(learned=job.checkpoint is not None)
     scenario = Scenario(job.spec)
     agent = make_agent(job.method, scenario, tools, job.checkpoint, job.runtime)

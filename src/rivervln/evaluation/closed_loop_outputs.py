@@ -13,9 +13,11 @@ import json
 import math
 from pathlib import Path
 
+from rivervln.closed_loop import EpisodeSpec
 from rivervln.closed_loop.metrics import episode_metrics
 from rivervln.closed_loop.record import EpisodeRecord, RecordFormatError
 from rivervln.evaluation.episode_inputs import EvaluationInputsError, inputs_name, inputs_records
+from rivervln.evaluation.record_inputs import input_differences
 from rivervln.evaluation.variants import VARIANTS
 from rivervln.utils.bounded_read import read_text_bounded
 from rivervln.utils.owned_outputs import OwnedOutputs, json_with_keys
@@ -47,17 +49,23 @@ def episode_row(episode_id: str, method: str, group: str, record: EpisodeRecord,
             "backbone_runtime": backbone_runtime, "policy_runtime": policy_runtime, **metrics}
 
 
-def reused_row(path: Path, saved: dict, method: str, group: str, episode_id: str) -> dict:
+def reused_row(path: Path, saved: dict, method: str, group: str, spec: EpisodeSpec) -> dict:
     """The row of a record of this episode found on disk (to resume), once it is shown to be what the
-    record says: the record reads (:class:`EpisodeRecord`), its metrics are the metrics of its run,
-    and its row is the row of them, of this method and group. A record whose row or metrics disagree
-    with it (edited by hand, or of another method's folder) is an :class:`EvaluationInputsError`
-    naming it, never added to the tables."""
+    record says: the record reads (:class:`EpisodeRecord`), its inputs are what ``spec`` makes (its
+    instruction, world seed, plans, reference path and start: :func:`input_differences`), its metrics
+    are the metrics of its run, and its row is the row of them, of this method and group. A record
+    whose inputs, row or metrics disagree (edited by hand, or of another method's folder) is an
+    :class:`EvaluationInputsError` naming it, never added to the tables."""
     what = "delete it to run the episode again, or choose a new --out"
     try:
         record = EpisodeRecord.from_dict(saved)
     except RecordFormatError as exc:
         raise EvaluationInputsError(f"{path}: {exc}; {what}") from None
+    foreign = input_differences(record, spec)
+    if foreign:
+        raise EvaluationInputsError(f"{path} is no episode of this run's inputs ({'; '.join(foreign[:3])}): its "
+                                    f"results are not this run's; {what}")
+    episode_id = spec.episode_id
     metrics, row = episode_metrics(record), saved["row"]
     runtimes = {k: row.get(k) if isinstance(row.get(k), str) else None for k in ("backbone_runtime", "policy_runtime")}
     wrong = (_differences("row", row, episode_row(episode_id, method, group, record, metrics, **runtimes))
