@@ -144,6 +144,22 @@ def test_render_requires_a_world_and_close_is_final():
         r.load_world(sample_world(0))
 
 
+def test_a_closed_renderer_says_it_is_closed_whatever_is_called():
+    """render() of a closed renderer said "load a world first", which no load could fix."""
+    calls = {"render": lambda r: r.render((0.0, 0.0, 0.0)), "render a bad pose": lambda r: r.render("nonsense"),
+             "randomize": lambda r: r.randomize(3), "set_appearance": lambda r: r.set_appearance(Appearance()),
+             "load_world": lambda r: r.load_world(sample_world(0)), "device": lambda r: r.device}
+    for loaded in (False, True):
+        r = Renderer(CameraModel(64, 36))
+        if loaded:
+            r.load_world(sample_world(0))
+        r.close()
+        for name, call in calls.items():
+            with pytest.raises(CallOrderError, match=r"this renderer is closed .*make a new Renderer\(\)"):
+                call(r)
+                pytest.fail(name)
+
+
 def test_missing_egl_is_a_named_error_with_the_fix(monkeypatch):
     import moderngl
 

@@ -13,7 +13,8 @@
   the :class:`~rivervln.closed_loop.PolicyAgent` follows with its own phase manager).
 - Action: six body-frame SE(2) increments (6, 3) = (dx m, dy m, dyaw rad) from the newest
   observation's pose (REP-103: x forward, y left, yaw counter-clockwise), clipped to the action space
-  (±inf included); another shape or a NaN raises ``ActionError``. The safety planner plans to W3 and
+  (±inf included); another shape, a NaN, or what is no array of real numbers (text, complex numbers,
+  objects, a ragged list) raises ``ActionError``. The safety planner plans to W3 and
   the vessel tracks it for 2 s.
 - Reward: metres of progress along the route's centerline, +10 on success, -10 on contact.
 - ``terminated`` when the episode ends at rest or on contact, ``truncated`` at the time limit;
@@ -37,6 +38,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rivervln.closed_loop.actions import real_array
 from rivervln.closed_loop.episodes import EpisodeSpec, Scenario, episode_specs
 from rivervln.closed_loop.observations import ObservationConfig, make_observer
 from rivervln.closed_loop.record import Outcome
@@ -109,7 +111,7 @@ class RiverVLNEnv(gym.Env):
         if self.session.done:
             raise EpisodeOver(f"the episode is over ({self.session.outcome}: terminated or truncated); call reset() "
                               "before the next step()")
-        action = np.asarray(action, np.float64)
+        action = real_array(action)  # text, complex numbers, objects, a ragged list: ActionError
         if action.shape != (HORIZON, 3):
             raise ActionError(f"an action is ({HORIZON}, 3) body-frame increments (dx m, dy m, dyaw rad); got shape "
                               f"{action.shape}")

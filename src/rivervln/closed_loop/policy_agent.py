@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from rivervln.closed_loop.agent import AgentReport, Observation
+from rivervln.errors import CallOrderError
 from rivervln.perception.onboard import OnboardPerception
 from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.policies.configuration import PolicyConfig
@@ -52,12 +53,18 @@ class PolicyAgent:
         return getattr(self.model, "runtime", "torch")
 
     def reset(self, instruction: str, plan: PhasePlan) -> None:
+        """A new episode: the instruction's text and its PhasePlan (another type: ConfigError)."""
         self.perception.reset(instruction, plan)
 
     def observe(self, obs: Observation) -> None:
         self.perception.observe(obs)
 
     def inputs(self) -> PolicyInputs:
+        if self.perception.manager is None:
+            raise CallOrderError("act() before reset(): reset(instruction, plan) starts an episode, then observe() "
+                                 "its first frame, then act()")
+        if not self.perception.features:
+            raise CallOrderError("act() before the first observe(): observe the first frame, then decide")
         return self.processor(self.perception)
 
     @torch.inference_mode()

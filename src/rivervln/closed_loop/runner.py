@@ -24,6 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
+from rivervln.closed_loop.actions import real_array
 from rivervln.closed_loop.agent import Agent, Observation, terminal_intent
 from rivervln.closed_loop.episodes import Scenario
 from rivervln.closed_loop.probe import EpisodeProbe
@@ -130,7 +131,7 @@ class ClosedLoopSession:
         stop it holds there: later decisions are recorded but not executed."""
         if self.done:
             raise EpisodeOver(f"the episode is over ({self.outcome}); reset() first")
-        increments = np.asarray(increments, float)
+        increments = real_array(increments)  # text, complex numbers, objects, a ragged list: ActionError
         if increments.ndim != 2 or increments.shape[0] < 3 or increments.shape[1] != 3:
             raise ActionError(f"an action is (K >= 3, 3) body-frame increments (dx, dy, dyaw); got shape "
                               f"{increments.shape}")

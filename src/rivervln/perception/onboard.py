@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rivervln.errors import CallOrderError, ConfigError
+from rivervln.errors import CallOrderError, ConfigError, VesselStateError
 from rivervln.geometry import increments_from_poses
 from rivervln.perception.phase_manager import PhaseManager, PhaseManagerConfig
 from rivervln.perception.target_fix import TargetFix
@@ -65,6 +65,12 @@ class OnboardPerception:
         self.manager: PhaseManager | None = None
 
     def reset(self, instruction: str, plan: PhasePlan) -> None:
+        """A new episode: ``instruction`` its text (a str) and ``plan`` the :class:`PhasePlan` decomposed from
+        it (``rivervln.language.decompose(instruction)``); another type is a :class:`ConfigError`."""
+        if not isinstance(instruction, str) or not isinstance(plan, PhasePlan):
+            raise ConfigError(f"reset(instruction, plan) takes the instruction's text (a str) and its PhasePlan "
+                              f"(rivervln.language.decompose(instruction)); got {type(instruction).__name__} and "
+                              f"{type(plan).__name__}")
         self.text = np.asarray(self.text_encoder.encode([instruction])[0], np.float32)
         self.manager = PhaseManager(plan, self.manager_config)
         self.features: deque[np.ndarray] = deque(maxlen=self.history)
@@ -80,19 +86,19 @@ class OnboardPerception:
         and its detections through the phase manager."""
         if self.manager is None:
             raise CallOrderError("observe() before reset(): reset(instruction, plan) starts an episode")
-        pose = np.asarray(obs.pose, float)
+        pose, t = _pose_and_time(obs)
         first = self.last_pose is None
         self.step = 0.0 if first else float(np.hypot(*(pose[:2] - self.last_pose[:2])))
-        if not first and obs.t > self.last_t:
-            self.speed = self.step / (obs.t - self.last_t)
+        if not first and t > self.last_t:
+            self.speed = self.step / (t - self.last_t)
         if self.backbone is not None:
             inc = np.zeros(3) if first else increments_from_poses(np.stack([self.last_pose, pose]))[0]
             self.features.append(self.backbone(obs.rgb[None])[0].astype(np.float32))
             self.motion.append(inc.astype(np.float32))
-            self.dt.append(0.0 if first else float(obs.t) - self.last_t)
+            self.dt.append(0.0 if first else t - self.last_t)
         self.manager.update(obs.detections, self.step, float(pose[2]), pose[:2], obs.fork_ahead, obs.channel_offset,
                             obs.channel_s)
-        self.last_pose, self.last_t = pose, float(obs.t)
+        self.last_pose, self.last_t = pose, t
 
     def report(self, terminal_goal: bool = True) -> AgentReport:
         """The phase and its grounded detection; with ``terminal_goal`` also the stop's fix, a bare
@@ -105,3 +111,20 @@ class OnboardPerception:
         if not terminal_goal:
             return AgentReport(m.phase, m.index, grounded)
         return AgentReport(m.phase, m.index, grounded, m.stop_fix(), m.stop_in(), m.step.target)
+
+
+def _pose_and_time(obs) -> tuple[np.ndarray, float]:
+    """An observation's pose (x m, y m, yaw rad) and time (s) as the motion history keeps them: three finite
+    numbers and one; else a :class:`VesselStateError` before anything is kept (a NaN pose made NaN
+    increments, speeds and phase distances, silently)."""
+    try:
+        pose = np.asarray(obs.pose, float)
+        t = float(obs.t)
+    except (TypeError, ValueError) as exc:
+        raise VesselStateError(f"an observation's pose is (x m, y m, yaw rad) and its t a time (s); got pose "
+                               f"{obs.pose!r:.80}, t {obs.t!r:.40} ({exc})") from None
+    if pose.shape != (3,) or not np.isfinite(pose).all() or not np.isfinite(t):
+        raise VesselStateError(f"an observation's pose is three finite numbers (x m, y m, yaw rad) and its t a finite "
+                               f"time (s); got pose {pose.tolist()!r:.80}, t {t!r}: the perception keeps no NaN or "
+                               f"infinite motion")
+    return pose, t

@@ -167,6 +167,7 @@ class Renderer:
 
     def set_appearance(self, appearance: Appearance, seed: int = 0) -> None:
         """Set the episode's look; ``seed`` drives the per-object colour jitter."""
+        self._check_open()
         if self.world is None:
             raise CallOrderError("load_world(world) first: the renderer has no world loaded")
         with self._current():
@@ -199,6 +200,7 @@ class Renderer:
     def render(self, pose_world, boxes: bool = True) -> Frame:
         """Render the camera view from vessel pose ``(x, y, yaw)`` (world frame): three finite numbers,
         within ``POSE_LIMIT`` (:class:`ConfigError` otherwise: a view from 1e300 m is NaN in float32)."""
+        self._check_open()  # a closed renderer has no world either: say which it is
         pose = np.asarray(pose_world, float) if not isinstance(pose_world, str) else np.array([])
         if pose.shape != (3,) or not np.isfinite(pose).all() or (np.abs(pose) > POSE_LIMIT).any():
             raise ConfigError(f"a pose is three finite numbers x, y (m) and yaw (rad) within ±{POSE_LIMIT:g}; got "
@@ -291,9 +293,12 @@ class Renderer:
 
     def _current(self):
         """Make this renderer's context current for a block (several renderers may share a process)."""
-        if self.ctx is None:
-            raise CallOrderError("this renderer is closed; make a new Renderer()")
+        self._check_open()
         return self.ctx
+
+    def _check_open(self) -> None:
+        if self.ctx is None:
+            raise CallOrderError("this renderer is closed (close() released it); make a new Renderer()")
 
     def close(self) -> None:
         """Release every GPU object (and the context, if this renderer made it)."""
