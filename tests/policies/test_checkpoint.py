@@ -268,13 +268,19 @@ def test_a_conversion_cut_short_is_finished_by_running_it_again(tmp_path, monkey
     def interrupted(*args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(module.checkpoint, "write_config", interrupted)  # killed between the weights and the config
+    before = {p.name: p.read_bytes() for p in d.iterdir()}
+    monkeypatch.setattr(module.checkpoint, "write_config", interrupted)  # stopped between the weights and the config
     with pytest.raises(KeyboardInterrupt):
         module.convert(d)
-    assert (d / "model.pt").exists() and (d / WEIGHTS).exists(), "model.pt kept until the checkpoint loads"
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == before, "the folder as it was: model.pt, no new weights"
     monkeypatch.undo()
     module.convert(d)
     assert not (d / "model.pt").exists() and all(torch.equal(load_file(d / WEIGHTS)[k], v) for k, v in state.items())
+    torch.save(state, d / "model.pt")  # killed before model.pt was removed: the config is version 3 already
+    assert "finished an interrupted conversion" in module.convert(d) and not (d / "model.pt").exists()
+    _version_2(d, state)
+    module.checkpoint.write_weights(d / WEIGHTS, state)  # killed before the config was written: the weights kept
+    assert "converted to version 3" in module.convert(d) and not (d / "model.pt").exists()
 
 
 _ABSOLUTE = re.compile(r"(?:^|[\s\"'`(=:])/(?:tmp|work|home|root|Users|mnt|opt|var|srv|data|scratch)/|[A-Za-z]:\\")

@@ -16,8 +16,10 @@ scripts/convert_checkpoints.py DIR`` converts either to version 3, tensors untou
 
 :func:`load` raises :class:`~rivervln.errors.CheckpointError` naming the problem for a missing,
 truncated, hostile or foreign file, a config of another version (for 1 and 2, with the command that
-converts it), a recorded method that is not what the policy config builds, NaN weights and weights of
-another size.
+converts it), a backbone that is no name, a recorded method that is not what the policy config builds,
+weights of a dtype that is not a float (complex, integer, boolean, or one safetensors' loader does not
+map: :mod:`~rivervln.policies.weight_checks`), NaN weights and weights of another size. A bad value is
+quoted in at most about 40 characters (:func:`rivervln.config.quoted`).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import torch
 from safetensors import SafetensorError
 from torch import nn
 
+from rivervln.config import quoted
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.language.minilm_shape import TEXT_DIM
 from rivervln.perception.backbone_spec import BackboneUnavailable, feature_dim
@@ -41,6 +44,7 @@ from rivervln.policies.modeling import build_policy
 from rivervln.policies.processor import IncrementStats
 from rivervln.policies.registry import METHOD_NAMES, METHODS, method_of
 from rivervln.policies.run_inputs import dataset_sha256
+from rivervln.policies.weight_checks import MAX_ELEMENT_BYTES, header_problem, state_elements, state_problem
 from rivervln.utils.atomic import atomic_write, write_json_atomic
 from rivervln.utils.bounded_read import MiB, read_bounded, read_text_bounded
 
@@ -51,7 +55,7 @@ CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
 LEGACY_WEIGHTS_FILE = "model.pt"  # version 2's torch pickle: refused, naming the converter
 MAX_HEADER_BYTES = 4 * MiB  # a safetensors header rivervln reads (ours: ~10 kB for 70 tensors)
-MAX_ELEMENT_BYTES = 8  # the widest dtype a weight may have (float64): bounds the file by the model's size
+MAX_BACKBONE_NAME = 128  # characters of a recorded backbone's name (ours: ~35, efficientnet-lite0-256x144-cols8)
 
 
 @dataclass
@@ -104,37 +108,105 @@ def write_config(directory: Path, meta: dict) -> None:
     write_json_atomic(Path(directory) / CONFIG_FILE, meta, indent=1, sort_keys=False)
 
 
-def read_config(directory: str | Path) -> dict:
+def read_config_json(directory: str | Path) -> dict:
+    """The JSON object of ``directory``'s config.json, of any version, read bounded (a regular file of at
+    most 64 MiB: a link to /dev/zero or a FIFO is refused unread); :class:`CheckpointError` otherwise."""
     path = Path(directory) / CONFIG_FILE
-    if not path.is_file():
+    if not (path.exists() or path.is_symlink()):  # a FIFO or a link to a device is named by the bounded read
         raise CheckpointError(f"no checkpoint at {directory} (no config.json); train one with "
                               f"`rivervln train --method M --out DIR` or pass --checkpoint")
     try:
         meta = json.loads(read_text_bounded(path, CheckpointError, "checkpoint config"))
     except CheckpointError:  # not a regular file, or over the size cap
         raise
+    except RecursionError:
+        raise CheckpointError(f"{path} is nested too deeply to be a checkpoint config; re-save or retrain the "
+                              "checkpoint") from None
     except ValueError as e:  # JSONDecodeError, bad UTF-8, a number of thousands of digits
-        raise CheckpointError(f"{path} is not valid JSON ({e}); re-save or retrain the checkpoint") from None
+        raise CheckpointError(f"{path} is not valid JSON ({str(e)[:200]}); re-save or retrain the checkpoint") from None
+    except OSError as e:
+        raise CheckpointError(f"{path} cannot be read ({e.strerror or type(e).__name__}); check its permissions "
+                              "or copy the checkpoint again") from None
     if not isinstance(meta, dict):
         raise CheckpointError(f"{path} must hold a JSON object")
+    return meta
+
+
+def read_config(directory: str | Path) -> dict:
+    """``directory``'s config.json, of the current version, with a backbone name (:func:`read_config_json`)."""
+    path = Path(directory) / CONFIG_FILE
+    meta = read_config_json(directory)
     if meta.get("format") != FORMAT:
         if "policy" in meta and "format" not in meta:
             raise CheckpointError(f"{directory} is a version-1 checkpoint (processor statistics inside the policy "
                                   f"config); convert it with `{CONVERT_HINT}`")
-        raise CheckpointError(f"{path} is not a rivervln checkpoint (format {meta.get('format')!r})")
+        raise CheckpointError(f"{path} is not a rivervln checkpoint (format {quoted(meta.get('format'))})")
     if meta.get("version") == 2:
         raise CheckpointError(f"{directory} is a version-2 checkpoint (weights in {LEGACY_WEIGHTS_FILE}, a torch "
                               f"pickle; dataset paths); convert it once with `{CONVERT_HINT}`")
     if meta.get("version") != VERSION:
-        raise CheckpointError(f"{directory} has checkpoint version {meta.get('version')!r}; this rivervln reads "
+        raise CheckpointError(f"{directory} has checkpoint version {quoted(meta.get('version'))}; this rivervln reads "
                               f"version {VERSION}")
+    check_backbone_record(path, meta)
     return meta
+
+
+def check_backbone_record(path: Path, meta: dict) -> None:
+    """A config's ``backbone``: the name of the feature extractor it was trained on, a non-empty string."""
+    name = meta.get("backbone")
+    if "backbone" not in meta:
+        raise CheckpointError(f"{path} lacks 'backbone' (the feature extractor its model was trained on); "
+                              "re-save or retrain the checkpoint")
+    if not isinstance(name, str) or not 0 < len(name) <= MAX_BACKBONE_NAME:
+        raise CheckpointError(f"{path}: 'backbone' must be the name of a feature extractor (a string of 1 to "
+                              f"{MAX_BACKBONE_NAME} characters); got {quoted(name)}; re-save or retrain the checkpoint")
 
 
 def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
     """The checkpoint at ``directory``, validated; ``backbone`` (a feature extractor's name) must match
     the one it was trained on when given."""
     meta = read_config(directory)
+    policy, stats, method = parse_config(directory, meta, backbone)
+    weights = Path(directory) / WEIGHTS_FILE
+    _check_present(weights)  # before the model is built
+    model = build_policy(policy, stats)
+    state = read_weights(weights, limit=weights_limit(model))
+    check_state(weights, model, state, method)
+    return Checkpoint(model.eval(), policy, stats, method, meta)
+
+
+def weights_limit(model: nn.Module) -> int:
+    """The most bytes a safetensors file of ``model``'s weights can take: its header and every value float64."""
+    return MAX_HEADER_BYTES + 8 + MAX_ELEMENT_BYTES * sum(v.numel() for v in model.state_dict().values())
+
+
+def policy_elements(policy: PolicyConfig, stats: IncrementStats) -> int:
+    """The number of values in the state of ``policy``'s model, counted without allocating it."""
+    return state_elements(lambda: build_policy(policy, stats))
+
+
+def check_state(path: Path, model: nn.Module, state: dict, method: str) -> None:
+    """Load ``state`` (name -> tensor, read from ``path``) into ``model``: each tensor of a floating dtype
+    and finite (:func:`~.weight_checks.state_problem`) and of the model's names and shapes; else
+    :class:`CheckpointError`. A float16 or float32 tensor is loaded bit for bit (float16 widened exactly)."""
+    problem = state_problem(state)
+    if problem is not None and "NaN" in problem:
+        raise CheckpointError(f"{path} holds NaN or infinite weights (tensor {problem}): the run that wrote it "
+                              "diverged; retrain")
+    if problem is not None:
+        raise CheckpointError(f"{path}: tensor {problem}; it is not rivervln's weights: copy the checkpoint again "
+                              "or retrain")
+    try:
+        model.load_state_dict({k: v.float() for k, v in state.items()})
+    except RuntimeError as e:
+        raise CheckpointError(f"{path} does not fit a {method} model with this config "
+                              f"({str(e).splitlines()[0][:200]}); it belongs to another method or size") from None
+
+
+def parse_config(directory, meta: dict, backbone: str | None = None) -> tuple[PolicyConfig, IncrementStats, str]:
+    """The policy config, processor statistics and method of the (current-version) config ``meta`` of
+    ``directory``, each checked (types, ranges, the method the policy builds, the backbone's and text
+    encoder's sizes) before any weight is allocated; :class:`CheckpointError` otherwise."""
     for key in ("policy", "processor"):
         if key in meta and not isinstance(meta[key], dict):
             raise CheckpointError(f"{directory}/config.json: {key!r} must be an object; got "
@@ -154,27 +226,13 @@ def load(directory: str | Path, backbone: str | None = None) -> Checkpoint:
         raise CheckpointError(f"{directory}/config.json: its policy config is no registered method's "
                               f"({sorted(METHODS)})")
     if method != built:
-        raise CheckpointError(f"{directory}/config.json records method {method!r} but its policy config builds "
+        raise CheckpointError(f"{directory}/config.json records method {quoted(method)} but its policy config builds "
                               f"{built!r}; fix the record or retrain")
     if backbone is not None and meta.get("backbone") != backbone:
-        raise CheckpointError(f"{directory} was trained on {meta.get('backbone')!r} features but this run uses "
+        raise CheckpointError(f"{directory} was trained on {quoted(meta.get('backbone'))} features but this run uses "
                               f"{backbone!r}; retrain on features of the current backbone")
     _check_sizes(directory, policy, meta.get("backbone"))
-    weights = Path(directory) / WEIGHTS_FILE
-    _check_present(weights)  # before the model is built
-    model = build_policy(policy, stats)
-    state = read_weights(weights, limit=MAX_HEADER_BYTES + 8 + MAX_ELEMENT_BYTES * sum(
-        v.numel() for v in model.state_dict().values()))
-    broken = [k for k, v in state.items() if v.is_floating_point() and not bool(v.float().isfinite().all())]
-    if broken:
-        raise CheckpointError(f"{weights} holds NaN or infinite weights ({len(broken)} tensors, first {broken[0]!r}): "
-                              "the run that wrote it diverged; retrain")
-    try:
-        model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
-    except RuntimeError as e:
-        raise CheckpointError(f"{weights} does not fit a {method} model with this config ({str(e).splitlines()[0]}); "
-                              f"it belongs to another method or size") from None
-    return Checkpoint(model.eval(), policy, stats, method, meta)
+    return policy, stats, method
 
 
 def _check_present(path: Path) -> None:
@@ -200,9 +258,13 @@ def read_weights(path: Path, limit: int) -> dict[str, torch.Tensor]:
         raise CheckpointError(f"{path} declares a {header:,}-byte header in a {len(data):,}-byte file (at most "
                               f"{MAX_HEADER_BYTES:,}): it is truncated or no safetensors weights rivervln wrote; "
                               "copy the checkpoint again or retrain")
+    problem = header_problem(data[8:8 + header])  # a dtype safetensors does not map (F4) was a KeyError
+    if problem is not None:
+        raise CheckpointError(f"{path} cannot be read as rivervln's weights ({problem}); copy the checkpoint again "
+                              "or retrain")
     try:
         state = safetensors.torch.load(data)
-    except (SafetensorError, ValueError, RuntimeError, TypeError) as e:
+    except (SafetensorError, ValueError, RuntimeError, TypeError, KeyError) as e:
         raise CheckpointError(f"{path} cannot be read as safetensors weights ({type(e).__name__}: "
                               f"{str(e).splitlines()[0][:200] if str(e) else ''}); it is truncated or not "
                               "rivervln's weights: copy the checkpoint again or retrain") from None
@@ -240,5 +302,6 @@ def require_method(directory: str | Path, recorded: str | None, wanted: str) -> 
     """A checkpoint's results are reported under the method it records, never under another's name: a
     :class:`CheckpointError` where ``recorded`` (its config's ``method``) is not ``wanted``."""
     if recorded != wanted:
-        raise CheckpointError(f"{directory} holds a {recorded!r} checkpoint, not {wanted!r}: its results would be "
-                              f"reported as {wanted}'s; pass a {wanted} checkpoint (or evaluate it as {recorded})")
+        raise CheckpointError(f"{directory} holds a {quoted(recorded)} checkpoint, not {wanted!r}: its results would "
+                              f"be reported as {wanted}'s; pass a {wanted} checkpoint (or evaluate it as "
+                              f"{quoted(recorded)})")

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from rivervln.config import from_dict
+from rivervln.config import from_dict, quoted
 from rivervln.errors import ConfigError
 from rivervln.language.minilm_shape import TEXT_DIM
 from rivervln.perception.backbone_spec import CHANNELS, DEFAULT_COLUMNS
@@ -73,15 +73,15 @@ class PolicyConfig:
         for name, (lo, hi) in SIZE_LIMITS.items():
             value = getattr(self, name)
             if not lo <= value <= hi:
-                raise ConfigError(f"policy config: {name} must be in [{lo}, {hi}]; got {value!r}")
+                raise ConfigError(f"policy config: {name} must be in [{lo}, {hi}]; got {quoted(value)}")
         if not 0.0 <= self.dropout < 1.0:
-            raise ConfigError(f"policy config: dropout must be in [0, 1); got {self.dropout!r}")
+            raise ConfigError(f"policy config: dropout must be in [0, 1); got {quoted(self.dropout)}")
         if (weights := self.parameter_estimate()) > MAX_PARAMETERS:
             raise ConfigError(f"policy config: about {weights:.3g} parameters (dim {self.dim}, "
                               f"layers {self.layers}, ff_mult {self.ff_mult}); at most {MAX_PARAMETERS:.0e} are "
                               "built (the shipped models have about 3e6)")
         if self.kind not in MODEL_KINDS:
-            raise ConfigError(f"unknown policy kind {self.kind!r}; choose one of {MODEL_KINDS}")
+            raise ConfigError(f"unknown policy kind {quoted(self.kind)}; choose one of {MODEL_KINDS}")
         if self.motion_dim not in (3, 4) or not 0.0 <= self.motion_dropout < 1.0:
             raise ConfigError("motion_dim must be 3 or 4 and motion_dropout in [0, 1)")
         if self.dim % self.heads:
@@ -116,7 +116,7 @@ class PolicyConfig:
         for f in dataclasses.fields(cls):
             if f.name in data and not _of_type(data[f.name], type(f.default)):
                 raise ConfigError(f"policy config: {f.name} must be of type {type(f.default).__name__}; got "
-                                  f"{data[f.name]!r:.60}")
+                                  f"{quoted(data[f.name])}")
         cfg = from_dict(cls, data, where="policy config")
         cfg.validate()
         return cfg

@@ -19,12 +19,14 @@ decision's :class:`~rivervln.policies.inputs.PolicyInputs` through
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import nn
 
+from rivervln.config import quoted, quoted_keys
 from rivervln.errors import CallOrderError, ConfigError
 from rivervln.policies.configuration import PolicyConfig
 from rivervln.policies.inputs import PolicyInputs, batch_of_one, policy_sample
@@ -33,6 +35,15 @@ from rivervln.vessel.control import EXPERT_SPEED
 
 SPEED_SCALE = EXPERT_SPEED  # m/s, a motion observation's speed is divided by this (the expert's cruise speed)
 MIN_STD = 1e-3  # floor of a component's std (a split with no turning would otherwise divide by zero)
+
+
+def _three_finite(values) -> bool:
+    """Three real numbers (no flag, no text), each finite as a float (an integer of 400 digits is not)."""
+    try:
+        return len(values) == 3 and all(isinstance(v, (int, float, np.floating, np.integer))
+                                        and not isinstance(v, (bool, np.bool_)) and math.isfinite(v) for v in values)
+    except (TypeError, OverflowError):
+        return False
 
 
 def _mean_std(x, what: str) -> tuple[tuple, tuple]:
@@ -53,11 +64,12 @@ class IncrementStats:
     target_std: tuple[float, float, float] | None = None
 
     def __post_init__(self):
-        for mean, std in ((self.mean, self.std), (self.out_mean, self.out_std)):
-            if len(mean) != 3 or len(std) != 3 or not all(np.isfinite(tuple(mean) + tuple(std))) or min(std) <= 0:
-                raise ConfigError(f"increment statistics need three finite means and three stds > 0; got {self}")
         if (self.target_mean is None) != (self.target_std is None):
             raise ConfigError("give both target_mean and target_std, or neither")
+        for name, mean, std in (("increment", self.mean, self.std), ("target", self.out_mean, self.out_std)):
+            if not (_three_finite(mean) and _three_finite(std)) or min(std) <= 0:
+                raise ConfigError(f"increment statistics need three finite means and three stds > 0; got {name} mean "
+                                  f"{quoted(mean)}, std {quoted(std)}")
 
     @property
     def out_mean(self) -> tuple:
@@ -92,15 +104,19 @@ class IncrementStats:
         known = ("increment_mean", "increment_std", "target_mean", "target_std")
         unknown = sorted(set(data) - set(known))
         if unknown:
-            raise ConfigError(f"processor: unknown key(s) {unknown}; known keys are {', '.join(known)}")
-        try:
-            vals = [None if data.get(k) is None else tuple(float(v) for v in data[k]) for k in known]
-            if vals[0] is None or vals[1] is None:
-                raise KeyError("increment_mean and increment_std")
-            return cls(*vals)
-        except (KeyError, TypeError, ValueError) as e:
-            raise ConfigError(f"processor statistics are malformed ({e}); expected increment_mean and increment_std "
-                              f"(and optionally target_mean and target_std), three numbers each") from None
+            raise ConfigError(f"processor: unknown key(s) {quoted_keys(unknown)}; known keys are {', '.join(known)}")
+        hint = ("expected increment_mean and increment_std (and optionally target_mean and target_std), three "
+                "numbers each")
+        if data.get("increment_mean") is None or data.get("increment_std") is None:
+            raise ConfigError(f"processor statistics are malformed (they lack increment_mean or increment_std); {hint}")
+        vals = []
+        for k in known:
+            value = data.get(k)
+            if value is not None and not (isinstance(value, (list, tuple)) and _three_finite(value)):
+                raise ConfigError(f"processor statistics are malformed ({k} is {quoted(value)}, not three finite "
+                                  f"numbers); {hint}")
+            vals.append(None if value is None else tuple(float(v) for v in value))
+        return cls(*vals)
 
 
 class IncrementScaler(nn.Module):
