@@ -133,3 +133,129 @@ def test_the_cli_refuses_a_resume_with_another_seed_and_extra_data_naming_data(c
                                     str(tmp_path / "new")])
     assert res.exit_code == 1 and "is the same dataset as" in res.output, res.output
     assert not (tmp_path / "new").exists()
+
+
+# --- cached features, and a resume state bounded by what the run's state can be (issue 34's re-probe) ---------
+
+
+@pytest.fixture(scope="module")
+def features_run(cached, text, tmp_path_factory):
+    """A dataset of its own (a copy of the tiny one and its features) and a one-epoch run on it."""
+    base = tmp_path_factory.mktemp("features_run")
+    shutil.copytree(cached, base / "data")
+    train(base / "data", base / "run", POLICY, _cfg(), MeanColour.name, text, progress=False)
+    return base
+
+
+def _edit_features(data, split, how):
+    import numpy as np
+
+    from rivervln.data import RiverVLNDataset
+    from rivervln.perception.feature_cache import feature_path
+
+    path = feature_path(data, MeanColour.name, RiverVLNDataset(data).route_ids(split)[0])
+    feats = np.load(path)
+    if how == "edited":
+        feats[0, 0] += np.float16(0.5)
+    with open(path, "wb") as fh:  # "re-made": the same values written again (a new file, a new mtime)
+        np.save(fh, feats)
+
+
+@pytest.mark.parametrize("split, how, refused", [("train", "edited", True), ("val", "edited", True),
+                                                 ("train", "re-made", False), ("test-unseen", "edited", False)])
+def test_a_resume_on_cached_features_changed_since_the_run_began_is_refused(features_run, text, tmp_path, split, how,
+                                                                            refused):
+    shutil.copytree(features_run, tmp_path / "c")
+    data, out = tmp_path / "c" / "data", tmp_path / "c" / "run"
+    _edit_features(data, split, how)
+    before = _files(out)
+    if not refused:  # features training does not read, or the same bytes again: the run goes on
+        assert train(data, out, POLICY, _cfg(epochs=2), MeanColour.name, text, progress=False)["epoch"] in (1, 2)
+        return
+    with pytest.raises(ConfigError, match=r"cached features .*new --out") as caught:
+        train(data, out, POLICY, _cfg(epochs=2), MeanColour.name, text, progress=False)
+    assert "data (--data" not in str(caught.value), "the manifest is the same: only the features differ"
+    assert _files(out) == before
+
+
+def _deflated(data: bytes) -> bytes:
+    import io
+    import zipfile
+
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(data)) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            dst.writestr(info.filename, src.read(info))
+    return out.getvalue()
+
+
+def test_a_resume_state_that_inflates_past_the_runs_state_is_refused_before_it_is_read(cached, text, run,
+                                                                                      monkeypatch):
+    import io
+
+    last = run / "last.pt"
+    saved = torch.load(last, weights_only=True)
+    buf = io.BytesIO()
+    torch.save(saved | {"model": saved["model"] | {"padding": torch.zeros(16 * 2**20)}}, buf)  # 64 MiB of zeros
+    last.write_bytes(_deflated(buf.getvalue()))
+    assert last.stat().st_size < 2**20
+    before = _files(run)
+    monkeypatch.setattr(torch, "load", lambda *a, **k: pytest.fail("torch.load reached"))
+    with pytest.raises(CheckpointError, match=f"{last}: .*uncompressed, more than the .* model and optimiser state"):
+        train(cached, run, POLICY, _cfg(epochs=2), MeanColour.name, text, progress=False)
+    assert _files(run) == before
+
+
+def test_a_resume_state_that_is_a_fifo_is_refused_unread(cached, text, run):
+    import os
+    import signal
+
+    (run / "last.pt").unlink()
+    os.mkfifo(run / "last.pt")
+
+    def blocked(*_):
+        raise TimeoutError("last.pt was opened: a FIFO blocks")
+
+    old = signal.signal(signal.SIGALRM, blocked)
+    signal.alarm(20)
+    try:
+        with pytest.raises(CheckpointError, match="not a regular file"):
+            train(cached, run, POLICY, _cfg(epochs=2), MeanColour.name, text, progress=False)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _first_weight(state):
+    return next(k for k, v in state.items() if v.dim() == 2)
+
+
+RESUME_DTYPES = {  # a resume state's tensor replaced -> what the refusal names
+    "complex NaN weights": (lambda s: s | {"model": s["model"] | {(k := _first_weight(s["model"])): torch.complex(
+        s["model"][k], torch.full_like(s["model"][k], float("nan")))}}, "model state's .* dtype complex64"),
+    "integer weights": (lambda s: s | {"model": s["model"] | {(k := _first_weight(s["model"])): s["model"][k].long()}},
+                        "model state's .* dtype int64"),
+    "boolean weights": (lambda s: s | {"model": s["model"] | {(k := _first_weight(s["model"])): s["model"][k] > 0}},
+                        "dtype bool"),
+    "complex moments": (lambda s: _moments(s, lambda m: torch.complex(m, torch.full_like(m, float("nan")))),
+                        "optimiser.* dtype complex64"),
+    "NaN learning rate": (lambda s: s | {"optim": s["optim"] | {"param_groups": [
+        s["optim"]["param_groups"][0] | {"lr": float("nan")}]}}, "'lr' is nan"),
+}
+
+
+def _moments(saved, change):
+    moments = next(iter(saved["optim"]["state"].values()))
+    moments["exp_avg"] = change(moments["exp_avg"])
+    return saved
+
+
+@pytest.mark.parametrize("damage", list(RESUME_DTYPES))
+def test_a_resume_state_of_complex_integer_or_nan_numbers_is_refused(cached, text, run, damage):
+    change, says = RESUME_DTYPES[damage]
+    last = run / "last.pt"
+    torch.save(change(torch.load(last, weights_only=True)), last)
+    before = _files(run)
+    with pytest.raises(CheckpointError, match=f"damaged resume state.*{says}"):
+        train(cached, run, POLICY, _cfg(epochs=2), MeanColour.name, text, progress=False)
+    assert _files(run) == before

@@ -22,7 +22,7 @@ import torch
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
-from rivervln.config import check_ranges, from_dict
+from rivervln.config import check_ranges, from_dict, quoted
 from rivervln.errors import CheckpointError, ConfigError, TrainingDiverged
 from rivervln.geometry import accumulate_increments
 from rivervln.policies import checkpoint
@@ -31,10 +31,13 @@ from rivervln.policies.feature_samples import PHASE_SOURCES, FeatureSamples, col
 from rivervln.policies.inputs import PolicyInputs
 from rivervln.policies.losses import trajectory_loss
 from rivervln.policies.modeling import build_policy
+from rivervln.policies.processor import IncrementStats
 from rivervln.policies.registry import method_of
 from rivervln.policies.run_inputs import differences, distinct_datasets, training_inputs
+from rivervln.policies.weight_checks import MAX_ELEMENT_BYTES, TORCH_FILE_SLACK, tensor_problem, zip_problem
 from rivervln.tasks.splits import TRAIN, VAL
 from rivervln.utils.atomic import atomic_write
+from rivervln.utils.bounded_read import regular_file
 from rivervln.utils.folder_lock import exclusive_folder
 
 # Each training setting's range: outside it a run would never end, never step, or compute nothing meaningful.
@@ -107,7 +110,7 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
         raise ConfigError(f"{policy} is no registered method's configuration; see rivervln.policies.registry")
     inputs = training_inputs(roots, method, policy, cfg, backbone, init,
                              None if selector is None else getattr(selector, "describes", "custom"))
-    saved = _check_resumable(out, inputs, cfg, selected=selector is not None)
+    saved = _check_resumable(out, inputs, cfg, selected=selector is not None, limit=resume_limit(policy))
     out.mkdir(parents=True, exist_ok=True)
     data = {split: FeatureSamples(roots if split == TRAIN else roots[0], split, backbone, text_encoder,
                                   history=policy.history, grounding_noise=cfg.grounding_noise, seed=cfg.seed,
@@ -217,9 +220,18 @@ def _log(path: Path, row: dict) -> None:
 # What a run writes, but last.pt; and model.pt, checkpoint format v2's weights, which a run would leave beside its own
 TRAIN_OUTPUTS = ("model.safetensors", "model.pt", "config.json", "metrics.csv", "candidate", "selection")
 MAX_EPOCH = 100_000  # as many as `train --epochs` takes
+RESUME_COPIES = 5  # a resume state holds the model and AdamW's moments (2, or 3 with amsgrad) and steps: at most 5x
 
 
-def _check_resumable(out: Path, inputs: dict, cfg: TrainConfig, selected: bool = False) -> dict | None:
+def resume_limit(policy: PolicyConfig) -> int:
+    """The most bytes a run of ``policy`` can write to ``last.pt``, uncompressed: its model's and optimiser's
+    tensors, every value float64, and the pickle and records around them."""
+    return MAX_ELEMENT_BYTES * RESUME_COPIES * checkpoint.policy_elements(policy, IncrementStats.nominal()) \
+        + TORCH_FILE_SLACK
+
+
+def _check_resumable(out: Path, inputs: dict, cfg: TrainConfig, selected: bool = False,
+                     limit: int | None = None) -> dict | None:
     """The resume state of OUT's run (None where there is none), refused before any data is loaded where it
     is another run's: started from other inputs (:func:`~.run_inputs.differences` names them), or of no
     recorded inputs; and an OUT that holds a checkpoint, a metrics log, a candidate or selection episodes
@@ -232,7 +244,7 @@ def _check_resumable(out: Path, inputs: dict, cfg: TrainConfig, selected: bool =
             raise ConfigError(f"{out} holds {', '.join(theirs)} that this run did not write (no last.pt of a run "
                               "to resume); train into a new OUT, or move them away")
         return None
-    saved = _resume_state(last, cfg)
+    saved = _resume_state(last, cfg, limit=limit)
     fresh = f"train into a new --out, or delete {out} to start over"
     if saved["inputs"] is None:
         raise ConfigError(f"{last} records no inputs of its run (a rivervln before they were kept wrote it), so "
@@ -248,11 +260,24 @@ def _check_resumable(out: Path, inputs: dict, cfg: TrainConfig, selected: bool =
     return saved
 
 
-def _resume_state(path: Path, cfg: TrainConfig, selected: bool = False) -> dict:
+def _resume_state(path: Path, cfg: TrainConfig, selected: bool = False, limit: int | None = None) -> dict:
     """``last.pt`` as {"model", "optim", "epoch" (an int in [0, the run's epochs]), "best" (dict or None),
-    "inputs" (dict, or None where it records none)}; a file that is not one (truncated, another kind,
-    missing keys, an epoch that is no count or past the run's epochs, a best row of NaN or without what
-    the model selection compares, NaN weights or optimiser moments) is a :class:`CheckpointError`."""
+    "inputs" (dict, or None where it records none)}; a file that is not one (not a regular file, larger than
+    ``limit`` bytes or of zip members that would inflate past it (:func:`resume_limit`), truncated, another
+    kind, missing keys, an epoch that is no count or past the run's epochs, a best row of NaN or without what
+    the model selection compares, weights or optimiser moments of NaN, of a complex, integer or boolean
+    dtype) is a :class:`CheckpointError`."""
+    if limit is not None:
+        try:
+            size = regular_file(path, CheckpointError, "resume state").st_size  # a FIFO blocked torch.load
+        except OSError as exc:  # a folder, no permission
+            raise CheckpointError(f"{path}: unreadable resume state ({exc.strerror or type(exc).__name__}); delete "
+                                  "it to start over, or train into a new --out") from None
+        problem = f"{size:,} bytes, more than the {limit:,} this run's model and optimiser state can be" \
+            if size > limit else zip_problem(path, limit, "this run's model and optimiser state")
+        if problem:
+            raise CheckpointError(f"{path}: damaged resume state ({problem}); it is no resume state of this run: "
+                                  "delete it to start over, or train into a new --out")
     try:
         saved = torch.load(path, weights_only=True)
         epoch, best, inputs = saved["epoch"], saved["best"], saved.get("inputs")
@@ -270,8 +295,8 @@ def _resume_state(path: Path, cfg: TrainConfig, selected: bool = False) -> dict:
     if epoch > cfg.epochs:
         raise CheckpointError(f"{path}: the resume state is at epoch {epoch}, past this run's {cfg.epochs} epochs; "
                               f"train into a new OUT, or with --epochs {epoch} or more to continue it")
-    problem = _best_problem(state["best"], state["epoch"], selected) or _non_finite_tensor(state["model"], "model") \
-        or _non_finite_tensor(state["optim"], "optimiser")
+    problem = _best_problem(state["best"], state["epoch"], selected) or _bad_tensor(state["model"], "model") \
+        or _bad_tensor(state["optim"], "optimiser")
     if problem:
         raise CheckpointError(f"{path}: damaged resume state ({problem}); a run never saves one: delete it to start "
                               "over, or train into a new OUT")
@@ -299,13 +324,25 @@ def _best_problem(best: dict | None, epoch: int, selected: bool) -> str | None:
     return None
 
 
-def _non_finite_tensor(state, name: str) -> str | None:
-    """The first tensor of a (nested) state that holds NaN or infinities, named; None if there is none."""
-    items = state.items() if isinstance(state, dict) else enumerate(state) if isinstance(state, (list, tuple)) else ()
-    for key, value in items:
-        if torch.is_tensor(value):
-            if value.is_floating_point() and not bool(value.isfinite().all()):
-                return f"its {name} state's {key!r} holds NaN or infinite values"
-        elif (found := _non_finite_tensor(value, f"{name}[{key!r}]")) is not None:
-            return found
+MAX_STATE_DEPTH = 8  # levels of a resume state's model or optimiser state (AdamW's: 4)
+
+
+def _bad_tensor(state, name: str) -> str | None:
+    """The first tensor of a (nested) state that is not a finite float of a weight's dtype (NaN, infinities,
+    a complex, integer or boolean dtype: :func:`~.weight_checks.tensor_problem`), or a number of the
+    optimiser's settings that is not finite, named; None if there is none."""
+    todo = [(state, name, 0)]
+    while todo:
+        node, where, depth = todo.pop()
+        if depth > MAX_STATE_DEPTH:
+            return f"its {name} state is nested more than {MAX_STATE_DEPTH} levels deep"
+        items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, (list, tuple)) else ()
+        for key, value in items:
+            if torch.is_tensor(value):
+                if (problem := tensor_problem(str(key), value)) is not None:
+                    return f"its {where} state's {problem}"
+            elif isinstance(value, float) and not math.isfinite(value):
+                return f"its {where} state's {quoted(key)} is {value}, not a finite number"
+            elif isinstance(value, (dict, list, tuple)):
+                todo.append((value, f"{where}[{quoted(key)}]", depth + 1))
     return None
