@@ -18,6 +18,11 @@ def test_design_example_round_trips(design_example):
     ({"phase": "search", "target": "bridge", "attributes": {"colour": "red"}}, "colour"),
     ({"phase": "search", "target": "bridge", "attributes": {"color": "purple"}}, "purple"),
     ({"phase": "search", "target": "bridge", "attributes": {"ordinal": 0}}, "ordinal"),
+    ({"phase": "search", "target": "bridge", "attributes": {"ordinal": 10**400}}, r"\(401 characters\)"),
+    ({"phase": "search", "target": "bridge", "attributes": {"ordinal": 101}}, r"\[1, 100\]"),
+    ({"phase": "search", "target": "bridge", "attributes": {"count": True}}, "count"),
+    ({"phase": "search", "target": "bridge", "attributes": {"ordinal": 2.0}}, "ordinal"),
+    ({"phase": "search", "target": "b" * 5000}, r"\(5,002 characters\)"),
 ])
 def test_bad_steps_are_named(bad, words):
     data = {"instruction": "x", "phases": [bad, {"phase": "stop", "target": None}]}

@@ -11,6 +11,7 @@ import json
 from dataclasses import dataclass, field
 from enum import Enum
 
+from rivervln.config import quoted, quoted_keys
 from rivervln.errors import RiverVLNError
 from rivervln.world.categories import CATEGORIES, COLORS
 
@@ -42,6 +43,7 @@ SIDES = ("left", "middle", "right")
 DIRECTIONS = ("left", "right")
 RELATIONS = ("before", "after", "beside", "near")
 ATTRIBUTE_KEYS = ("color", "side", "direction", "ordinal", "count", "relation")
+MAX_ORDINAL = 100  # an ordinal or count past this names no landmark of a route (routes hold a few dozen)
 
 
 class PlanFormatError(RiverVLNError, ValueError):
@@ -109,12 +111,12 @@ def _step(i: int, s) -> PlanStep:
         raise PlanFormatError(f"phase {i} must be an object")
     unknown = sorted(set(s) - {"phase", "target", "attributes"})
     if unknown:
-        raise PlanFormatError(f"phase {i}: unknown key(s) {unknown}")
+        raise PlanFormatError(f"phase {i}: unknown key(s) {quoted_keys(unknown)}")
     phase, target, attrs = s.get("phase"), s.get("target"), s.get("attributes") or {}
     if phase not in PHASES:
-        raise PlanFormatError(f"phase {i}: {phase!r} is not one of {list(PHASES)}")
+        raise PlanFormatError(f"phase {i}: {quoted(phase)} is not one of {list(PHASES)}")
     if target is not None and target not in CATEGORIES:
-        raise PlanFormatError(f"phase {i}: target {target!r} is not one of the 16 categories")
+        raise PlanFormatError(f"phase {i}: target {quoted(target)} is not one of the 16 categories")
     if target is None and phase not in (Phase.STOP, Phase.MANEUVER):
         raise PlanFormatError(f"phase {i}: a {phase} phase needs a target")
     if not isinstance(attrs, dict):
@@ -124,9 +126,9 @@ def _step(i: int, s) -> PlanStep:
             raise PlanFormatError(f"phase {i}: unknown attribute {key!r}; expected one of {list(ATTRIBUTE_KEYS)}")
         allowed = {"color": COLORS, "side": SIDES, "direction": DIRECTIONS, "relation": RELATIONS}.get(key)
         if allowed is not None and value not in allowed:
-            raise PlanFormatError(f"phase {i}: {key}={value!r} is not one of {list(allowed)}")
-        if key in ("ordinal", "count") and (not isinstance(value, int) or value < 1):
-            raise PlanFormatError(f"phase {i}: {key} must be a positive integer, got {value!r}")
+            raise PlanFormatError(f"phase {i}: {key}={quoted(value)} is not one of {list(allowed)}")
+        if key in ("ordinal", "count") and (type(value) is not int or not 1 <= value <= MAX_ORDINAL):
+            raise PlanFormatError(f"phase {i}: {key} must be a whole number in [1, {MAX_ORDINAL}], got {quoted(value)}")
     return PlanStep(phase, target, dict(attrs))
 
 
