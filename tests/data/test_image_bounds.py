@@ -118,5 +118,5 @@ def test_verify_names_a_fifo_without_reading_it(copy, fifo_at):
     rid, path = _first_image(copy)
     opened = fifo_at(path)
     res = CliRunner().invoke(main, ["dataset", "verify", str(copy)])
-    assert res.exit_code == 1 and f"{path.name}: not a regular file" in res.output, res.output
+    assert res.exit_code == 1 and f"{path.name}: is a FIFO, not a regular file" in res.output, res.output
     assert not opened.is_set(), "verify opened the FIFO for its checksum"

@@ -78,3 +78,40 @@ def test_dagger_round_trains_on_its_rollouts_and_resumes(tiny, tmp_path):
     assert again["rounds"] == result["rounds"] and len(lines) == 2, "finished rounds are not redone"
     with pytest.raises(ConfigError, match="betas"):
         DaggerConfig(betas=(2.0,)).validate()
+
+
+def test_a_resumed_round_refuses_a_rollout_edited_before_its_manifest(tiny, tmp_path, monkeypatch):
+    """A round interrupted after its rollouts, before its manifest: a rollout's instruction edited then (its
+    files and their checksums as the round left them) was taken as the round's own on resume."""
+    import shutil
+
+    import rivervln.evaluation.dagger as dagger
+    from rivervln.data.integrity import DatasetIntegrityError
+    from rivervln.evaluation.dagger import collect_round
+    from rivervln.policies.factory import SHIPPED_CHECKPOINTS
+
+    cfg = DaggerConfig(rounds=1, betas=(1.0,), routes=1, workers=1)
+    root = tmp_path / "rollouts" / "r1"
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(dagger, "manifest_checksums", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            collect_round(tiny, root, SHIPPED_CHECKPOINTS / "pgt-nav", 1, cfg, progress=False)
+    assert not (root / "dataset.json").exists()
+    [route] = list((root / "routes").iterdir())
+    unchanged = tmp_path / "unchanged"
+    shutil.copytree(root, unchanged)
+    episode = route / "episode.json"
+    meta = json.loads(episode.read_text())
+    meta["instructions"][0]["instruction"] += " Then turn right."
+    episode.write_text(json.dumps(meta))
+    with pytest.raises(DatasetIntegrityError, match=f"{route.name} is not a route this build finished.*record of the "
+                                                    "finished route"):
+        collect_round(tiny, root, SHIPPED_CHECKPOINTS / "pgt-nav", 1, cfg, progress=False)
+    assert json.loads(episode.read_text()) == meta and not (root / "dataset.json").exists()
+    done = collect_round(tiny, unchanged, SHIPPED_CHECKPOINTS / "pgt-nav", 1, cfg, progress=False)  # not rolled out
+    assert done["routes"] == 1 and RiverVLNDataset(unchanged).route_ids("train") == [route.name]
+    assert not (unchanged / ".partial" / ".finished").exists(), "the manifest vouches for it now"

@@ -20,8 +20,9 @@ from pathlib import Path
 from tqdm import tqdm
 
 from rivervln.data.episode import RouteSpec, build_route
+from rivervln.data.finished_routes import PARTIAL, check_finished_routes, clear_finished
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION, SPLITS
-from rivervln.data.integrity import check_finished_routes, manifest_checksums, recorded_checksums
+from rivervln.data.integrity import manifest_checksums, recorded_checksums
 from rivervln.errors import ConfigError
 from rivervln.tasks import TASK_FAMILIES
 from rivervln.tasks.splits import TEST_UNSEEN, TRAIN, VAL
@@ -131,7 +132,6 @@ def _build(root: Path, scale: str, seed: int, workers: int, executor: str, progr
     missing = [s.route_id for s in specs if not (root / "routes" / s.route_id / "episode.json").exists()]
     if missing:
         return {"complete": False, "missing": missing}
-    _clear_partial(root / ".partial", [s.route_id for s in specs])
     manifest = {
         "format": FORMAT_NAME, "version": FORMAT_VERSION, "scale": scale, "seed": seed,
         "splits": {split: [s.route_id for s in specs if s.split == split] for split in SPLITS},
@@ -139,14 +139,17 @@ def _build(root: Path, scale: str, seed: int, workers: int, executor: str, progr
         "episode_sha256": manifest_checksums(root, [s.route_id for s in specs]),
     }
     write_json_atomic(root / "dataset.json", manifest)
+    _clear_partial(root, [s.route_id for s in specs])  # after the manifest: it vouches for the routes now
     return manifest
 
 
-def _clear_partial(partial: Path, route_ids: list[str]) -> None:
-    """Remove what the builder left under ``partial`` (its routes' work folders), and the folder itself
-    only if nothing else is in it."""
+def _clear_partial(root: Path, route_ids: list[str]) -> None:
+    """Remove what the builder left under ``root/.partial`` (its routes' work folders and its records of
+    finished routes), and the folder itself only if nothing else is in it."""
+    partial = root / PARTIAL
     for rid in route_ids:
         shutil.rmtree(partial / rid, ignore_errors=True)
+    clear_finished(root, route_ids)
     try:
         partial.rmdir()
     except OSError:
@@ -161,7 +164,7 @@ def _check_same_build(root: Path, specs: list[RouteSpec], scale: str, seed: int)
     if manifest.exists():
         try:
             saved = json.loads(read_bounded(manifest, ConfigError, "dataset manifest"))
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):
             saved = None
         if not isinstance(saved, dict) or saved.get("format") != FORMAT_NAME:
             raise ConfigError(f"{manifest} is not a rivervln dataset manifest (a build would overwrite it); "
@@ -177,7 +180,7 @@ def _check_same_build(root: Path, specs: list[RouteSpec], scale: str, seed: int)
             raise ConfigError(f"{root} holds route {rid}, which a {scale!r} build of seed {seed} does not plan; {redo}")
         try:
             spec = json.loads(read_bounded(episode, ConfigError, "episode file")).get("spec")
-        except (OSError, ValueError, AttributeError):
+        except (OSError, ValueError, AttributeError, RecursionError):
             continue  # unreadable: the loader names it; the route is not this check's to judge
         if spec != planned[rid]:
             known = spec if isinstance(spec, dict) else {}

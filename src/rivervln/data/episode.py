@@ -7,7 +7,9 @@ always writes the same bytes.
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import stat
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -15,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from rivervln.data.finished_routes import record_finished
 from rivervln.data.format import (
     EPISODE_FORMAT,
     FORMAT_VERSION,
@@ -31,6 +34,7 @@ from rivervln.tasks import RouteRejected, drive_expert, sample_route
 from rivervln.tasks.instructions import make_instructions
 from rivervln.tasks.oracle import PhaseOracle
 from rivervln.utils.atomic import write_json_atomic
+from rivervln.utils.bounded_read import file_kind, read_bounded
 from rivervln.vessel import Trajectory
 from rivervln.world import World, sample_world, save_world
 from rivervln.world.io import world_bytes
@@ -160,6 +164,7 @@ def write_route(root: Path, route_id: str, spec: dict, world: World, route, plan
         "summary": summary, "files": folder_checksums(work), "world_sha256": sha256_file(world_file),
     }
     write_json_atomic(work / "episode.json", episode)
+    record_finished(root, route_id, work / "episode.json")  # before the rename: a finished route is vouched for
     final.parent.mkdir(parents=True, exist_ok=True)
     work.rename(final)
     return summary
@@ -172,14 +177,18 @@ def _keep_world(world: World, path: Path) -> None:
     if not (path.exists() or path.is_symlink()):
         save_world(world, path)
         return
-    try:
-        same = not path.is_symlink() and path.read_bytes() == world_bytes(world)
-    except OSError:
-        same = False
-    if not same:
-        raise DatasetIntegrityError(f"{path} is not world {world.seed} as the generator makes it (a build names "
-                                    "its worlds so); a build neither overwrites it nor builds routes on it: delete "
-                                    "or move it, or build into a new --out")
+    mode = os.lstat(path).st_mode
+    if stat.S_ISREG(mode):  # read only then: a FIFO there blocked the build for ever
+        try:
+            same = read_bounded(path, DatasetIntegrityError, "world file") == world_bytes(world)
+        except (OSError, DatasetFormatError):
+            same = False
+        what = "" if same else f"is not world {world.seed} as the generator makes it"
+    else:
+        what = f"is {file_kind(mode)}, not a regular file, so not world {world.seed} as the generator makes it"
+    if what:
+        raise DatasetIntegrityError(f"{path} {what} (a build names its worlds so); a build neither overwrites it nor "
+                                    "builds routes on it: delete or move it, or build into a new --out")
 
 
 def _frames(world: World, route, states: np.ndarray, plan, renderer: Renderer, image_dir: Path) -> tuple[pa.Table, int]:

@@ -9,12 +9,14 @@ checks all of them; ``RiverVLNDataset(DIR, verify=True)`` checks each file as it
 from __future__ import annotations
 
 import json
+import os
+import stat
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from rivervln.data.format import DatasetFormatError, inside
-from rivervln.utils.bounded_read import read_bounded
+from rivervln.utils.bounded_read import MAX_DATA_FILE_BYTES, file_kind, read_bounded
 from rivervln.utils.checksums import sha256_bytes, sha256_file
 
 EPISODE_FILE = "episode.json"
@@ -26,10 +28,43 @@ class DatasetIntegrityError(DatasetFormatError):
     """A dataset file differs from the checksum recorded when it was built (or none was recorded)."""
 
 
+@dataclass
+class RouteEntries:
+    """What a route folder holds (POSIX paths relative to it, its episode.json left out): its regular files,
+    its folders, and every other entry (a link, a FIFO, a device, a socket) with what it is."""
+
+    files: list[str] = field(default_factory=list)
+    folders: list[str] = field(default_factory=list)
+    others: dict[str, str] = field(default_factory=dict)
+
+
+def route_entries(folder: Path) -> RouteEntries:
+    """Every entry under the route ``folder``, links never followed, nothing opened but its folders."""
+    found = RouteEntries()
+    stack = [Path(folder)]
+    while stack:
+        here = stack.pop()
+        with os.scandir(here) as listing:
+            for entry in listing:
+                name = (here / entry.name).relative_to(folder).as_posix()
+                mode = entry.stat(follow_symlinks=False).st_mode
+                if stat.S_ISDIR(mode):
+                    found.folders.append(name)
+                    stack.append(here / entry.name)
+                elif stat.S_ISREG(mode):
+                    if name != EPISODE_FILE:
+                        found.files.append(name)
+                else:
+                    found.others[name] = file_kind(mode)
+    found.files.sort()
+    found.folders.sort()
+    return found
+
+
 def route_files(folder: Path) -> list[str]:
-    """Every file under a route ``folder`` but its episode.json, as sorted POSIX paths relative to it."""
-    names = (p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
-    return sorted(n for n in names if n != EPISODE_FILE)
+    """Every regular file under a route ``folder`` (no link) but its episode.json, as sorted POSIX paths
+    relative to it."""
+    return route_entries(folder).files
 
 
 def folder_checksums(folder: Path) -> dict[str, str]:
@@ -131,20 +166,28 @@ def _unlisted(root: Path, recorded: dict, listed: set[str]) -> list[str]:
     ``episode_sha256`` entries (so that a split emptied by hand does not leave its routes out of the check)."""
     routes = Path(root) / "routes"
     on_disk = sorted(p.name for p in routes.iterdir()) if routes.is_dir() and not routes.is_symlink() else []
-    problems = [f"{routes / name}: a route folder no split of dataset.json lists (not checked); list it in "
-                "a split or remove it" for name in on_disk if name not in listed]
+    problems = [f"{routes / name}: {_entry_kind(routes / name)}no split of dataset.json lists (not checked); list "
+                "it in a split or remove it" for name in on_disk if name not in listed]
     problems += [f"{Path(root) / 'dataset.json'}: episode_sha256 records {rid!r}, a route no split lists"
                  for rid in sorted(map(str, recorded)) if rid not in listed]
     return problems
 
 
+def _entry_kind(path: Path) -> str:
+    """How :func:`_unlisted` names an entry of ``routes/``: a route folder, or what else it is."""
+    mode = os.lstat(path).st_mode
+    return "a route folder " if stat.S_ISDIR(mode) else f"{file_kind(mode)}, not a route folder, that "
+
+
 def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
-                   worlds: dict[str, str | None] | None = None, split: str | None = None) -> tuple[list[str], int]:
+                   worlds: dict[str, str | None] | None = None, split: str | None = None,
+                   vouched_by: str = "dataset.json") -> tuple[list[str], int]:
     """What is wrong with route ``rid`` of the dataset at ``root``, one line per problem, and how many of
     its recorded files were checked: its episode.json against ``episode_sha256`` (the manifest's, where
     there is one) and against its folder and ``split`` (:func:`identity_problems`), its files and its
     world against episode.json's checksums, no file it did not record, and whole (:func:`_completeness`).
-    ``worlds`` (world path -> checksum) keeps the worlds already checked, so that each is read once."""
+    ``worlds`` (world path -> checksum) keeps the worlds already checked, so that each is read once;
+    ``vouched_by`` names where ``episode_sha256`` comes from."""
     worlds = {} if worlds is None else worlds
     folder = Path(root) / "routes" / rid
     episode_path = folder / EPISODE_FILE
@@ -156,7 +199,7 @@ def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
         return [str(exc)], 0
     problems = []
     if episode_sha256 is not None and sha256_bytes(raw) != episode_sha256:
-        problems.append(f"{episode_path}: differs from the checksum in dataset.json")
+        problems.append(f"{episode_path}: differs from the checksum in {vouched_by}")
     try:
         meta = json.loads(raw)
     except (ValueError, RecursionError):  # ValueError: JSONDecodeError, bad UTF-8, a 5,000-digit number
@@ -166,16 +209,16 @@ def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
     files = meta.get("files") if isinstance(meta, dict) else None
     if not isinstance(files, dict):
         return [*problems, f"{episode_path}: no file checksums recorded (built before checksums)"], 0
-    on_disk = set(route_files(folder))
-    problems.extend(_completeness(folder, meta, files))
-    for name in sorted(on_disk - set(files)):
-        problems.append(f"{folder / name}: not written by the build (no checksum recorded)")
+    entries = route_entries(folder)
+    on_disk = set(entries.files)
+    problems.extend(_completeness(folder, meta, files, on_disk))
+    problems.extend(_unrecorded(folder, entries, set(map(str, files))))
     for name, expected in sorted(files.items()):
         path = folder / str(name)
-        if name not in on_disk:  # the listing holds regular files only: a FIFO is never opened for its checksum
-            there = path.exists() or path.is_symlink()
-            problems.append(f"{path}: " + ("not a regular file (a FIFO, a device, a socket or a link)" if there
-                                           else "missing"))
+        if name in entries.others:  # the listing's regular files only are opened: never a FIFO, never a link
+            problems.append(f"{path}: is {entries.others[name]}, not a regular file (the build wrote one there)")
+        elif name not in on_disk:
+            problems.append(f"{path}: missing")
         elif sha256_file(path) != expected:
             problems.append(f"{path}: contents differ from the recorded checksum")
     world = meta.get("world")
@@ -185,38 +228,38 @@ def route_problems(root: Path, rid: str, episode_sha256: str | None = None,
             path = inside(Path(root), world, f"{episode_path}: world")
         except DatasetFormatError as exc:
             return [*problems, str(exc)], len(files)
-        if not path.is_file():
-            problems.append(f"{path}: missing world file")
-        elif worlds[world] is None or sha256_file(path) != worlds[world]:
-            problems.append(f"{path}: differs from the checksum in {episode_path}")
+        problem = _world_problem(path, worlds[world], episode_path)
+        if problem:
+            problems.append(problem)
     return problems, len(files)
 
 
-def check_finished_routes(root: Path, route_ids: Iterable[str], recorded: dict | None = None) -> None:
-    """Refuse (:class:`DatasetIntegrityError`) to resume into ``root`` when a route folder a resume would
-    skip (or build over) is not one a build finished, unchanged since: a folder without its
-    episode.json, a link, a file, or a folder whose files, world or episode.json differ from the
-    checksums the build recorded in it (and in ``recorded``, the manifest's, where there is one). A
-    resume that took such a folder as finished would list, with fresh checksums, a route no build
-    made; and a build never overwrites it."""
-    recorded = recorded or {}
-    worlds: dict[str, str | None] = {}
-    for rid in route_ids:
-        folder = Path(root) / "routes" / rid
-        if not (folder.exists() or folder.is_symlink()):
-            continue
-        if folder.is_symlink() or not folder.is_dir():
-            problems = [f"{folder} is a {'link' if folder.is_symlink() else 'file'}, not a folder a build made"]
-        elif (folder / EPISODE_FILE).is_symlink() or not (folder / EPISODE_FILE).is_file():
-            problems = [f"{folder / EPISODE_FILE}: missing (a build's route folder appears whole, with it)"]
-        else:
-            problems = route_problems(root, rid, recorded.get(rid), worlds)[0]
-        if problems:
-            more = f" (and {len(problems) - 1} more problem(s))" if len(problems) > 1 else ""
-            raise DatasetIntegrityError(
-                f"{folder} is not a route this build finished, or was changed since: {problems[0]}{more}. A build "
-                f"neither takes it as finished nor overwrites it: delete {folder} to have it built again, move it "
-                "away, or build into a new --out")
+def _unrecorded(folder: Path, entries: RouteEntries, recorded: set[str]) -> list[str]:
+    """Each entry of a route folder that is no file the build recorded: an unrecorded file, a link, a FIFO,
+    a device or a socket, and a folder holding none of the recorded files (an empty one too)."""
+    problems = [f"{folder / name}: not written by the build (no checksum recorded)"
+                for name in entries.files if name not in recorded]
+    problems += [f"{folder / name}: is {kind}, not a regular file, and not written by the build (no checksum "
+                 "recorded); remove it" for name, kind in sorted(entries.others.items()) if name not in recorded]
+    holding = {parent.as_posix() for name in recorded for parent in Path(name).parents}
+    problems += [f"{folder / name}: a folder holding no file the build recorded (not written by the build); "
+                 "remove it" for name in entries.folders if name not in holding]
+    return problems
+
+
+def _world_problem(path: Path, expected: str | None, episode_path: Path) -> str | None:
+    """What is wrong with the world file ``path`` that ``episode_path`` records by checksum ``expected``."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return f"{path}: missing world file"
+    except OSError as exc:
+        return f"{path}: the world file cannot be read ({exc.strerror or exc})"
+    if not stat.S_ISREG(mode):
+        return f"{path}: the world file is {file_kind(mode)}, not a regular file"
+    if expected is None or sha256_file(path) != expected:
+        return f"{path}: differs from the checksum in {episode_path}"
+    return None
 
 
 def recorded_checksums(manifest: Path) -> dict:
@@ -224,21 +267,26 @@ def recorded_checksums(manifest: Path) -> dict:
     yet (a build writes its manifest last) or it cannot be read (the build names that itself)."""
     try:
         recorded = json.loads(read_bounded(manifest, DatasetFormatError, "dataset manifest")).get("episode_sha256")
-    except (OSError, ValueError, AttributeError):
+    except (OSError, ValueError, AttributeError, RecursionError):
         return {}
     return recorded if isinstance(recorded, dict) else {}
 
 
-def _completeness(folder: Path, meta: dict, files: dict) -> list[str]:
+def _completeness(folder: Path, meta: dict, files: dict, on_disk: set[str]) -> list[str]:
     """What a route folder lacks of what its own records say it has: the frame table, a row per frame
     of the episode's summary, and every image the frame table names among the recorded files (the
-    checksums alone only vouch for the files that were there when they were taken)."""
+    checksums alone only vouch for the files that were there when they were taken). The frame table is
+    read only where it is a regular file (``on_disk``); otherwise the caller names what it is."""
     if FRAMES_FILE not in files:
         return [f"{folder / FRAMES_FILE}: not recorded (the route is incomplete); rebuild this route"]
+    if FRAMES_FILE not in on_disk:
+        return []
     try:
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        table = pq.read_table(folder / FRAMES_FILE, columns=["image"])
+        raw = read_bounded(folder / FRAMES_FILE, DatasetFormatError, "frames table", MAX_DATA_FILE_BYTES)
+        table = pq.read_table(pa.BufferReader(raw), columns=["image"])
     except Exception as exc:  # noqa: BLE001 - any unreadable table is a problem to report, not to raise
         return [f"{folder / FRAMES_FILE}: unreadable ({type(exc).__name__}); rebuild this route"]
     problems = []

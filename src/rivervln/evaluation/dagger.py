@@ -32,8 +32,9 @@ from tqdm import tqdm
 from rivervln.closed_loop import EpisodeSpec, episode_specs
 from rivervln.data import RiverVLNDataset, RouteSpec, plan_routes
 from rivervln.data.episode import INSTRUCTIONS_PER_ROUTE
+from rivervln.data.finished_routes import check_finished_routes, clear_finished
 from rivervln.data.format import FORMAT_NAME, FORMAT_VERSION
-from rivervln.data.integrity import check_finished_routes, manifest_checksums, recorded_checksums
+from rivervln.data.integrity import manifest_checksums, recorded_checksums
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
 from rivervln.evaluation.episode_inputs import inputs_records
@@ -285,5 +286,6 @@ def collect_round(data: Path, root: Path, learner: Path, k: int, cfg: DaggerConf
                 "episode_sha256": manifest_checksums(root, [s["route_id"] for s in written])}
     owned = owned or OwnedOutputs(root, "dagger")
     owned.write_json((root / "dataset.json").relative_to(owned.root).as_posix(), manifest)
+    clear_finished(root, [j.route_id for j in jobs])  # the manifest vouches for the rollouts now
     return {"routes": len(written), "frames": int(sum(s["frames"] for s in written)),
             "success": float(np.mean([s["success"] for s in written])) if written else 0.0}

@@ -16,20 +16,35 @@ MAX_JSON_BYTES = 64 * MiB  # a JSON file rivervln reads (the largest it writes, 
 MAX_DATA_FILE_BYTES = 256 * MiB  # a dataset's frame table or image (a tiny route's table is ~100 kB)
 
 
+def file_kind(mode: int) -> str:
+    """What a file of ``st_mode`` ``mode`` is, in words ("a FIFO", "a character device", "a link", ...)."""
+    for test, kind in ((stat.S_ISREG, "a regular file"), (stat.S_ISDIR, "a folder"), (stat.S_ISLNK, "a link"),
+                       (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "a special file"
+
+
 def regular_file(path: str | os.PathLike, error: type[Exception], what: str) -> os.stat_result:
-    """``os.stat(path)`` of a regular file; a FIFO, a device or a socket is ``error`` (a folder: the
-    ``IsADirectoryError`` reading it gives; a missing file: ``FileNotFoundError``)."""
+    """``os.stat(path)`` of a regular file; a FIFO, a device or a socket is ``error`` saying which (a folder:
+    the ``IsADirectoryError`` reading it gives; a missing file: ``FileNotFoundError``)."""
     st = os.stat(path)
     _check_kind(st, path, error, what)
     return st
+
+
+def not_regular(path, mode: int, what: str) -> str:
+    """The message for ``path`` (the ``what``), of ``st_mode`` ``mode``, that is no regular file."""
+    return (f"{path}: the {what} is {file_kind(mode)}, not a regular file; rivervln reads only plain files "
+            "there (replace it with the file itself)")
 
 
 def _check_kind(st: os.stat_result, path, error: type[Exception], what: str) -> None:
     if stat.S_ISDIR(st.st_mode):
         raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
     if not stat.S_ISREG(st.st_mode):
-        raise error(f"{path}: the {what} is not a regular file (a FIFO, a device or a socket); rivervln reads "
-                    "only plain files there")
+        raise error(not_regular(path, st.st_mode, what))
 
 
 def _too_large(path, error: type[Exception], what: str, size: str, limit: int) -> Exception:
