@@ -162,3 +162,18 @@ def test_dataset_export_refuses_a_linked_partial_folder(tiny, tmp_path):
     res = CliRunner().invoke(main, ["dataset", "export", str(tiny), "--format", "lerobot", "--out", str(out)])
     assert res.exit_code == 1 and "Error: ConfigError:" in res.output and "link" in res.output, res.output
     assert (outside / "a.txt").read_text() == "keep me" and not out.exists()
+
+
+@pytest.mark.parametrize("kind", ["fifo", "link", "folder"])
+def test_a_lock_path_that_is_no_regular_file_is_refused_by_name(tmp_path, kind):
+    """A FIFO where the lock goes was truncated (an OSError traceback); a link was followed."""
+    from rivervln.errors import ConfigError
+
+    lock = tmp_path / LOCK_NAME
+    {"fifo": lambda: os.mkfifo(lock), "link": lambda: lock.symlink_to(tmp_path / "elsewhere"),
+     "folder": lambda: lock.mkdir()}[kind]()
+    what = {"fifo": "a FIFO", "link": "a link", "folder": "a folder"}[kind]
+    with pytest.raises(ConfigError, match=f"{LOCK_NAME} is {what}, not the lock file rivervln keeps"):
+        with exclusive_folder(tmp_path, "dataset build"):
+            pass
+    assert not (tmp_path / "elsewhere").exists(), "nothing made through the link"

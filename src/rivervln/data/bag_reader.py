@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +32,7 @@ import numpy as np
 from rivervln.data.format import IMAGE_SIZE, MAX_IMAGE_PIXELS, DatasetFormatError
 from rivervln.errors import RiverVLNError
 from rivervln.tasks.plan import PHASES
+from rivervln.utils.bounded_read import MAX_JSON_BYTES, file_kind
 
 MAX_SPEED = 30.0  # m/s: faster than any surface vessel, so a glitch (over a step, or over a window)
 SPEED_WINDOW = 0.1  # s: speed is judged over at least this much time, so a burst of tiny steps adds up
@@ -57,7 +60,40 @@ def _reading(bag: Path):
                              f"truncated ({type(exc).__name__}: {str(exc)[:200]})") from None
 
 
+def check_bag_files(bag: Path) -> None:
+    """Refuse (:class:`BagImportError`) a bag the reader would block on or read without end, before it opens
+    anything: the bag, or for a rosbag2 folder its ``metadata.yaml`` and every file in it, must be a
+    regular file (a FIFO there blocked the reader, SIGTERM and Ctrl-C too, in sqlite's open; a device is
+    read for ever), the metadata at most ``MAX_JSON_BYTES``."""
+    try:
+        top = os.stat(bag)
+    except OSError as exc:
+        raise BagImportError(f"{bag}: cannot be read ({exc.strerror or exc})") from None
+    if not stat.S_ISDIR(top.st_mode):
+        entries = [(bag, top)]
+    else:
+        try:
+            names = sorted(os.listdir(bag))
+        except OSError as exc:
+            raise BagImportError(f"{bag}: the bag's folder cannot be listed ({exc.strerror or exc})") from None
+        entries = []
+        for name in names:
+            try:
+                entries.append((bag / name, os.stat(bag / name)))  # through a link: what the reader would open
+            except OSError:
+                continue  # a dangling link: the reader names a file it needs and cannot find
+    for path, st in entries:
+        if not stat.S_ISREG(st.st_mode) and not (path != bag and stat.S_ISDIR(st.st_mode)):
+            raise BagImportError(f"{path} is {file_kind(st.st_mode)}, not a regular file; import-bag reads a bag "
+                                 "(a .mcap or .bag file, or a rosbag2 folder of metadata.yaml and its .db3 or .mcap "
+                                 "files) only from plain files: copy the recording to a file and import that")
+        if path.name == "metadata.yaml" and st.st_size > MAX_JSON_BYTES:
+            raise BagImportError(f"{path} is {st.st_size:,} bytes, more than the {MAX_JSON_BYTES:,} a bag's metadata "
+                                 "takes; it is no rosbag2 metadata file")
+
+
 def _open(bag: Path):
+    check_bag_files(bag)  # before the reader opens anything (it would block on a FIFO)
     try:
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore

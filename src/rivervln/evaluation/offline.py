@@ -76,7 +76,8 @@ def score_runs(root, split: str, runs=None, echo=print) -> dict:
     runs = Path(runs) if runs is not None else SHIPPED_CHECKPOINTS
     loaded = checkpoint.load_runs(runs)
     for backbone in dict.fromkeys(ck.meta["backbone"] for ck in loaded.values()):
-        n = cache_features_of(root, backbone, split=split, workers=free_cores())
+        n = cache_features_of(root, backbone, split=split, workers=free_cores(), redo_damaged=False)  # the reader
+        # names a damaged file (and the command that caches it again), never replaces it behind the user's back
         if n:
             echo(f"cached {n} frames of {root} with {backbone}, the backbone of "
                  f"{', '.join(m for m, ck in loaded.items() if ck.meta['backbone'] == backbone)}")

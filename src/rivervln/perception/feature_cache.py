@@ -3,9 +3,11 @@
     DIR/features/<backbone name>/<route_id>.npy     (n_frames, dim) float16, frame order
 
 Keyed by dataset (its directory) and backbone (its name). Each route's file is written to a temporary
-name and renamed, so a killed run resumes with the routes it had not finished; a progress bar counts
-frames. Training and offline evaluation read these; in closed loop only the newest frame goes through
-the backbone.
+name and renamed, so a killed run resumes with the routes it had not finished; a route's file counts as
+cached only where it reads as one (:mod:`rivervln.perception.feature_file`: a regular file, a .npy
+header of frames x the backbone's width, as long as it says, finite), so a damaged one (a FIFO, an
+.npz, garbage, another backbone's) is computed again; a progress bar counts frames. Training and
+offline evaluation read these; in closed loop only the newest frame goes through the backbone.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from tqdm import tqdm
 from rivervln.data import DatasetFormatError, RiverVLNDataset
 from rivervln.perception.backbone import Backbone
 from rivervln.perception.backbone_spec import BackboneUnavailable, feature_dim
+from rivervln.perception.feature_file import read_feature_file, recache_hint
 from rivervln.utils.atomic import atomic_write
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.parallel import free_cores, map_jobs, set_torch_threads, worker_local
@@ -32,9 +35,10 @@ def feature_path(root: str | Path, backbone_name: str, route_id: str) -> Path:
 
 def cache_features(root: str | Path, backbone: Backbone, split: str | None = None, batch: int = 4,
                    progress: bool = True) -> int:
-    """Compute the missing feature files; returns the number of frames computed."""
+    """Compute the feature files that are missing or damaged (:func:`is_cached`); returns the number of
+    frames computed."""
     ds = RiverVLNDataset(root)
-    episodes = [ep for ep in ds.episodes(split) if not feature_path(root, backbone.name, ep.route_id).exists()]
+    episodes = [ep for ep in ds.episodes(split) if not is_cached(root, backbone.name, ep, backbone.dim)]
     total = sum(ep.n_frames for ep in episodes)
     bar = tqdm(total=total, unit="frame", disable=not progress, desc=f"features ({backbone.name})")
     for ep in episodes:
@@ -43,11 +47,28 @@ def cache_features(root: str | Path, backbone: Backbone, split: str | None = Non
     return total
 
 
+def is_cached(root, backbone_name: str, ep, width: int | None = None, redo_damaged: bool = True) -> bool:
+    """Whether episode ``ep``'s features of the backbone are cached: its file reads as features of its
+    frames (:func:`~rivervln.perception.feature_file.read_feature_file`; ``width`` None: the named
+    backbone's, where rivervln knows it); with ``redo_damaged`` False, whether anything is there at all
+    (a damaged file is then left for the reader to name)."""
+    path = feature_path(root, backbone_name, ep.route_id)
+    if not redo_damaged:
+        return path.exists() or path.is_symlink()
+    try:
+        read_feature_file(path, ep.n_frames, width or _backbone_width(backbone_name), backbone_name, "")
+    except DatasetFormatError:
+        return False
+    return True
+
+
 def cache_features_of(root: str | Path, backbone_name: str, split: str | None = None, batch: int = 4,
-                      workers: int = 1, threads: int | None = None, progress: bool = True) -> int:
+                      workers: int = 1, threads: int | None = None, progress: bool = True,
+                      redo_damaged: bool = True) -> int:
     """:func:`cache_features` with the named backbone on ``workers`` processes (one route at a time
     each), every one on ``threads`` torch (and ONNX Runtime) threads; ``threads`` None: the cores not
-    busy now, shared out (:func:`free_cores`). Returns the number of frames computed. One writer at a
+    busy now, shared out (:func:`free_cores`). Returns the number of frames computed: of the routes whose
+    file is missing or damaged (:func:`is_cached`; ``redo_damaged`` False: missing only). One writer at a
     time holds the backbone's feature folder; the name is checked before it is made (:func:`feature_dim`:
     BackboneUnavailable for one it cannot run), and a run that fails removes the folders it made while
     they are still empty."""
@@ -57,13 +78,13 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
         if folder.is_symlink():  # the cache lives in the dataset, as its routes do
             raise DatasetFormatError(f"{folder} is a link out of the dataset's folder; the feature cache is "
                                      "written inside the dataset: remove the link and run `rivervln features` again")
-    if not any(not feature_path(root, backbone_name, ep.route_id).exists() for ep in ds.episodes(split)):
+    if all(is_cached(root, backbone_name, ep, redo_damaged=redo_damaged) for ep in ds.episodes(split)):
         return 0  # every route's features are cached (a stand-in backbone's too: nothing to run)
     feature_dim(backbone_name)  # BackboneUnavailable for a name it cannot run, before any folder is made
     made = [folder for folder in folders if not folder.exists()]
     try:
         with exclusive_folder(folders[1], "features"):
-            return _cache(root, ds, backbone_name, split, batch, workers, threads, progress)
+            return _cache(root, ds, backbone_name, split, batch, workers, threads, progress, redo_damaged)
     except BaseException:
         for folder in reversed(made):  # the backbone's folder, then features/, each only while empty
             with contextlib.suppress(OSError):
@@ -72,8 +93,8 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
 
 
 def _cache(root, ds, backbone_name: str, split: str | None, batch: int, workers: int, threads: int | None,
-           progress: bool) -> int:
-    todo = [ep for ep in ds.episodes(split) if not feature_path(root, backbone_name, ep.route_id).exists()]
+           progress: bool, redo_damaged: bool) -> int:
+    todo = [ep for ep in ds.episodes(split) if not is_cached(root, backbone_name, ep, redo_damaged=redo_damaged)]
     threads = threads or max(1, free_cores() // max(workers, 1))
     bar = tqdm(total=sum(ep.n_frames for ep in todo), unit="frame", disable=not progress,
                desc=f"features ({backbone_name}, {workers} x {threads} threads)")
@@ -110,24 +131,13 @@ def _episode_features(ep, backbone: Backbone, batch: int, done: Callable[[int], 
 
 
 def load_features(root: str | Path, backbone_name: str, route_id: str, n_frames: int | None = None) -> np.ndarray:
+    """The cached (n_frames, width) features of a route, checked by their header before they are read
+    (:func:`~rivervln.perception.feature_file.read_feature_file`: a regular file, a .npy array of frames x
+    the backbone's width, as long as its header says, finite); anything else is a
+    :class:`DatasetFormatError` naming the file and the `rivervln features` command that caches it again."""
     path = feature_path(root, backbone_name, route_id)
-    try:
-        feats = np.load(path)
-    except FileNotFoundError:
-        raise DatasetFormatError(f"{path}: no cached features; run the feature cache for {backbone_name}") from None
-    except ValueError as exc:
-        raise DatasetFormatError(f"{path}: corrupt feature file ({exc})") from None
-    if n_frames is not None and len(feats) != n_frames:
-        raise DatasetFormatError(f"{path}: {len(feats)} feature rows for {n_frames} frames; delete it and recache")
-    width = _backbone_width(backbone_name)
-    if feats.ndim != 2 or (width is not None and feats.shape[1] != width):
-        raise DatasetFormatError(f"{path}: features of shape {feats.shape}, but backbone {backbone_name} gives "
-                                 f"{width} numbers per frame (another backbone's, or damaged); delete {path.parent} "
-                                 f"and run `rivervln features {root} --backbone {backbone_name}`")
-    if not np.issubdtype(feats.dtype, np.floating) or not np.isfinite(feats).all():
-        raise DatasetFormatError(f"{path}: the cached features are not finite floats (NaN, inf or another type); "
-                                 "delete the file and run the feature cache again")
-    return feats
+    return read_feature_file(path, n_frames, _backbone_width(backbone_name), backbone_name,
+                             recache_hint(root, backbone_name))
 
 
 def _backbone_width(name: str) -> int | None:

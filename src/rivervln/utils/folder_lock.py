@@ -13,10 +13,12 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 
 from rivervln.errors import ConfigError, RiverVLNError
+from rivervln.utils.bounded_read import file_kind
 
 try:
     import fcntl
@@ -47,8 +49,21 @@ def exclusive_folder(root: str | os.PathLike, command: str) -> Iterator[Path]:
         os.close(fd)
 
 
+def _check_lock_file(path: Path) -> None:
+    """Refuse (:class:`ConfigError`) a lock path that holds something other than a regular file (a FIFO, a
+    device, a link, a folder): rivervln would lock, truncate or read through it."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(mode):
+        raise ConfigError(f"{path} is {file_kind(mode)}, not the lock file rivervln keeps there (a regular file); "
+                          "remove it, or choose another output folder")
+
+
 def _acquire(path: Path, command: str) -> int:
     while True:
+        _check_lock_file(path)
         if fcntl is None:  # pragma: no cover
             try:
                 fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
@@ -68,6 +83,10 @@ def _acquire(path: Path, command: str) -> int:
             if not same:  # the holder released and removed it between our open and our lock: retry
                 os.close(fd)
                 continue
+        if not stat.S_ISREG(os.fstat(fd).st_mode):  # replaced between the check and the open
+            os.close(fd)
+            _check_lock_file(path)
+            continue
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()} {command}\n".encode())
         return fd

@@ -1,0 +1,156 @@
+"""A cached feature file is checked by its .npy header before it is read (perception/feature_file.py): a
+header claiming a huge shape allocated before any check, an .npz under the .npy name was a traceback, a
+FIFO blocked the readers for ever, and `rivervln features` counted a FIFO or garbage as cached. Readers
+name the file and the command that caches it again; the cache computes a damaged file again."""
+
+import io
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.lib import format as npy
+
+from rivervln.data import DatasetFormatError, RiverVLNDataset
+from rivervln.perception.feature_cache import cache_features, cache_features_of, feature_path, load_features
+from rivervln.policies.feature_samples import FeatureSamples
+from stand_in_backbones import MeanColour
+
+TESTS = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def cached_copy(tiny, tmp_path_factory):
+    root = tmp_path_factory.mktemp("features") / "d"
+    shutil.copytree(tiny, root, ignore=shutil.ignore_patterns("features"))
+    cache_features(root, MeanColour(), split="val", progress=False)
+    ep = RiverVLNDataset(root).episodes("val")[0]
+    return root, ep, feature_path(root, MeanColour.name, ep.route_id)
+
+
+@pytest.fixture()
+def cached(cached_copy):
+    """A copy of the tiny dataset with its val route's stand-in features cached: (root, episode, path); the
+    file is put back as it was after each test."""
+    path = cached_copy[2]
+    good = path.read_bytes()
+    yield cached_copy
+    path.unlink(missing_ok=True)
+    path.write_bytes(good)
+
+
+def _header(shape, dtype="<f2", fortran=False) -> bytes:
+    buf = io.BytesIO()
+    npy.write_array_header_1_0(buf, {"descr": dtype, "fortran_order": fortran, "shape": shape})
+    return buf.getvalue()
+
+
+def _damage(path: Path, n: int, kind: str) -> None:
+    good = np.load(path)
+    if kind == "garbage":
+        path.write_bytes(b"\x93NUMPY garbage, not a header")
+    elif kind == "npz":
+        with open(path, "wb") as fh:
+            np.savez(fh, features=good)
+    elif kind == "huge shape":  # 10**12 x 5 float16: 10 TB claimed, 160 bytes there
+        path.write_bytes(_header((10**12, 5)) + good.tobytes()[:160])
+    elif kind == "negative shape":
+        path.write_bytes(_header((-n, -5)) + good.tobytes())
+    elif kind == "truncated":
+        path.write_bytes(path.read_bytes()[:-7])
+    elif kind == "trailing bytes":
+        path.write_bytes(path.read_bytes() + b"\0" * 16)
+    elif kind == "another width":
+        np.save(path, np.zeros((n, 7), np.float16))
+    elif kind == "other rows":
+        np.save(path, np.zeros((n + 1, 5), np.float16))
+    elif kind == "fortran order":
+        np.save(path, np.asfortranarray(np.zeros((n, 5), np.float32)))
+    elif kind == "integers":
+        np.save(path, np.zeros((n, 5), np.int16))
+    elif kind == "objects":  # a pickle: never loaded
+        np.save(path, np.array([[object()] * 5] * n, dtype=object), allow_pickle=True)
+    elif kind == "nan":
+        good[1, 2] = np.nan
+        np.save(path, good)
+
+
+DAMAGE = {"garbage": "corrupt feature file: no .npy array", "npz": "corrupt feature file: a zip archive",
+          "huge shape": "1000000000000", "negative shape": "features of shape (-",
+          "truncated": "(truncated, or damaged)", "trailing bytes": "(truncated, or damaged)",
+          "another width": "features of shape", "other rows": "feature rows for", "fortran order": "Fortran order",
+          "integers": "not finite floats", "objects": "not finite floats", "nan": "not finite floats (NaN or inf)"}
+WIDTH_UNKNOWN = {"another width"}  # a stand-in backbone's width is its caller's to check (the cache knows it)
+ROWS_KNOWN_ONLY = {"other rows"}  # with the frames unknown, another row count is no damage
+THROUGH_TRAINING = {"garbage", "npz", "huge shape", "nan"}
+
+
+@pytest.mark.parametrize("kind", list(DAMAGE))
+def test_a_damaged_feature_file_is_named_by_the_readers_and_computed_again_by_the_cache(cached, kind):
+    root, ep, path = cached
+    _damage(path, ep.n_frames, kind)
+    frames = [] if kind in WIDTH_UNKNOWN else [ep.n_frames] if kind in ROWS_KNOWN_ONLY else [ep.n_frames, None]
+    for rows in frames:  # None: the frames unknown (the file's own header and size must refuse it)
+        tracemalloc.start()
+        with pytest.raises(DatasetFormatError) as caught:
+            load_features(root, MeanColour.name, ep.route_id, rows)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        said = str(caught.value)
+        assert said.startswith(f"{path}: ") and DAMAGE[kind] in said, said
+        assert f"rivervln features {root} --backbone {MeanColour.name}" in said, said
+        assert peak < 1 << 20, f"{peak:,} bytes allocated for a file the header refuses"
+    if kind == "huge shape":
+        assert "its header says 1000000000000 x 5" in said, "refused by the file's size, before any allocation"
+    if kind in THROUGH_TRAINING:
+        with pytest.raises(DatasetFormatError, match=DAMAGE[kind].replace("(", r"\(").replace(")", r"\)")):
+            FeatureSamples(root, "val", MeanColour.name, None)  # training's reader, the same check
+    assert cache_features_of(root, MeanColour.name, split="val", redo_damaged=False, progress=False) == 0, \
+        "eval offline's caching leaves a damaged file for the reader to name"
+    bb = MeanColour()
+    assert cache_features(root, bb, split="val", progress=False) == ep.n_frames == bb.calls, "not counted cached"
+    assert load_features(root, MeanColour.name, ep.route_id, ep.n_frames).shape == (ep.n_frames, 5)
+    assert cache_features(root, bb, split="val", progress=False) == 0, "whole again: cached"
+
+
+FIFO_CHILD = """
+import json, sys
+from rivervln.data import DatasetFormatError, RiverVLNDataset
+from rivervln.perception.feature_cache import cache_features, cache_features_of, load_features
+from rivervln.policies.feature_samples import FeatureSamples
+from stand_in_backbones import MeanColour
+
+root, route = sys.argv[1], sys.argv[2]
+said = []
+for read in (lambda: load_features(root, MeanColour.name, route), lambda: FeatureSamples(root, "val", MeanColour.name,
+                                                                                         None)):
+    try:
+        read()
+        said.append("read")
+    except DatasetFormatError as exc:
+        said.append(str(exc))
+said.append(cache_features_of(root, MeanColour.name, split="val", redo_damaged=False, progress=False))
+said.append(cache_features(root, MeanColour(), split="val", progress=False))
+print(json.dumps(said))
+"""
+
+
+def test_a_feature_file_that_is_a_fifo_is_named_unopened_and_the_cache_replaces_it(cached):
+    root, ep, path = cached
+    path.unlink()
+    os.mkfifo(path)
+    proc = subprocess.run([sys.executable, "-c", FIFO_CHILD, str(root), ep.route_id], capture_output=True, text=True,
+                          timeout=300, cwd=TESTS, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                              [str(TESTS), *filter(None, [os.environ.get("PYTHONPATH")])])})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    load, samples, offline, recached = json.loads(proc.stdout.strip().splitlines()[-1])
+    for said in (load, samples):
+        assert said.startswith(f"{path}: the feature file is a FIFO, not a regular file; run `rivervln features "
+                               f"{root} --backbone {MeanColour.name}`"), said
+    assert offline == 0 and recached == ep.n_frames, "counted as cached"
+    assert path.is_file() and load_features(root, MeanColour.name, ep.route_id, ep.n_frames).shape == (ep.n_frames, 5)
