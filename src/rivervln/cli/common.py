@@ -5,6 +5,7 @@ from __future__ import annotations
 import errno
 import functools
 import math
+import os
 import shutil
 import signal
 import threading
@@ -99,9 +100,10 @@ def friendly(fn):
             try:
                 check_distinct_paths(click.get_current_context(silent=True), kwargs, OutPath)
                 return fn(*args, **kwargs)
-            except RecursionError:
-                raise InputTooDeep("an input is nested too deeply to read (a JSON file of hundreds of levels is "
-                                   "not one rivervln wrote)") from None
+            except RecursionError as exc:
+                raise InputTooDeep(f"{file_being_read(exc.__traceback__) or 'an input'}: nested too deeply to read (a "
+                                   "JSON file of hundreds of levels is not one rivervln wrote); check or replace "
+                                   "that file") from None
             except OSError as exc:
                 if exc.errno not in WRITE_ERRNOS or isinstance(exc, RiverVLNError):
                     raise
@@ -111,6 +113,20 @@ def friendly(fn):
             raise click.ClickException(one_line(f"{type(exc).__name__}: {exc}")) from exc
 
     return wrapper
+
+
+def file_being_read(tb) -> str | None:
+    """The file rivervln was reading where the traceback ``tb`` ends: the ``path`` of the innermost rivervln
+    function that has one (each reader names its file so), or None. Each reader names a too-deep file
+    itself; this is for one that does not (a checkpoint's config, a text encoder's header)."""
+    found = None
+    while tb is not None:
+        frame = tb.tb_frame
+        path = frame.f_locals.get("path") if frame.f_globals.get("__name__", "").startswith("rivervln.") else None
+        if isinstance(path, (str, os.PathLike)) and str(path):
+            found = path
+        tb = tb.tb_next
+    return None if found is None else str(found)
 
 
 def end_progress_bars() -> None:

@@ -94,7 +94,7 @@ def claim_method_folder(folder: Path, inputs: dict, owned: OwnedOutputs) -> bool
     if saved_path.is_file():
         try:
             saved = json.loads(read_text_bounded(saved_path, EvaluationInputsError, "record of inputs"))
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):
             saved = None
     if records and saved != inputs:
         if not isinstance(saved, dict):

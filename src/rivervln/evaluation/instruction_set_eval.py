@@ -94,6 +94,8 @@ def load_instruction_set(path: str | Path) -> list[Case]:
                 steps = [s for phase, target, attrs in goals for s in steps_for_goal(phase, target, attrs)]
                 expected = PhasePlan.from_dict({"instruction": text, "phases": [s.to_dict() for s in steps]})
             family, style = str(row.get("family", "")), str(row.get("style", ""))
+        except RecursionError:
+            raise InstructionSetError(f"{path}, line {n}: nested too deeply to read (no instruction set is)") from None
         except (ValueError, KeyError, TypeError, PlanFormatError) as exc:
             raise InstructionSetError(f"{path}, line {n}: {type(exc).__name__}: {exc}") from None
         cases.append(Case(_case_id(path, row, n, ids), family, style, text, expected))

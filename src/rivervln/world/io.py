@@ -49,6 +49,9 @@ def load_world(path: str | os.PathLike) -> World:
     except ValueError as exc:  # JSONDecodeError, or a number of thousands of digits
         raise WorldFormatError(f"{path}: not valid JSON ({exc}); was it written by `rivervln world sample`?") \
             from None
+    except RecursionError:
+        raise WorldFormatError(f"{path}: nested too deeply to read; it is no world file `rivervln world sample` "
+                               "wrote") from None
     return world_from_dict(data, source=str(path))
 
 
