@@ -154,3 +154,26 @@ def test_a_feature_file_that_is_a_fifo_is_named_unopened_and_the_cache_replaces_
                                f"{root} --backbone {MeanColour.name}`"), said
     assert offline == 0 and recached == ep.n_frames, "counted as cached"
     assert path.is_file() and load_features(root, MeanColour.name, ep.route_id, ep.n_frames).shape == (ep.n_frames, 5)
+
+
+def test_rivervln_features_counts_a_file_as_cached_only_when_it_reads_as_its_backbones(cached):
+    """What `rivervln features` (cache_features_of) skips: a file of the named backbone's width, whole."""
+    from rivervln.perception.backbone_spec import POLICY_BACKBONE, feature_dim
+    from rivervln.perception.feature_cache import is_cached
+
+    root, ep, _ = cached
+    path = feature_path(root, POLICY_BACKBONE, ep.route_id)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        for content, cached_now in ((np.zeros((ep.n_frames, feature_dim(POLICY_BACKBONE)), np.float16), True),
+                                    (np.zeros((ep.n_frames, 1280), np.float16), False),  # the pooled backbone's
+                                    (b"garbage", False)):  # a FIFO: in a child process, above
+            path.unlink(missing_ok=True)
+            if isinstance(content, np.ndarray):
+                np.save(path, content)
+            else:
+                path.write_bytes(content)
+            assert is_cached(root, POLICY_BACKBONE, ep) is cached_now, content
+            assert is_cached(root, POLICY_BACKBONE, ep, redo_damaged=False), "eval offline: there, for its reader"
+    finally:
+        shutil.rmtree(path.parent)

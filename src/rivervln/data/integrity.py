@@ -39,23 +39,28 @@ class RouteEntries:
 
 
 def route_entries(folder: Path) -> RouteEntries:
-    """Every entry under the route ``folder``, links never followed, nothing opened but its folders."""
+    """Every entry under the route ``folder``, links never followed, nothing opened but its folders (one that
+    cannot be listed is an entry of what it is)."""
     found = RouteEntries()
     stack = [Path(folder)]
     while stack:
         here = stack.pop()
-        with os.scandir(here) as listing:
-            for entry in listing:
-                name = (here / entry.name).relative_to(folder).as_posix()
-                mode = entry.stat(follow_symlinks=False).st_mode
-                if stat.S_ISDIR(mode):
-                    found.folders.append(name)
-                    stack.append(here / entry.name)
-                elif stat.S_ISREG(mode):
-                    if name != EPISODE_FILE:
-                        found.files.append(name)
-                else:
-                    found.others[name] = file_kind(mode)
+        try:
+            with os.scandir(here) as listing:
+                entries = [(entry.name, entry.stat(follow_symlinks=False).st_mode) for entry in listing]
+        except OSError as exc:  # no permission, or removed while listed: named, not a traceback
+            found.others[here.relative_to(folder).as_posix()] = f"a folder that cannot be listed ({exc.strerror})"
+            continue
+        for entry, mode in entries:
+            name = (here / entry).relative_to(folder).as_posix()
+            if stat.S_ISDIR(mode):
+                found.folders.append(name)
+                stack.append(here / entry)
+            elif stat.S_ISREG(mode):
+                if name != EPISODE_FILE:
+                    found.files.append(name)
+            else:
+                found.others[name] = file_kind(mode)
     found.files.sort()
     found.folders.sort()
     return found
