@@ -126,6 +126,8 @@ def load_instruction_set(path: str | Path) -> list[Case]:
             family, style = str(row.get("family", "")), str(row.get("style", ""))
         except InstructionSetError:
             raise
+        except RecursionError:
+            raise InstructionSetError(f"{path}, line {n}: nested too deeply to read (no instruction set is)") from None
         except (ValueError, KeyError, TypeError, PlanFormatError) as exc:
             raise InstructionSetError(f"{path}, line {n}: {type(exc).__name__}: {exc}") from None
         cases.append(Case(_case_id(path, row, n, ids), family, style, text, expected))
