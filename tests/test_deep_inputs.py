@@ -29,12 +29,12 @@ def test_a_deep_world_file_is_named(tmp_path):
 
 
 def test_a_deep_checkpoint_config_is_named(tmp_path):
-    """The checkpoint's reader does not name it itself: the command line names the file it was reading."""
+    """The checkpoint's reader names the file itself."""
     ck = tmp_path / "ck"
     ck.mkdir()
     (ck / "config.json").write_text(DEEP)
     res = CliRunner().invoke(main, ["demo", "--checkpoint", str(ck), "--out", str(tmp_path / "demo")])
-    _one_line(res, "InputTooDeep", f"{ck / 'config.json'}: nested too deeply")
+    _one_line(res, "CheckpointError", f"{ck / 'config.json'} is nested too deeply")
 
 
 def test_a_deep_instruction_set_line_is_named(tmp_path):
