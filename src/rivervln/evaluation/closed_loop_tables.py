@@ -104,19 +104,36 @@ def table3_markdown(results: dict[str, dict]) -> str:
 
 def task_sr_rows(agg: dict[str, dict[str, dict]]) -> list[dict]:
     """``agg``: method -> group -> aggregated metrics; one row per method (table order, then any other):
-    SR per task, the average, the Test-Unseen row and contact."""
+    SR per task, the average and the Test-Unseen row each with its trials and Wilson 95 % interval, and
+    contact."""
     groups = [g for g in TASK_LABELS if any(g in a for a in agg.values())]
     order = [m for m in METHOD_LABELS if m in agg] + [m for m in agg if m not in METHOD_LABELS]
-    return [{"method": METHOD_LABELS.get(m, m), **{TASK_LABELS[g]: agg[m].get(g, {}).get("sr") for g in groups},
-             "Coll. (avg.)": agg[m].get("average", {}).get("coll")} for m in order]
+    rows = []
+    for m in order:
+        row = {"method": METHOD_LABELS.get(m, m)}
+        for g in groups:
+            a = agg[m].get(g, {})
+            row[TASK_LABELS[g]] = a.get("sr")
+            if g in ("average", TEST_UNSEEN):
+                row[f"{TASK_LABELS[g]} trials"], row[f"{TASK_LABELS[g]} 95 %"] = a.get("trials"), sr_interval(a)
+        rows.append(row | {"Coll. (avg.)": agg[m].get("average", {}).get("coll")})
+    return rows
 
 
 def task_sr_markdown(agg: dict[str, dict[str, dict]]) -> str:
+    """SR per task and method; the average and Test-Unseen cells as ``SR (low–high, n)``."""
     rows = task_sr_rows(agg)
-    cols = list(rows[0])
-    lines = ["| " + " | ".join(["Method", *cols[1:]]) + " |", "| --- |" + " ---: |" * (len(cols) - 1)]
+    cols = [c for c in rows[0] if c != "method" and not c.endswith((" trials", " 95 %"))]
+    lines = ["| " + " | ".join(["Method", *(f"{c} (95 %, trials)" if f"{c} 95 %" in rows[0] else c
+                                          for c in cols)]) + " |", "| --- |" + " ---: |" * len(cols)]
+
+    def cell(r: dict, c: str) -> str:
+        if f"{c} 95 %" not in r or r[c] is None:
+            return _f(r[c], 2)
+        return f"{_f(r[c], 3)} ({_interval(r[f'{c} 95 %'])}, {r[f'{c} trials']})"
+
     for r in rows:
-        lines.append(f"| {r['method']} | " + " | ".join(_f(r[c], 2) for c in cols[1:]) + " |")
+        lines.append(f"| {r['method']} | " + " | ".join(cell(r, c) for c in cols) + " |")
     return "\n".join(lines)
 
 
