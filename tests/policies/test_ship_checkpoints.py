@@ -1,0 +1,75 @@
+"""scripts/ship_checkpoints.py ships, per method, the best/ of its DAgger run with the highest selection SR
+(ties: the lower seed), byte for byte, and writes the model card from the runs' logs."""
+import importlib.util
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+import torch
+
+from rivervln.evaluation.offline import PAPER_TABLE_I
+from rivervln.policies import checkpoint
+from rivervln.policies.modeling import build_policy
+from rivervln.policies.processor import IncrementStats
+from rivervln.policies.registry import config_of
+from rivervln.policies.training import TrainConfig
+
+ROOT = Path(__file__).resolve().parents[2]
+STATS = IncrementStats((0.99, 0.001, -0.002), (0.05, 0.02, 0.03))
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("ship_checkpoints", ROOT / "scripts" / "ship_checkpoints.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _run(root: Path, name: str, method: str, seed: int, srs: tuple[float, float]) -> Path:
+    """A finished DAgger folder: dagger.json with rounds 0 and 1 of selection SR ``srs``, best/ a tiny model."""
+    folder = root / name
+    best = folder / "best"
+    policy = config_of(method, dim=32, heads=4, layers=1)
+    torch.manual_seed(seed)
+    checkpoint.save(best, build_policy(policy, STATS), method, policy, STATS, train=asdict(TrainConfig()),
+                    data="none", backbone="mean-colour")
+    (best / "metrics.csv").write_text("epoch,train_loss\n1,1.0\n")
+    rounds = [{"round": 0, "beta": None, "best_epoch": 2, "val_sr": srs[0], "seconds": 60.0},
+              {"round": 1, "beta": 0.5, "routes": 3, "frames": 1200, "success": 0.5, "best_epoch": 1,
+               "val_sr": srs[1], "seconds": 120.0}]
+    (folder / "dagger.json").write_text(json.dumps({"inputs": {"method": method, "seed": seed}, "rounds": rounds}))
+    return folder
+
+
+def test_each_method_ships_its_best_run_byte_for_byte_and_the_card_says_so(tmp_path, monkeypatch):
+    dg, out = tmp_path / "dg", tmp_path / "shipped"
+    for m in PAPER_TABLE_I:
+        if m != "pgt-nav":
+            _run(dg, m, m, 0, (0.2, 0.3))
+    _run(dg, "pgt-nav-s0", "pgt-nav", 0, (0.5, 0.7))
+    picked = _run(dg, "pgt-nav-s1", "pgt-nav", 1, (0.8, 0.6))
+    table = tmp_path / "t1.json"
+    table.write_text(json.dumps({"pgt-nav": {"teacher_ade": 0.1, "anchor_yaw_err": 1.0, "rec_ade": 5.0,
+                                             "rec_fde": 9.0, "exec_yaw_err": 3.0}}))
+    monkeypatch.setattr("sys.argv", ["ship", "--dagger", str(dg), "--table1", str(table), "--out", str(out)])
+    _script().main()
+    for name in ("config.json", "metrics.csv", checkpoint.WEIGHTS_FILE):
+        assert (out / "pgt-nav" / name).read_bytes() == (picked / "best" / name).read_bytes()
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == sorted(PAPER_TABLE_I)
+    card = (out / "README.md").read_text()
+    assert "| pgt-nav-s1 | 0 | – | – | 2 | 0.800 **shipped** | 1.0 min |" in card
+    assert "| pgt-nav-s0 | 1 | 0.5 | 3 (1,200, 0.50) | 1 | 0.700 | 2.0 min |" in card
+    assert "| PGT-NAV | 0.100 / 0.086 |" in card and "bash scripts/retrain_all.sh WORK" in card
+
+
+def test_a_method_without_a_run_or_a_misnamed_run_is_refused(tmp_path, monkeypatch):
+    dg = tmp_path / "dg"
+    _run(dg, "gnm-style", "gnm-style", 0, (0.1, 0.2))
+    monkeypatch.setattr("sys.argv", ["ship", "--dagger", str(dg), "--out", str(tmp_path / "o")])
+    with pytest.raises(SystemExit, match="no finished run of vint-style"):
+        _script().main()
+    _run(dg, "ablation", "no-phase", 0, (0.1, 0.2))
+    with pytest.raises(SystemExit, match="must be named no-phase"):
+        _script().main()
+    assert not (tmp_path / "o").exists(), "nothing is shipped before every method has its run"
