@@ -1,12 +1,13 @@
-"""A symbol, emoji or number the rules cannot read is refused, never dropped; an instruction's length is
-bounded before anything tokenises it (issue 34C, item 2)."""
+"""A symbol, emoji or number the rules cannot read is refused, never dropped; so is a word that is not plain
+letters a-z (a lookalike of another script, a mark, a control character: issue 34F, item 1); an
+instruction's length is bounded before anything tokenises it (issue 34C, item 2)."""
 
 import time
 import warnings
 
 import pytest
 
-from rivervln.language import UnreadableInstruction, decompose
+from rivervln.language import IgnoredWords, UnreadableInstruction, decompose
 from rivervln.language.llm import LLMConfig, LLMDecomposer
 from rivervln.language.refusal import MAX_INSTRUCTION_CHARS, QUOTE_CHARS
 
@@ -71,12 +72,77 @@ def test_digits_where_a_word_is_expected_are_refused(text, words):
     ("Don´t go right. Go left, then stop.", [("maneuver", None, {"direction": "left"}), ("stop", None, {})]),
     ("Go under the “red” bridge… then stop…", [("pass", "bridge", {"color": "red"}), ("stop", None, {})]),
     ("Stop at the dock :)", [("stop-near-target", "dock", {})]),
-    ("Go under the bridge\u200b, then\x00 stop.", [("pass", "bridge", {}), ("stop", None, {})]),
+    ("Go under the bridge\u200b, then\u200b stop.", [("pass", "bridge", {}), ("stop", None, {})]),  # not in a word
 ])
 def test_what_the_rules_read_is_read(text, expected):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert goals(text) == expected
+
+
+RED = [("pass", "bridge", {"color": "red"}), ("stop", None, {})]
+
+
+@pytest.mark.parametrize("text, words, said", [
+    ("Pass under the r\u0435d bridge, then stop.", ["r\u0435d"], "CYRILLIC SMALL LETTER IE (U+0435) among the letters"),
+    ("Pass under the red bridge, then stop bef\u043ere the dock.", ["bef\u043ere"], "CYRILLIC SMALL LETTER O"),
+    ("Pass the yell\u03bfw gate, then stop.", ["yell\u03bfw"], "GREEK SMALL LETTER OMICRON"),
+    ("Go under the br\u0131dge, then turn left.", ["br\u0131dge"], "LATIN SMALL LETTER DOTLESS I"),
+    ("Pass under the \u0280\u1d07\u1d05 bridge, then stop.", ["\u0280\u1d07\u1d05"], "LATIN LETTER SMALL CAPITAL R"),
+    ("Pass under the \u043a\u0440\u0430\u0441\u043d\u044b\u0439 bridge, then stop.",
+     ["\u043a\u0440\u0430\u0441\u043d\u044b\u0439"], "no letter a-z"),  # Russian for "red"
+    ("Pass under the r\u0336e\u0336d\u0336 bridge, then stop.", ["r\u0336e\u0336d\u0336"],
+     "COMBINING LONG STROKE OVERLAY"),
+    ("Pass under the r\u0332e\u0332d\u0332 bridge, then stop.", ["r\u0332e\u0332d\u0332"], "COMBINING LOW LINE"),
+    ("Pass under the red bridge, then turn l\u0338eft.", ["l\u0338eft"], "no accent of a letter"),
+    ("Pass under the re\u200bd bridge, then stop.", ["re\u200bd"], "ZERO WIDTH SPACE (U+200B) between its letters"),
+    ("Pass under the red bri\u00addge, then stop.", ["bri\u00addge"], "SOFT HYPHEN"),
+    ("Pass under the red\u0000 bridge, then stop.", ["\x00"], "control character U+0000"),  # was exact, NUL dropped
+    ("Pass under the red bridge\x1b[2J, then stop.", ["\x1b", "2j"], "control character U+001B"),
+    ("Pass under the red\x7f bridge, then stop.", ["\x7f"], "U+007F"),
+    ("Pass under the bridge \u202e,tfel nrut\u202c then stop.", ["\u202e", "\u202c"],  # shows as "turn left,"
+     "RIGHT-TO-LEFT OVERRIDE (U+202E), which makes the text shown differ"),
+])
+def test_a_word_that_is_not_plain_letters_is_refused_not_ignored(text, words, said):
+    """Each was ignored with a warning (or its character dropped), so "the rеd bridge" was any bridge."""
+    with pytest.raises(UnreadableInstruction) as info:
+        decompose(text)
+    assert info.value.words == words
+    assert said in str(info.value) and "retype it in plain letters" in str(info.value)
+
+
+def test_an_accent_is_stripped_and_a_plain_unknown_word_still_ignored():
+    """An accent on a letter a-z is read as the letter ("rèd" was ignored: any bridge); a plain word the
+    vocabulary lacks is ignored with the warning, as before, and so is an accented one ("plaît")."""
+    for text in ("Pass under the r\u00e8d bridge, then stop.", "Pass under the re\u0301d bridge, then stop.",
+                 "Pass under the R\u00c9D bridge, then stop."):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert goals(text) == RED, text
+    with pytest.warns(IgnoredWords) as caught:
+        assert goals("Pass under the red bridge, then stop, s'il vous pla\u00eet.") == RED
+    assert [w.message.words for w in caught] == [["s'il", "vous", "plait"]]
+    for text in ("Pass under the \u2764\ufe0f bridge, then stop.", "Pass under the \u2764 bridge, then stop."):
+        with pytest.raises(UnreadableInstruction) as info:  # a variation selector is no word of its own
+            decompose(text)
+        assert info.value.words == ["\u2764"]
+
+
+def test_a_control_character_is_refused_where_whitespace_and_invisible_breaks_still_separate():
+    """The line between the two: a control character Python does not count as whitespace is refused (it was
+    dropped: "red\\x00 bridge" read as the red bridge), tab, newline, U+000B-U+000D, U+001C-U+001F and U+0085
+    are spaces, and a format character beside a space or punctuation (a BOM, a zero-width space after a
+    word) still separates words."""
+    for ch in ("\x00", "\x08", "\x0e", "\x1b", "\x7f", "\x80", "\x9b"):
+        with pytest.raises(UnreadableInstruction) as info:
+            decompose(f"Pass under the red{ch} bridge, then stop.")
+        assert info.value.words == [ch]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for text in ("\ufeffPass under the red\tbridge,\nthen stop.\r\n",
+                     "Pass under the red\x0bbridge\x0c then\x85stop.", "Pass under the red\x1cbridge\x1f, then stop.",
+                     "Pass under the red \u200bbridge\u200d, then stop\u2060."):
+            assert goals(text) == RED, repr(text)
 
 
 def test_an_instruction_past_the_limit_is_refused_before_it_is_tokenised():

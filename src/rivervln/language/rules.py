@@ -18,11 +18,13 @@
    landmark, colour, side, ordinal and count the text names is in exactly one stage, in the text's
    order, unless negated or scenery.
 
-Words the vocabulary does not hold are ignored and listed in an :class:`IgnoredWords` warning. It
-refuses (:class:`UnreadableInstruction`, naming the words) only what cannot be placed: a landmark that
-is none of the 16 categories after a landmark preposition, a colour outside the seven, an action no
-boat does, a symbol, emoji or number it does not read ("🌉", "→", "5th", "bridge 7", "iii": dropped, each
-would lose a stage or an ordinal), a stop before the last stage, an instruction with no stage at all, a
+Plain words the vocabulary does not hold (letters a–z and apostrophes, accents stripped) are ignored and
+listed in an :class:`IgnoredWords` warning. It refuses (:class:`UnreadableInstruction`, naming the words)
+only what cannot be placed: a landmark that is none of the 16 categories after a landmark preposition, a
+colour outside the seven, an action no boat does, a symbol, emoji or number it does not read ("🌉", "→",
+"5th", "bridge 7", "iii": dropped, each would lose a stage or an ordinal), any other word that is not plain
+("rеd" with a Cyrillic "е", "r̶e̶d̶", a control character: ignored, "the rеd bridge" was any bridge;
+:mod:`rivervln.language.characters`), a stop before the last stage, an instruction with no stage at all, a
 reading that leaves a word of the text unplaced (rather than guess a plan without it), or an instruction
 longer than ``refusal.MAX_INSTRUCTION_CHARS`` (refused before it is tokenised).
 """
@@ -32,10 +34,11 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 
+from rivervln.language.characters import oddity
 from rivervln.language.completeness import check_complete
 from rivervln.language.reading import clauses_of, names_another, negated, ordered
 from rivervln.language.refusal import IgnoredWords, UnreadableInstruction, check_instruction, quoted, quoted_words
-from rivervln.language.tagging import Clause, could_mean
+from rivervln.language.tagging import Clause, names_a_number
 from rivervln.language.vocabulary import SIDE_AFTER_BRIDGE
 from rivervln.tasks.plan import TERMINAL_PHASES, Phase, PhasePlan, PlanStep, steps_for_goal
 
@@ -43,6 +46,16 @@ PASSABLE = ("bridge_opening", "light_gate", "bridge")
 BRIDGE_KEYS = ("color", "ordinal", "count")
 SYMBOL_HINT = ("; the rules read no symbol, emoji or number but 1 to 4 (\"bridge 2\", \"2nd\", \"2 arches\"): "
                "write what it stands for in words")
+
+
+def _odd_hint(words: list[str]) -> str:
+    """Why the first few words that are not plain (:func:`~rivervln.language.characters.oddity`) cannot be
+    read, or "" where all are."""
+    odd = [(w, oddity(w)) for w in dict.fromkeys(words) if oddity(w)]
+    if not odd:
+        return ""
+    said = "; ".join(f"{w[:20]!r} holds {why}" for w, why in odd[:2]) + ("; ..." if len(odd) > 2 else "")
+    return f"; {said}: the rules read only words of the letters a-z (accents aside): retype it in plain letters"
 
 
 def _attrs_for(clause: Clause, category: str) -> dict:
@@ -344,7 +357,8 @@ def read_plan(text: str) -> PhasePlan:
     clauses = clauses_of(text)
     unplaceable = [w for c in clauses for w in c.unplaceable]
     if unplaceable:
-        hint = SYMBOL_HINT if any(could_mean(w) for w in unplaceable) else ""
+        hint = SYMBOL_HINT if any(names_a_number(w) for w in unplaceable) else ""
+        hint += _odd_hint(unplaceable)
         raise UnreadableInstruction(f"could not place the word(s) {quoted_words(unplaceable)} in {quoted(text)}"
                                     f"{hint}", unplaceable)
     ignored = [w for c in clauses for w in c.unknown]

@@ -6,18 +6,20 @@ first. Three readings need the neighbouring words:
   unless a colour or "moored"/"tied"... comes before it or a landmark preposition governs it;
 - an ordinal counts only when a landmark follows it ("the second bridge", not "first, go ...");
 - "right" before a relation or adverb ("stop right next to it") is an intensifier, not a side.
-Words outside the vocabulary are kept in ``Clause.unknown``: the reader ignores them, or refuses the
-ones that name a landmark, a colour or an action it cannot place, and a symbol, emoji or number it does
-not read (``Clause.unplaceable``; :func:`could_mean`).
+Words outside the vocabulary are kept in ``Clause.unknown``: the reader ignores the plain ones (the
+letters a–z and apostrophes, accents stripped), or refuses the ones that name a landmark, a colour or an
+action it cannot place, a symbol, emoji or number it does not read, and any word that is not plain ("rеd"
+with a Cyrillic "е", "r̶e̶d̶", a control character: ``Clause.unplaceable``; :func:`could_mean`,
+:mod:`rivervln.language.characters`).
 """
 
 from __future__ import annotations
 
 import functools
 import re
-import unicodedata
 from dataclasses import dataclass, field
 
+from rivervln.language.characters import glued, oddity, plain, symbol
 from rivervln.language.refusal import check_instruction
 from rivervln.language.vocabulary import (
     BANK_WORDS,
@@ -56,9 +58,6 @@ DETERMINERS = frozenset({"the", "a", "an", "this", "that", "your", "our", "my", 
 SPELLINGS = {"thru": "through", "n": "and", "&": "and", "+": "and", "@": "at", "nr": "near", "b4": "before", "u": "you",
              "ur": "your", "w": "with", "w/": "with", "pls": "please", "plz": "please", "till": "until", "til": "until"}
 
-APOSTROPHES = str.maketrans({"’": "'", "‘": "'", "`": "'", "´": "'", "ʼ": "'", "′": "'"})
-SYMBOL_CATEGORIES = frozenset({"Sm", "Sc", "Sk", "So", "Cn", "Co", "Cs"})
-WORD_PUNCTUATION = frozenset("#%&@§¶†‡‰‱※")
 ROMAN = re.compile(r"(?=[ivx]{2,}$)x{0,3}(?:ix|iv|v?i{0,3})")  # "ii" to "xxxix": an ordinal in another spelling
 
 
@@ -134,35 +133,24 @@ class Clause:
         return [t.split(":", 1)[1] for t in self.tokens if t.startswith(kind + ":")]
 
 
-def _plain(text: str) -> str:
-    """NFKC-folded text in which other Unicode punctuation and control characters are spaces (an ellipsis a
-    full stop, curly quotes and a backtick plain ones, "|" a clause break), so "bridge…" or "“red”" read as
-    words; a symbol (an emoji, an arrow, "&", "#", "%", a character Unicode does not assign) is a word of
-    its own, which the tagger reads ("&" is "and") or refuses (:func:`could_mean`), never drops."""
-    t = text.translate(APOSTROPHES)
-    t = unicodedata.normalize("NFKC", t).replace("…", ".").replace("“", '"').replace("”", '"').replace("|", ";")
-    keep = set(".,;:!?'\"-/()[]—–")
-    return "".join(ch if ch.isalnum() or ch.isspace() or ch in keep else f" {ch} " if _symbol(ch)
-                   else " " if unicodedata.category(ch).startswith(("P", "S", "C")) else ch for ch in t)
-
-
-def _symbol(ch: str) -> bool:
-    """A character that may stand for a word: a Unicode symbol (math, currency, modifier, other: emoji,
-    arrows, pictographs), one it does not assign (a newer emoji), a private-use one or half a surrogate
-    pair, or punctuation that names something ("#", "%", "&", "@", "§")."""
-    return unicodedata.category(ch) in SYMBOL_CATEGORIES or ch in WORD_PUNCTUATION
+def names_a_number(word: str) -> bool:
+    """``word`` holds a digit ("5th", "20m", "bridge 7") or a symbol ("🌉", "→"), or is a Roman numeral
+    ("bridge iii")."""
+    return any(ch.isdigit() or symbol(ch) for ch in word) or ROMAN.fullmatch(word) is not None
 
 
 def could_mean(word: str) -> bool:
-    """A word outside the vocabulary that may carry what a stage needs: it holds a digit ("5th", "20m",
-    "bridge 7") or a symbol ("🌉", "→"), or is a Roman numeral ("bridge iii"). The reader refuses it
-    rather than drop it: only "1" to "4" (a count, "bridge 2"), "1st" to "4th" and the symbols it reads
-    ("&", "+", "@") are words of its vocabulary."""
-    return any(ch.isdigit() or _symbol(ch) for ch in word) or ROMAN.fullmatch(word) is not None
+    """A word outside the vocabulary that may carry what a stage needs: a number, symbol or Roman numeral
+    (:func:`names_a_number`), or a word that is not made of the letters a–z and apostrophes
+    (:func:`~rivervln.language.characters.oddity`: "rеd" with a Cyrillic "е", "r̶e̶d̶", "re\u200bd", a
+    control character, "красный"). The reader refuses it rather than drop it: only "1" to "4" (a count,
+    "bridge 2"), "1st" to "4th" and the symbols it reads ("&", "+", "@") are words of its vocabulary;
+    the words it ignores are plain ones (a–z and apostrophes, accents stripped)."""
+    return names_a_number(word) or bool(oddity(word))
 
 
 def normalise(text: str) -> str:
-    t = _plain(check_instruction(text)).lower()
+    t = plain(check_instruction(text)).lower()
     t = re.sub(r"\bthere(?:'s| is| are|'ll be| will be| should be|'re)\b", " ", t)  # not the pronoun "there"
     t = re.sub(r"(\w)'s\b", r"\1", t)  # the bridge's left arch -> the bridge left arch
     t = re.sub(r"(\w)'(ll|re|ve|d|m)\b", r"\1", t)  # you'll, we're, you've, i'd
@@ -178,7 +166,8 @@ def normalise(text: str) -> str:
     t = re.sub(r"(^|[.!?] )(right|ok|okay|alright) (?=so\b)", r"\1", t)  # "Right so you go ...": no side
     t = re.sub(r"\bbridge (?:number |no\.? |# ?)?([1-4])\b", lambda m: f"{ORDINAL_WORDS[int(m.group(1))]} bridge", t)
     t = " ".join(SPELLINGS.get(w, w) for w in t.split(" "))
-    t = re.sub(r"[a-z]+", lambda m: corrected(m.group()), t)
+    src = t  # letters a-z glued to other letters are no slip to correct: the whole word is refused
+    t = re.sub(r"[a-z]+", lambda m: m.group() if glued(src, m.start(), m.end()) else corrected(m.group()), t)
     return INTERJECTION_RIGHT.sub("", t)
 
 
