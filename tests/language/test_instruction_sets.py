@@ -139,3 +139,101 @@ def test_a_surrogate_pair_is_text(tmp_path):
     assert load_instruction_set(f)[0].instruction == "Pass under the 🌉, then stop."
     res = CliRunner().invoke(main, ["eval", "instructions", str(f), "--misses"])
     assert res.exit_code == 0 and "(1 of 1)" in res.output, res.output  # refused, as the line says it must be
+
+
+def _refused(tmp_path, text: str, said: str) -> None:
+    """``text`` as a set's second line is an InstructionSetError saying ``said``, one line on the CLI."""
+    f = tmp_path / "set.jsonl"
+    f.write_text(_line("a", "Halt.") + "\n" + text + "\n", encoding="utf-8")
+    with pytest.raises(InstructionSetError, match=re.escape(f"{f}, line 2: {said}")):
+        load_instruction_set(f)
+    res = CliRunner().invoke(main, ["eval", "instructions", str(f), "--misses"])
+    assert res.exit_code == 1 and res.output.startswith(f"Error: InstructionSetError: {f}, line 2: ") and \
+        len(res.output.strip().splitlines()) == 1, res.output
+
+
+@pytest.mark.parametrize("field, value, kind", [("family", 7, "a number"), ("style", {"a": 1}, "an object"),
+                                                ("family", ["bridge"], "a list"), ("style", True, "a boolean"),
+                                                ("family", None, "null"), ("style", "x" * 101, repr("x" * 40)),
+                                                ("family", "a\nb", "'a\\nb'"), ("family", "a|b", "'a|b'")])
+def test_a_family_or_style_that_is_no_short_string_is_refused(tmp_path, field, value, kind):
+    """They were put in the table's group names as they came (7 as "family:7", an object as its repr)."""
+    row = {"id": "b", field: value, "instruction": "Halt.", "goals": [["stop", None, {}]]}
+    _refused(tmp_path, json.dumps(row), f"{field} must be a string of at most 100 characters on one line, "
+                                        f"without '|' (it names a group of the table), or absent; got {kind}")
+
+
+@pytest.mark.parametrize("text, key", [
+    ('{"id": "a2", "id": "b", "instruction": "Halt.", "goals": [["stop", null, {}]]}', "id"),
+    ('{"id": "b", "instruction": "Go under the red bridge.", "instruction": "Halt.", "goals": null}', "instruction"),
+    ('{"id": "b", "instruction": "Halt.", "goals": [["stop", null, {}]], "goals": null}', "goals"),
+    ('{"id": "b", "instruction": "Halt.", "goals": [["stop-near-target", "dock", {"color": "red", "color": "blue"}]]}',
+     "color"),
+])
+def test_a_key_given_twice_in_a_line_is_refused_not_last_wins(tmp_path, text, key):
+    _refused(tmp_path, text, f"the key {key!r} is given twice in one object (the last would count silently)")
+
+
+TRIPLES = ("goals must be a list of [phase, target, attributes] triples, e.g. [[\"pass\", \"bridge\", "
+           "{\"color\": \"red\"}], [\"stop\", null, {}]], or null where the instruction must be refused; got ")
+TRIPLE = "must be a [phase, target, attributes] triple (e.g. [\"pass\", \"bridge\", {}] or [\"stop\", null, {}]); got "
+HUGE = "1" + "0" * 4999
+
+
+@pytest.mark.parametrize("goals, said", [
+    ('"abc"', TRIPLES + "a string"),  # was three goals of one letter each, refused with a raw PlanFormatError
+    ("5", TRIPLES + "a number"),  # TypeError: 'int' object is not iterable
+    ('{"stop": null}', TRIPLES + "an object"),
+    ("[]", TRIPLES + "an empty list"),
+    ("NaN", TRIPLES + "NaN, which is no JSON number"),
+    ("Infinity", TRIPLES + "Infinity, which is no JSON number"),
+    (HUGE, TRIPLES + "a number of 5,000 digits"),  # ValueError: Exceeds the limit (4300 digits)
+    ('["abc", "xyz"]', "goals[0] " + TRIPLE + "a string"),
+    ('[["stop", null]]', "goals[0] " + TRIPLE + "a list of 2"),
+    ('[["pass", "bridge", {}], 5]', "goals[1] " + TRIPLE + "a number"),
+    ('[[5, null, {}]]', "goals[0]: its phase must be a string, one of ['search', "),
+    ('[["stop", ["dock"], {}]]', "goals[0]: its target must be a category name (a string) or null; got a list"),
+    ('[["stop", null, "red"]]',
+     "goals[0]: its attributes must be an object ({} for none, {\"color\": \"red\"}); got a string"),
+    ('[["stop", null, []]]', "goals[0]: its attributes must be an object"),  # was read as no attributes
+    ('[["pass", "castle", {}], ["stop", null, {}]]', "goals[0]: target 'castle' is not one of the 16 categories"),
+    (f'[["pass", "bridge", {{}}], ["pass", "bridge", {{"ordinal": {HUGE}}}], ["stop", null, {{}}]]',
+     "goals[1]: ordinal must be a whole number in [1, 100], got <a number of 5,000 digits>"),
+    ('[["pass", "bridge", {"ordinal": NaN}], ["stop", null, {}]]',
+     "goals[0]: ordinal must be a whole number in [1, 100], got <NaN"),
+    ('[["stop", null, {}], ["pass", "bridge", {}]]',
+     "goals[0] (stop) stops before the last goal: the last goal, and only it, is a stop"),
+    ('[["pass", "bridge", {}]]', "the last goal (pass) is no stop"),
+])
+def test_malformed_goals_are_named_with_the_shape_expected(tmp_path, goals, said):
+    _refused(tmp_path, '{"id": "b", "instruction": "Halt.", "goals": ' + goals + "}", said)
+
+
+@pytest.mark.parametrize("text, said", [
+    ('{"id": "b", "instruction": "Halt."}', "it has no goals; " + TRIPLES[:-6]),  # KeyError: 'goals'
+    ('{"id": "b", "goals": null}', "it has no instruction; instruction is the text to read, a JSON string"),
+    ("[1, 2, 3]", "a line must be a JSON object with instruction and goals; got a list"),
+    ('"hello"', "a line must be a JSON object with instruction and goals; got a string"),
+    ("null", "a line must be a JSON object with instruction and goals; got null"),
+    (f'{{"id": {HUGE}, "instruction": "Halt.", "goals": null}}', "id must be a string or an integer (at most 100 "
+                                                                  "characters); got a number of 5,000 digits"),
+    ('{"id": "b", "instruction": "Halt.", "goals": [[',
+     "not JSON (Expecting value at column 48); each line is one JSON"),
+])
+def test_a_line_that_is_no_case_is_named_with_the_shape_expected(tmp_path, text, said):
+    _refused(tmp_path, text, said)
+
+
+def test_misses_quote_a_long_instruction_short(tmp_path):
+    """--misses echoed a 15-million-character instruction whole (and an id's escape sequence raw)."""
+    long = "Go under the red bridge and halt. " * 450_000  # 15.3 million characters
+    f = tmp_path / "set.jsonl"
+    rows = [{"id": "a\x1b[2J", "instruction": long, "goals": [["stop", None, {}]]},
+            {"id": "b", "instruction": "Halt.\nNow.", "goals": [["pass", "bridge", {}], ["stop", None, {}]]}]
+    f.write_text("\n".join(json.dumps(r) for r in rows))
+    res = CliRunner().invoke(main, ["eval", "instructions", str(f), "--misses"])
+    assert res.exit_code == 0 and "exact-match 0.000 (0 of 2)" in res.output, res.output[:2000]
+    assert len(res.output) < 2_000, len(res.output)
+    assert f"a\\x1b[2J: {long[:160]}... (15,300,000 characters in all)\n" in res.output and "\x1b" not in res.output
+    assert "b: Halt.\\nNow.\n  expected [['pass', 'bridge', {}], ['stop', None, {}]]\n  got      [['stop', None, {}]]" \
+        in res.output

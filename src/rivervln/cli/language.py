@@ -69,14 +69,17 @@ def eval_language(root: Path, splits: tuple[str, ...], noise: float, seed: int, 
 def eval_instructions(path: Path, misses: bool) -> None:
     """Exact-match of the rule decomposer on a JSON Lines file of instructions with expected goals
     (tests/language/data/handwritten_*.jsonl; the format is in evaluation/instruction_set_eval.py)."""
-    from rivervln.evaluation.instruction_set_eval import evaluate_instruction_set, instruction_set_markdown
+    from rivervln.evaluation.instruction_set_eval import (
+        evaluate_instruction_set,
+        instruction_set_markdown,
+        instruction_set_misses,
+    )
 
     result = evaluate_instruction_set(path)
     click.echo(instruction_set_markdown(result))
     if misses:
-        for m in result["misses"]:
-            click.echo(f"\n{m['id']}: {m['instruction']}\n  expected {m['expected']}\n  got      "
-                       f"{m['got'] if m['error'] is None else m['error']}")
+        for text in instruction_set_misses(result):  # each quoted short (a long instruction: its start)
+            click.echo(text)
 
 
 LANGUAGE_COMMANDS = (decompose_cmd,)

@@ -37,6 +37,13 @@ def quoted(text: str) -> str:
     return f"{text[:QUOTE_CHARS]!r}... ({len(text):,} characters in all)"
 
 
+def clipped(text: str, limit: int = QUOTE_CHARS) -> str:
+    """``text`` as a report prints it: at most ``limit`` characters of it (then its length), a character
+    that is not printable (a control, a line break, a lone surrogate) as its escape."""
+    shown = "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text[:limit])
+    return shown if len(text) <= limit else f"{shown}... ({len(text):,} characters in all)"
+
+
 def check_instruction(text: object) -> str:
     """``text`` itself where an instruction reader may take it: a ``str`` of at most
     :data:`MAX_INSTRUCTION_CHARS` characters; else :class:`UnreadableInstruction`, quoting only its start."""
