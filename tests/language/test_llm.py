@@ -355,3 +355,18 @@ def test_a_bad_llm_setting_in_the_environment_is_one_line_at_the_command_line(mo
     assert res.exit_code == 1 and isinstance(res.exception, SystemExit), res.output
     assert res.output.startswith("Error: ConfigError: ") and len(res.output.strip().splitlines()) == 1, res.output
     assert "SECRET" not in res.output, "the key itself is never printed"
+
+
+@pytest.mark.parametrize("text", ["Pass under the r\u0435d bridge, then stop.",  # a Cyrillic "е"
+                                  "Pass under the r\u0336e\u0336d\u0336 bridge, then stop.",  # struck through
+                                  "Pass under the \U0001F309, then stop.", "Pass under the 5th bridge, then stop."])
+@pytest.mark.parametrize("colour", [None, "red"])
+def test_a_text_holding_words_no_check_can_verify_takes_no_plan_from_elsewhere(text, colour):
+    """The check could not tell a plan that read "rеd" as red from one that dropped it (any bridge passed,
+    the red bridge failed): a text with such a word takes neither."""
+    from rivervln.language.plan_check import plan_disagreements
+    from rivervln.tasks.plan import PhasePlan
+
+    phases = _stage("bridge", {"color": colour} if colour else {}) + STOP
+    problems = plan_disagreements(PhasePlan.from_dict({"instruction": text, "phases": phases}), text)
+    assert problems and "no check can verify" in problems[0], problems

@@ -13,12 +13,19 @@ the boat") is not a landmark and a bridge named only to locate its opening is co
 - where the rules read the text themselves, its stages are theirs (the same targets, attributes and
   terminal, in the same order): a plan that looks valid but differs from a reading the rules can
   make is the silently wrong plan the check exists to refuse.
-Words the tagger cannot place are not checked (the rules may not read the text at all; the model may).
+Words the tagger cannot place are not checked (the rules may not read the text at all; the model may),
+except those that may carry a stage's meaning (:func:`~rivervln.language.tagging.could_mean`: a symbol, an
+emoji, a number it does not read, a lookalike of another script, "r̶e̶d̶"): the check cannot tell whether
+a plan read them right ("the rеd bridge" with a Cyrillic "е": a plan for any bridge passed, one for the red
+bridge failed), so a text holding one takes no plan from elsewhere.
 """
 
 from __future__ import annotations
 
 from rivervln.language.completeness import text_gaps
+from rivervln.language.reading import reading_order
+from rivervln.language.refusal import quoted_words
+from rivervln.language.tagging import could_mean
 from rivervln.tasks.plan import Phase, PhasePlan
 
 LEAD_IN = (Phase.SEARCH, Phase.APPROACH)  # the phases that lead into a stage; the rest end one
@@ -26,6 +33,10 @@ LEAD_IN = (Phase.SEARCH, Phase.APPROACH)  # the phases that lead into a stage; t
 
 def plan_disagreements(plan: PhasePlan, text: str) -> list[str]:
     """What the plan invents, drops or misplaces against ``text``; empty when they agree."""
+    unverifiable = [w for c in reading_order(text) for w in c.unplaceable if could_mean(w)]
+    if unverifiable:
+        return [f"the text holds {quoted_words(unverifiable)}, which may carry a stage's meaning that no check can "
+                "verify in a plan; write it in plain words"]
     unstaged = _unstaged(plan)
     problems = [unstaged] if unstaged else []
     problems += text_gaps(plan, text).problems()
