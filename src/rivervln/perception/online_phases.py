@@ -2,7 +2,7 @@
 
 The phase oracle labels a route's frames with the true phase, which begins exactly where the route's
 geometry says (a stop-near-target phase 15 m before the stop point). Online the phase manager (eq. 3)
-decides from detections and enters phases tens of metres early or late (docs/results.md), so a policy
+decides from detections and enters phases tens of metres early or late (docs/history.md), so a policy
 trained on the oracle's phases and ages learns timings it never gets in the closed loop: it stops where
 the oracle's age says, not where the target is. Here a route's stored ground-truth boxes go through the
 simulated detector (seeded per route and instruction, as the closed loop seeds one detector per

@@ -59,7 +59,7 @@ class TrainConfig:
     seed: int = 0
     grounding_noise: float = 1.0
     phase_age_jitter: float = 0.0  # m; > 0: the phase ages shift by U(-j/2, j), as the online phase manager's
-    # do (j = 20 is worse in closed loop: bare stops overshoot; docs/results.md)
+    # do (j = 20 is worse in closed loop: bare stops overshoot; docs/history.md)
     one_instruction_per_frame: bool = False  # per epoch, one of a frame's (four) instructions, seeded
     phases: str = "oracle"  # a sample's phase, phase age and G_t: the true ones, or the online phase manager's
     # on the frames' simulated detections (perception/online_phases.py)
