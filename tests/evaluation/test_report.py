@@ -160,7 +160,7 @@ def _first(run):
     ("info without rows", ["no 'per_episode' list"]), ("row without success", ["has no success of type bool"]),
     ("method out of the folder", ["is not a file name"]), ("no record", ["is missing", "eval closed-loop"]),
     ("garbled record", ["cannot be read as JSON", "delete it"]), ("record of another episode", ["is not the episode"]),
-    ("edited record", ["lacks"]), ("map not a png", ["is not a PNG"]), ("other success", ["row's success"])])
+    ("edited record", ["lacks"]), ("map not a png", ["is not a PNG"]), ("other success", ["its row.success is"])])
 def test_a_missing_or_garbled_input_is_a_named_error_and_nothing_is_written(run, tmp_path, damage, words):
     broken = _copy(run, tmp_path)
     info_path = broken / "eval_info.json"
@@ -202,6 +202,108 @@ def test_the_page_is_written_outside_its_run_only(run):
         from rivervln.evaluation.report import write_report
 
         write_report(run / "media", run / "x.html")
+
+
+def _write_info(broken, rows, **changes):
+    """``eval_info.json`` with ``rows`` and aggregates that add them up (as a careful hand-editor leaves it)."""
+    from rivervln.evaluation.closed_loop_metrics import run_aggregates
+
+    info = json.loads((broken / "eval_info.json").read_text())
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    (broken / "eval_info.json").write_text(json.dumps(info | {"per_episode": rows,
+                                                              **run_aggregates(rows, methods, ["right"])} | changes))
+
+
+def _claim(broken, method, changes):
+    """``changes`` written into ``method``'s record (its metrics and row) and its row of ``eval_info.json``,
+    whose aggregates are made to add up."""
+    path = next((broken / "episodes" / method).glob("*.json"))
+    data = json.loads(path.read_text())
+    data["metrics"].update(changes)
+    data["row"].update(changes)
+    path.write_text(json.dumps(data))
+    info = json.loads((broken / "eval_info.json").read_text())
+    _write_info(broken, [r | changes if r["method"] == method else r for r in info["per_episode"]])
+
+
+def _aggregate_edit(broken, key, value):
+    info = json.loads((broken / "eval_info.json").read_text())
+    info["aggregated"]["straight"]["right"][key] = info["aggregated"]["straight"]["average"][key] = value
+    (broken / "eval_info.json").write_text(json.dumps(info))
+
+
+def _unlisted(broken):
+    """The failed straight episode's row dropped from eval_info.json (its aggregates made to add up), its
+    record left in the folder."""
+    rows = json.loads((broken / "eval_info.json").read_text())["per_episode"]
+    _write_info(broken, [r for r in rows if r["method"] != "straight"])
+
+
+def _instruction_edit(broken):
+    path = next((broken / "episodes" / "straight").glob("*.json"))
+    data = json.loads(path.read_text())
+    path.write_text(json.dumps(data | {"instruction": data["instruction"] + " Then wait."}))
+
+
+def _relabel(broken):
+    """The straight episode of the Right task counted as a Left one, in its record, its row and eval_info.json."""
+    path = next((broken / "episodes" / "straight").glob("*.json"))
+    data = json.loads(path.read_text())
+    data["row"]["group"] = data["group"] = "left"
+    path.write_text(json.dumps(data))
+    rows = json.loads((broken / "eval_info.json").read_text())["per_episode"]
+    _write_info(broken, [r | {"group": "left"} if r["method"] == "straight" else r for r in rows])
+
+
+TRUTH_EDITS = {  # a hand-edit that claims another result; what the refusal says
+    "success claimed everywhere": (lambda b: _claim(b, "straight", {"success": True, "scr": 1.0, "spl": 1.0}),
+                                   ["straight", "disagrees with its own run", "its row.success is True, the run's "
+                                    "False", "edited by hand"]),
+    "scr raised": (lambda b: _claim(b, "straight", {"scr": 1.0}), ["its row.scr is 1.0, the run's 0.0"]),
+    "collision claimed": (lambda b: _claim(b, "always-left", {"collision": True}), ["its row.collision is True"]),
+    "plr edited": (lambda b: _claim(b, "expert", {"plr": 1.5}), ["its row.plr is 1.5"]),
+    "aggregate sr only": (lambda b: _aggregate_edit(b, "sr", 1.0),
+                          ["eval_info.json does not add up", "its aggregated.straight.", ".sr is 1.0, its records' "
+                                                                                         "0.0"]),
+    "aggregate successes only": (lambda b: _aggregate_edit(b, "successes", 1), [".successes is 1, its records' 0"]),
+    "pc_success only": (lambda b: _write_info(b, json.loads((b / "eval_info.json").read_text())["per_episode"],
+                                              pc_success={"expert": 100.0, "always-left": 0.0, "straight": 100.0}),
+                        ["its pc_success.straight is 100.0, its records' 0.0"]),
+    "record gone, row kept": (lambda b: next((b / "episodes" / "straight").glob("*.json")).unlink(),
+                              ["straight", "is missing, though eval_info.json lists"]),
+    "row dropped, record kept": (_unlisted, ["straight", "is an episode record eval_info.json does not list"]),
+    "record added": (lambda b: shutil.copy(next((b / "episodes" / "expert").glob("*.json")),
+                                           b / "episodes" / "expert" / "val_0099_i0_t000.json"),
+                     ["val_0099_i0_t000.json is an episode record eval_info.json does not list"]),
+    "instruction edited": (_instruction_edit, ["is no episode of its own spec", "its instruction is"]),
+    "group relabelled": (_relabel, ["its group 'left' is neither its task 'right' nor its split"]),
+}
+
+
+@pytest.mark.parametrize("edit", list(TRUTH_EDITS))
+def test_a_record_or_aggregate_edited_by_hand_is_refused_not_reported(run, tmp_path, edit):
+    """Each record's metrics and row are recomputed from it (as `eval closed-loop` does before it reuses one),
+    its inputs made again from its spec, and eval_info.json's rows and aggregates must be what they add up
+    to: a failed run edited to claim SR 1.00 in the record and eval_info.json alike was reported as such."""
+    broken = _copy(run, tmp_path)
+    change, words = TRUTH_EDITS[edit]
+    change(broken)
+    out = tmp_path / "pages" / "report.html"
+    out.parent.mkdir()
+    out.write_text("an older page")
+    _refused(broken, out, *words)
+
+
+def test_the_editors_own_rewrite_of_eval_info_passes(run, tmp_path):
+    """What the edits above build on: eval_info.json rewritten with its rows unchanged and the aggregates
+    made again is reported as the run it is (so each refusal above is its edit's)."""
+    broken = _copy(run, tmp_path)
+    _claim(broken, "straight", {})
+    result = CliRunner().invoke(main, ["report", str(broken), "--out", str(tmp_path / "page.html")])
+    assert result.exit_code == 0, result.output
+    table = parse_page((tmp_path / "page.html").read_text()).tables["sr-table"]
+    assert {r["method"]: r["SR"] for r in table_dicts(table)} == {"expert": "1.00", "always-left": "0.00",
+                                                                  "straight": "0.00"}
 
 
 def _record(run, method):

@@ -1,8 +1,7 @@
 """Tables II and III give every SR with its trial count and a Wilson 95 % interval, from the aggregate's
 successes (an average's pooled over its tasks)."""
 
-from rivervln.evaluation.closed_loop_eval import _mean_of_rows
-from rivervln.evaluation.closed_loop_metrics import aggregate
+from rivervln.evaluation.closed_loop_metrics import aggregate, mean_of_aggregates
 from rivervln.evaluation.closed_loop_tables import sr_interval, table2_markdown, table3_markdown
 from rivervln.evaluation.intervals import wilson_interval
 
@@ -16,7 +15,7 @@ def test_each_sr_has_its_trials_and_interval():
     left = aggregate([_row(i < 15) for i in range(20)])
     right = aggregate([_row(i < 4) for i in range(10)])
     assert (left["successes"], left["trials"]) == (15, 20)
-    average = _mean_of_rows([left, right])
+    average = mean_of_aggregates([left, right])
     assert (average["successes"], average["trials"]) == (19, 30)
     assert sr_interval(left) == wilson_interval(15, 20) and sr_interval({"trials": 0}) is None
     lo, hi = wilson_interval(15, 20)

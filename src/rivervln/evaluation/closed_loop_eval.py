@@ -30,11 +30,10 @@ from tqdm import tqdm
 from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec
 from rivervln.errors import ConfigError
 from rivervln.evaluation.closed_loop_jobs import Job, map_jobs, run_job
-from rivervln.evaluation.closed_loop_metrics import aggregate
+from rivervln.evaluation.closed_loop_metrics import run_aggregates
 from rivervln.evaluation.closed_loop_outputs import INFO_FILE, own_outputs
 from rivervln.evaluation.episode_inputs import claim_method_folder, method_inputs, release_unused
 from rivervln.policies.factory import RUNTIMES
-from rivervln.tasks.splits import TEST_UNSEEN
 from rivervln.utils.folder_lock import exclusive_folder
 from rivervln.utils.owned_outputs import OwnedOutputs
 
@@ -84,15 +83,8 @@ def _evaluate(checkpoints, groups, out: Path, workers, executor, videos, cfg: Cl
     job_fn = functools.partial(run_job, watch=watch) if watch is not None else run_job
     episodes = map_jobs(job_fn, jobs, workers, executor, ray_address=ray_address)
     rows = list(tqdm(episodes, total=len(jobs), unit="episode", disable=not progress, desc="closed loop"))
-    results = {m: {g: aggregate([r for r in rows if r["method"] == m and r["group"] == g]) for g in groups}
-               for m in checkpoints}
-    for m in checkpoints:
-        tasks = [g for g in groups if g != TEST_UNSEEN]
-        results[m]["average"] = _mean_of_rows([results[m][g] for g in tasks])
-    info = {"per_episode": rows, "aggregated": results, "eval_s": time.perf_counter() - start,
+    info = {"per_episode": rows, **run_aggregates(rows, checkpoints, groups), "eval_s": time.perf_counter() - start,
             "eval_ep_s": (time.perf_counter() - start) / max(len(jobs), 1),
-            "pc_success": {m: 100.0 * sum(r["success"] for r in rows if r["method"] == m)
-                           / max(sum(r["method"] == m for r in rows), 1) for m in checkpoints},
             **{f"{part}_runtime": {m: ", ".join(sorted({r.get(f"{part}_runtime") for r in rows if r["method"] == m}
                                                        - {None})) or None for m in checkpoints}
                for part in ("backbone", "policy")},
@@ -100,11 +92,3 @@ def _evaluate(checkpoints, groups, out: Path, workers, executor, videos, cfg: Cl
     owned.write_json(INFO_FILE, info)
     return info
 
-
-def _mean_of_rows(aggs: list[dict]) -> dict:
-    keys = ("sr", "scr", "plr", "coll", "wpr", "g_acc", "p_acc", "branch", "spl", "ndtw")
-    out = {"trials": sum(a.get("trials", 0) for a in aggs), "successes": sum(a.get("successes", 0) for a in aggs)}
-    for k in keys:
-        vals = [a[k] for a in aggs if a.get(k) is not None]
-        out[k] = sum(vals) / len(vals) if vals else None
-    return out

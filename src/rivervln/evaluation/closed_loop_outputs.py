@@ -65,27 +65,45 @@ def reused_row(path: Path, saved: dict, method: str, group: str, spec: EpisodeSp
     if foreign:
         raise EvaluationInputsError(f"{path} is no episode of this run's inputs ({'; '.join(foreign[:3])}): its "
                                     f"results are not this run's; {what}")
-    episode_id = spec.episode_id
-    metrics, row = episode_metrics(record), saved["row"]
-    runtimes = {k: row.get(k) if isinstance(row.get(k), str) else None for k in ("backbone_runtime", "policy_runtime")}
-    wrong = (_differences("row", row, episode_row(episode_id, method, group, record, metrics, **runtimes))
-             + _differences("metrics", saved.get("metrics"), metrics)
-             + [f"its {k} is {getattr(record, k)!r:.40}, not {want!r}" for k, want in (("method", method),
-                                                                                      ("group", group))
-                if getattr(record, k) != want])
+    wrong = own_run_differences(record, saved, spec.episode_id, method, group)[1]
     if wrong:
         raise EvaluationInputsError(f"{path} disagrees with its own run ({'; '.join(wrong[:3])}): a record this "
                                     f"evaluation wrote never does; {what}")
-    return row
+    return saved["row"]
 
 
-def _differences(name: str, got, want: dict) -> list[str]:
+def own_run_differences(record: EpisodeRecord, saved: dict, episode_id: str, method: str,
+                        group: str) -> tuple[dict, list[str]]:
+    """The row of ``record`` (its JSON ``saved``) as its run makes it, of ``method`` and ``group``: its
+    metrics recomputed from the record (:func:`episode_metrics`), the runtimes its stored row names; and
+    each way the record's stored row and metrics, its method or its group differ from that (empty for a
+    record this evaluation wrote). What a reused record and ``rivervln report``'s records must pass."""
+    metrics, row = episode_metrics(record), saved.get("row")
+    stored = row if isinstance(row, dict) else {}
+    runtimes = {k: stored.get(k) if isinstance(stored.get(k), str) else None
+                for k in ("backbone_runtime", "policy_runtime")}
+    want = episode_row(episode_id, method, group, record, metrics, **runtimes)
+    wrong = (differences("row", row, want) + differences("metrics", saved.get("metrics"), metrics)
+             + [f"its {k} is {getattr(record, k)!r:.40}, not {v!r}" for k, v in (("method", method), ("group", group))
+                if getattr(record, k) != v])
+    return want, wrong
+
+
+def differences(name: str, got, want: dict, theirs: str = "the run's") -> list[str]:
+    """Each way the object ``got`` (the ``name``) differs from ``want``: a key missing or unknown, a value
+    other (numbers within 1e-9, relative; an object's values each compared, ``name.key.key``)."""
     if not isinstance(got, dict):
         return [f"its {name} is not an object"]
     if set(got) != set(want):
         missing, unknown = sorted(set(want) - set(got)), sorted(set(got) - set(want))
         return [f"its {name} " + (f"lacks {missing}" if missing else f"has unknown key(s) {unknown}")]
-    return [f"its {name}.{k} is {got[k]!r:.40}, the run's {want[k]!r:.40}" for k in want if not _same(got[k], want[k])]
+    wrong = []
+    for k, v in want.items():
+        if isinstance(v, dict):
+            wrong += differences(f"{name}.{k}", got[k], v, theirs)
+        elif not _same(got[k], v):
+            wrong.append(f"its {name}.{k} is {got[k]!r:.40}, {theirs} {v!r:.40}")
+    return wrong
 
 
 def _same(a, b) -> bool:

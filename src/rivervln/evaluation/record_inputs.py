@@ -8,7 +8,8 @@ and length, and the trial's start (the first observation, at the seeded heading 
 read several of them (SPL the reference length, nDTW the path, P-Acc the plans), so a record whose
 instruction or world seed was edited by hand, with its metrics made to match, would be reported as
 this run's result. Before a record is reused, :func:`input_differences` makes those fields again
-from the spec this run would run and names each one that differs.
+from the spec this run would run and names each one that differs (``rivervln report`` checks its
+records the same way).
 """
 
 from __future__ import annotations
@@ -24,26 +25,37 @@ from rivervln.vessel import VesselState
 SHOWN = 60  # characters of a value a difference quotes
 
 
-def input_differences(record: EpisodeRecord, spec: EpisodeSpec) -> list[str]:
-    """Each input field of ``record`` that is not what ``spec`` makes ("its instruction is '...', its spec's
-    '...'"); empty where the record is an episode of ``spec``."""
+def spec_inputs(spec: EpisodeSpec) -> dict:
+    """What ``spec`` makes of a record's input fields (its scenario built once: about 0.15 s; every method's
+    record of one episode is checked against the same)."""
     sc = Scenario(spec)
     plan, source = sc.decomposed_plan()
-    want = {"episode_id": spec.episode_id, "spec": _json(spec.to_dict()), "task": sc.route.task,
-            "instruction": sc.instruction, "world_seed": sc.world.seed, "family": sc.world.family,
-            "reference_length": sc.reference_length, "plan_source": source}
+    s0 = sc.start_state
+    return {"fields": {"episode_id": spec.episode_id, "spec": _json(spec.to_dict()), "task": sc.route.task,
+                       "instruction": sc.instruction, "world_seed": sc.world.seed, "family": sc.world.family,
+                       "reference_length": sc.reference_length, "plan_source": source},
+            "plans": {"plan": plan, "true_plan": sc.plan},
+            "reference_path": np.round(sc.reference_path, 3),  # as the record keeps it
+            "start": np.round(VesselState.from_pose(s0[:3], u=float(s0[3])).pose, 4).tolist()}
+
+
+def input_differences(record: EpisodeRecord, spec: EpisodeSpec, made: dict | None = None) -> list[str]:
+    """Each input field of ``record`` that is not what ``spec`` makes ("its instruction is '...', its spec's
+    '...'"); empty where the record is an episode of ``spec``. ``made``: :func:`spec_inputs` of ``spec``,
+    where the caller has it already."""
+    made = spec_inputs(spec) if made is None else made
+    want = made["fields"]
     got = {k: _json(record.spec.to_dict()) if k == "spec" else getattr(record, k) for k in want}
     wrong = [f"its {k} is {_shown(got[k])}, its spec's {_shown(v)}" for k, v in want.items()
              if not _equal(got[k], v)]
-    for name, mine, theirs in (("plan", record.plan, plan), ("true_plan", record.true_plan, sc.plan)):
+    for name, theirs in made["plans"].items():
+        mine = getattr(record, name)
         if (None if mine is None else mine.to_dict()) != (None if theirs is None else theirs.to_dict()):
             wrong.append(f"its {name} is not the one its spec's instruction makes")
-    path = np.round(sc.reference_path, 3)  # as the record keeps it
+    path = made["reference_path"]
     if record.reference_path.shape != path.shape or not np.array_equal(record.reference_path, path):
         wrong.append("its reference_path is not its route's expert path")
-    s0 = sc.start_state
-    start = np.round(VesselState.from_pose(s0[:3], u=float(s0[3])).pose, 4).tolist()
-    first = record.observations[0] if record.observations else None
+    start, first = made["start"], record.observations[0] if record.observations else None
     if first is None or first.t != 0.0 or list(first.pose) != start:
         wrong.append(f"its first observation is {_shown(None if first is None else [first.t, *first.pose])}, not "
                      f"at the trial's start {_shown([0.0, *start])}")

@@ -1,6 +1,8 @@
 """``rivervln report RUN --out report.html``: one self-contained HTML page of an ``eval closed-loop`` folder.
 
-The page holds, from ``RUN/eval_info.json``, the episode records and the maps (:mod:`.report_inputs`):
+The page holds, from ``RUN/eval_info.json``, the episode records and the maps (:mod:`.report_inputs`: every
+number it shows is one the records make, recomputed from them; a record or an ``eval_info.json`` that
+disagrees with them is a :class:`~.report_inputs.ReportError`):
 
 - the success rate per task (the evaluation's groups) and method, with the trial count and a 95 % Wilson
   interval (:func:`~rivervln.evaluation.intervals.wilson_interval`), and each method over all its trials;
@@ -23,7 +25,7 @@ from pathlib import Path
 from rivervln.evaluation.failure_reasons import FAILURE_REASONS, RULES, failure_reason, stop_offset
 from rivervln.evaluation.intervals import wilson_interval
 from rivervln.evaluation.phase_timeline import phase_legend, timeline_svg
-from rivervln.evaluation.report_inputs import read_map, read_record, read_rows
+from rivervln.evaluation.report_inputs import check_aggregates, check_no_other_records, read_info, read_map, read_record
 from rivervln.utils.atomic import atomic_write
 
 STYLE = """
@@ -78,14 +80,20 @@ class ReportSummary:
 
 
 def collect(run: Path) -> list[Episode]:
-    """Every episode ``RUN/eval_info.json`` lists, read and checked (a :class:`ReportError` before any output)."""
-    episodes = []
-    for row in read_rows(run):
-        record = read_record(run, row)
-        episodes.append(Episode(row["method"], row["group"], row["episode_id"], record.instruction,
-                                record.outcome.reason, row["success"], failure_reason(record, row["success"]),
+    """Every episode ``RUN/eval_info.json`` lists, read and checked (a :class:`ReportError` before any output):
+    each record its row's and its own run's, no record unlisted, the aggregates the records' sums
+    (:mod:`.report_inputs`). What the page shows comes from each record's row as its run makes it."""
+    info = read_info(run)
+    check_no_other_records(run, info["per_episode"])
+    episodes, truths, made = [], [], {}
+    for row in info["per_episode"]:
+        record, truth = read_record(run, row, made)
+        truths.append(truth)
+        episodes.append(Episode(truth["method"], truth["group"], truth["episode_id"], record.instruction,
+                                record.outcome.reason, truth["success"], failure_reason(record, truth["success"]),
                                 stop_offset(record), timeline_svg(record),
-                                read_map(run, row["method"], row["episode_id"])))
+                                read_map(run, truth["method"], truth["episode_id"])))
+    check_aggregates(run, info, truths)
     return episodes
 
 
