@@ -34,7 +34,7 @@ def test_the_bench_table_gives_the_average_and_test_unseen_with_trials_and_inter
     tu = aggregate([_row(i < 3) for i in range(20)])
     agg = {"expert": {"left": aggregate([_row(True)] * 20), "average": aggregate([_row(True)] * 20),
                       "test-unseen": aggregate([_row(True)] * 20)},
-           "pgt-nav": {"left": left, "right": right, "average": _mean_of_rows([left, right]), "test-unseen": tu}}
+           "pgt-nav": {"left": left, "right": right, "average": mean_of_aggregates([left, right]), "test-unseen": tu}}
     md = task_sr_markdown(agg).splitlines()
     assert md[0] == "| Method | Left | Right | Avg. (95 %, trials) | Test-Unseen (95 %, trials) | Coll. (avg.) |"
     assert md[2].startswith("| PGT-NAV |"), "methods in table order: PGT-NAV before the ceiling"
