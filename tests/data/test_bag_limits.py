@@ -1,6 +1,7 @@
 """import-bag's bounds (issue 34): odometry no vessel makes at any time scale, twist and positions out of
-range, images too large to decode, bags that are damaged, and memory that follows the frames kept, not
-the images the bag holds. The bags are written by test_bag_import's helpers."""
+range, orientations that are no unit quaternion, headings that turn faster than any vessel, non-finite
+fields the importer does not use, images too large to decode, bags that are damaged, and memory that
+follows the frames kept, not the images the bag holds. The bags are written by test_bag_import's helpers."""
 
 import dataclasses
 import io
@@ -60,6 +61,117 @@ def _twist(linear_x=None, angular_z=None):
         return dataclasses.replace(msg, twist=dataclasses.replace(
             msg.twist, twist=dataclasses.replace(tw, linear=linear, angular=angular)))
     return change
+
+
+def _replaced(obj, path: str, value):
+    """``obj`` (a rosbags message) with the field at dotted ``path`` set to ``value``."""
+    head, _, rest = path.partition(".")
+    return dataclasses.replace(obj, **{head: _replaced(getattr(obj, head), rest, value) if rest else value})
+
+
+def _field(path: str, value, k: int | None = None):
+    """An edit setting ``path`` (``"pose.pose.position.z"``, ``"twist.twist.angular.x"``, ...) to ``value``
+    in odometry message ``k`` (None: every one); ``value`` may be a function of the message's index."""
+    def edit(messages, ts):
+        odom = [i for i, m in enumerate(messages) if m[0] == ODOM]
+        for n, i in enumerate(odom):
+            if k is None or n == k:
+                topic, kind, t, msg = messages[i]
+                messages[i] = (topic, kind, t, _replaced(msg, path, value(n) if callable(value) else value))
+        return messages
+    return edit
+
+
+def _orientation(x, y, z, w, k: int | None = None):
+    """An edit setting the orientation (x, y, z, w) of odometry message ``k`` (None: every one)."""
+    edits = [_field(f"pose.pose.orientation.{c}", v, k) for c, v in zip("xyzw", (x, y, z, w), strict=True)]
+
+    def edit(messages, ts):
+        for one in edits:
+            messages = one(messages, ts)
+        return messages
+    return edit
+
+
+def _rounded_orientation(scale: float = 1.0, k: int | None = None, float32: bool = False):
+    """An edit scaling the orientation quaternion of odometry message ``k`` (None: every one) by ``scale``,
+    or rounding it to float32."""
+    def edit(messages, ts):
+        odom = [i for i, m in enumerate(messages) if m[0] == ODOM]
+        for i in odom if k is None else [odom[k]]:
+            topic, kind, t, msg = messages[i]
+            q = msg.pose.pose.orientation
+            values = {c: float(np.float32(getattr(q, c)) if float32 else getattr(q, c) * scale) for c in "xyzw"}
+            messages[i] = (topic, kind, t, _replaced(msg, "pose.pose.orientation", dataclasses.replace(q, **values)))
+        return messages
+    return edit
+
+
+def _spin(turn: float, n: int, dt: float):
+    """After odometry message 30, ``n`` messages ``dt`` s apart each ``turn`` rad further round, then back
+    again, at its place: a spin out and back that each single step hides (6 mrad in 1 ns)."""
+    def edit(messages, ts):
+        topic, kind, t, msg = messages[[i for i, m in enumerate(messages) if m[0] == ODOM][30]]
+        q = msg.pose.pose.orientation
+        yaw = 2 * np.arctan2(q.z, q.w)
+        ks = list(range(1, n + 1)) + list(range(n - 1, 0, -1))
+        turned = [dataclasses.replace(q, z=float(np.sin((yaw + turn * k) / 2)), w=float(np.cos((yaw + turn * k) / 2)))
+                  for k in ks]
+        return messages + [(topic, kind, t + (j + 1) * dt, _replaced(msg, "pose.pose.orientation", o))
+                           for j, o in enumerate(turned)]
+    return edit
+
+
+@pytest.mark.parametrize("name, edit, match", [
+    ("an all-zero quaternion", _orientation(0.0, 0.0, 0.0, 0.0),
+     r"odometry message 0 \(t = 0.00 s\) has an orientation quaternion .* of norm 0, not a unit quaternion \(all"),
+    ("a quaternion of 1e300", _orientation(0.0, 0.0, 1e300, 1e300),
+     r"odometry message 0 .* of norm 1.41421e\+300, not a unit quaternion"),
+    ("one quaternion of norm 1.05", _rounded_orientation(1.05, k=17),
+     r"odometry message 17 \(t = 0.85 s\) has an orientation quaternion .* of norm 1.05, not a unit quaternion"),
+    ("a NaN quaternion", _field("pose.pose.orientation.w", float("nan"), k=20),
+     r"odometry message 20 \(t = 1.00 s\) has a non-finite value in pose.pose.orientation.w"),
+    ("a heading flipping by pi every 50 ms", _orientation(0.0, 0.0, lambda i: float(i % 2), lambda i: float(1 - i % 2)),
+     r"heading turns 3.14159 rad in 0.05 s at t = 0.00 s \(faster than 6.28 rad/s"),
+    ("a heading turning 6 mrad and back per message 1 ns apart", _spin(0.006, 150, 1e-9),
+     r"heading turns [\d.]+ rad within 0.1 s from t = 1\.[45]0 s, over \d+ messages"),
+    ("position z NaN", _field("pose.pose.position.z", float("nan"), k=10),
+     r"odometry message 10 \(t = 0.50 s\) has a non-finite value in pose.pose.position.z \(nan\)"),
+    ("position z 5e6 m (an Earth-centred frame)", _field("pose.pose.position.z", 5e6),
+     r"odometry message 0 .* a position z of 5e\+06 m, over 10000 m"),
+    ("twist linear z inf", _field("twist.twist.linear.z", float("inf"), k=10),
+     r"odometry message 10 .* non-finite value in twist.twist.linear.z \(inf\)"),
+    ("twist angular x NaN", _field("twist.twist.angular.x", float("nan"), k=3), r"twist.twist.angular.x \(nan\)"),
+    ("twist angular y -inf", _field("twist.twist.angular.y", -float("inf"), k=3), r"twist.twist.angular.y \(-inf\)"),
+    ("a NaN in the pose's covariance", _field("pose.covariance", np.full(36, np.nan), k=5),
+     r"odometry message 5 .* non-finite value in pose.covariance"),
+])
+def test_odometry_fields_and_headings_no_vessel_has_are_named_by_message(run, tmp_path, name, edit, match):
+    bag = _rosbag2(run, tmp_path / "bag", edit=edit)
+    res = CliRunner().invoke(main, ["import-bag", str(bag), "--image-topic", CAMERA, "--odom-topic", ODOM,
+                                    "--instruction", run.plans[0].instruction, "--out", str(tmp_path / "out")])
+    assert res.exit_code == 1 and "Error: BagImportError:" in res.output, res.output
+    assert "damaged or truncated" not in res.output, "the cause, not the reader's failure"
+    with pytest.raises(BagImportError, match=match):
+        import_bag(bag, tmp_path / "out", CAMERA, ODOM, decompose(run.plans[0].instruction))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
+
+
+@pytest.mark.parametrize("name, edit", [
+    ("a quaternion of norm 1.009", _rounded_orientation(1.009, k=17)),
+    ("every quaternion of norm 0.995", _rounded_orientation(0.995)),
+    ("float32-rounded quaternions", _rounded_orientation(float32=True)),
+    ("position z of 3,812 m (Lake Titicaca in a UTM frame)", _field("pose.pose.position.z", 3812.0)),
+])
+def test_odometry_within_the_bounds_imports_as_before(run, tmp_path, name, edit):
+    plain = import_bag(_rosbag2(run, tmp_path / "plain_bag"), tmp_path / "plain", CAMERA, ODOM,
+                       decompose(run.plans[0].instruction))
+    summary = import_bag(_rosbag2(run, tmp_path / "bag", edit=edit), tmp_path / "out", CAMERA, ODOM,
+                         decompose(run.plans[0].instruction))
+    assert summary["frames"] == plain["frames"] and summary["length_m"] == pytest.approx(plain["length_m"])
+    yaw = np.asarray(RiverVLNDataset(tmp_path / "out").episodes("test-unseen")[0].frames["yaw"])
+    before = np.asarray(RiverVLNDataset(tmp_path / "plain").episodes("test-unseen")[0].frames["yaw"])
+    assert np.abs(yaw - before).max() < 0.02
 
 
 @pytest.mark.parametrize("name, edit, match", [

@@ -23,9 +23,11 @@ own track). Read with ``rosbags``' AnyReader: a rosbag2 folder (sqlite3 or MCAP 
   it every frame carries the plan's first phase and the route's source says ``"phases": "unlabelled"``.
 - There is no world: ``"world"`` is null, no grounding boxes (``target_id`` -1), and the reference
   path the training targets are measured against is the run's own track.
-- A run a surface vessel cannot have made is refused, before anything is written: odometry that is
-  not finite, out of range (position, twist), faster than ``MAX_SPEED`` between two messages or within
-  any 0.1 s (a position glitch, a burst of tiny steps), or with a gap over ``MAX_GAP`` (a clock jump);
+- A run a surface vessel cannot have made is refused, before anything is written: odometry with a
+  number that is not finite in any field (those unused too), out of range (position, altitude, twist),
+  an orientation that is no unit quaternion, faster than ``MAX_SPEED`` or turning faster than
+  ``MAX_YAW_RATE`` between two messages or within any 0.1 s (a position or heading glitch, a burst of
+  tiny steps), or with a gap over ``MAX_GAP`` (a clock jump);
   picked images that are empty, too large (``MAX_IMAGE_PIXELS``) or do not decode; a bag its reader
   cannot read (damaged, truncated). The bag is read in two passes (:mod:`rivervln.data.bag_reader`):
   the odometry and the images' stamps, then only the picked images, each written as it is decoded. So

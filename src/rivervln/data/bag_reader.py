@@ -10,12 +10,21 @@ more than ``MAX_IMAGE_PIXELS``. Anything the bag's reader raises on a bag that i
 known kind (rosbags' reader errors, a decompressor's, a message that does not deserialize) is a
 :class:`BagImportError` naming the bag.
 
-Odometry no surface vessel produces is refused (rows t, x, y, yaw, u, v, r):
-- a value that is not finite, a position over ``MAX_POSITION`` from its frame's origin, a twist over
-  ``MAX_SPEED`` (u, v) or ``MAX_YAW_RATE`` (r);
+Odometry no surface vessel produces is refused, each message as it is in the bag
+(:func:`check_fields`), then the run (rows t, x, y, yaw, u, v, r: :func:`check_motion`):
+- a value that is not finite in any numeric field (position, orientation, twist, either covariance:
+  those the importer does not use too), a position z over ``MAX_ALTITUDE``, an orientation that is no
+  unit quaternion (its norm more than ``QUATERNION_TOLERANCE`` from 1: all zeros, an unset pose, was
+  read as yaw 0, and one of 1e300 overflowed the yaw's arithmetic);
+- a position over ``MAX_POSITION`` from its frame's origin, a twist over ``MAX_SPEED`` (u, v) or
+  ``MAX_YAW_RATE`` (r);
 - a step faster than ``MAX_SPEED`` between two messages (a position glitch; over at least
   ``MIN_STEP_S``), and more than ``MAX_SPEED`` x ``SPEED_WINDOW`` of travel within any
   ``SPEED_WINDOW``: a burst of messages 1 ns apart, or at one stamp, that teleports a step at a time;
+- a heading the poses turn faster than ``MAX_YAW_RATE`` between two messages (over at least
+  ``SPEED_WINDOW``: messages logged together are judged over the window), and more than
+  ``MAX_YAW_RATE`` x ``SPEED_WINDOW`` of turning within any ``SPEED_WINDOW`` (a heading that flips by
+  pi every 50 ms implied 63 rad/s, its twist saying 0);
 - a gap over ``MAX_GAP`` between two messages (a clock jump).
 """
 
@@ -39,7 +48,12 @@ SPEED_WINDOW = 0.1  # s: speed is judged over at least this much time, so a burs
 MIN_STEP_S = 1e-3  # s: one step's speed is judged over at least this (two messages at one stamp)
 MAX_GAP = 10.0  # s between two odometry messages: longer is a clock jump or a paused recording
 MAX_YAW_RATE = 2 * np.pi  # rad/s: a full turn a second, beyond any surface vessel
-MAX_POSITION = 1e7  # m from the odometry frame's origin: any Earth-fixed frame (UTM, ECEF) is within it
+MAX_POSITION = 1e7  # m from the odometry frame's origin (x, y): any Earth-fixed frame (UTM) is within it
+MAX_ALTITUDE = 1e4  # m, |z|: above any water on Earth (an altitude in a UTM frame passes; ECEF's z, ~1e6, does not)
+QUATERNION_TOLERANCE = 1e-2  # |norm - 1| an orientation may have: float32 rounding and an estimator's drift
+ODOMETRY_FIELDS = tuple(f"pose.pose.{a}" for a in ("position.x", "position.y", "position.z", "orientation.x",
+                                                   "orientation.y", "orientation.z", "orientation.w")) + tuple(
+    f"twist.twist.{a}.{c}" for a in ("linear", "angular") for c in "xyz")
 MIN_IMAGE = (16, 9)  # px: a 16:9 frame needs at least this
 
 
@@ -109,9 +123,10 @@ def ros2_name(msgtype: str) -> str:
 
 
 def scan_bag(bag: Path, image_topic: str, odom_topic: str, phase_topic: str | None):
-    """The first pass: (odometry (N, 7) rows t s, x, y, yaw (unwrapped), u, v, r, checked; images'
-    times (s, sorted) and their ordinals in the bag's image order; phases [(t s, name)]). Times count
-    from the first odometry message, in whole nanoseconds."""
+    """The first pass: (odometry (N, 7) rows t s, x, y, yaw (unwrapped), u, v, r, checked (every field of
+    every message: :func:`check_fields`; the run: :func:`check_motion`); images' times (s, sorted) and
+    their ordinals in the bag's image order; phases [(t s, name)]). Times count from the first odometry
+    message, in whole nanoseconds."""
     wanted = {odom_topic: ("nav_msgs/msg/Odometry",), image_topic: ("sensor_msgs/msg/CompressedImage",
                                                                   "sensor_msgs/msg/Image")}
     if phase_topic:
@@ -129,9 +144,9 @@ def scan_bag(bag: Path, image_topic: str, odom_topic: str, phase_topic: str | No
             msg = reader.deserialize(raw, ros2_name(conn.msgtype))
             if conn.topic == odom_topic:
                 p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-                yaw = np.arctan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y ** 2 + q.z ** 2))
-                odometry.append((int(stamp), *(float(v) for v in (p.x, p.y, yaw, tw.linear.x, tw.linear.y,
-                                                                  tw.angular.z))))
+                values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, *(getattr(getattr(tw, a), c) for a in ("linear", "angular")
+                                                              for c in "xyz"))  # as ODOMETRY_FIELDS
+                odometry.append((int(stamp), tuple(float(v) for v in values), _non_finite_covariance(msg)))
             else:
                 phases.append((int(stamp), str(msg.data)))
         stamps = [int(stamp) for _, stamp, _ in reader.messages(connections=_image_connections(reader, image_topic))]
@@ -139,7 +154,12 @@ def scan_bag(bag: Path, image_topic: str, odom_topic: str, phase_topic: str | No
         raise BagImportError(f"{bag}: too little of the run ({len(odometry)} odometry messages, {len(stamps)} images)")
     odometry.sort(key=lambda m: m[0])
     t0 = odometry[0][0]  # ns: times count from the first odometry message, in whole ns (exact for any clock)
-    odo = np.array([((ns - t0) / 1e9, *state) for ns, *state in odometry], float)
+    t = np.array([(ns - t0) / 1e9 for ns, _, _ in odometry], float)
+    fields = np.array([values for _, values, _ in odometry], float)
+    check_fields(bag, t, fields, [covariance for _, _, covariance in odometry])
+    x, y, z, w = fields[:, 3:7].T  # a unit quaternion (checked): its yaw (about z, REP-103)
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y ** 2 + z ** 2))
+    odo = np.column_stack([t, fields[:, 0], fields[:, 1], yaw, fields[:, 7], fields[:, 8], fields[:, 12]])
     order = sorted(range(len(stamps)), key=lambda n: stamps[n])  # stable: the bag's order among equal stamps
     image_times = np.array([(stamps[n] - t0) / 1e9 for n in order], float)
     phases = sorted(((ns - t0) / 1e9, name) for ns, name in phases)
@@ -150,6 +170,49 @@ def scan_bag(bag: Path, image_topic: str, odom_topic: str, phase_topic: str | No
                              f"of {list(PHASES)}")
     odo[:, 3] = np.unwrap(odo[:, 3])
     return odo, image_times, np.array(order, int), phases
+
+
+def _non_finite_covariance(msg) -> str | None:
+    """The name of the message's first covariance that holds a value that is not finite; None: both finite."""
+    for name, cov in (("pose.covariance", msg.pose.covariance), ("twist.covariance", msg.twist.covariance)):
+        if not np.isfinite(np.asarray(cov, float)).all():
+            return name
+    return None
+
+
+def check_fields(bag: Path, t: np.ndarray, fields: np.ndarray, covariances: list) -> None:
+    """Refuse an odometry message no surface vessel's odometry holds (``fields``: rows of
+    :data:`ODOMETRY_FIELDS` in time order, at times ``t`` s; ``covariances``: each message's first
+    non-finite covariance's name, or None): a value that is not finite, |z| over ``MAX_ALTITUDE``, an
+    orientation whose norm is more than ``QUATERNION_TOLERANCE`` from 1."""
+    def refuse(k: int, what: str):
+        raise BagImportError(f"{bag}: odometry message {k} (t = {t[k]:.2f} s) has {what}")
+
+    bad = ~np.isfinite(fields)
+    rows = np.flatnonzero(bad.any(axis=1) | np.array([c is not None for c in covariances]))
+    if rows.size:
+        k = int(rows[0])
+        name = ODOMETRY_FIELDS[int(np.argmax(bad[k]))] if bad[k].any() else covariances[k]
+        value = f" ({fields[k, ODOMETRY_FIELDS.index(name)]})" if name in ODOMETRY_FIELDS else ""
+        refuse(k, f"a non-finite value in {name}{value}: every number in an odometry message must be finite")
+    high = np.abs(fields[:, 2]) > MAX_ALTITUDE
+    if high.any():
+        k = int(np.flatnonzero(high)[0])
+        refuse(k, f"a position z of {fields[k, 2]:.6g} m, over {MAX_ALTITUDE:g} m from its frame's origin: no surface "
+                  "vessel's (an Earth-centred frame's z is some 1e6 m: record odometry in a local frame, such as "
+                  "map, odom or UTM)")
+    q = fields[:, 3:7]
+    scale = np.abs(q).max(axis=1)  # the norm without overflow (a quaternion of 1e300 squared is inf)
+    with np.errstate(over="ignore"):
+        norm = scale * np.sqrt(((q / np.where(scale > 0, scale, 1.0)[:, None]) ** 2).sum(axis=1))
+    off = ~(np.abs(norm - 1) <= QUATERNION_TOLERANCE)
+    if off.any():
+        k = int(np.flatnonzero(off)[0])
+        kind = "all zeros: an unset orientation" if norm[k] == 0 else "overflowing" if not np.isfinite(norm[k]) \
+            else "damaged, or never normalised"
+        refuse(k, f"an orientation quaternion (x, y, z, w) = ({', '.join(f'{v:.6g}' for v in q[k])}) of norm "
+                  f"{norm[k]:.6g}, not a unit quaternion ({kind}; its norm must be within {QUATERNION_TOLERANCE:g} "
+                  "of 1): no heading can be read from it")
 
 
 def _image_connections(reader, image_topic: str) -> list:
@@ -205,6 +268,28 @@ def check_motion(bag: Path, odo: np.ndarray) -> None:
         raise BagImportError(f"{bag}: the odometry travels {moved[k]:.6g} m within {SPEED_WINDOW:g} s from t = "
                              f"{t[k]:.2f} s, over {last[k] - k} messages (faster than {MAX_SPEED:g} m/s: a position "
                              "glitch, a burst of steps each too small to see)")
+    _check_turning(bag, t, dt, odo[:, 3], last)
+
+
+def _check_turning(bag: Path, t: np.ndarray, dt: np.ndarray, yaw: np.ndarray, last: np.ndarray) -> None:
+    """Refuse a heading the poses turn faster than ``MAX_YAW_RATE``: between two messages (judged over at
+    least ``SPEED_WINDOW``, as log times cluster), and in all within any ``SPEED_WINDOW`` (``last``: the
+    last message within the window from each)."""
+    turn = np.abs((np.diff(yaw) + np.pi) % (2 * np.pi) - np.pi)  # each step's turn, the short way round
+    fast = turn > MAX_YAW_RATE * np.maximum(dt, SPEED_WINDOW) * (1 + 1e-9)
+    if fast.any():
+        k = int(np.flatnonzero(fast)[0])
+        raise BagImportError(f"{bag}: the odometry's heading turns {turn[k]:.6g} rad in {dt[k]:.3g} s at t = "
+                             f"{t[k]:.2f} s (faster than {MAX_YAW_RATE:.3g} rad/s over {SPEED_WINDOW:g} s or more: a "
+                             "heading glitch, or orientations that are not the vessel's)")
+    turned = np.concatenate([[0.0], np.cumsum(turn)])
+    spun = turned[last] - turned
+    burst = spun > MAX_YAW_RATE * SPEED_WINDOW * (1 + 1e-9)
+    if burst.any():
+        k = int(np.flatnonzero(burst)[0])
+        raise BagImportError(f"{bag}: the odometry's heading turns {spun[k]:.6g} rad within {SPEED_WINDOW:g} s from "
+                             f"t = {t[k]:.2f} s, over {last[k] - k} messages (faster than {MAX_YAW_RATE:.3g} rad/s: a "
+                             "heading glitch, or a burst of turns each too small to see)")
 
 
 def decode_image(msg, msgtype: str) -> np.ndarray:
