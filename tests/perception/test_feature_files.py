@@ -177,3 +177,94 @@ def test_rivervln_features_counts_a_file_as_cached_only_when_it_reads_as_its_bac
             assert is_cached(root, POLICY_BACKBONE, ep, redo_damaged=False), "eval offline: there, for its reader"
     finally:
         shutil.rmtree(path.parent)
+
+
+@pytest.mark.parametrize("how", ["file", "dangling file", "backbone folder"])
+def test_a_feature_file_linked_out_of_the_dataset_is_named_and_the_cache_replaces_the_link(cached, tmp_path, how):
+    """Whole features of the route, only out of the dataset: read through the link before; now refused
+    as an image linked out is, and `rivervln features` computes the file again in place of the link (the
+    file linked to is never written)."""
+    root, ep, path = cached
+    outside = tmp_path / "elsewhere" / path.name
+    outside.parent.mkdir()
+    shutil.copy(path, outside)
+    good = outside.read_bytes()
+    if how == "backbone folder":  # features/<backbone>/ itself a link out: the readers refuse it too
+        folder = path.parent
+        shutil.move(folder, tmp_path / "folder")
+        folder.symlink_to(tmp_path / "folder", target_is_directory=True)
+        said = f"{path}: the feature file is in a linked folder, at {(tmp_path / 'folder' / path.name).resolve()}"
+    else:
+        path.unlink()
+        path.symlink_to(outside if how == "file" else tmp_path / "nowhere.npy")
+        said = f"{path}: the feature file is a link to {(outside if how == 'file' else tmp_path / 'nowhere.npy')}"
+    try:
+        for read in (lambda: load_features(root, MeanColour.name, ep.route_id, ep.n_frames),
+                     lambda: FeatureSamples(root, "val", MeanColour.name, None)):
+            with pytest.raises(DatasetFormatError) as caught:
+                read()
+            assert str(caught.value).startswith(said), str(caught.value)
+            assert f"out of the dataset folder {root.resolve()}" in str(caught.value), str(caught.value)
+            assert f"rivervln features {root} --backbone {MeanColour.name}" in str(caught.value)
+        if how == "backbone folder":  # refused by every writer: `rivervln features` and a DAgger round's cache
+            for write in (lambda: cache_features_of(root, MeanColour.name, split="val", progress=False),
+                          lambda: cache_features(root, MeanColour(), split="val", progress=False)):
+                with pytest.raises(DatasetFormatError, match="is a link out of the dataset's folder"):
+                    write()
+            assert sorted(p.name for p in (tmp_path / "folder").iterdir()) == [path.name], "nothing written through"
+            return
+        assert cache_features_of(root, MeanColour.name, split="val", redo_damaged=False, progress=False) == 0, \
+            "eval offline's caching leaves the link for the reader to name"
+        assert cache_features(root, MeanColour(), split="val", progress=False) == ep.n_frames, "not counted cached"
+        assert not path.is_symlink() and path.is_file(), "the link replaced by the file, not written through"
+        assert outside.read_bytes() == good and not (tmp_path / "nowhere.npy").exists()
+        assert load_features(root, MeanColour.name, ep.route_id, ep.n_frames).shape == (ep.n_frames, 5)
+    finally:
+        if how == "backbone folder":
+            path.parent.unlink()
+            shutil.move(tmp_path / "folder", path.parent)
+
+
+def test_a_feature_file_linked_inside_the_dataset_reads_as_before(cached):
+    """As an image may be a link to another file of the dataset, so may a feature file."""
+    root, ep, path = cached
+    kept = root / "kept.npy"
+    shutil.copy(path, kept)
+    path.unlink()
+    path.symlink_to(os.path.relpath(kept, path.parent))
+    try:
+        assert load_features(root, MeanColour.name, ep.route_id, ep.n_frames).shape == (ep.n_frames, 5)
+        assert cache_features(root, MeanColour(), split="val", progress=False) == 0, "cached"
+    finally:
+        kept.unlink()
+
+
+def test_eval_offline_names_a_linked_feature_file_and_rivervln_features_replaces_it(tiny, tmp_path):
+    """Through the commands: eval offline on the shipped checkpoint refuses a feature file linked out of the
+    dataset, naming it; `rivervln features` computes it again where the link was."""
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+    from rivervln.perception.backbone_spec import POLICY_BACKBONE, feature_dim
+    from rivervln.policies.factory import SHIPPED_CHECKPOINTS
+
+    root = tmp_path / "d"
+    shutil.copytree(tiny, root, ignore=shutil.ignore_patterns("features"))
+    for ep in RiverVLNDataset(root).episodes("val"):
+        path = feature_path(root, POLICY_BACKBONE, ep.route_id)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.save(path, np.zeros((ep.n_frames, feature_dim(POLICY_BACKBONE)), np.float16))
+    outside = tmp_path / "outside.npy"
+    shutil.move(path, outside)
+    path.symlink_to(outside)
+    good = outside.read_bytes()
+    shutil.copytree(SHIPPED_CHECKPOINTS / "pgt-nav", tmp_path / "shipped" / "pgt-nav")
+    res = CliRunner().invoke(main, ["eval", "offline", "--data", str(root), "--split", "val", "--runs",
+                                    str(tmp_path / "shipped"), "--out", str(tmp_path / "t.json")])
+    assert res.exit_code == 1 and f"Error: DatasetFormatError: {path}: the feature file is a link to {outside}" \
+        in res.output, res.output
+    assert not (tmp_path / "t.json").exists() and "Traceback" not in res.output
+    res = CliRunner().invoke(main, ["features", str(root), "--split", "val", "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    assert not path.is_symlink() and np.load(path).shape == (ep.n_frames, feature_dim(POLICY_BACKBONE))
+    assert outside.read_bytes() == good, "never written through the link"

@@ -4,9 +4,11 @@
 
 Keyed by dataset (its directory) and backbone (its name). Each route's file is written to a temporary
 name and renamed, so a killed run resumes with the routes it had not finished; a route's file counts as
-cached only where it reads as one (:mod:`rivervln.perception.feature_file`: a regular file, a .npy
-header of frames x the backbone's width, as long as it says, finite), so a damaged one (a FIFO, an
-.npz, garbage, another backbone's) is computed again; a progress bar counts frames. Training and
+cached only where it reads as one (:mod:`rivervln.perception.feature_file`: inside the dataset, a
+regular file, a .npy header of frames x the backbone's width, as long as it says, finite), so a damaged
+one (a FIFO, an .npz, garbage, another backbone's, a link out of the dataset) is computed again: the
+rename replaces a link, never writing through it; ``features/`` or ``features/<backbone>/`` a link is
+refused before anything is written. A progress bar counts frames. Training and
 offline evaluation read these; in closed loop only the newest frame goes through the backbone.
 """
 
@@ -38,6 +40,7 @@ def cache_features(root: str | Path, backbone: Backbone, split: str | None = Non
     """Compute the feature files that are missing or damaged (:func:`is_cached`); returns the number of
     frames computed."""
     ds = RiverVLNDataset(root)
+    _check_folders(root, backbone.name)
     episodes = [ep for ep in ds.episodes(split) if not is_cached(root, backbone.name, ep, backbone.dim)]
     total = sum(ep.n_frames for ep in episodes)
     bar = tqdm(total=total, unit="frame", disable=not progress, desc=f"features ({backbone.name})")
@@ -56,7 +59,7 @@ def is_cached(root, backbone_name: str, ep, width: int | None = None, redo_damag
     if not redo_damaged:
         return path.exists() or path.is_symlink()
     try:
-        read_feature_file(path, ep.n_frames, width or _backbone_width(backbone_name), backbone_name, "")
+        read_feature_file(path, ep.n_frames, width or _backbone_width(backbone_name), backbone_name, "", Path(root))
     except DatasetFormatError:
         return False
     return True
@@ -73,11 +76,7 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
     BackboneUnavailable for one it cannot run), and a run that fails removes the folders it made while
     they are still empty."""
     ds = RiverVLNDataset(root)
-    folders = (Path(root) / "features", Path(root) / "features" / backbone_name)
-    for folder in folders:
-        if folder.is_symlink():  # the cache lives in the dataset, as its routes do
-            raise DatasetFormatError(f"{folder} is a link out of the dataset's folder; the feature cache is "
-                                     "written inside the dataset: remove the link and run `rivervln features` again")
+    folders = _check_folders(root, backbone_name)
     if all(is_cached(root, backbone_name, ep, redo_damaged=redo_damaged) for ep in ds.episodes(split)):
         return 0  # every route's features are cached (a stand-in backbone's too: nothing to run)
     feature_dim(backbone_name)  # BackboneUnavailable for a name it cannot run, before any folder is made
@@ -90,6 +89,17 @@ def cache_features_of(root: str | Path, backbone_name: str, split: str | None = 
             with contextlib.suppress(OSError):
                 folder.rmdir()
         raise
+
+
+def _check_folders(root, backbone_name: str) -> tuple[Path, Path]:
+    """``features/`` and ``features/<backbone>/``, refused (:class:`DatasetFormatError`) where either is a link:
+    the cache is written inside the dataset, as its routes are."""
+    folders = (Path(root) / "features", Path(root) / "features" / backbone_name)
+    for folder in folders:
+        if folder.is_symlink():  # the cache lives in the dataset, as its routes do
+            raise DatasetFormatError(f"{folder} is a link out of the dataset's folder; the feature cache is "
+                                     "written inside the dataset: remove the link and run `rivervln features` again")
+    return folders
 
 
 def _cache(root, ds, backbone_name: str, split: str | None, batch: int, workers: int, threads: int | None,
@@ -132,12 +142,12 @@ def _episode_features(ep, backbone: Backbone, batch: int, done: Callable[[int], 
 
 def load_features(root: str | Path, backbone_name: str, route_id: str, n_frames: int | None = None) -> np.ndarray:
     """The cached (n_frames, width) features of a route, checked by their header before they are read
-    (:func:`~rivervln.perception.feature_file.read_feature_file`: a regular file, a .npy array of frames x
-    the backbone's width, as long as its header says, finite); anything else is a
+    (:func:`~rivervln.perception.feature_file.read_feature_file`: inside the dataset, a regular file, a
+    .npy array of frames x the backbone's width, as long as its header says, finite); anything else is a
     :class:`DatasetFormatError` naming the file and the `rivervln features` command that caches it again."""
     path = feature_path(root, backbone_name, route_id)
     return read_feature_file(path, n_frames, _backbone_width(backbone_name), backbone_name,
-                             recache_hint(root, backbone_name))
+                             recache_hint(root, backbone_name), Path(root))
 
 
 def _backbone_width(name: str) -> int | None:

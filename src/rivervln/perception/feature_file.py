@@ -1,6 +1,8 @@
 """One cached feature file (``features/<backbone>/<route id>.npy``), checked by its header before it is read.
 
-A regular file (a FIFO there blocked ``eval offline`` for ever; a device would be read without end),
+Inside its dataset's folder, as the dataset's own files are (a link, of the file or of a folder above
+it, that leads out of the dataset is refused, unfollowed: an image or a route's table linked out is
+refused so too), a regular file (a FIFO there blocked ``eval offline`` for ever; a device would be read without end),
 a ``.npy`` array (an ``.npz`` or any other file under the name is named, not a traceback), of version
 1.0 or 2.0, its header at most ``MAX_HEADER_BYTES``, floats (16, 32 or 64 bits, no fields, no objects:
 nothing is ever unpickled) in C order, of shape frames x the backbone's width, and exactly as long as
@@ -29,13 +31,33 @@ def recache_hint(root, backbone_name: str) -> str:
     return f"run `rivervln features {root} --backbone {backbone_name}` to cache it again"
 
 
-def read_feature_file(path: Path, rows: int | None, width: int | None, backbone_name: str, fix: str) -> np.ndarray:
+def leaves_dataset(path: Path, dataset: Path) -> str | None:
+    """Why ``path`` (a file of the dataset ``dataset``'s feature cache) is not read: it, or a folder
+    above it, is a link that leads out of the dataset's folder (or no path at all: a NUL, a loop of
+    links); None where it stays inside."""
+    try:
+        base, real = Path(dataset).resolve(), Path(path).resolve()
+    except (ValueError, RuntimeError, OSError) as exc:  # a NUL in the name; a loop of links (RuntimeError)
+        return f"the feature file is no usable path ({exc})"
+    if real.is_relative_to(base):
+        return None
+    link = "a link to" if Path(path).is_symlink() else "in a linked folder, at"
+    return (f"the feature file is {link} {real}, out of the dataset folder {base}: cached features are read only "
+            "from inside the dataset (never through a link out of it)")
+
+
+def read_feature_file(path: Path, rows: int | None, width: int | None, backbone_name: str, fix: str,
+                      dataset: Path | None = None) -> np.ndarray:
     """The (rows, width) features in ``path`` (``rows`` or ``width`` None: not checked), validated by their
     header before the data is read; anything else is a :class:`DatasetFormatError` naming ``path``, what
-    is wrong with it and ``fix`` (what to do)."""
+    is wrong with it and ``fix`` (what to do). With ``dataset`` (its dataset's folder), a file that leads
+    out of it (:func:`leaves_dataset`) is refused before it is looked at."""
     def bad(problem: str) -> DatasetFormatError:
         return DatasetFormatError(f"{path}: {problem}; {fix}")
 
+    outside = leaves_dataset(path, dataset) if dataset is not None else None
+    if outside:
+        raise bad(outside)
     try:
         mode = os.stat(path).st_mode
     except FileNotFoundError:

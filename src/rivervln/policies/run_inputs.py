@@ -26,6 +26,7 @@ from pathlib import Path
 from rivervln.data import DatasetFormatError, RiverVLNDataset
 from rivervln.errors import ConfigError
 from rivervln.perception.feature_cache import feature_path
+from rivervln.perception.feature_file import leaves_dataset
 from rivervln.tasks.splits import TRAIN, VAL
 from rivervln.utils.checksums import sha256_file
 
@@ -43,8 +44,9 @@ def features_sha256(roots: list, backbone: str) -> list[str | None]:
     """Per dataset, the SHA-256 over the cached ``backbone`` features a training run reads (every route of
     the train split, and of the first dataset's val split: the files :class:`~.feature_samples.FeatureSamples`
     loads), each route by its id and its file's SHA-256, in the manifest's order (missing: "missing", not a
-    regular file: "special"; their loader names them). None for a dataset whose manifest does not load (its
-    loader names that). Read once per run: about the bytes training loads anyway (paper scale: ~1.5 GB)."""
+    regular file: "special", a link out of the dataset: "outside", never opened; their loader names them).
+    None for a dataset whose manifest does not load (its loader names that). Read once per run: about the
+    bytes training loads anyway (paper scale: ~1.5 GB)."""
     out: list[str | None] = []
     for i, root in enumerate(roots):
         try:
@@ -55,12 +57,14 @@ def features_sha256(roots: list, backbone: str) -> list[str | None]:
         digest = hashlib.sha256()
         for split in (TRAIN, VAL) if i == 0 else (TRAIN,):
             for route in ds.route_ids(split):
-                digest.update(f"{split}/{route}:{_file_digest(feature_path(root, backbone, route))}\n".encode())
+                digest.update(f"{split}/{route}:{_file_digest(feature_path(root, backbone, route), root)}\n".encode())
         out.append(digest.hexdigest())
     return out
 
 
-def _file_digest(path: Path) -> str:
+def _file_digest(path: Path, root) -> str:
+    if leaves_dataset(path, Path(root)):
+        return "outside"  # a link out of the dataset: never read (its loader refuses it)
     try:
         st = os.stat(path)
     except OSError:
