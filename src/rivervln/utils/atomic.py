@@ -10,14 +10,19 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
+
+from rivervln.errors import OutputError
+from rivervln.utils.bounded_read import file_kind
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[Path], object]) -> Path:
     """Write ``path`` atomically: ``write(tmp)`` writes the whole file at ``tmp``; returns ``path``."""
     path = Path(path)
+    check_replaceable(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_beside(path)
     try:
@@ -52,6 +57,8 @@ def atomic_write_all(writes: Sequence[tuple[str | os.PathLike, Callable[[Path], 
     temps: list[tuple[Path, Path]] = []
     folders: list[Path] = []  # made here, outermost first
     made: list[Path] = []  # files that were not there before
+    for path, _ in writes:
+        check_replaceable(Path(path))
     try:
         for path, write in writes:
             path = Path(path)
@@ -75,6 +82,20 @@ def atomic_write_all(writes: Sequence[tuple[str | os.PathLike, Callable[[Path], 
                 pass
         raise
     return [path for path, _ in temps]
+
+
+def check_replaceable(path: Path) -> None:
+    """:class:`OutputError` unless ``path`` is free, a regular file or a link (which the rename replaces,
+    never writing through it): a FIFO, a device or a socket there is no file to replace (``--out /dev/full``
+    replaced the device with a JSON file)."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    except OSError:
+        return  # the write itself names what is wrong with the path (a file where a folder should be, ...)
+    if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode) or stat.S_ISDIR(mode)):
+        raise OutputError(f"{path} is {file_kind(mode)}, not a file rivervln may replace; write to another path")
 
 
 def _make_parents(folder: Path, made: list[Path]) -> None:
