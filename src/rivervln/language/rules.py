@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 from rivervln.language.characters import oddity
 from rivervln.language.completeness import check_complete
+from rivervln.language.negation import check_negations
 from rivervln.language.reading import clauses_of, names_another, negated, ordered
 from rivervln.language.refusal import IgnoredWords, UnreadableInstruction, check_instruction, quoted, quoted_words
 from rivervln.language.tagging import Clause, names_a_number
@@ -361,6 +362,7 @@ def read_plan(text: str) -> PhasePlan:
         hint += _odd_hint(unplaceable)
         raise UnreadableInstruction(f"could not place the word(s) {quoted_words(unplaceable)} in {quoted(text)}"
                                     f"{hint}", unplaceable)
+    check_negations(text)  # what the text negates or excludes is never read as asked for
     ignored = [w for c in clauses for w in c.unknown]
     reader = _Reader(text)
     in_order = ordered(clauses)
