@@ -135,6 +135,33 @@ def test_the_cli_refuses_a_resume_with_another_seed_and_extra_data_naming_data(c
     assert not (tmp_path / "new").exists()
 
 
+def _no_train_routes(cached, tmp_path):
+    """A dataset whose manifest lists no route in any split (``cached``'s manifest, emptied)."""
+    import json
+
+    empty = tmp_path / "empty"
+    (empty / "routes").mkdir(parents=True)
+    manifest = json.loads((cached / "dataset.json").read_text())
+    manifest |= {"splits": {split: [] for split in manifest["splits"]}, "episode_sha256": {}}
+    (empty / "dataset.json").write_text(json.dumps(manifest))
+    return empty
+
+
+def test_extra_data_without_train_routes_is_refused_naming_it(cached, text, tmp_path):
+    from click.testing import CliRunner
+
+    from rivervln.cli import main
+
+    empty, out = _no_train_routes(cached, tmp_path), tmp_path / "run"
+    with pytest.raises(ConfigError, match=f"{empty} holds no train routes"):
+        train([cached, empty], out, POLICY, _cfg(), MeanColour.name, text, progress=False)
+    assert not out.exists(), "refused before anything is written"
+    res = CliRunner().invoke(main, ["train", "--data", str(cached), "--extra-data", str(empty), "--out", str(out)])
+    assert res.exit_code == 1 and res.output.startswith("Error: ConfigError: ") and f"{empty} holds no train routes" \
+        in res.output, res.output
+    assert not out.exists()
+
+
 # --- cached features, and a resume state bounded by what the run's state can be (issue 34's re-probe) ---------
 
 

@@ -11,7 +11,8 @@ since the run began are another input). A resume whose inputs differ is refused 
 each input that differs (:func:`differences`), before anything is loaded or written.
 
 The datasets of one run are distinct (:func:`distinct_datasets`): one named twice, through a link,
-or a copy of it, would have its routes counted twice.
+or a copy of it, would have its routes counted twice; each one after the first holds train routes
+(:func:`extra_datasets_hold_train`): one without adds nothing.
 """
 
 from __future__ import annotations
@@ -93,6 +94,15 @@ def distinct_datasets(roots: list) -> None:
                 raise ConfigError(f"{root} is the same dataset as {before} (the same {how}); its routes would be "
                                   "counted twice: name each dataset once (--data, --extra-data)")
         seen.append((real, sha, Path(root)))
+
+
+def extra_datasets_hold_train(roots: list) -> None:
+    """Refuse (:class:`ConfigError`) a dataset after the first (``--extra-data``) whose manifest lists no
+    train route: only its train split joins the run, so the run would train as if it were not given."""
+    for root in roots[1:]:
+        if not RiverVLNDataset(root).route_ids(TRAIN):
+            raise ConfigError(f"--extra-data {root} holds no train routes (its manifest lists none): it would add "
+                              "nothing to the run; name a dataset with train routes or leave it out")
 
 
 def training_inputs(roots: list, method: str, policy, cfg, backbone: str, init, selection) -> dict:

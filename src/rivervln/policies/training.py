@@ -33,7 +33,7 @@ from rivervln.policies.losses import trajectory_loss
 from rivervln.policies.modeling import build_policy
 from rivervln.policies.processor import IncrementStats
 from rivervln.policies.registry import method_of
-from rivervln.policies.run_inputs import differences, distinct_datasets, training_inputs
+from rivervln.policies.run_inputs import differences, distinct_datasets, extra_datasets_hold_train, training_inputs
 from rivervln.policies.weight_checks import MAX_ELEMENT_BYTES, TORCH_FILE_SLACK, tensor_problem, zip_problem
 from rivervln.tasks.splits import TRAIN, VAL
 from rivervln.utils.atomic import atomic_write
@@ -95,6 +95,7 @@ def train(root: str | Path | list, out: str | Path, policy: PolicyConfig, cfg: T
     (:func:`~rivervln.utils.folder_lock.exclusive_folder`)."""
     roots = list(root) if isinstance(root, (list, tuple)) else [root]
     distinct_datasets(roots)  # before OUT is made
+    extra_datasets_hold_train(roots)
     with exclusive_folder(out, "train"):
         return _train(roots, Path(out), policy, cfg, backbone, text_encoder, progress, init, selector)
 
