@@ -25,7 +25,15 @@ from pathlib import Path
 from rivervln.evaluation.failure_reasons import FAILURE_REASONS, RULES, failure_reason, stop_offset
 from rivervln.evaluation.intervals import wilson_interval
 from rivervln.evaluation.phase_timeline import phase_legend, timeline_svg
-from rivervln.evaluation.report_inputs import check_aggregates, check_no_other_records, read_info, read_map, read_record
+from rivervln.evaluation.report_inputs import (
+    check_aggregates,
+    check_inputs_records,
+    check_no_other_records,
+    missing_maps,
+    read_info,
+    read_map,
+    read_record,
+)
 from rivervln.utils.atomic import atomic_write
 
 STYLE = """
@@ -40,6 +48,7 @@ ul.phase-legend { list-style: none; padding: 0; display: flex; flex-wrap: wrap; 
 .swatch { display: inline-block; width: 14px; height: 10px; margin-right: 5px; border: 1px solid #999; }
 section.episode { border-top: 1px solid #ddd; padding-top: 6px; }
 section.episode p { margin: 2px 0; font-size: 13px; }
+p.note { background: #fff4e0; border: 1px solid #e0a040; padding: 6px 10px; font-size: 13px; }
 img.map { max-width: 100%; height: auto; border: 1px solid #ccc; }
 svg.timeline { max-width: 100%; height: auto; display: block; }
 """
@@ -73,10 +82,13 @@ class ReportSummary:
     maps: int
     timelines: int
     size: int  # bytes
+    missing_maps: int = 0  # episodes without a map (the page names them)
 
     def line(self) -> str:
+        missing = f" ({self.missing_maps} episodes without one, named in the page)" if self.missing_maps else ""
         return (f"report of {self.episodes} episodes of {self.methods} method(s): SR and failure tables, "
-                f"{self.timelines} phase timelines, {self.maps} maps ({self.size / 1024:.0f} kB) -> {self.path}")
+                f"{self.timelines} phase timelines, {self.maps} maps{missing} ({self.size / 1024:.0f} kB) "
+                f"-> {self.path}")
 
 
 def collect(run: Path) -> list[Episode]:
@@ -84,6 +96,7 @@ def collect(run: Path) -> list[Episode]:
     each record its row's and its own run's, no record unlisted, the aggregates the records' sums
     (:mod:`.report_inputs`). What the page shows comes from each record's row as its run makes it."""
     info = read_info(run)
+    check_inputs_records(run, info["per_episode"])
     check_no_other_records(run, info["per_episode"])
     episodes, truths, made = [], [], {}
     for row in info["per_episode"]:
@@ -163,6 +176,19 @@ def episode_section(e: Episode) -> str:
             f"<p>outcome: {escape(str(e.outcome))}</p>{e.timeline}{img}</section>")
 
 
+def maps_note(episodes: list[Episode]) -> str:
+    """A visible note naming the episodes without a map ("" where every episode has one)."""
+    missing = missing_maps([{"method": e.method, "episode_id": e.episode_id} for e in episodes],
+                           {(e.method, e.episode_id) for e in episodes if e.map_png is not None})
+    if not missing:
+        return ""
+    names = ", ".join(f"{escape(m)} · {escape(ep)}" for m, ep in missing)
+    return (f'<p class="note" id="missing-maps"><b>No map for {len(missing)} of {len(episodes)} episodes:</b> '
+            f"{names}. <code>eval closed-loop --videos N</code> draws the maps of the first N episodes of each "
+            f"task (none without it); a map it drew that is listed here is missing from "
+            f"<code>media/&lt;method&gt;/</code> (deleted or moved since).</p>")
+
+
 def build_page(run: Path, episodes: list[Episode]) -> str:
     title = f"rivervln closed-loop report: {Path(run).name or run}"
     methods = _order(e.method for e in episodes)
@@ -171,7 +197,7 @@ def build_page(run: Path, episodes: list[Episode]) -> str:
     return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>{escape(title)}</title>'
             f"<style>{STYLE}</style></head><body><h1>{escape(title)}</h1>"
             f"<p>{len(episodes)} episodes of {len(methods)} method(s) from <code>{escape(str(run))}</code> "
-            f"(eval_info.json, the episode records and their maps).</p>"
+            f"(eval_info.json, the episode records and their maps).</p>{maps_note(episodes)}"
             f'<h2 id="sr">Success rate per task</h2>{sr_table(episodes)}'
             f'<p class="legend">SR: every stage done, the terminal condition met, no contact (docs/closed_loop.md). '
             f"The interval is Wilson's score interval at 95 %.</p>"
@@ -188,5 +214,6 @@ def write_report(run: str | Path, out: str | Path) -> ReportSummary:
     episodes = collect(run)
     page = build_page(run, episodes).encode("utf-8")
     atomic_write(out, lambda tmp: tmp.write_bytes(page))
-    return ReportSummary(out, len({e.method for e in episodes}), len(episodes),
-                         sum(e.map_png is not None for e in episodes), len(episodes), len(page))
+    maps = sum(e.map_png is not None for e in episodes)
+    return ReportSummary(out, len({e.method for e in episodes}), len(episodes), maps, len(episodes), len(page),
+                         len(episodes) - maps)

@@ -2,6 +2,8 @@
 
     RUN/eval_info.json                      its ``per_episode`` rows (method, group, episode id, success)
     RUN/episodes/<method>/<episode_id>.json the record of each row (:class:`EpisodeRecord`), and no other
+    RUN/episodes/<method>.inputs.json       what the method's records were computed from (as ``eval
+                                            closed-loop`` demands of records it reuses; :func:`check_inputs_records`)
     RUN/media/<method>/<episode_id>.png     the episode's map, where the evaluation drew one (``--videos``)
 
 Nothing the page shows is taken on trust from a file that can be edited by hand. Each record must be its
@@ -28,6 +30,7 @@ from rivervln.closed_loop.record import EpisodeRecord, RecordFormatError
 from rivervln.errors import RiverVLNError
 from rivervln.evaluation.closed_loop_metrics import run_aggregates
 from rivervln.evaluation.closed_loop_outputs import INFO_FILE, differences, own_run_differences
+from rivervln.evaluation.episode_inputs import inputs_name, is_inputs_record
 from rivervln.evaluation.record_inputs import input_differences, spec_inputs
 from rivervln.tasks.splits import TEST_UNSEEN
 from rivervln.utils.bounded_read import MiB, read_bounded, read_text_bounded
@@ -181,6 +184,26 @@ def check_no_other_records(run: Path, rows: list[dict]) -> None:
                           f"{f' (and {len(others) - 1} more)' if len(others) > 1 else ''}: its row was dropped, "
                           f"or it is of another evaluation into this folder; {_rerun(run)} with its episodes, or "
                           f"move it out of the folder")
+
+
+def check_inputs_records(run: Path, rows: list[dict]) -> None:
+    """Every method the rows name has its ``RUN/episodes/<method>.inputs.json``, a record of its inputs as
+    ``eval closed-loop`` writes it: that run refuses records without one (they may be of another
+    checkpoint or configuration), so the report does too."""
+    for method in dict.fromkeys(r["method"] for r in rows):
+        path = Path(run) / inputs_name(method)
+        if not path.is_file():
+            raise ReportError(f"{path} is missing: the episode records of {method} cannot be told to be of one "
+                              f"checkpoint and configuration (`eval closed-loop` refuses them too); {_rerun(run)}")
+        if not is_inputs_record(path, method):
+            raise ReportError(f"{path} is no record of {method}'s inputs as `eval closed-loop` writes it; "
+                              f"delete it and {_rerun(run)}")
+
+
+def missing_maps(rows: list[dict], drawn: set[tuple[str, str]]) -> list[tuple[str, str]]:
+    """(method, episode id) of the rows whose map is not in ``drawn`` (those read): the page names them
+    (an evaluation draws the first ``--videos`` episodes' of each task; one it drew may be deleted since)."""
+    return [(r["method"], r["episode_id"]) for r in rows if (r["method"], r["episode_id"]) not in drawn]
 
 
 def read_map(run: Path, method: str, episode_id: str) -> bytes | None:
