@@ -105,6 +105,21 @@ CASES = {
     "text where numbers go": (_column("x", lambda n: ["a"] * n), "'x' must hold numbers"),
     "image name with NUL": (_column("image", lambda n: ["a\x00b.jpg"] * n), "'image' is not a file name"),
     "deeply nested episode": (lambda r: (r / "episode.json").write_text("[" * 50_000 + "]" * 50_000), "nested"),
+    "target naming no object of the world": (_column("target_id", lambda n: [99_999] * n),
+                                             "'target_id' names no object of the route's world at frame 0"),
+    "negative target": (_column("target_id", lambda n: [-1] * 5 + [-7] * (n - 5)),
+                        "'target_id' is not an object id .* at frame 5"),
+    "travel going back": (_frames(lambda t: t.set_column(t.schema.get_field_index("travel"), "travel", pa.array(
+        [v - (500.0 if k >= 10 else 0.0) for k, v in enumerate(t.column("travel").to_pylist())]))),
+                          "'travel' (is negative|goes back) at frame 10"),
+    "frames all numbered 0": (_column("frame", lambda n: [0] * n), "'frame' is not the frame's number at frame 1"),
+    "absurd x": (_column("x", lambda n: [0.0] * 3 + [1e300] * (n - 3)), "'x' is not a position within .* at frame 3"),
+    "absurd y": (_column("y", lambda n: [0.0] * 3 + [2e5] * (n - 3)), "'y' is not a position within .* at frame 3"),
+    "absurd yaw": (_column("yaw", lambda n: [0.0] * 3 + [1e300] * (n - 3)), "'yaw' is not a heading .* at frame 3"),
+    "empty instruction": (_episode(lambda e: e["instructions"][0].update(instruction="") or e),
+                          "instructions\\[0\\].instruction must be a non-empty text"),
+    "blank instruction": (_episode(lambda e: e["instructions"][1].update(instruction="  ") or e),
+                          "instructions\\[1\\].instruction must be a non-empty text"),
 }
 
 

@@ -14,12 +14,14 @@ import pyarrow as pa
 from rivervln.data.format import MAX_TIME, SPLITS, DatasetFormatError
 from rivervln.tasks.plan import PHASES, PhasePlan
 from rivervln.tasks.route import Route, RouteFormatError
+from rivervln.world.validation import COORD_LIMIT
 
 EPISODE_KEYS = {"spec": dict, "instructions": list, "expert": dict, "summary": dict, "files": dict}  # and their types
 NUMERIC_COLUMNS = ("t", "travel", "x", "y", "yaw", "u", "v", "r", "dx", "dy", "dyaw")
 INTEGER_COLUMNS = ("frame", "phase_index", "target_id")
 STRING_COLUMNS = ("phase", "boxes", "image")
 REBUILD = "rebuild the route with `rivervln dataset build`"
+YAW_LIMIT = 4 * math.pi  # rad: a build writes headings wrapped to [-pi, pi], an import its odometry's
 
 # summary key -> (kinds, lowest value): what `dataset stats` adds up; every number finite
 SUMMARY_NUMBERS = {"frames": (int, 1), "instructions": (int, 1), "phases": (int, 1), "boxes": (int, 0),
@@ -30,6 +32,11 @@ def check_episode(path: Path, data: dict) -> None:
     """The parts of an episode file every reader relies on: the summary (:func:`check_summary`), the
     spec's task and split, the source, the route (``Route.from_dict``; an imported run has none)."""
     check_summary(path, data["summary"], len(data["instructions"]))
+    for i, item in enumerate(data["instructions"]):  # an empty instruction is no instruction
+        text = item.get("instruction") if isinstance(item, dict) else None
+        if not isinstance(text, str) or not text.strip():
+            raise DatasetFormatError(f"{path}: instructions[{i}].instruction must be a non-empty text; got "
+                                     f"{text!r:.40}; {REBUILD}")
     spec = data["spec"]
     if not isinstance(spec.get("task"), str) or spec.get("split") not in SPLITS:
         raise DatasetFormatError(f"{path}: spec must name its 'task' and its 'split' (one of {list(SPLITS)}); "
@@ -82,11 +89,14 @@ def _is_text(kind) -> bool:
     return pa.types.is_string(kind) or pa.types.is_large_string(kind)
 
 
-def check_frames(path: Path, cols: dict[str, np.ndarray], plans: list[PhasePlan]) -> None:
+def check_frames(path: Path, cols: dict[str, np.ndarray], plans: list[PhasePlan],
+                 object_ids: set[int] | None = None) -> None:
     """A frame table the loader can use: rows; finite numbers; whole numbers without gaps (nulls);
-    times from 0 on, never back; known phases, each frame's ``phase_index`` a phase of every plan of
-    the route (the training samples index each) and its ``phase`` that of the first (the oracle's);
-    image names of text without NUL."""
+    frames numbered 0 to n-1 in order; times from 0 on, never back; travel from 0 on, never back;
+    positions within ``COORD_LIMIT`` of the world origin, headings within ``YAW_LIMIT``; known
+    phases, each frame's ``phase_index`` a phase of every plan of the route (the training samples
+    index each) and its ``phase`` that of the first (the oracle's); each ``target_id`` -1 (none) or,
+    given the world's ``object_ids``, one of them; image names of text without NUL."""
     if not len(cols["frame"]):
         raise DatasetFormatError(f"{path}: the frame table has no rows; rebuild the route")
     for name in NUMERIC_COLUMNS:
@@ -94,6 +104,21 @@ def check_frames(path: Path, cols: dict[str, np.ndarray], plans: list[PhasePlan]
     for name in INTEGER_COLUMNS:
         if not np.issubdtype(np.asarray(cols[name]).dtype, np.integer):
             raise DatasetFormatError(f"{path}: column {name!r} has empty (null) values; {REBUILD}")
+    frame = np.asarray(cols["frame"])
+    _first_bad(path, "frame", frame != np.arange(len(frame)), "is not the frame's number (0 to n-1 in order)")
+    travel = np.asarray(cols["travel"], float)
+    _first_bad(path, "travel", travel < 0, "is negative")
+    _first_bad(path, "travel", np.r_[False, np.diff(travel) < 0], "goes back (travel never decreases)")
+    for name in ("x", "y"):
+        _first_bad(path, name, np.abs(np.asarray(cols[name], float)) > COORD_LIMIT,
+                   f"is not a position within {COORD_LIMIT:g} m of the world origin")
+    _first_bad(path, "yaw", np.abs(np.asarray(cols["yaw"], float)) > YAW_LIMIT,
+               f"is not a heading within +-{YAW_LIMIT:.4g} rad (4 pi)")
+    target = np.asarray(cols["target_id"])
+    _first_bad(path, "target_id", target < -1, "is not an object id (or -1 for none)")
+    if object_ids is not None:
+        known = np.array(sorted(object_ids | {-1}))
+        _first_bad(path, "target_id", ~np.isin(target, known), "names no object of the route's world")
     t = np.asarray(cols["t"], float)
     _first_bad(path, "t", (t < 0) | (t > MAX_TIME), f"is not a time in [0, {MAX_TIME:g}] s")
     _first_bad(path, "t", np.r_[False, np.diff(t) < 0], "goes back in time")

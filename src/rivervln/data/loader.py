@@ -158,7 +158,8 @@ class Episode:
             raise DatasetFormatError(f"{path}: missing column(s) {missing}")
         check_schema(path, table.schema)
         cols = {name: table.column(name).to_numpy(zero_copy_only=False) for name in FRAME_COLUMNS}
-        check_frames(path, cols, self.plans)
+        ids = None if self.meta.get("world") is None else {o.id for o in self.world.objects}  # an import has none
+        check_frames(path, cols, self.plans, ids)
         return cols
 
     @property
