@@ -13,7 +13,7 @@ from rivervln.closed_loop import ClosedLoopConfig, EpisodeSpec, Scenario, run_ep
 from rivervln.closed_loop.agent import StraightAgent
 from rivervln.data import RouteSpec
 from rivervln.errors import ConfigError
-from rivervln.evaluation.live_view import TOPICS, LiveView
+from rivervln.evaluation.live_view import LATCHED, TOPICS, LiveView
 from rivervln.sensors import Renderer
 
 SPEC = EpisodeSpec(RouteSpec(0, "val", 2, "left", ("urban", "rural"), "train"), 0, 2)
@@ -178,7 +178,9 @@ class _JoinLate:
         self.thread = threading.Thread(target=_client, args=(self.view.port, *self.args), daemon=True)
         self.thread.start()
         assert self.args[1].wait(20), "the late client connected and subscribed"
-        time.sleep(0.3)  # the server has taken the subscriptions
+        deadline = time.monotonic() + 20  # until the server has taken the subscriptions (a fixed 0.3 s flaked)
+        while self.view._resend != set(LATCHED) and time.monotonic() < deadline:
+            time.sleep(0.02)
 
     def observed(self, obs, report):
         self.view.observed(obs, report)
