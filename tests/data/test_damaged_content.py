@@ -112,7 +112,8 @@ CASES = {
     "travel going back": (_frames(lambda t: t.set_column(t.schema.get_field_index("travel"), "travel", pa.array(
         [v - (500.0 if k >= 10 else 0.0) for k, v in enumerate(t.column("travel").to_pylist())]))),
                           "'travel' (is negative|goes back) at frame 10"),
-    "frames all numbered 0": (_column("frame", lambda n: [0] * n), "'frame' is not the frame's number at frame 1"),
+    "frames all numbered 0": (_column("frame", lambda n: [0] * n),
+                              "'frame' is not the frame's number \\(0 to n-1 in order\\) at frame 1"),
     "absurd x": (_column("x", lambda n: [0.0] * 3 + [1e300] * (n - 3)), "'x' is not a position within .* at frame 3"),
     "absurd y": (_column("y", lambda n: [0.0] * 3 + [2e5] * (n - 3)), "'y' is not a position within .* at frame 3"),
     "absurd yaw": (_column("yaw", lambda n: [0.0] * 3 + [1e300] * (n - 3)), "'yaw' is not a heading .* at frame 3"),

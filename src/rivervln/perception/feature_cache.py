@@ -164,4 +164,4 @@ def _save_atomic(path: Path, array: np.ndarray) -> None:
         with open(tmp, "wb") as fh:  # a handle: np.save would add ".npy" to a path
             np.save(fh, array)
 
-    atomic_write(path, write)
+    atomic_write(path, write, managed=True)  # a damaged cache file (a FIFO too) is replaced

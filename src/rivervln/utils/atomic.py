@@ -19,10 +19,13 @@ from rivervln.errors import OutputError
 from rivervln.utils.bounded_read import file_kind
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[Path], object]) -> Path:
-    """Write ``path`` atomically: ``write(tmp)`` writes the whole file at ``tmp``; returns ``path``."""
+def atomic_write(path: str | os.PathLike, write: Callable[[Path], object], managed: bool = False) -> Path:
+    """Write ``path`` atomically: ``write(tmp)`` writes the whole file at ``tmp``; returns ``path``.
+    ``managed``: ``path`` is a file of a folder the command manages (a feature cache), where whatever stands
+    at its name is replaced, a FIFO included; elsewhere a FIFO, a device or a socket is refused."""
     path = Path(path)
-    check_replaceable(path)
+    if not managed:
+        check_replaceable(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_beside(path)
     try:
