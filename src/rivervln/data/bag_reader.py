@@ -40,6 +40,7 @@ import numpy as np
 
 from rivervln.data.format import IMAGE_SIZE, MAX_IMAGE_PIXELS, DatasetFormatError
 from rivervln.errors import RiverVLNError
+from rivervln.geometry import wrap_angle
 from rivervln.tasks.plan import PHASES
 from rivervln.utils.bounded_read import MAX_JSON_BYTES, file_kind
 
@@ -259,9 +260,8 @@ def check_motion(bag: Path, odo: np.ndarray) -> None:
         k = int(np.flatnonzero(fast)[0])
         raise BagImportError(f"{bag}: the odometry jumps {step[k]:.6g} m in {dt[k]:.3g} s at t = {t[k]:.2f} s "
                              f"(faster than {MAX_SPEED:g} m/s: a position glitch)")
-    travel = np.concatenate([[0.0], np.cumsum(step)])
     last = np.searchsorted(t, t + SPEED_WINDOW, side="right") - 1  # the last message within the window from each
-    moved = travel[last] - travel
+    moved = _within_window(step, last)
     burst = moved > MAX_SPEED * SPEED_WINDOW * (1 + 1e-9)
     if burst.any():
         k = int(np.flatnonzero(burst)[0])
@@ -275,21 +275,26 @@ def _check_turning(bag: Path, t: np.ndarray, dt: np.ndarray, yaw: np.ndarray, la
     """Refuse a heading the poses turn faster than ``MAX_YAW_RATE``: between two messages (judged over at
     least ``SPEED_WINDOW``, as log times cluster), and in all within any ``SPEED_WINDOW`` (``last``: the
     last message within the window from each)."""
-    turn = np.abs((np.diff(yaw) + np.pi) % (2 * np.pi) - np.pi)  # each step's turn, the short way round
+    turn = np.abs(wrap_angle(np.diff(yaw)))  # each step's turn, the short way round
     fast = turn > MAX_YAW_RATE * np.maximum(dt, SPEED_WINDOW) * (1 + 1e-9)
     if fast.any():
         k = int(np.flatnonzero(fast)[0])
         raise BagImportError(f"{bag}: the odometry's heading turns {turn[k]:.6g} rad in {dt[k]:.3g} s at t = "
                              f"{t[k]:.2f} s (faster than {MAX_YAW_RATE:.3g} rad/s over {SPEED_WINDOW:g} s or more: a "
                              "heading glitch, or orientations that are not the vessel's)")
-    turned = np.concatenate([[0.0], np.cumsum(turn)])
-    spun = turned[last] - turned
+    spun = _within_window(turn, last)
     burst = spun > MAX_YAW_RATE * SPEED_WINDOW * (1 + 1e-9)
     if burst.any():
         k = int(np.flatnonzero(burst)[0])
         raise BagImportError(f"{bag}: the odometry's heading turns {spun[k]:.6g} rad within {SPEED_WINDOW:g} s from "
                              f"t = {t[k]:.2f} s, over {last[k] - k} messages (faster than {MAX_YAW_RATE:.3g} rad/s: a "
                              "heading glitch, or a burst of turns each too small to see)")
+
+
+def _within_window(steps: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """For each message, the sum of ``steps`` (one between each two messages) from it to ``last[k]``."""
+    total = np.concatenate([[0.0], np.cumsum(steps)])
+    return total[last] - total
 
 
 def decode_image(msg, msgtype: str) -> np.ndarray:
