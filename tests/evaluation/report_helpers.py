@@ -1,6 +1,26 @@
-"""Reading the report's HTML back with the standard library: its tables by id, its images, its SVG strips."""
+"""Reading the report's HTML back with the standard library: its tables by id, its images, its SVG strips;
+and the tiny real evaluation run the report tests read."""
 
+import shutil
 from html.parser import HTMLParser
+from pathlib import Path
+
+
+def make_run(out: Path, methods: list[str]) -> Path:
+    """One Val Right trial of each (checkpoint-free) method into ``out``, a map each: the real command's
+    library call."""
+    from rivervln.closed_loop import episode_specs
+    from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
+    from rivervln.evaluation.closed_loop_jobs import resolve_checkpoints
+
+    evaluate_closed_loop(resolve_checkpoints(None, methods), {"right": episode_specs("val", ["right"], 1)}, out,
+                         workers=1, videos=1, progress=False)
+    return out
+
+
+def copy_run(run: Path, tmp_path: Path) -> Path:
+    """The run without its GIFs (the report reads none), to break."""
+    return Path(shutil.copytree(run, tmp_path / "run", ignore=shutil.ignore_patterns("*.gif")))
 
 
 class PageParser(HTMLParser):

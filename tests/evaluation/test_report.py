@@ -12,12 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from report_helpers import parse_page, table_dicts
+from report_helpers import copy_run, make_run, parse_page, table_dicts
 
 from rivervln.cli import main
-from rivervln.closed_loop import episode_specs
-from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
-from rivervln.evaluation.closed_loop_jobs import resolve_checkpoints
 from rivervln.evaluation.failure_reasons import FAILURE_REASONS, RULES
 from rivervln.evaluation.intervals import wilson_interval
 from rivervln.evaluation.report_inputs import ReportError
@@ -30,10 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """One Val Right trial of the ceiling and both floors, a map each (the real command's library call)."""
-    out = tmp_path_factory.mktemp("run")
-    evaluate_closed_loop(resolve_checkpoints(None, METHODS), {"right": episode_specs("val", ["right"], 1)}, out,
-                         workers=1, videos=1, progress=False)
-    return out
+    return make_run(tmp_path_factory.mktemp("run"), METHODS)
 
 
 @pytest.fixture(scope="module")
@@ -136,11 +130,6 @@ def test_wilson_interval():
             wilson_interval(*args)
 
 
-def _copy(run, tmp_path):
-    """The run without its GIFs (the report reads none), to break."""
-    return Path(shutil.copytree(run, tmp_path / "run", ignore=shutil.ignore_patterns("*.gif")))
-
-
 def _refused(run, out, *words):
     """The report refuses ``run`` with a one-line ReportError holding ``words``, and writes nothing."""
     result = CliRunner().invoke(main, ["report", str(run), "--out", str(out)])
@@ -162,7 +151,7 @@ def _first(run):
     ("garbled record", ["cannot be read as JSON", "delete it"]), ("record of another episode", ["is not the episode"]),
     ("edited record", ["lacks"]), ("map not a png", ["is not a PNG"]), ("other success", ["its row.success is"])])
 def test_a_missing_or_garbled_input_is_a_named_error_and_nothing_is_written(run, tmp_path, damage, words):
-    broken = _copy(run, tmp_path)
+    broken = copy_run(run, tmp_path)
     info_path = broken / "eval_info.json"
     info = json.loads(info_path.read_text())
     row, record = _first(broken)
@@ -285,7 +274,7 @@ def test_a_record_or_aggregate_edited_by_hand_is_refused_not_reported(run, tmp_p
     """Each record's metrics and row are recomputed from it (as `eval closed-loop` does before it reuses one),
     its inputs made again from its spec, and eval_info.json's rows and aggregates must be what they add up
     to: a failed run edited to claim SR 1.00 in the record and eval_info.json alike was reported as such."""
-    broken = _copy(run, tmp_path)
+    broken = copy_run(run, tmp_path)
     change, words = TRUTH_EDITS[edit]
     change(broken)
     out = tmp_path / "pages" / "report.html"
@@ -297,7 +286,7 @@ def test_a_record_or_aggregate_edited_by_hand_is_refused_not_reported(run, tmp_p
 def test_the_editors_own_rewrite_of_eval_info_passes(run, tmp_path):
     """What the edits above build on: eval_info.json rewritten with its rows unchanged and the aggregates
     made again is reported as the run it is (so each refusal above is its edit's)."""
-    broken = _copy(run, tmp_path)
+    broken = copy_run(run, tmp_path)
     _claim(broken, "straight", {})
     result = CliRunner().invoke(main, ["report", str(broken), "--out", str(tmp_path / "page.html")])
     assert result.exit_code == 0, result.output

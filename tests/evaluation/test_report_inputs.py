@@ -3,17 +3,12 @@
 maps are missing (reported, the page naming the episodes without one)."""
 
 import json
-import shutil
-from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-from report_helpers import parse_page
+from report_helpers import copy_run, make_run, parse_page
 
 from rivervln.cli import main
-from rivervln.closed_loop import episode_specs
-from rivervln.evaluation.closed_loop_eval import evaluate_closed_loop
-from rivervln.evaluation.closed_loop_jobs import resolve_checkpoints
 
 METHODS = ["expert", "straight"]  # checkpoint-free
 
@@ -21,14 +16,7 @@ METHODS = ["expert", "straight"]  # checkpoint-free
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """One Val Right trial of each method, a map each."""
-    out = tmp_path_factory.mktemp("run")
-    evaluate_closed_loop(resolve_checkpoints(None, METHODS), {"right": episode_specs("val", ["right"], 1)}, out,
-                         workers=1, videos=1, progress=False)
-    return out
-
-
-def _copy(run, tmp_path):
-    return Path(shutil.copytree(run, tmp_path / "run", ignore=shutil.ignore_patterns("*.gif")))
+    return make_run(tmp_path_factory.mktemp("run"), METHODS)
 
 
 def _report(run, out):
@@ -37,7 +25,7 @@ def _report(run, out):
 
 @pytest.mark.parametrize("damage", ["missing", "not a record"])
 def test_records_without_their_inputs_record_are_refused_naming_it(run, tmp_path, damage):
-    broken = _copy(run, tmp_path)
+    broken = copy_run(run, tmp_path)
     inputs = broken / "episodes" / "straight.inputs.json"
     if damage == "missing":
         inputs.unlink()
@@ -51,7 +39,7 @@ def test_records_without_their_inputs_record_are_refused_naming_it(run, tmp_path
 
 
 def test_a_missing_map_is_named_in_the_page(run, tmp_path):
-    broken = _copy(run, tmp_path)
+    broken = copy_run(run, tmp_path)
     row = json.loads((broken / "eval_info.json").read_text())["per_episode"][0]
     (broken / "media" / row["method"] / f"{row['episode_id']}.png").unlink()
     out = tmp_path / "report.html"
