@@ -4,18 +4,17 @@ import os
 import re
 import shutil
 import struct
-from dataclasses import asdict
 from pathlib import Path, PureWindowsPath
 
 import pytest
 import torch
+from checkpoint_helpers import STATS, save_tiny
 from safetensors.torch import load_file, save_file
 
 from rivervln.errors import CheckpointError
 from rivervln.policies import checkpoint
 from rivervln.policies.factory import SHIPPED_CHECKPOINTS
 from rivervln.policies.modeling import build_policy
-from rivervln.policies.processor import IncrementStats
 from rivervln.policies.registry import METHOD_NAMES, config_of
 from rivervln.policies.run_inputs import CHECKPOINT_FILES, dataset_sha256
 from rivervln.policies.training import TrainConfig
@@ -23,15 +22,10 @@ from rivervln.policies.training import TrainConfig
 SHIPPED = SHIPPED_CHECKPOINTS
 ROOT = Path(__file__).resolve().parents[2]
 WEIGHTS = checkpoint.WEIGHTS_FILE
-STATS = IncrementStats((0.99, 0.001, -0.002), (0.05, 0.02, 0.03))
 
 
 def _save(directory, method="pgt-nav"):
-    policy = config_of(method, dim=32, heads=4, layers=1)
-    torch.manual_seed(0)
-    checkpoint.save(directory, build_policy(policy, STATS), method, policy, STATS, train=asdict(TrainConfig()),
-                    data="none", backbone="mean-colour")
-    return directory
+    return save_tiny(directory, method)
 
 
 def test_round_trip_keeps_weights_statistics_and_method(tmp_path):

@@ -11,35 +11,29 @@ import re
 import shutil
 import signal
 import struct
-import zipfile
 from dataclasses import asdict
 from pathlib import Path
 
 import pytest
 import torch
+from checkpoint_helpers import deflated, save_tiny
 from safetensors.torch import load_file, save_file
 
 from rivervln.config import QUOTE_LIMIT, quoted
 from rivervln.errors import CheckpointError, ConfigError
 from rivervln.policies import checkpoint
 from rivervln.policies.factory import SHIPPED_CHECKPOINTS
-from rivervln.policies.modeling import build_policy
 from rivervln.policies.processor import IncrementStats
-from rivervln.policies.registry import METHOD_NAMES, config_of
+from rivervln.policies.registry import METHOD_NAMES
 from rivervln.policies.training import TrainConfig, load_trained
 
 ROOT = Path(__file__).resolve().parents[2]
 WEIGHTS = checkpoint.WEIGHTS_FILE
-STATS = IncrementStats((0.99, 0.001, -0.002), (0.05, 0.02, 0.03))
 LONG_DIGITS = re.compile(r"\d{60}")  # a number echoed past the quote limit
 
 
 def _save(directory, method="pgt-nav"):
-    policy = config_of(method, dim=32, heads=4, layers=1)
-    torch.manual_seed(0)
-    checkpoint.save(directory, build_policy(policy, STATS), method, policy, STATS, train=asdict(TrainConfig()),
-                    data="none", backbone="mean-colour")
-    return directory
+    return save_tiny(directory, method)
 
 
 def _converter():
@@ -80,15 +74,6 @@ def _deadline(seconds: int = 20):
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
-
-
-def _deflated(data: bytes) -> bytes:
-    """A torch zip re-packed with every member deflated (a zip bomb, when it holds zeros)."""
-    out = io.BytesIO()
-    with zipfile.ZipFile(io.BytesIO(data)) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
-        for info in src.infolist():
-            dst.writestr(info.filename, src.read(info))
-    return out.getvalue()
 
 
 def _torch_bytes(obj) -> bytes:
@@ -195,7 +180,7 @@ def test_a_config_of_wrong_types_is_a_named_error_and_the_folder_is_left_as_it_w
 def test_a_deflated_model_pt_that_inflates_past_its_model_is_refused_before_it_is_read(tmp_path, monkeypatch):
     d = _version_2(_save(tmp_path / "bomb"))
     state = torch.load(d / "model.pt") | {"padding": torch.zeros(16 * 2**20)}  # 64 MiB of zeros
-    (d / "model.pt").write_bytes(_deflated(_torch_bytes(state)))
+    (d / "model.pt").write_bytes(deflated(_torch_bytes(state)))
     assert (d / "model.pt").stat().st_size < 2**20
     before = _files(d)
     monkeypatch.setattr(torch, "load", lambda *a, **k: pytest.fail("torch.load reached"))

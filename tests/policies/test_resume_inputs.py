@@ -5,6 +5,7 @@ import shutil
 
 import pytest
 import torch
+from checkpoint_helpers import deflated
 
 from dataset_variants import other_dataset
 from rivervln.errors import CheckpointError, ConfigError
@@ -205,17 +206,6 @@ def test_a_resume_on_cached_features_changed_since_the_run_began_is_refused(feat
     assert _files(out) == before
 
 
-def _deflated(data: bytes) -> bytes:
-    import io
-    import zipfile
-
-    out = io.BytesIO()
-    with zipfile.ZipFile(io.BytesIO(data)) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
-        for info in src.infolist():
-            dst.writestr(info.filename, src.read(info))
-    return out.getvalue()
-
-
 def test_a_resume_state_that_inflates_past_the_runs_state_is_refused_before_it_is_read(cached, text, run,
                                                                                       monkeypatch):
     import io
@@ -224,7 +214,7 @@ def test_a_resume_state_that_inflates_past_the_runs_state_is_refused_before_it_i
     saved = torch.load(last, weights_only=True)
     buf = io.BytesIO()
     torch.save(saved | {"model": saved["model"] | {"padding": torch.zeros(16 * 2**20)}}, buf)  # 64 MiB of zeros
-    last.write_bytes(_deflated(buf.getvalue()))
+    last.write_bytes(deflated(buf.getvalue()))
     assert last.stat().st_size < 2**20
     before = _files(run)
     monkeypatch.setattr(torch, "load", lambda *a, **k: pytest.fail("torch.load reached"))

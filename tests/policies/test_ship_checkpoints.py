@@ -2,21 +2,15 @@
 (ties: the lower seed), byte for byte, and writes the model card from the runs' logs."""
 import importlib.util
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 import pytest
-import torch
+from checkpoint_helpers import save_tiny
 
 from rivervln.evaluation.offline import PAPER_TABLE_I
 from rivervln.policies import checkpoint
-from rivervln.policies.modeling import build_policy
-from rivervln.policies.processor import IncrementStats
-from rivervln.policies.registry import config_of
-from rivervln.policies.training import TrainConfig
 
 ROOT = Path(__file__).resolve().parents[2]
-STATS = IncrementStats((0.99, 0.001, -0.002), (0.05, 0.02, 0.03))
 
 
 def _script():
@@ -30,10 +24,7 @@ def _run(root: Path, name: str, method: str, seed: int, srs: tuple[float, float]
     """A finished DAgger folder: dagger.json with rounds 0 and 1 of selection SR ``srs``, best/ a tiny model."""
     folder = root / name
     best = folder / "best"
-    policy = config_of(method, dim=32, heads=4, layers=1)
-    torch.manual_seed(seed)
-    checkpoint.save(best, build_policy(policy, STATS), method, policy, STATS, train=asdict(TrainConfig()),
-                    data="none", backbone="mean-colour")
+    save_tiny(best, method, seed)
     (best / "metrics.csv").write_text("epoch,train_loss\n1,1.0\n")
     rounds = [{"round": 0, "beta": None, "best_epoch": 2, "val_sr": srs[0], "seconds": 60.0},
               {"round": 1, "beta": 0.5, "routes": 3, "frames": 1200, "success": 0.5, "best_epoch": 1,
