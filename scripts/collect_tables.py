@@ -6,7 +6,8 @@ OUT is what make_tables.sh writes (any part may be missing; a missing part is na
 
 - ``OUT/seed<S>/val/``: ``eval closed-loop --tasks all`` of the floors, PGT-NAV (and its learned-stop
   variant) and the expert on dataset seed S: Table II per seed and the bench;
-- ``OUT/seed<S>/table3/``: ``eval closed-loop --tasks left,right`` of every method: Table III;
+- ``OUT/seed<S>/table3/``: ``eval closed-loop --tasks left,right`` of the baselines and ablations: Table III
+  is their rows with the Left and Right rows of the seed's Val run (the same trials);
 - ``OUT/table1.json``: ``eval offline`` (Table I); ``OUT/sensitivity_<split>.json``: ``eval sensitivity``.
 
 Every SR is printed with its trials and Wilson 95 % interval (rivervln.evaluation.intervals).
@@ -50,6 +51,19 @@ def seed_infos(out: Path, part: str) -> dict[int, dict]:
         if folder.name[4:].isdigit() and (info := _read(folder / part / "eval_info.json")) is not None:
             found[int(folder.name[4:])] = info
     return dict(sorted(found.items()))
+
+
+def pooled_seeds(*parts: dict[int, dict]) -> dict[int, dict]:
+    """Per seed, one evaluation of every method found in any of ``parts`` (seed -> eval_info): their
+    episode rows together, a method's rows from the first part that has it."""
+    pooled: dict[int, dict] = {}
+    for part in parts:
+        for s, info in part.items():
+            into = pooled.setdefault(s, {"per_episode": [], "aggregated": {}})
+            new = [m for m in info["aggregated"] if m not in into["aggregated"]]
+            into["per_episode"] += [r for r in info["per_episode"] if r["method"] in new]
+            into["aggregated"] |= {m: info["aggregated"][m] for m in new}
+    return dict(sorted(pooled.items()))
 
 
 def sr_cell(a: dict | None, digits: int = 3) -> str:
@@ -150,9 +164,10 @@ def collect(out: Path) -> str:
         parts.append(f"## Table II by seed: {METHOD_LABELS[method]}\n\n" + (md or "(no run of it under seed*/val)"))
     for s, info in val.items():
         parts.append(f"## SR per task and method, seed {s} (the bench)\n\n" + task_sr_markdown(info["aggregated"]))
+    t3 = pooled_seeds(val, t3)
     md = table3_by_seed(t3)
-    parts.append("## Table III (left/right)\n\n" + (md or "(no run under seed*/table3)"))
-    targets += table3_targets(t3) or ["- Table III: no run under seed*/table3; not measured"]
+    parts.append("## Table III (left/right)\n\n" + (md or "(no run under seed*/val or seed*/table3)"))
+    targets += table3_targets(t3) or ["- Table III: no run under seed*/val or seed*/table3; not measured"]
     if (t1 := _read(out / "table1.json")) is not None:
         parts.append("## Table I (Val)\n\n" + table_markdown(t1))
         targets += table1_targets(t1)

@@ -6,12 +6,13 @@
 # Per seed S (the worlds of dataset seed S; seed 0's Val and Test-Unseen routes were not trained on):
 #   OUT/seedS/val     Table II and the bench: the floors, PGT-NAV, its learned-stop variant and the expert,
 #                     20 trials per task on Val and the 20-trial Test-Unseen row;
-#   OUT/seedS/table3  Table III: every method on 20 Left and 20 Right trials.
+#   OUT/seedS/table3  the other learned methods (the baselines and ablations) on the same 20 Left and 20 Right
+#                     trials; Table III is their rows with the Val run's (collect_tables.py pools both).
 # Then on a paper-scale build of dataset seed 0 (the shipped models' training build, rebuilt):
 #   OUT/table1.json, OUT/sensitivity_val.json, OUT/sensitivity_test-unseen.json.
 # Last, OUT/report_seed<first>.html (rivervln report) and OUT/tables.md (scripts/collect_tables.py, which
 # also measures issue 32's targets). Resumable: run it again after an interruption; a finished episode
-# is reused. About 2.5 h on 2 cores (each seed's two evaluations ~45 min, the build and features ~10 min).
+# is reused. About 2.5 h on 2 cores (each seed's two evaluations ~30 min, the build and features ~10 min).
 set -euo pipefail
 OUT=${1:?usage: bash scripts/make_tables.sh OUT [SEED ...]}
 shift
@@ -22,8 +23,7 @@ mkdir -p "$OUT"
 for S in "${SEEDS[@]}"; do
   rivervln eval closed-loop --methods straight,always-left,pgt-nav,pgt-nav-learned-stop,expert --tasks all \
     --trials 20 --split val --seed "$S" --workers 2 --out "$OUT/seed$S/val"
-  rivervln eval closed-loop \
-    --methods straight,always-left,gnm-style,vint-style,no-phase,no-temporal,no-grounding,pgt-nav,expert \
+  rivervln eval closed-loop --methods gnm-style,vint-style,no-phase,no-temporal,no-grounding \
     --tasks left,right --trials 20 --split val --seed "$S" --workers 2 --out "$OUT/seed$S/table3"
 done
 if [ ! -f "$OUT/paper/dataset.json" ]; then

@@ -36,14 +36,15 @@ def _info(rows: list[dict], successes: dict[str, list[bool]]) -> dict:
     return {"per_episode": per_episode, "aggregated": {m: {} for m in successes}}
 
 
-def test_a_real_run_gives_the_bench_and_table_iii_and_names_what_is_missing(collect_tables, real_rows, tmp_path):
-    run = make_run(tmp_path / "seed0" / "val", ["straight", "always-left"])
-    (tmp_path / "seed0" / "table3").mkdir()
-    (tmp_path / "seed0" / "table3" / "eval_info.json").write_text((run / "eval_info.json").read_text())
+def test_real_runs_give_the_bench_and_table_iii_and_name_what_is_missing(collect_tables, tmp_path):
+    make_run(tmp_path / "seed0" / "val", ["straight", "always-left"])
+    make_run(tmp_path / "seed0" / "table3", ["always-left", "expert"])  # always-left: the Val run's rows count
     text = collect_tables.collect(tmp_path)
     assert "SR per task and method, seed 0" in text and "| Always-left (floor) |" in text
     table3 = text.split("## Table III (left/right)")[1].split("##")[0]
-    assert "SR, seed 0 (95 %, trials)" in table3 and "| Straight (floor) |" in table3
+    rows = [line for line in table3.splitlines()[4:] if line.startswith("| ")]  # after the title and header
+    assert [r.split(" | ")[0] for r in rows] == ["| Straight (floor)", "| Always-left (floor)", "| Expert (ceiling)"]
+    assert "SR, seed 0 (95 %, trials)" in table3 and all(", 1) |" in r for r in rows)  # one trial each, not two
     assert "(no run of it under seed*/val)" in text  # no PGT-NAV in this run
     assert "- seed 0: no PGT-NAV row; the Table III targets are not measured" in text
     assert "- Table I: no table1.json; not measured" in text
