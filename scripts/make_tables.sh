@@ -10,8 +10,9 @@
 #                     trials; Table III is their rows with the Val run's (collect_tables.py pools both).
 # Then on a paper-scale build of dataset seed 0 (the shipped models' training build, rebuilt):
 #   OUT/table1.json, OUT/sensitivity_val.json, OUT/sensitivity_test-unseen.json.
-# Last, OUT/report_seed<first>.html (rivervln report) and OUT/tables.md (scripts/collect_tables.py, which
-# also measures issue 32's targets). Resumable: run it again after an interruption; a finished episode
+# Last, the pages of `rivervln report`: OUT/report_seed<first>.html (that seed's whole Val run, no maps) and
+# OUT/report_example.html (PGT-NAV and always-left on 2 Left and 2 Right trials, each with its map: the
+# example docs/ links), and OUT/tables.md (scripts/collect_tables.py, which also measures issue 32's targets). Resumable: run it again after an interruption; a finished episode
 # is reused. About 2.5 h on 2 cores (each seed's two evaluations ~30 min, the build and features ~10 min).
 set -euo pipefail
 OUT=${1:?usage: bash scripts/make_tables.sh OUT [SEED ...]}
@@ -35,6 +36,9 @@ rivervln eval offline --data "$OUT/paper" --out "$OUT/table1.json"
 for split in val test-unseen; do
   rivervln eval sensitivity --data "$OUT/paper" --runs "$SHIPPED" --split "$split" --out "$OUT/sensitivity_$split.json"
 done
-rm -f "$OUT/report_seed${SEEDS[0]}.html"
+rivervln eval closed-loop --methods always-left,pgt-nav --tasks left,right --trials 2 --videos 2 --split val \
+  --seed "${SEEDS[0]}" --workers 2 --out "$OUT/example"
+rm -f "$OUT/report_seed${SEEDS[0]}.html" "$OUT/report_example.html"
 rivervln report "$OUT/seed${SEEDS[0]}/val" --out "$OUT/report_seed${SEEDS[0]}.html"
+rivervln report "$OUT/example" --out "$OUT/report_example.html"
 python "$(dirname "$0")/collect_tables.py" "$OUT"
