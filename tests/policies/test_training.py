@@ -42,6 +42,48 @@ def test_train_checkpoint_and_resume_exactly(cached, text, tmp_path):
     assert all(torch.equal(a[k], b[k]) for k in a), "a resumed run ends exactly where an unbroken one does"
 
 
+class _Stopped(Exception):
+    pass
+
+
+def test_a_run_stopped_inside_its_first_epoch_resumes_as_itself(cached, text, tmp_path):
+    """Stopped after its first candidate was written (the selection's episodes under way), before any
+    last.pt of an epoch: the run resumes, and ends where an unbroken one does, one metrics row per epoch."""
+    policy = config_of("pgt-nav", **SMALL)
+    cfg = TrainConfig.named("cpu", epochs=2, batch=16)
+
+    def scores(candidate, epoch):
+        return 0.5 if epoch == 1 else 0.25
+
+    def stops(candidate, epoch):
+        assert (candidate / "model.safetensors").exists()
+        raise _Stopped
+
+    unbroken, broken = tmp_path / "unbroken", tmp_path / "broken"
+    train(cached, unbroken, policy, cfg, MeanColour.name, text, progress=False, selector=scores)
+    with pytest.raises(_Stopped):
+        train(cached, broken, policy, cfg, MeanColour.name, text, progress=False, selector=stops)
+    assert (broken / "candidate").exists() and torch.load(broken / "last.pt", weights_only=True)["epoch"] == 0
+    best = train(cached, broken, policy, cfg, MeanColour.name, text, progress=False, selector=scores)
+    assert best["epoch"] == 1 and best["val_sr"] == 0.5
+    assert [int(r["epoch"]) for r in csv.DictReader((broken / "metrics.csv").open())] == [1, 2]
+    a = torch.load(unbroken / "last.pt", weights_only=True)["model"]
+    b = torch.load(broken / "last.pt", weights_only=True)["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a), "the resumed run ends exactly where the unbroken one does"
+
+
+def test_a_resumed_run_logs_each_epoch_once(cached, text, tmp_path):
+    """A row logged after the resume state's epoch (a run stopped between the two writes) is dropped."""
+    policy = config_of("pgt-nav", **SMALL)
+    out = tmp_path / "run"
+    train(cached, out, policy, TrainConfig.named("cpu", epochs=1, batch=16), MeanColour.name, text, progress=False)
+    log = out / "metrics.csv"
+    rows = log.read_text().splitlines()
+    log.write_text("\n".join([*rows, rows[1].replace("1,", "2,", 1)]) + "\n")  # epoch 2's row, no epoch-2 state
+    train(cached, out, policy, TrainConfig.named("cpu", epochs=2, batch=16), MeanColour.name, text, progress=False)
+    assert [int(r["epoch"]) for r in csv.DictReader(log.open())] == [1, 2]
+
+
 def test_resume_refuses_another_policys_run(cached, text, tmp_path):
     policy = config_of("pgt-nav", **SMALL)
     out = tmp_path / "run"

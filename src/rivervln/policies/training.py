@@ -15,6 +15,7 @@ import json
 import math
 import time
 from collections.abc import Callable
+from copy import deepcopy
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -143,6 +144,10 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
             raise CheckpointError(f"{out / 'last.pt'}: its optimiser state does not fit this model "
                                   f"({type(exc).__name__}); delete it to start over, or train into a new OUT") from None
         state = {"epoch": saved["epoch"], "best": saved["best"]}
+        _keep_rows_up_to(out / "metrics.csv", state["epoch"])
+    # a fresh run's resume state of epoch 0, written before its first epoch's outputs (below), so that a run
+    # stopped inside that epoch (its candidate or selection episodes written, no last.pt yet) resumes as itself
+    start = None if saved is not None else _resume_payload(model, opt, 0, None, inputs, copy=True)
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         began = time.perf_counter()
         torch.manual_seed(cfg.seed * 7919 + epoch)  # dropout draws per epoch: a resumed run matches an unbroken one
@@ -170,6 +175,9 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
                                    "again) or lower the learning rate")
         save = {"method": method, "policy": policy, "stats": stats, "train": asdict(cfg), "data": list(roots),
                 "backbone": backbone}
+        if start is not None:
+            atomic_write(out / "last.pt", lambda tmp, last=start: torch.save(last, tmp))
+            start = None
         if selector is not None:
             candidate = out / "candidate"
             checkpoint.save(candidate, model, **save, best=row)
@@ -178,10 +186,38 @@ def _train(roots: list, out: Path, policy: PolicyConfig, cfg: TrainConfig, backb
         if state["best"] is None or key(row) < key(state["best"]):
             state["best"] = row
             checkpoint.save(out, model, **save, best=row)
-        last = {"model": model.state_dict(), "optim": opt.state_dict(), "epoch": epoch,
-                "best": json.dumps(state["best"]), "inputs": json.dumps(inputs)}
+        last = _resume_payload(model, opt, epoch, state["best"], inputs)
         atomic_write(out / "last.pt", lambda tmp, last=last: torch.save(last, tmp))
     return state["best"] or {}
+
+
+def _resume_payload(model, opt, epoch: int, best: dict | None, inputs: dict, copy: bool = False) -> dict:
+    """What ``last.pt`` holds after ``epoch`` epochs (0: none yet); ``copy``: of the tensors as they are now,
+    not views that the next optimiser steps change."""
+    model_state, optim_state = model.state_dict(), opt.state_dict()
+    if copy:
+        model_state = {k: v.detach().clone() for k, v in model_state.items()}
+        optim_state = deepcopy(optim_state)
+    return {"model": model_state, "optim": optim_state, "epoch": epoch,
+            "best": json.dumps(best), "inputs": json.dumps(inputs)}
+
+
+def _keep_rows_up_to(path: Path, epoch: int) -> None:
+    """Drop the metrics rows of epochs after ``epoch``: a run stopped between an epoch's row and its resume
+    state logged a row that the resumed run logs again."""
+    if not path.exists():
+        return
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        return
+    column = rows[0].index("epoch") if "epoch" in rows[0] else None
+    kept = [rows[0]] + [r for r in rows[1:] if column is None or (r[column].isdigit() and int(r[column]) <= epoch)]
+    if len(kept) < len(rows):
+        def write(tmp, kept=kept):
+            with open(tmp, "w", newline="") as fh:
+                csv.writer(fh).writerows(kept)
+        atomic_write(path, write)
 
 
 @torch.no_grad()
