@@ -25,6 +25,7 @@ from rivervln.evaluation.closed_loop_tables import (
     PAPER_TABLE3,
     PHASE_AWARE,
     TASK_LABELS,
+    left_right,
     sr_interval,
     task_sr_markdown,
 )
@@ -89,11 +90,6 @@ def table2_by_seed(infos: dict[int, dict], method: str) -> str | None:
         lines.append(f"| {s} | {tasks} | {sr_cell(agg.get('average'))} | {sr_cell(agg.get(TEST_UNSEEN), 2)} | "
                      f"{coll} |")
     return "\n".join(lines)
-
-
-def left_right(info: dict, method: str) -> dict:
-    """``method``'s aggregate over its pooled Left and Right trials of one evaluation."""
-    return aggregate([r for r in info["per_episode"] if r["method"] == method and r["group"] in ("left", "right")])
 
 
 def table3_by_seed(infos: dict[int, dict]) -> str | None:

@@ -146,6 +146,11 @@ def rows_csv(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
+def left_right(info: dict, method: str) -> dict:
+    """``method``'s aggregate over its pooled Left and Right trials of one evaluation (Table III's rows)."""
+    return aggregate([r for r in info["per_episode"] if r["method"] == method and r["group"] in ("left", "right")])
+
+
 def write_tables(info: dict, out: str | Path) -> str:
     """Table II (PGT-NAV per task) and Table III (every method, pooled left/right) as Markdown and CSV
     under OUT; returns the Markdown of the tables there is data for."""
@@ -162,8 +167,7 @@ def write_tables(info: dict, out: str | Path) -> str:
         md = task_sr_markdown(agg)
         files |= {"task_sr.md": md + "\n", "task_sr.csv": rows_csv(task_sr_rows(agg))}
         text.append("SR per task, every method (floors and ceiling included)\n\n" + md)
-    pooled = {m: aggregate([r for r in info["per_episode"] if r["method"] == m and r["group"] in ("left", "right")])
-              for m in agg}
+    pooled = {m: left_right(info, m) for m in agg}
     pooled = {m: a for m, a in pooled.items() if a["trials"]}
     if len(pooled) > 1:
         md = table3_markdown(pooled)
