@@ -86,10 +86,8 @@ class Executor:
                                         resting or length < RESTING_LENGTH)
                 if goal is not None:
                     path, blocked = self._to_goal(here, path, goal)
-            if path_length(path) < 0.05:
-                path = stub  # nowhere to go: stop on this heading
-            # blocked inside an obstacle's inflation, the path out of it goes on: the shield simulates its swing
-            # (its last candidate, "halt", is the stub); a stub on every decision held a vessel there for good
+            if path_length(path) < 0.05 or (blocked and not planner.is_free(here[None])[0]):
+                path = stub  # blocked inside an obstacle's inflation: stop on this heading, no swing of the hull
         else:
             path = stub
         stop = blocked or own_stop or terminal.stopping
