@@ -1,4 +1,4 @@
-"""scripts/ship_checkpoints.py ships, per method, the best/ of its DAgger run with the highest selection SR
+"""scripts/ship_checkpoints.py ships, per method, the best/ of its ledger run with the highest selection SR
 (ties: the lower seed), byte for byte, and writes the model card from the runs' logs."""
 import importlib.util
 import json
@@ -33,6 +33,11 @@ def _run(root: Path, name: str, method: str, seed: int, srs: tuple[float, float]
     return folder
 
 
+def _ship(monkeypatch, dg: Path, out: Path, *extra: str):
+    monkeypatch.setattr("sys.argv", ["ship", "--dagger", str(dg), "--out", str(out), "--commit", "abcdef0123", *extra])
+    _script().main()
+
+
 def test_each_method_ships_its_best_run_byte_for_byte_and_the_card_says_so(tmp_path, monkeypatch):
     dg, out = tmp_path / "dg", tmp_path / "shipped"
     for m in PAPER_TABLE_I:
@@ -40,27 +45,60 @@ def test_each_method_ships_its_best_run_byte_for_byte_and_the_card_says_so(tmp_p
             _run(dg, m, m, 0, (0.2, 0.3))
     _run(dg, "pgt-nav-s0", "pgt-nav", 0, (0.5, 0.7))
     picked = _run(dg, "pgt-nav-s1", "pgt-nav", 1, (0.8, 0.6))
+    _ship(monkeypatch, dg, out)
     table = tmp_path / "t1.json"
     table.write_text(json.dumps({"pgt-nav": {"teacher_ade": 0.1, "anchor_yaw_err": 1.0, "rec_ade": 5.0,
                                              "rec_fde": 9.0, "exec_yaw_err": 3.0}}))
-    monkeypatch.setattr("sys.argv", ["ship", "--dagger", str(dg), "--table1", str(table), "--out", str(out)])
-    _script().main()
+    _ship(monkeypatch, dg, out, "--table1", str(table))
     for name in ("config.json", "metrics.csv", checkpoint.WEIGHTS_FILE):
         assert (out / "pgt-nav" / name).read_bytes() == (picked / "best" / name).read_bytes()
     assert sorted(p.name for p in out.iterdir() if p.is_dir()) == sorted(PAPER_TABLE_I)
     card = (out / "README.md").read_text()
-    assert "| pgt-nav-s1 | 0 | – | – | 2 | 0.800 **shipped** | 1.0 min |" in card
-    assert "| pgt-nav-s0 | 1 | 0.5 | 3 (1,200, 0.50) | 1 | 0.700 | 2.0 min |" in card
+    assert "| pgt-nav-s1 | abcdef0 | 0 | – | – | 2 | 0.800 **shipped** | 1.0 min |" in card
+    assert "| pgt-nav-s0 | abcdef0 | 1 | 0.5 | 3 (1,200, 0.50) | 1 | 0.700 | 2.0 min |" in card
     assert "| PGT-NAV | 0.100 / 0.086 |" in card and "bash scripts/retrain_all.sh WORK" in card
+    assert "| GNM-style | – / 0.070 |" in card, "a row only for the weights it measured"
+    assert "Not yet retrained" not in card
 
 
-def test_a_method_without_a_run_or_a_misnamed_run_is_refused(tmp_path, monkeypatch):
-    dg = tmp_path / "dg"
+def test_the_recipe_may_run_a_few_methods_at_a_time(tmp_path, monkeypatch):
+    out = tmp_path / "shipped"
+    older = save_tiny(out / "vint-style", "vint-style", 7)
+    before = (older / checkpoint.WEIGHTS_FILE).read_bytes()
+    first = _run(tmp_path / "dg1", "pgt-nav-s1", "pgt-nav", 1, (0.5, 0.8))
+    _run(tmp_path / "dg1", "gnm-style", "gnm-style", 0, (0.1, 0.2))
+    _ship(monkeypatch, tmp_path / "dg1", out)
+    card = (out / "README.md").read_text()
+    assert "Not yet retrained with the recipe: ViNT-style, w/o Phase" in card
+    assert (older / checkpoint.WEIGHTS_FILE).read_bytes() == before, "a method without a run keeps its model"
+    _run(tmp_path / "dg2", "pgt-nav-s0", "pgt-nav", 0, (0.6, 0.7))  # a later session: s1 is gone, s0 is worse
+    _ship(monkeypatch, tmp_path / "dg2", out)
+    shipped = (out / "pgt-nav" / checkpoint.WEIGHTS_FILE).read_bytes()
+    assert shipped == (first / "best" / checkpoint.WEIGHTS_FILE).read_bytes()
+    card = (out / "README.md").read_text()
+    assert "| pgt-nav-s1 | abcdef0 | 1 | 0.5 | 3 (1,200, 0.50) | 1 | 0.800 **shipped** |" in card
+    assert "| pgt-nav-s0 | abcdef0 | 1 | 0.5 | 3 (1,200, 0.50) | 1 | 0.700 | 2.0 min |" in card
+    assert set(json.loads((out / "recipe_runs.json").read_text())["runs"]) == {"pgt-nav-s0", "pgt-nav-s1",
+                                                                              "gnm-style"}
+    better = _run(tmp_path / "dg3", "pgt-nav-s0", "pgt-nav", 0, (0.6, 0.9))
+    _ship(monkeypatch, tmp_path / "dg3", out)
+    assert (out / "pgt-nav" / checkpoint.WEIGHTS_FILE).read_bytes() == (better / "best" / checkpoint.WEIGHTS_FILE
+                                                                         ).read_bytes()
+
+
+def test_a_pick_whose_weights_are_nowhere_or_a_misnamed_run_is_refused_before_anything_is_shipped(
+        tmp_path, monkeypatch):
+    out = tmp_path / "shipped"
+    _run(tmp_path / "dg1", "pgt-nav", "pgt-nav", 0, (0.5, 0.8))
+    _ship(monkeypatch, tmp_path / "dg1", out)
+    save_tiny(out / "pgt-nav", "pgt-nav", 9)  # the shipped folder replaced by other weights
+    _run(tmp_path / "dg2", "gnm-style", "gnm-style", 0, (0.1, 0.2))
+    with pytest.raises(SystemExit, match="its pick pgt-nav .*does not hold its weights"):
+        _ship(monkeypatch, tmp_path / "dg2", out)
+    assert not (out / "gnm-style").exists(), "nothing is shipped when a pick cannot be"
+    dg = tmp_path / "dg3"
     _run(dg, "gnm-style", "gnm-style", 0, (0.1, 0.2))
-    monkeypatch.setattr("sys.argv", ["ship", "--dagger", str(dg), "--out", str(tmp_path / "o")])
-    with pytest.raises(SystemExit, match="no finished run of vint-style"):
-        _script().main()
     _run(dg, "ablation", "no-phase", 0, (0.1, 0.2))
     with pytest.raises(SystemExit, match="must be named no-phase"):
-        _script().main()
-    assert not (tmp_path / "o").exists(), "nothing is shipped before every method has its run"
+        _ship(monkeypatch, dg, tmp_path / "o")
+    assert not (tmp_path / "o").exists(), "nothing is shipped when a run is misnamed"
