@@ -117,13 +117,14 @@ def card(ledger: dict, chosen: dict[str, dict]) -> list[str]:
         "",
         "## How they were made: one recipe, six methods",
         "",
-        "`bash scripts/retrain_all.sh WORK` (the script says each step): the `paper`-scale build of dataset seed 0 "
-        "and its features; then per method one `rivervln dagger --rounds 1 --betas 0.5 --init-epochs 3 "
+        "`bash scripts/retrain_all.sh WORK [RUN ...]` (the script says each step): the `paper`-scale build of "
+        "dataset seed 0 and its features; then per method one `rivervln dagger --rounds 1 --betas 0.5 --init-epochs 3 "
         "--round-epochs 3 --selection-trials 6` run, every epoch scored by closed-loop SR on the same 36 Val "
         "selection episodes and the best epoch of either round kept; PGT-NAV from two training seeds, the one "
         "with the higher selection SR shipped. Then `python scripts/ship_checkpoints.py --dagger WORK/dg --times "
         "WORK/times.txt`, `rivervln eval offline --data WORK/paper --out TABLE1.json` and the script again with "
-        "`--table1 TABLE1.json`. The runs may be made a few at a time: the ledger keeps each finished run.",
+        "`--table1 TABLE1.json`. The runs may be made a few at a time (`retrain_all.sh WORK` with the runs' names, "
+        "a pair per session): the ledger keeps each finished run.",
         "",
         f"Machine: {os.cpu_count()} CPU cores ({platform.processor() or platform.machine()}), no GPU, one thread "
         "per process (`OMP_NUM_THREADS=1`), two runs side by side.",
