@@ -69,9 +69,22 @@ def times_of(path: Path | None) -> dict[str, str]:
     return {line.split()[0]: line.strip() for line in lines if line.strip()}
 
 
-def enter(ledger: dict, present: dict[str, dict], times: dict[str, str], commit: str) -> None:
+def portable(value, work: Path):
+    """``value`` with every absolute path in it made relative to ``work`` (or cut to its name): the ledger is
+    package data, and no shipped file names the training machine's folders."""
+    if isinstance(value, dict):
+        return {k: portable(v, work) for k, v in value.items()}
+    if isinstance(value, list):
+        return [portable(v, work) for v in value]
+    if isinstance(value, str) and Path(value).is_absolute():
+        path = Path(value)
+        return str(path.relative_to(work)) if path.is_relative_to(work) else path.name
+    return value
+
+
+def enter(ledger: dict, present: dict[str, dict], times: dict[str, str], commit: str, work: Path) -> None:
     for name, run in present.items():
-        ledger["runs"][name] = {"method": run["method"], "seed": run["seed"], "rounds": run["rounds"],
+        ledger["runs"][name] = {"method": run["method"], "seed": run["seed"], "rounds": portable(run["rounds"], work),
                                 "weights_sha256": digest(run["folder"] / "best"), "commit": commit,
                                 "time": times.get(f"dg_{name}", "")}
     for step in ("build", "features"):
@@ -176,7 +189,7 @@ def main() -> None:
     path = args.out / LEDGER
     ledger = json.loads(path.read_text()) if path.exists() else {"runs": {}, "steps": {}, "table1": {}}
     present = runs_of(args.dagger)
-    enter(ledger, present, times_of(args.times), args.commit or head_commit())
+    enter(ledger, present, times_of(args.times), args.commit or head_commit(), args.dagger.resolve().parent)
     chosen = plan(ledger, present, args.out)
     for method, run in chosen.items():
         if run["name"] in present:

@@ -26,7 +26,8 @@ def _run(root: Path, name: str, method: str, seed: int, srs: tuple[float, float]
     best = folder / "best"
     save_tiny(best, method, seed)
     (best / "metrics.csv").write_text("epoch,train_loss\n1,1.0\n")
-    rounds = [{"round": 0, "beta": None, "best_epoch": 2, "val_sr": srs[0], "seconds": 60.0},
+    rounds = [{"round": 0, "beta": None, "best_epoch": 2, "val_sr": srs[0], "seconds": 60.0,
+               "data": [str(root.parent / "paper"), "/elsewhere/ds"]},
               {"round": 1, "beta": 0.5, "routes": 3, "frames": 1200, "success": 0.5, "best_epoch": 1,
                "val_sr": srs[1], "seconds": 120.0}]
     (folder / "dagger.json").write_text(json.dumps({"inputs": {"method": method, "seed": seed}, "rounds": rounds}))
@@ -78,8 +79,9 @@ def test_the_recipe_may_run_a_few_methods_at_a_time(tmp_path, monkeypatch):
     card = (out / "README.md").read_text()
     assert "| pgt-nav-s1 | abcdef0 | 1 | 0.5 | 3 (1,200, 0.50) | 1 | 0.800 **shipped** |" in card
     assert "| pgt-nav-s0 | abcdef0 | 1 | 0.5 | 3 (1,200, 0.50) | 1 | 0.700 | 2.0 min |" in card
-    assert set(json.loads((out / "recipe_runs.json").read_text())["runs"]) == {"pgt-nav-s0", "pgt-nav-s1",
-                                                                              "gnm-style"}
+    ledger = json.loads((out / "recipe_runs.json").read_text())
+    assert set(ledger["runs"]) == {"pgt-nav-s0", "pgt-nav-s1", "gnm-style"}
+    assert ledger["runs"]["gnm-style"]["rounds"][0]["data"] == ["paper", "ds"], "no absolute path is shipped"
     better = _run(tmp_path / "dg3", "pgt-nav-s0", "pgt-nav", 0, (0.6, 0.9))
     _ship(monkeypatch, tmp_path / "dg3", out)
     assert (out / "pgt-nav" / checkpoint.WEIGHTS_FILE).read_bytes() == (better / "best" / checkpoint.WEIGHTS_FILE
