@@ -19,7 +19,6 @@ weights' digest, so a row always belongs to the weights it measured.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import platform
@@ -30,6 +29,8 @@ from pathlib import Path
 
 from rivervln.evaluation.offline import NAMES, PAPER_TABLE_I
 from rivervln.policies import checkpoint
+from rivervln.utils.atomic import atomic_write_all, json_writer
+from rivervln.utils.checksums import sha256_file
 
 ROOT = Path(__file__).resolve().parents[1]
 FILES = ("config.json", "metrics.csv", checkpoint.WEIGHTS_FILE)
@@ -39,7 +40,7 @@ KEYS = ("teacher_ade", "anchor_yaw_err", "rec_ade", "rec_fde", "exec_yaw_err")
 
 def digest(folder: Path) -> str | None:
     weights = folder / checkpoint.WEIGHTS_FILE
-    return hashlib.sha256(weights.read_bytes()).hexdigest() if weights.is_file() else None
+    return sha256_file(weights) if weights.is_file() else None
 
 
 def runs_of(dagger: Path) -> dict[str, dict]:
@@ -194,15 +195,12 @@ def main() -> None:
     for method, run in chosen.items():
         if run["name"] in present:
             ship(present[run["name"]], args.out / method)
-    if args.table1:
+    if args.table1:  # OUT/<method> now holds its pick's weights (copied above, or checked by plan)
         for method, row in json.loads(args.table1.read_text()).items():
-            sha = digest(args.out / method)
-            if method in chosen and sha == chosen[method]["weights_sha256"]:
-                ledger["table1"][sha] = row
-    args.out.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(ledger, indent=1, sort_keys=True) + "\n")
+            if method in chosen:
+                ledger["table1"][chosen[method]["weights_sha256"]] = row
     text = "\n".join(card(ledger, chosen)) + "\n"
-    (args.out / "README.md").write_text(text)
+    atomic_write_all([(path, json_writer(ledger)), (args.out / "README.md", lambda tmp: tmp.write_text(text))])
     print(text)
 
 
