@@ -84,10 +84,17 @@ def portable(value, work: Path):
 
 
 def enter(ledger: dict, present: dict[str, dict], times: dict[str, str], commit: str, work: Path) -> None:
+    """Record every run in WORK/dg. A run the ledger already holds with the same weights keeps its commit and
+    time: a later session that ships beside it did not make it again."""
     for name, run in present.items():
+        weights = digest(run["folder"] / "best")
+        known = ledger["runs"].get(name)
+        if known is not None and known["weights_sha256"] == weights:
+            commit_of, time_of = known["commit"], known["time"]
+        else:
+            commit_of, time_of = commit, times.get(f"dg_{name}", "")
         ledger["runs"][name] = {"method": run["method"], "seed": run["seed"], "rounds": portable(run["rounds"], work),
-                                "weights_sha256": digest(run["folder"] / "best"), "commit": commit,
-                                "time": times.get(f"dg_{name}", "")}
+                                "weights_sha256": weights, "commit": commit_of, "time": time_of}
     for step in ("build", "features"):
         if step in times:
             ledger["steps"][step] = times[step]

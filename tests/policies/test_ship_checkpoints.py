@@ -34,8 +34,8 @@ def _run(root: Path, name: str, method: str, seed: int, srs: tuple[float, float]
     return folder
 
 
-def _ship(monkeypatch, dg: Path, out: Path, *extra: str):
-    monkeypatch.setattr("sys.argv", ["ship", "--dagger", str(dg), "--out", str(out), "--commit", "abcdef0123", *extra])
+def _ship(monkeypatch, dg: Path, out: Path, *extra: str, commit: str = "abcdef0123"):
+    monkeypatch.setattr("sys.argv", ["ship", "--dagger", str(dg), "--out", str(out), "--commit", commit, *extra])
     _script().main()
 
 
@@ -86,6 +86,20 @@ def test_the_recipe_may_run_a_few_methods_at_a_time(tmp_path, monkeypatch):
     _ship(monkeypatch, tmp_path / "dg3", out)
     assert (out / "pgt-nav" / checkpoint.WEIGHTS_FILE).read_bytes() == (better / "best" / checkpoint.WEIGHTS_FILE
                                                                          ).read_bytes()
+
+
+def test_a_run_shipped_again_from_a_later_checkout_keeps_the_commit_it_was_made_from(tmp_path, monkeypatch):
+    out, dg = tmp_path / "shipped", tmp_path / "dg"
+    first = _run(dg, "pgt-nav-s1", "pgt-nav", 1, (0.5, 0.8))
+    _ship(monkeypatch, dg, out, commit="abcdef0123")
+    _run(dg, "vint-style", "vint-style", 0, (0.1, 0.2))  # the next session: s1 still in WORK/dg beside the new run
+    _ship(monkeypatch, dg, out, commit="1234567890")
+    runs = json.loads((out / "recipe_runs.json").read_text())["runs"]
+    assert runs["pgt-nav-s1"]["commit"] == "abcdef0123" and runs["vint-style"]["commit"] == "1234567890"
+    save_tiny(first / "best", "pgt-nav", 5)  # the run made again: other weights, so the new commit is its
+    _ship(monkeypatch, dg, out, commit="fedcba9876")
+    runs = json.loads((out / "recipe_runs.json").read_text())["runs"]
+    assert runs["pgt-nav-s1"]["commit"] == "fedcba9876" and runs["vint-style"]["commit"] == "1234567890"
 
 
 def test_a_pick_whose_weights_are_nowhere_or_a_misnamed_run_is_refused_before_anything_is_shipped(
