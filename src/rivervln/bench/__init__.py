@@ -8,10 +8,10 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Iterator
-from pathlib import Path
 
 import numpy as np
 
+from rivervln.bench.episode_speed import closed_loop
 from rivervln.bench.scaling import scaling
 from rivervln.data.builder import PAPER_SCALE, SMALL_SCALE
 
@@ -197,68 +197,6 @@ def backbone_features(images: int = 64, batch: int = 8, runtime: str = "auto") -
         torch.set_num_threads(threads)
     yield (f"backbone_single_frame{label}: {np.median(times) * 1e3:.1f} ms/frame (batch 1, 1 thread, {bb.runtime}; "
            "closed loop)")
-
-
-def closed_loop(checkpoint: str | None = None, runtime: str = "auto") -> Iterator[str]:
-    """Real-time factor of one full closed-loop episode (render + detector + phase manager + backbone +
-    policy + planner + 20 Hz control + dynamics) in one process on 1 torch thread, with a breakdown.
-    Uses the shipped PGT-NAV checkpoint if present, else an untrained full-size PGT-NAV (same cost);
-    ``runtime`` is the backbone's ("auto": ONNX Runtime where installed; "torch": eager, the baseline)."""
-    import torch
-
-    from rivervln.closed_loop import PartTimes, PolicyAgent, Scenario, run_episode
-    from rivervln.evaluation.demo import DEMO_SPEC
-    from rivervln.language import decompose
-    from rivervln.language.text_encoder import TextEncoder
-    from rivervln.perception.backbone import backbone_from_name
-    from rivervln.perception.backbone_spec import backbone_name_for
-    from rivervln.policies.factory import DEFAULT_CHECKPOINT, load_policy
-    from rivervln.policies.modeling import build_policy
-    from rivervln.policies.onnx_policy import OnnxPolicy
-    from rivervln.policies.processor import IncrementStats
-    from rivervln.policies.registry import config_of
-    from rivervln.sensors import Renderer
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    times = PartTimes()
-
-    def timed_backbone(frames):  # the backbone is passed in to the agent, timed
-        with times.part("backbone"):
-            return backbone(frames)
-
-    try:
-        ck = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
-        if (ck / "config.json").exists():
-            model, policy, backbone, processor = load_policy(ck, {}, runtime)
-            source = "the shipped PGT-NAV" if ck == DEFAULT_CHECKPOINT else ck.name
-        else:
-            policy = config_of("pgt-nav")
-            backbone = backbone_from_name(backbone_name_for(policy.visual_tokens), runtime=runtime)
-            model, source = build_policy(policy, IncrementStats.nominal()).eval(), "untrained PGT-NAV"
-            processor = None  # the agent makes its family's own
-            if runtime == "auto":
-                model = OnnxPolicy.export(model, policy) or model
-        scenario = Scenario(DEMO_SPEC)
-        agent = PolicyAgent(model, policy, timed_backbone, TextEncoder(), processor=processor)
-        with Renderer() as renderer:
-            result = run_episode(scenario, agent, renderer, plan=decompose(scenario.instruction), times=times)
-    finally:
-        torch.set_num_threads(threads)
-    rec = result.episode
-    rtf = rec.duration_s / rec.wall_s
-    verdict = "meets" if rtf >= 50 else ("above the 20x floor" if rtf >= 20 else "BELOW the 20x floor")
-    label = "closed_loop" if runtime == "auto" else f"closed_loop_{runtime}"
-    yield (f"{label}_rtf: {rtf:.1f}x real time ({rec.duration_s:.0f} s simulated in {rec.wall_s:.1f} s, "
-           f"{len(rec.observations)} observations, {len(rec.decisions)} decisions; {source}; backbone on "
-           f"{backbone.runtime}, policy on {getattr(model, 'runtime', 'torch')}; 1 thread, {os.cpu_count()} cores; "
-           f"goal >= 50x: {verdict})")
-    t = times.seconds
-    spent = {"render": t["render"], "backbone": t["backbone"], "phase manager and history":
-             t["observe"] - t["backbone"], "policy": t["act"], "planner": t["planner"], "shield": t["shield"]}
-    other = rec.wall_s - sum(spent.values())
-    parts = ", ".join(f"{k} {v / rec.wall_s * 100:.0f}%" for k, v in {**spent, "rest": other}.items())
-    yield f"{label}_breakdown: {parts} of the episode's wall time"
 
 
 def policy_latency(decisions: int = 100) -> Iterator[str]:
