@@ -1,12 +1,18 @@
+import shutil
+
 import numpy as np
 import pytest
 import torch
+from checkpoint_helpers import save_tiny
+from click.testing import CliRunner
 from test_training import SMALL
 
+from rivervln.cli import main
 from rivervln.evaluation.offline import evaluate_offline, table_markdown
 from rivervln.geometry import compose, increments_from_poses
 from rivervln.language.text_encoder import TextEncoder
 from rivervln.perception.feature_cache import cache_features
+from rivervln.policies.factory import SHIPPED_CHECKPOINTS
 from rivervln.policies.feature_samples import FeatureSamples
 from rivervln.policies.modeling import build_policy
 from rivervln.policies.registry import config_of
@@ -163,3 +169,13 @@ def test_features_of_another_width_name_the_backbone_the_checkpoint_needs(tiny, 
         assert res.exit_code == 1 and "Error: DatasetFormatError: " in res.output and says in res.output, res.output
         assert f"rivervln features {root} --backbone" in res.output and "Traceback" not in res.output
         assert not (tmp_path / "t.json").exists()
+
+
+def test_sensitivity_over_checkpoints_of_several_backbones_is_a_named_error(tmp_path):
+    runs = tmp_path / "runs"  # the shipped PGT-NAV beside a GNM-style read with another backbone
+    shutil.copytree(SHIPPED_CHECKPOINTS / "pgt-nav", runs / "pgt-nav")
+    save_tiny(runs / "gnm-style", "gnm-style")
+    result = CliRunner().invoke(main, ["eval", "sensitivity", "--data", str(tmp_path), "--runs", str(runs)])
+    assert result.exit_code == 1 and "Error: ConfigError: " in result.output, result.output
+    assert "different backbones" in result.output and "gnm-style: mean-colour" in result.output
+    assert "pgt-nav: efficientnet-lite0-256x144-cols8" in result.output

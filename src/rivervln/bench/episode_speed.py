@@ -73,7 +73,8 @@ def speed_lines(label: str, simulated_s: float, wall_s: float, seconds: Mapping[
     observe, act, planner, shield). The bound is the real-time factor the episode would reach if
     rendering and the backbone were all it spent (the rest of the loop free)."""
     rtf = simulated_s / wall_s
-    verdict = "meets" if rtf >= GOAL_RTF else ("above the 20x floor" if rtf >= FLOOR_RTF else "BELOW the 20x floor")
+    floor = f"the {FLOOR_RTF:.0f}x floor"
+    verdict = "meets" if rtf >= GOAL_RTF else (f"above {floor}" if rtf >= FLOOR_RTF else f"BELOW {floor}")
     yield (f"{label}_rtf: {rtf:.1f}x real time ({simulated_s:.0f} s simulated in {wall_s:.1f} s"
            f"{', ' + what if what else ''}; goal >= {GOAL_RTF:.0f}x: {verdict})")
     t = {k: float(seconds.get(k, 0.0)) for k in ("render", "backbone", "observe", "act", "planner", "shield")}
